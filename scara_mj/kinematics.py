@@ -1,0 +1,210 @@
+"""Kinematics of the RRP SCARA from the DH table (paper Table 1, eq. 1).
+
+DH rows (a, alpha, d, theta): (L1, 0, 0, theta1), (L2, 0, 0, theta2), (0, pi, d3, 0),
+with the base offset d1 (``base_height``). The tool point is the quill tip:
+
+    x = L1 cos t1 + L2 cos(t1 + t2),  y = L1 sin t1 + L2 sin(t1 + t2),  z = d1 - d3,
+
+and the tool frame is Rz(t1 + t2) Rx(pi): its z axis points down. (Eq. 1 prints the
+rotation block as [[c12, -s12, 0], [s12, c12, 0], [0, 0, -1]], whose determinant is -1, so
+it is not a rotation; the code uses Rz Rx(pi). See docs/errata.md.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import ScaraParams
+
+__all__ = ["ArmLayout", "layout", "forward_kinematics", "tool_position", "tool_yaw",
+           "inverse_kinematics", "jacobian", "Workspace", "workspace", "OutOfReachError",
+           "com_positions"]
+
+# Vertical gap between the link-1 and link-2 planes (visual, and it sets the COM heights).
+LINK_GAP = 0.03
+
+
+class OutOfReachError(ValueError):
+    """A Cartesian target the arm cannot reach (radius, joint range or stroke)."""
+
+
+@dataclass(frozen=True)
+class ArmLayout:
+    """Heights of the arm's frames, m, above the table (z = 0). Shared by the MJCF
+    generator and the potential energy so that both place the bodies identically."""
+
+    link1_z: float   # link 1 plane (its COM height)
+    link2_z: float   # link 2 plane
+    tool_z0: float   # tool point at d3 = 0  (= d1)
+    quill_com_offset: float  # quill COM above the tool point
+
+
+def layout(p: ScaraParams) -> ArmLayout:
+    arm_z = p.base_height + p.quill_length      # link 2 sits at the top of the retracted quill
+    return ArmLayout(link1_z=arm_z + LINK_GAP, link2_z=arm_z, tool_z0=p.base_height,
+                     quill_com_offset=0.5 * p.quill_length)
+
+
+def forward_kinematics(p: ScaraParams, q) -> np.ndarray:
+    """Tool pose ``T_0^tool``, shape (4, 4), for ``q = (theta1, theta2, d3)``."""
+    t1, t2, d3 = (float(v) for v in q)
+    c1, s1 = math.cos(t1), math.sin(t1)
+    c12, s12 = math.cos(t1 + t2), math.sin(t1 + t2)
+    return np.array([
+        [c12, s12, 0.0, p.link1_length * c1 + p.link2_length * c12],
+        [s12, -c12, 0.0, p.link1_length * s1 + p.link2_length * s12],
+        [0.0, 0.0, -1.0, p.base_height - d3],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
+
+
+def tool_position(p: ScaraParams, q) -> np.ndarray:
+    """Tool point (x, y, z), shape (3,), m."""
+    return forward_kinematics(p, q)[:3, 3]
+
+
+def tool_yaw(q) -> float:
+    """Tool yaw about the vertical, theta1 + theta2, rad, wrapped to (-pi, pi]."""
+    return float(math.remainder(q[0] + q[1], 2 * math.pi))
+
+
+def com_positions(p: ScaraParams, q) -> np.ndarray:
+    """World positions of the COMs of link 1, link 2, quill and payload, shape (4, 3)."""
+    t1, t2, d3 = (float(v) for v in q)
+    lay = layout(p)
+    c1, s1 = math.cos(t1), math.sin(t1)
+    c12, s12 = math.cos(t1 + t2), math.sin(t1 + t2)
+    L1, L2 = p.link1_length, p.link2_length
+    tip_x, tip_y = L1 * c1 + L2 * c12, L1 * s1 + L2 * s12
+    return np.array([
+        [p.link1_com * L1 * c1, p.link1_com * L1 * s1, lay.link1_z],
+        [L1 * c1 + p.link2_com * L2 * c12, L1 * s1 + p.link2_com * L2 * s12, lay.link2_z],
+        [tip_x, tip_y, lay.tool_z0 - d3 + lay.quill_com_offset],
+        [tip_x, tip_y, lay.tool_z0 - d3],
+    ])
+
+
+def jacobian(p: ScaraParams, q) -> np.ndarray:
+    """Geometric Jacobian of the tool point, shape (6, 3): rows (vx, vy, vz, wx, wy, wz)."""
+    t1, t2, _ = (float(v) for v in q)
+    L1, L2 = p.link1_length, p.link2_length
+    s1, c1 = math.sin(t1), math.cos(t1)
+    s12, c12 = math.sin(t1 + t2), math.cos(t1 + t2)
+    return np.array([
+        [-L1 * s1 - L2 * s12, -L2 * s12, 0.0],
+        [L1 * c1 + L2 * c12, L2 * c12, 0.0],
+        [0.0, 0.0, -1.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+    ])
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Reachable set of the tool point: an annulus in (x, y) times a z interval.
+
+    ``r_min`` accounts for the theta2 range (the elbow cannot fold past it); the theta1
+    range further cuts the annulus into a sector, which ``inverse_kinematics`` checks.
+    """
+
+    r_min: float
+    r_max: float
+    z_min: float
+    z_max: float
+
+    def describe(self) -> str:
+        return (f"reachable radius [{self.r_min:.4f}, {self.r_max:.4f}] m, "
+                f"z in [{self.z_min:.4f}, {self.z_max:.4f}] m (stroke)")
+
+
+def workspace(p: ScaraParams) -> Workspace:
+    L1, L2 = p.link1_length, p.link2_length
+    lo, hi = p.theta2_range
+    # r(t2) = sqrt(L1^2 + L2^2 + 2 L1 L2 cos t2) is largest at |t2| smallest, smallest at |t2| largest.
+    t2_far = max(abs(lo), abs(hi))
+    t2_near = 0.0 if lo <= 0.0 <= hi else min(abs(lo), abs(hi))
+    r = lambda t: math.sqrt(max(L1 * L1 + L2 * L2 + 2 * L1 * L2 * math.cos(t), 0.0))
+    return Workspace(r_min=r(t2_far), r_max=r(t2_near),
+                     z_min=p.base_height - p.d3_range[1], z_max=p.base_height - p.d3_range[0])
+
+
+def inverse_kinematics(p: ScaraParams, position, *, elbow: str | None = "up",
+                       q_near=None, tol: float = 1e-9) -> np.ndarray:
+    """Joint coordinates that put the tool point at ``position = (x, y, z)``.
+
+    Parameters
+    ----------
+    position : (3,) array_like
+        Target tool point, m.
+    elbow : {"up", "down", None}
+        "up": theta2 >= 0 (elbow to the left, counter-clockwise); "down": theta2 <= 0.
+        None: the branch nearest ``q_near`` (required then).
+    q_near : (3,) array_like, optional
+        With ``elbow=None``, the branch whose (theta1, theta2) is closest to it is chosen
+        (angles compared modulo 2 pi).
+
+    Returns
+    -------
+    q : (3,) ndarray
+        (theta1, theta2, d3), within the joint ranges.
+
+    Raises
+    ------
+    OutOfReachError
+        Target outside the annulus, the stroke or the joint ranges (message gives the
+        target, the reachable radii and the stroke).
+    """
+    x, y, z = (float(v) for v in position)
+    if not all(map(math.isfinite, (x, y, z))):
+        raise OutOfReachError(f"target {position!r} is not finite")
+    ws = workspace(p)
+    L1, L2 = p.link1_length, p.link2_length
+    r2 = x * x + y * y
+    r = math.sqrt(r2)
+    where = f"target ({x:.4f}, {y:.4f}, {z:.4f}) m, radius {r:.4f} m; {ws.describe()}"
+    if r > ws.r_max + tol or r < ws.r_min - tol:
+        raise OutOfReachError(f"out of reach: {where}")
+    d3 = p.base_height - z
+    if not p.d3_range[0] - tol <= d3 <= p.d3_range[1] + tol:
+        raise OutOfReachError(f"out of stroke: d3 = {d3:.4f} m not in "
+                              f"[{p.d3_range[0]:.4f}, {p.d3_range[1]:.4f}]; {where}")
+    d3 = min(max(d3, p.d3_range[0]), p.d3_range[1])
+    c2 = (r2 - L1 * L1 - L2 * L2) / (2 * L1 * L2)
+    c2 = min(1.0, max(-1.0, c2))
+    t2_abs = math.acos(c2)
+
+    def branch(sign: float) -> np.ndarray:
+        t2 = sign * t2_abs
+        t1 = math.atan2(y, x) - math.atan2(L2 * math.sin(t2), L1 + L2 * math.cos(t2))
+        return np.array([math.remainder(t1, 2 * math.pi), t2, d3])
+
+    def in_range(q: np.ndarray) -> bool:
+        return bool(np.all(q[:2] >= p.lower[:2] - tol) and np.all(q[:2] <= p.upper[:2] + tol))
+
+    if elbow == "up":
+        candidates = [branch(+1.0)]
+    elif elbow == "down":
+        candidates = [branch(-1.0)]
+    elif elbow is None:
+        if q_near is None:
+            raise ValueError("inverse_kinematics: elbow=None needs q_near")
+        qn = np.asarray(q_near, dtype=float)
+        cands = [branch(+1.0), branch(-1.0)]
+        dist = lambda q: sum(abs(math.remainder(q[i] - qn[i], 2 * math.pi)) for i in (0, 1))
+        candidates = sorted(cands, key=dist)
+    else:
+        raise ValueError(f"elbow = {elbow!r}: choose 'up', 'down' or None")
+    for q in candidates:
+        if in_range(q):
+            q[:2] = np.clip(q[:2], p.lower[:2], p.upper[:2])
+            return q
+    q = candidates[0]
+    raise OutOfReachError(
+        f"out of joint range: {where}; elbow {elbow or 'nearest'} needs "
+        f"theta1 = {q[0]:.4f}, theta2 = {q[1]:.4f} rad, ranges theta1 "
+        f"[{p.theta1_range[0]:.4f}, {p.theta1_range[1]:.4f}], theta2 "
+        f"[{p.theta2_range[0]:.4f}, {p.theta2_range[1]:.4f}]")

@@ -1,0 +1,304 @@
+"""Physical parameters of the 3-DOF SCARA (hinge, hinge, slide) and their presets.
+
+Conventions (see ``../shared/DESIGN.md`` section 1 and ``docs/errata.md``):
+
+* ``q = (theta1, theta2, d3)``; ``d3`` is the quill extension, **positive downwards**.
+* Link COM positions are given as a *fraction* of the link length (the paper's
+  "Lc = 0.5" read as half-way).
+* Link inertias are about the link's own COM, vertical axis.
+* Gravity is a vector; the default ``(0, 0, -9.81)`` loads only the slide.
+* Passive forces are a joint spring ``-k (q - q_ref)`` and viscous damping ``-b qd`` on
+  every joint, as MuJoCo's ``qfrc_passive`` has them.
+
+Every field is validated on construction: a bad value raises ``ValueError`` naming the
+field, the value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["ScaraParams", "PRESETS", "preset", "load_params"]
+
+Vec3 = tuple[float, float, float]
+Range = tuple[float, float]
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r}: expected a real number") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{name} = {value!r}: must be finite (not NaN or inf)")
+    return x
+
+
+def _positive(name: str, value: Any) -> float:
+    x = _finite(name, value)
+    if x <= 0.0:
+        raise ValueError(f"{name} = {x!r}: must be > 0")
+    return x
+
+
+def _nonneg(name: str, value: Any) -> float:
+    x = _finite(name, value)
+    if x < 0.0:
+        raise ValueError(f"{name} = {x!r}: must be >= 0")
+    return x
+
+
+def _vec3(name: str, value: Any, check=_finite) -> Vec3:
+    try:
+        items = list(value)
+    except TypeError:
+        raise ValueError(f"{name} = {value!r}: expected 3 numbers") from None
+    if len(items) != 3:
+        raise ValueError(f"{name} = {value!r}: expected 3 numbers, got {len(items)}")
+    return tuple(check(f"{name}[{i}]", v) for i, v in enumerate(items))  # type: ignore[return-value]
+
+
+def _range(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> Range:
+    try:
+        items = list(value)
+    except TypeError:
+        raise ValueError(f"{name} = {value!r}: expected [min, max]") from None
+    if len(items) != 2:
+        raise ValueError(f"{name} = {value!r}: expected [min, max]")
+    a, b = (_finite(f"{name}[{i}]", v) for i, v in enumerate(items))
+    if not a < b:
+        raise ValueError(f"{name} = [{a}, {b}]: empty range, need min < max")
+    if a < lo or b > hi:
+        raise ValueError(f"{name} = [{a}, {b}]: must lie within [{lo:.6g}, {hi:.6g}]")
+    return (a, b)
+
+
+@dataclass(frozen=True)
+class ScaraParams:
+    """Parameters of the SCARA. SI units throughout (m, kg, kg m^2, N, N m, s).
+
+    Attributes
+    ----------
+    link1_length, link2_length : float
+        L1, L2: joint axis to joint axis, m.
+    quill_length : float
+        L3: length of the slide link (quill), m. Its COM is at mid-length.
+    link1_mass, link2_mass, quill_mass : float
+        m1, m2, m3, kg.
+    link1_com, link2_com : float
+        c1, c2: COM position as a fraction of the link length, in [0, 1].
+    link1_inertia, link2_inertia : float
+        I1, I2: inertia about the link's own COM, vertical axis, kg m^2.
+    quill_inertia : float
+        Izz3: inertia of the quill about its own (vertical) axis, kg m^2.
+    base_height : float
+        d1: height of the tool point above the table when d3 = 0, m.
+    stiffness : (3,) float
+        Joint spring constants (N m/rad, N m/rad, N/m). The paper's k3 (eq. 23).
+    spring_ref : (3,) float
+        Spring rest positions (rad, rad, m).
+    damping : (3,) float
+        Viscous damping per joint (N m s/rad, N m s/rad, N s/m).
+    theta1_range, theta2_range : (2,) float
+        Hinge ranges, rad, within [-pi, pi].
+    d3_range : (2,) float
+        Quill stroke, m, d3 >= 0 (positive downwards).
+    force_limits : (3,) float
+        Actuator limits |tau_i| (N m, N m, N).
+    gravity : (3,) float
+        Gravity vector in the base frame, m/s^2.
+    payload_mass : float
+        Mass gripped at the tool point, kg (0: none). Adds to m3 in the model.
+    payload_inertia : float
+        Payload inertia about the tool axis, kg m^2 (adds to Izz3).
+    """
+
+    link1_length: float = 0.15
+    link2_length: float = 0.15
+    quill_length: float = 0.25
+    link1_mass: float = 0.25
+    link2_mass: float = 0.25
+    quill_mass: float = 0.15
+    link1_com: float = 0.5
+    link2_com: float = 0.5
+    link1_inertia: float = (1.0 / 3.0) * 0.25 * 0.15**2
+    link2_inertia: float = (1.0 / 3.0) * 0.25 * 0.15**2
+    quill_inertia: float = 0.5 * 0.15 * 0.01**2
+    base_height: float = 0.30
+    stiffness: Vec3 = (0.0, 0.0, 0.15)
+    spring_ref: Vec3 = (0.0, 0.0, 0.0)
+    damping: Vec3 = (0.0, 0.0, 0.0)
+    theta1_range: Range = (-math.radians(170.0), math.radians(170.0))
+    theta2_range: Range = (-math.radians(150.0), math.radians(150.0))
+    d3_range: Range = (0.0, 0.25)
+    force_limits: Vec3 = (5.0, 3.0, 30.0)
+    gravity: Vec3 = (0.0, 0.0, -9.81)
+    payload_mass: float = 0.0
+    payload_inertia: float = 0.0
+    name: str = field(default="custom", compare=False)
+
+    def __post_init__(self) -> None:
+        s = object.__setattr__
+        for f in ("link1_length", "link2_length", "quill_length", "link1_mass", "link2_mass",
+                  "quill_mass", "link1_inertia", "link2_inertia", "quill_inertia", "base_height"):
+            s(self, f, _positive(f, getattr(self, f)))
+        for f in ("link1_com", "link2_com"):
+            x = _finite(f, getattr(self, f))
+            if not 0.0 <= x <= 1.0:
+                raise ValueError(f"{f} = {x!r}: COM fraction must lie in [0, 1]")
+            s(self, f, x)
+        for f in ("payload_mass", "payload_inertia"):
+            s(self, f, _nonneg(f, getattr(self, f)))
+        s(self, "stiffness", _vec3("stiffness", self.stiffness, _nonneg))
+        s(self, "spring_ref", _vec3("spring_ref", self.spring_ref))
+        s(self, "damping", _vec3("damping", self.damping, _nonneg))
+        s(self, "force_limits", _vec3("force_limits", self.force_limits, _positive))
+        s(self, "gravity", _vec3("gravity", self.gravity))
+        s(self, "theta1_range", _range("theta1_range", self.theta1_range, -math.pi, math.pi))
+        s(self, "theta2_range", _range("theta2_range", self.theta2_range, -math.pi, math.pi))
+        s(self, "d3_range", _range("d3_range", self.d3_range, 0.0, self.quill_length))
+        if not isinstance(self.name, str):
+            raise ValueError(f"name = {self.name!r}: expected a string")
+
+    # -- convenient views -------------------------------------------------------------
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower joint limits, shape (3,)."""
+        return np.array([self.theta1_range[0], self.theta2_range[0], self.d3_range[0]])
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper joint limits, shape (3,)."""
+        return np.array([self.theta1_range[1], self.theta2_range[1], self.d3_range[1]])
+
+    def replace(self, **changes: Any) -> "ScaraParams":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_payload(self, mass: float, inertia: float = 0.0) -> "ScaraParams":
+        """A copy carrying a payload of ``mass`` kg at the tool point."""
+        return dataclasses.replace(self, payload_mass=mass, payload_inertia=inertia)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "parameters") -> "ScaraParams":
+        """Build from a mapping. Key ``preset`` (optional) names the base preset; other
+        keys override its fields. An unknown key is an error that names it."""
+        data = dict(data)
+        base_name = data.pop("preset", None)
+        base = preset(base_name) if base_name is not None else cls()
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(
+                f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                f"allowed: preset, {', '.join(sorted(known))}")
+        return dataclasses.replace(base, **data)
+
+
+def paper() -> ScaraParams:
+    """Table 3 of the paper, read as DESIGN.md section 1 reads it.
+
+    k3 = 0.15 enters as a *spring* on d3 (eq. 23), not as friction (erratum 5);
+    Lc = 0.5 is the COM fraction (erratum 6); I = (1/3) m L^2 about the COM (erratum 7).
+    The paper gives no stroke, base height or actuator limits: 0.25 m stroke (the quill
+    length), tool at 0.30 m above the table, limits 5 N m, 3 N m, 30 N are this project's.
+    """
+    return ScaraParams(name="paper")
+
+
+def thin_rod() -> ScaraParams:
+    """As ``paper()`` but with thin-rod link inertias (1/12) m L^2 about the COM."""
+    return ScaraParams(link1_inertia=0.25 * 0.15**2 / 12.0, link2_inertia=0.25 * 0.15**2 / 12.0,
+                       name="thin_rod")
+
+
+def realistic() -> ScaraParams:
+    """The paper's arm with viscous damping on every joint instead of the k3 spring."""
+    return ScaraParams(stiffness=(0.0, 0.0, 0.0), damping=(0.02, 0.02, 0.5), name="realistic")
+
+
+def industrial() -> ScaraParams:
+    """A table-top industrial SCARA of the Epson GX4-251S / G3-251S class.
+
+    Datasheet figures (Epson manipulator manuals, public): arm #1 120 mm, arm #2 130 mm,
+    joint #1 motion +-140 deg, joint #2 +-141 deg, joint #3 stroke 150 mm, payload 1 kg
+    rated (3 kg max, G3 series). Masses, COM fractions and inertias are ESTIMATES of this
+    project (the manuals give only the total arm weight), as are the actuator limits and
+    the damping.
+    """
+    m1, m2, m3 = 2.0, 1.5, 0.5          # estimate: aluminium castings with J2/J3/J4 motors
+    L1, L2 = 0.120, 0.130
+    return ScaraParams(
+        link1_length=L1, link2_length=L2, quill_length=0.25,
+        link1_mass=m1, link2_mass=m2, quill_mass=m3,
+        link1_com=0.5, link2_com=0.4,    # estimate: J3/J4 drive sits near joint 2
+        link1_inertia=m1 * (L1**2 + 0.08**2) / 12.0,  # estimate: 80 mm wide box
+        link2_inertia=m2 * (L2**2 + 0.07**2) / 12.0,
+        quill_inertia=0.5 * m3 * 0.008**2,            # 16 mm ball-screw spline shaft
+        base_height=0.20,
+        stiffness=(0.0, 0.0, 0.0), damping=(0.5, 0.2, 5.0),   # estimate
+        theta1_range=(-math.radians(140.0), math.radians(140.0)),
+        theta2_range=(-math.radians(141.0), math.radians(141.0)),
+        d3_range=(0.0, 0.150),
+        force_limits=(40.0, 15.0, 150.0),                       # estimate
+        name="industrial",
+    )
+
+
+PRESETS = {"paper": paper, "thin_rod": thin_rod, "realistic": realistic, "industrial": industrial}
+
+
+def preset(name: str) -> ScaraParams:
+    """A preset by name: one of ``PRESETS``."""
+    try:
+        return PRESETS[name]()
+    except (KeyError, TypeError):
+        raise ValueError(f"preset = {name!r}: unknown; choose one of {', '.join(PRESETS)}") from None
+
+
+def load_params(path: str | Path) -> ScaraParams:
+    """Load parameters from a TOML file (flat keys; optional ``preset = "..."`` base)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"parameter file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{path}: not valid TOML: {e}") from None
+    return ScaraParams.from_dict(data, source=str(path))
+
+
+def random_params(rng: np.random.Generator, *, random_gravity: bool = True) -> ScaraParams:
+    """A random valid parameter set, for cross-validation (wide but physical ranges)."""
+    L1, L2 = rng.uniform(0.05, 0.6, 2)
+    L3 = rng.uniform(0.1, 0.5)
+    m = rng.uniform(0.05, 5.0, 3)
+    g = rng.normal(size=3) if random_gravity else np.array([0.0, 0.0, -1.0])
+    g = 9.81 * g / np.linalg.norm(g)
+    payload = float(rng.choice([0.0, rng.uniform(0.01, 3.0)]))
+    return ScaraParams(
+        link1_length=L1, link2_length=L2, quill_length=L3,
+        link1_mass=m[0], link2_mass=m[1], quill_mass=m[2],
+        link1_com=rng.uniform(0, 1), link2_com=rng.uniform(0, 1),
+        link1_inertia=m[0] * L1**2 * rng.uniform(0.01, 0.4),
+        link2_inertia=m[1] * L2**2 * rng.uniform(0.01, 0.4),
+        quill_inertia=m[2] * rng.uniform(1e-5, 1e-3),
+        base_height=rng.uniform(0.1, 1.0),
+        stiffness=tuple(rng.uniform(0, 5.0, 3)), spring_ref=tuple(rng.uniform(-0.5, 0.5, 2)) + (rng.uniform(0, 0.1),),
+        damping=tuple(rng.uniform(0, 2.0, 3)),
+        d3_range=(0.0, 0.9 * L3),
+        gravity=tuple(g),
+        payload_mass=payload, payload_inertia=payload * rng.uniform(0, 1e-3),
+        name="random",
+    )
