@@ -82,7 +82,78 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-_EXTRA_COMMANDS: list = []
+def cmd_simulate(args) -> int:
+    from .runs import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL, check_out_dir, format_metrics, run_scenario
+    from .scenario import load_scenario
+    from .sim import SimulationError
+
+    sc = load_scenario(args.scenario)
+    if args.controller:
+        sc = sc.with_controller(args.controller)
+        sc.make_controller()
+    sc.build() if sc.trajectory["type"] != "pick_and_place" else None
+    out = check_out_dir(args.out)
+    print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {out}")
+    try:
+        log, m = run_scenario(sc, out, plant=args.plant, progress=not args.no_progress)
+    except SimulationError as e:
+        print(f"scara-mj simulate: run stopped: {e}; partial log written to {out}", file=sys.stderr)
+        return 1
+    print(format_metrics(m))
+    if sc.trajectory["type"] == "hold":
+        ok = max(m["final_error"]) <= PAPER_FIXED_POINT_TOL and m["saturated_fraction"] == 0.0
+        print(f"fixed point: final error {max(m['final_error']):.3e} (<= {PAPER_FIXED_POINT_TOL:g}: "
+              f"{'yes' if max(m['final_error']) <= PAPER_FIXED_POINT_TOL else 'no'}), "
+              f"torque limit hit: {'no' if m['saturated_fraction'] == 0 else 'yes'} -> {'PASS' if ok else 'FAIL'}")
+    elif sc.trajectory["type"] == "quintic":
+        mx = max(m["max_error"][:2])
+        print(f"path: max hinge tracking error {mx:.3e} rad (< {PAPER_PATH_TOL:g}: {'PASS' if mx < PAPER_PATH_TOL else 'FAIL'})")
+    print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .runs import check_out_dir, compare_controllers, format_comparison, to_json
+    from .scenario import load_scenario
+    from .sim import atomic_write_bytes
+
+    files = args.scenario or [str(_SCENARIO_DIR / "paper_fixed_point.toml"), str(_SCENARIO_DIR / "paper_path.toml")]
+    scs = [load_scenario(f) for f in files]
+    ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    for sc in scs:
+        for c in ctrls:
+            sc.with_controller(c).make_controller()
+    if args.json:
+        check_out_dir(Path(args.json).parent)
+    rows = compare_controllers(scs, ctrls, progress=not args.no_progress)
+    print(format_comparison(rows))
+    if args.json:
+        atomic_write_bytes(args.json, to_json(rows).encode())
+    return 0
+
+
+_SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+
+
+def _add_sim_commands(sub):
+    sp = sub.add_parser("simulate", help="run a scenario TOML and write log and metrics")
+    sp.add_argument("scenario", metavar="SCENARIO.toml")
+    sp.add_argument("--out", required=True, metavar="DIR")
+    sp.add_argument("--controller", help="override the scenario's controller (defaults for its settings)")
+    sp.add_argument("--plant", choices=["mujoco", "analytic"], help="override the plant")
+    sp.add_argument("--no-progress", action="store_true")
+    sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("compare", help="the paper's experiments under several controllers, one table")
+    sp.add_argument("--scenario", action="append", metavar="FILE.toml",
+                    help="scenario(s) to run (default: the paper's fixed point and pi/6 path)")
+    sp.add_argument("--controllers", default="sdre,lqr,computed_torque,pd")
+    sp.add_argument("--json", metavar="PATH", help="also write the rows as JSON")
+    sp.add_argument("--no-progress", action="store_true")
+    sp.set_defaults(func=cmd_compare)
+
+
+_EXTRA_COMMANDS: list = [_add_sim_commands]
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,36 @@
+"""Computed torque (inverse dynamics) control:
+
+    tau = M(q) (qdd_ref + Kd (qd_ref - qd) + Kp (q_ref - q) + Ki z) + C(q, qd) qd + G(q) - passive(q, qd)
+
+with Kp = wn^2, Kd = 2 zeta wn per joint (the error obeys e'' + Kd e' + Kp e = 0 on an
+exact model)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Controller, as_vector, register
+
+__all__ = ["ComputedTorqueController"]
+
+
+@register("computed_torque")
+class ComputedTorqueController(Controller):
+    def __init__(self, natural_frequency=(10.0, 10.0, 20.0), damping_ratio=(1.0, 1.0, 1.0),
+                 integral_gain=(0.0, 0.0, 0.0)):
+        wn = as_vector("natural_frequency", natural_frequency, 3, positive=True)
+        zeta = as_vector("damping_ratio", damping_ratio, 3, positive=True)
+        self.Kp, self.Kd = wn**2, 2 * zeta * wn
+        self.Ki = as_vector("integral_gain", integral_gain, 3, nonneg=True)
+
+    def reset(self, model, dt):
+        super().reset(model, dt)
+        self.z = np.zeros(3)
+
+    def __call__(self, t, q, qd, ref):
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        e, ed = ref.q - q, ref.qd - qd
+        self.z += e * self.dt
+        v = ref.qdd + self.Kd * ed + self.Kp * e + self.Ki * self.z
+        m = self.model
+        return m.M(q) @ v + m.C(q, qd) @ qd + m.G(q) - m.passive(q, qd)

@@ -1,0 +1,59 @@
+"""LQR: one fixed gain from the linearisation at the goal (the SDC pair at x_goal with zero
+velocity, which is the Jacobian linearisation of the error dynamics there), with the same
+feedforward as SDRE. The gain is recomputed when the payload (the model) changes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..riccati import lqr_gain
+from .base import Controller, as_vector, register
+from .sdc import sdc_coupled
+from .sdre import feedforward_torque
+
+__all__ = ["LQRController"]
+
+
+@register("lqr")
+class LQRController(Controller):
+    """Parameters as :class:`~scara_mj.controllers.sdre.SDREController` (weights, feedforward);
+    ``goal``: linearisation point q (default: the trajectory's final point via ``set_goal``,
+    else the first reference)."""
+
+    def __init__(self, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
+                 r_weights=(1.0, 1.0, 1.0), feedforward: bool = True, goal=None):
+        self.Q = np.diag(np.concatenate([as_vector("q_weights", q_weights, 3, nonneg=True),
+                                         as_vector("v_weights", v_weights, 3, nonneg=True)]))
+        self.R = np.diag(as_vector("r_weights", r_weights, 3, positive=True))
+        self.feedforward = bool(feedforward)
+        self.goal = None if goal is None else as_vector("goal", goal, 3)
+
+    def reset(self, model, dt):
+        super().reset(model, dt)
+        self.K = None
+        if self.goal is not None:
+            self._compute(self.goal)
+
+    def set_goal(self, q_goal):
+        super().set_goal(q_goal)
+        if self.goal is None:
+            self._compute(np.asarray(q_goal, float))
+
+    def _compute(self, q_goal):
+        self.q_lin = np.asarray(q_goal, float)
+        A, B = sdc_coupled(self.model, self.q_lin, np.zeros(3))
+        self.K, _ = lqr_gain(A, B, self.Q, self.R)
+
+    def update_model(self, model):
+        super().update_model(model)
+        if self.K is not None:
+            self._compute(self.q_lin)
+
+    def __call__(self, t, q, qd, ref):
+        if self.K is None:
+            self._compute(ref.q)
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        u = -self.K @ np.concatenate([q - ref.q, qd - ref.qd])
+        if self.feedforward:
+            u = u + feedforward_torque(self.model, q, qd, ref)
+        return u

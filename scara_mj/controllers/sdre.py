@@ -1,0 +1,149 @@
+"""SDRE tracking controller (paper section 5, corrected; DESIGN.md section 3).
+
+At every control step: build the SDC pair (A(x), B(x)) at the measured state (step 1),
+check controllability (step 2), solve the CARE for P (step 3), and apply
+
+    tau = u_ff - K(x) (x - x_ref),   K = R^-1 B^T P                      (steps 5-6)
+
+If (A, B) is not controllable, the last controllable pair is used (steps 7-8) and the
+event is counted in the diagnostics. ``structure="coupled"`` (default) is one 6-state loop
+on the full model; ``"paper"`` is the paper's two loops (links 1-2, link 3).
+``feedforward=False`` gives the paper's law without u_ff (gravity then sags the quill).
+``integral=True`` adds the integral of the error to the state (no steady-state error from
+an unmodelled payload).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..riccati import CareStats, is_controllable, solve_care
+from .base import Controller, as_vector, register
+from .sdc import sdc_coupled, sdc_paper, with_integral
+
+__all__ = ["SDREController", "feedforward_torque"]
+
+
+def feedforward_torque(model, q, qd, ref) -> np.ndarray:
+    """u_ff = M(q) qdd_ref + C(q, qd) qd_ref + G(q) - passive(q_ref, qd_ref), shape (3,)."""
+    return model.M(q) @ ref.qdd + model.C(q, qd) @ ref.qd + model.G(q) - model.passive(ref.q, ref.qd)
+
+
+@register("sdre")
+class SDREController(Controller):
+    """SDRE with feedforward.
+
+    Parameters
+    ----------
+    q_weights : (3,) float
+        Q entries on the position errors (1/rad^2, 1/rad^2, 1/m^2).
+    v_weights : (3,) float
+        Q entries on the velocity errors.
+    r_weights : (3,) float
+        R entries on the joint forces.
+    i_weights : (3,) float
+        Q entries on the integral states (with ``integral=True``).
+    structure : {"coupled", "paper"}
+    feedforward, integral : bool
+    solver : {"scipy", "newton"}
+        CARE method (see :mod:`scara_mj.riccati`); "newton" warm-starts from the last P.
+    ctrb_tol : float
+        Relative singular-value threshold of the controllability test.
+    integral_limit : (3,) float
+        Clamp of the integral state (anti-windup), rad s, rad s, m s.
+    sdc : callable, optional
+        ``sdc(model, q, qd) -> (A, B)`` replacing the coupled SDC (for studies and tests).
+    """
+
+    def __init__(self, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
+                 r_weights=(1.0, 1.0, 1.0), i_weights=(2000.0, 2000.0, 2.0e5),
+                 structure: str = "coupled", feedforward: bool = True, integral: bool = False,
+                 solver: str = "newton", ctrb_tol: float = 1e-9, integral_limit=(0.5, 0.5, 0.05),
+                 sdc=None):
+        self.qw = as_vector("q_weights", q_weights, 3, nonneg=True)
+        self.vw = as_vector("v_weights", v_weights, 3, nonneg=True)
+        self.rw = as_vector("r_weights", r_weights, 3, positive=True)
+        self.iw = as_vector("i_weights", i_weights, 3, nonneg=True)
+        self.ilim = as_vector("integral_limit", integral_limit, 3, positive=True)
+        if structure not in ("coupled", "paper"):
+            raise ValueError(f"structure = {structure!r}: choose 'coupled' or 'paper'")
+        if solver not in ("scipy", "newton"):
+            raise ValueError(f"solver = {solver!r}: choose 'scipy' or 'newton'")
+        if structure == "paper" and sdc is not None:
+            raise ValueError("sdc: a custom SDC works with structure='coupled' only")
+        if not (0 < ctrb_tol < 1):
+            raise ValueError(f"ctrb_tol = {ctrb_tol!r}: must lie in (0, 1)")
+        self.structure, self.feedforward, self.integral = structure, bool(feedforward), bool(integral)
+        self.solver, self.ctrb_tol, self.sdc = solver, float(ctrb_tol), sdc
+
+    # -- set-up ------------------------------------------------------------------------
+    def reset(self, model, dt):
+        super().reset(model, dt)
+        self.z = np.zeros(3)
+        self.stats = CareStats()
+        self.fallbacks = 0
+        self.uncontrollable_steps = 0
+        self._last = {}        # loop -> last controllable (A, B)
+        self._P = {}           # loop -> last P (warm start)
+        self.last_K = None
+
+    def _weights(self, idx):
+        q, v = self.qw[idx], self.vw[idx]
+        Q = np.diag(np.concatenate([self.iw[idx], q, v]) if self.integral else np.concatenate([q, v]))
+        return Q, np.diag(self.rw[idx])
+
+    def _gain(self, loop, A, B, idx):
+        if self.integral:
+            A, B = with_integral(A, B)
+        if is_controllable(A, B, self.ctrb_tol):
+            self._last[loop] = (A, B)
+        else:
+            self.uncontrollable_steps += 1
+            if loop not in self._last:
+                raise ValueError(f"SDRE: the SDC pair is not controllable at the first step "
+                                 f"(loop {loop}) and no earlier controllable pair exists")
+            self.fallbacks += 1
+            A, B = self._last[loop]
+        Q, R = self._weights(idx)
+        P = solve_care(A, B, Q, R, method=self.solver, P0=self._P.get(loop), stats=self.stats)
+        self._P[loop] = P
+        return np.linalg.solve(R, B.T @ P)
+
+    def gain(self, q, qd) -> np.ndarray:
+        """The SDRE gain K(x) at the measured state, shape (3, 6) (or (3, 9) with the
+        integral, columns ordered (z, e, e')); for ``structure="paper"`` block-diagonal."""
+        if self.structure == "coupled":
+            A, B = (self.sdc or sdc_coupled)(self.model, q, qd)
+            return self._gain("coupled", A, B, np.arange(3))
+        (A12, B12), (A3, B3) = sdc_paper(self.model, q, qd)
+        K12 = self._gain("links12", A12, B12, np.array([0, 1]))
+        K3 = self._gain("link3", A3, B3, np.array([2]))
+        k = 3 if self.integral else 2
+        K = np.zeros((3, 3 * k))
+        # Scatter the per-loop gains (columns: [z], e, e' per joint block) into the 3-joint layout.
+        for rows, Kl, joints in ((slice(0, 2), K12, [0, 1]), (slice(2, 3), K3, [2])):
+            nj = len(joints)
+            for b in range(k):
+                for jj, j in enumerate(joints):
+                    K[rows, b * 3 + j] = Kl[:, b * nj + jj]
+        return K
+
+    def __call__(self, t, q, qd, ref):
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        e, ed = q - ref.q, qd - ref.qd
+        K = self.gain(q, qd)
+        self.last_K = K
+        if self.integral:
+            x = np.concatenate([self.z, e, ed])
+            self.z = np.clip(self.z + e * self.dt, -self.ilim, self.ilim)
+        else:
+            x = np.concatenate([e, ed])
+        u = -K @ x
+        if self.feedforward:
+            u = u + feedforward_torque(self.model, q, qd, ref)
+        return u
+
+    def diagnostics(self):
+        return {"sdre_fallbacks": float(self.fallbacks),
+                "sdre_uncontrollable": float(self.uncontrollable_steps),
+                "care_fallbacks": float(self.stats.fallbacks)}

@@ -1,0 +1,442 @@
+"""Closed-loop simulation: a controller at its own rate on a plant (MuJoCo or the analytic
+model), with torque saturation, optional sensor noise and control delay, and a log.
+
+Timing: the controller runs every ``1/control_rate`` s with a zero-order hold; the MuJoCo
+plant takes ``physics_rate/control_rate`` substeps of its integrator (RK4 by default) in
+between; the analytic plant integrates the same interval with ``solve_ivp`` (DOP853,
+rtol 1e-11, atol 1e-12). Joint limits act only in the MuJoCo plant (as constraints).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .controllers.base import Reference, make_controller
+from .dynamics import AnalyticModel, forward_dynamics
+from .kinematics import tool_position
+from .params import ScaraParams
+
+__all__ = ["MujocoPlant", "AnalyticPlant", "SimLog", "SimulationError", "ControllerError",
+           "simulate", "compute_metrics", "atomic_write_bytes"]
+
+
+class SimulationError(RuntimeError):
+    """A run that stopped early; ``.log`` holds everything up to the failure."""
+
+    def __init__(self, msg: str, log: "SimLog | None" = None):
+        super().__init__(msg)
+        self.log = log
+
+
+class ControllerError(SimulationError):
+    """The controller returned a wrong shape, NaN or inf."""
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and a rename (never half written)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+# --------------------------------------------------------------------------------------
+# Plants
+# --------------------------------------------------------------------------------------
+class MujocoPlant:
+    """The arm in MuJoCo. ``q = qpos[:3]`` (the arm joints come first in the MJCF).
+
+    Parameters
+    ----------
+    params : ScaraParams
+    physics_rate : float
+        Physics steps per second (timestep = 1 / physics_rate).
+    integrator : str
+        MuJoCo integrator ("RK4", "implicitfast", "implicit", "Euler").
+    model : mujoco.MjModel, optional
+        A prebuilt model (e.g. a pick-and-place scene); otherwise built from ``params``.
+    """
+
+    kind = "mujoco"
+
+    def __init__(self, params: ScaraParams, physics_rate: float = 2000.0, integrator: str = "RK4",
+                 model=None):
+        import mujoco
+
+        from .mjcf import build_model
+
+        self._mj = mujoco
+        self.params = params
+        self.m = model if model is not None else build_model(params, timestep=1.0 / physics_rate,
+                                                            integrator=integrator)
+        if model is not None:
+            self.m.opt.timestep = 1.0 / physics_rate
+        self.d = mujoco.MjData(self.m)
+        self.integrator = integrator
+        self.physics_rate = physics_rate
+        self.site = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+
+    def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
+        self._mj.mj_resetData(self.m, self.d)
+        self.d.qpos[:3] = q0
+        self.d.qvel[:3] = qd0
+        self._mj.mj_forward(self.m, self.d)
+
+    def step(self, tau, dt: float) -> None:
+        n = int(round(dt * self.physics_rate))
+        self.d.ctrl[:3] = tau
+        for _ in range(n):
+            self._mj.mj_step(self.m, self.d)
+
+    @property
+    def time(self) -> float:
+        return float(self.d.time)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.d.qpos[:3].copy(), self.d.qvel[:3].copy()
+
+    def tool(self) -> np.ndarray:
+        return self.d.site_xpos[self.site].copy()
+
+    def full_qpos(self) -> np.ndarray:
+        return self.d.qpos.copy()
+
+
+class AnalyticPlant:
+    """The closed-form model as the plant, integrated with ``scipy.integrate.solve_ivp``."""
+
+    kind = "analytic"
+
+    def __init__(self, params: ScaraParams, rtol: float = 1e-11, atol: float = 1e-12):
+        self.params = params
+        self.rtol, self.atol = rtol, atol
+        self.t = 0.0
+
+    def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
+        self.y = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
+        self.t = 0.0
+
+    def step(self, tau, dt: float) -> None:
+        from scipy.integrate import solve_ivp
+
+        tau = np.asarray(tau, float)
+        p = self.params
+        f = lambda _t, y: np.concatenate([y[3:], forward_dynamics(p, y[:3], y[3:], tau)])
+        sol = solve_ivp(f, (0.0, dt), self.y, method="DOP853", rtol=self.rtol, atol=self.atol)
+        if not sol.success:
+            raise SimulationError(f"analytic plant: integration failed at t = {self.t:.4f} s: {sol.message}")
+        self.y = sol.y[:, -1]
+        self.t += dt
+
+    @property
+    def time(self) -> float:
+        return self.t
+
+    def state(self):
+        return self.y[:3].copy(), self.y[3:].copy()
+
+    def tool(self):
+        return tool_position(self.params, self.y[:3])
+
+    def full_qpos(self):
+        return self.y[:3].copy()
+
+
+# --------------------------------------------------------------------------------------
+# Log
+# --------------------------------------------------------------------------------------
+LOG_ARRAYS = ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool", "saturated")
+
+
+@dataclass
+class SimLog:
+    """Everything a run produced, one row per control step."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    tool: np.ndarray
+    saturated: np.ndarray
+    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+    qpos_full: np.ndarray | None = None
+    events: list[dict] = field(default_factory=list)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def save_npz(self, path) -> Path:
+        arrays = {k: getattr(self, k) for k in LOG_ARRAYS}
+        for k, v in self.diagnostics.items():
+            arrays[f"diag_{k}"] = v
+        if self.qpos_full is not None:
+            arrays["qpos_full"] = self.qpos_full
+        arrays["meta_json"] = np.array(json.dumps({"meta": self.meta, "events": self.events}, default=float))
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        return atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load_npz(cls, path) -> "SimLog":
+        path = Path(path)
+        if not path.exists():
+            raise ValueError(f"log {str(path)!r} does not exist")
+        with np.load(path, allow_pickle=False) as z:
+            extra = json.loads(str(z["meta_json"]))
+            return cls(**{k: z[k] for k in LOG_ARRAYS},
+                       diagnostics={k[5:]: z[k] for k in z.files if k.startswith("diag_")},
+                       qpos_full=z["qpos_full"] if "qpos_full" in z.files else None,
+                       events=extra["events"], meta=extra["meta"])
+
+    def save_csv(self, path) -> Path:
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        cols = ["t"]
+        for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau"):
+            cols += [f"{name}{i + 1}" for i in range(3)]
+        cols += ["tool_x", "tool_y", "tool_z", "saturated"] + list(self.diagnostics)
+        w.writerow(cols)
+        for k in range(len(self.t)):
+            row = [self.t[k]]
+            for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau"):
+                row += list(getattr(self, name)[k])
+            row += list(self.tool[k]) + [int(self.saturated[k])] + [v[k] for v in self.diagnostics.values()]
+            w.writerow([f"{x:.12g}" if isinstance(x, float) else x for x in row])
+        return atomic_write_bytes(path, buf.getvalue().encode())
+
+
+class _Recorder:
+    def __init__(self, keep_qpos: bool):
+        self.rows: dict[str, list] = {k: [] for k in LOG_ARRAYS}
+        self.diag: dict[str, list] = {}
+        self.qpos: list | None = [] if keep_qpos else None
+
+    def add(self, **kw):
+        for k in LOG_ARRAYS:
+            self.rows[k].append(kw[k])
+
+    def finish(self, meta, events) -> SimLog:
+        arr = {k: np.array(v, dtype=float) if k != "saturated" else np.array(v, dtype=bool)
+               for k, v in self.rows.items()}
+        for k in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool"):
+            arr[k] = arr[k].reshape(-1, 3)
+        n = len(arr["t"])
+        diag = {k: np.array(v[:n], float) for k, v in self.diag.items()}
+        qpos = np.array(self.qpos[:n]) if self.qpos is not None and n else None
+        return SimLog(**arr, diagnostics=diag, qpos_full=qpos, events=list(events), meta=dict(meta))
+
+
+# --------------------------------------------------------------------------------------
+# The loop
+# --------------------------------------------------------------------------------------
+def _controller_label(c) -> str:
+    return getattr(c, "name", None) or type(c).__name__
+
+
+def simulate(params: ScaraParams, controller, trajectory, *, duration: float | None = None,
+             plant=None, control_rate: float = 1000.0, physics_rate: float = 2000.0,
+             integrator: str = "RK4", q0=None, qd0=(0.0, 0.0, 0.0), noise_std=(0.0, 0.0, 0.0),
+             velocity_noise_std=(0.0, 0.0, 0.0), delay_steps: int = 0, seed: int = 0,
+             controller_model: AnalyticModel | None = None,
+             hooks: Sequence[Callable] = (), progress: bool = False, keep_qpos: bool = False,
+             meta: dict | None = None) -> SimLog:
+    """Run ``controller`` on ``plant`` along ``trajectory``.
+
+    Parameters
+    ----------
+    params : ScaraParams
+        The plant's parameters (and the controller's model unless ``controller_model``).
+    controller : str or controller object (see :func:`scara_mj.controllers.make_controller`)
+    trajectory : object with ``sample(t) -> (q, qd, qdd)`` and ``duration``
+    duration : float, optional
+        Simulated time, s (default: the trajectory's end + 0.5 s).
+    plant : MujocoPlant or AnalyticPlant, optional (default: MuJoCo at ``physics_rate``)
+    control_rate, physics_rate : float
+        Hz. ``physics_rate`` must be an integer multiple of ``control_rate``.
+    q0 : (3,), optional
+        Initial joint position (default: the trajectory at t = 0).
+    noise_std, velocity_noise_std : (3,)
+        Standard deviation of Gaussian noise on the measured q and qd.
+    delay_steps : int
+        Control delay: the force computed at step k is applied at step k + delay_steps.
+    seed : int
+        Seed of the noise generator (the run is deterministic for a given seed).
+    hooks : callables ``hook(t, plant, controller)`` run before each control step (e.g.
+        grasp / release in pick-and-place).
+
+    Raises
+    ------
+    ControllerError / SimulationError
+        With ``.log`` holding the run up to the failure.
+    """
+    if isinstance(controller, str):
+        controller = make_controller(controller)
+    if not (control_rate > 0 and math.isfinite(control_rate)):
+        raise ValueError(f"control_rate = {control_rate!r}: must be > 0 Hz")
+    ratio = physics_rate / control_rate
+    if plant is None:
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(f"physics_rate = {physics_rate} Hz must be an integer multiple of "
+                             f"control_rate = {control_rate} Hz")
+        plant = MujocoPlant(params, physics_rate=physics_rate, integrator=integrator)
+    if delay_steps < 0 or int(delay_steps) != delay_steps:
+        raise ValueError(f"delay_steps = {delay_steps!r}: must be an integer >= 0")
+    noise_std = np.asarray(noise_std, float)
+    velocity_noise_std = np.asarray(velocity_noise_std, float)
+    if np.any(noise_std < 0) or np.any(velocity_noise_std < 0):
+        raise ValueError("noise_std / velocity_noise_std: must be >= 0")
+    dt = 1.0 / control_rate
+    if duration is None:
+        duration = float(trajectory.duration) + 0.5
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration = {duration!r}: must be > 0 s")
+    n_steps = int(round(duration * control_rate))
+    rng = np.random.default_rng(seed)
+    lim = np.asarray(params.force_limits)
+
+    q_init = np.asarray(trajectory.sample(0.0)[0] if q0 is None else q0, float)
+    plant.reset(q_init, qd0)
+    model = controller_model or AnalyticModel(params)
+    controller.reset(model, dt)
+    if hasattr(controller, "set_goal"):
+        controller.set_goal(trajectory.sample(float(trajectory.duration) + 1e9)[0])
+    queue = deque([np.zeros(3)] * delay_steps)
+    rec = _Recorder(keep_qpos)
+    events: list[dict] = []
+    label = _controller_label(controller)
+    info = dict(meta or {})
+    info.update(controller=label, plant=getattr(plant, "kind", type(plant).__name__),
+                control_rate=control_rate, physics_rate=physics_rate,
+                integrator=integrator if getattr(plant, "kind", "") == "mujoco" else "DOP853",
+                delay_steps=delay_steps, seed=seed, params=params.name, duration=duration)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_steps, unit="step", desc=f"simulate ({label})", leave=False)
+    wall0 = time.perf_counter()
+    k = 0
+    try:
+        for k in range(n_steps):
+            t = k * dt
+            for hook in hooks:
+                ev = hook(t, plant, controller)
+                if ev:
+                    events.extend(ev if isinstance(ev, list) else [ev])
+            q, qd = plant.state()
+            qm = q + (rng.normal(0.0, noise_std) if np.any(noise_std) else 0.0)
+            qdm = qd + (rng.normal(0.0, velocity_noise_std) if np.any(velocity_noise_std) else 0.0)
+            rq, rqd, rqdd = trajectory.sample(t)
+            ref = Reference(np.asarray(rq, float), np.asarray(rqd, float), np.asarray(rqdd, float))
+            try:
+                out = controller(t, qm, qdm, ref)
+            except (ValueError, np.linalg.LinAlgError, ArithmeticError) as e:
+                raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {e}") from e
+            tau_cmd = np.asarray(out, dtype=float) if out is not None else np.array([np.nan])
+            if tau_cmd.shape != (3,):
+                raise ControllerError(f"controller {label!r} returned shape {tau_cmd.shape} at "
+                                      f"t = {t:.4f} s; expected (3,)")
+            if not np.all(np.isfinite(tau_cmd)):
+                raise ControllerError(f"controller {label!r} returned a non-finite force "
+                                      f"{tau_cmd.tolist()} at t = {t:.4f} s")
+            queue.append(tau_cmd)
+            tau_applied = np.clip(queue.popleft(), -lim, lim)
+            rec.add(t=t, q=q, qd=qd, q_ref=ref.q, qd_ref=ref.qd, qdd_ref=ref.qdd, tau_cmd=tau_cmd,
+                    tau=tau_applied, tool=plant.tool(), saturated=bool(np.any(np.abs(tau_cmd) > lim)))
+            if rec.qpos is not None:
+                rec.qpos.append(plant.full_qpos())
+            diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
+            for name, v in (diag or {}).items():
+                rec.diag.setdefault(name, [math.nan] * k).append(float(v))
+            plant.step(tau_applied, dt)
+            if not np.all(np.isfinite(plant.state()[0])):
+                raise SimulationError(f"plant state became non-finite at t = {t + dt:.4f} s")
+            if bar is not None:
+                bar.update(1)
+    except SimulationError as e:
+        info["wall_time"] = time.perf_counter() - wall0
+        info["failed"] = str(e)
+        e.log = rec.finish(info, events)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    info["wall_time"] = time.perf_counter() - wall0
+    info["real_time_factor"] = duration / info["wall_time"] if info["wall_time"] > 0 else math.inf
+    return rec.finish(info, events)
+
+
+# --------------------------------------------------------------------------------------
+# Metrics
+# --------------------------------------------------------------------------------------
+def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -> dict[str, Any]:
+    """Tracking and effort metrics of a run.
+
+    Per joint: RMS and max |q - q_ref|, final error, settling time (first time after which
+    |q - q_ref| stays within ``band``), overshoot (% of the step beyond the final
+    reference, for a net move), peak and RMS force; and in all: energy used (integral of
+    sum |tau_i qd_i| dt, J), the fraction of steps with a saturated command.
+    """
+    band = np.asarray(band, float)
+    e = log.q - log.q_ref
+    dt = float(log.t[1] - log.t[0]) if len(log.t) > 1 else 0.0
+    out: dict[str, Any] = {"joints": ["theta1", "theta2", "d3"], "units": ["rad", "rad", "m"]}
+    out["rms_error"] = np.sqrt(np.mean(e**2, axis=0)).tolist()
+    out["max_error"] = np.max(np.abs(e), axis=0).tolist()
+    out["final_error"] = np.abs(e[-1]).tolist()
+    settle = []
+    for j in range(3):
+        outside = np.nonzero(np.abs(e[:, j]) > band[j])[0]
+        if outside.size == 0:
+            settle.append(0.0)
+        elif outside[-1] == len(e) - 1:
+            settle.append(math.inf)
+        else:
+            settle.append(float(log.t[outside[-1] + 1]))
+    out["settling_time"] = settle
+    out["settling_band"] = band.tolist()
+    step = log.q_ref[-1] - log.q[0]
+    over = []
+    for j in range(3):
+        if abs(step[j]) < 1e-9:
+            over.append(0.0)
+        else:
+            beyond = (log.q[:, j] - log.q_ref[-1, j]) * np.sign(step[j])
+            over.append(float(max(0.0, beyond.max()) / abs(step[j]) * 100.0))
+    out["overshoot_percent"] = over
+    out["peak_force"] = np.max(np.abs(log.tau), axis=0).tolist()
+    out["rms_force"] = np.sqrt(np.mean(log.tau**2, axis=0)).tolist()
+    out["force_limits"] = list(params.force_limits)
+    out["energy_used_J"] = float(np.sum(np.abs(log.tau * log.qd)) * dt)
+    out["saturated_fraction"] = float(np.mean(log.saturated)) if len(log.saturated) else 0.0
+    out["duration_s"] = float(log.t[-1] + dt) if len(log.t) else 0.0
+    for key in ("wall_time", "real_time_factor", "controller", "plant"):
+        if key in log.meta:
+            out[key] = log.meta[key]
+    for k, v in log.diagnostics.items():
+        if len(v):
+            out[f"diag_{k}_final"] = float(v[-1])
+    return out
