@@ -18,12 +18,12 @@
   <worldbody>
     <light name="key" pos="0.15 -0.3 2.0" dir="-0.2 0.4 -1" diffuse="0.8 0.8 0.8" castshadow="true"/>
     <light name="fill" pos="-0.3 0.3 1.5" dir="0.3 -0.3 -1" diffuse="0.35 0.35 0.35" castshadow="false"/>
-    <camera name="overview" pos="0.6799999999999999 -1.06 1.1700000000000002" xyaxes="0.879002 0.476817 -0.0 -0.28417 0.523861 0.803005" fovy="45"/>
-    <camera name="top" pos="0.0 0.0 1.78" xyaxes="1 0 0 0 1 0" fovy="45"/>
+    <camera name="overview" pos="0.6799999999999999 -1.06 1.1300000000000001" xyaxes="0.879002 0.476817 -0.0 -0.280026 0.516222 0.809383" fovy="45"/>
+    <camera name="top" pos="0.0 0.0 1.74" xyaxes="1 0 0 0 1 0" fovy="45"/>
     <geom name="table" type="box" size="0.58 0.58 0.02" pos="0 0 -0.02" material="table" contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
-    <geom name="column" type="cylinder" size="0.035 0.29000000000000004" pos="0 0 0.29000000000000004" material="joint" contype="0" conaffinity="0" mass="0"/>
+    <geom name="column" type="cylinder" size="0.035 0.27" pos="0 0 0.27" material="joint" contype="0" conaffinity="0" mass="0"/>
 
-    <body name="link1" pos="0 0 0.5800000000000001">
+    <body name="link1" pos="0 0 0.54">
       <joint name="theta1" type="hinge" axis="0 0 1" limited="true" range="-2.9670597283903604 2.9670597283903604" stiffness="0.0" springref="0.0" damping="0.0"/>
       <inertial pos="0.075 0 0" mass="0.25" diaginertia="9.375e-05 0.001875 0.001875"/>
       <geom name="link1_geom" type="capsule" fromto="0 0 0 0.15 0 0" size="0.018" material="link" contype="0" conaffinity="0" mass="0"/>
@@ -33,7 +33,7 @@
         <geom name="elbow_geom" type="cylinder" fromto="0 0 -0.012 0 0 0.04200000000000002" size="0.022" material="joint" contype="0" conaffinity="0" mass="0"/>
         <geom name="link2_geom" type="capsule" fromto="0 0 0 0.15 0 0" size="0.016" material="link" contype="0" conaffinity="0" mass="0"/>
         <geom name="wrist_geom" type="cylinder" fromto="0.15 0 -0.02 0.15 0 0.02" size="0.02" material="joint" contype="0" conaffinity="0" mass="0"/>
-        <body name="quill" pos="0.15 0 -0.25000000000000006">
+        <body name="quill" pos="0.15 0 -0.25">
           <joint name="d3" type="slide" axis="0 0 -1" limited="true" range="0.0 0.25" stiffness="0.15" springref="0.0" damping="0.0"/>
           <inertial pos="0 0 0.125" mass="0.15" diaginertia="0.0007849999999999999 0.0007849999999999999 7.5e-06"/>
           <geom name="quill_geom" type="cylinder" fromto="0 0 0.004 0 0 0.25" size="0.008" material="quill" contype="0" conaffinity="0" mass="0"/>

@@ -131,7 +131,7 @@ class ScaraParams:
     link1_inertia: float = (1.0 / 3.0) * 0.25 * 0.15**2
     link2_inertia: float = (1.0 / 3.0) * 0.25 * 0.15**2
     quill_inertia: float = 0.5 * 0.15 * 0.01**2
-    base_height: float = 0.30
+    base_height: float = 0.26
     stiffness: Vec3 = (0.0, 0.0, 0.15)
     spring_ref: Vec3 = (0.0, 0.0, 0.0)
     damping: Vec3 = (0.0, 0.0, 0.0)
@@ -212,7 +212,7 @@ def paper() -> ScaraParams:
     k3 = 0.15 enters as a *spring* on d3 (eq. 23), not as friction (erratum 5);
     Lc = 0.5 is the COM fraction (erratum 6); I = (1/3) m L^2 about the COM (erratum 7).
     The paper gives no stroke, base height or actuator limits: 0.25 m stroke (the quill
-    length), tool at 0.30 m above the table, limits 5 N m, 3 N m, 30 N are this project's.
+    length), tool at 0.26 m above the table (1 cm above it at full stroke), limits 5 N m, 3 N m, 30 N are this project's.
     """
     return ScaraParams(name="paper")
 

@@ -62,7 +62,7 @@ def test_workspace_paper():
     assert WS.r_max == pytest.approx(0.30, rel=1e-15)
     # theta2 limited to +-150 deg: r_min = sqrt(2 L^2 (1 + cos 150deg))
     assert WS.r_min == pytest.approx(math.sqrt(2 * 0.15**2 * (1 + math.cos(math.radians(150)))), rel=1e-14)
-    assert (WS.z_min, WS.z_max) == pytest.approx((0.05, 0.30))
+    assert (WS.z_min, WS.z_max) == pytest.approx((0.01, 0.26))
 
 
 @pytest.mark.parametrize("target,needle", [

@@ -21,7 +21,7 @@ class PDGravityController(Controller):
         self.kd = as_vector("kd", kd, 3, nonneg=True)
         self.ki = as_vector("ki", ki, 3, nonneg=True)
         if integral and not np.any(self.ki > 0):
-            self.ki = np.array([20.0, 10.0, 4000.0])
+            self.ki = np.array([8.0, 8.0, 300.0])
         self.ilim = as_vector("integral_limit", integral_limit, 3, positive=True)
 
     def reset(self, model, dt):
