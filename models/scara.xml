@@ -6,22 +6,23 @@
   </option>
   <visual>
     <global offwidth="1280" offheight="960"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="1024"/>
   </visual>
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.78" rgb2="0.12 0.14 0.18" width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.80" rgb2="0.74 0.74 0.72" width="256" height="256"/>
     <material name="table" texture="grid" texrepeat="8 8" reflectance="0.05"/>
     <material name="link" rgba="0.25 0.45 0.75 1"/>
-    <material name="joint" rgba="0.15 0.15 0.18 1"/>
+    <material name="joint" rgba="0.32 0.33 0.36 1" specular="0.3"/>
     <material name="quill" rgba="0.75 0.75 0.78 1"/>
   </asset>
   <worldbody>
     <light name="key" pos="0.15 -0.3 2.0" dir="-0.2 0.4 -1" diffuse="0.8 0.8 0.8" castshadow="true"/>
     <light name="fill" pos="-0.3 0.3 1.5" dir="0.3 -0.3 -1" diffuse="0.35 0.35 0.35" castshadow="false"/>
-    <camera name="overview" pos="0.6799999999999999 -1.06 1.1300000000000001" xyaxes="0.879002 0.476817 -0.0 -0.280026 0.516222 0.809383" fovy="45"/>
+    <camera name="overview" pos="0.97 -0.39 0.81" xyaxes="0.437774 0.899085 -0.0 -0.445535 0.216936 0.868583" fovy="45"/>
     <camera name="top" pos="0.0 0.0 1.74" xyaxes="1 0 0 0 1 0" fovy="45"/>
     <geom name="table" type="box" size="0.58 0.58 0.02" pos="0 0 -0.02" material="table" contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
-    <geom name="column" type="cylinder" size="0.035 0.27" pos="0 0 0.27" material="joint" contype="0" conaffinity="0" mass="0"/>
+    <geom name="column" type="cylinder" size="0.028 0.27" pos="0 0 0.27" material="joint" contype="0" conaffinity="0" mass="0"/>
 
     <body name="link1" pos="0 0 0.54">
       <joint name="theta1" type="hinge" axis="0 0 1" limited="true" range="-2.9670597283903604 2.9670597283903604" stiffness="0.0" springref="0.0" damping="0.0"/>
@@ -33,6 +34,8 @@
         <geom name="elbow_geom" type="cylinder" fromto="0 0 -0.012 0 0 0.04200000000000002" size="0.022" material="joint" contype="0" conaffinity="0" mass="0"/>
         <geom name="link2_geom" type="capsule" fromto="0 0 0 0.15 0 0" size="0.016" material="link" contype="0" conaffinity="0" mass="0"/>
         <geom name="wrist_geom" type="cylinder" fromto="0.15 0 -0.02 0.15 0 0.02" size="0.02" material="joint" contype="0" conaffinity="0" mass="0"/>
+        <!-- Visual guide sleeve of the quill (massless): the shaft slides out of it. -->
+        <geom name="sleeve_geom" type="cylinder" fromto="0.15 0 -0.245 0.15 0 0" size="0.011" material="joint" contype="0" conaffinity="0" mass="0"/>
         <body name="quill" pos="0.15 0 -0.25">
           <joint name="d3" type="slide" axis="0 0 -1" limited="true" range="0.0 0.25" stiffness="0.15" springref="0.0" damping="0.0"/>
           <inertial pos="0 0 0.125" mass="0.15" diaginertia="0.0007849999999999999 0.0007849999999999999 7.5e-06"/>

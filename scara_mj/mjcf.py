@@ -101,8 +101,9 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
     k, kref, damp, lim = p.stiffness, p.spring_ref, p.damping, p.force_limits
     ranges = (p.theta1_range, p.theta2_range, p.d3_range)
 
-    cam_target = (0.35 * reach, 0.0, 0.5 * lay.link2_z)
-    cam_pos = (1.1 * reach + 0.35, -2.2 * reach - 0.4, lay.link1_z + 1.3 * reach + 0.2)
+    # Looking from +x and above, so the column stands behind the work area, not in front.
+    cam_target = (0.05 * reach, 0.25 * reach, 0.4 * lay.link2_z)
+    cam_pos = (2.9 * reach + 0.1, -1.3 * reach, lay.link1_z + 0.9 * reach)
     top_pos = (0.0, 0.0, lay.link1_z + 3.0 * reach + 0.3)
 
     payload = ""
@@ -152,13 +153,14 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
   </option>
   <visual>
     <global offwidth="1280" offheight="960"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="1024"/>
   </visual>
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.78" rgb2="0.12 0.14 0.18" width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.80" rgb2="0.74 0.74 0.72" width="256" height="256"/>
     <material name="table" texture="grid" texrepeat="8 8" reflectance="0.05"/>
     <material name="link" rgba="0.25 0.45 0.75 1"/>
-    <material name="joint" rgba="0.15 0.15 0.18 1"/>
+    <material name="joint" rgba="0.32 0.33 0.36 1" specular="0.3"/>
     <material name="quill" rgba="0.75 0.75 0.78 1"/>
   </asset>
   <worldbody>
@@ -167,7 +169,7 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
     <camera name="overview" pos="{_v(cam_pos)}" xyaxes="{_v(lookat_xyaxes(cam_pos, cam_target))}" fovy="45"/>
     <camera name="top" pos="{_v(top_pos)}" xyaxes="1 0 0 0 1 0" fovy="45"/>
     <geom name="table" type="box" size="{_v((1.6 * reach + 0.1, 1.6 * reach + 0.1, 0.02))}" pos="0 0 -0.02" material="table" contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
-    <geom name="column" type="cylinder" size="0.035 {_f(0.5 * lay.link1_z)}" pos="0 0 {_f(0.5 * lay.link1_z)}" material="joint" contype="0" conaffinity="0" mass="0"/>
+    <geom name="column" type="cylinder" size="0.028 {_f(0.5 * lay.link1_z)}" pos="0 0 {_f(0.5 * lay.link1_z)}" material="joint" contype="0" conaffinity="0" mass="0"/>
 {chr(10).join(pad_xml)}
     <body name="link1" pos="0 0 {_f(lay.link1_z)}">
       {joint(0, "hinge", "0 0 1")}
@@ -179,6 +181,8 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
         <geom name="elbow_geom" type="cylinder" fromto="0 0 -0.012 0 0 {_f(lay.link1_z - lay.link2_z + 0.012)}" size="0.022" material="joint" contype="0" conaffinity="0" mass="0"/>
         <geom name="link2_geom" type="capsule" fromto="0 0 0 {_f(L2)} 0 0" size="0.016" material="link" contype="0" conaffinity="0" mass="0"/>
         <geom name="wrist_geom" type="cylinder" fromto="{_f(L2)} 0 -0.02 {_f(L2)} 0 0.02" size="0.02" material="joint" contype="0" conaffinity="0" mass="0"/>
+        <!-- Visual guide sleeve of the quill (massless): the shaft slides out of it. -->
+        <geom name="sleeve_geom" type="cylinder" fromto="{_f(L2)} 0 {_f(-p.d3_range[1] + 0.005)} {_f(L2)} 0 0" size="0.011" material="joint" contype="0" conaffinity="0" mass="0"/>
         <body name="quill" pos="{_f(L2)} 0 {_f(lay.tool_z0 - lay.link2_z)}">
           {joint(2, "slide", "0 0 -1")}
           <inertial pos="0 0 {_f(lay.quill_com_offset)}" mass="{_f(p.quill_mass)}" diaginertia="{_v(inq)}"/>

@@ -331,7 +331,8 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
     info.update(controller=label, plant=getattr(plant, "kind", type(plant).__name__),
                 control_rate=control_rate, physics_rate=physics_rate,
                 integrator=integrator if getattr(plant, "kind", "") == "mujoco" else "DOP853",
-                delay_steps=delay_steps, seed=seed, params=params.name, duration=duration)
+                delay_steps=delay_steps, seed=seed, params=params.name, duration=duration,
+                params_values=params.to_dict())
     bar = None
     if progress:
         from tqdm import tqdm
