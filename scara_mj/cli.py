@@ -135,6 +135,33 @@ def cmd_compare(args) -> int:
 _SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
 
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    m = run_demo(out=args.out, scenario=args.scenario, controller=args.controller, video=not args.no_video,
+                 size=args.size, fps=args.fps, seed=args.seed, figures=not args.no_figures,
+                 progress=not args.no_progress, camera=args.camera)
+    return 0 if m["all_placed_within_5mm"] else 1
+
+
+def cmd_render(args) -> int:
+    from .demo import parse_size
+    from .render import VideoOptions, check_video_options, render_log
+    from .sim import SimLog
+
+    w, h = parse_size(args.size)
+    opts = VideoOptions(width=w, height=h, fps=float(args.fps), camera=args.camera)
+    check_video_options(opts)
+    out = Path(args.out)
+    if out.suffix not in (".mp4", ".gif"):
+        raise ValueError(f"--out {args.out!r}: must end in .mp4 or .gif")
+    log = SimLog.load_npz(args.log)
+    info = render_log(log, out if out.suffix == ".mp4" else None, gif=out if out.suffix == ".gif" else None,
+                      options=opts, progress=not args.no_progress)
+    print(f"wrote {out}: {info['frames']} frames {w}x{h} at {opts.fps:g} fps")
+    return 0
+
+
 def _add_sim_commands(sub):
     sp = sub.add_parser("simulate", help="run a scenario TOML and write log and metrics")
     sp.add_argument("scenario", metavar="SCENARIO.toml")
@@ -153,7 +180,31 @@ def _add_sim_commands(sub):
     sp.set_defaults(func=cmd_compare)
 
 
-_EXTRA_COMMANDS: list = [_add_sim_commands]
+def _add_demo_commands(sub):
+    sp = sub.add_parser("demo", help="the main job: multi-object pick-and-place, video, figures, metrics")
+    sp.add_argument("--out", default="renders", metavar="DIR")
+    sp.add_argument("--scenario", metavar="FILE.toml", help="a pick_and_place scenario (default: built-in)")
+    sp.add_argument("--controller", help="controller name (default: the scenario's, SDRE)")
+    sp.add_argument("--no-video", action="store_true")
+    sp.add_argument("--no-figures", action="store_true", help="skip the figures and the paper experiments")
+    sp.add_argument("--size", default="640x480", help="video size WIDTHxHEIGHT (multiples of 16)")
+    sp.add_argument("--fps", type=float, default=30.0)
+    sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"])
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--no-progress", action="store_true")
+    sp.set_defaults(func=cmd_demo)
+
+    sp = sub.add_parser("render", help="render a saved log (log.npz) without simulating again")
+    sp.add_argument("log", metavar="LOG.npz")
+    sp.add_argument("--out", required=True, metavar="VIDEO.mp4|VIDEO.gif")
+    sp.add_argument("--size", default="640x480")
+    sp.add_argument("--fps", type=float, default=30.0)
+    sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"])
+    sp.add_argument("--no-progress", action="store_true")
+    sp.set_defaults(func=cmd_render)
+
+
+_EXTRA_COMMANDS: list = [_add_sim_commands, _add_demo_commands]
 
 
 def main(argv=None) -> int:
@@ -161,7 +212,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, PermissionError) as e:
+    except (ValueError, FileNotFoundError, PermissionError, RuntimeError) as e:
         print(f"scara-mj {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -224,7 +224,7 @@ def object_results(world: PickPlaceWorld, plant, events: Sequence[dict], tol: fl
         err = float(np.hypot(pos[0] - o.place[0], pos[1] - o.place[1]))
         grasped = any(e["kind"] == "grasp" and e["object"] == o.name and e.get("ok") for e in events)
         on_table = abs(pos[2] - o.half_size[2]) < 0.002 and zaxis[2] > 0.99
-        out.append({"object": o.name, "final_position": pos.tolist(), "target": list(o.place),
+        out.append({"object": o.name, "pick": list(o.pick), "final_position": pos.tolist(), "target": list(o.place),
                     "placement_error_m": err, "grasped": grasped, "dropped": bool(grasped and not on_table),
                     "upright_on_table": bool(on_table), "placed": bool(err <= tol and on_table)})
     return out

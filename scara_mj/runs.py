@@ -95,8 +95,9 @@ def format_metrics(m: dict) -> str:
 
 
 def compare_controllers(scenarios: Sequence[Scenario], controllers: Sequence[str],
-                        progress: bool = False) -> list[dict]:
-    """Run every scenario under every controller (default settings) and collect metrics."""
+                        progress: bool = False, logs: dict | None = None) -> list[dict]:
+    """Run every scenario under every controller (default settings) and collect metrics.
+    If ``logs`` is a dict, the logs are stored in it under ``(scenario, controller)``."""
     rows = []
     for sc in scenarios:
         for name in controllers:
@@ -105,6 +106,8 @@ def compare_controllers(scenarios: Sequence[Scenario], controllers: Sequence[str
             log = s2.run(progress=progress)
             m = compute_metrics(log, s2.params)
             rows.append({"scenario": sc.name, "controller": name, **m})
+            if logs is not None:
+                logs[(sc.name, name)] = log
     return rows
 
 
