@@ -85,20 +85,27 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_simulate(args) -> int:
     from .runs import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL, check_out_dir, format_metrics, run_scenario
     from .scenario import load_scenario
-    from .sim import SimulationError
+    from .sim import SimulationError, SimulationInterrupted
 
     sc = load_scenario(args.scenario)
     if args.controller:
         sc = sc.with_controller(args.controller)
         sc.make_controller()
-    sc.build() if sc.trajectory["type"] != "pick_and_place" else None
+    if sc.trajectory["type"] == "pick_and_place":
+        from .pickplace import world_from_scenario
+
+        if args.plant == "analytic":
+            raise ValueError("--plant analytic: pick-and-place needs the MuJoCo plant (contacts, grasp)")
+        world_from_scenario(sc).plan()
+    else:
+        sc.build()
     out = check_out_dir(args.out)
     print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {out}")
     try:
         log, m = run_scenario(sc, out, plant=args.plant, progress=not args.no_progress)
     except SimulationError as e:
         print(f"scara-mj simulate: run stopped: {e}; partial log written to {out}", file=sys.stderr)
-        return 1
+        return 130 if isinstance(e, SimulationInterrupted) else 1
     print(format_metrics(m))
     if sc.trajectory["type"] == "hold":
         ok = max(m["final_error"]) <= PAPER_FIXED_POINT_TOL and m["saturated_fraction"] == 0.0
@@ -208,13 +215,22 @@ _EXTRA_COMMANDS: list = [_add_sim_commands, _add_demo_commands]
 
 
 def main(argv=None) -> int:
+    from .render import RenderError
+    from .sim import SimulationError, SimulationInterrupted
+
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, PermissionError, RuntimeError) as e:
+    except (ValueError, FileNotFoundError, PermissionError, RenderError) as e:
         print(f"scara-mj {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except SimulationInterrupted as e:
+        print(f"scara-mj {args.command}: {e}; the partial log was kept", file=sys.stderr)
+        return 130
+    except SimulationError as e:
+        print(f"scara-mj {args.command}: run stopped: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"scara-mj {args.command}: interrupted", file=sys.stderr)
         return 130

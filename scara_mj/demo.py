@@ -68,7 +68,16 @@ def run_demo(*, out="renders", scenario=None, controller=None, video=True, size=
 
     print(f"scara-mj demo: {len(world.objects)} objects, controller {sc.controller}, MuJoCo "
           f"{sc.sim.integrator} at {sc.sim.physics_rate:g} Hz, control at {sc.sim.control_rate:g} Hz")
-    log = sc.run(progress=progress)
+    from .sim import SimulationError
+
+    try:
+        log = sc.run(progress=progress)
+    except SimulationError as e:
+        # Keep what the run had (Ctrl-C or a failing controller): the partial log.
+        if e.log is not None and len(e.log):
+            e.log.save_npz(out / "log.partial.npz")
+            print(f"scara-mj demo: run stopped ({e}); partial log in {out / 'log.partial.npz'}", file=sys.stderr)
+        raise
     wall_sim = log.meta["wall_time"]
     m = compute_metrics(log, sc.params)
     objs = log.meta["objects"]

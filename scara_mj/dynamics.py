@@ -172,6 +172,11 @@ class AnalyticModel:
     def __init__(self, params: ScaraParams):
         self.params = params
         self._k = constants(params)
+        self._Ks = np.diag(self._k.K)
+        self._D = np.diag(self._k.D)
+        self._qref = np.array(self._k.q_ref)
+        self._Kv = np.array(self._k.K)
+        self._Dv = np.array(self._k.D)
 
     def with_payload(self, mass: float, inertia: float = 0.0) -> "AnalyticModel":
         return AnalyticModel(self.params.with_payload(mass, inertia))
@@ -190,16 +195,16 @@ class AnalyticModel:
         return _G(self._k, float(q[0]), float(q[1]))
 
     def passive(self, q, qd) -> np.ndarray:
-        return _passive(self._k, q, qd)
+        return -self._Kv * (np.asarray(q, float) - self._qref) - self._Dv * np.asarray(qd, float)
 
     def stiffness_matrix(self) -> np.ndarray:
-        return np.diag(self._k.K)
+        return self._Ks.copy()
 
     def damping_matrix(self) -> np.ndarray:
-        return np.diag(self._k.D)
+        return self._D.copy()
 
     def spring_ref(self) -> np.ndarray:
-        return np.array(self._k.q_ref)
+        return self._qref.copy()
 
     def bias(self, q, qd) -> np.ndarray:
         return self.C(q, qd) @ np.asarray(qd, float) + self.G(q)

@@ -27,7 +27,7 @@ from .dynamics import AnalyticModel, forward_dynamics
 from .kinematics import tool_position
 from .params import ScaraParams
 
-__all__ = ["MujocoPlant", "AnalyticPlant", "SimLog", "SimulationError", "ControllerError",
+__all__ = ["MujocoPlant", "AnalyticPlant", "SimLog", "SimulationError", "ControllerError", "SimulationInterrupted",
            "simulate", "compute_metrics", "atomic_write_bytes"]
 
 
@@ -37,6 +37,10 @@ class SimulationError(RuntimeError):
     def __init__(self, msg: str, log: "SimLog | None" = None):
         super().__init__(msg)
         self.log = log
+
+
+class SimulationInterrupted(SimulationError):
+    """Ctrl-C during a run; ``.log`` holds the steps done."""
 
 
 class ControllerError(SimulationError):
@@ -103,8 +107,7 @@ class MujocoPlant:
     def step(self, tau, dt: float) -> None:
         n = int(round(dt * self.physics_rate))
         self.d.ctrl[:3] = tau
-        for _ in range(n):
-            self._mj.mj_step(self.m, self.d)
+        self._mj.mj_step(self.m, self.d, n)
 
     @property
     def time(self) -> float:
@@ -340,6 +343,9 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
         bar = tqdm(total=n_steps, unit="step", desc=f"simulate ({label})", leave=False)
     wall0 = time.perf_counter()
     k = 0
+    noisy_q, noisy_qd = bool(np.any(noise_std)), bool(np.any(velocity_noise_std))
+    has_diag = hasattr(controller, "diagnostics")
+    neg_lim = -lim
     try:
         for k in range(n_steps):
             t = k * dt
@@ -348,8 +354,8 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
                 if ev:
                     events.extend(ev if isinstance(ev, list) else [ev])
             q, qd = plant.state()
-            qm = q + (rng.normal(0.0, noise_std) if np.any(noise_std) else 0.0)
-            qdm = qd + (rng.normal(0.0, velocity_noise_std) if np.any(velocity_noise_std) else 0.0)
+            qm = q + rng.normal(0.0, noise_std) if noisy_q else q
+            qdm = qd + rng.normal(0.0, velocity_noise_std) if noisy_qd else qd
             rq, rqd, rqdd = trajectory.sample(t)
             ref = Reference(np.asarray(rq, float), np.asarray(rqd, float), np.asarray(rqdd, float))
             try:
@@ -360,20 +366,21 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
             if tau_cmd.shape != (3,):
                 raise ControllerError(f"controller {label!r} returned shape {tau_cmd.shape} at "
                                       f"t = {t:.4f} s; expected (3,)")
-            if not np.all(np.isfinite(tau_cmd)):
+            if not math.isfinite(float(tau_cmd.sum())):   # NaN or +-inf anywhere
                 raise ControllerError(f"controller {label!r} returned a non-finite force "
                                       f"{tau_cmd.tolist()} at t = {t:.4f} s")
             queue.append(tau_cmd)
-            tau_applied = np.clip(queue.popleft(), -lim, lim)
+            tau_applied = np.minimum(np.maximum(queue.popleft(), neg_lim), lim)
             rec.add(t=t, q=q, qd=qd, q_ref=ref.q, qd_ref=ref.qd, qdd_ref=ref.qdd, tau_cmd=tau_cmd,
-                    tau=tau_applied, tool=plant.tool(), saturated=bool(np.any(np.abs(tau_cmd) > lim)))
+                    tau=tau_applied, tool=plant.tool(),
+                    saturated=bool((tau_cmd > lim).any() or (tau_cmd < neg_lim).any()))
             if rec.qpos is not None:
                 rec.qpos.append(plant.full_qpos())
-            diag = controller.diagnostics() if hasattr(controller, "diagnostics") else {}
-            for name, v in (diag or {}).items():
-                rec.diag.setdefault(name, [math.nan] * k).append(float(v))
+            if has_diag:
+                for name, v in (controller.diagnostics() or {}).items():
+                    rec.diag.setdefault(name, [math.nan] * k).append(float(v))
             plant.step(tau_applied, dt)
-            if not np.all(np.isfinite(plant.state()[0])):
+            if not math.isfinite(float(plant.state()[0].sum())):
                 raise SimulationError(f"plant state became non-finite at t = {t + dt:.4f} s")
             if bar is not None:
                 bar.update(1)
@@ -382,6 +389,11 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
         info["failed"] = str(e)
         e.log = rec.finish(info, events)
         raise
+    except KeyboardInterrupt:
+        # Keep what the run has: the caller saves the partial log.
+        info["wall_time"] = time.perf_counter() - wall0
+        info["failed"] = f"interrupted at t = {k * dt:.4f} s"
+        raise SimulationInterrupted(f"interrupted at t = {k * dt:.4f} s", rec.finish(info, events)) from None
     finally:
         if bar is not None:
             bar.close()

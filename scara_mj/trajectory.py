@@ -80,15 +80,17 @@ class Quintic(Segment):
         except PlanError as e:
             raise PlanError(f"segment {label!r}: {e}") from None
         self.duration = float(duration)
+        k = np.arange(6, dtype=float)[:, None]
+        self._dc = (k * self.c)[1:]                        # rows for t^0..t^4 of qd
+        self._ddc = (k[1:] * (k[1:] - 1) * self.c[1:])[1:]  # rows for t^0..t^3 of qdd
 
     def sample(self, tau):
         tau = min(max(tau, 0.0), self.duration)
-        c = self.c
-        t2, t3 = tau * tau, tau * tau * tau
-        q = c[0] + c[1] * tau + c[2] * t2 + c[3] * t3 + c[4] * t2 * t2 + c[5] * t2 * t3
-        qd = c[1] + 2 * c[2] * tau + 3 * c[3] * t2 + 4 * c[4] * t3 + 5 * c[5] * t2 * t2
-        qdd = 2 * c[2] + 6 * c[3] * tau + 12 * c[4] * t2 + 20 * c[5] * t3
-        return q, qd, qdd
+        # One small product per derivative with precomputed coefficient rows (eqs. 41-43);
+        # it runs every control step, so it avoids a dozen temporary arrays.
+        t2 = tau * tau
+        pw = np.array([1.0, tau, t2, t2 * tau, t2 * t2, t2 * t2 * tau])
+        return pw @ self.c, pw[:5] @ self._dc, pw[:4] @ self._ddc
 
 
 class Hold(Segment):
