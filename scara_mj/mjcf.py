@@ -143,6 +143,8 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
         f'    <geom name="{pd.name}" type="cylinder" size="{_f(pd.radius)} 0.0005" '
         f'pos="{_f(pd.pos[0])} {_f(pd.pos[1])} 0.0005" rgba="{_v(pd.rgba)}" contype="0" conaffinity="0"/>'
         for pd in pads]
+    motors = [f'    <motor name="{ACTUATOR_NAMES[i]}" joint="{JOINT_NAMES[i]}" gear="1" '
+              f'ctrlrange="{_f(-lim[i])} {_f(lim[i])}" forcerange="{_f(-lim[i])} {_f(lim[i])}"/>' for i in range(3)]
     equality = ("  <equality>\n" + "\n".join(weld_xml) + "\n  </equality>\n") if weld_xml else ""
 
     return f"""<mujoco model="scara_{p.name}">
@@ -195,9 +197,7 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
 {chr(10).join(obj_xml)}
   </worldbody>
 {equality}  <actuator>
-    <motor name="{ACTUATOR_NAMES[0]}" joint="theta1" gear="1" ctrlrange="{_f(-lim[0])} {_f(lim[0])}" forcerange="{_f(-lim[0])} {_f(lim[0])}"/>
-    <motor name="{ACTUATOR_NAMES[1]}" joint="theta2" gear="1" ctrlrange="{_f(-lim[1])} {_f(lim[1])}" forcerange="{_f(-lim[1])} {_f(lim[1])}"/>
-    <motor name="{ACTUATOR_NAMES[2]}" joint="d3" gear="1" ctrlrange="{_f(-lim[2])} {_f(lim[2])}" forcerange="{_f(-lim[2])} {_f(lim[2])}"/>
+{chr(10).join(motors)}
   </actuator>
 </mujoco>
 """

@@ -267,16 +267,20 @@ def preset(name: str) -> ScaraParams:
         raise ValueError(f"preset = {name!r}: unknown; choose one of {', '.join(PRESETS)}") from None
 
 
-def load_params(path: str | Path) -> ScaraParams:
-    """Load parameters from a TOML file (flat keys; optional ``preset = "..."`` base)."""
+def read_toml(path: str | Path, what: str = "file") -> dict:
+    """Parse a TOML file; a missing file or bad TOML is a one-line ValueError."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise ValueError(f"parameter file {str(path)!r} does not exist") from None
+        raise ValueError(f"{what} {str(path)!r} does not exist") from None
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"{path}: not valid TOML: {e}") from None
-    return ScaraParams.from_dict(data, source=str(path))
+
+
+def load_params(path: str | Path) -> ScaraParams:
+    """Load parameters from a TOML file (flat keys; optional ``preset = "..."`` base)."""
+    return ScaraParams.from_dict(read_toml(path, "parameter file"), source=str(path))
 
 
 def random_params(rng: np.random.Generator, *, random_gravity: bool = True) -> ScaraParams:

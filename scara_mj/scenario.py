@@ -35,14 +35,13 @@ file, the table and the key, before anything runs.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from .params import ScaraParams
+from .params import ScaraParams, read_toml
 
 __all__ = ["Scenario", "SimSettings", "load_scenario", "scenario_from_dict", "TRAJECTORY_KEYS"]
 
@@ -294,11 +293,4 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"scenario {str(path)!r} does not exist") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{path}: not valid TOML: {e}") from None
-    return scenario_from_dict(data, source=str(path))
+    return scenario_from_dict(read_toml(path, "scenario"), source=str(path))
