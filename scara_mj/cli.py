@@ -211,7 +211,44 @@ def _add_demo_commands(sub):
     sp.set_defaults(func=cmd_render)
 
 
-_EXTRA_COMMANDS: list = [_add_sim_commands, _add_demo_commands]
+def cmd_derive(args) -> int:
+    try:
+        from .derive import code_report, latex_report, require_sympy
+
+        require_sympy()
+    except ImportError as e:
+        raise ValueError(str(e)) from None
+    print(code_report() if args.code else latex_report())
+    return 0
+
+
+def cmd_errata(args) -> int:
+    from .errata import errata_markdown, gravity_figure
+
+    text = errata_markdown()
+    if args.write:
+        out = Path(args.write)
+        gravity_figure(out.parent / "figures" / "paper_gravity.png")
+        _atomic_write_text(out, text)
+        print(f"wrote {out} and {out.parent / 'figures' / 'paper_gravity.png'}")
+    else:
+        print(text, end="")
+    return 0
+
+
+def _add_model_commands(sub):
+    sp = sub.add_parser("derive", help="print the dynamics derived symbolically from the DH table (needs sympy)")
+    g = sp.add_mutually_exclusive_group()
+    g.add_argument("--latex", action="store_true", help="LaTeX (default)")
+    g.add_argument("--code", action="store_true", help="Python expressions")
+    sp.set_defaults(func=cmd_derive)
+
+    sp = sub.add_parser("errata", help="the paper's errata with measured discrepancies (docs/errata.md)")
+    sp.add_argument("--write", metavar="PATH", help="write the page (and its figure) instead of printing it")
+    sp.set_defaults(func=cmd_errata)
+
+
+_EXTRA_COMMANDS: list = [_add_sim_commands, _add_demo_commands, _add_model_commands]
 
 
 def main(argv=None) -> int:
