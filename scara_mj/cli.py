@@ -236,7 +236,23 @@ def cmd_errata(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .bench import format_bench, run_bench
+    from .runs import check_out_dir
+
+    check_out_dir(Path(args.out).parent)
+    r = run_bench(args.out, quick=args.quick)
+    print(format_bench(r))
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _add_model_commands(sub):
+    sp = sub.add_parser("bench", help="benchmark the hot paths side by side (writes renders/bench.json)")
+    sp.add_argument("--out", default="renders/bench.json", metavar="PATH")
+    sp.add_argument("--quick", action="store_true", help="fewer samples and repeats")
+    sp.set_defaults(func=cmd_bench)
+
     sp = sub.add_parser("derive", help="print the dynamics derived symbolically from the DH table (needs sympy)")
     g = sp.add_mutually_exclusive_group()
     g.add_argument("--latex", action="store_true", help="LaTeX (default)")

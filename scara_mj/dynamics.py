@@ -162,6 +162,18 @@ def potential_energy(p: ScaraParams, q) -> float:
     return V_grav + 0.5 * float(np.asarray(p.stiffness) @ (dq * dq))
 
 
+_KERNEL: list = []
+
+
+def _terms_kernel():
+    """The compiled fused kernel, imported once (None without numba)."""
+    if not _KERNEL:
+        from .fast_sdre import HAVE_NUMBA, model_terms_kernel
+
+        _KERNEL.append(model_terms_kernel if HAVE_NUMBA else None)
+    return _KERNEL[0]
+
+
 class AnalyticModel:
     """The closed-form model bound to one parameter set: what a controller gets.
 
@@ -177,6 +189,8 @@ class AnalyticModel:
         self._qref = np.array(self._k.q_ref)
         self._Kv = np.array(self._k.K)
         self._Dv = np.array(self._k.D)
+        k = self._k
+        self._packed = np.array([k.a, k.b, k.d, k.m3, k.S1, k.S2, k.gx, k.gy, k.gz, *k.K, *k.q_ref, *k.D])
 
     def with_payload(self, mass: float, inertia: float = 0.0) -> "AnalyticModel":
         return AnalyticModel(self.params.with_payload(mass, inertia))
@@ -208,6 +222,30 @@ class AnalyticModel:
 
     def bias(self, q, qd) -> np.ndarray:
         return self.C(q, qd) @ np.asarray(qd, float) + self.G(q)
+
+    def terms(self, q, qd):
+        """(M, C, G, passive) for one state in one compiled call (numba; the same closed
+        form, fused: the hot path of controllers that need all four). Views into one
+        fresh buffer, so the results stay valid after the next call."""
+        kern = _terms_kernel()
+        if kern is None:  # pragma: no cover - numba is a core dependency
+            return self.M(q), self.C(q, qd), self.G(q), self.passive(q, qd)
+        if type(q) is not np.ndarray or q.dtype != np.float64:
+            q = np.asarray(q, float)
+        if type(qd) is not np.ndarray or qd.dtype != np.float64:
+            qd = np.asarray(qd, float)
+        out = np.empty(27)
+        kern(self._packed, q, qd, out)
+        return out[:9].reshape(3, 3), out[9:18].reshape(3, 3), out[18:21], out[21:24]
+
+    def mass_and_bias(self, q, qd):
+        """(M, C qd + G) in one compiled call."""
+        kern = _terms_kernel()
+        if kern is None:  # pragma: no cover
+            return self.M(q), self.bias(q, qd)
+        out = np.empty(27)
+        kern(self._packed, np.asarray(q, float), np.asarray(qd, float), out)
+        return out[:9].reshape(3, 3), out[24:27]
 
     def inverse(self, q, qd, qdd) -> np.ndarray:
         return self.M(q) @ np.asarray(qdd, float) + self.bias(q, qd) - self.passive(q, qd)

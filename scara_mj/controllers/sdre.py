@@ -26,6 +26,9 @@ __all__ = ["SDREController", "feedforward_torque"]
 
 def feedforward_torque(model, q, qd, ref) -> np.ndarray:
     """u_ff = M(q) qdd_ref + C(q, qd) qd_ref + G(q) - passive(q_ref, qd_ref), shape (3,)."""
+    if hasattr(model, "terms"):
+        M, C, G, _ = model.terms(q, qd)
+        return M @ ref.qdd + C @ ref.qd + G - model.passive(ref.q, ref.qd)
     return model.M(q) @ ref.qdd + model.C(q, qd) @ ref.qd + model.G(q) - model.passive(ref.q, ref.qd)
 
 
@@ -45,8 +48,11 @@ class SDREController(Controller):
         Q entries on the integral states (with ``integral=True``).
     structure : {"coupled", "paper"}
     feedforward, integral : bool
-    solver : {"scipy", "newton"}
-        CARE method (see :mod:`scara_mj.riccati`); "newton" warm-starts from the last P.
+    solver : {"fast", "newton", "scipy"}
+        CARE method. "fast" (default): the compiled kernel of :mod:`scara_mj.fast_sdre`
+        (coupled loop without integral; other cases use "newton"); "newton": numpy
+        Newton-Kleinman warm-started from the last P; "scipy": the reference. The fast
+        methods check every result and fall back to scipy (counted in the diagnostics).
     ctrb_tol : float
         Relative singular-value threshold of the controllability test.
     integral_limit : (3,) float
@@ -58,7 +64,7 @@ class SDREController(Controller):
     def __init__(self, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
                  r_weights=(1.0, 1.0, 1.0), i_weights=(2000.0, 2000.0, 2.0e5),
                  structure: str = "coupled", feedforward: bool = True, integral: bool = False,
-                 solver: str = "newton", ctrb_tol: float = 1e-9, integral_limit=(0.5, 0.5, 0.05),
+                 solver: str = "fast", ctrb_tol: float = 1e-9, integral_limit=(0.5, 0.5, 0.05),
                  sdc=None):
         self.qw = as_vector("q_weights", q_weights, 3, nonneg=True)
         self.vw = as_vector("v_weights", v_weights, 3, nonneg=True)
@@ -67,8 +73,8 @@ class SDREController(Controller):
         self.ilim = as_vector("integral_limit", integral_limit, 3, positive=True)
         if structure not in ("coupled", "paper"):
             raise ValueError(f"structure = {structure!r}: choose 'coupled' or 'paper'")
-        if solver not in ("scipy", "newton"):
-            raise ValueError(f"solver = {solver!r}: choose 'scipy' or 'newton'")
+        if solver not in ("fast", "scipy", "newton"):
+            raise ValueError(f"solver = {solver!r}: choose 'fast', 'newton' or 'scipy'")
         if structure == "paper" and sdc is not None:
             raise ValueError("sdc: a custom SDC works with structure='coupled' only")
         if not (0 < ctrb_tol < 1):
@@ -86,6 +92,56 @@ class SDREController(Controller):
         self._last = {}        # loop -> last controllable (A, B)
         self._P = {}           # loop -> last P (warm start)
         self.last_K = None
+        self._use_kernel = False
+        if self.solver == "fast" and self.structure == "coupled" and self.sdc is None and not self.integral:
+            from ..fast_sdre import HAVE_NUMBA, warm_up
+
+            if HAVE_NUMBA:
+                warm_up()
+                self._use_kernel = True
+                Q, R = self._weights(np.arange(3))
+                self._Q6, self._R3, self._Rinv = Q, R, np.linalg.inv(R)
+                self._zeroP = np.zeros((6, 6))
+                self._bind_model(model)
+
+    def _bind_model(self, model):
+        k = model._k
+        self._kc = (k.a, k.b, k.d, k.m3, np.array(k.K), np.array(k.D))
+
+    def update_model(self, model):
+        super().update_model(model)
+        if getattr(self, "_use_kernel", False):
+            self._bind_model(model)
+
+    def _kernel_gain(self, q, qd):
+        from ..fast_sdre import sdre_gain_kernel
+        from ..riccati import _scipy
+
+        a, b, d, m3, Kd, Dd = self._kc
+        P0 = self._P.get("coupled")
+        K, P, A, B, status, it = sdre_gain_kernel(a, b, d, m3, Kd, Dd, float(q[1]), float(qd[0]), float(qd[1]),
+                                                  self._Q6, self._R3, self._Rinv,
+                                                  self._zeroP if P0 is None else P0, P0 is not None,
+                                                  self.ctrb_tol, 1e-10, 20)
+        self.stats.calls += 1
+        self.stats.newton_iterations += it
+        if status == 1:
+            self.uncontrollable_steps += 1
+            if "coupled" not in self._last:
+                raise ValueError("SDRE: the SDC pair is not controllable at the first step (loop coupled) "
+                                 "and no earlier controllable pair exists")
+            self.fallbacks += 1
+            A, B = self._last["coupled"]
+            status = 7
+        else:
+            self._last["coupled"] = (A, B)
+        if status != 0:
+            if status not in (6,):
+                self.stats.fallbacks += 1
+            P = _scipy(A, B, self._Q6, self._R3)
+            K = self._Rinv @ B.T @ P
+        self._P["coupled"] = P
+        return K
 
     def _weights(self, idx):
         q, v = self.qw[idx], self.vw[idx]
@@ -105,13 +161,16 @@ class SDREController(Controller):
             self.fallbacks += 1
             A, B = self._last[loop]
         Q, R = self._weights(idx)
-        P = solve_care(A, B, Q, R, method=self.solver, P0=self._P.get(loop), stats=self.stats)
+        method = "newton" if self.solver == "fast" else self.solver
+        P = solve_care(A, B, Q, R, method=method, P0=self._P.get(loop), stats=self.stats)
         self._P[loop] = P
         return np.linalg.solve(R, B.T @ P)
 
     def gain(self, q, qd) -> np.ndarray:
         """The SDRE gain K(x) at the measured state, shape (3, 6) (or (3, 9) with the
         integral, columns ordered (z, e, e')); for ``structure="paper"`` block-diagonal."""
+        if self._use_kernel:
+            return self._kernel_gain(q, qd)
         if self.structure == "coupled":
             A, B = (self.sdc or sdc_coupled)(self.model, q, qd)
             return self._gain("coupled", A, B, np.arange(3))

@@ -1,0 +1,265 @@
+"""``scara-mj bench``: every hot path measured side by side, in one run, on this machine.
+
+Figures are ratios against a baseline measured in the same run (machines are shared and
+noisy), with medians over repeats. Nothing here is asserted in tests.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run_bench"]
+
+
+def _timeit(f, n: int, repeat: int = 1) -> np.ndarray:
+    """Per-call times in microseconds (n calls, each timed)."""
+    out = np.empty(n * repeat)
+    pc = time.perf_counter
+    for i in range(n * repeat):
+        t0 = pc()
+        f(i % n)
+        out[i] = pc() - t0
+    return out * 1e6
+
+
+def _stats(us: np.ndarray) -> dict:
+    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)), "n": int(len(us))}
+
+
+def _states_along_path(n: int):
+    """(q, qd) samples along the paper's pick-and-place plan (real trajectory states)."""
+    from .pickplace import world_from_scenario
+    from .scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).resolve().parent / "scenarios" / "pick_and_place.toml")
+    plan = world_from_scenario(sc).plan()
+    ts = np.linspace(0.0, plan.duration, n)
+    q, qd, _ = plan.sample_many(ts)
+    return sc, q, qd
+
+
+def bench_gain(n: int = 1500) -> dict:
+    import scipy.linalg as sla
+
+    from .controllers import SDREController
+    from .controllers.sdc import sdc_coupled
+    from .dynamics import AnalyticModel
+    from .fast_sdre import warm_up
+    from .riccati import care_residual
+
+    warm_up()
+    sc, Q_, QD = _states_along_path(n)
+    model = AnalyticModel(sc.params)
+    ctrl = SDREController(solver="fast")
+    ctrl.reset(model, 1e-3)
+    Q, R = ctrl._Q6, ctrl._R3
+    pairs = [sdc_coupled(model, Q_[i], QD[i]) for i in range(n)]
+    # Fast: the whole SDRE step (SDC, controllability, warm-started Newton, checks), in
+    # trajectory order so the warm start is the previous step's P, as in the loop.
+    Ks_fast = []
+
+    def fast(i):
+        Ks_fast.append(ctrl.gain(Q_[i], QD[i]))
+
+    t_fast = _timeit(fast, n)
+    # Reference: scipy's solver on the same (A, B) (SDC built outside the timed call).
+    Ps = []
+
+    def ref(i):
+        Ps.append(sla.solve_continuous_are(pairs[i][0], pairs[i][1], Q, R))
+
+    t_scipy = _timeit(ref, n)
+    gain_err = []
+    for i in range(n):
+        A, B = pairs[i]
+        Kref = np.linalg.solve(R, B.T @ Ps[i])
+        gain_err.append(np.linalg.norm(Ks_fast[i] - Kref) / np.linalg.norm(Kref))
+    # The residual of every fast P (a second, untimed pass over the same states).
+    ctrl2 = SDREController(solver="fast")
+    ctrl2.reset(model, 1e-3)
+    worst_res = 0.0
+    for i in range(n):
+        ctrl2.gain(Q_[i], QD[i])
+        worst_res = max(worst_res, care_residual(*pairs[i], Q, R, ctrl2._P["coupled"]))
+    out = {"fast": _stats(t_fast), "scipy_solve_continuous_are": _stats(t_scipy),
+           "ratio_median": float(np.median(t_scipy) / np.median(t_fast)),
+           "max_relative_residual_fast": float(worst_res),
+           "max_gain_rel_error_vs_scipy": float(max(gain_err)),
+           "fallbacks_to_scipy": int(ctrl2.stats.fallbacks), "calls": int(ctrl2.stats.calls)}
+    try:
+        import control  # noqa: F401
+
+        def pyctrl(i):
+            control.lqr(pairs[i][0], pairs[i][1], Q, R)
+
+        out["python_control_lqr"] = _stats(_timeit(pyctrl, min(n, 300)))
+    except ImportError:
+        out["python_control_lqr"] = "not installed"
+    return out
+
+
+def bench_model(n: int = 3000) -> dict:
+    import mujoco
+
+    from .dynamics import AnalyticModel
+    from .mjcf import build_model
+    from .params import preset
+
+    p = preset("paper")
+    model = AnalyticModel(p)
+    m = build_model(p)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(p.lower, p.upper, (n, 3))
+    qds = rng.normal(size=(n, 3))
+    Mout = np.zeros((3, 3))
+    bias = np.zeros(3)
+
+    def analytic(i):
+        model.M(qs[i])
+        model.bias(qs[i], qds[i])
+
+    def mj(i):
+        d.qpos[:] = qs[i]
+        d.qvel[:] = qds[i]
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fullM(m, d, Mout)
+        mujoco.mj_rne(m, d, 0, bias)
+
+    def fused(i):
+        model.mass_and_bias(qs[i], qds[i])
+
+    model.mass_and_bias(qs[0], qds[0])     # compile / load from cache outside the timing
+    ta, tf, tm = _timeit(analytic, n), _timeit(fused, n), _timeit(mj, n)
+    return {"analytic_M_plus_bias": _stats(ta), "analytic_fused_terms": _stats(tf),
+            "mujoco_fwdPosition_fullM_rne": _stats(tm),
+            "ratio_mujoco_over_analytic": float(np.median(tm) / np.median(ta)),
+            "ratio_mujoco_over_fused": float(np.median(tm) / np.median(tf))}
+
+
+def bench_loop(repeat: int = 3) -> dict:
+    from .controllers import make_controller
+    from .pickplace import run_pick_and_place
+    from .scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).resolve().parent / "scenarios" / "pick_and_place.toml")
+
+    def rtf(ctrl_factory, reps):
+        vals = []
+        ok = True
+        for _ in range(reps):
+            log = run_pick_and_place(sc, controller=ctrl_factory())
+            vals.append(log.meta["real_time_factor"])
+            ok = ok and all(o["placed"] for o in log.meta["objects"])
+        return {"real_time_factor_median": float(statistics.median(vals)), "runs": vals,
+                "all_objects_placed": ok, "simulated_s": float(log.t[-1] + 1e-3)}
+
+    out = {"setup": "paper pick-and-place (3 objects), control 1 kHz, MuJoCo RK4 at 2 kHz"}
+    out["sdre_fast"] = rtf(lambda: make_controller("sdre", solver="fast"), repeat)
+    out["pd"] = rtf(lambda: make_controller("pd"), repeat)
+    out["sdre_scipy"] = rtf(lambda: make_controller("sdre", solver="scipy"), 1)
+    out["sdre_fast_over_scipy"] = out["sdre_fast"]["real_time_factor_median"] / out["sdre_scipy"]["real_time_factor_median"]
+    out["pd_over_sdre_fast"] = out["pd"]["real_time_factor_median"] / out["sdre_fast"]["real_time_factor_median"]
+    return out
+
+
+def bench_render(frames: int = 60) -> dict:
+    from .render import VideoOptions, render_log
+    from .scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"trajectory": {"type": "pick_and_place", "q0": [0.0, 1.3, 0.0],
+                                            "objects": [{"name": "box", "pick": [0.22, -0.05], "place": [0.15, 0.15]}]}})
+    log = sc.run(duration=frames / 30.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        info = render_log(log, Path(tmp) / "b.mp4", options=VideoOptions())
+        wall = time.perf_counter() - t0
+    return {"size": "640x480", "frames": info["frames"], "fps_rendered_and_encoded": info["frames"] / wall}
+
+
+def bench_memory() -> dict:
+    """Peak RSS of a demo run in a child process (no figures, 10 fps video: the simulation
+    and the rendering path of the demo, in a bounded time)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "scara_mj.cli", "demo", "--no-figures", "--fps", "10",
+                            "--no-progress", "--out", tmp], capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    return {"command": "scara-mj demo --no-figures --fps 10", "exit_code": r.returncode,
+            "peak_rss_MB": peak, "wall_s": wall}
+
+
+def _versions() -> dict:
+    import mujoco
+    import numpy
+    import scipy
+
+    v = {"python": platform.python_version(), "numpy": numpy.__version__, "scipy": scipy.__version__,
+         "mujoco": mujoco.__version__, "cpu_count": os.cpu_count(), "machine": platform.machine()}
+    try:
+        import numba
+
+        v["numba"] = numba.__version__
+    except ImportError:
+        v["numba"] = "not installed"
+    return v
+
+
+def run_bench(out: str | Path = "renders/bench.json", quick: bool = False) -> dict:
+    t0 = time.perf_counter()
+    res = {"versions": _versions()}
+    steps = [("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
+             ("model_eval", lambda: bench_model(1000 if quick else 3000)),
+             ("closed_loop", lambda: bench_loop(1 if quick else 3)),
+             ("render", lambda: bench_render(30 if quick else 60)),
+             ("memory", bench_memory)]
+    for name, f in steps:
+        print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        res[name] = f()
+    res["bench_wall_s"] = time.perf_counter() - t0
+    from .sim import atomic_write_bytes
+
+    atomic_write_bytes(out, (json.dumps(res, indent=2) + "\n").encode())
+    return res
+
+
+def format_bench(r: dict) -> str:
+    g, m, lp, rd, mem = r["sdre_gain"], r["model_eval"], r["closed_loop"], r["render"], r["memory"]
+    v = r["versions"]
+    lines = [f"machine: {v['cpu_count']} cores {v['machine']}; python {v['python']}, numpy {v['numpy']}, "
+             f"scipy {v['scipy']}, mujoco {v['mujoco']}, numba {v['numba']}",
+             "",
+             f"{'what':<52}{'median':>12}{'p99':>12}",
+             f"{'SDRE gain, fast kernel (SDC+ctrb+Newton+checks) [us]':<52}{g['fast']['median_us']:12.1f}{g['fast']['p99_us']:12.1f}",
+             f"{'SDRE gain, scipy solve_continuous_are [us]':<52}{g['scipy_solve_continuous_are']['median_us']:12.1f}"
+             f"{g['scipy_solve_continuous_are']['p99_us']:12.1f}",
+             f"  ratio scipy / fast: {g['ratio_median']:.1f}x; max residual {g['max_relative_residual_fast']:.1e}; "
+             f"max gain error vs scipy {g['max_gain_rel_error_vs_scipy']:.1e}; fallbacks {g['fallbacks_to_scipy']}/{g['calls']}",
+             f"  python-control lqr: {g['python_control_lqr'] if isinstance(g['python_control_lqr'], str) else '%.1f us' % g['python_control_lqr']['median_us']}",
+             f"{'analytic M + bias [us]':<52}{m['analytic_M_plus_bias']['median_us']:12.1f}{m['analytic_M_plus_bias']['p99_us']:12.1f}",
+             f"{'MuJoCo fwdPosition + fullM + rne from Python [us]':<52}{m['mujoco_fwdPosition_fullM_rne']['median_us']:12.1f}"
+             f"{m['mujoco_fwdPosition_fullM_rne']['p99_us']:12.1f}",
+             f"{'analytic M + bias, fused kernel (numba) [us]':<52}{m['analytic_fused_terms']['median_us']:12.1f}"
+             f"{m['analytic_fused_terms']['p99_us']:12.1f}",
+             f"  ratio MuJoCo / analytic: {m['ratio_mujoco_over_analytic']:.2f}x (per-function), "
+             f"{m['ratio_mujoco_over_fused']:.2f}x (fused)",
+             f"closed loop ({lp['setup']}), real-time factor (median):",
+             f"  SDRE fast {lp['sdre_fast']['real_time_factor_median']:.2f}x   PD {lp['pd']['real_time_factor_median']:.2f}x   "
+             f"SDRE scipy {lp['sdre_scipy']['real_time_factor_median']:.2f}x  (fast/scipy {lp['sdre_fast_over_scipy']:.1f}x, "
+             f"PD/fast {lp['pd_over_sdre_fast']:.2f}x)",
+             f"rendering 640x480: {rd['fps_rendered_and_encoded']:.1f} frames/s (render + H.264 encode)",
+             f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
+             f"bench wall time {r['bench_wall_s']:.1f} s"]
+    return "\n".join(lines)

@@ -1,0 +1,113 @@
+"""The compiled SDRE kernel against scipy, on real trajectory states and on hard cases.
+
+Checks on every solve: relative Riccati residual <= 1e-9, P symmetric positive definite,
+A - BK Hurwitz, gain within 1e-8 relative of scipy's. Where the fast path cannot meet them
+it must fall back to scipy (and count it), never return a wrong P."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from scara_mj.controllers import SDREController
+from scara_mj.controllers.sdc import sdc_coupled
+from scara_mj.dynamics import AnalyticModel
+from scara_mj.fast_sdre import sdc_kernel
+from scara_mj.params import preset, random_params
+from scara_mj.pickplace import world_from_scenario
+from scara_mj.riccati import care_residual
+from scara_mj.scenario import load_scenario
+
+P = preset("paper")
+
+
+def _check_against_scipy(ctrl, model, qs, qds):
+    for q, qd in zip(qs, qds):
+        K = ctrl.gain(q, qd)
+        A, B = sdc_coupled(model, q, qd)
+        Pf = ctrl._P["coupled"]
+        Q, R = ctrl._Q6, ctrl._R3
+        Pref = sla.solve_continuous_are(A, B, Q, R)
+        Kref = np.linalg.solve(R, B.T @ Pref)
+        assert care_residual(A, B, Q, R, Pf) <= 1e-9
+        assert np.abs(Pf - Pf.T).max() <= 1e-10 * np.abs(Pf).max()
+        assert np.linalg.eigvalsh(Pf).min() > 0
+        assert np.linalg.eigvals(A - B @ K).real.max() < 0
+        assert np.linalg.norm(K - Kref) <= 1e-8 * np.linalg.norm(Kref)
+
+
+def test_kernel_matches_scipy_along_the_pick_and_place_plan():
+    sc = load_scenario("scenarios/pick_and_place.toml")
+    plan = world_from_scenario(sc).plan()
+    qs, qds, _ = plan.sample_many(np.linspace(0, plan.duration, 300))
+    model = AnalyticModel(P)
+    c = SDREController(solver="fast")
+    c.reset(model, 1e-3)
+    assert c._use_kernel
+    _check_against_scipy(c, model, qs, qds)
+    assert c.stats.fallbacks == 0          # the warm start works on real paths
+
+
+def test_kernel_sdc_equals_python_sdc():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        p = random_params(rng)
+        m = AnalyticModel(p)
+        q, qd = rng.uniform(p.lower, p.upper), rng.normal(size=3) * 3
+        k = m._k
+        A, B = np.zeros((6, 6)), np.zeros((6, 3))
+        sdc_kernel(k.a, k.b, k.d, k.m3, np.array(k.K), np.array(k.D), q[1], qd[0], qd[1], A, B)
+        A2, B2 = sdc_coupled(m, q, qd)
+        np.testing.assert_allclose(A, A2, rtol=1e-13, atol=1e-13 * np.abs(A2).max())
+        np.testing.assert_allclose(B, B2, rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("case", ["large_velocity", "tiny_R", "huge_R", "jumps", "random_params"])
+def test_hard_cases_fall_back_or_pass_the_checks(case):
+    rng = np.random.default_rng(1)
+    p = random_params(rng) if case == "random_params" else P
+    model = AnalyticModel(p)
+    kw = {}
+    if case == "tiny_R":
+        kw = dict(r_weights=(1e-8, 1e-8, 1e-8))
+    elif case == "huge_R":
+        kw = dict(r_weights=(1e6, 1e6, 1e6), q_weights=(1e-4, 1e-4, 1e-4))
+    c = SDREController(solver="fast", **kw)
+    c.reset(model, 1e-3)
+    n = 60
+    qs = rng.uniform(p.lower, p.upper, (n, 3))
+    qds = rng.normal(size=(n, 3)) * (100.0 if case == "large_velocity" else 2.0)
+    if case == "jumps":        # far-apart states: the warm start is poor
+        qds *= 20
+    _check_against_scipy(c, model, qs, qds)
+    assert c.stats.calls == n
+
+
+def test_kernel_controllability_test_falls_back_to_last_pair():
+    # det(M12) / (M11 M22) = 1 - M12^2 / (M11 M22) varies with theta2; a ctrb_tol between
+    # its values at two states marks one of them uncontrollable on purpose.
+    model = AnalyticModel(P)
+    M = lambda t2: model.M([0, t2, 0])
+    ratio = lambda t2: np.linalg.det(M(t2)[:2, :2]) / (M(t2)[0, 0] * M(t2)[1, 1])
+    tol = 0.5 * (ratio(0.0) + ratio(2.5))
+    c = SDREController(solver="fast", ctrb_tol=tol)
+    c.reset(model, 1e-3)
+    good, bad = (2.5, 0.0) if ratio(2.5) > ratio(0.0) else (0.0, 2.5)
+    K1 = c.gain(np.array([0.2, good, 0.1]), np.zeros(3))
+    K2 = c.gain(np.array([0.2, bad, 0.1]), np.zeros(3))
+    assert c.fallbacks == 1 and c.uncontrollable_steps == 1
+    np.testing.assert_allclose(K2, K1, rtol=1e-9)      # the last controllable pair was reused
+
+
+def test_fused_model_terms_equal_closed_form():
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        p = random_params(rng)
+        m = AnalyticModel(p)
+        q, qd = rng.uniform(p.lower, p.upper), rng.normal(size=3)
+        M, C, G, pas = m.terms(q, qd)
+        np.testing.assert_array_equal(M, m.M(q))
+        np.testing.assert_array_equal(C, m.C(q, qd))
+        np.testing.assert_allclose(G, m.G(q), rtol=1e-15, atol=1e-15)
+        np.testing.assert_allclose(pas, m.passive(q, qd), rtol=1e-15, atol=1e-15)
+        M2, bias = m.mass_and_bias(q, qd)
+        np.testing.assert_allclose(bias, m.bias(q, qd), rtol=1e-14, atol=1e-14)
