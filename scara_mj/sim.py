@@ -191,6 +191,12 @@ class SimLog:
     def __len__(self) -> int:
         return len(self.t)
 
+    @property
+    def tool_yaw(self) -> np.ndarray:
+        """Tool yaw theta1 + theta2 about the vertical, rad, wrapped to (-pi, pi] (the tool
+        pose is ``tool`` (position) and this yaw; the tool z axis always points down)."""
+        return np.remainder(self.q[:, 0] + self.q[:, 1] + np.pi, 2 * np.pi) - np.pi
+
     def save_npz(self, path) -> Path:
         arrays = {k: getattr(self, k) for k in LOG_ARRAYS}
         for k, v in self.diagnostics.items():
@@ -220,13 +226,14 @@ class SimLog:
         cols = ["t"]
         for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau"):
             cols += [f"{name}{i + 1}" for i in range(3)]
-        cols += ["tool_x", "tool_y", "tool_z", "saturated"] + list(self.diagnostics)
+        cols += ["tool_x", "tool_y", "tool_z", "tool_yaw", "saturated"] + list(self.diagnostics)
         w.writerow(cols)
+        yaw = self.tool_yaw
         for k in range(len(self.t)):
             row = [self.t[k]]
             for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau"):
                 row += list(getattr(self, name)[k])
-            row += list(self.tool[k]) + [int(self.saturated[k])] + [v[k] for v in self.diagnostics.values()]
+            row += list(self.tool[k]) + [float(yaw[k]), int(self.saturated[k])] + [v[k] for v in self.diagnostics.values()]
             w.writerow([f"{x:.12g}" if isinstance(x, float) else x for x in row])
         return atomic_write_bytes(path, buf.getvalue().encode())
 
