@@ -247,7 +247,37 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from .sweep import SAMPLE_PARAMETERS, load_sweep, run_sweep, summary_figures
+
+    spec = load_sweep(args.sweep)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers = {args.workers}: must be >= 1")
+    summary = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                        local_cluster=args.local_cluster, progress=not args.no_progress)
+    out = Path(args.out)
+    cats = tuple(k for k in ("controller", "integral") if k in spec.parameters)
+    for p in spec.parameters:
+        if SAMPLE_PARAMETERS[p] in ("float", "int") and (spec.mode == "random" or len(spec.parameters[p].get("values", [])) > 1):
+            summary_figures(out / "table.csv", out / f"sweep_{p}", x=p, group_by=cats or ("status",))
+    print(f"sweep {summary['name']}: {summary['samples']} samples ({summary['ran_now']} run now, "
+          f"{summary['resumed']} resumed), {summary['ok']} ok, {summary['failed']} failed, "
+          f"success rate {100 * summary['success_rate']:.1f} %, {summary['wall_s']:.1f} s on {summary['executor']}")
+    print(f"wrote {out / 'table.csv'}, {out / 'results.csv'}, {out / 'summary.json'} and the figures")
+    return 0
+
+
 def _add_model_commands(sub):
+    sp = sub.add_parser("sweep", help="run a robustness sweep (process pool or Dask)")
+    sp.add_argument("sweep", metavar="SWEEP.toml")
+    sp.add_argument("--out", required=True, metavar="DIR")
+    g = sp.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
+    g.add_argument("--local-cluster", action="store_true", help="start a Dask LocalCluster for the run")
+    sp.add_argument("--workers", type=int, help="processes (default: all cores)")
+    sp.add_argument("--no-progress", action="store_true")
+    sp.set_defaults(func=cmd_sweep)
+
     sp = sub.add_parser("bench", help="benchmark the hot paths side by side (writes renders/bench.json)")
     sp.add_argument("--out", default="renders/bench.json", metavar="PATH")
     sp.add_argument("--quick", action="store_true", help="fewer samples and repeats")

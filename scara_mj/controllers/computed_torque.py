@@ -17,11 +17,15 @@ __all__ = ["ComputedTorqueController"]
 @register("computed_torque")
 class ComputedTorqueController(Controller):
     def __init__(self, natural_frequency=(10.0, 10.0, 20.0), damping_ratio=(1.0, 1.0, 1.0),
-                 integral_gain=(0.0, 0.0, 0.0)):
+                 integral_gain=(0.0, 0.0, 0.0), integral: bool = False):
         wn = as_vector("natural_frequency", natural_frequency, 3, positive=True)
         zeta = as_vector("damping_ratio", damping_ratio, 3, positive=True)
         self.Kp, self.Kd = wn**2, 2 * zeta * wn
         self.Ki = as_vector("integral_gain", integral_gain, 3, nonneg=True)
+        if integral and not np.any(self.Ki > 0):
+            # With the integral, e3 + Kd e2 + Kp e1 + Ki e = 0 (e_k: k-th derivative) is
+            # stable for Ki < Kd Kp (Routh); take a fifth of that bound.
+            self.Ki = 0.2 * self.Kd * self.Kp
 
     def reset(self, model, dt):
         super().reset(model, dt)

@@ -1,6 +1,7 @@
 """LQR: one fixed gain from the linearisation at the goal (the SDC pair at x_goal with zero
 velocity, which is the Jacobian linearisation of the error dynamics there), with the same
-feedforward as SDRE. The gain is recomputed when the payload (the model) changes."""
+feedforward as SDRE and optional integral action. The gain is recomputed when the payload
+(the model) changes."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 
 from ..riccati import lqr_gain
 from .base import Controller, as_vector, register
-from .sdc import sdc_coupled
+from .sdc import sdc_coupled, with_integral
 from .sdre import feedforward_torque
 
 __all__ = ["LQRController"]
@@ -16,21 +17,27 @@ __all__ = ["LQRController"]
 
 @register("lqr")
 class LQRController(Controller):
-    """Parameters as :class:`~scara_mj.controllers.sdre.SDREController` (weights, feedforward);
-    ``goal``: linearisation point q (default: the trajectory's final point via ``set_goal``,
-    else the first reference)."""
+    """Parameters as :class:`~scara_mj.controllers.sdre.SDREController` (weights, feedforward,
+    integral); ``goal``: linearisation point q (default: the trajectory's final point via
+    ``set_goal``, else the first reference)."""
 
     def __init__(self, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
-                 r_weights=(1.0, 1.0, 1.0), feedforward: bool = True, goal=None):
-        self.Q = np.diag(np.concatenate([as_vector("q_weights", q_weights, 3, nonneg=True),
-                                         as_vector("v_weights", v_weights, 3, nonneg=True)]))
+                 r_weights=(1.0, 1.0, 1.0), i_weights=(2000.0, 2000.0, 2.0e5), feedforward: bool = True,
+                 integral: bool = False, integral_limit=(0.5, 0.5, 0.05), goal=None):
+        qw = as_vector("q_weights", q_weights, 3, nonneg=True)
+        vw = as_vector("v_weights", v_weights, 3, nonneg=True)
+        iw = as_vector("i_weights", i_weights, 3, nonneg=True)
+        self.integral = bool(integral)
+        self.Q = np.diag(np.concatenate([iw, qw, vw]) if self.integral else np.concatenate([qw, vw]))
         self.R = np.diag(as_vector("r_weights", r_weights, 3, positive=True))
+        self.ilim = as_vector("integral_limit", integral_limit, 3, positive=True)
         self.feedforward = bool(feedforward)
         self.goal = None if goal is None else as_vector("goal", goal, 3)
 
     def reset(self, model, dt):
         super().reset(model, dt)
         self.K = None
+        self.z = np.zeros(3)
         if self.goal is not None:
             self._compute(self.goal)
 
@@ -42,6 +49,8 @@ class LQRController(Controller):
     def _compute(self, q_goal):
         self.q_lin = np.asarray(q_goal, float)
         A, B = sdc_coupled(self.model, self.q_lin, np.zeros(3))
+        if self.integral:
+            A, B = with_integral(A, B)
         self.K, _ = lqr_gain(A, B, self.Q, self.R)
 
     def update_model(self, model):
@@ -53,7 +62,13 @@ class LQRController(Controller):
         if self.K is None:
             self._compute(ref.q)
         q, qd = np.asarray(q, float), np.asarray(qd, float)
-        u = -self.K @ np.concatenate([q - ref.q, qd - ref.qd])
+        e = q - ref.q
+        if self.integral:
+            x = np.concatenate([self.z, e, qd - ref.qd])
+            self.z = np.clip(self.z + e * self.dt, -self.ilim, self.ilim)
+        else:
+            x = np.concatenate([e, qd - ref.qd])
+        u = -self.K @ x
         if self.feedforward:
             u = u + feedforward_torque(self.model, q, qd, ref)
         return u
