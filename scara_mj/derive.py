@@ -66,7 +66,7 @@ def derive() -> Derivation:
     sp = require_sympy()
     t1, t2, d3 = sp.symbols("theta1 theta2 d3", real=True)
     w1, w2, v3 = sp.symbols("thetadot1 thetadot2 ddot3", real=True)
-    names = "L1 L2 L3 d1 m1 m2 m3 mp c1 c2 I1 I2 Iz3 Ip gx gy gz k1 k2 k3 r1 r2 r3 b1 b2 b3"
+    names = "L1 L2 L3 d1 m1 m2 m3 mp c1 c2 I1 I2 Iz3 Ip gx gy gz k1 k2 k3 r1 r2 r3 b1 b2 b3 ja1 ja2 ja3"
     P = {n: sp.Symbol(n, real=True) for n in names.split()}
     L1, L2, L3, d1 = P["L1"], P["L2"], P["L3"], P["d1"]
     q, qd = sp.Matrix([t1, t2, d3]), sp.Matrix([w1, w2, v3])
@@ -92,7 +92,8 @@ def derive() -> Derivation:
         (P["mp"], pp, w1 + w2, P["Ip"]),
     ]
     g = sp.Matrix([P["gx"], P["gy"], P["gz"]])
-    T_kin = 0
+    # Reflected rotor inertias (DC motors through their gears): 1/2 ja_i qd_i^2 each.
+    T_kin = sum(sp.Rational(1, 2) * P[f"ja{i + 1}"] * qd[i] ** 2 for i in range(3))
     V_grav = 0
     for m, p, w, Izz in bodies:
         v = p.jacobian(q) * qd
@@ -140,7 +141,8 @@ def param_values(p) -> dict:
             "Iz3": p.quill_inertia, "Ip": p.payload_inertia, "gx": p.gravity[0], "gy": p.gravity[1],
             "gz": p.gravity[2], "k1": p.stiffness[0], "k2": p.stiffness[1], "k3": p.stiffness[2],
             "r1": p.spring_ref[0], "r2": p.spring_ref[1], "r3": p.spring_ref[2],
-            "b1": p.damping[0], "b2": p.damping[1], "b3": p.damping[2]}
+            "b1": p.damping[0], "b2": p.damping[1], "b3": p.damping[2],
+            "ja1": p.armature[0], "ja2": p.armature[1], "ja3": p.armature[2]}
 
 
 @lru_cache(maxsize=1)

@@ -40,7 +40,8 @@ __all__ = ["DynamicsConstants", "constants", "mass_matrix", "coriolis_matrix", "
 class DynamicsConstants:
     """Lumped inertial constants of the closed form (payload included).
 
-    M11 = a + 2 b cos t2, M12 = d + b cos t2, M22 = d, M33 = m3; h = b sin t2;
+    M11 = a + arm1 + 2 b cos t2, M12 = d + b cos t2, M22 = d + arm2, M33 = m3 + arm3;
+    h = b sin t2 (arm: reflected rotor inertia, ``ScaraParams.armature``);
     gravity moments: S1 (about joint 1 from the t1-direction), S2 (t1 + t2 direction).
     """
 
@@ -56,6 +57,19 @@ class DynamicsConstants:
     K: tuple[float, float, float]
     q_ref: tuple[float, float, float]
     D: tuple[float, float, float]
+    arm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def M11c(self) -> float:   # M11 = M11c + 2 b cos t2
+        return self.a + self.arm[0]
+
+    @property
+    def M22(self) -> float:
+        return self.d + self.arm[1]
+
+    @property
+    def M33(self) -> float:
+        return self.m3 + self.arm[2]
 
 
 @lru_cache(maxsize=256)
@@ -72,13 +86,13 @@ def constants(p: ScaraParams) -> DynamicsConstants:
     S1 = m1 * lc1 + (m2 + m3) * L1
     S2 = m2 * lc2 + m3 * L2
     gx, gy, gz = p.gravity
-    return DynamicsConstants(a, b, d, m3, S1, S2, gx, gy, gz, p.stiffness, p.spring_ref, p.damping)
+    return DynamicsConstants(a, b, d, m3, S1, S2, gx, gy, gz, p.stiffness, p.spring_ref, p.damping, p.armature)
 
 
 def _M(k: DynamicsConstants, t2: float) -> np.ndarray:
     c2 = math.cos(t2)
     m12 = k.d + k.b * c2
-    return np.array([[k.a + 2.0 * k.b * c2, m12, 0.0], [m12, k.d, 0.0], [0.0, 0.0, k.m3]])
+    return np.array([[k.M11c + 2.0 * k.b * c2, m12, 0.0], [m12, k.M22, 0.0], [0.0, 0.0, k.M33]])
 
 
 def _C(k: DynamicsConstants, t2: float, qd1: float, qd2: float) -> np.ndarray:
@@ -190,7 +204,8 @@ class AnalyticModel:
         self._Kv = np.array(self._k.K)
         self._Dv = np.array(self._k.D)
         k = self._k
-        self._packed = np.array([k.a, k.b, k.d, k.m3, k.S1, k.S2, k.gx, k.gy, k.gz, *k.K, *k.q_ref, *k.D])
+        self._packed = np.array([k.M11c, k.b, k.d, k.m3, k.S1, k.S2, k.gx, k.gy, k.gz, *k.K, *k.q_ref, *k.D,
+                                 k.M22, k.M33])
 
     def with_payload(self, mass: float, inertia: float = 0.0) -> "AnalyticModel":
         return AnalyticModel(self.params.with_payload(mass, inertia))

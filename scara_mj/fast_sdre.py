@@ -37,13 +37,16 @@ def _njit(f):
 
 
 @_njit
-def sdc_kernel(a, b, d, m3, Kd, Dd, t2, w1, w2, A, B):
-    """Fill A (6, 6) and B (6, 3) in place; return det of the hinge block of M."""
+def sdc_kernel(a, b, d, d22, m3, Kd, Dd, t2, w1, w2, A, B):
+    """Fill A (6, 6) and B (6, 3) in place; return det of the hinge block of M.
+
+    M11 = a + 2 b cos t2, M12 = d + b cos t2, M22 = d22, M33 = m3 (armature included by the
+    caller: a = M11c, d22 = M22, m3 = M33 of :class:`~scara_mj.dynamics.DynamicsConstants`)."""
     c2 = np.cos(t2)
     s2 = np.sin(t2)
     M11 = a + 2.0 * b * c2
     M12 = d + b * c2
-    M22 = d
+    M22 = d22
     det = M11 * M22 - M12 * M12
     i11, i12, i22 = M22 / det, -M12 / det, M11 / det
     i33 = 1.0 / m3
@@ -202,7 +205,7 @@ def _newton(A, B, Q, R, Rinv, P0, max_iter, tol):
 
 
 @_njit
-def sdre_gain_kernel(a, b, d, m3, Kd, Dd, t2, w1, w2, Q, R, Rinv, P0, has_P0, ctrb_tol, tol, max_iter):
+def sdre_gain_kernel(a, b, d, d22, m3, Kd, Dd, t2, w1, w2, Q, R, Rinv, P0, has_P0, ctrb_tol, tol, max_iter):
     """One SDRE step of the coupled loop.
 
     Returns (K (3, 6), P (6, 6), A, B, status, iterations) with status 0: Newton result
@@ -212,7 +215,7 @@ def sdre_gain_kernel(a, b, d, m3, Kd, Dd, t2, w1, w2, Q, R, Rinv, P0, has_P0, ct
     """
     A = np.zeros((6, 6))
     B = np.zeros((6, 3))
-    det, diag_prod = sdc_kernel(a, b, d, m3, Kd, Dd, t2, w1, w2, A, B)
+    det, diag_prod = sdc_kernel(a, b, d, d22, m3, Kd, Dd, t2, w1, w2, A, B)
     if not (abs(det) > ctrb_tol * abs(diag_prod)) or not (m3 > 0.0):
         return np.zeros((3, 6)), np.zeros((6, 6)), A, B, 1, 0
     if not has_P0:
@@ -228,7 +231,7 @@ def warm_up() -> None:
     Q = np.eye(6)
     R = np.eye(3)
     P0 = np.eye(6)
-    sdre_gain_kernel(0.03, 0.006, 0.006, 0.15, np.zeros(3), np.zeros(3), 0.3, 0.1, 0.2, Q, R, R, P0, True,
+    sdre_gain_kernel(0.03, 0.006, 0.006, 0.006, 0.15, np.zeros(3), np.zeros(3), 0.3, 0.1, 0.2, Q, R, R, P0, True,
                      1e-9, 1e-10, 20)
 
 
@@ -237,8 +240,9 @@ def model_terms_kernel(k, q, qd, out):
     """M, C, G and the passive forces for one state in one compiled call (the closed form
     of :mod:`scara_mj.dynamics`, fused). ``k`` packs (a, b, d, m3, S1, S2, gx, gy, gz,
     K(3), q_ref(3), D(3)); ``out`` (27,) receives M (9, row-major), C (9), G (3), passive (3), bias C qd + G (3).
-    Few arguments and no returned arrays: the dispatch cost is what dominates here."""
+    and then M22, M33 (with armature). Few arguments and no returned arrays: the dispatch cost is what dominates here."""
     a, b, d, m3, S1, S2, gx, gy, gz = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8]
+    d22, m33 = k[18], k[19]      # M22 and M33 with the armature
     t1, t2 = q[0], q[1]
     c2, s2 = np.cos(t2), np.sin(t2)
     s1, c1 = np.sin(t1), np.cos(t1)
@@ -247,8 +251,8 @@ def model_terms_kernel(k, q, qd, out):
     out[0] = a + 2.0 * b * c2
     out[1] = d + b * c2
     out[3] = out[1]
-    out[4] = d
-    out[8] = m3
+    out[4] = d22
+    out[8] = m33
     h = b * s2
     out[9] = -h * qd[1]
     out[10] = -h * (qd[0] + qd[1])

@@ -99,6 +99,7 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
     iq_side = p.quill_mass * L3 * L3 / 12.0 + 0.5 * p.quill_inertia
     inq = (iq_side, iq_side, p.quill_inertia)
     k, kref, damp, lim = p.stiffness, p.spring_ref, p.damping, p.force_limits
+    arm, fric = p.armature, p.frictionloss
     ranges = (p.theta1_range, p.theta2_range, p.d3_range)
 
     # Looking from +x and above, so the column stands behind the work area, not in front.
@@ -120,7 +121,8 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
     joint = lambda i, typ, axis: (
         f'<joint name="{JOINT_NAMES[i]}" type="{typ}" axis="{axis}" limited="true" '
         f'range="{_v(ranges[i])}" stiffness="{_f(k[i])}" springref="{_f(kref[i])}" '
-        f'damping="{_f(damp[i])}"/>')
+        f'damping="{_f(damp[i])}"' + (f' armature="{_f(arm[i])}"' if arm[i] else "")
+        + (f' frictionloss="{_f(fric[i])}"' if fric[i] else "") + '/>')
 
     obj_xml = []
     weld_xml = []

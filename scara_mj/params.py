@@ -118,6 +118,13 @@ class ScaraParams:
         Mass gripped at the tool point, kg (0: none). Adds to m3 in the model.
     payload_inertia : float
         Payload inertia about the tool axis, kg m^2 (adds to Izz3).
+    armature : (3,) float
+        Reflected rotor inertia per joint, N^2 J (kg m^2, kg m^2, kg): adds to M's diagonal
+        (MJCF ``armature``). Zero unless DC motors are modelled (:mod:`scara_mj.motors`).
+    frictionloss : (3,) float
+        Coulomb friction per joint (N m, N m, N), MJCF ``frictionloss``. MuJoCo treats it as
+        a constraint force (``qfrc_constraint``), so it is not part of the analytic passive
+        forces; the MuJoCo plant has it, the controllers' model does not.
     """
 
     link1_length: float = 0.15
@@ -142,6 +149,8 @@ class ScaraParams:
     gravity: Vec3 = (0.0, 0.0, -9.81)
     payload_mass: float = 0.0
     payload_inertia: float = 0.0
+    armature: Vec3 = (0.0, 0.0, 0.0)
+    frictionloss: Vec3 = (0.0, 0.0, 0.0)
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
@@ -159,6 +168,8 @@ class ScaraParams:
         s(self, "stiffness", _vec3("stiffness", self.stiffness, _nonneg))
         s(self, "spring_ref", _vec3("spring_ref", self.spring_ref))
         s(self, "damping", _vec3("damping", self.damping, _nonneg))
+        s(self, "armature", _vec3("armature", self.armature, _nonneg))
+        s(self, "frictionloss", _vec3("frictionloss", self.frictionloss, _nonneg))
         s(self, "force_limits", _vec3("force_limits", self.force_limits, _positive))
         s(self, "gravity", _vec3("gravity", self.gravity))
         s(self, "theta1_range", _range("theta1_range", self.theta1_range, -math.pi, math.pi))
@@ -304,5 +315,6 @@ def random_params(rng: np.random.Generator, *, random_gravity: bool = True) -> S
         d3_range=(0.0, 0.9 * L3),
         gravity=tuple(g),
         payload_mass=payload, payload_inertia=payload * rng.uniform(0, 1e-3),
+        armature=tuple(rng.choice([0.0, 1.0]) * rng.uniform(0, 0.05, 3)),
         name="random",
     )

@@ -81,9 +81,14 @@ def test_derived_M_C_G_equal_design_formulas_term_by_term():
         (0, 1): I2 + m2 * ((c2 * L2) ** 2 + L1 * c2 * L2 * c) + Iz3 + m3 * (L2**2 + L1 * L2 * c),
         (1, 1): I2 + m2 * (c2 * L2) ** 2 + Iz3 + m3 * L2**2,
         (2, 2): m3, (0, 2): 0, (1, 2): 0}
+    no_motor = {P["ja1"]: 0, P["ja2"]: 0, P["ja3"]: 0}
     for (i, j), e in design_M.items():
-        assert sp.simplify(dv.M[i, j] - e) == 0
-        assert sp.simplify(dv.M[j, i] - e) == 0
+        assert sp.simplify(dv.M[i, j].subs(no_motor) - e) == 0
+        assert sp.simplify(dv.M[j, i].subs(no_motor) - e) == 0
+    # reflected rotor inertia adds to the diagonal only
+    for i in range(3):
+        for j in range(3):
+            assert sp.simplify(sp.diff(dv.M[i, j], P[f"ja{i + 1}"])) == (1 if i == j else 0)
     h = (m2 * L1 * c2 * L2 + m3 * L1 * L2) * sp.sin(t2)
     design_C = sp.Matrix([[-h * w2, -h * (w1 + w2), 0], [h * w1, 0, 0], [0, 0, 0]])
     assert sp.simplify(dv.C - design_C) == sp.zeros(3, 3)

@@ -55,7 +55,7 @@ def test_kernel_sdc_equals_python_sdc():
         q, qd = rng.uniform(p.lower, p.upper), rng.normal(size=3) * 3
         k = m._k
         A, B = np.zeros((6, 6)), np.zeros((6, 3))
-        sdc_kernel(k.a, k.b, k.d, k.m3, np.array(k.K), np.array(k.D), q[1], qd[0], qd[1], A, B)
+        sdc_kernel(k.M11c, k.b, k.d, k.M22, k.M33, np.array(k.K), np.array(k.D), q[1], qd[0], qd[1], A, B)
         A2, B2 = sdc_coupled(m, q, qd)
         np.testing.assert_allclose(A, A2, rtol=1e-13, atol=1e-13 * np.abs(A2).max())
         np.testing.assert_allclose(B, B2, rtol=1e-13, atol=0)

@@ -106,7 +106,7 @@ class SDREController(Controller):
 
     def _bind_model(self, model):
         k = model._k
-        self._kc = (k.a, k.b, k.d, k.m3, np.array(k.K), np.array(k.D))
+        self._kc = (k.M11c, k.b, k.d, k.M22, k.M33, np.array(k.K), np.array(k.D))
 
     def update_model(self, model):
         super().update_model(model)
@@ -117,9 +117,9 @@ class SDREController(Controller):
         from ..fast_sdre import sdre_gain_kernel
         from ..riccati import _scipy
 
-        a, b, d, m3, Kd, Dd = self._kc
+        a, b, d, d22, m33, Kd, Dd = self._kc
         P0 = self._P.get("coupled")
-        K, P, A, B, status, it = sdre_gain_kernel(a, b, d, m3, Kd, Dd, float(q[1]), float(qd[0]), float(qd[1]),
+        K, P, A, B, status, it = sdre_gain_kernel(a, b, d, d22, m33, Kd, Dd, float(q[1]), float(qd[0]), float(qd[1]),
                                                   self._Q6, self._R3, self._Rinv,
                                                   self._zeroP if P0 is None else P0, P0 is not None,
                                                   self.ctrb_tol, 1e-10, 20)
