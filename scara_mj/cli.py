@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .params import PRESETS, load_params, preset
 
 
@@ -267,7 +269,28 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_motors(args) -> int:
+    from .motors import format_motor_table, motor_study
+    from .runs import check_out_dir, to_json
+    from .sim import atomic_write_bytes
+
+    out = check_out_dir(args.out)
+    rows = motor_study(out, progress=not args.no_progress)
+    print(format_motor_table(rows))
+    ok = all(max(np.subtract(r["peak_voltage_V"], r["voltage_limit_V"])) <= 1e-9
+             and max(np.subtract(r["peak_current_A"], r["current_limit_A"])) <= 1e-9 for r in rows if "peak_voltage_V" in r)
+    print(f"voltages and currents within the motors' limits: {'yes' if ok else 'NO'}")
+    atomic_write_bytes(out / "motors.json", to_json(rows).encode())
+    print(f"wrote {out / 'motors.json'} and the figures motors_*.png/svg")
+    return 0 if ok else 1
+
+
 def _add_model_commands(sub):
+    sp = sub.add_parser("motors", help="the pi/6 path and pick-and-place with and without DC motors")
+    sp.add_argument("--out", default="renders", metavar="DIR")
+    sp.add_argument("--no-progress", action="store_true")
+    sp.set_defaults(func=cmd_motors)
+
     sp = sub.add_parser("sweep", help="run a robustness sweep (process pool or Dask)")
     sp.add_argument("sweep", metavar="SWEEP.toml")
     sp.add_argument("--out", required=True, metavar="DIR")

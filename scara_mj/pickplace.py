@@ -268,15 +268,27 @@ def world_from_scenario(sc) -> PickPlaceWorld:
 
 
 def run_pick_and_place(sc, *, progress: bool = False, controller=None, world: PickPlaceWorld | None = None,
-                       **overrides):
+                       drives=None, **overrides):
     """Simulate a pick-and-place scenario in MuJoCo; the log's ``meta["objects"]`` holds the
-    per-object results and ``meta["plan"]`` the segment timing."""
+    per-object results and ``meta["plan"]`` the segment timing. With ``drives``
+    (:class:`scara_mj.motors.Drives`) the arm is driven by DC motors and the controller
+    outputs voltages."""
+    from dataclasses import replace as _replace
+
     from .sim import MujocoPlant, SimulationError, simulate
 
     world = world or world_from_scenario(sc)
+    if drives is not None:
+        from .motors import MotorPlant, with_drives
+
+        world = _replace(world, params=with_drives(world.params, drives))
     plan = world.plan()
-    plant = MujocoPlant(world.params, physics_rate=world.physics_rate, integrator=world.integrator,
-                        model=world.build_model())
+    if drives is not None:
+        plant = MotorPlant(world.params, drives, physics_rate=world.physics_rate, integrator=world.integrator,
+                           model=world.build_model())
+    else:
+        plant = MujocoPlant(world.params, physics_rate=world.physics_rate, integrator=world.integrator,
+                            model=world.build_model())
     grasp = GraspManager(world, plan, plant)
     ctrl = controller if controller is not None else sc.make_controller()
     s = sc.sim
@@ -297,4 +309,6 @@ def run_pick_and_place(sc, *, progress: bool = False, controller=None, world: Pi
             e.log.meta["objects"] = object_results(world, plant, e.log.events)
         raise
     log.meta["objects"] = object_results(world, plant, log.events)
+    if drives is not None:
+        log.motor_plant = plant     # in memory only (not saved with the log): the motor history
     return log

@@ -325,7 +325,8 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
         raise ValueError(f"duration = {duration!r}: must be > 0 s")
     n_steps = int(round(duration * control_rate))
     rng = np.random.default_rng(seed)
-    lim = np.asarray(params.force_limits)
+    # The plant's input limits: joint forces for MuJoCo, voltages for a motor-driven plant.
+    lim = np.asarray(getattr(plant, "input_limits", params.force_limits), float)
 
     q_init = np.asarray(trajectory.sample(0.0)[0] if q0 is None else q0, float)
     plant.reset(q_init, qd0)
@@ -352,6 +353,8 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
     k = 0
     noisy_q, noisy_qd = bool(np.any(noise_std)), bool(np.any(velocity_noise_std))
     has_diag = hasattr(controller, "diagnostics")
+    # Extra sensors (motor currents) reach controllers that ask for them.
+    observe = getattr(controller, "observe", None) if hasattr(plant, "sensors") else None
     neg_lim = -lim
     try:
         for k in range(n_steps):
@@ -363,6 +366,8 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
             q, qd = plant.state()
             qm = q + rng.normal(0.0, noise_std) if noisy_q else q
             qdm = qd + rng.normal(0.0, velocity_noise_std) if noisy_qd else qd
+            if observe is not None:
+                observe(plant.sensors())
             rq, rqd, rqdd = trajectory.sample(t)
             ref = Reference(np.asarray(rq, float), np.asarray(rqd, float), np.asarray(rqdd, float))
             try:

@@ -85,3 +85,14 @@ def test_sweep_cli_writes_table_and_figures(tmp_path, capsys):
     assert "2 samples" in capsys.readouterr().out
     assert (tmp_path / "o" / "sweep_payload_mass.png").stat().st_size > 0
     assert load_sweep(f).scenario.endswith("paper_path.toml")
+
+
+def test_same_sweep_runs_against_a_scheduler_address(tmp_path):
+    from dask.distributed import LocalCluster
+    spec = sweep_from_dict({**TINY, "samples": 2})
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        s = run_sweep(spec, tmp_path / "addr", scheduler=cluster.scheduler_address, progress=False)
+    assert s["ok"] == 2 and cluster.scheduler_address in s["executor"]
+    pool = run_sweep(spec, tmp_path / "pool", workers=1, progress=False)
+    assert pool["ok"] == 2
+    assert _table(tmp_path / "addr" / "table.csv") == _table(tmp_path / "pool" / "table.csv")

@@ -25,11 +25,18 @@ __all__ = ["SDREController", "feedforward_torque"]
 
 
 def feedforward_torque(model, q, qd, ref) -> np.ndarray:
-    """u_ff = M(q) qdd_ref + C(q, qd) qd_ref + G(q) - passive(q_ref, qd_ref), shape (3,)."""
+    """u_ff = M(q) qdd_ref + C(q, qd) qd_ref + G(q) - passive(q_ref, qd_ref) + f_c tanh(qd_ref / v_c),
+    shape (3,). The last term compensates the Coulomb friction the model knows of
+    (``frictionloss``, zero unless motors are modelled), smoothed over v_c = 1e-3."""
     if hasattr(model, "terms"):
         M, C, G, _ = model.terms(q, qd)
-        return M @ ref.qdd + C @ ref.qd + G - model.passive(ref.q, ref.qd)
-    return model.M(q) @ ref.qdd + model.C(q, qd) @ ref.qd + model.G(q) - model.passive(ref.q, ref.qd)
+        u = M @ ref.qdd + C @ ref.qd + G - model.passive(ref.q, ref.qd)
+    else:
+        u = model.M(q) @ ref.qdd + model.C(q, qd) @ ref.qd + model.G(q) - model.passive(ref.q, ref.qd)
+    fc = getattr(getattr(model, "params", None), "frictionloss", (0.0, 0.0, 0.0))
+    if any(fc):
+        u = u + np.asarray(fc) * np.tanh(np.asarray(ref.qd) / 1e-3)
+    return u
 
 
 @register("sdre")

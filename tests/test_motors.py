@@ -1,0 +1,77 @@
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from scara_mj.controllers import make_controller
+from scara_mj.motors import (CascadeController, Motor, MotorPlant, VoltageSDREController, motor_metrics,
+                             pololu_37d_drives, with_drives)
+from scara_mj.params import preset
+from scara_mj.pickplace import run_pick_and_place
+from scara_mj.scenario import load_scenario
+from scara_mj.sim import compute_metrics, simulate
+from scara_mj.trajectory import Hold, Trajectory
+from scara_mj.validate import cross_validate
+
+DR = pololu_37d_drives()
+
+
+def test_datasheet_derivation():
+    m = DR.motors[0]
+    assert m.R == pytest.approx(12 / 5.5)
+    # no-load speed at 12 V is the datasheet's 330 rpm: (V - R I0) / (Ke N)
+    w = (12 - m.R * 0.2) / m.k_emf
+    assert w * 60 / (2 * math.pi) == pytest.approx(330, rel=1e-12)
+    # stall torque at the output is the datasheet's 140 kg mm
+    assert m.k_tau * (5.5 - 0.2) == pytest.approx(140 * 9.80665e-3, rel=1e-12)
+    with pytest.raises(ValueError, match="eta"):
+        Motor(R=1, L=1e-3, Kt=0.01, Ke=0.01, J=1e-6, N=10, eta=1.5, b=0, tau_c=0, V_max=12, I_max=1, name="x")
+
+
+def test_cross_validation_holds_with_armature():
+    p = with_drives(preset("paper"), DR).replace(frictionloss=(0.0, 0.0, 0.0))
+    assert p.armature[2] == pytest.approx(DR.motors[2].N ** 2 * 1e-6)
+    rep = cross_validate(p, samples=200, seed=4)
+    assert rep.ok, rep.table()
+    m = __import__("scara_mj.mjcf", fromlist=["x"]).build_model(p)
+    np.testing.assert_array_equal(m.dof_armature, p.armature)
+
+
+def test_no_load_speed_of_the_quill_motor():
+    # Gravity, friction and springs off: a constant voltage drives the quill to the
+    # no-load speed V / (Ke N), and the current decays to 0 (closed form).
+    p = with_drives(preset("paper"), DR).replace(gravity=(0, 0, 0), frictionloss=(0, 0, 0), stiffness=(0, 0, 0))
+    plant = MotorPlant(p, DR)
+    plant.reset([0.0, 0.5, 0.02])
+    V = np.array([0.0, 0.0, 0.5])
+    for _ in range(600):                        # 0.6 s, ~9 mechanical time constants
+        plant.step(V, 1e-3)
+    v_ss = 0.5 / DR.motors[2].k_emf
+    assert plant.state()[1][2] == pytest.approx(v_ss, rel=1e-3)
+    assert abs(plant.i[2]) < 1e-3 * (0.5 / DR.motors[2].R)
+
+
+@pytest.mark.parametrize("make", [lambda: CascadeController(DR, "sdre"), lambda: VoltageSDREController(DR)])
+def test_pi6_path_with_motors_within_limits(make):
+    sc = load_scenario("scenarios/paper_path.toml")
+    p = with_drives(sc.params, DR)
+    traj, q0 = sc.build()
+    plant = MotorPlant(p, DR)
+    log = simulate(p, make(), traj, duration=2.5, plant=plant, q0=q0)
+    mm = motor_metrics(plant, 1e-3)
+    assert np.all(np.array(mm["peak_voltage_V"]) <= 12.0 + 1e-9)
+    assert np.all(np.array(mm["peak_current_A"]) <= 5.5 + 1e-9)
+    m = compute_metrics(log, p)
+    assert max(m["max_error"][:2]) < 3e-3          # Coulomb friction of the gears costs accuracy
+    np.testing.assert_allclose(log.q[-1, :2], math.pi / 6, atol=3e-3)
+
+
+def test_pick_and_place_with_motors_places_every_object():
+    sc = load_scenario("scenarios/pick_and_place.toml")
+    log = run_pick_and_place(sc, controller=CascadeController(DR, "sdre"), drives=DR)
+    for o in log.meta["objects"]:
+        assert o["placed"] and o["placement_error_m"] < 0.005, o
+    mm = motor_metrics(log.motor_plant, 1e-3)
+    assert np.all(np.array(mm["peak_current_A"]) <= 5.5 + 1e-9)
+    assert np.all(np.array(mm["peak_voltage_V"]) <= 12.0 + 1e-9)
