@@ -250,7 +250,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import SAMPLE_PARAMETERS, load_sweep, run_sweep, summary_figures
+    from .sweep import SAMPLE_PARAMETERS, load_sweep, run_sweep, success_figure, summary_figures
 
     spec = load_sweep(args.sweep)
     if args.workers is not None and args.workers < 1:
@@ -262,6 +262,8 @@ def cmd_sweep(args) -> int:
     for p in spec.parameters:
         if SAMPLE_PARAMETERS[p] in ("float", "int") and (spec.mode == "random" or len(spec.parameters[p].get("values", [])) > 1):
             summary_figures(out / "table.csv", out / f"sweep_{p}", x=p, group_by=cats or ("status",))
+    success_figure(out / "table.csv", out / "sweep_success", group_by=cats or ("status",),
+                   title=f"{spec.name}: success = max error < {spec.success_error:g}")
     print(f"sweep {summary['name']}: {summary['samples']} samples ({summary['ran_now']} run now, "
           f"{summary['resumed']} resumed), {summary['ok']} ok, {summary['failed']} failed, "
           f"success rate {100 * summary['success_rate']:.1f} %, {summary['wall_s']:.1f} s on {summary['executor']}")

@@ -398,3 +398,34 @@ def summary_figures(table_path, out_stem, x: str, group_by: tuple[str, ...] = ("
     fig.suptitle(title or f"Sweep over {x}")
     fig.tight_layout()
     return save_figure(fig, out_stem)
+
+
+def success_figure(table_path, out_stem, group_by: tuple[str, ...] = ("controller",), title=None):
+    """Success rate (max error below the sweep's ``success_error``) per group, with failures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plots import save_figure
+
+    rows = read_table(table_path)
+    groups: dict[str, list] = {}
+    for r in rows:
+        groups.setdefault(", ".join(f"{g}={r.get(g, '')}" for g in group_by), []).append(r)
+    names = sorted(groups)
+    rate = [100.0 * sum(r["success"] == "True" for r in groups[n]) / len(groups[n]) for n in names]
+    failed = [100.0 * sum(r["status"] == "failed" for r in groups[n]) / len(groups[n]) for n in names]
+    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(names) + 2), 4))
+    x = np.arange(len(names))
+    ax.bar(x - 0.2, rate, 0.4, label="success")
+    ax.bar(x + 0.2, failed, 0.4, label="failed (raised)", color="tab:red")
+    ax.set_xticks(x, names, rotation=20, ha="right")
+    ax.set_ylabel("share of samples [%]")
+    ax.set_xlabel(" x ".join(group_by))
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend()
+    ax.set_title(title or "Success rate per group")
+    fig.tight_layout()
+    return save_figure(fig, out_stem)

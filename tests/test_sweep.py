@@ -84,6 +84,7 @@ def test_sweep_cli_writes_table_and_figures(tmp_path, capsys):
     assert cli.main(["sweep", str(f), "--out", str(tmp_path / "o"), "--workers", "1", "--no-progress"]) == 0
     assert "2 samples" in capsys.readouterr().out
     assert (tmp_path / "o" / "sweep_payload_mass.png").stat().st_size > 0
+    assert (tmp_path / "o" / "sweep_success.png").stat().st_size > 0
     assert load_sweep(f).scenario.endswith("paper_path.toml")
 
 
