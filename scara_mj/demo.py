@@ -8,7 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from .render import VideoOptions, check_video_options
 from .runs import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL, check_out_dir, compare_controllers, to_json

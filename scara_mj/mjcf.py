@@ -12,7 +12,6 @@ the other two principal moments are chosen so that MuJoCo's triangle inequality 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 

@@ -22,7 +22,7 @@ J = 1e-6 kg m^2 are ESTIMATES for a 37 mm motor, as are the lead-screw figures.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 

@@ -42,7 +42,6 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from scara_mj.controllers import (Reference, SDREController, available_controllers, make_controller)
+from scara_mj.controllers import (SDREController, available_controllers, make_controller)
 from scara_mj.controllers.sdc import sdc_coupled
 from scara_mj.dynamics import AnalyticModel
 from scara_mj.params import preset

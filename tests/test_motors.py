@@ -1,17 +1,14 @@
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
-from scara_mj.controllers import make_controller
 from scara_mj.motors import (CascadeController, Motor, MotorPlant, VoltageSDREController, motor_metrics,
                              pololu_37d_drives, with_drives)
 from scara_mj.params import preset
 from scara_mj.pickplace import run_pick_and_place
 from scara_mj.scenario import load_scenario
 from scara_mj.sim import compute_metrics, simulate
-from scara_mj.trajectory import Hold, Trajectory
 from scara_mj.validate import cross_validate
 
 DR = pololu_37d_drives()

@@ -1,6 +1,5 @@
 import copy
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -33,7 +32,6 @@ def test_every_object_within_5mm_under_sdre(demo_log):
 
 def test_grasp_holds_object_rigidly_at_the_tool(demo_log):
     sc, log = demo_log
-    m = mujoco.MjModel  # noqa: F841 - the log holds qpos of every body
     ev = {(e["kind"], e["object"]): e["t"] for e in log.events}
     assert all(e["ok"] for e in log.events)
     # While "blue" is carried, its top stays at the tool point (stiff weld): compare the
