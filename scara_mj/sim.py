@@ -355,7 +355,7 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
     has_diag = hasattr(controller, "diagnostics")
     # Extra sensors (motor currents) reach controllers that ask for them.
     observe = getattr(controller, "observe", None) if hasattr(plant, "sensors") else None
-    neg_lim = -lim
+    L0, L1, L2 = (float(x) for x in lim)
     try:
         for k in range(n_steps):
             t = k * dt
@@ -369,12 +369,15 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
             if observe is not None:
                 observe(plant.sensors())
             rq, rqd, rqdd = trajectory.sample(t)
-            ref = Reference(np.asarray(rq, float), np.asarray(rqd, float), np.asarray(rqdd, float))
+            ref = Reference(rq if type(rq) is np.ndarray else np.asarray(rq, float),
+                            rqd if type(rqd) is np.ndarray else np.asarray(rqd, float),
+                            rqdd if type(rqdd) is np.ndarray else np.asarray(rqdd, float))
             try:
                 out = controller(t, qm, qdm, ref)
             except (ValueError, np.linalg.LinAlgError, ArithmeticError) as e:
                 raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {e}") from e
-            tau_cmd = np.asarray(out, dtype=float) if out is not None else np.array([np.nan])
+            tau_cmd = (out if type(out) is np.ndarray and out.dtype == np.float64
+                       else np.asarray(out, dtype=float) if out is not None else np.array([np.nan]))
             if tau_cmd.shape != (3,):
                 raise ControllerError(f"controller {label!r} returned shape {tau_cmd.shape} at "
                                       f"t = {t:.4f} s; expected (3,)")
@@ -382,10 +385,13 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
                 raise ControllerError(f"controller {label!r} returned a non-finite force "
                                       f"{tau_cmd.tolist()} at t = {t:.4f} s")
             queue.append(tau_cmd)
-            tau_applied = np.minimum(np.maximum(queue.popleft(), neg_lim), lim)
+            # Saturation on plain floats (three entries: cheaper than numpy's small-array ops).
+            c0, c1, c2 = queue.popleft().tolist()
+            tau_applied = np.array([min(max(c0, -L0), L0), min(max(c1, -L1), L1), min(max(c2, -L2), L2)])
+            a0, a1, a2 = tau_cmd.tolist()
             rec.add(t=t, q=q, qd=qd, q_ref=ref.q, qd_ref=ref.qd, qdd_ref=ref.qdd, tau_cmd=tau_cmd,
                     tau=tau_applied, tool=plant.tool(),
-                    saturated=bool((tau_cmd > lim).any() or (tau_cmd < neg_lim).any()))
+                    saturated=abs(a0) > L0 or abs(a1) > L1 or abs(a2) > L2)
             if rec.qpos is not None:
                 rec.qpos.append(plant.full_qpos())
             if has_diag:

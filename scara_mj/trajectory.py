@@ -80,17 +80,18 @@ class Quintic(Segment):
         except PlanError as e:
             raise PlanError(f"segment {label!r}: {e}") from None
         self.duration = float(duration)
-        k = np.arange(6, dtype=float)[:, None]
-        self._dc = (k * self.c)[1:]                        # rows for t^0..t^4 of qd
-        self._ddc = (k[1:] * (k[1:] - 1) * self.c[1:])[1:]  # rows for t^0..t^3 of qdd
+        self._cols = [tuple(float(x) for x in self.c[:, j]) for j in range(self.c.shape[1])]
 
     def sample(self, tau):
         tau = min(max(tau, 0.0), self.duration)
-        # One small product per derivative with precomputed coefficient rows (eqs. 41-43);
-        # it runs every control step, so it avoids a dozen temporary arrays.
-        t2 = tau * tau
-        pw = np.array([1.0, tau, t2, t2 * tau, t2 * t2, t2 * t2 * tau])
-        return pw @ self.c, pw[:5] @ self._dc, pw[:4] @ self._ddc
+        # Horner on plain floats per joint (eqs. 41-43): it runs every control step, and for
+        # three joints Python floats beat a dozen tiny numpy temporaries.
+        q, qd, qdd = [], [], []
+        for c0, c1, c2, c3, c4, c5 in self._cols:
+            q.append(c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5)))))
+            qd.append(c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5))))
+            qdd.append(2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5)))
+        return np.array(q), np.array(qd), np.array(qdd)
 
 
 class Hold(Segment):
@@ -178,6 +179,8 @@ class Trajectory:
         if not self.segments:
             raise PlanError("trajectory has no segments")
         self._starts = np.concatenate([[0.0], np.cumsum([s.duration for s in self.segments])]) + self.t0
+        self._starts_list = [float(x) for x in self._starts]
+        self._last = 0
 
     @property
     def duration(self) -> float:
@@ -188,8 +191,12 @@ class Trajectory:
         return float(self._starts[-1])
 
     def segment_at(self, t: float) -> tuple[int, Segment]:
-        i = int(np.searchsorted(self._starts, t, side="right") - 1)
-        i = min(max(i, 0), len(self.segments) - 1)
+        s, i = self._starts_list, self._last
+        # The loop samples forward in time: try the segment of the last call first.
+        if not (s[i] <= t < s[i + 1]):
+            i = int(np.searchsorted(self._starts, t, side="right") - 1)
+            i = min(max(i, 0), len(self.segments) - 1)
+            self._last = i
         return i, self.segments[i]
 
     def sample(self, t: float):
@@ -198,7 +205,7 @@ class Trajectory:
             q, qd, qdd = self.segments[-1].sample(self.segments[-1].duration)
             return q, np.zeros(3), np.zeros(3)
         i, seg = self.segment_at(t)
-        return seg.sample(t - self._starts[i])
+        return seg.sample(t - self._starts_list[i])
 
     def sample_many(self, ts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         out = [self.sample(float(t)) for t in ts]
