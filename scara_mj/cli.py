@@ -109,6 +109,9 @@ def cmd_simulate(args) -> int:
         print(f"scara-mj simulate: run stopped: {e}; partial log written to {out}", file=sys.stderr)
         return 130 if isinstance(e, SimulationInterrupted) else 1
     print(format_metrics(m))
+    for o in m.get("objects", []):
+        print(f"object {o['object']}: placement error {1e3 * o['placement_error_m']:.4f} mm, grasped {o['grasped']}, "
+              f"dropped {o['dropped']}, within 5 mm {o['placed']}")
     if sc.trajectory["type"] == "hold":
         ok = max(m["final_error"]) <= PAPER_FIXED_POINT_TOL and m["saturated_fraction"] == 0.0
         print(f"fixed point: final error {max(m['final_error']):.3e} (<= {PAPER_FIXED_POINT_TOL:g}: "

@@ -74,6 +74,8 @@ def run_scenario(sc: Scenario, out: Path | None = None, *, plant: str | None = N
         raise
     metrics = compute_metrics(log, sc.params)
     metrics["scenario"] = sc.name
+    if "objects" in log.meta:
+        metrics["objects"] = log.meta["objects"]
     if out is not None:
         write_run(log, metrics, out)
     return log, metrics
