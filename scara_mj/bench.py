@@ -229,7 +229,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False) -> di
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
         res[name] = f()
     res["bench_wall_s"] = time.perf_counter() - t0
-    from .sim import atomic_write_bytes
+    from .atomic import atomic_write_bytes
 
     atomic_write_bytes(out, (json.dumps(res, indent=2) + "\n").encode())
     return res

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_write_text
 from .params import PRESETS, load_params, preset
 
 
@@ -16,14 +17,6 @@ def _params_from_args(args):
     if getattr(args, "params", None):
         return load_params(args.params)
     return preset(args.preset)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def cmd_validate(args) -> int:
@@ -42,7 +35,7 @@ def cmd_validate(args) -> int:
     print(f"scara-mj validate: analytic model vs MuJoCo, {label}, seed {args.seed}")
     print(rep.table())
     if args.json:
-        _atomic_write_text(Path(args.json), json.dumps(rep.to_dict(), indent=2))
+        atomic_write_text(Path(args.json), json.dumps(rep.to_dict(), indent=2))
     return 0 if rep.ok else 1
 
 
@@ -127,7 +120,7 @@ def cmd_simulate(args) -> int:
 def cmd_compare(args) -> int:
     from .runs import check_out_dir, compare_controllers, format_comparison, to_json
     from .scenario import load_scenario
-    from .sim import atomic_write_bytes
+    from .atomic import atomic_write_bytes
 
     files = args.scenario or [str(_SCENARIO_DIR / "paper_fixed_point.toml"), str(_SCENARIO_DIR / "paper_path.toml")]
     scs = [load_scenario(f) for f in files]
@@ -234,7 +227,7 @@ def cmd_errata(args) -> int:
     if args.write:
         out = Path(args.write)
         gravity_figure(out.parent / "figures" / "paper_gravity.png")
-        _atomic_write_text(out, text)
+        atomic_write_text(out, text)
         print(f"wrote {out} and {out.parent / 'figures' / 'paper_gravity.png'}")
     else:
         print(text, end="")
@@ -277,7 +270,7 @@ def cmd_sweep(args) -> int:
 def cmd_motors(args) -> int:
     from .motors import format_motor_table, motor_study
     from .runs import check_out_dir, to_json
-    from .sim import atomic_write_bytes
+    from .atomic import atomic_write_bytes
 
     out = check_out_dir(args.out)
     rows = motor_study(out, progress=not args.no_progress)

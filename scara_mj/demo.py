@@ -12,7 +12,8 @@ from pathlib import Path
 from .render import VideoOptions, check_video_options
 from .runs import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL, check_out_dir, compare_controllers, to_json
 from .scenario import load_scenario
-from .sim import atomic_write_bytes, compute_metrics
+from .atomic import atomic_write_bytes
+from .sim import compute_metrics
 
 __all__ = ["parse_size", "run_demo", "SCENARIO_DIR"]
 

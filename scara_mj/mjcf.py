@@ -213,10 +213,6 @@ def build_model(p: ScaraParams, **kwargs):
 
 def write_model(p: ScaraParams, path: str | Path, **kwargs) -> Path:
     """Write the MJCF atomically (temporary file, then rename)."""
-    path = Path(path)
-    text = mjcf_text(p, **kwargs)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
+    from .atomic import atomic_write_text
+
+    return atomic_write_text(path, mjcf_text(p, **kwargs))

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .kinematics import forward_kinematics, workspace  # noqa: E402
-from .sim import atomic_write_bytes  # noqa: E402
+from .atomic import atomic_write_bytes  # noqa: E402
 
 __all__ = ["fig4_workspace", "fig5_fixed_point", "fig6_path_tracking", "fig_controller_comparison",
            "save_figure"]

@@ -10,7 +10,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from .scenario import Scenario
-from .sim import SimLog, SimulationError, atomic_write_bytes, compute_metrics
+from .atomic import atomic_write_bytes
+from .sim import SimLog, SimulationError, compute_metrics
 
 __all__ = ["write_run", "run_scenario", "compare_controllers", "format_metrics", "check_out_dir",
            "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL"]

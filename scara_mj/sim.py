@@ -13,7 +13,6 @@ import csv
 import io
 import json
 import math
-import os
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -22,6 +21,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .atomic import atomic_write_bytes
 from .controllers.base import Reference, make_controller
 from .dynamics import AnalyticModel, forward_dynamics
 from .kinematics import tool_position
@@ -45,21 +45,6 @@ class SimulationInterrupted(SimulationError):
 
 class ControllerError(SimulationError):
     """The controller returned a wrong shape, NaN or inf."""
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and a rename (never half written)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
 
 
 # --------------------------------------------------------------------------------------

@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from .params import read_toml
-from .sim import atomic_write_bytes
+from .atomic import atomic_write_bytes
 
 __all__ = ["SweepSpec", "load_sweep", "sweep_from_dict", "sample_specs", "run_sample", "run_sweep",
            "SAMPLE_PARAMETERS", "summary_figures"]

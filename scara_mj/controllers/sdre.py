@@ -104,7 +104,12 @@ class SDREController(Controller):
             from ..fast_sdre import HAVE_NUMBA, warm_up
 
             if HAVE_NUMBA:
+                from ..fast_sdre import sdre_gain_kernel
+                from ..riccati import _scipy
+
                 warm_up()
+                # Bound once: the gain runs every control step.
+                self._kernel, self._scipy_care = sdre_gain_kernel, _scipy
                 self._use_kernel = True
                 Q, R = self._weights(np.arange(3))
                 self._Q6, self._R3, self._Rinv = Q, R, np.linalg.inv(R)
@@ -121,12 +126,9 @@ class SDREController(Controller):
             self._bind_model(model)
 
     def _kernel_gain(self, q, qd):
-        from ..fast_sdre import sdre_gain_kernel
-        from ..riccati import _scipy
-
         a, b, d, d22, m33, Kd, Dd = self._kc
         P0 = self._P.get("coupled")
-        K, P, A, B, status, it = sdre_gain_kernel(a, b, d, d22, m33, Kd, Dd, float(q[1]), float(qd[0]), float(qd[1]),
+        K, P, A, B, status, it = self._kernel(a, b, d, d22, m33, Kd, Dd, float(q[1]), float(qd[0]), float(qd[1]),
                                                   self._Q6, self._R3, self._Rinv,
                                                   self._zeroP if P0 is None else P0, P0 is not None,
                                                   self.ctrb_tol, 1e-10, 20)
@@ -145,7 +147,7 @@ class SDREController(Controller):
         if status != 0:
             if status not in (6,):
                 self.stats.fallbacks += 1
-            P = _scipy(A, B, self._Q6, self._R3)
+            P = self._scipy_care(A, B, self._Q6, self._R3)
             K = self._Rinv @ B.T @ P
         self._P["coupled"] = P
         return K
