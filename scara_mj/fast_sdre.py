@@ -8,10 +8,17 @@ The kernel (numba, ``cache=True``) fuses what a step needs:
    matrix contains [[0, M^-1], [M^-1, *]], so (A, B) is controllable exactly when M is
    non-singular; the kernel tests det(M) against ``ctrb_tol`` times the product of its
    diagonal (Hadamard's bound),
-3. Newton-Kleinman iterations warm-started from the previous step's P, each a Lyapunov
-   solve in Kronecker form (36 unknowns, one LU),
-4. the checks on the result: relative Riccati residual <= ``tol``, P symmetric positive
-   definite (Cholesky), A - BK Hurwitz (eigenvalues).
+3. Newton-Kleinman iterations warm-started from the previous step's P, each a symmetric
+   Lyapunov solve reduced by the SDC's structure to 15 unknowns (:func:`lyap_structured`);
+   the warm start's own residual is measured first, and iterations stop once the relative
+   residual is below ``tol``,
+4. the checks on the result: relative Riccati residual <= ``tol``, P positive definite
+   (Cholesky), A - BK Hurwitz (a Lyapunov certificate from the residual, eigenvalues only
+   when the certificate does not apply).
+
+No array is allocated per call: :class:`SdreWorkspace` holds the weights, the warm start
+and scratch, and the compiled simulation loop (:mod:`scara_mj.fastloop`) calls
+:func:`sdre_step` on the same buffers as the Python controller.
 
 When a check fails (or there is no warm start) the caller falls back to scipy's solver and
 counts it. Without numba the same algorithm runs in numpy (:func:`scara_mj.riccati.solve_care`
@@ -22,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HAVE_NUMBA", "sdre_gain_kernel", "sdc_kernel", "warm_up"]
+__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdre_step", "sdc_kernel", "model_terms_kernel", "warm_up"]
 
 try:
     import numba
@@ -109,15 +116,10 @@ def _solve_inplace(L, x):
     return True
 
 
-@_njit
-def _lyap(Ak, Qm):
-    """Symmetric X with Ak^T X + X Ak = Qm (Qm symmetric), n(n+1)/2 unknowns.
-
-    Equation (i, j), i <= j: sum_k Ak[k, i] X[k, j] + X[i, k] Ak[k, j] = Qm[i, j], with X[k, j]
-    stored once as its upper-triangle entry.
-    """
-    n = Ak.shape[0]
-    m = n * (n + 1) // 2
+# --------------------------------------------------------------------------------------
+# The allocation-free SDRE step
+# --------------------------------------------------------------------------------------
+def _sym_index(n):
     idx = np.empty((n, n), dtype=np.int64)
     c = 0
     for i in range(n):
@@ -125,114 +127,276 @@ def _lyap(Ak, Qm):
             idx[i, j] = c
             idx[j, i] = c
             c += 1
-    L = np.zeros((m, m))
-    x = np.empty(m)
-    for i in range(n):
-        for j in range(i, n):
-            r = idx[i, j]
-            x[r] = Qm[i, j]
-            for k in range(n):
-                L[r, idx[k, j]] += Ak[k, i]
-                L[r, idx[i, k]] += Ak[k, j]
-    if not _solve_inplace(L, x):
-        return np.full((n, n), np.nan)
-    X = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            X[i, j] = x[idx[i, j]]
-    return X
+    return idx
+
+
+
+# Slots of SdreWorkspace.buf, a (11, 6, 6) array: one buffer, so a call passes few arguments.
+# _S row 0: (theta2, theta1', theta2', 1) of the last controllable state.
+_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S = range(11)
+# Status codes of sdre_step
+OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START = 0, 1, 2, 3, 4, 5, 6
+
+
+_IDX3 = _sym_index(3)     # (a, b) -> unknown of a symmetric 3 x 3 block
 
 
 @_njit
-def _newton(A, B, Q, R, Rinv, P0, max_iter, tol):
-    n = A.shape[0]
-    RinvBt = Rinv @ B.T
-    P = P0.copy()
-    K = RinvBt @ P
-    Ak = A - B @ K
-    # Kleinman's theorem needs a stabilising start; a start that is not is caught by the
-    # final checks (the iteration then does not reach a positive definite, stabilising P).
-    it = 0
-    for it in range(1, max_iter + 1):
-        Pn = _lyap(Ak, -(Q + K.T @ R @ K))
-        if not np.isfinite(Pn[0, 0]):
-            return P, K, it, 2
-        diff = np.linalg.norm(Pn - P)
-        P = Pn
-        K = RinvBt @ P
-        Ak = A - B @ K
-        if diff <= 1e-13 * np.linalg.norm(P):
-            break
-    # checks: residual, symmetry, positive definiteness, Hurwitz
-    BRB = B @ RinvBt
-    AtP = A.T @ P
-    PBRBP = P @ BRB @ P
-    res = AtP + AtP.T - PBRBP + Q
-    scale = 2.0 * np.linalg.norm(AtP) + np.linalg.norm(PBRBP) + np.linalg.norm(Q)
-    if not np.isfinite(scale) or np.linalg.norm(res) > tol * scale:
-        return P, K, it, 3
-    for i in range(n):
-        if P[i, i] <= 0.0:
-            return P, K, it, 4
-    # Cholesky by hand (numba's cholesky raises; we want a status code)
-    Lc = np.zeros((n, n))
-    for j in range(n):
+def lyap_structured(Ak, W, L, x, X):
+    """Symmetric X (6, 6) with Ak^T X + X Ak = -W, for Ak = [[0, I], [F1, F2]] (any closed
+    loop A - BK of this SDC: A's first block row is [0, I] and B's is 0). Returns False if
+    the system is singular.
+
+    With X = [[X11, X12], [X12^T, X22]] the block equations are
+
+        (1,1)  F1^T X12^T + X12 F1                = -W11
+        (1,2)  X11 + F1^T X22 + X12 F2            = -W12
+        (2,2)  X12 + X12^T + F2^T X22 + X22 F2    = -W22
+
+    so X11 follows from (1,2) once X12 (9 unknowns) and X22 (6) are known; the symmetry of
+    that X11 gives 3 equations, (1,1) and (2,2) six each: 15 unknowns instead of the 21 of
+    the plain symmetric Kronecker form (a third of the elimination work).
+    Unknowns: u[3a + b] = X12[a, b], u[9 + IDX3[a, b]] = X22[a, b]. ``L`` (>= 15 x 15) and
+    ``x`` (>= 15) are scratch.
+    """
+    L[:15, :15] = 0.0
+    r = 0
+    for a in range(3):
+        for b in range(a, 3):
+            # (1,1)[a, b]: sum_k F1[k, a] X12[b, k] + X12[a, k] F1[k, b] = -W11[a, b]
+            for k in range(3):
+                L[r, 3 * b + k] += Ak[3 + k, a]
+                L[r, 3 * a + k] += Ak[3 + k, b]
+            x[r] = -W[a, b]
+            r += 1
+    for a in range(3):
+        for b in range(a, 3):
+            # (2,2)[a, b]: X12[a, b] + X12[b, a] + sum_k F2[k, a] X22[k, b] + X22[a, k] F2[k, b]
+            L[r, 3 * a + b] += 1.0
+            L[r, 3 * b + a] += 1.0
+            for k in range(3):
+                L[r, 9 + _IDX3[k, b]] += Ak[3 + k, 3 + a]
+                L[r, 9 + _IDX3[a, k]] += Ak[3 + k, 3 + b]
+            x[r] = -W[3 + a, 3 + b]
+            r += 1
+    for a in range(3):
+        for b in range(a + 1, 3):
+            # S = -W12 - F1^T X22 - X12 F2 symmetric: S[a, b] - S[b, a] = 0
+            for k in range(3):
+                L[r, 9 + _IDX3[k, b]] -= Ak[3 + k, a]
+                L[r, 9 + _IDX3[k, a]] += Ak[3 + k, b]
+                L[r, 3 * a + k] -= Ak[3 + k, 3 + b]
+                L[r, 3 * b + k] += Ak[3 + k, 3 + a]
+            x[r] = W[a, 3 + b] - W[b, 3 + a]
+            r += 1
+    if not _solve_inplace(L[:15, :15], x[:15]):
+        return False
+    for a in range(3):
+        for b in range(3):
+            X[a, 3 + b] = x[3 * a + b]
+            X[3 + b, a] = x[3 * a + b]
+            X[3 + a, 3 + b] = x[9 + _IDX3[a, b]]
+    for a in range(3):
+        for b in range(a, 3):
+            s = -W[a, 3 + b]
+            for k in range(3):
+                s -= Ak[3 + k, a] * X[3 + k, 3 + b] + X[a, 3 + k] * Ak[3 + k, 3 + b]
+            X[a, b] = s
+            X[b, a] = s
+    return True
+
+
+@_njit
+def _gain_and_residual(buf):
+    """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
+    Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
+    :func:`scara_mj.riccati.care_residual`, ||Res||_F)."""
+    P, A, B, Q, Rinv, K, T = buf[_P], buf[_A], buf[_B], buf[_Q], buf[_RINV], buf[_K], buf[_T]
+    for i in range(3):
+        for j in range(6):
+            s = 0.0
+            for k in range(3, 6):           # B = [0; M^-1]: rows 0-2 are zero
+                s += B[k, i] * P[k, j]
+            T[i, j] = s
+    for i in range(3):
+        for j in range(6):
+            K[i, j] = Rinv[i, 0] * T[0, j] + Rinv[i, 1] * T[1, j] + Rinv[i, 2] * T[2, j]
+    AtP = buf[_AK]                          # scratch here
+    for i in range(6):
+        for j in range(6):
+            s = 0.0
+            for k in range(6):
+                s += A[k, i] * P[k, j]
+            AtP[i, j] = s
+    n_atp = 0.0
+    n_pbp = 0.0
+    n_q = 0.0
+    n_res = 0.0
+    for i in range(6):
+        for j in range(6):
+            pbp = T[0, i] * K[0, j] + T[1, i] * K[1, j] + T[2, i] * K[2, j]
+            r = AtP[i, j] + AtP[j, i] - pbp + Q[i, j]
+            n_atp += AtP[i, j] * AtP[i, j]
+            n_pbp += pbp * pbp
+            n_q += Q[i, j] * Q[i, j]
+            n_res += r * r
+    scale = 2.0 * np.sqrt(n_atp) + np.sqrt(n_pbp) + np.sqrt(n_q)
+    res = np.sqrt(n_res)
+    return (res / scale if scale > 0.0 else res), res
+
+
+@_njit
+def _newton_step(buf, L, x):
+    """One Newton-Kleinman step from the P in ``buf`` (K and T of that P already set):
+    P <- X with (A - BK)^T X + X (A - BK) = -(Q + K^T R K)."""
+    A, B, Q, K, T, Ak, P, W = buf[_A], buf[_B], buf[_Q], buf[_K], buf[_T], buf[_AK], buf[_P], buf[_W]
+    for i in range(6):
+        for j in range(6):
+            Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
+    for i in range(6):
+        for j in range(i, 6):
+            w = Q[i, j] + T[0, i] * K[0, j] + T[1, i] * K[1, j] + T[2, i] * K[2, j]  # K^T R K = T^T K
+            W[i, j] = w
+            W[j, i] = w
+    return lyap_structured(Ak, W, L, x, P)
+
+
+@_njit
+def _is_spd(P, Lc):
+    """Cholesky into the scratch ``Lc`` (numba's raises; we want a flag)."""
+    for j in range(6):
         s = P[j, j]
         for k in range(j):
             s -= Lc[j, k] * Lc[j, k]
-        if s <= 0.0:
-            return P, K, it, 4
+        if not s > 0.0:
+            return False
         Lc[j, j] = np.sqrt(s)
-        for i in range(j + 1, n):
+        for i in range(j + 1, 6):
             t = P[i, j]
             for k in range(j):
                 t -= Lc[i, k] * Lc[j, k]
             Lc[i, j] = t / Lc[j, j]
-    # Hurwitz: (A - BK)^T P + P (A - BK) = -(Q + K^T R K) + res. With P > 0 (above), A - BK
-    # is Hurwitz when Q + K^T R K - res > 0, which min eig(Q) > ||res||_F guarantees for a
-    # diagonal Q (Lyapunov); otherwise look at the eigenvalues.
-    qmin = np.inf
-    diagonal = True
-    for i in range(n):
-        qmin = min(qmin, Q[i, i])
-        for j in range(n):
-            if i != j and Q[i, j] != 0.0:
-                diagonal = False
-    if not (diagonal and qmin > np.linalg.norm(res)):
-        if np.max(np.linalg.eigvals(Ak.astype(np.complex128)).real) >= 0.0:
-            return P, K, it, 5
-    return P, K, it, 0
+    return True
 
 
 @_njit
-def sdre_gain_kernel(a, b, d, d22, m3, Kd, Dd, t2, w1, w2, Q, R, Rinv, P0, has_P0, ctrb_tol, tol, max_iter):
-    """One SDRE step of the coupled loop.
+def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter):
+    """One SDRE gain of the coupled loop, in place.
 
-    Returns (K (3, 6), P (6, 6), A, B, status, iterations) with status 0: Newton result
-    accepted; 1: (A, B) not controllable; 2-5: Newton rejected (no stabilising start,
-    residual, not positive definite, not Hurwitz) or 6: no warm start, so the caller
-    solves with scipy.
+    Parameters
+    ----------
+    cst : (11,) float
+        a, b, d, d22, m3, K (3), D (3) of the model (see :func:`sdc_kernel`).
+    t2, w1, w2 : float
+        theta2, theta1', theta2' of the measured state.
+    buf : (11, 6, 6) float
+        :class:`SdreWorkspace` buffer: Q, R, R^-1 in; P in (warm start) and out; A, B, K out.
+    L, x : (15, 15), (15,) float
+        Scratch of the Lyapunov solve.
+    has_P0 : bool
+        Whether ``buf``'s P is a warm start.
+    qmin : float
+        Smallest eigenvalue of Q (the Hurwitz certificate, below).
+    ctrb_tol, tol : float
+        Controllability threshold; the relative residual at which Newton stops and which the
+        result must reach to be accepted.
+    max_iter : int
+        Newton iterations before giving up (a start far from the solution: the caller
+        falls back).
+
+    Returns
+    -------
+    (status, iterations, relative residual). Status ``OK`` (0): P and K in ``buf`` pass every
+    check. Otherwise (1 uncontrollable, 2-5 a failed check, 6 no warm start) the caller must
+    solve with the reference and write P; ``buf``'s A and B hold the pair.
+
+    Notes
+    -----
+    Checks on the accepted P: relative residual <= ``tol`` (converged: a looser bound
+    would let an ill-conditioned case, e.g. R = 1e6 I, through with a gain 1e-8 off); P positive definite (Cholesky,
+    which also needs symmetry: the solve returns a symmetric P by construction); A - BK
+    Hurwitz. For the last, with Res the Riccati residual,
+    (A - BK)^T P + P (A - BK) = -(Q + K^T R K - Res), so P > 0 and ||Res||_F < min eig(Q)
+    prove it (Lyapunov); only when that certificate fails are the eigenvalues computed.
+    Newton starts by measuring the warm start's own residual: a state that has not moved
+    (dwell) costs no solve at all.
     """
-    A = np.zeros((6, 6))
-    B = np.zeros((6, 3))
-    det, diag_prod = sdc_kernel(a, b, d, d22, m3, Kd, Dd, t2, w1, w2, A, B)
-    if not (abs(det) > ctrb_tol * abs(diag_prod)) or not (m3 > 0.0):
-        return np.zeros((3, 6)), np.zeros((6, 6)), A, B, 1, 0
+    A, B = buf[_A], buf[_B]
+    det, diag_prod = sdc_kernel(cst[0], cst[1], cst[2], cst[3], cst[4], cst[5:8], cst[8:11], t2, w1, w2,
+                                A, B[:, :3])
+    if not (abs(det) > ctrb_tol * abs(diag_prod)) or not (cst[4] > 0.0):
+        return UNCONTROLLABLE, 0, np.nan
+    last = buf[_S]
+    last[0, 0], last[0, 1], last[0, 2], last[0, 3] = t2, w1, w2, 1.0
     if not has_P0:
-        return np.zeros((3, 6)), np.zeros((6, 6)), A, B, 6, 0
-    P, K, it, status = _newton(A, B, Q, R, Rinv, P0, max_iter, tol)
-    return K, P, A, B, status, it
+        return NO_WARM_START, 0, np.nan
+    rel, res = _gain_and_residual(buf)
+    it = 0
+    while not (rel <= tol) and it < max_iter:
+        it += 1
+        if not _newton_step(buf, L, x):
+            return LYAP_SINGULAR, it, np.nan
+        rel, res = _gain_and_residual(buf)
+    if not (rel <= tol):
+        return RESIDUAL, it, rel
+    if not _is_spd(buf[_P], buf[_W]):
+        return NOT_SPD, it, rel
+    if not (qmin > res):
+        Ak, K = buf[_AK], buf[_K]
+        for i in range(6):
+            for j in range(6):
+                Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
+        if np.max(np.linalg.eigvals(Ak.astype(np.complex128)).real) >= 0.0:
+            return NOT_HURWITZ, it, rel
+    return OK, it, rel
+
+
+class SdreWorkspace:
+    """Arrays of one SDRE loop (coupled, 6 states): the weights, the warm start and the
+    last result, as named views into one buffer that :func:`sdre_step` reads and writes."""
+
+    def __init__(self, Q, R):
+        Q = np.asarray(Q, float)
+        R = np.asarray(R, float)
+        if Q.shape != (6, 6) or R.shape != (3, 3):
+            raise ValueError(f"SdreWorkspace: Q must be 6 x 6 and R 3 x 3, got {Q.shape} and {R.shape}")
+        self.buf = np.zeros((11, 6, 6))
+        self.buf[_Q] = Q
+        self.buf[_R, :3, :3] = R
+        self.buf[_RINV, :3, :3] = np.linalg.inv(R)
+        self.L = np.zeros((15, 15))
+        self.x = np.zeros(15)
+        self.qmin = float(np.linalg.eigvalsh(0.5 * (Q + Q.T)).min())
+        self.has_P = np.zeros(1, dtype=np.bool_)     # array: shared with the compiled loop
+
+    Q = property(lambda s: s.buf[_Q])
+    R = property(lambda s: s.buf[_R, :3, :3])
+    Rinv = property(lambda s: s.buf[_RINV, :3, :3])
+    P = property(lambda s: s.buf[_P])
+    A = property(lambda s: s.buf[_A])
+    B = property(lambda s: s.buf[_B, :, :3])
+    K = property(lambda s: s.buf[_K, :3, :])
+
+    @property
+    def last_controllable(self):
+        """(theta2, theta1', theta2') of the last controllable state, or None."""
+        row = self.buf[_S, 0]
+        return (float(row[0]), float(row[1]), float(row[2])) if row[3] == 1.0 else None
+
+    def pair_at(self, cst, state):
+        """(A, B) of the SDC at ``state`` = (theta2, theta1', theta2') for constants ``cst``."""
+        A, B = np.zeros((6, 6)), np.zeros((6, 3))
+        sdc_kernel(cst[0], cst[1], cst[2], cst[3], cst[4], cst[5:8], cst[8:11], *state, A, B)
+        return A, B
 
 
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels once, outside any timed region."""
     if not HAVE_NUMBA:
         return
-    Q = np.eye(6)
-    R = np.eye(3)
-    P0 = np.eye(6)
-    sdre_gain_kernel(0.03, 0.006, 0.006, 0.006, 0.15, np.zeros(3), np.zeros(3), 0.3, 0.1, 0.2, Q, R, R, P0, True,
-                     1e-9, 1e-10, 20)
+    ws = SdreWorkspace(np.eye(6), np.eye(3))
+    cst = np.array([0.03, 0.006, 0.006, 0.006, 0.15, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    sdre_step(cst, 0.3, 0.1, 0.2, ws.buf, ws.L, ws.x, False, ws.qmin, 1e-9, 1e-12, 8)
 
 
 @_njit

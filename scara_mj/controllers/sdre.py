@@ -93,64 +93,88 @@ class SDREController(Controller):
     def reset(self, model, dt):
         super().reset(model, dt)
         self.z = np.zeros(3)
-        self.stats = CareStats()
-        self.fallbacks = 0
-        self.uncontrollable_steps = 0
+        self._stats = CareStats()
+        # calls, Newton iterations, CARE fallbacks to scipy, SDRE fallbacks (last pair
+        # reused), uncontrollable steps: one array, shared with the compiled loop.
+        self.counts = np.zeros(5, dtype=np.int64)
         self._last = {}        # loop -> last controllable (A, B)
         self._P = {}           # loop -> last P (warm start)
         self.last_K = None
         self._use_kernel = False
         if self.solver == "fast" and self.structure == "coupled" and self.sdc is None and not self.integral:
-            from ..fast_sdre import HAVE_NUMBA, warm_up
+            from ..fast_sdre import HAVE_NUMBA
 
             if HAVE_NUMBA:
-                from ..fast_sdre import sdre_gain_kernel
+                from ..fast_sdre import SdreWorkspace, sdre_step, warm_up
                 from ..riccati import _scipy
 
                 warm_up()
                 # Bound once: the gain runs every control step.
-                self._kernel, self._scipy_care = sdre_gain_kernel, _scipy
+                self._step, self._scipy_care = sdre_step, _scipy
                 self._use_kernel = True
                 Q, R = self._weights(np.arange(3))
-                self._Q6, self._R3, self._Rinv = Q, R, np.linalg.inv(R)
-                self._zeroP = np.zeros((6, 6))
+                self.work = SdreWorkspace(Q, R)
+                self._Q6, self._R3, self._Rinv = self.work.Q, self.work.R, self.work.Rinv
                 self._bind_model(model)
+
+    # Counters (see ``counts``); ``stats`` is a snapshot in the kernel path.
+    fallbacks = property(lambda self: int(self.counts[3]))
+    uncontrollable_steps = property(lambda self: int(self.counts[4]))
+
+    @property
+    def stats(self) -> CareStats:
+        if self._use_kernel:
+            c = self.counts
+            return CareStats(calls=int(c[0]), newton_iterations=int(c[1]), fallbacks=int(c[2]))
+        return self._stats
 
     def _bind_model(self, model):
         k = model._k
-        self._kc = (k.M11c, k.b, k.d, k.M22, k.M33, np.array(k.K), np.array(k.D))
+        # a, b, d, d22, m3, K (3), D (3): the constants of fast_sdre.sdc_kernel
+        self.cst = np.array([k.M11c, k.b, k.d, k.M22, k.M33, *k.K, *k.D])
 
     def update_model(self, model):
         super().update_model(model)
         if getattr(self, "_use_kernel", False):
             self._bind_model(model)
 
+    # The kernel accepts a P whose relative Riccati residual is <= 1e-12 (the tests ask
+    # 1e-9): there the gain agrees with scipy's to ~1e-9 relative even for R = 1e6 I.
+    KERNEL_TOL, KERNEL_MAX_ITER = 1e-12, 8
+
     def _kernel_gain(self, q, qd):
-        a, b, d, d22, m33, Kd, Dd = self._kc
-        P0 = self._P.get("coupled")
-        K, P, A, B, status, it = self._kernel(a, b, d, d22, m33, Kd, Dd, float(q[1]), float(qd[0]), float(qd[1]),
-                                                  self._Q6, self._R3, self._Rinv,
-                                                  self._zeroP if P0 is None else P0, P0 is not None,
-                                                  self.ctrb_tol, 1e-10, 20)
-        self.stats.calls += 1
-        self.stats.newton_iterations += it
+        w = self.work
+        status, it, _ = self._step(self.cst, float(q[1]), float(qd[0]), float(qd[1]), w.buf, w.L, w.x,
+                                   bool(w.has_P[0]), w.qmin, self.ctrb_tol, self.KERNEL_TOL,
+                                   self.KERNEL_MAX_ITER)
+        self.counts[0] += 1
+        self.counts[1] += it
+        if status != 0:
+            self.solve_reference(status)
+        self._P["coupled"] = w.P
+        return w.K.copy()
+
+    def solve_reference(self, status: int) -> None:
+        """What the kernel could not do (``status`` of :func:`scara_mj.fast_sdre.sdre_step`):
+        solve the CARE with scipy at the pair in the workspace (or, if that pair is not
+        controllable, at the last controllable one) and store P and K there. Counted."""
+        w = self.work
         if status == 1:
-            self.uncontrollable_steps += 1
-            if "coupled" not in self._last:
+            self.counts[4] += 1
+            last = w.last_controllable
+            if last is None:
                 raise ValueError("SDRE: the SDC pair is not controllable at the first step (loop coupled) "
                                  "and no earlier controllable pair exists")
-            self.fallbacks += 1
-            A, B = self._last["coupled"]
-            status = 7
+            self.counts[3] += 1
+            A, B = w.pair_at(self.cst, last)
         else:
-            self._last["coupled"] = (A, B)
-        if status != 0:
-            if status not in (6,):
-                self.stats.fallbacks += 1
-            P = self._scipy_care(A, B, self._Q6, self._R3)
-            K = self._Rinv @ B.T @ P
-        self._P["coupled"] = P
-        return K
+            A, B = w.A.copy(), w.B.copy()
+            if status != 6:
+                self.counts[2] += 1
+        P = self._scipy_care(A, B, w.Q, w.R)
+        w.P[:] = P
+        w.K[:] = w.Rinv @ B.T @ P
+        w.has_P[0] = True
 
     def _weights(self, idx):
         q, v = self.qw[idx], self.vw[idx]
@@ -163,15 +187,15 @@ class SDREController(Controller):
         if is_controllable(A, B, self.ctrb_tol):
             self._last[loop] = (A, B)
         else:
-            self.uncontrollable_steps += 1
+            self.counts[4] += 1
             if loop not in self._last:
                 raise ValueError(f"SDRE: the SDC pair is not controllable at the first step "
                                  f"(loop {loop}) and no earlier controllable pair exists")
-            self.fallbacks += 1
+            self.counts[3] += 1
             A, B = self._last[loop]
         Q, R = self._weights(idx)
         method = "newton" if self.solver == "fast" else self.solver
-        P = solve_care(A, B, Q, R, method=method, P0=self._P.get(loop), stats=self.stats)
+        P = solve_care(A, B, Q, R, method=method, P0=self._P.get(loop), stats=self._stats)
         self._P[loop] = P
         return np.linalg.solve(R, B.T @ P)
 
