@@ -69,6 +69,7 @@ class PickPlaceWorld:
     place_gap: float = 0.001     # release this far above the table: the box drops onto it
     physics_rate: float = 2000.0
     integrator: str = "RK4"
+    sleep: bool = False
 
     def validate(self) -> None:
         """Clear errors before anything runs: reach, overlaps, sizes."""
@@ -125,7 +126,7 @@ class PickPlaceWorld:
 
     def build_model(self):
         return build_model(self.params, timestep=1.0 / self.physics_rate, integrator=self.integrator,
-                           objects=self.scene_objects(), pads=self.scene_pads())
+                           objects=self.scene_objects(), pads=self.scene_pads(), sleep=self.sleep)
 
     def plan(self):
         tasks = [PickPlaceTask(o.name, (o.pick[0], o.pick[1], o.height),
@@ -168,6 +169,10 @@ class GraspManager:
                        else self._release(t, ev.target, controller))
         return out
 
+    def next_time(self, t: float) -> float:
+        """Time of the next pending event (inf when none): the compiled loop runs until then."""
+        return self.events[self.next].t if self.next < len(self.events) else math.inf
+
     def _grasp(self, t, name, controller):
         mj, m, d = self._mj, self.plant.m, self.plant.d
         mj.mj_forward(m, d)
@@ -200,8 +205,14 @@ class GraspManager:
         return ev
 
     def _release(self, t, name, controller):
-        d = self.plant.d
+        mj, m, d = self._mj, self.plant.m, self.plant.d
         d.eq_active[self.eq[name]] = 0
+        # With sleeping on: the object stood still in the gripper, so its sleep counter is
+        # full and MuJoCo would freeze it in mid-air at once. Reset it to "just moved": it
+        # then sleeps only after 10 steps at rest on the table.
+        tree = m.body_treeid[self.body[name]]
+        if tree >= 0:
+            d.tree_asleep[tree] = -(1 + mj.mjMINAWAKE)
         if self.held == name:
             self.held = None
         if self.world.payload_known and hasattr(controller, "update_model"):
@@ -259,7 +270,7 @@ def world_from_scenario(sc) -> PickPlaceWorld:
     w = PickPlaceWorld(p, objs, q0, clearance=tr.get("clearance", 0.05), dwell=tr.get("dwell", 0.25),
                        payload_known=tr.get("payload_known", True),
                        grasp_tolerance=tr.get("grasp_tolerance", 0.004),
-                       physics_rate=sc.sim.physics_rate, integrator=sc.sim.integrator)
+                       physics_rate=sc.sim.physics_rate, integrator=sc.sim.integrator, sleep=sc.sim.sleep)
     try:
         w.validate()
     except ValueError as e:
@@ -295,7 +306,7 @@ def run_pick_and_place(sc, *, progress: bool = False, controller=None, world: Pi
     kw = dict(duration=s.duration or plan.duration, plant=plant, control_rate=s.control_rate,
               physics_rate=world.physics_rate, integrator=world.integrator, q0=world.q0,
               noise_std=s.noise_std, velocity_noise_std=s.velocity_noise_std, delay_steps=s.delay_steps,
-              seed=s.seed, progress=progress, hooks=[grasp], keep_qpos=True,
+              seed=s.seed, progress=progress, hooks=[grasp], keep_qpos=True, engine=s.engine,
               meta={"scenario": sc.name, "task": "pick_and_place",
                     "payload_known": world.payload_known,
                     "plan": [{"label": seg.label, "duration": seg.duration} for seg in plan.segments],

@@ -27,6 +27,8 @@ Layout (every table but ``[trajectory]`` optional)::
     velocity_noise_std = [0, 0, 0]
     delay_steps = 0
     seed = 0
+    sleep = false            # MuJoCo sleeping: resting objects leave the solver (not with RK4)
+    engine = "auto"          # auto | python | compiled (see scara_mj.sim.simulate)
 
 An unknown key, a wrong type or a value out of range raises ``ValueError`` naming the
 file, the table and the key, before anything runs.
@@ -62,7 +64,7 @@ TRAJECTORY_KEYS: dict[str, dict[str, tuple[str, bool]]] = {
 
 SIM_KEYS = {"duration": "pos", "control_rate": "pos", "physics_rate": "pos", "integrator": "str",
             "plant": "str", "noise_std": "vec3nonneg", "velocity_noise_std": "vec3nonneg",
-            "delay_steps": "int", "seed": "int"}
+            "delay_steps": "int", "seed": "int", "sleep": "bool", "engine": "str"}
 
 
 def _check(where: str, key: str, value: Any, kind: str):
@@ -122,8 +124,15 @@ class SimSettings:
     velocity_noise_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     delay_steps: int = 0
     seed: int = 0
+    sleep: bool = False
+    engine: str = "auto"
 
     def __post_init__(self):
+        if self.engine not in ("auto", "python", "compiled"):
+            raise ValueError(f"[sim] engine = {self.engine!r}: choose 'auto', 'python' or 'compiled'")
+        if self.sleep and self.integrator == "RK4":
+            raise ValueError("[sim] sleep = true: MuJoCo does not put bodies to sleep under RK4 "
+                             "(seen with 4.0.1); choose integrator = 'implicitfast', 'implicit' or 'Euler'")
         if self.plant not in ("mujoco", "analytic"):
             raise ValueError(f"[sim] plant = {self.plant!r}: choose 'mujoco' or 'analytic'")
         if self.integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
@@ -224,7 +233,7 @@ class Scenario:
         kw = dict(duration=s.duration, plant=pl, control_rate=s.control_rate,
                   physics_rate=s.physics_rate, integrator=s.integrator, q0=q0,
                   noise_std=s.noise_std, velocity_noise_std=s.velocity_noise_std,
-                  delay_steps=s.delay_steps, seed=s.seed, progress=progress,
+                  delay_steps=s.delay_steps, seed=s.seed, progress=progress, engine=s.engine,
                   meta={"scenario": self.name})
         kw.update(overrides)
         return simulate(self.params, ctrl, traj, **kw)

@@ -14,7 +14,6 @@ import io
 import json
 import math
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -28,7 +27,7 @@ from .kinematics import tool_position
 from .params import ScaraParams
 
 __all__ = ["MujocoPlant", "AnalyticPlant", "SimLog", "SimulationError", "ControllerError", "SimulationInterrupted",
-           "simulate", "compute_metrics", "atomic_write_bytes"]
+           "simulate", "compute_metrics", "atomic_write_bytes", "ENGINES", "compiled_engine_blockers"]
 
 
 class SimulationError(RuntimeError):
@@ -224,31 +223,87 @@ class SimLog:
 
 
 class _Recorder:
-    def __init__(self, keep_qpos: bool):
-        self.rows: dict[str, list] = {k: [] for k in LOG_ARRAYS}
-        self.diag: dict[str, list] = {}
-        self.qpos: list | None = [] if keep_qpos else None
+    """Preallocated log arrays, one row per control step; rows 0 .. n-1 are filled."""
 
-    def add(self, **kw):
-        for k in LOG_ARRAYS:
-            self.rows[k].append(kw[k])
+    def __init__(self, n_steps: int, dt: float, keep_qpos: bool, nq: int):
+        self.n = 0
+        self.t = np.arange(n_steps) * dt
+        for k in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool"):
+            setattr(self, k, np.zeros((n_steps, 3)))
+        self.saturated = np.zeros(n_steps, dtype=bool)
+        self.qpos = np.zeros((n_steps, nq)) if keep_qpos else None
+        self.diag: dict[str, np.ndarray] = {}
+        self.diag_block = np.zeros((0, 0))
+
+    def diag_column(self, name: str) -> np.ndarray:
+        if name not in self.diag:
+            self.diag[name] = np.full(len(self.t), math.nan)
+        return self.diag[name]
+
+    def use_diag_block(self, names) -> np.ndarray:
+        """(n_steps, len(names)) array whose columns are the named diagnostics (the
+        compiled loop writes the block, Python steps the columns: the same memory)."""
+        names = tuple(names)
+        if not names:
+            return np.zeros((0, 0))
+        if self.diag_block.shape[1:] != (len(names),) or tuple(self.diag) != names:
+            block = np.full((len(self.t), len(names)), math.nan)
+            for i, nm in enumerate(names):
+                if nm in self.diag:
+                    block[:, i] = self.diag[nm]
+                self.diag[nm] = block[:, i]
+            self.diag_block = block
+        return self.diag_block
 
     def finish(self, meta, events) -> SimLog:
-        arr = {k: np.array(v, dtype=float) if k != "saturated" else np.array(v, dtype=bool)
-               for k, v in self.rows.items()}
-        for k in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool"):
-            arr[k] = arr[k].reshape(-1, 3)
-        n = len(arr["t"])
-        diag = {k: np.array(v[:n], float) for k, v in self.diag.items()}
-        qpos = np.array(self.qpos[:n]) if self.qpos is not None and n else None
+        n = self.n
+        arr = {k: getattr(self, k)[:n] for k in LOG_ARRAYS}
+        diag = {k: np.ascontiguousarray(v[:n]) for k, v in self.diag.items()}
+        qpos = self.qpos[:n] if self.qpos is not None and n else None
         return SimLog(**arr, diagnostics=diag, qpos_full=qpos, events=list(events), meta=dict(meta))
 
 
 # --------------------------------------------------------------------------------------
 # The loop
 # --------------------------------------------------------------------------------------
+ENGINES = ("auto", "python", "compiled")
+_CHUNK = 4096      # compiled steps between returns to Python (Ctrl-C, progress bar)
+
+
 def _controller_label(c) -> str:
     return getattr(c, "name", None) or type(c).__name__
+
+
+def _first_step_at(tn: float, k_min: int, dt: float) -> int:
+    """The first step k >= k_min with k dt >= tn - 1e-12: the test a hook makes (the Python
+    loop calls hooks every step; the compiled one must stop at the same step)."""
+    k = max(k_min, math.ceil((tn - 1e-12) / dt))
+    while k > k_min and (k - 1) * dt >= tn - 1e-12:
+        k -= 1
+    while k * dt < tn - 1e-12:
+        k += 1
+    return k
+
+
+def compiled_engine_blockers(plant, controller, hooks, observe=None) -> list[str]:
+    """Why ``engine="compiled"`` cannot run this set-up (empty: it can)."""
+    from . import fastloop
+
+    why = []
+    if not fastloop.AVAILABLE:
+        why.append(f"the compiled loop is unavailable ({fastloop.unavailable_reason()})")
+    if type(plant) is not MujocoPlant:
+        why.append(f"plant {type(plant).__name__}: only MujocoPlant (a motor or analytic plant runs in Python)")
+    if observe is not None:
+        why.append("the controller observes extra sensors")
+    law = getattr(controller, "compiled_law", None)
+    if law is None or law() is None:
+        why.append(f"controller {_controller_label(controller)!r} offers no compiled law "
+                   "(built-ins: pd, computed_torque, lqr, sdre coupled without integral)")
+    for h in hooks:
+        if not callable(getattr(h, "next_time", None)):
+            why.append(f"hook {h!r} has no next_time(t) (it would have to run every step)")
+    return why
 
 
 def simulate(params: ScaraParams, controller, trajectory, *, duration: float | None = None,
@@ -257,7 +312,7 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
              velocity_noise_std=(0.0, 0.0, 0.0), delay_steps: int = 0, seed: int = 0,
              controller_model: AnalyticModel | None = None,
              hooks: Sequence[Callable] = (), progress: bool = False, keep_qpos: bool = False,
-             meta: dict | None = None) -> SimLog:
+             meta: dict | None = None, engine: str = "auto") -> SimLog:
     """Run ``controller`` on ``plant`` along ``trajectory``.
 
     Parameters
@@ -278,9 +333,17 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
     delay_steps : int
         Control delay: the force computed at step k is applied at step k + delay_steps.
     seed : int
-        Seed of the noise generator (the run is deterministic for a given seed).
+        Seed of the noise generator (the run is deterministic for a given seed; both
+        engines draw the same numbers in the same order).
     hooks : callables ``hook(t, plant, controller)`` run before each control step (e.g.
-        grasp / release in pick-and-place).
+        grasp / release in pick-and-place). A hook with ``next_time(t)`` (the earliest time
+        >= t it has something to do) lets the compiled engine run until then.
+    engine : {"auto", "python", "compiled"}
+        "python": the reference loop, any controller and plant. "compiled": controller law,
+        log and ``mj_step`` in one numba loop (:mod:`scara_mj.fastloop`) for a MuJoCo plant
+        and a controller with ``compiled_law()``; refuses with the reasons otherwise.
+        "auto" (default): compiled where it can run, else Python. Both give the same log
+        (tests compare them); ``log.meta["engine"]`` says which ran.
 
     Raises
     ------
@@ -289,6 +352,8 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
     """
     if isinstance(controller, str):
         controller = make_controller(controller)
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r}: choose one of {', '.join(ENGINES)}")
     if not (control_rate > 0 and math.isfinite(control_rate)):
         raise ValueError(f"control_rate = {control_rate!r}: must be > 0 Hz")
     ratio = physics_rate / control_rate
@@ -299,6 +364,7 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
         plant = MujocoPlant(params, physics_rate=physics_rate, integrator=integrator)
     if delay_steps < 0 or int(delay_steps) != delay_steps:
         raise ValueError(f"delay_steps = {delay_steps!r}: must be an integer >= 0")
+    delay_steps = int(delay_steps)
     noise_std = np.asarray(noise_std, float)
     velocity_noise_std = np.asarray(velocity_noise_std, float)
     if np.any(noise_std < 0) or np.any(velocity_noise_std < 0):
@@ -319,8 +385,17 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
     controller.reset(model, dt)
     if hasattr(controller, "set_goal"):
         controller.set_goal(trajectory.sample(float(trajectory.duration) + 1e9)[0])
-    queue = deque([np.zeros(3)] * delay_steps)
-    rec = _Recorder(keep_qpos)
+    # Extra sensors (motor currents) reach controllers that ask for them.
+    observe = getattr(controller, "observe", None) if hasattr(plant, "sensors") else None
+    if engine != "python":
+        blockers = compiled_engine_blockers(plant, controller, hooks, observe)
+        if blockers and engine == "compiled":
+            raise ValueError("engine = 'compiled' cannot run this simulation: " + "; ".join(blockers))
+        engine = "python" if blockers else "compiled"
+    nq = len(plant.full_qpos())
+    rec = _Recorder(n_steps, dt, keep_qpos, nq)
+    delay_buf = np.zeros((delay_steps, 3))     # ring buffer of commands, oldest at head
+    head = np.zeros(1, dtype=np.int64)
     events: list[dict] = []
     label = _controller_label(controller)
     info = dict(meta or {})
@@ -328,65 +403,159 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
                 control_rate=control_rate, physics_rate=physics_rate,
                 integrator=integrator if getattr(plant, "kind", "") == "mujoco" else "DOP853",
                 delay_steps=delay_steps, seed=seed, params=params.name, duration=duration,
-                params_values=params.to_dict())
+                params_values=params.to_dict(), engine=engine)
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=n_steps, unit="step", desc=f"simulate ({label})", leave=False)
-    wall0 = time.perf_counter()
-    k = 0
     noisy_q, noisy_qd = bool(np.any(noise_std)), bool(np.any(velocity_noise_std))
     has_diag = hasattr(controller, "diagnostics")
-    # Extra sensors (motor currents) reach controllers that ask for them.
-    observe = getattr(controller, "observe", None) if hasattr(plant, "sensors") else None
     L0, L1, L2 = (float(x) for x in lim)
-    try:
+
+    def run_hooks(t):
+        for hook in hooks:
+            ev = hook(t, plant, controller)
+            if ev:
+                events.extend(ev if isinstance(ev, list) else [ev])
+
+    def python_step(k, rq, rqd, rqdd, nz_q, nz_qd):
+        """One control step in Python (hooks already run); noise given (or None)."""
+        t = k * dt
+        q, qd = plant.state()
+        qm = q + nz_q if nz_q is not None else q
+        qdm = qd + nz_qd if nz_qd is not None else qd
+        if observe is not None:
+            observe(plant.sensors())
+        ref = Reference(rq if type(rq) is np.ndarray else np.asarray(rq, float),
+                        rqd if type(rqd) is np.ndarray else np.asarray(rqd, float),
+                        rqdd if type(rqdd) is np.ndarray else np.asarray(rqdd, float))
+        try:
+            out = controller(t, qm, qdm, ref)
+        except (ValueError, np.linalg.LinAlgError, ArithmeticError) as e:
+            raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {e}") from e
+        tau_cmd = (out if type(out) is np.ndarray and out.dtype == np.float64
+                   else np.asarray(out, dtype=float) if out is not None else np.array([np.nan]))
+        if tau_cmd.shape != (3,):
+            raise ControllerError(f"controller {label!r} returned shape {tau_cmd.shape} at "
+                                  f"t = {t:.4f} s; expected (3,)")
+        if not math.isfinite(float(tau_cmd.sum())):   # NaN or +-inf anywhere
+            raise ControllerError(f"controller {label!r} returned a non-finite force "
+                                  f"{tau_cmd.tolist()} at t = {t:.4f} s")
+        if delay_steps:
+            h = int(head[0])
+            applied = delay_buf[h].copy()
+            delay_buf[h] = tau_cmd
+            head[0] = (h + 1) % delay_steps
+        else:
+            applied = tau_cmd
+        # Saturation on plain floats (three entries: cheaper than numpy's small-array ops).
+        c0, c1, c2 = applied.tolist()
+        tau_applied = np.array([min(max(c0, -L0), L0), min(max(c1, -L1), L1), min(max(c2, -L2), L2)])
+        a0, a1, a2 = tau_cmd.tolist()
+        rec.q[k], rec.qd[k] = q, qd
+        rec.q_ref[k], rec.qd_ref[k], rec.qdd_ref[k] = ref.q, ref.qd, ref.qdd
+        rec.tau_cmd[k], rec.tau[k], rec.tool[k] = tau_cmd, tau_applied, plant.tool()
+        rec.saturated[k] = abs(a0) > L0 or abs(a1) > L1 or abs(a2) > L2
+        if rec.qpos is not None:
+            rec.qpos[k] = plant.full_qpos()
+        if has_diag:
+            for name, v in (controller.diagnostics() or {}).items():
+                rec.diag_column(name)[k] = float(v)
+        rec.n = k + 1
+        plant.step(tau_applied, dt)
+        if not math.isfinite(float(plant.state()[0].sum())):
+            raise SimulationError(f"plant state became non-finite at t = {t + dt:.4f} s")
+
+    def draw_noise(m):
+        """(m, 6) noise rows in the order the Python loop draws them (q, then qd, per step)."""
+        if noisy_q and noisy_qd:
+            return rng.normal(0.0, np.concatenate([noise_std, velocity_noise_std]), size=(m, 6))
+        z = np.zeros((m, 6))
+        if noisy_q:
+            z[:, :3] = rng.normal(0.0, noise_std, size=(m, 3))
+        elif noisy_qd:
+            z[:, 3:] = rng.normal(0.0, velocity_noise_std, size=(m, 3))
+        return z
+
+    def run_python():
         for k in range(n_steps):
             t = k * dt
-            for hook in hooks:
-                ev = hook(t, plant, controller)
-                if ev:
-                    events.extend(ev if isinstance(ev, list) else [ev])
-            q, qd = plant.state()
-            qm = q + rng.normal(0.0, noise_std) if noisy_q else q
-            qdm = qd + rng.normal(0.0, velocity_noise_std) if noisy_qd else qd
-            if observe is not None:
-                observe(plant.sensors())
+            run_hooks(t)
+            nz_q = rng.normal(0.0, noise_std) if noisy_q else None
+            nz_qd = rng.normal(0.0, velocity_noise_std) if noisy_qd else None
             rq, rqd, rqdd = trajectory.sample(t)
-            ref = Reference(rq if type(rq) is np.ndarray else np.asarray(rq, float),
-                            rqd if type(rqd) is np.ndarray else np.asarray(rqd, float),
-                            rqdd if type(rqdd) is np.ndarray else np.asarray(rqdd, float))
-            try:
-                out = controller(t, qm, qdm, ref)
-            except (ValueError, np.linalg.LinAlgError, ArithmeticError) as e:
-                raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {e}") from e
-            tau_cmd = (out if type(out) is np.ndarray and out.dtype == np.float64
-                       else np.asarray(out, dtype=float) if out is not None else np.array([np.nan]))
-            if tau_cmd.shape != (3,):
-                raise ControllerError(f"controller {label!r} returned shape {tau_cmd.shape} at "
-                                      f"t = {t:.4f} s; expected (3,)")
-            if not math.isfinite(float(tau_cmd.sum())):   # NaN or +-inf anywhere
-                raise ControllerError(f"controller {label!r} returned a non-finite force "
-                                      f"{tau_cmd.tolist()} at t = {t:.4f} s")
-            queue.append(tau_cmd)
-            # Saturation on plain floats (three entries: cheaper than numpy's small-array ops).
-            c0, c1, c2 = queue.popleft().tolist()
-            tau_applied = np.array([min(max(c0, -L0), L0), min(max(c1, -L1), L1), min(max(c2, -L2), L2)])
-            a0, a1, a2 = tau_cmd.tolist()
-            rec.add(t=t, q=q, qd=qd, q_ref=ref.q, qd_ref=ref.qd, qdd_ref=ref.qdd, tau_cmd=tau_cmd,
-                    tau=tau_applied, tool=plant.tool(),
-                    saturated=abs(a0) > L0 or abs(a1) > L1 or abs(a2) > L2)
-            if rec.qpos is not None:
-                rec.qpos.append(plant.full_qpos())
-            if has_diag:
-                for name, v in (controller.diagnostics() or {}).items():
-                    rec.diag.setdefault(name, [math.nan] * k).append(float(v))
-            plant.step(tau_applied, dt)
-            if not math.isfinite(float(plant.state()[0].sum())):
-                raise SimulationError(f"plant state became non-finite at t = {t + dt:.4f} s")
+            python_step(k, rq, rqd, rqdd, nz_q, nz_qd)
             if bar is not None:
                 bar.update(1)
+
+    def run_compiled():
+        from . import fastloop as fl
+
+        ts = rec.t
+        if hasattr(trajectory, "sample_many"):
+            rq, rqd, rqdd = trajectory.sample_many(ts)
+        else:
+            rows = [trajectory.sample(float(t)) for t in ts]
+            rq, rqd, rqdd = (np.array(x, float) for x in zip(*rows))
+        ref = np.ascontiguousarray(np.hstack([rq, rqd, rqdd]))
+        rec.q_ref[:], rec.qd_ref[:], rec.qdd_ref[:] = ref[:, :3], ref[:, 3:6], ref[:, 6:]
+        m, d = plant.m, plant.d
+        nsub = int(round(dt * plant.physics_rate))
+        # Views into mjData (valid while d lives): the compiled loop reads and writes them.
+        qpos, qvel, ctrl, site_xpos = d.qpos, d.qvel, d.ctrl, d.site_xpos
+        status = np.zeros(1, dtype=np.int64)
+        empty_noise = np.zeros((0, 6))
+        qpos_log = rec.qpos if rec.qpos is not None else np.zeros((0, 0))
+        k = 0
+        while k < n_steps:
+            t = k * dt
+            run_hooks(t)
+            law = controller.compiled_law()
+            if law is None:
+                raise SimulationError(f"controller {label!r} stopped offering a compiled law at t = {t:.4f} s")
+            # Run until the first step at which a hook has something to do.
+            k_end = min(n_steps, k + _CHUNK)
+            for h in hooks:
+                tn = h.next_time(t)
+                if math.isfinite(tn):
+                    k_end = min(k_end, _first_step_at(tn, k + 1, dt))
+            noise = draw_noise(k_end - k) if (noisy_q or noisy_qd) else empty_noise
+            buf, L, x, has_P, qmin = fl.law_arrays(law)
+            diag_block = rec.use_diag_block(law.diag_names)
+            ks = k
+            while ks < k_end:
+                stop, why = fl.run_chunk(
+                    ks, k_end, dt, nsub, m._address, d._address, qpos, qvel, ctrl, site_xpos, plant.site,
+                    ref, lim, noise[ks - k:] if noise.shape[0] else empty_noise, delay_buf, head,
+                    law.kind, law.gains, law.z, law.model, law.K, law.sdre_cst, buf, L, x, has_P, qmin,
+                    law.ctrb_tol, law.tol, law.max_iter, law.counts, law.diag_index,
+                    rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, qpos_log, diag_block, status)
+                rec.n = stop
+                if why == fl.DONE:
+                    break
+                ts_ = stop * dt
+                if why == fl.NEED_PYTHON:    # e.g. an SDRE solve the kernel could not certify
+                    nz = noise[stop - k] if noise.shape[0] else None
+                    python_step(stop, ref[stop, :3], ref[stop, 3:6], ref[stop, 6:],
+                                None if nz is None or not noisy_q else nz[:3].copy(),
+                                None if nz is None or not noisy_qd else nz[3:].copy())
+                    ks = stop + 1
+                elif why == fl.BAD_COMMAND:
+                    raise ControllerError(f"controller {label!r} returned a non-finite force "
+                                          f"{rec.tau_cmd[stop].tolist()} at t = {ts_:.4f} s")
+                else:
+                    rec.n = stop + 1
+                    raise SimulationError(f"plant state became non-finite at t = {ts_ + dt:.4f} s")
+            if bar is not None:
+                bar.update(k_end - k)
+            k = k_end
+        if hasattr(controller, "after_compiled_run"):
+            controller.after_compiled_run()
+
+    wall0 = time.perf_counter()
+    try:
+        run_compiled() if engine == "compiled" else run_python()
     except SimulationError as e:
         info["wall_time"] = time.perf_counter() - wall0
         info["failed"] = str(e)
@@ -394,9 +563,10 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
         raise
     except KeyboardInterrupt:
         # Keep what the run has: the caller saves the partial log.
+        tk = rec.n * dt
         info["wall_time"] = time.perf_counter() - wall0
-        info["failed"] = f"interrupted at t = {k * dt:.4f} s"
-        raise SimulationInterrupted(f"interrupted at t = {k * dt:.4f} s", rec.finish(info, events)) from None
+        info["failed"] = f"interrupted at t = {tk:.4f} s"
+        raise SimulationInterrupted(f"interrupted at t = {tk:.4f} s", rec.finish(info, events)) from None
     finally:
         if bar is not None:
             bar.close()

@@ -93,6 +93,16 @@ class Quintic(Segment):
             qdd.append(2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5)))
         return np.array(q), np.array(qd), np.array(qdd)
 
+    def sample_many(self, taus):
+        """``sample`` at many local times, (n, 3) each: the same Horner expressions on
+        arrays, so every entry equals the scalar result bit for bit."""
+        tau = np.clip(np.asarray(taus, float), 0.0, self.duration)[:, None]
+        c0, c1, c2, c3, c4, c5 = (self.c[i][None, :] for i in range(6))
+        q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+        qd = c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
+        qdd = 2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
+        return q, qd, qdd
+
 
 class Hold(Segment):
     """Stay at q for ``duration`` seconds (grasp, release, settle)."""
@@ -208,8 +218,30 @@ class Trajectory:
         return seg.sample(t - self._starts_list[i])
 
     def sample_many(self, ts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        out = [self.sample(float(t)) for t in ts]
-        return tuple(np.array(x) for x in zip(*out))  # type: ignore[return-value]
+        """``sample`` at many times, (n, 3) each, equal to the scalar calls entry by entry
+        (vectorised per segment where the segment can, one call per time otherwise)."""
+        ts = np.asarray(ts, float).reshape(-1)
+        out = [np.empty((len(ts), 3)) for _ in range(3)]
+        seg_of = np.clip(np.searchsorted(self._starts, ts, side="right") - 1, 0, len(self.segments) - 1)
+        after = ts >= self.t_end
+        for i, seg in enumerate(self.segments):
+            sel = np.nonzero((seg_of == i) & ~after)[0]
+            if not sel.size:
+                continue
+            taus = ts[sel] - self._starts_list[i]
+            if hasattr(seg, "sample_many"):
+                parts = seg.sample_many(taus)
+            else:
+                rows = [seg.sample(float(tau)) for tau in taus]
+                parts = [np.array(x) for x in zip(*rows)]
+            for o, v in zip(out, parts):
+                o[sel] = v
+        if after.any():
+            last = self.segments[-1]
+            out[0][after] = last.sample(last.duration)[0]
+            out[1][after] = 0.0
+            out[2][after] = 0.0
+        return out[0], out[1], out[2]
 
     def check_ranges(self, params: ScaraParams, n: int = 50, tol: float = 1e-9) -> None:
         """Raise PlanError naming the first segment whose samples leave the joint ranges."""

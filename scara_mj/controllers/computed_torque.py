@@ -38,3 +38,10 @@ class ComputedTorqueController(Controller):
         v = ref.qdd + self.Kd * ed + self.Kp * e + self.Ki * self.z
         m = self.model
         return m.M(q) @ v + m.C(q, qd) @ qd + m.G(q) - m.passive(q, qd)
+
+    def compiled_law(self):
+        """The same law for the compiled loop (:mod:`scara_mj.fastloop`)."""
+        from ..fastloop import LAW_COMPUTED_TORQUE, CompiledLaw, pack_model
+
+        return CompiledLaw(LAW_COMPUTED_TORQUE, np.concatenate([self.Kp, self.Kd, self.Ki, np.zeros(3)]), self.z,
+                           pack_model(self.model))

@@ -65,10 +65,25 @@ class LQRController(Controller):
         e = q - ref.q
         if self.integral:
             x = np.concatenate([self.z, e, qd - ref.qd])
-            self.z = np.clip(self.z + e * self.dt, -self.ilim, self.ilim)
+            np.clip(self.z + e * self.dt, -self.ilim, self.ilim, out=self.z)   # in place: shared with compiled_law
         else:
             x = np.concatenate([e, qd - ref.qd])
         u = -self.K @ x
         if self.feedforward:
             u = u + feedforward_torque(self.model, q, qd, ref)
         return u
+
+    def compiled_law(self):
+        """The same law for the compiled loop (:mod:`scara_mj.fastloop`); None until the gain
+        exists (it is computed at ``set_goal`` or at the first step)."""
+        if self.K is None:
+            return None
+        from ..fastloop import LAW_LQR, CompiledLaw, pack_model
+
+        K = np.zeros((3, 9))
+        K[:, :self.K.shape[1]] = self.K
+        gains = np.zeros(12)
+        gains[:3] = self.ilim
+        gains[3] = 1.0 if self.integral else 0.0
+        gains[4] = 1.0 if self.feedforward else 0.0
+        return CompiledLaw(LAW_LQR, gains, self.z, pack_model(self.model), K=K)

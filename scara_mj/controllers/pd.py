@@ -31,7 +31,14 @@ class PDGravityController(Controller):
     def __call__(self, t, q, qd, ref):
         q, qd = np.asarray(q, float), np.asarray(qd, float)
         e, ed = ref.q - q, ref.qd - qd
-        self.z = np.clip(self.z + e * self.dt, -self.ilim, self.ilim)
+        np.clip(self.z + e * self.dt, -self.ilim, self.ilim, out=self.z)   # in place: shared with compiled_law
         m = self.model
         return (self.kp * e + self.kd * ed + self.ki * self.z + m.G(q)
                 + m.stiffness_matrix() @ (q - m.spring_ref()))
+
+    def compiled_law(self):
+        """The same law for the compiled loop (:mod:`scara_mj.fastloop`)."""
+        from ..fastloop import LAW_PD, CompiledLaw, pack_model
+
+        return CompiledLaw(LAW_PD, np.concatenate([self.kp, self.kd, self.ki, self.ilim]), self.z,
+                           pack_model(self.model))

@@ -235,7 +235,27 @@ class SDREController(Controller):
             u = u + feedforward_torque(self.model, q, qd, ref)
         return u
 
+    def compiled_law(self):
+        """The law for the compiled loop (:mod:`scara_mj.fastloop`), sharing this
+        controller's workspace and counters; None unless the kernel path is in use
+        (``solver="fast"``, coupled, no integral, no custom SDC)."""
+        if not getattr(self, "_use_kernel", False):
+            return None
+        from ..fastloop import LAW_SDRE, CompiledLaw, pack_model
+
+        gains = np.zeros(12)
+        gains[4] = 1.0 if self.feedforward else 0.0
+        return CompiledLaw(LAW_SDRE, gains, self.z, pack_model(self.model), sdre=self.work, sdre_cst=self.cst,
+                           counts=self.counts, ctrb_tol=self.ctrb_tol, tol=self.KERNEL_TOL,
+                           max_iter=self.KERNEL_MAX_ITER,
+                           diag_names=("sdre_fallbacks", "sdre_uncontrollable", "care_fallbacks"),
+                           diag_index=np.array([3, 4, 2], dtype=np.int64))
+
+    def after_compiled_run(self):
+        if getattr(self, "_use_kernel", False):
+            self.last_K = self.work.K.copy()
+
     def diagnostics(self):
         return {"sdre_fallbacks": float(self.fallbacks),
                 "sdre_uncontrollable": float(self.uncontrollable_steps),
-                "care_fallbacks": float(self.stats.fallbacks)}
+                "care_fallbacks": float(self.counts[2] if self._use_kernel else self._stats.fallbacks)}
