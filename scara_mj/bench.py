@@ -55,7 +55,7 @@ def bench_gain(n: int = 1500) -> dict:
     from .controllers import SDREController
     from .controllers.sdc import sdc_coupled
     from .dynamics import AnalyticModel
-    from .fast_sdre import warm_up
+    from .fast_sdre import SdreWorkspace, warm_up
     from .riccati import care_residual
 
     warm_up()
@@ -92,8 +92,32 @@ def bench_gain(n: int = 1500) -> dict:
     for i in range(n):
         ctrl2.gain(Q_[i], QD[i])
         worst_res = max(worst_res, care_residual(*pairs[i], Q, R, ctrl2._P["coupled"]))
-    out = {"fast": _stats(t_fast), "scipy_solve_continuous_are": _stats(t_scipy),
+    # The same kernel as the compiled loop calls it: the whole sequence in one compiled
+    # call (no Python between steps), warm-started from scipy's P at the first state.
+    from .fast_sdre import sdre_gains_along
+
+    w = SdreWorkspace(Q, R)
+    k = model._k
+    cst = np.array([k.M11c, k.b, k.d, k.M22, k.M33, *k.K, *k.D])
+    t2, w1, w2 = (np.ascontiguousarray(a) for a in (Q_[:, 1], QD[:, 0], QD[:, 1]))
+    Kseq, sts, its = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+
+    def seq_once():
+        w.P[:] = Ps[0]
+        return sdre_gains_along(cst, t2, w1, w2, w.buf, w.L, w.x, w.qmin, 1e-9, 1e-12, 8, Kseq, sts, its)
+
+    seq_once()                                   # compile / load from the cache
+    seq_times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        stopped = seq_once()
+        seq_times.append((time.perf_counter() - t0) / n * 1e6)
+    out_seq = {"mean_us_per_gain": float(statistics.median(seq_times)), "repeats": 5,
+               "completed": int(stopped), "of": n, "mean_newton_iterations": float(its[:stopped].mean())}
+    out = {"fast": _stats(t_fast), "fast_in_compiled_sequence": out_seq,
+           "scipy_solve_continuous_are": _stats(t_scipy),
            "ratio_median": float(np.median(t_scipy) / np.median(t_fast)),
+           "ratio_median_compiled_sequence": float(np.median(t_scipy) / out_seq["mean_us_per_gain"]),
            "max_relative_residual_fast": float(worst_res),
            "max_gain_rel_error_vs_scipy": float(max(gain_err)),
            "fallbacks_to_scipy": int(ctrl2.stats.fallbacks), "calls": int(ctrl2.stats.calls)}
@@ -149,28 +173,52 @@ def bench_model(n: int = 3000) -> dict:
 
 
 def bench_loop(repeat: int = 3) -> dict:
+    """Real-time factor of the paper's pick-and-place, control at 1 kHz, in two physics
+    set-ups: as shipped (``pick_and_place.toml``: RK4 at 2 kHz, every body awake) and fast
+    (``pick_and_place_fast.toml``: implicitfast at 2 kHz, MuJoCo sleeping). Per set-up:
+    SDRE and PD in the compiled loop (median of ``repeat``), SDRE with the fast kernel in
+    the Python loop, and (fast set-up) SDRE with scipy's solver in the Python loop."""
     from .controllers import make_controller
     from .pickplace import run_pick_and_place
     from .scenario import load_scenario
 
-    sc = load_scenario(Path(__file__).resolve().parent / "scenarios" / "pick_and_place.toml")
+    here = Path(__file__).resolve().parent / "scenarios"
+    # Compile / load the loop from the cache outside the timings.
+    run_pick_and_place(load_scenario(here / "pick_and_place_fast.toml"), controller=make_controller("pd"),
+                       duration=0.05)
 
-    def rtf(ctrl_factory, reps):
-        vals = []
+    def rtf(sc, ctrl_factory, reps, engine):
+        vals, log = [], None
         ok = True
         for _ in range(reps):
-            log = run_pick_and_place(sc, controller=ctrl_factory())
+            log = run_pick_and_place(sc, controller=ctrl_factory(), engine=engine)
             vals.append(log.meta["real_time_factor"])
             ok = ok and all(o["placed"] for o in log.meta["objects"])
-        return {"real_time_factor_median": float(statistics.median(vals)), "runs": vals,
-                "all_objects_placed": ok, "simulated_s": float(log.t[-1] + 1e-3)}
+        return {"real_time_factor_median": float(statistics.median(vals)), "runs": vals, "engine": log.meta["engine"],
+                "all_objects_placed": ok, "simulated_s": float(log.t[-1] + 1e-3),
+                "placement_error_mm": [1e3 * o["placement_error_m"] for o in log.meta["objects"]]}, log
 
-    out = {"setup": "paper pick-and-place (3 objects), control 1 kHz, MuJoCo RK4 at 2 kHz"}
-    out["sdre_fast"] = rtf(lambda: make_controller("sdre", solver="fast"), repeat)
-    out["pd"] = rtf(lambda: make_controller("pd"), repeat)
-    out["sdre_scipy"] = rtf(lambda: make_controller("sdre", solver="scipy"), 1)
-    out["sdre_fast_over_scipy"] = out["sdre_fast"]["real_time_factor_median"] / out["sdre_scipy"]["real_time_factor_median"]
-    out["pd_over_sdre_fast"] = out["pd"]["real_time_factor_median"] / out["sdre_fast"]["real_time_factor_median"]
+    out = {"control_rate_hz": 1000.0}
+    logs = {}
+    for key, fname in (("shipped", "pick_and_place.toml"), ("fast_physics", "pick_and_place_fast.toml")):
+        sc = load_scenario(here / fname)
+        r = {"scenario": fname, "physics": f"{sc.sim.integrator} at {sc.sim.physics_rate:.0f} Hz, "
+                                           f"sleep {'on' if sc.sim.sleep else 'off'}"}
+        r["sdre_compiled"], logs[key] = rtf(sc, lambda: make_controller("sdre", solver="fast"), repeat, "compiled")
+        r["pd_compiled"], _ = rtf(sc, lambda: make_controller("pd"), repeat, "compiled")
+        r["sdre_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", solver="fast"), 1, "python")
+        if key == "fast_physics":
+            r["sdre_scipy_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", solver="scipy"), 1, "python")
+            r["sdre_compiled_over_scipy"] = (r["sdre_compiled"]["real_time_factor_median"]
+                                             / r["sdre_scipy_python_loop"]["real_time_factor_median"])
+        r["pd_over_sdre_compiled"] = (r["pd_compiled"]["real_time_factor_median"]
+                                      / r["sdre_compiled"]["real_time_factor_median"])
+        r["compiled_over_python_loop"] = (r["sdre_compiled"]["real_time_factor_median"]
+                                          / r["sdre_python_loop"]["real_time_factor_median"])
+        out[key] = r
+    a, b = logs["shipped"], logs["fast_physics"]
+    n = min(len(a), len(b))
+    out["fast_vs_shipped_max_joint_difference"] = np.abs(a.q[:n] - b.q[:n]).max(axis=0).tolist()
     return out
 
 
@@ -245,7 +293,10 @@ def format_bench(r: dict) -> str:
              f"{'SDRE gain, fast kernel (SDC+ctrb+Newton+checks) [us]':<52}{g['fast']['median_us']:12.1f}{g['fast']['p99_us']:12.1f}",
              f"{'SDRE gain, scipy solve_continuous_are [us]':<52}{g['scipy_solve_continuous_are']['median_us']:12.1f}"
              f"{g['scipy_solve_continuous_are']['p99_us']:12.1f}",
-             f"  ratio scipy / fast: {g['ratio_median']:.1f}x; max residual {g['max_relative_residual_fast']:.1e}; "
+             f"{'SDRE gain, same kernel in one compiled sequence [us]':<52}"
+             f"{g['fast_in_compiled_sequence']['mean_us_per_gain']:12.1f}{'(mean)':>12}",
+             f"  ratio scipy / fast: {g['ratio_median']:.1f}x per Python call, {g['ratio_median_compiled_sequence']:.0f}x "
+             f"in sequence; max residual {g['max_relative_residual_fast']:.1e}; "
              f"max gain error vs scipy {g['max_gain_rel_error_vs_scipy']:.1e}; fallbacks {g['fallbacks_to_scipy']}/{g['calls']}",
              f"  python-control lqr: {g['python_control_lqr'] if isinstance(g['python_control_lqr'], str) else '%.1f us' % g['python_control_lqr']['median_us']}",
              f"{'analytic M + bias [us]':<52}{m['analytic_M_plus_bias']['median_us']:12.1f}{m['analytic_M_plus_bias']['p99_us']:12.1f}",
@@ -255,10 +306,15 @@ def format_bench(r: dict) -> str:
              f"{m['analytic_fused_terms']['p99_us']:12.1f}",
              f"  ratio MuJoCo / analytic: {m['ratio_mujoco_over_analytic']:.2f}x (per-function), "
              f"{m['ratio_mujoco_over_fused']:.2f}x (fused)",
-             f"closed loop ({lp['setup']}), real-time factor (median):",
-             f"  SDRE fast {lp['sdre_fast']['real_time_factor_median']:.2f}x   PD {lp['pd']['real_time_factor_median']:.2f}x   "
-             f"SDRE scipy {lp['sdre_scipy']['real_time_factor_median']:.2f}x  (fast/scipy {lp['sdre_fast_over_scipy']:.1f}x, "
-             f"PD/fast {lp['pd_over_sdre_fast']:.2f}x)",
+             "closed loop, paper pick-and-place (3 boxes), SDRE control at 1 kHz, real-time factor (median):",
+             *[f"  {lp[k]['physics']:<40} SDRE compiled {lp[k]['sdre_compiled']['real_time_factor_median']:6.1f}x  "
+               f"PD compiled {lp[k]['pd_compiled']['real_time_factor_median']:6.1f}x  "
+               f"SDRE Python loop {lp[k]['sdre_python_loop']['real_time_factor_median']:5.1f}x"
+               + (f"  SDRE scipy {lp[k]['sdre_scipy_python_loop']['real_time_factor_median']:4.2f}x"
+                  if 'sdre_scipy_python_loop' in lp[k] else "")
+               + f"  (PD/SDRE {lp[k]['pd_over_sdre_compiled']:.2f})" for k in ("shipped", "fast_physics")],
+             f"  fast vs shipped physics, max joint difference: "
+             f"{', '.join(f'{x:.1e}' for x in lp['fast_vs_shipped_max_joint_difference'])} (rad, rad, m)",
              f"rendering 640x480: {rd['fps_rendered_and_encoded']:.1f} frames/s (render + H.264 encode)",
              f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
              f"bench wall time {r['bench_wall_s']:.1f} s"]

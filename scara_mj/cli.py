@@ -86,6 +86,10 @@ def cmd_simulate(args) -> int:
     if args.controller:
         sc = sc.with_controller(args.controller)
         sc.make_controller()
+    if args.engine:
+        from dataclasses import replace
+
+        sc = replace(sc, sim=replace(sc.sim, engine=args.engine))
     if sc.trajectory["type"] == "pick_and_place":
         from .pickplace import world_from_scenario
 
@@ -102,6 +106,7 @@ def cmd_simulate(args) -> int:
         print(f"scara-mj simulate: run stopped: {e}; partial log written to {out}", file=sys.stderr)
         return 130 if isinstance(e, SimulationInterrupted) else 1
     print(format_metrics(m))
+    print(f"loop engine: {log.meta['engine']}, real-time factor {log.meta['real_time_factor']:.1f}x")
     for o in m.get("objects", []):
         print(f"object {o['object']}: placement error {1e3 * o['placement_error_m']:.4f} mm, grasped {o['grasped']}, "
               f"dropped {o['dropped']}, within 5 mm {o['placed']}")
@@ -173,6 +178,8 @@ def _add_sim_commands(sub):
     sp.add_argument("--out", required=True, metavar="DIR")
     sp.add_argument("--controller", help="override the scenario's controller (defaults for its settings)")
     sp.add_argument("--plant", choices=["mujoco", "analytic"], help="override the plant")
+    sp.add_argument("--engine", choices=["auto", "python", "compiled"],
+                    help="override the scenario's loop engine (default: its [sim] engine, auto)")
     sp.add_argument("--no-progress", action="store_true")
     sp.set_defaults(func=cmd_simulate)
 

@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdre_step", "sdc_kernel", "model_terms_kernel", "warm_up"]
+__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdre_step", "sdre_gains_along", "lyap_structured", "sdc_kernel",
+           "model_terms_kernel", "warm_up"]
 
 try:
     import numba
@@ -349,6 +350,27 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
         if np.max(np.linalg.eigvals(Ak.astype(np.complex128)).real) >= 0.0:
             return NOT_HURWITZ, it, rel
     return OK, it, rel
+
+
+@_njit
+def sdre_gains_along(cst, t2, w1, w2, buf, L, x, qmin, ctrb_tol, tol, max_iter, K_out, status_out, iter_out):
+    """:func:`sdre_step` along a sequence of states (arrays ``t2``, ``w1``, ``w2`` of
+    length n), each warm-started from the one before, in one compiled call: gains into
+    ``K_out`` (n, 3, 6), statuses and iterations into ``status_out``, ``iter_out`` (n,).
+    Stops at the first state whose status is not OK (returns its index; n if none): the
+    caller solves that one with the reference and calls again from there. ``buf`` must
+    hold a warm start."""
+    n = t2.shape[0]
+    for i in range(n):
+        st, it, _ = sdre_step(cst, t2[i], w1[i], w2[i], buf, L, x, True, qmin, ctrb_tol, tol, max_iter)
+        status_out[i] = st
+        iter_out[i] = it
+        if st != 0:
+            return i
+        for r in range(3):
+            for c in range(6):
+                K_out[i, r, c] = buf[_K][r, c]
+    return n
 
 
 class SdreWorkspace:
