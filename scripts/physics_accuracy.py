@@ -1,0 +1,44 @@
+#!/usr/bin/env python3
+"""How far the faster physics set-ups are from converged physics, on the paper's
+pick-and-place under SDRE (control 1 kHz): max joint and tool deviation from RK4 at 20 kHz,
+and the real-time factor of each. Prints a table and writes renders/physics_accuracy.json.
+About a minute on 2 cores (the 20 kHz reference is most of it)."""
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from scara_mj.atomic import atomic_write_text
+from scara_mj.pickplace import run_pick_and_place, world_from_scenario
+from scara_mj.scenario import load_scenario
+
+SETUPS = [("RK4", 2000.0, False), ("implicitfast", 2000.0, True), ("implicitfast", 2000.0, False),
+          ("implicitfast", 1000.0, True), ("implicitfast", 10000.0, True)]
+
+
+def main(out="renders/physics_accuracy.json") -> int:
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "scara_mj" / "scenarios" / "pick_and_place.toml")
+    w = world_from_scenario(sc)
+    ref = run_pick_and_place(sc, world=dataclasses.replace(w, physics_rate=20000.0))
+    rows = []
+    print(f"{'physics':<34}{'max |q - q_ref| (rad, rad, m)':<36}{'tool [mm]':>10}{'real time':>11}")
+    for integ, rate, sleep in SETUPS:
+        log = run_pick_and_place(sc, world=dataclasses.replace(w, integrator=integ, physics_rate=rate, sleep=sleep))
+        dq = np.abs(log.q - ref.q).max(axis=0)
+        dtool = float(np.abs(log.tool - ref.tool).max())
+        row = {"integrator": integ, "physics_rate": rate, "sleep": sleep, "max_joint_deviation": dq.tolist(),
+               "max_tool_deviation_m": dtool, "real_time_factor": log.meta["real_time_factor"],
+               "engine": log.meta["engine"], "placed": all(o["placed"] for o in log.meta["objects"])}
+        rows.append(row)
+        label = f"{integ} {rate:.0f} Hz{' + sleeping' if sleep else ''}"
+        print(f"{label:<34}{', '.join(f'{x:.1e}' for x in dq):<36}{1e3 * dtool:>10.2e}{row['real_time_factor']:>10.1f}x")
+    atomic_write_text(out, json.dumps({"reference": "RK4 at 20 kHz", "rows": rows}, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(*sys.argv[1:]))
