@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdre_step", "sdre_gains_along", "lyap_structured", "sdc_kernel",
+__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdre_step", "sdre_gains_along", "newton_certified",
+           "lyap_structured", "sdc_kernel",
            "model_terms_kernel", "warm_up"]
 
 try:
@@ -331,6 +332,15 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
     last[0, 0], last[0, 1], last[0, 2], last[0, 3] = t2, w1, w2, 1.0
     if not has_P0:
         return NO_WARM_START, 0, np.nan
+    return newton_certified(buf, L, x, qmin, tol, max_iter)
+
+
+@_njit
+def newton_certified(buf, L, x, qmin, tol, max_iter):
+    """Newton-Kleinman from the P in ``buf`` on the pair (A, B) in ``buf`` (the SDC
+    structure: A = [[0, I], [*, *]], B = [0; *]), then the checks; (status, iterations,
+    relative residual) as :func:`sdre_step`."""
+    A, B = buf[_A], buf[_B]
     rel, res = _gain_and_residual(buf)
     it = 0
     while not (rel <= tol) and it < max_iter:

@@ -18,7 +18,11 @@ engines on the same runs and compare the logs.
 
 The physics is MuJoCo's: ``mj_step`` is called with the model and data pointers of the
 :class:`mujoco.MjModel` / :class:`mujoco.MjData` the plant holds, exactly as the bindings'
-``mujoco.mj_step`` does (the tests check the two give identical states).
+``mujoco.mj_step`` does (the tests check the two give identical states). One difference:
+a fatal MuJoCo error (``mju_error``: a broken model, the arena out of memory; not a
+warning such as an unstable step, which MuJoCo only records) cannot become a Python
+exception across the compiled frame and ends the process; ``engine="python"`` turns it
+into ``mujoco.FatalError`` for debugging.
 """
 
 from __future__ import annotations

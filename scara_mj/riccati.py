@@ -9,6 +9,11 @@
   step's solution is an excellent start), each a Lyapunov solve; the result is checked
   (relative residual, symmetry, positive definiteness, A - BK Hurwitz) and the reference
   is used instead when a check fails or the start is not stabilising.
+* ``"fast"``: the same iteration compiled (:func:`scara_mj.fast_sdre.newton_certified`) for
+  the SCARA's SDC structure (n = 6, m = 3, A = [[0, I], [*, *]], B = [0; *]), with the
+  Lyapunov solves reduced to 15 unknowns; accepts only a relative residual <= 1e-12. Other
+  shapes run "newton". The SDRE controller calls the kernel directly with a persistent
+  workspace (no allocation per step); this entry point is for everything else.
 """
 
 from __future__ import annotations
@@ -95,6 +100,12 @@ def _checks_ok(A, B, Q, R, P, tol) -> bool:
     return bool(np.max(np.linalg.eigvals(A - B @ K).real) < 0)
 
 
+def _sdc_structured(A, B) -> bool:
+    A, B = np.asarray(A), np.asarray(B)
+    return (A.shape == (6, 6) and B.shape == (6, 3) and not np.any(A[:3, :3]) and np.array_equal(A[:3, 3:], np.eye(3))
+            and not np.any(B[:3]))
+
+
 def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10,
                max_iter: int = 20, stats: CareStats | None = None) -> np.ndarray:
     """Stabilising solution P of the CARE, shape (n, n).
@@ -102,7 +113,7 @@ def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10
     Parameters
     ----------
     A : (n, n), B : (n, m), Q : (n, n) symmetric PSD, R : (m, m) symmetric PD
-    method : {"scipy", "newton"}
+    method : {"scipy", "newton", "fast"}
     P0 : (n, n), optional
         Warm start for "newton" (must make A - B R^-1 B^T P0 Hurwitz, else scipy is used).
     tol : float
@@ -110,14 +121,28 @@ def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10
     stats : CareStats, optional
         Updated with the number of calls, iterations and fallbacks.
     """
+    if method not in ("scipy", "newton", "fast"):
+        raise ValueError(f"method = {method!r}: choose 'scipy', 'newton' or 'fast'")
     if stats is not None:
         stats.calls += 1
     if method == "scipy" or P0 is None:
-        if method not in ("scipy", "newton"):
-            raise ValueError(f"method = {method!r}: choose 'scipy' or 'newton'")
         return _scipy(A, B, Q, R)
-    if method != "newton":
-        raise ValueError(f"method = {method!r}: choose 'scipy' or 'newton'")
+    if method == "fast" and _sdc_structured(A, B):
+        from .fast_sdre import HAVE_NUMBA, SdreWorkspace, newton_certified
+
+        if HAVE_NUMBA:
+            w = SdreWorkspace(Q, R)
+            w.A[:] = A
+            w.B[:] = B
+            w.P[:] = P0
+            status, it, _ = newton_certified(w.buf, w.L, w.x, w.qmin, 1e-12, max_iter)
+            if stats is not None:
+                stats.newton_iterations += it
+            if status == 0:
+                return w.P.copy()
+            if stats is not None:
+                stats.fallbacks += 1
+            return _scipy(A, B, Q, R)
     P = np.asarray(P0, float)
     RinvBt = np.linalg.solve(R, B.T)
     # Kleinman needs a stabilising start; a P0 from a nearby state nearly always is.

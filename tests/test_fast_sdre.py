@@ -111,3 +111,35 @@ def test_fused_model_terms_equal_closed_form():
         np.testing.assert_allclose(pas, m.passive(q, qd), rtol=1e-15, atol=1e-15)
         M2, bias = m.mass_and_bias(q, qd)
         np.testing.assert_allclose(bias, m.bias(q, qd), rtol=1e-14, atol=1e-14)
+
+
+def test_solve_care_fast_method_matches_scipy_and_falls_back():
+    from scara_mj.riccati import CareStats, solve_care
+
+    sc = load_scenario("scenarios/pick_and_place.toml")
+    plan = world_from_scenario(sc).plan()
+    qs, qds, _ = plan.sample_many(np.linspace(0, plan.duration, 80))
+    model = AnalyticModel(P)
+    Q, R = np.diag([9.0, 9.0, 1e4, 0.01, 0.01, 1.0]), np.eye(3)
+    stats = CareStats()
+    Pw = None
+    for q, qd in zip(qs, qds):
+        A, B = sdc_coupled(model, q, qd)
+        Pf = solve_care(A, B, Q, R, method="fast", P0=Pw, stats=stats)
+        Pref = sla.solve_continuous_are(A, B, Q, R)
+        assert care_residual(A, B, Q, R, Pf) <= 1e-9
+        np.testing.assert_allclose(B.T @ Pf, B.T @ Pref, rtol=0, atol=1e-8 * np.abs(B.T @ Pref).max())
+        Pw = Pf
+    assert stats.calls == 80 and stats.fallbacks == 0 and stats.newton_iterations > 0
+    # A warm start that is far off (P0 = 0: K = 0, A not Hurwitz) must give scipy's P, counted.
+    stats = CareStats()
+    Pf = solve_care(A, B, Q, R, method="fast", P0=np.zeros((6, 6)), stats=stats)
+    np.testing.assert_allclose(Pf, Pref, rtol=1e-9, atol=0)
+    assert stats.fallbacks == 1
+    # Another structure runs the numpy Newton; the method name is checked.
+    A4 = np.array([[0.0, 1.0], [-2.0, -0.3]])
+    B4 = np.array([[0.0], [1.0]])
+    P4 = solve_care(A4, B4, np.eye(2), np.eye(1), method="fast", P0=sla.solve_continuous_are(A4, B4, np.eye(2), 2 * np.eye(1)))
+    np.testing.assert_allclose(P4, sla.solve_continuous_are(A4, B4, np.eye(2), np.eye(1)), rtol=1e-9)
+    with pytest.raises(ValueError, match="method = 'kernel'"):
+        solve_care(A4, B4, np.eye(2), np.eye(1), method="kernel")
