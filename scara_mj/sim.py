@@ -507,6 +507,23 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
         status = np.zeros(1, dtype=np.int64)
         empty_noise = np.zeros((0, 6))
         qpos_log = rec.qpos if rec.qpos is not None else np.zeros((0, 0))
+
+        def call(k0, k1, law, noise, diag_block):
+            buf, L, x, has_P, qmin = fl.law_arrays(law)
+            return fl.run_chunk(
+                k0, k1, dt, nsub, m._address, d._address, qpos, qvel, ctrl, site_xpos, plant.site,
+                ref, lim, noise, delay_buf, head,
+                law.kind, law.gains, law.z, law.model, law.K, law.sdre_cst, buf, L, x, has_P, qmin,
+                law.ctrb_tol, law.tol, law.max_iter, law.counts, law.diag_index,
+                rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, qpos_log, diag_block, status)
+
+        # A call of zero steps compiles the loop (or loads it from numba's cache) outside
+        # the wall time: the first run after installing takes a few seconds for it.
+        t_c = time.perf_counter()
+        law0 = controller.compiled_law()
+        call(0, 0, law0, empty_noise, rec.use_diag_block(law0.diag_names))
+        excluded[0] = time.perf_counter() - t_c
+        info["compile_time"] = excluded[0]
         k = 0
         while k < n_steps:
             t = k * dt
@@ -521,16 +538,10 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
                 if math.isfinite(tn):
                     k_end = min(k_end, _first_step_at(tn, k + 1, dt))
             noise = draw_noise(k_end - k) if (noisy_q or noisy_qd) else empty_noise
-            buf, L, x, has_P, qmin = fl.law_arrays(law)
             diag_block = rec.use_diag_block(law.diag_names)
             ks = k
             while ks < k_end:
-                stop, why = fl.run_chunk(
-                    ks, k_end, dt, nsub, m._address, d._address, qpos, qvel, ctrl, site_xpos, plant.site,
-                    ref, lim, noise[ks - k:] if noise.shape[0] else empty_noise, delay_buf, head,
-                    law.kind, law.gains, law.z, law.model, law.K, law.sdre_cst, buf, L, x, has_P, qmin,
-                    law.ctrb_tol, law.tol, law.max_iter, law.counts, law.diag_index,
-                    rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, qpos_log, diag_block, status)
+                stop, why = call(ks, k_end, law, noise[ks - k:] if noise.shape[0] else empty_noise, diag_block)
                 rec.n = stop
                 if why == fl.DONE:
                     break
@@ -553,24 +564,25 @@ def simulate(params: ScaraParams, controller, trajectory, *, duration: float | N
         if hasattr(controller, "after_compiled_run"):
             controller.after_compiled_run()
 
+    excluded = [0.0]      # compile time of the compiled loop, not part of the run
     wall0 = time.perf_counter()
     try:
         run_compiled() if engine == "compiled" else run_python()
     except SimulationError as e:
-        info["wall_time"] = time.perf_counter() - wall0
+        info["wall_time"] = time.perf_counter() - wall0 - excluded[0]
         info["failed"] = str(e)
         e.log = rec.finish(info, events)
         raise
     except KeyboardInterrupt:
         # Keep what the run has: the caller saves the partial log.
         tk = rec.n * dt
-        info["wall_time"] = time.perf_counter() - wall0
+        info["wall_time"] = time.perf_counter() - wall0 - excluded[0]
         info["failed"] = f"interrupted at t = {tk:.4f} s"
         raise SimulationInterrupted(f"interrupted at t = {tk:.4f} s", rec.finish(info, events)) from None
     finally:
         if bar is not None:
             bar.close()
-    info["wall_time"] = time.perf_counter() - wall0
+    info["wall_time"] = time.perf_counter() - wall0 - excluded[0]
     info["real_time_factor"] = duration / info["wall_time"] if info["wall_time"] > 0 else math.inf
     return rec.finish(info, events)
 
