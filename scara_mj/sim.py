@@ -5,6 +5,13 @@ Timing: the controller runs every ``1/control_rate`` s with a zero-order hold; t
 plant takes ``physics_rate/control_rate`` substeps of its integrator (RK4 by default) in
 between; the analytic plant integrates the same interval with ``solve_ivp`` (DOP853,
 rtol 1e-11, atol 1e-12). Joint limits act only in the MuJoCo plant (as constraints).
+
+Two loops run this (``engine``): the Python loop, which takes any controller and plant, and
+the compiled loop of :mod:`scara_mj.fastloop` (built-in controller laws on the MuJoCo
+plant), which gives the same log several times faster. The log rows are written into
+preallocated arrays either way; the tool position logged at a step is MuJoCo's
+``site_xpos`` as the previous physics step left it (positions are computed at the start
+of a step, before the integration).
 """
 
 from __future__ import annotations
