@@ -66,6 +66,7 @@ try:
     # mj_step(const mjModel*, mjData*): pointers passed as integers (same ABI on every
     # platform numba targets); resolved by name, so the compiled loop can be cached.
     _mj_step = _t.ExternalFunction("mj_step", _t.void(_t.intp, _t.intp))
+    _mj_kinematics = _t.ExternalFunction("mj_kinematics", _t.void(_t.intp, _t.intp))
     AVAILABLE = True
 except Exception as e:  # pragma: no cover - numba and mujoco are core dependencies
     _REASON = f"{type(e).__name__}: {e}"
@@ -276,6 +277,7 @@ if AVAILABLE:
                     log_cmd[k, i] = u[i]
                 return k, 2
             sat = False
+            _mj_kinematics(mptr, dptr)      # site_xpos of this state (as MujocoPlant.tool)
             for i in range(3):
                 log_q[k, i] = q[i]
                 log_qd[k, i] = qd[i]

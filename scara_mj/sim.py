@@ -9,9 +9,9 @@ rtol 1e-11, atol 1e-12). Joint limits act only in the MuJoCo plant (as constrain
 Two loops run this (``engine``): the Python loop, which takes any controller and plant, and
 the compiled loop of :mod:`scara_mj.fastloop` (built-in controller laws on the MuJoCo
 plant), which gives the same log several times faster. The log rows are written into
-preallocated arrays either way; the tool position logged at a step is MuJoCo's
-``site_xpos`` as the previous physics step left it (positions are computed at the start
-of a step, before the integration).
+preallocated arrays either way; the tool position logged at a step is MuJoCo's tool site
+at that step's state (``mj_kinematics`` first: the ``site_xpos`` a step leaves behind is
+that of the state before its integration).
 """
 
 from __future__ import annotations
@@ -108,6 +108,10 @@ class MujocoPlant:
         return self.d.qpos[:3].copy(), self.d.qvel[:3].copy()
 
     def tool(self) -> np.ndarray:
+        """Tool point (3,) of the current state. MuJoCo's ``site_xpos`` is what the last
+        step computed *before* integrating (one physics step old); ``mj_kinematics``
+        brings it to the current qpos (the next step recomputes it anyway)."""
+        self._mj.mj_kinematics(self.m, self.d)
         return self.d.site_xpos[self.site].copy()
 
     def full_qpos(self) -> np.ndarray:

@@ -163,6 +163,16 @@ def test_first_step_at_is_the_python_loops_test(tn, k_min, rate):
     assert k == k_min or (k - 1) * dt < tn - 1e-12
 
 
+def test_logged_tool_is_the_tool_of_the_logged_state():
+    # Independent truth: the analytic forward kinematics of the logged q (both engines).
+    from scara_mj.kinematics import tool_position
+
+    for engine in ("python", "compiled"):
+        log = simulate(P, make_controller("sdre"), TRAJ, duration=1.0, engine=engine)
+        fk = np.array([tool_position(P, q) for q in log.q])
+        np.testing.assert_allclose(log.tool, fk, rtol=0, atol=1e-12)
+
+
 def test_sample_many_equals_sample_bit_for_bit():
     q_start = np.array([0.1, 1.3, 0.02])
     line = CartesianLine(P, q_start, (0.2, 0.1, 0.08), 0.6)

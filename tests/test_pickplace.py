@@ -44,7 +44,7 @@ def test_grasp_holds_object_rigidly_at_the_tool(demo_log):
     adr = 3 + 7 * i
     obj_top = log.qpos_full[k0:k1, adr:adr + 3] + [0, 0, half_z]
     off = np.linalg.norm(obj_top - log.tool[k0:k1], axis=1)
-    assert off.max() < 1e-3, off.max()
+    assert off.max() < 2e-4, off.max()         # measured 8.4e-5 m (the weld is a stiff soft constraint)
     # before the grasp it sits on its pick station
     k = int(np.searchsorted(log.t, ev[("grasp", "blue")] - 0.5))
     np.testing.assert_allclose(log.qpos_full[k, adr:adr + 2], log.meta["objects_spec"][i]["pick"], atol=1e-4)
