@@ -23,7 +23,7 @@ def main(out="renders/physics_accuracy.json") -> int:
     sc = load_scenario(Path(__file__).resolve().parents[1] / "scara_mj" / "scenarios" / "pick_and_place.toml")
     w = world_from_scenario(sc)
     ref = run_pick_and_place(sc, world=dataclasses.replace(w, physics_rate=20000.0))
-    rows = []
+    rows, logs = [], {}
     print(f"{'physics':<34}{'max |q - q_ref| (rad, rad, m)':<36}{'tool [mm]':>10}{'real time':>11}")
     for integ, rate, sleep in SETUPS:
         log = run_pick_and_place(sc, world=dataclasses.replace(w, integrator=integ, physics_rate=rate, sleep=sleep))
@@ -33,9 +33,19 @@ def main(out="renders/physics_accuracy.json") -> int:
                "max_tool_deviation_m": dtool, "real_time_factor": log.meta["real_time_factor"],
                "engine": log.meta["engine"], "placed": all(o["placed"] for o in log.meta["objects"])}
         rows.append(row)
+        logs[(integ, rate, sleep)] = log
         label = f"{integ} {rate:.0f} Hz{' + sleeping' if sleep else ''}"
         print(f"{label:<34}{', '.join(f'{x:.1e}' for x in dq):<36}{1e3 * dtool:>10.2e}{row['real_time_factor']:>10.1f}x")
-    atomic_write_text(out, json.dumps({"reference": "RK4 at 20 kHz", "rows": rows}, indent=2) + "\n")
+    # What sleeping alone changes: the same integrator and rate, awake vs sleeping.
+    a, b = logs[("implicitfast", 2000.0, False)], logs[("implicitfast", 2000.0, True)]
+    dq_sleep = np.abs(a.q - b.q).max(axis=0).tolist()
+    nobj = len(a.meta["objects"])
+    dz = [abs(a.meta["objects"][i]["final_position"][2] - b.meta["objects"][i]["final_position"][2]) for i in range(nobj)]
+    print(f"sleeping alone (implicitfast 2000 Hz): max joint difference {', '.join(f'{x:.1e}' for x in dq_sleep)}; "
+          f"box final heights differ by at most {1e6 * max(dz):.2f} um")
+    atomic_write_text(out, json.dumps({"reference": "RK4 at 20 kHz", "rows": rows,
+                                       "sleep_vs_awake_max_joint_difference": dq_sleep,
+                                       "sleep_vs_awake_max_box_height_difference_m": max(dz)}, indent=2) + "\n")
     print(f"wrote {out}")
     return 0
 
