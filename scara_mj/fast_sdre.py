@@ -134,8 +134,9 @@ def _sym_index(n):
 
 
 # Slots of SdreWorkspace.buf, a (11, 6, 6) array: one buffer, so a call passes few arguments.
-# _S row 0: (theta2, theta1', theta2', 1) of the last controllable state.
-_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S = range(11)
+# _S row 0: (theta2, theta1', theta2', 1) of the last controllable state; _P0 the warm start
+# kept while Newton runs (restored into _P on failure).
+_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S, _P0 = range(12)
 # Status codes of sdre_step
 OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START = 0, 1, 2, 3, 4, 5, 6
 
@@ -291,7 +292,7 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
         a, b, d, d22, m3, K (3), D (3) of the model (see :func:`sdc_kernel`).
     t2, w1, w2 : float
         theta2, theta1', theta2' of the measured state.
-    buf : (11, 6, 6) float
+    buf : (12, 6, 6) float
         :class:`SdreWorkspace` buffer: Q, R, R^-1 in; P in (warm start) and out; A, B, K out.
     L, x : (15, 15), (15,) float
         Scratch of the Lyapunov solve.
@@ -339,7 +340,17 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
 def newton_certified(buf, L, x, qmin, tol, max_iter):
     """Newton-Kleinman from the P in ``buf`` on the pair (A, B) in ``buf`` (the SDC
     structure: A = [[0, I], [*, *]], B = [0; *]), then the checks; (status, iterations,
-    relative residual) as :func:`sdre_step`."""
+    relative residual) as :func:`sdre_step`. On failure the warm start is put back into P,
+    so a second attempt (the Python path after the compiled loop) sees the same start."""
+    buf[_P0][:, :] = buf[_P]
+    status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter)
+    if status != OK:
+        buf[_P][:, :] = buf[_P0]
+    return status, it, rel
+
+
+@_njit
+def _newton_checked(buf, L, x, qmin, tol, max_iter):
     A, B = buf[_A], buf[_B]
     rel, res = _gain_and_residual(buf)
     it = 0
@@ -392,7 +403,7 @@ class SdreWorkspace:
         R = np.asarray(R, float)
         if Q.shape != (6, 6) or R.shape != (3, 3):
             raise ValueError(f"SdreWorkspace: Q must be 6 x 6 and R 3 x 3, got {Q.shape} and {R.shape}")
-        self.buf = np.zeros((11, 6, 6))
+        self.buf = np.zeros((12, 6, 6))
         self.buf[_Q] = Q
         self.buf[_R, :3, :3] = R
         self.buf[_RINV, :3, :3] = np.linalg.inv(R)

@@ -30,6 +30,7 @@ from __future__ import annotations
 import glob
 import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -118,7 +119,7 @@ def pack_model(model) -> np.ndarray:
     return np.concatenate([model._packed, np.asarray(fc, float)])
 
 
-_DUMMY_BUF = np.zeros((11, 6, 6))
+_DUMMY_BUF = np.zeros((12, 6, 6))
 _DUMMY_L = np.zeros((15, 15))
 _DUMMY_X = np.zeros(15)
 _DUMMY_HAS = np.zeros(1, dtype=np.bool_)
@@ -307,3 +308,22 @@ if AVAILABLE:
             if not np.isfinite(qpos[0] + qpos[1] + qpos[2]):
                 return k, 3
         return k1, 0
+
+    def _flush_if_dependencies_changed(dispatchers, deps) -> None:
+        """numba's cache of a function is keyed by its own file only: ``run_chunk`` compiled
+        with an older ``fast_sdre.py`` inside would load unchanged after that file changed.
+        Keep a stamp of the dependencies next to the cache and flush when it differs."""
+        try:
+            stamp = ";".join(f"{p.name}:{p.stat().st_mtime_ns}:{p.stat().st_size}" for p in deps)
+            marker = Path(dispatchers[0]._cache._cache_path) / "fastloop.deps"
+            old = marker.read_text() if marker.exists() else None
+            if old != stamp:
+                for d in dispatchers:
+                    d._cache.flush()
+                marker.write_text(stamp)
+        except (OSError, AttributeError):   # unwritable cache or another numba: compile as usual
+            pass
+
+    from . import fast_sdre as _fs
+
+    _flush_if_dependencies_changed([run_chunk], [Path(_fs.__file__)])

@@ -104,6 +104,20 @@ def test_kernel_fallbacks_hand_over_to_python_and_back():
     _assert_same(a, b)
 
 
+def test_newton_failures_hand_over_identically():
+    # One Newton iteration allowed: every step that needs two fails the residual check in
+    # the compiled loop, goes to Python, fails there the same way (the kernel restores the
+    # warm start on failure) and is solved by scipy. Both loops must count the same.
+    def ctrl():
+        c = make_controller("sdre")
+        c.KERNEL_MAX_ITER = 1
+        return c
+
+    a, b = _pair(ctrl)
+    assert a.diagnostics["care_fallbacks"][-1] > 50
+    _assert_same(a, b)
+
+
 def test_compiled_engine_refuses_with_reasons_and_auto_falls_back():
     class Custom:
         def reset(self, model, dt):
