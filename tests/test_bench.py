@@ -1,0 +1,20 @@
+"""The benchmark's correctness outputs (not its timings, which are never asserted)."""
+
+from scara_mj.bench import bench_gain, bench_model
+
+
+def test_bench_gain_reports_certified_gains():
+    g = bench_gain(n=120)
+    assert g["max_relative_residual_fast"] <= 1e-9
+    assert g["max_gain_rel_error_vs_scipy"] <= 1e-8
+    assert g["fallbacks_to_scipy"] == 0 and g["calls"] == 120
+    seq = g["fast_in_compiled_sequence"]
+    assert seq["completed"] == seq["of"] == 120          # no state needed the reference
+    for key in ("fast", "scipy_solve_continuous_are"):
+        assert g[key]["n"] == 120 and g[key]["median_us"] > 0 and g[key]["p99_us"] >= g[key]["median_us"]
+
+
+def test_bench_model_times_all_three_paths():
+    m = bench_model(n=200)
+    for key in ("analytic_M_plus_bias", "analytic_fused_terms", "mujoco_fwdPosition_fullM_rne"):
+        assert m[key]["n"] == 200 and m[key]["median_us"] > 0
