@@ -141,6 +141,22 @@ def test_compiled_engine_refuses_with_reasons_and_auto_falls_back():
     with pytest.raises(ValueError, match="engine = 'fast'"):
         simulate(P, make_controller("pd"), TRAJ, duration=0.1, engine="fast")
     assert simulate(P, Custom(), TRAJ, duration=0.1).meta["engine"] == "python"
+    # A subclass that changes the law must not run its parent's compiled law.
+    from scara_mj.controllers.pd import PDGravityController
+    from scara_mj.controllers.sdre import SDREController
+
+    class Softer(PDGravityController):
+        def __call__(self, t, q, qd, ref):
+            return 0.5 * super().__call__(t, q, qd, ref)
+
+    class MyGain(SDREController):
+        def gain(self, q, qd):
+            return 2.0 * super().gain(q, qd)
+
+    for c in (Softer(), MyGain()):
+        assert simulate(P, c, TRAJ, duration=0.1).meta["engine"] == "python"
+        with pytest.raises(ValueError, match="offers no compiled law"):
+            simulate(P, c, TRAJ, duration=0.1, engine="compiled")
     assert simulate(P, make_controller("pd"), TRAJ, duration=0.1).meta["engine"] == "compiled"
 
 

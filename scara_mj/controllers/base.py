@@ -74,6 +74,11 @@ class Controller:
     def diagnostics(self) -> dict[str, float]:
         return {}
 
+    def _law_is_unchanged(self, cls, *names: str) -> bool:
+        """True when ``type(self)`` still uses ``cls``'s methods ``names`` (``__call__`` by
+        default): a subclass that changes the law must not get ``cls``'s compiled law."""
+        return all(getattr(type(self), n) is getattr(cls, n) for n in (names or ("__call__",)))
+
     def __call__(self, t, q, qd, ref):  # pragma: no cover - abstract
         raise NotImplementedError
 

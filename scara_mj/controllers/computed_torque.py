@@ -40,7 +40,10 @@ class ComputedTorqueController(Controller):
         return m.M(q) @ v + m.C(q, qd) @ qd + m.G(q) - m.passive(q, qd)
 
     def compiled_law(self):
-        """The same law for the compiled loop (:mod:`scara_mj.fastloop`)."""
+        """The same law for the compiled loop (:mod:`scara_mj.fastloop`); None for a subclass
+        that changes ``__call__``."""
+        if not self._law_is_unchanged(ComputedTorqueController):
+            return None
         from ..fastloop import LAW_COMPUTED_TORQUE, CompiledLaw, pack_model
 
         return CompiledLaw(LAW_COMPUTED_TORQUE, np.concatenate([self.Kp, self.Kd, self.Ki, np.zeros(3)]), self.z,

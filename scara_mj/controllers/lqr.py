@@ -76,7 +76,7 @@ class LQRController(Controller):
     def compiled_law(self):
         """The same law for the compiled loop (:mod:`scara_mj.fastloop`); None until the gain
         exists (it is computed at ``set_goal`` or at the first step)."""
-        if self.K is None:
+        if self.K is None or not self._law_is_unchanged(LQRController, "__call__", "_compute"):
             return None
         from ..fastloop import LAW_LQR, CompiledLaw, pack_model
 

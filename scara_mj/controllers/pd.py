@@ -37,7 +37,10 @@ class PDGravityController(Controller):
                 + m.stiffness_matrix() @ (q - m.spring_ref()))
 
     def compiled_law(self):
-        """The same law for the compiled loop (:mod:`scara_mj.fastloop`)."""
+        """The same law for the compiled loop (:mod:`scara_mj.fastloop`); None for a subclass
+        that changes ``__call__``."""
+        if not self._law_is_unchanged(PDGravityController):
+            return None
         from ..fastloop import LAW_PD, CompiledLaw, pack_model
 
         return CompiledLaw(LAW_PD, np.concatenate([self.kp, self.kd, self.ki, self.ilim]), self.z,

@@ -239,7 +239,8 @@ class SDREController(Controller):
         """The law for the compiled loop (:mod:`scara_mj.fastloop`), sharing this
         controller's workspace and counters; None unless the kernel path is in use
         (``solver="fast"``, coupled, no integral, no custom SDC)."""
-        if not getattr(self, "_use_kernel", False):
+        if not getattr(self, "_use_kernel", False) or not self._law_is_unchanged(
+                SDREController, "__call__", "gain", "_kernel_gain", "solve_reference"):
             return None
         from ..fastloop import LAW_SDRE, CompiledLaw, pack_model
 
