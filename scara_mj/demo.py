@@ -28,7 +28,7 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _summary(objs, m, wall_sim, rtf, render_info):
+def _summary(objs, m, wall_sim, rtf, render_info, meta=None):
     lines = ["", f"{'object':<10}{'placement error [mm]':>22}{'grasped':>9}{'dropped':>9}{'within 5 mm':>13}"]
     for o in objs:
         lines.append(f"{o['object']:<10}{1e3 * o['placement_error_m']:22.4f}{str(o['grasped']):>9}"
@@ -37,7 +37,11 @@ def _summary(objs, m, wall_sim, rtf, render_info):
     lines.append(f"{'joint':<10}{'RMS error':>12}{'max error':>12}{'peak force':>12}")
     for j, name in enumerate(("theta1", "theta2", "d3")):
         lines.append(f"{name:<10}{m['rms_error'][j]:12.3e}{m['max_error'][j]:12.3e}{m['peak_force'][j]:12.4f}")
-    lines.append(f"simulated {m['duration_s']:.2f} s in {wall_sim:.2f} s wall (real-time factor {rtf:.2f}); "
+    meta = meta or {}
+    loop = f"{meta['engine']} loop" if "engine" in meta else "loop"
+    if meta.get("compile_time", 0.0) > 0.5:
+        loop += f", plus {meta['compile_time']:.1f} s compiling it once"
+    lines.append(f"simulated {m['duration_s']:.2f} s in {wall_sim:.2f} s wall (real-time factor {rtf:.2f}, {loop}); "
                  f"torque saturated in {100 * m['saturated_fraction']:.2f} % of steps")
     if render_info:
         lines.append(f"video: {render_info['frames']} frames {render_info['width']}x{render_info['height']} "
@@ -128,7 +132,7 @@ def run_demo(*, out="renders", scenario=None, controller=None, video=True, size=
                "peak_memory_MB": peak_rss_mb, "total_wall_time_s": time.perf_counter() - t_start,
                "seed": int(seed)}
     atomic_write_bytes(out / "metrics.json", to_json(metrics).encode())
-    print(_summary(objs, m, wall_sim, log.meta["real_time_factor"], render_info))
+    print(_summary(objs, m, wall_sim, log.meta["real_time_factor"], render_info, log.meta))
     if paper:
         print(f"paper fixed point (SDRE): final error {paper['fixed_point_final_error']:.2e}, torque limit hit: "
               f"{paper['fixed_point_torque_limit_hit']}; pi/6 path max error {paper['path_max_error_rad']:.2e} rad")
