@@ -191,6 +191,7 @@ if AVAILABLE:
         e = np.empty(3)
         ed = np.empty(3)
         u = np.empty(3)
+        uff = np.empty(3)
         M = np.empty((3, 3))
         C = np.empty((3, 3))
         G = np.empty(3)
@@ -251,9 +252,9 @@ if AVAILABLE:
                     for i in range(3):
                         z[i] = min(max(z[i] + e[i] * dt, -gains[i]), gains[i])
                 if gains[4] == 1.0:
-                    _feedforward(mdl, qm, qdm, rq, rqd, rqdd, M, C, G, e)
+                    _feedforward(mdl, qm, qdm, rq, rqd, rqdd, M, C, G, uff)
                     for i in range(3):
-                        u[i] += e[i]
+                        u[i] += uff[i]
             else:              # SDRE, coupled loop
                 st, it, _ = sdre_step(cst, qm[1], qdm[0], qdm[1], buf, L, x, has_P[0], qmin, ctrb_tol,
                                       tol, max_iter)
@@ -269,9 +270,9 @@ if AVAILABLE:
                         s -= Kd[i, j] * (qm[j] - rq[j]) + Kd[i, 3 + j] * (qdm[j] - rqd[j])
                     u[i] = s
                 if gains[4] == 1.0:
-                    _feedforward(mdl, qm, qdm, rq, rqd, rqdd, M, C, G, e)
+                    _feedforward(mdl, qm, qdm, rq, rqd, rqdd, M, C, G, uff)
                     for i in range(3):
-                        u[i] += e[i]
+                        u[i] += uff[i]
             # ---- checks, delay, saturation, log, physics ---------------------------
             if not np.isfinite(u[0] + u[1] + u[2]):
                 for i in range(3):
