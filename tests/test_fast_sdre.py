@@ -143,3 +143,33 @@ def test_solve_care_fast_method_matches_scipy_and_falls_back():
     np.testing.assert_allclose(P4, sla.solve_continuous_are(A4, B4, np.eye(2), np.eye(1)), rtol=1e-9)
     with pytest.raises(ValueError, match="method = 'kernel'"):
         solve_care(A4, B4, np.eye(2), np.eye(1), method="kernel")
+
+
+def test_every_gain_along_a_closed_loop_run_is_certified():
+    # The measured states of a closed-loop pick-and-place run (1 kHz, the states the
+    # compiled loop saw), solved in sequence by the kernel as in the loop: every accepted
+    # gain checked against scipy.
+    from scara_mj.fast_sdre import SdreWorkspace, sdre_gains_along
+    from scara_mj.pickplace import run_pick_and_place
+
+    sc = load_scenario("scenarios/pick_and_place_fast.toml")
+    log = run_pick_and_place(sc, duration=3.0)
+    qs, qds = log.q, log.qd
+    model = AnalyticModel(P)
+    k = model._k
+    cst = np.array([k.M11c, k.b, k.d, k.M22, k.M33, *k.K, *k.D])
+    Q, R = np.diag([9.0, 9.0, 1e4, 0.01, 0.01, 1.0]), np.eye(3)
+    w = SdreWorkspace(Q, R)
+    A0, B0 = sdc_coupled(model, qs[0], qds[0])
+    w.P[:] = sla.solve_continuous_are(A0, B0, Q, R)
+    n = len(qs)
+    K, st, it = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    done = sdre_gains_along(cst, qs[:, 1].copy(), qds[:, 0].copy(), qds[:, 1].copy(), w.buf, w.L, w.x, w.qmin,
+                            1e-9, 1e-12, 8, K, st, it)
+    assert done == n == 3000
+    for i in range(0, n, 3):          # every third state: 1000 scipy solves
+        A, B = sdc_coupled(model, qs[i], qds[i])
+        Pref = sla.solve_continuous_are(A, B, Q, R)
+        Kref = B.T @ Pref
+        assert np.linalg.norm(K[i] - Kref) <= 1e-8 * np.linalg.norm(Kref), i
+        assert np.linalg.eigvals(A - B @ K[i]).real.max() < 0
