@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdre_step", "sdre_gains_along", "newton_certified",
-           "lyap_structured", "sdc_kernel",
+           "lyap_structured", "lyap_structured_integral", "sdc_kernel",
            "model_terms_kernel", "warm_up"]
 
 try:
@@ -210,33 +210,129 @@ def lyap_structured(Ak, W, L, x, X):
 
 
 @_njit
+def lyap_structured_integral(Ak, W, L, x, X):
+    """Symmetric X (9, 9) with Ak^T X + X Ak = -W for the SDC with integral states,
+    Ak = [[0, I, 0], [0, 0, I], [G0, G1, G2]] (state z, e, e'). Returns False if singular.
+
+    With X = [X_ij] (3 x 3 blocks, i, j = 0..2) the block equations (i, j) give
+
+        (0,1)  X00 = -W01 - G0^T X21 - X02 G1
+        (0,2)  X01 = -W02 - G0^T X22 - X02 G2
+        (1,2)  X11 = -W12 - X02 - G1^T X22 - X12 G2
+
+    and the rest, (0,0) G0^T X20 + X02 G0 = -W00, (1,1) X01 + X10 + G1^T X21 + X12 G1 = -W11,
+    (2,2) X12 + X21 + G2^T X22 + X22 G2 = -W22, and the symmetry of X00 and X11, are 24
+    equations in the 24 unknowns X02 (9), X12 (9), X22 (6) (45 in the plain symmetric form).
+    Unknowns: u[3a + b] = X02[a, b], u[9 + 3a + b] = X12[a, b], u[18 + IDX3[a, b]] = X22[a, b].
+    """
+    L[:24, :24] = 0.0
+    r = 0
+    for a in range(3):          # (0,0)
+        for b in range(a, 3):
+            for k in range(3):
+                L[r, 3 * b + k] += Ak[6 + k, a]
+                L[r, 3 * a + k] += Ak[6 + k, b]
+            x[r] = -W[a, b]
+            r += 1
+    for a in range(3):          # (1,1), X01 and X10 substituted
+        for b in range(a, 3):
+            for k in range(3):
+                L[r, 18 + _IDX3[k, b]] -= Ak[6 + k, a]        # G0[k, a]
+                L[r, 18 + _IDX3[k, a]] -= Ak[6 + k, b]
+                L[r, 3 * a + k] -= Ak[6 + k, 6 + b]           # G2[k, b]
+                L[r, 3 * b + k] -= Ak[6 + k, 6 + a]
+                L[r, 9 + 3 * b + k] += Ak[6 + k, 3 + a]       # G1[k, a]
+                L[r, 9 + 3 * a + k] += Ak[6 + k, 3 + b]
+            x[r] = -W[3 + a, 3 + b] + W[a, 6 + b] + W[b, 6 + a]
+            r += 1
+    for a in range(3):          # (2,2)
+        for b in range(a, 3):
+            L[r, 9 + 3 * a + b] += 1.0
+            L[r, 9 + 3 * b + a] += 1.0
+            for k in range(3):
+                L[r, 18 + _IDX3[k, b]] += Ak[6 + k, 6 + a]
+                L[r, 18 + _IDX3[a, k]] += Ak[6 + k, 6 + b]
+            x[r] = -W[6 + a, 6 + b]
+            r += 1
+    for a in range(3):          # X00 symmetric
+        for b in range(a + 1, 3):
+            for k in range(3):
+                L[r, 9 + 3 * b + k] -= Ak[6 + k, a]
+                L[r, 3 * a + k] -= Ak[6 + k, 3 + b]
+                L[r, 9 + 3 * a + k] += Ak[6 + k, b]
+                L[r, 3 * b + k] += Ak[6 + k, 3 + a]
+            x[r] = W[a, 3 + b] - W[b, 3 + a]
+            r += 1
+    for a in range(3):          # X11 symmetric
+        for b in range(a + 1, 3):
+            L[r, 3 * a + b] -= 1.0
+            L[r, 3 * b + a] += 1.0
+            for k in range(3):
+                L[r, 18 + _IDX3[k, b]] -= Ak[6 + k, 3 + a]
+                L[r, 18 + _IDX3[k, a]] += Ak[6 + k, 3 + b]
+                L[r, 9 + 3 * a + k] -= Ak[6 + k, 6 + b]
+                L[r, 9 + 3 * b + k] += Ak[6 + k, 6 + a]
+            x[r] = W[3 + a, 6 + b] - W[3 + b, 6 + a]
+            r += 1
+    if not _solve_inplace(L[:24, :24], x[:24]):
+        return False
+    for a in range(3):
+        for b in range(3):
+            X[a, 6 + b] = x[3 * a + b]
+            X[6 + b, a] = x[3 * a + b]
+            X[3 + a, 6 + b] = x[9 + 3 * a + b]
+            X[6 + b, 3 + a] = x[9 + 3 * a + b]
+            X[6 + a, 6 + b] = x[18 + _IDX3[a, b]]
+    for a in range(3):
+        for b in range(3):
+            s01 = -W[a, 6 + b]
+            for k in range(3):
+                s01 -= Ak[6 + k, a] * X[6 + k, 6 + b] + X[a, 6 + k] * Ak[6 + k, 6 + b]
+            X[a, 3 + b] = s01
+            X[3 + b, a] = s01
+    for a in range(3):
+        for b in range(a, 3):
+            s00 = -W[a, 3 + b]
+            s11 = -W[3 + a, 6 + b] - X[a, 6 + b]
+            for k in range(3):
+                s00 -= Ak[6 + k, a] * X[6 + k, 3 + b] + X[a, 6 + k] * Ak[6 + k, 3 + b]
+                s11 -= Ak[6 + k, 3 + a] * X[6 + k, 6 + b] + X[3 + a, 6 + k] * Ak[6 + k, 6 + b]
+            X[a, b] = s00
+            X[b, a] = s00
+            X[3 + a, 3 + b] = s11
+            X[3 + b, 3 + a] = s11
+    return True
+
+
+@_njit
 def _gain_and_residual(buf):
     """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
     Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
     :func:`scara_mj.riccati.care_residual`, ||Res||_F)."""
     P, A, B, Q, Rinv, K, T = buf[_P], buf[_A], buf[_B], buf[_Q], buf[_RINV], buf[_K], buf[_T]
+    n = P.shape[0]
     for i in range(3):
-        for j in range(6):
+        for j in range(n):
             s = 0.0
-            for k in range(3, 6):           # B = [0; M^-1]: rows 0-2 are zero
+            for k in range(n - 3, n):       # B = [0; M^-1]: only the last 3 rows are non-zero
                 s += B[k, i] * P[k, j]
             T[i, j] = s
     for i in range(3):
-        for j in range(6):
+        for j in range(n):
             K[i, j] = Rinv[i, 0] * T[0, j] + Rinv[i, 1] * T[1, j] + Rinv[i, 2] * T[2, j]
     AtP = buf[_AK]                          # scratch here
-    for i in range(6):
-        for j in range(6):
+    for i in range(n):
+        for j in range(n):
             s = 0.0
-            for k in range(6):
+            for k in range(n):
                 s += A[k, i] * P[k, j]
             AtP[i, j] = s
     n_atp = 0.0
     n_pbp = 0.0
     n_q = 0.0
     n_res = 0.0
-    for i in range(6):
-        for j in range(6):
+    for i in range(n):
+        for j in range(n):
             pbp = T[0, i] * K[0, j] + T[1, i] * K[1, j] + T[2, i] * K[2, j]
             r = AtP[i, j] + AtP[j, i] - pbp + Q[i, j]
             n_atp += AtP[i, j] * AtP[i, j]
@@ -253,28 +349,32 @@ def _newton_step(buf, L, x):
     """One Newton-Kleinman step from the P in ``buf`` (K and T of that P already set):
     P <- X with (A - BK)^T X + X (A - BK) = -(Q + K^T R K)."""
     A, B, Q, K, T, Ak, P, W = buf[_A], buf[_B], buf[_Q], buf[_K], buf[_T], buf[_AK], buf[_P], buf[_W]
-    for i in range(6):
-        for j in range(6):
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(n):
             Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
-    for i in range(6):
-        for j in range(i, 6):
+    for i in range(n):
+        for j in range(i, n):
             w = Q[i, j] + T[0, i] * K[0, j] + T[1, i] * K[1, j] + T[2, i] * K[2, j]  # K^T R K = T^T K
             W[i, j] = w
             W[j, i] = w
-    return lyap_structured(Ak, W, L, x, P)
+    if n == 6:
+        return lyap_structured(Ak, W, L, x, P)
+    return lyap_structured_integral(Ak, W, L, x, P)
 
 
 @_njit
 def _is_spd(P, Lc):
     """Cholesky into the scratch ``Lc`` (numba's raises; we want a flag)."""
-    for j in range(6):
+    n = P.shape[0]
+    for j in range(n):
         s = P[j, j]
         for k in range(j):
             s -= Lc[j, k] * Lc[j, k]
         if not s > 0.0:
             return False
         Lc[j, j] = np.sqrt(s)
-        for i in range(j + 1, 6):
+        for i in range(j + 1, n):
             t = P[i, j]
             for k in range(j):
                 t -= Lc[i, k] * Lc[j, k]
@@ -292,9 +392,9 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
         a, b, d, d22, m3, K (3), D (3) of the model (see :func:`sdc_kernel`).
     t2, w1, w2 : float
         theta2, theta1', theta2' of the measured state.
-    buf : (12, 6, 6) float
+    buf : (12, n, n) float, n = 6 (e, e') or 9 (z, e, e': integral states)
         :class:`SdreWorkspace` buffer: Q, R, R^-1 in; P in (warm start) and out; A, B, K out.
-    L, x : (15, 15), (15,) float
+    L, x : (15, 15), (15,) float (24 and 24 for n = 9)
         Scratch of the Lyapunov solve.
     has_P0 : bool
         Whether ``buf``'s P is a warm start.
@@ -325,8 +425,20 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
     (dwell) costs no solve at all.
     """
     A, B = buf[_A], buf[_B]
-    det, diag_prod = sdc_kernel(cst[0], cst[1], cst[2], cst[3], cst[4], cst[5:8], cst[8:11], t2, w1, w2,
-                                A, B[:, :3])
+    if A.shape[0] == 6:
+        det, diag_prod = sdc_kernel(cst[0], cst[1], cst[2], cst[3], cst[4], cst[5:8], cst[8:11], t2, w1, w2,
+                                    A, B[:, :3])
+    else:
+        # With integral states (z, e, e'): A = [[0, I, 0], [0, A_sdc]], B = [0; B_sdc]. The
+        # augmented pair is controllable exactly when (A_sdc, B_sdc) is and [[A, B], [C, 0]]
+        # (C = [I 0]: z integrates the position error) has full rank, i.e. again det M != 0.
+        A[:3, :] = 0.0
+        A[3:, :3] = 0.0
+        B[:3, :] = 0.0
+        for i in range(3):
+            A[i, 3 + i] = 1.0
+        det, diag_prod = sdc_kernel(cst[0], cst[1], cst[2], cst[3], cst[4], cst[5:8], cst[8:11], t2, w1, w2,
+                                    A[3:, 3:], B[3:, :3])
     if not (abs(det) > ctrb_tol * abs(diag_prod)) or not (cst[4] > 0.0):
         return UNCONTROLLABLE, 0, np.nan
     last = buf[_S]
@@ -352,6 +464,7 @@ def newton_certified(buf, L, x, qmin, tol, max_iter):
 @_njit
 def _newton_checked(buf, L, x, qmin, tol, max_iter):
     A, B = buf[_A], buf[_B]
+    n = A.shape[0]
     rel, res = _gain_and_residual(buf)
     it = 0
     while not (rel <= tol) and it < max_iter:
@@ -365,8 +478,8 @@ def _newton_checked(buf, L, x, qmin, tol, max_iter):
         return NOT_SPD, it, rel
     if not (qmin > res):
         Ak, K = buf[_AK], buf[_K]
-        for i in range(6):
-            for j in range(6):
+        for i in range(n):
+            for j in range(n):
                 Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
         if np.max(np.linalg.eigvals(Ak.astype(np.complex128)).real) >= 0.0:
             return NOT_HURWITZ, it, rel
@@ -389,26 +502,31 @@ def sdre_gains_along(cst, t2, w1, w2, buf, L, x, qmin, ctrb_tol, tol, max_iter, 
         if st != 0:
             return i
         for r in range(3):
-            for c in range(6):
+            for c in range(K_out.shape[2]):
                 K_out[i, r, c] = buf[_K][r, c]
     return n
 
 
 class SdreWorkspace:
-    """Arrays of one SDRE loop (coupled, 6 states): the weights, the warm start and the
-    last result, as named views into one buffer that :func:`sdre_step` reads and writes."""
+    """Arrays of one SDRE loop (coupled: 6 states (e, e'), or 9 with the integral (z, e, e')):
+    the weights, the warm start and the last result, as named views into one buffer that
+    :func:`sdre_step` reads and writes."""
 
     def __init__(self, Q, R):
         Q = np.asarray(Q, float)
         R = np.asarray(R, float)
-        if Q.shape != (6, 6) or R.shape != (3, 3):
-            raise ValueError(f"SdreWorkspace: Q must be 6 x 6 and R 3 x 3, got {Q.shape} and {R.shape}")
-        self.buf = np.zeros((12, 6, 6))
+        if Q.shape not in ((6, 6), (9, 9)) or R.shape != (3, 3):
+            raise ValueError(f"SdreWorkspace: Q must be 6 x 6 (or 9 x 9 with integral states) and R 3 x 3, "
+                             f"got {Q.shape} and {R.shape}")
+        n = Q.shape[0]
+        self.n = n
+        self.buf = np.zeros((12, n, n))
         self.buf[_Q] = Q
         self.buf[_R, :3, :3] = R
         self.buf[_RINV, :3, :3] = np.linalg.inv(R)
-        self.L = np.zeros((15, 15))
-        self.x = np.zeros(15)
+        m = 15 if n == 6 else 24          # unknowns of the structured Lyapunov solve
+        self.L = np.zeros((m, m))
+        self.x = np.zeros(m)
         self.qmin = float(np.linalg.eigvalsh(0.5 * (Q + Q.T)).min())
         self.has_P = np.zeros(1, dtype=np.bool_)     # array: shared with the compiled loop
 
@@ -427,9 +545,16 @@ class SdreWorkspace:
         return (float(row[0]), float(row[1]), float(row[2])) if row[3] == 1.0 else None
 
     def pair_at(self, cst, state):
-        """(A, B) of the SDC at ``state`` = (theta2, theta1', theta2') for constants ``cst``."""
+        """(A, B) of the SDC at ``state`` = (theta2, theta1', theta2') for constants ``cst``
+        (augmented with the integral states for a 9-state workspace)."""
         A, B = np.zeros((6, 6)), np.zeros((6, 3))
         sdc_kernel(cst[0], cst[1], cst[2], cst[3], cst[4], cst[5:8], cst[8:11], *state, A, B)
+        if self.n == 9:
+            Aa, Ba = np.zeros((9, 9)), np.zeros((9, 3))
+            Aa[:3, 3:6] = np.eye(3)
+            Aa[3:, 3:] = A
+            Ba[3:] = B
+            return Aa, Ba
         return A, B
 
 
@@ -440,6 +565,8 @@ def warm_up() -> None:
     ws = SdreWorkspace(np.eye(6), np.eye(3))
     cst = np.array([0.03, 0.006, 0.006, 0.006, 0.15, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     sdre_step(cst, 0.3, 0.1, 0.2, ws.buf, ws.L, ws.x, False, ws.qmin, 1e-9, 1e-12, 8)
+    ws9 = SdreWorkspace(np.eye(9), np.eye(3))
+    sdre_step(cst, 0.3, 0.1, 0.2, ws9.buf, ws9.L, ws9.x, False, ws9.qmin, 1e-9, 1e-12, 8)
 
 
 @_njit

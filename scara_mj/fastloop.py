@@ -12,8 +12,9 @@ returning to Python. Python takes over only where the compiled code cannot go on
 - on a non-finite force or state (the error and the partial log are raised as in Python).
 
 Which controllers: a controller offers a compiled law through ``compiled_law()`` returning
-a :class:`CompiledLaw` (the built-in PD+gravity, computed torque, LQR and SDRE coupled
-without integral do). Its Python ``__call__`` stays the reference: the tests run both
+a :class:`CompiledLaw` (the built-in PD+gravity, computed torque, LQR and the coupled SDRE,
+each with or without integral action, do). Its Python ``__call__`` stays the reference: the
+tests run both
 engines on the same runs and compare the logs.
 
 The physics is MuJoCo's: ``mj_step`` is called with the model and data pointers of the
@@ -86,8 +87,8 @@ class CompiledLaw:
 
     kind : one of ``LAW_PD``, ``LAW_COMPUTED_TORQUE``, ``LAW_LQR``, ``LAW_SDRE``
     gains : (12,) float
-        PD: kp, kd, ki, integral limit; computed torque: Kp, Kd, Ki, -; LQR: integral limit,
-        then [3] = 1 with integral, [4] = 1 with feedforward; SDRE: [4] = 1 with feedforward.
+        PD: kp, kd, ki, integral limit; computed torque: Kp, Kd, Ki, -; LQR and SDRE: integral
+        limit, then [3] = 1 with integral, [4] = 1 with feedforward.
     z : (3,) float, the integral state (updated in place)
     model : (23,) float, ``AnalyticModel._packed`` (20) then ``frictionloss`` (3)
     K : (3, 9) float, LQR gain (columns z, e, e' with integral, else e, e' in the first 6)
@@ -264,11 +265,21 @@ if AVAILABLE:
                 counts[0] += 1
                 counts[1] += it
                 Kd = buf[6]
-                for i in range(3):
-                    s = 0.0
-                    for j in range(3):
-                        s -= Kd[i, j] * (qm[j] - rq[j]) + Kd[i, 3 + j] * (qdm[j] - rqd[j])
-                    u[i] = s
+                if gains[3] == 1.0:      # integral states first: x = (z, e, e'), z after the gain
+                    for i in range(3):
+                        s = 0.0
+                        for j in range(3):
+                            s -= (Kd[i, j] * z[j] + Kd[i, 3 + j] * (qm[j] - rq[j])
+                                  + Kd[i, 6 + j] * (qdm[j] - rqd[j]))
+                        u[i] = s
+                    for i in range(3):
+                        z[i] = min(max(z[i] + (qm[i] - rq[i]) * dt, -gains[i]), gains[i])
+                else:
+                    for i in range(3):
+                        s = 0.0
+                        for j in range(3):
+                            s -= Kd[i, j] * (qm[j] - rq[j]) + Kd[i, 3 + j] * (qdm[j] - rqd[j])
+                        u[i] = s
                 if gains[4] == 1.0:
                     _feedforward(mdl, qm, qdm, rq, rqd, rqdd, M, C, G, uff)
                     for i in range(3):

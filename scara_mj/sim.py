@@ -310,7 +310,7 @@ def compiled_engine_blockers(plant, controller, hooks, observe=None) -> list[str
     law = getattr(controller, "compiled_law", None)
     if law is None or law() is None:
         why.append(f"controller {_controller_label(controller)!r} offers no compiled law "
-                   "(built-ins: pd, computed_torque, lqr, sdre coupled without integral)")
+                   "(built-ins: pd, computed_torque, lqr, sdre with the coupled structure and solver fast)")
     for h in hooks:
         if not callable(getattr(h, "next_time", None)):
             why.append(f"hook {h!r} has no next_time(t) (it would have to run every step)")

@@ -173,3 +173,36 @@ def test_every_gain_along_a_closed_loop_run_is_certified():
         Kref = B.T @ Pref
         assert np.linalg.norm(K[i] - Kref) <= 1e-8 * np.linalg.norm(Kref), i
         assert np.linalg.eigvals(A - B @ K[i]).real.max() < 0
+
+
+@pytest.mark.parametrize("case", ["plan", "large_velocity", "random_params"])
+def test_integral_kernel_matches_scipy(case):
+    # The 9-state SDC (z, e, e') through the compiled kernel: residual, SPD, Hurwitz and the
+    # gain against scipy on the augmented pair, on every solve.
+    from scara_mj.controllers.sdc import with_integral
+
+    rng = np.random.default_rng(2)
+    p = random_params(rng) if case == "random_params" else P
+    model = AnalyticModel(p)
+    c = SDREController(solver="fast", integral=True)
+    c.reset(model, 1e-3)
+    assert c._use_kernel and c.work.n == 9
+    if case == "plan":
+        plan = world_from_scenario(load_scenario("scenarios/pick_and_place.toml")).plan()
+        qs, qds, _ = plan.sample_many(np.linspace(0, plan.duration, 200))
+    else:
+        qs = rng.uniform(p.lower, p.upper, (60, 3))
+        qds = rng.normal(size=(60, 3)) * (100.0 if case == "large_velocity" else 2.0)
+    for q, qd in zip(qs, qds):
+        K = c.gain(q, qd)
+        A, B = with_integral(*sdc_coupled(model, q, qd))
+        Pf = c._P["coupled"]
+        Q, R = c._Q6, c._R3
+        Pref = sla.solve_continuous_are(A, B, Q, R)
+        Kref = np.linalg.solve(R, B.T @ Pref)
+        assert care_residual(A, B, Q, R, Pf) <= 1e-9
+        assert np.linalg.eigvalsh(0.5 * (Pf + Pf.T)).min() > 0
+        assert np.linalg.eigvals(A - B @ K).real.max() < 0
+        assert np.linalg.norm(K - Kref) <= 1e-8 * np.linalg.norm(Kref)
+    if case == "plan":
+        assert c.stats.fallbacks == 0

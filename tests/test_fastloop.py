@@ -62,7 +62,7 @@ def _assert_same(a, b):
 @pytest.mark.parametrize("name, kw", [
     ("pd", {}), ("pd", {"integral": True}), ("computed_torque", {}), ("computed_torque", {"integral": True}),
     ("lqr", {}), ("lqr", {"integral": True}), ("lqr", {"feedforward": False}),
-    ("sdre", {}), ("sdre", {"feedforward": False}),
+    ("sdre", {}), ("sdre", {"feedforward": False}), ("sdre", {"integral": True}),
 ])
 def test_compiled_engine_equals_python_loop(name, kw):
     a, b = _pair(lambda: make_controller(name, **kw))
@@ -130,8 +130,8 @@ def test_compiled_engine_refuses_with_reasons_and_auto_falls_back():
         simulate(P, Custom(), TRAJ, duration=0.1, engine="compiled")
     with pytest.raises(ValueError, match="only MujocoPlant"):
         simulate(P, make_controller("pd"), TRAJ, duration=0.1, plant=AnalyticPlant(P), engine="compiled")
-    with pytest.raises(ValueError, match="integral"):
-        simulate(P, make_controller("sdre", integral=True), TRAJ, duration=0.1, engine="compiled")
+    with pytest.raises(ValueError, match="offers no compiled law"):
+        simulate(P, make_controller("sdre", structure="paper"), TRAJ, duration=0.1, engine="compiled")
     with pytest.raises(ValueError, match="next_time"):
         simulate(P, make_controller("pd"), TRAJ, duration=0.1, engine="compiled", hooks=[lambda t, p, c: None])
     drives = pololu_37d_drives()
@@ -215,6 +215,24 @@ def test_sample_many_equals_sample_bit_for_bit():
         one = tr.sample(float(t))
         for a, b in zip(many, one):
             assert np.array_equal(a[j], b), t
+
+
+def test_structured_lyapunov_with_integral_states_equals_scipy():
+    from scara_mj.fast_sdre import lyap_structured_integral
+
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        Ak = np.zeros((9, 9))
+        Ak[:3, 3:6] = np.eye(3)
+        Ak[3:6, 6:] = np.eye(3)
+        Ak[6:] = rng.normal(size=(3, 9)) * rng.uniform(0.1, 10)
+        W = rng.normal(size=(9, 9))
+        W = W @ W.T + 1e-3 * np.eye(9)
+        X = np.zeros((9, 9))
+        assert lyap_structured_integral(Ak, W, np.zeros((24, 24)), np.zeros(24), X)
+        Xr = sla.solve_continuous_lyapunov(Ak.T, -W)
+        np.testing.assert_allclose(X, Xr, rtol=0, atol=1e-10 * np.abs(Xr).max())
+        np.testing.assert_array_equal(X, X.T)
 
 
 def test_structured_lyapunov_equals_scipy():

@@ -57,7 +57,8 @@ class SDREController(Controller):
     feedforward, integral : bool
     solver : {"fast", "newton", "scipy"}
         CARE method. "fast" (default): the compiled kernel of :mod:`scara_mj.fast_sdre`
-        (coupled loop without integral; other cases use "newton"); "newton": numpy
+        (coupled loop, with or without integral; the paper's two loops or a custom SDC
+        use "newton"); "newton": numpy
         Newton-Kleinman warm-started from the last P; "scipy": the reference. The fast
         methods check every result and fall back to scipy (counted in the diagnostics).
     ctrb_tol : float
@@ -101,7 +102,7 @@ class SDREController(Controller):
         self._P = {}           # loop -> last P (warm start)
         self.last_K = None
         self._use_kernel = False
-        if self.solver == "fast" and self.structure == "coupled" and self.sdc is None and not self.integral:
+        if self.solver == "fast" and self.structure == "coupled" and self.sdc is None:
             from ..fast_sdre import HAVE_NUMBA
 
             if HAVE_NUMBA:
@@ -227,7 +228,7 @@ class SDREController(Controller):
         self.last_K = K
         if self.integral:
             x = np.concatenate([self.z, e, ed])
-            self.z = np.clip(self.z + e * self.dt, -self.ilim, self.ilim)
+            np.clip(self.z + e * self.dt, -self.ilim, self.ilim, out=self.z)   # in place: shared with compiled_law
         else:
             x = np.concatenate([e, ed])
         u = -K @ x
@@ -238,13 +239,15 @@ class SDREController(Controller):
     def compiled_law(self):
         """The law for the compiled loop (:mod:`scara_mj.fastloop`), sharing this
         controller's workspace and counters; None unless the kernel path is in use
-        (``solver="fast"``, coupled, no integral, no custom SDC)."""
+        (``solver="fast"``, coupled, no custom SDC; with or without integral)."""
         if not getattr(self, "_use_kernel", False) or not self._law_is_unchanged(
                 SDREController, "__call__", "gain", "_kernel_gain", "solve_reference"):
             return None
         from ..fastloop import LAW_SDRE, CompiledLaw, pack_model
 
         gains = np.zeros(12)
+        gains[:3] = self.ilim
+        gains[3] = 1.0 if self.integral else 0.0
         gains[4] = 1.0 if self.feedforward else 0.0
         return CompiledLaw(LAW_SDRE, gains, self.z, pack_model(self.model), sdre=self.work, sdre_cst=self.cst,
                            counts=self.counts, ctrb_tol=self.ctrb_tol, tol=self.KERNEL_TOL,
