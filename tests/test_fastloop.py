@@ -217,34 +217,23 @@ def test_sample_many_equals_sample_bit_for_bit():
             assert np.array_equal(a[j], b), t
 
 
-def test_structured_lyapunov_with_integral_states_equals_scipy():
+@pytest.mark.parametrize("blocks", [2, 3])
+def test_structured_lyapunov_equals_scipy(blocks):
+    # Closed loops of the SDC: block companion [[0, I], [F]] (e, e') or [[0, I, 0], [0, 0, I],
+    # [G]] with the integral states (z, e, e').
     from scara_mj.fast_sdre import lyap_structured_integral
 
-    rng = np.random.default_rng(6)
+    n = 3 * blocks
+    solve, m = (lyap_structured, 15) if blocks == 2 else (lyap_structured_integral, 24)
+    rng = np.random.default_rng(4 + blocks)
     for _ in range(50):
-        Ak = np.zeros((9, 9))
-        Ak[:3, 3:6] = np.eye(3)
-        Ak[3:6, 6:] = np.eye(3)
-        Ak[6:] = rng.normal(size=(3, 9)) * rng.uniform(0.1, 10)
-        W = rng.normal(size=(9, 9))
-        W = W @ W.T + 1e-3 * np.eye(9)
-        X = np.zeros((9, 9))
-        assert lyap_structured_integral(Ak, W, np.zeros((24, 24)), np.zeros(24), X)
-        Xr = sla.solve_continuous_lyapunov(Ak.T, -W)
-        np.testing.assert_allclose(X, Xr, rtol=0, atol=1e-10 * np.abs(Xr).max())
-        np.testing.assert_array_equal(X, X.T)
-
-
-def test_structured_lyapunov_equals_scipy():
-    rng = np.random.default_rng(5)
-    for _ in range(50):
-        Ak = np.zeros((6, 6))
-        Ak[:3, 3:] = np.eye(3)
-        Ak[3:] = rng.normal(size=(3, 6)) * rng.uniform(0.1, 10)
-        W = rng.normal(size=(6, 6))
-        W = W @ W.T + 1e-3 * np.eye(6)
-        X = np.zeros((6, 6))
-        assert lyap_structured(Ak, W, np.zeros((15, 15)), np.zeros(15), X)
+        Ak = np.zeros((n, n))
+        Ak[:n - 3, 3:] = np.eye(n - 3)
+        Ak[n - 3:] = rng.normal(size=(3, n)) * rng.uniform(0.1, 10)
+        W = rng.normal(size=(n, n))
+        W = W @ W.T + 1e-3 * np.eye(n)
+        X = np.zeros((n, n))
+        assert solve(Ak, W, np.zeros((m, m)), np.zeros(m), X)
         Xr = sla.solve_continuous_lyapunov(Ak.T, -W)
         np.testing.assert_allclose(X, Xr, rtol=0, atol=1e-10 * np.abs(Xr).max())
         np.testing.assert_array_equal(X, X.T)
