@@ -45,6 +45,11 @@ def _njit(f):
     return numba.njit(cache=True, fastmath=False)(f) if HAVE_NUMBA else f
 
 
+def _inline(f):
+    """Inlined into its callers at numba's IR level, so a constant size argument reaches LLVM."""
+    return numba.njit(cache=True, fastmath=False, inline="always")(f) if HAVE_NUMBA else f
+
+
 @_njit
 def sdc_kernel(a, b, d, d22, m3, Kd, Dd, t2, w1, w2, A, B):
     """Fill A (6, 6) and B (6, 3) in place; return det of the hinge block of M.
@@ -306,11 +311,18 @@ def lyap_structured_integral(Ak, W, L, x, X):
 
 @_njit
 def _gain_and_residual(buf):
+    """:func:`_gain_and_residual_n` with the size as a constant (LLVM unrolls each copy)."""
+    if buf.shape[1] == 6:
+        return _gain_and_residual_n(buf, 6)
+    return _gain_and_residual_n(buf, 9)
+
+
+@_inline
+def _gain_and_residual_n(buf, n):
     """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
     Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
     :func:`scara_mj.riccati.care_residual`, ||Res||_F)."""
     P, A, B, Q, Rinv, K, T = buf[_P], buf[_A], buf[_B], buf[_Q], buf[_RINV], buf[_K], buf[_T]
-    n = P.shape[0]
     for i in range(3):
         for j in range(n):
             s = 0.0
@@ -346,10 +358,17 @@ def _gain_and_residual(buf):
 
 @_njit
 def _newton_step(buf, L, x):
+    """:func:`_newton_step_n` with the size as a constant."""
+    if buf.shape[1] == 6:
+        return _newton_step_n(buf, L, x, 6)
+    return _newton_step_n(buf, L, x, 9)
+
+
+@_inline
+def _newton_step_n(buf, L, x, n):
     """One Newton-Kleinman step from the P in ``buf`` (K and T of that P already set):
     P <- X with (A - BK)^T X + X (A - BK) = -(Q + K^T R K)."""
     A, B, Q, K, T, Ak, P, W = buf[_A], buf[_B], buf[_Q], buf[_K], buf[_T], buf[_AK], buf[_P], buf[_W]
-    n = P.shape[0]
     for i in range(n):
         for j in range(n):
             Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
