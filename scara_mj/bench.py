@@ -177,7 +177,8 @@ def bench_loop(repeat: int = 3) -> dict:
     set-ups: as shipped (``pick_and_place.toml``: RK4 at 2 kHz, every body awake) and fast
     (``pick_and_place_fast.toml``: implicitfast at 2 kHz, MuJoCo sleeping). Per set-up:
     SDRE and PD in the compiled loop (median of ``repeat``), SDRE with the fast kernel in
-    the Python loop, and (fast set-up) SDRE with scipy's solver in the Python loop."""
+    the Python loop, and (fast set-up) SDRE with integral action (9 states) in both loops and
+    SDRE with scipy's solver in the Python loop."""
     from .controllers import make_controller
     from .pickplace import run_pick_and_place
     from .scenario import load_scenario
@@ -208,6 +209,8 @@ def bench_loop(repeat: int = 3) -> dict:
         r["pd_compiled"], _ = rtf(sc, lambda: make_controller("pd"), repeat, "compiled")
         r["sdre_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", solver="fast"), 1, "python")
         if key == "fast_physics":
+            r["sdre_integral_compiled"], _ = rtf(sc, lambda: make_controller("sdre", integral=True), repeat, "compiled")
+            r["sdre_integral_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", integral=True), 1, "python")
             r["sdre_scipy_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", solver="scipy"), 1, "python")
             r["sdre_compiled_over_scipy"] = (r["sdre_compiled"]["real_time_factor_median"]
                                              / r["sdre_scipy_python_loop"]["real_time_factor_median"])
@@ -313,6 +316,9 @@ def format_bench(r: dict) -> str:
                + (f"  SDRE scipy {lp[k]['sdre_scipy_python_loop']['real_time_factor_median']:4.2f}x"
                   if 'sdre_scipy_python_loop' in lp[k] else "")
                + f"  (PD/SDRE {lp[k]['pd_over_sdre_compiled']:.2f})" for k in ("shipped", "fast_physics")],
+             f"  {'':<40} SDRE + integral compiled "
+             f"{lp['fast_physics']['sdre_integral_compiled']['real_time_factor_median']:.1f}x, Python loop "
+             f"{lp['fast_physics']['sdre_integral_python_loop']['real_time_factor_median']:.1f}x",
              f"  fast vs shipped physics, max joint difference: "
              f"{', '.join(f'{x:.1e}' for x in lp['fast_vs_shipped_max_joint_difference'])} (rad, rad, m)",
              f"rendering 640x480: {rd['fps_rendered_and_encoded']:.1f} frames/s (render + H.264 encode)",
