@@ -135,42 +135,21 @@ def law_arrays(law: CompiledLaw):
 
 
 if AVAILABLE:
-    from .fast_sdre import sdre_step
+    # M, C, G and passive forces: the same fused closed form as AnalyticModel.terms, into a
+    # (27,) buffer T: M row-major at T[0:9], C at T[9:18], G at T[18:21], passive T[21:24].
+    from .fast_sdre import model_terms_kernel, sdre_step
 
     _njit = numba.njit(cache=True, fastmath=False)
 
     @_njit
-    def _mcg(mdl, q, qd, M, C, G):
-        """M (3, 3), C (3, 3), G (3,) of the packed closed form (as model_terms_kernel)."""
-        a, b, d, m3, S1, S2, gx, gy, gz = mdl[0], mdl[1], mdl[2], mdl[3], mdl[4], mdl[5], mdl[6], mdl[7], mdl[8]
-        c2, s2 = np.cos(q[1]), np.sin(q[1])
-        s1, c1 = np.sin(q[0]), np.cos(q[0])
-        s12, c12 = np.sin(q[0] + q[1]), np.cos(q[0] + q[1])
-        M[:, :] = 0.0
-        M[0, 0] = a + 2.0 * b * c2
-        M[0, 1] = d + b * c2
-        M[1, 0] = M[0, 1]
-        M[1, 1] = mdl[18]
-        M[2, 2] = mdl[19]
-        h = b * s2
-        C[:, :] = 0.0
-        C[0, 0] = -h * qd[1]
-        C[0, 1] = -h * (qd[0] + qd[1])
-        C[1, 0] = h * qd[0]
-        g2 = -(gx * (-S2 * s12) + gy * (S2 * c12))
-        G[0] = -(gx * (-S1 * s1) + gy * (S1 * c1)) + g2
-        G[1] = g2
-        G[2] = m3 * gz
-
-    @_njit
-    def _feedforward(mdl, q, qd, rq, rqd, rqdd, M, C, G, u):
+    def _feedforward(mdl, q, qd, rq, rqd, rqdd, T, u):
         """u = M(q) qdd_r + C(q, qd) qd_r + G(q) - passive(q_r, qd_r) + f_c tanh(qd_r / 1e-3)
         (:func:`scara_mj.controllers.sdre.feedforward_torque`)."""
-        _mcg(mdl, q, qd, M, C, G)
+        model_terms_kernel(mdl, q, qd, T)
         for i in range(3):
-            s = G[i]
+            s = T[18 + i]
             for j in range(3):
-                s += M[i, j] * rqdd[j] + C[i, j] * rqd[j]
+                s += T[3 * i + j] * rqdd[j] + T[9 + 3 * i + j] * rqd[j]
             s += mdl[9 + i] * (rq[i] - mdl[12 + i]) + mdl[15 + i] * rqd[i]   # - passive
             if mdl[20 + i] != 0.0:
                 s += mdl[20 + i] * np.tanh(rqd[i] / 1e-3)
@@ -193,9 +172,7 @@ if AVAILABLE:
         ed = np.empty(3)
         u = np.empty(3)
         uff = np.empty(3)
-        M = np.empty((3, 3))
-        C = np.empty((3, 3))
-        G = np.empty(3)
+        T = np.empty(27)
         nd = delay.shape[0]
         has_noise = noise.shape[0] > 0
         keep_qpos = log_qpos.shape[0] > 0
@@ -215,25 +192,24 @@ if AVAILABLE:
             rqdd = ref[k, 6:9]
             # ---- the law ------------------------------------------------------------
             if kind == 0:      # PD + gravity + spring, integral updated first
-                _mcg(mdl, qm, qdm, M, C, G)
+                model_terms_kernel(mdl, qm, qdm, T)
                 for i in range(3):
                     ei = rq[i] - qm[i]
                     zi = z[i] + ei * dt
                     zi = min(max(zi, -gains[9 + i]), gains[9 + i])
                     z[i] = zi
-                    u[i] = (gains[i] * ei + gains[3 + i] * (rqd[i] - qdm[i]) + gains[6 + i] * zi + G[i]
+                    u[i] = (gains[i] * ei + gains[3 + i] * (rqd[i] - qdm[i]) + gains[6 + i] * zi + T[18 + i]
                             + mdl[9 + i] * (qm[i] - mdl[12 + i]))
             elif kind == 1:    # computed torque
-                _mcg(mdl, qm, qdm, M, C, G)
+                model_terms_kernel(mdl, qm, qdm, T)
                 for i in range(3):
                     ei = rq[i] - qm[i]
                     z[i] += ei * dt
                     e[i] = rqdd[i] + gains[3 + i] * (rqd[i] - qdm[i]) + gains[i] * ei + gains[6 + i] * z[i]
                 for i in range(3):
-                    s = G[i]
+                    s = T[18 + i] - T[21 + i]                 # G - passive(q, qd)
                     for j in range(3):
-                        s += M[i, j] * e[j] + C[i, j] * qdm[j]
-                    s += mdl[9 + i] * (qm[i] - mdl[12 + i]) + mdl[15 + i] * qdm[i]   # - passive
+                        s += T[3 * i + j] * e[j] + T[9 + 3 * i + j] * qdm[j]
                     u[i] = s
             elif kind == 2:    # LQR: fixed gain, integral after the gain
                 for i in range(3):
@@ -253,7 +229,7 @@ if AVAILABLE:
                     for i in range(3):
                         z[i] = min(max(z[i] + e[i] * dt, -gains[i]), gains[i])
                 if gains[4] == 1.0:
-                    _feedforward(mdl, qm, qdm, rq, rqd, rqdd, M, C, G, uff)
+                    _feedforward(mdl, qm, qdm, rq, rqd, rqdd, T, uff)
                     for i in range(3):
                         u[i] += uff[i]
             else:              # SDRE, coupled loop
@@ -281,7 +257,7 @@ if AVAILABLE:
                             s -= Kd[i, j] * (qm[j] - rq[j]) + Kd[i, 3 + j] * (qdm[j] - rqd[j])
                         u[i] = s
                 if gains[4] == 1.0:
-                    _feedforward(mdl, qm, qdm, rq, rqd, rqdd, M, C, G, uff)
+                    _feedforward(mdl, qm, qdm, rq, rqd, rqdd, T, uff)
                     for i in range(3):
                         u[i] += uff[i]
             # ---- checks, delay, saturation, log, physics ---------------------------
