@@ -55,7 +55,7 @@ def bench_gain(n: int = 1500) -> dict:
     from .controllers import SDREController
     from .controllers.sdc import sdc_coupled
     from .dynamics import AnalyticModel
-    from .fast_sdre import SdreWorkspace, warm_up
+    from .fast_sdre import SdreWorkspace, sdc_constants, warm_up
     from .riccati import care_residual
 
     warm_up()
@@ -97,8 +97,7 @@ def bench_gain(n: int = 1500) -> dict:
     from .fast_sdre import sdre_gains_along
 
     w = SdreWorkspace(Q, R)
-    k = model._k
-    cst = np.array([k.M11c, k.b, k.d, k.M22, k.M33, *k.K, *k.D])
+    cst = sdc_constants(model)
     t2, w1, w2 = (np.ascontiguousarray(a) for a in (Q_[:, 1], QD[:, 0], QD[:, 1]))
     Kseq, sts, its = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdre_step", "sdre_gains_along", "newton_certified",
+__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdc_constants", "sdre_step", "sdre_gains_along", "newton_certified",
            "lyap_structured", "lyap_structured_integral", "sdc_kernel",
            "model_terms_kernel", "warm_up"]
 
@@ -564,17 +564,18 @@ class SdreWorkspace:
         return (float(row[0]), float(row[1]), float(row[2])) if row[3] == 1.0 else None
 
     def pair_at(self, cst, state):
-        """(A, B) of the SDC at ``state`` = (theta2, theta1', theta2') for constants ``cst``
-        (augmented with the integral states for a 9-state workspace)."""
+        """(A, B) of the 6-state SDC at ``state`` = (theta2, theta1', theta2') for constants
+        ``cst`` (:func:`scara_mj.controllers.sdc.with_integral` augments it)."""
         A, B = np.zeros((6, 6)), np.zeros((6, 3))
         sdc_kernel(cst[0], cst[1], cst[2], cst[3], cst[4], cst[5:8], cst[8:11], *state, A, B)
-        if self.n == 9:
-            Aa, Ba = np.zeros((9, 9)), np.zeros((9, 3))
-            Aa[:3, 3:6] = np.eye(3)
-            Aa[3:, 3:] = A
-            Ba[3:] = B
-            return Aa, Ba
         return A, B
+
+
+def sdc_constants(model) -> np.ndarray:
+    """(11,) float: a, b, d, d22, m3, K (3), D (3) of an :class:`~scara_mj.dynamics.AnalyticModel`,
+    the ``cst`` argument of :func:`sdre_step` (armature included)."""
+    k = model._k
+    return np.array([k.M11c, k.b, k.d, k.M22, k.M33, *k.K, *k.D])
 
 
 def warm_up() -> None:

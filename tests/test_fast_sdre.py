@@ -82,14 +82,15 @@ def test_hard_cases_fall_back_or_pass_the_checks(case):
     assert c.stats.calls == n
 
 
-def test_kernel_controllability_test_falls_back_to_last_pair():
+@pytest.mark.parametrize("integral", [False, True])
+def test_kernel_controllability_test_falls_back_to_last_pair(integral):
     # det(M12) / (M11 M22) = 1 - M12^2 / (M11 M22) varies with theta2; a ctrb_tol between
     # its values at two states marks one of them uncontrollable on purpose.
     model = AnalyticModel(P)
     M = lambda t2: model.M([0, t2, 0])
     ratio = lambda t2: np.linalg.det(M(t2)[:2, :2]) / (M(t2)[0, 0] * M(t2)[1, 1])
     tol = 0.5 * (ratio(0.0) + ratio(2.5))
-    c = SDREController(solver="fast", ctrb_tol=tol)
+    c = SDREController(solver="fast", ctrb_tol=tol, integral=integral)
     c.reset(model, 1e-3)
     good, bad = (2.5, 0.0) if ratio(2.5) > ratio(0.0) else (0.0, 2.5)
     K1 = c.gain(np.array([0.2, good, 0.1]), np.zeros(3))
@@ -149,15 +150,14 @@ def test_every_gain_along_a_closed_loop_run_is_certified():
     # The measured states of a closed-loop pick-and-place run (1 kHz, the states the
     # compiled loop saw), solved in sequence by the kernel as in the loop: every accepted
     # gain checked against scipy.
-    from scara_mj.fast_sdre import SdreWorkspace, sdre_gains_along
+    from scara_mj.fast_sdre import SdreWorkspace, sdc_constants, sdre_gains_along
     from scara_mj.pickplace import run_pick_and_place
 
     sc = load_scenario("scenarios/pick_and_place_fast.toml")
     log = run_pick_and_place(sc, duration=3.0)
     qs, qds = log.q, log.qd
     model = AnalyticModel(P)
-    k = model._k
-    cst = np.array([k.M11c, k.b, k.d, k.M22, k.M33, *k.K, *k.D])
+    cst = sdc_constants(model)
     Q, R = np.diag([9.0, 9.0, 1e4, 0.01, 0.01, 1.0]), np.eye(3)
     w = SdreWorkspace(Q, R)
     A0, B0 = sdc_coupled(model, qs[0], qds[0])

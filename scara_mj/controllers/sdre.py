@@ -130,9 +130,9 @@ class SDREController(Controller):
         return self._stats
 
     def _bind_model(self, model):
-        k = model._k
-        # a, b, d, d22, m3, K (3), D (3): the constants of fast_sdre.sdc_kernel
-        self.cst = np.array([k.M11c, k.b, k.d, k.M22, k.M33, *k.K, *k.D])
+        from ..fast_sdre import sdc_constants
+
+        self.cst = sdc_constants(model)
 
     def update_model(self, model):
         super().update_model(model)
@@ -168,6 +168,8 @@ class SDREController(Controller):
                                  "and no earlier controllable pair exists")
             self.counts[3] += 1
             A, B = w.pair_at(self.cst, last)
+            if self.integral:
+                A, B = with_integral(A, B)
         else:
             A, B = w.A.copy(), w.B.copy()
             if status != 6:
