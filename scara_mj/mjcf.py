@@ -98,6 +98,9 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
     """
     if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
         raise ValueError(f"integrator = {integrator!r}: choose RK4, Euler, implicit or implicitfast")
+    if sleep and integrator == "RK4":
+        raise ValueError("sleep = True: MuJoCo does not put bodies to sleep under RK4 (seen with 4.0.1); "
+                         "choose integrator 'implicitfast', 'implicit' or 'Euler'")
     if not (0.0 < sleep_tolerance <= 0.1):
         raise ValueError(f"sleep_tolerance = {sleep_tolerance!r}: must lie in (0, 0.1] m/s")
     if not (1e-6 <= timestep <= 0.01):

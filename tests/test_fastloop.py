@@ -283,6 +283,12 @@ def test_sleeping_boxes_rest_where_awake_boxes_rest(fast_runs):
 
 
 def test_sleep_with_rk4_is_refused():
+    from scara_mj.mjcf import mjcf_text
+
+    with pytest.raises(ValueError, match="sleep = True.*RK4"):
+        mjcf_text(P, integrator="RK4", sleep=True)
+    with pytest.raises(ValueError, match="sleep_tolerance"):
+        mjcf_text(P, integrator="implicitfast", sleep=True, sleep_tolerance=0.0)
     with pytest.raises(ValueError, match=r"\[sim\] sleep = true.*RK4"):
         scenario_from_dict({"trajectory": {"type": "hold", "target": [0, 0, 0], "duration": 1.0},
                             "sim": {"sleep": True}})
