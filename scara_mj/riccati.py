@@ -10,9 +10,9 @@
   (relative residual, symmetry, positive definiteness, A - BK Hurwitz) and the reference
   is used instead when a check fails or the start is not stabilising.
 * ``"fast"``: the same iteration compiled (:func:`scara_mj.fast_sdre.newton_certified`) for
-  the SCARA's SDC structure (n = 6, m = 3, A = [[0, I], [*, *]], B = [0; *]), with the
-  Lyapunov solves reduced to 15 unknowns; accepts only a relative residual <= 1e-12. Other
-  shapes run "newton". The SDRE controller calls the kernel directly with a persistent
+  the SCARA's SDC structure (n = 6, m = 3, A = [[0, I], [*, *]], B = [0; *]; or n = 9 with
+  the integral states), with the Lyapunov solves reduced to 15 (24) unknowns; accepts only
+  a relative residual <= 1e-12. Other shapes run "newton". The SDRE controller calls the kernel directly with a persistent
   workspace (no allocation per step); this entry point is for everything else.
 """
 
@@ -101,9 +101,15 @@ def _checks_ok(A, B, Q, R, P, tol) -> bool:
 
 
 def _sdc_structured(A, B) -> bool:
+    """A = [[0, I], [*]] and B = [0; *] with the last 3 rows free: the SDC (n = 6) or the SDC
+    with integral states (n = 9), the two structures the compiled kernel solves."""
     A, B = np.asarray(A), np.asarray(B)
-    return (A.shape == (6, 6) and B.shape == (6, 3) and not np.any(A[:3, :3]) and np.array_equal(A[:3, 3:], np.eye(3))
-            and not np.any(B[:3]))
+    n = A.shape[0]
+    if n not in (6, 9) or A.shape != (n, n) or B.shape != (n, 3):
+        return False
+    top = np.zeros((n - 3, n))
+    top[:, 3:] = np.eye(n - 3)
+    return np.array_equal(A[:n - 3], top) and not np.any(B[:n - 3])
 
 
 def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10,

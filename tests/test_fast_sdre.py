@@ -137,6 +137,19 @@ def test_solve_care_fast_method_matches_scipy_and_falls_back():
     Pf = solve_care(A, B, Q, R, method="fast", P0=np.zeros((6, 6)), stats=stats)
     np.testing.assert_allclose(Pf, Pref, rtol=1e-9, atol=0)
     assert stats.fallbacks == 1
+    # With the integral states (9 x 9) the kernel runs too.
+    from scara_mj.controllers.sdc import with_integral
+
+    A9, B9 = with_integral(A, B)
+    from scara_mj.riccati import _sdc_structured
+
+    assert _sdc_structured(A9, B9) and _sdc_structured(A, B) and not _sdc_structured(A9[:6, :6] + 1.0, B)
+    Q9 = np.diag([2000.0, 2000.0, 2e5, 9.0, 9.0, 1e4, 0.01, 0.01, 1.0])
+    P9ref = sla.solve_continuous_are(A9, B9, Q9, R)
+    stats = CareStats()
+    P9 = solve_care(A9, B9, Q9, R, method="fast", P0=P9ref * (1 + 1e-6), stats=stats)
+    assert stats.fallbacks == 0 and stats.newton_iterations >= 1
+    np.testing.assert_allclose(B9.T @ P9, B9.T @ P9ref, rtol=0, atol=1e-8 * np.abs(B9.T @ P9ref).max())
     # Another structure runs the numpy Newton; the method name is checked.
     A4 = np.array([[0.0, 1.0], [-2.0, -0.3]])
     B4 = np.array([[0.0], [1.0]])
