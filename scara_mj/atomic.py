@@ -3,10 +3,15 @@ an interrupted run) never sees a half-written file."""
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from pathlib import Path
+from typing import Any
 
-__all__ = ["atomic_write_bytes", "atomic_write_text"]
+import numpy as np
+
+__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "to_json"]
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
@@ -26,3 +31,30 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode())
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return str(x)
+
+
+def to_json(obj: Any) -> str:
+    """JSON text of ``obj`` (numpy scalars and arrays as numbers and lists; NaN as null,
+    infinities as the strings "inf" / "-inf": strict JSON has neither)."""
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+    return json.dumps(clean(obj), indent=2, default=_json_default)
+
+
+def atomic_write_json(path: str | Path, obj: Any) -> Path:
+    """:func:`to_json` of ``obj``, written atomically."""
+    return atomic_write_bytes(path, to_json(obj).encode())

@@ -2,7 +2,7 @@
 """Run the benchmark suite (same as `scara-mj bench`)."""
 import sys
 
-from scara_mj.cli import main
+from scara_mj.apps.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["bench", *sys.argv[1:]]))

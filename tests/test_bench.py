@@ -1,6 +1,6 @@
 """The benchmark's correctness outputs (not its timings, which are never asserted)."""
 
-from scara_mj.bench import bench_gain, bench_model
+from scara_mj.apps.bench import bench_gain, bench_model
 
 
 def test_bench_gain_reports_certified_gains():

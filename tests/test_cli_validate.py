@@ -1,6 +1,6 @@
 import json
 
-from scara_mj import cli
+from scara_mj.apps import cli
 
 
 def test_validate_passes_and_writes_json(tmp_path, capsys):

@@ -6,14 +6,15 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from scara_mj.controllers import (SDREController, available_controllers, make_controller)
-from scara_mj.controllers.sdc import sdc_coupled
-from scara_mj.dynamics import AnalyticModel
-from scara_mj.params import preset
-from scara_mj.riccati import CareStats, care_residual, is_controllable, lqr_gain, solve_care
-from scara_mj.scenario import load_scenario, scenario_from_dict
+from scara_mj.control.controllers import (SDREController, available_controllers, make_controller)
+from scara_mj.control.controllers.sdc import sdc_coupled
+from scara_mj.model.dynamics import AnalyticModel
+from scara_mj.model.params import preset
+from scara_mj.control.riccati import CareStats, care_residual, is_controllable, lqr_gain, solve_care
+from scara_mj.sim.scenario import load_scenario, scenario_from_dict
 from scara_mj.sim import ControllerError, simulate
-from scara_mj.trajectory import Hold, Quintic, Trajectory
+from scara_mj.control.trajectory import Hold, Quintic, Trajectory
+from scara_mj.sim import runner
 
 P = preset("paper")
 M = AnalyticModel(P)
@@ -117,7 +118,7 @@ def test_paper_structure_two_loops_runs():
     assert K.shape == (3, 6)
     assert np.all(K[:2, [2, 5]] == 0) and np.all(K[2, [0, 1, 3, 4]] == 0)   # decoupled link 3
     sc = load_scenario("scenarios/paper_fixed_point.toml").with_controller("sdre", {"structure": "paper"})
-    log = sc.run()
+    log = runner.run(sc)
     assert np.abs(log.q[-1] - log.q_ref[-1]).max() < 1e-3
 
 
@@ -178,7 +179,7 @@ def test_external_controller_via_entry_point(tmp_path, monkeypatch):
         "controller": {"name": "hold_still", "settings": {"kp": 8.0}},
         "trajectory": {"type": "quintic", "q0": [0, 0, 0.05], "qf": [0.3, 0.2, 0.08], "duration": 1.0},
         "sim": {"duration": 2.0}})
-    log = sc.run()
+    log = runner.run(sc)
     assert log.meta["controller"] == "HoldStill"
     assert np.abs(log.q[-1] - [0.3, 0.2, 0.08]).max() < 5e-3
     # and as a "module:Class" string

@@ -1,5 +1,5 @@
 """Three-way agreement: the symbolic derivation (sympy, from the DH table), the hand-written
-closed form (scara_mj.dynamics) and MuJoCo. Each is computed independently, so changing any
+closed form (scara_mj.model.dynamics) and MuJoCo. Each is computed independently, so changing any
 one of them alone makes this fail. Tolerance: 1e-12 relative (2-norm / Frobenius)."""
 
 import builtins
@@ -10,13 +10,14 @@ import pytest
 
 sp = pytest.importorskip("sympy")  # the test extra installs sympy; CI runs this file
 
-from scara_mj import cli, dynamics as dyn, kinematics as kin  # noqa: E402
-from scara_mj.controllers.sdc import sdc_coupled  # noqa: E402
-from scara_mj.derive import derive, lambdified, param_values  # noqa: E402
-from scara_mj.dynamics import AnalyticModel  # noqa: E402
-from scara_mj.mjcf import build_model  # noqa: E402
-from scara_mj.params import preset, random_params  # noqa: E402
-from scara_mj.validate import sample_state  # noqa: E402
+from scara_mj.apps import cli  # noqa: E402
+from scara_mj.model import dynamics as dyn, kinematics as kin  # noqa: E402
+from scara_mj.control.controllers.sdc import sdc_coupled  # noqa: E402
+from scara_mj.model.derive import derive, lambdified, param_values  # noqa: E402
+from scara_mj.model.dynamics import AnalyticModel  # noqa: E402
+from scara_mj.model.mjcf import build_model  # noqa: E402
+from scara_mj.model.params import preset, random_params  # noqa: E402
+from scara_mj.model.validate import sample_state  # noqa: E402
 
 TOL = 1e-12
 
@@ -121,7 +122,7 @@ def test_derive_without_sympy_names_the_extra(monkeypatch, capsys):
 def test_errata_page_is_generated_and_every_row_measured():
     from pathlib import Path
 
-    from scara_mj.errata import errata_markdown, measured_rows
+    from scara_mj.apps.errata import errata_markdown, measured_rows
     root = Path(__file__).resolve().parents[1]
     assert (root / "docs" / "errata.md").read_text() == errata_markdown()
     rows = measured_rows()

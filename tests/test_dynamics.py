@@ -8,10 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from scara_mj import dynamics as dyn
-from scara_mj.mjcf import build_model
-from scara_mj.params import PRESETS, preset, random_params
-from scara_mj.validate import QUANTITIES, cross_validate, sample_state
+from scara_mj.model import dynamics as dyn
+from scara_mj.model.mjcf import build_model
+from scara_mj.model.params import PRESETS, preset, random_params
+from scara_mj.model.validate import QUANTITIES, cross_validate, sample_state
 
 TOL = 1e-9
 

@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from scara_mj.controllers import SDREController
-from scara_mj.controllers.sdc import sdc_coupled
-from scara_mj.dynamics import AnalyticModel
-from scara_mj.fast_sdre import sdc_kernel
-from scara_mj.params import preset, random_params
-from scara_mj.pickplace import world_from_scenario
-from scara_mj.riccati import care_residual
-from scara_mj.scenario import load_scenario
+from scara_mj.control.controllers import SDREController
+from scara_mj.control.controllers.sdc import sdc_coupled
+from scara_mj.model.dynamics import AnalyticModel
+from scara_mj.control.sdre_kernel import sdc_kernel
+from scara_mj.model.params import preset, random_params
+from scara_mj.sim.pickplace import world_from_scenario
+from scara_mj.control.riccati import care_residual
+from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim import runner
 
 P = preset("paper")
 
@@ -53,9 +54,8 @@ def test_kernel_sdc_equals_python_sdc():
         p = random_params(rng)
         m = AnalyticModel(p)
         q, qd = rng.uniform(p.lower, p.upper), rng.normal(size=3) * 3
-        k = m._k
         A, B = np.zeros((6, 6)), np.zeros((6, 3))
-        sdc_kernel(k.M11c, k.b, k.d, k.M22, k.M33, np.array(k.K), np.array(k.D), q[1], qd[0], qd[1], A, B)
+        sdc_kernel(m.constants, q[1], qd[0], qd[1], A, B)
         A2, B2 = sdc_coupled(m, q, qd)
         np.testing.assert_allclose(A, A2, rtol=1e-13, atol=1e-13 * np.abs(A2).max())
         np.testing.assert_allclose(B, B2, rtol=1e-13, atol=0)
@@ -115,7 +115,7 @@ def test_fused_model_terms_equal_closed_form():
 
 
 def test_solve_care_fast_method_matches_scipy_and_falls_back():
-    from scara_mj.riccati import CareStats, solve_care
+    from scara_mj.control.riccati import CareStats, solve_care
 
     sc = load_scenario("scenarios/pick_and_place.toml")
     plan = world_from_scenario(sc).plan()
@@ -138,10 +138,10 @@ def test_solve_care_fast_method_matches_scipy_and_falls_back():
     np.testing.assert_allclose(Pf, Pref, rtol=1e-9, atol=0)
     assert stats.fallbacks == 1
     # With the integral states (9 x 9) the kernel runs too.
-    from scara_mj.controllers.sdc import with_integral
+    from scara_mj.control.controllers.sdc import with_integral
 
     A9, B9 = with_integral(A, B)
-    from scara_mj.riccati import _sdc_structured
+    from scara_mj.control.riccati import _sdc_structured
 
     assert _sdc_structured(A9, B9) and _sdc_structured(A, B) and not _sdc_structured(A9[:6, :6] + 1.0, B)
     Q9 = np.diag([2000.0, 2000.0, 2e5, 9.0, 9.0, 1e4, 0.01, 0.01, 1.0])
@@ -163,11 +163,10 @@ def test_every_gain_along_a_closed_loop_run_is_certified():
     # The measured states of a closed-loop pick-and-place run (1 kHz, the states the
     # compiled loop saw), solved in sequence by the kernel as in the loop: every accepted
     # gain checked against scipy.
-    from scara_mj.fast_sdre import SdreWorkspace, sdc_constants, sdre_gains_along
-    from scara_mj.pickplace import run_pick_and_place
+    from scara_mj.control.sdre_kernel import SdreWorkspace, sdc_constants, sdre_gains_along
 
     sc = load_scenario("scenarios/pick_and_place_fast.toml")
-    log = run_pick_and_place(sc, duration=3.0)
+    log = runner.run(sc, duration=3.0)
     qs, qds = log.q, log.qd
     model = AnalyticModel(P)
     cst = sdc_constants(model)
@@ -192,7 +191,7 @@ def test_every_gain_along_a_closed_loop_run_is_certified():
 def test_integral_kernel_matches_scipy(case):
     # The 9-state SDC (z, e, e') through the compiled kernel: residual, SPD, Hurwitz and the
     # gain against scipy on the augmented pair, on every solve.
-    from scara_mj.controllers.sdc import with_integral
+    from scara_mj.control.controllers.sdc import with_integral
 
     rng = np.random.default_rng(2)
     p = random_params(rng) if case == "random_params" else P

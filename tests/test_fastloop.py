@@ -16,16 +16,19 @@ import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scara_mj import fastloop
-from scara_mj.controllers import make_controller
-from scara_mj.dynamics import AnalyticModel
-from scara_mj.fast_sdre import lyap_structured
-from scara_mj.motors import MotorPlant, pololu_37d_drives, with_drives
-from scara_mj.params import preset
-from scara_mj.pickplace import run_pick_and_place, world_from_scenario
-from scara_mj.scenario import load_scenario, scenario_from_dict
-from scara_mj.sim import AnalyticPlant, ControllerError, MujocoPlant, _first_step_at, simulate
-from scara_mj.trajectory import CartesianLine, Hold, Quintic, Trajectory
+from scara_mj.sim import compiled as fastloop
+from scara_mj.control.controllers import make_controller
+from scara_mj.model.dynamics import AnalyticModel
+from scara_mj.control.sdre_kernel import lyap_structured
+from scara_mj.model.drives import pololu_37d_drives, with_drives
+from scara_mj.sim.plants import MotorPlant
+from scara_mj.model.params import preset
+from scara_mj.sim.pickplace import world_from_scenario
+from scara_mj.sim.scenario import load_scenario, scenario_from_dict
+from scara_mj.sim import AnalyticPlant, ControllerError, MujocoPlant, simulate
+from scara_mj.sim.core import _first_step_at
+from scara_mj.control.trajectory import CartesianLine, Hold, Quintic, Trajectory
+from scara_mj.sim import runner
 
 P = preset("paper")
 TRAJ = Trajectory([Quintic([0.0, 0.3, 0.02], [1.2, -0.9, 0.2], 1.2), Hold([1.2, -0.9, 0.2], 0.2),
@@ -142,8 +145,8 @@ def test_compiled_engine_refuses_with_reasons_and_auto_falls_back():
         simulate(P, make_controller("pd"), TRAJ, duration=0.1, engine="fast")
     assert simulate(P, Custom(), TRAJ, duration=0.1).meta["engine"] == "python"
     # A subclass that changes the law must not run its parent's compiled law.
-    from scara_mj.controllers.pd import PDGravityController
-    from scara_mj.controllers.sdre import SDREController
+    from scara_mj.control.controllers.pd import PDGravityController
+    from scara_mj.control.controllers.sdre import SDREController
 
     class Softer(PDGravityController):
         def __call__(self, t, q, qd, ref):
@@ -166,7 +169,7 @@ def test_non_finite_command_in_the_compiled_loop_keeps_the_log():
 
     def poisoned():
         law = law_of()
-        law.gains[0] = math.nan if t_now[0] >= 0.05 else law.gains[0]
+        law.kp[0] = math.nan if t_now[0] >= 0.05 else law.kp[0]
         return law
 
     t_now = [0.0]
@@ -195,7 +198,7 @@ def test_first_step_at_is_the_python_loops_test(tn, k_min, rate):
 
 def test_logged_tool_is_the_tool_of_the_logged_state():
     # Independent truth: the analytic forward kinematics of the logged q (both engines).
-    from scara_mj.kinematics import tool_position
+    from scara_mj.model.kinematics import tool_position
 
     for engine in ("python", "compiled"):
         log = simulate(P, make_controller("sdre"), TRAJ, duration=1.0, engine=engine)
@@ -221,7 +224,7 @@ def test_sample_many_equals_sample_bit_for_bit():
 def test_structured_lyapunov_equals_scipy(blocks):
     # Closed loops of the SDC: block companion [[0, I], [F]] (e, e') or [[0, I, 0], [0, 0, I],
     # [G]] with the integral states (z, e, e').
-    from scara_mj.fast_sdre import lyap_structured_integral
+    from scara_mj.control.sdre_kernel import lyap_structured_integral
 
     n = 3 * blocks
     solve, m = (lyap_structured, 15) if blocks == 2 else (lyap_structured_integral, 24)
@@ -259,7 +262,7 @@ def fast_runs():
     out = {}
     for sleep in (False, True):
         for engine in (("python", "compiled") if sleep else ("compiled",)):
-            out[(sleep, engine)] = run_pick_and_place(sc, world=replace(w, sleep=sleep), engine=engine)
+            out[(sleep, engine)] = runner.run(sc, world=replace(w, sleep=sleep), engine=engine)
     return out
 
 
@@ -283,7 +286,7 @@ def test_sleeping_boxes_rest_where_awake_boxes_rest(fast_runs):
 
 
 def test_sleep_with_rk4_is_refused():
-    from scara_mj.mjcf import mjcf_text
+    from scara_mj.model.mjcf import mjcf_text
 
     with pytest.raises(ValueError, match="sleep = True.*RK4"):
         mjcf_text(P, integrator="RK4", sleep=True)

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from scara_mj.kinematics import (OutOfReachError, forward_kinematics, inverse_kinematics,
+from scara_mj.model.kinematics import (OutOfReachError, forward_kinematics, inverse_kinematics,
                                  jacobian, tool_position, workspace)
-from scara_mj.mjcf import build_model
-from scara_mj.params import preset, random_params
+from scara_mj.model.mjcf import build_model
+from scara_mj.model.params import preset, random_params
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from scara_mj import cli
-from scara_mj.mjcf import build_model, mjcf_text
-from scara_mj.params import preset
+from scara_mj.apps import cli
+from scara_mj.model.mjcf import build_model, mjcf_text
+from scara_mj.model.params import preset
 
 ROOT = Path(__file__).resolve().parents[1]
 

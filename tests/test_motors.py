@@ -3,13 +3,16 @@ import math
 import numpy as np
 import pytest
 
-from scara_mj.motors import (CascadeController, Motor, MotorPlant, VoltageSDREController, motor_metrics,
-                             pololu_37d_drives, with_drives)
-from scara_mj.params import preset
-from scara_mj.pickplace import run_pick_and_place
-from scara_mj.scenario import load_scenario
+from scara_mj.control.controllers.motor import CascadeController, VoltageSDREController
+from scara_mj.model.drives import Motor, pololu_37d_drives, with_drives
+from scara_mj.sim.log import motor_metrics
+from scara_mj.sim.plants import MotorPlant
+from scara_mj.model.params import preset
+from scara_mj.sim.scenario import load_scenario
 from scara_mj.sim import compute_metrics, simulate
-from scara_mj.validate import cross_validate
+from scara_mj.model.validate import cross_validate
+from scara_mj.sim import runner
+from scara_mj.sim.scenario import scenario_trajectory
 
 DR = pololu_37d_drives()
 
@@ -31,7 +34,7 @@ def test_cross_validation_holds_with_armature():
     assert p.armature[2] == pytest.approx(DR.motors[2].N ** 2 * 1e-6)
     rep = cross_validate(p, samples=200, seed=4)
     assert rep.ok, rep.table()
-    m = __import__("scara_mj.mjcf", fromlist=["x"]).build_model(p)
+    m = __import__("scara_mj.model.mjcf", fromlist=["x"]).build_model(p)
     np.testing.assert_array_equal(m.dof_armature, p.armature)
 
 
@@ -53,7 +56,7 @@ def test_no_load_speed_of_the_quill_motor():
 def test_pi6_path_with_motors_within_limits(make):
     sc = load_scenario("scenarios/paper_path.toml")
     p = with_drives(sc.params, DR)
-    traj, q0 = sc.build()
+    traj, q0 = scenario_trajectory(sc)
     plant = MotorPlant(p, DR)
     log = simulate(p, make(), traj, duration=2.5, plant=plant, q0=q0)
     mm = motor_metrics(plant, 1e-3)
@@ -66,7 +69,7 @@ def test_pi6_path_with_motors_within_limits(make):
 
 def test_pick_and_place_with_motors_places_every_object():
     sc = load_scenario("scenarios/pick_and_place.toml")
-    log = run_pick_and_place(sc, controller=CascadeController(DR, "sdre"), drives=DR)
+    log = runner.run(sc, controller=CascadeController(DR, "sdre"), drives=DR)
     for o in log.meta["objects"]:
         assert o["placed"] and o["placement_error_m"] < 0.005, o
     mm = motor_metrics(log.motor_plant, 1e-3)

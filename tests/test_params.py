@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from scara_mj.params import PRESETS, ScaraParams, load_params, preset, random_params
+from scara_mj.model.params import PRESETS, ScaraParams, load_params, preset, random_params
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))

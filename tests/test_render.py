@@ -6,9 +6,10 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from scara_mj import cli
-from scara_mj.render import RenderError, VideoOptions, ensure_gl_backend, render_log
-from scara_mj.scenario import scenario_from_dict
+from scara_mj.apps import cli
+from scara_mj.outputs.render import RenderError, VideoOptions, ensure_gl_backend, render_log
+from scara_mj.sim.scenario import scenario_from_dict
+from scara_mj.sim import runner
 
 TINY = {"name": "tiny", "trajectory": {"type": "pick_and_place", "q0": [0.0, 1.3, 0.0], "dwell": 0.1,
         "objects": [{"name": "box", "pick": [0.22, -0.05], "place": [0.15, 0.15]}]}}
@@ -17,7 +18,7 @@ TINY = {"name": "tiny", "trajectory": {"type": "pick_and_place", "q0": [0.0, 1.3
 @pytest.fixture(scope="module")
 def short_log():
     sc = scenario_from_dict(TINY)
-    return sc.run(duration=1.0)
+    return runner.run(sc, duration=1.0)
 
 
 def test_gl_backend_is_egl_and_consistent():

@@ -3,10 +3,10 @@ import math
 import numpy as np
 import pytest
 
-from scara_mj import dynamics as dyn
-from scara_mj.kinematics import tool_position
-from scara_mj.params import preset
-from scara_mj.trajectory import (CartesianLine, Hold, PickPlaceTask, PlanError, Quintic, Trajectory,
+from scara_mj.model import dynamics as dyn
+from scara_mj.model.kinematics import tool_position
+from scara_mj.model.params import preset
+from scara_mj.control.trajectory import (CartesianLine, Hold, PickPlaceTask, PlanError, Quintic, Trajectory,
                                  min_duration, pick_and_place_plan, quintic_coefficients, via_path)
 
 P = preset("paper")

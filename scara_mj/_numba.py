@@ -1,0 +1,51 @@
+"""numba, as every compiled kernel of the package uses it (the lowest layer: imports nothing
+of the package).
+
+``njit`` compiles with ``cache=True`` and ``fastmath=False`` (the kernels must give the
+numpy results to the last bits that matter); without numba it returns the function
+unchanged, so the same code runs as Python. :func:`flush_stale_cache` works around numba
+keying a function's cache by its own file only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["HAVE_NUMBA", "njit", "njit_inline", "flush_stale_cache"]
+
+try:
+    import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - numba is a core dependency
+    numba = None
+    HAVE_NUMBA = False
+
+
+def njit(f):
+    return numba.njit(cache=True, fastmath=False)(f) if HAVE_NUMBA else f
+
+
+def njit_inline(f):
+    """Inlined into its callers at numba's IR level, so a constant size argument reaches LLVM."""
+    return numba.njit(cache=True, fastmath=False, inline="always")(f) if HAVE_NUMBA else f
+
+
+def flush_stale_cache(dispatchers, deps, tag: str) -> None:
+    """numba's cache of a function is keyed by its own file only: a kernel compiled with an
+    older version of a module it calls would load unchanged after that module changed.
+    Keep a stamp of the dependencies (``deps``: files) next to the cache of ``dispatchers``
+    and flush their caches when it differs."""
+    if not HAVE_NUMBA:
+        return
+    try:
+        deps = [Path(p) for p in deps]
+        stamp = ";".join(f"{p.name}:{p.stat().st_mtime_ns}:{p.stat().st_size}" for p in deps)
+        marker = Path(dispatchers[0]._cache._cache_path) / f"{tag}.deps"
+        old = marker.read_text() if marker.exists() else None
+        if old != stamp:
+            for d in dispatchers:
+                d._cache.flush()
+            marker.write_text(stamp)
+    except (OSError, AttributeError):   # unwritable cache or another numba: compile as usual
+        pass

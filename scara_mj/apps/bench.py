@@ -1,0 +1,313 @@
+"""``scara-mj bench``: every hot path measured side by side, in one run, on this machine.
+
+Figures are ratios against a baseline measured in the same run (machines are shared and
+noisy), with medians over repeats. Nothing here is asserted in tests.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import mujoco
+
+from ..atomic import atomic_write_bytes
+from ..control.controllers import SDREController, make_controller
+from ..control.controllers.sdc import sdc_coupled
+from ..control.riccati import care_residual
+from ..control.sdre_kernel import SdreWorkspace, sdc_constants, sdre_gains_along, warm_up
+from ..model.dynamics import AnalyticModel
+from ..model.mjcf import build_model
+from ..model.params import preset
+from ..outputs.render import VideoOptions, render_log
+from ..scenarios import scenario_path
+from ..sim import runner
+from ..sim.pickplace import world_from_scenario
+from ..sim.scenario import load_scenario, scenario_from_dict
+
+__all__ = ["run_bench"]
+
+
+def _timeit(f, n: int, repeat: int = 1) -> np.ndarray:
+    """Per-call times in microseconds (n calls, each timed)."""
+    out = np.empty(n * repeat)
+    pc = time.perf_counter
+    for i in range(n * repeat):
+        t0 = pc()
+        f(i % n)
+        out[i] = pc() - t0
+    return out * 1e6
+
+
+def _stats(us: np.ndarray) -> dict:
+    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)), "n": int(len(us))}
+
+
+def _states_along_path(n: int):
+    """(q, qd) samples along the paper's pick-and-place plan (real trajectory states)."""
+    sc = load_scenario(scenario_path("pick_and_place"))
+    plan = world_from_scenario(sc).plan()
+    ts = np.linspace(0.0, plan.duration, n)
+    q, qd, _ = plan.sample_many(ts)
+    return sc, q, qd
+
+
+def bench_gain(n: int = 1500) -> dict:
+    import scipy.linalg as sla
+
+    warm_up()
+    sc, Q_, QD = _states_along_path(n)
+    model = AnalyticModel(sc.params)
+    ctrl = SDREController(solver="fast")
+    ctrl.reset(model, 1e-3)
+    Q, R = ctrl._Q6, ctrl._R3
+    pairs = [sdc_coupled(model, Q_[i], QD[i]) for i in range(n)]
+    # Fast: the whole SDRE step (SDC, controllability, warm-started Newton, checks), in
+    # trajectory order so the warm start is the previous step's P, as in the loop.
+    Ks_fast = []
+
+    def fast(i):
+        Ks_fast.append(ctrl.gain(Q_[i], QD[i]))
+
+    t_fast = _timeit(fast, n)
+    # Reference: scipy's solver on the same (A, B) (SDC built outside the timed call).
+    Ps = []
+
+    def ref(i):
+        Ps.append(sla.solve_continuous_are(pairs[i][0], pairs[i][1], Q, R))
+
+    t_scipy = _timeit(ref, n)
+    gain_err = []
+    for i in range(n):
+        A, B = pairs[i]
+        Kref = np.linalg.solve(R, B.T @ Ps[i])
+        gain_err.append(np.linalg.norm(Ks_fast[i] - Kref) / np.linalg.norm(Kref))
+    # The residual of every fast P (a second, untimed pass over the same states).
+    ctrl2 = SDREController(solver="fast")
+    ctrl2.reset(model, 1e-3)
+    worst_res = 0.0
+    for i in range(n):
+        ctrl2.gain(Q_[i], QD[i])
+        worst_res = max(worst_res, care_residual(*pairs[i], Q, R, ctrl2._P["coupled"]))
+    # The same kernel as the compiled loop calls it: the whole sequence in one compiled
+    # call (no Python between steps), warm-started from scipy's P at the first state.
+    w = SdreWorkspace(Q, R)
+    cst = sdc_constants(model)
+    t2, w1, w2 = (np.ascontiguousarray(a) for a in (Q_[:, 1], QD[:, 0], QD[:, 1]))
+    Kseq, sts, its = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+
+    def seq_once():
+        w.P[:] = Ps[0]
+        return sdre_gains_along(cst, t2, w1, w2, w.buf, w.L, w.x, w.qmin, 1e-9, 1e-12, 8, Kseq, sts, its)
+
+    seq_once()                                   # compile / load from the cache
+    seq_times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        stopped = seq_once()
+        seq_times.append((time.perf_counter() - t0) / n * 1e6)
+    out_seq = {"mean_us_per_gain": float(statistics.median(seq_times)), "repeats": 5,
+               "completed": int(stopped), "of": n, "mean_newton_iterations": float(its[:stopped].mean())}
+    out = {"fast": _stats(t_fast), "fast_in_compiled_sequence": out_seq,
+           "scipy_solve_continuous_are": _stats(t_scipy),
+           "ratio_median": float(np.median(t_scipy) / np.median(t_fast)),
+           "ratio_median_compiled_sequence": float(np.median(t_scipy) / out_seq["mean_us_per_gain"]),
+           "max_relative_residual_fast": float(worst_res),
+           "max_gain_rel_error_vs_scipy": float(max(gain_err)),
+           "fallbacks_to_scipy": int(ctrl2.stats.fallbacks), "calls": int(ctrl2.stats.calls)}
+    try:
+        import control  # noqa: F401
+
+        def pyctrl(i):
+            control.lqr(pairs[i][0], pairs[i][1], Q, R)
+
+        out["python_control_lqr"] = _stats(_timeit(pyctrl, min(n, 300)))
+    except ImportError:
+        out["python_control_lqr"] = "not installed"
+    return out
+
+
+def bench_model(n: int = 3000) -> dict:
+    p = preset("paper")
+    model = AnalyticModel(p)
+    m = build_model(p)
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(p.lower, p.upper, (n, 3))
+    qds = rng.normal(size=(n, 3))
+    Mout = np.zeros((3, 3))
+    bias = np.zeros(3)
+
+    def analytic(i):
+        model.M(qs[i])
+        model.bias(qs[i], qds[i])
+
+    def mj(i):
+        d.qpos[:] = qs[i]
+        d.qvel[:] = qds[i]
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fullM(m, d, Mout)
+        mujoco.mj_rne(m, d, 0, bias)
+
+    def fused(i):
+        model.mass_and_bias(qs[i], qds[i])
+
+    model.mass_and_bias(qs[0], qds[0])     # compile / load from cache outside the timing
+    ta, tf, tm = _timeit(analytic, n), _timeit(fused, n), _timeit(mj, n)
+    return {"analytic_M_plus_bias": _stats(ta), "analytic_fused_terms": _stats(tf),
+            "mujoco_fwdPosition_fullM_rne": _stats(tm),
+            "ratio_mujoco_over_analytic": float(np.median(tm) / np.median(ta)),
+            "ratio_mujoco_over_fused": float(np.median(tm) / np.median(tf))}
+
+
+def bench_loop(repeat: int = 3) -> dict:
+    """Real-time factor of the paper's pick-and-place, control at 1 kHz, in two physics
+    set-ups: as shipped (``pick_and_place.toml``: RK4 at 2 kHz, every body awake) and fast
+    (``pick_and_place_fast.toml``: implicitfast at 2 kHz, MuJoCo sleeping). Per set-up:
+    SDRE and PD in the compiled loop (median of ``repeat``), SDRE with the fast kernel in
+    the Python loop, and (fast set-up) SDRE with integral action (9 states) in both loops and
+    SDRE with scipy's solver in the Python loop."""
+    # Compile / load the loop from the cache outside the timings.
+    runner.run(load_scenario(scenario_path("pick_and_place_fast")), controller=make_controller("pd"), duration=0.05)
+
+    def rtf(sc, ctrl_factory, reps, engine):
+        vals, log = [], None
+        ok = True
+        for _ in range(reps):
+            log = runner.run(sc, controller=ctrl_factory(), engine=engine)
+            vals.append(log.meta["real_time_factor"])
+            ok = ok and all(o["placed"] for o in log.meta["objects"])
+        return {"real_time_factor_median": float(statistics.median(vals)), "runs": vals, "engine": log.meta["engine"],
+                "all_objects_placed": ok, "simulated_s": float(log.t[-1] + 1e-3),
+                "placement_error_mm": [1e3 * o["placement_error_m"] for o in log.meta["objects"]]}, log
+
+    out = {"control_rate_hz": 1000.0}
+    logs = {}
+    for key, fname in (("shipped", "pick_and_place.toml"), ("fast_physics", "pick_and_place_fast.toml")):
+        sc = load_scenario(scenario_path(fname))
+        r = {"scenario": fname, "physics": f"{sc.sim.integrator} at {sc.sim.physics_rate:.0f} Hz, "
+                                           f"sleep {'on' if sc.sim.sleep else 'off'}"}
+        r["sdre_compiled"], logs[key] = rtf(sc, lambda: make_controller("sdre", solver="fast"), repeat, "compiled")
+        r["pd_compiled"], _ = rtf(sc, lambda: make_controller("pd"), repeat, "compiled")
+        r["sdre_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", solver="fast"), 1, "python")
+        if key == "fast_physics":
+            r["sdre_integral_compiled"], _ = rtf(sc, lambda: make_controller("sdre", integral=True), repeat, "compiled")
+            r["sdre_integral_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", integral=True), 1, "python")
+            r["sdre_scipy_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", solver="scipy"), 1, "python")
+            r["sdre_compiled_over_scipy"] = (r["sdre_compiled"]["real_time_factor_median"]
+                                             / r["sdre_scipy_python_loop"]["real_time_factor_median"])
+        r["pd_over_sdre_compiled"] = (r["pd_compiled"]["real_time_factor_median"]
+                                      / r["sdre_compiled"]["real_time_factor_median"])
+        r["compiled_over_python_loop"] = (r["sdre_compiled"]["real_time_factor_median"]
+                                          / r["sdre_python_loop"]["real_time_factor_median"])
+        out[key] = r
+    a, b = logs["shipped"], logs["fast_physics"]
+    n = min(len(a), len(b))
+    out["fast_vs_shipped_max_joint_difference"] = np.abs(a.q[:n] - b.q[:n]).max(axis=0).tolist()
+    return out
+
+
+def bench_render(frames: int = 60) -> dict:
+    sc = scenario_from_dict({"trajectory": {"type": "pick_and_place", "q0": [0.0, 1.3, 0.0],
+                                            "objects": [{"name": "box", "pick": [0.22, -0.05], "place": [0.15, 0.15]}]}})
+    log = runner.run(sc, duration=frames / 30.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        info = render_log(log, Path(tmp) / "b.mp4", options=VideoOptions())
+        wall = time.perf_counter() - t0
+    return {"size": "640x480", "frames": info["frames"], "fps_rendered_and_encoded": info["frames"] / wall}
+
+
+def bench_memory() -> dict:
+    """Peak RSS of a demo run in a child process (no figures, 10 fps video: the simulation
+    and the rendering path of the demo, in a bounded time)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-m", "scara_mj.apps.cli", "demo", "--no-figures", "--fps", "10",
+                            "--no-progress", "--out", tmp], capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    return {"command": "scara-mj demo --no-figures --fps 10", "exit_code": r.returncode,
+            "peak_rss_MB": peak, "wall_s": wall}
+
+
+def _versions() -> dict:
+    import numpy
+    import scipy
+
+    v = {"python": platform.python_version(), "numpy": numpy.__version__, "scipy": scipy.__version__,
+         "mujoco": mujoco.__version__, "cpu_count": os.cpu_count(), "machine": platform.machine()}
+    try:
+        import numba
+
+        v["numba"] = numba.__version__
+    except ImportError:
+        v["numba"] = "not installed"
+    return v
+
+
+def run_bench(out: str | Path = "renders/bench.json", quick: bool = False) -> dict:
+    t0 = time.perf_counter()
+    res = {"versions": _versions()}
+    steps = [("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
+             ("model_eval", lambda: bench_model(1000 if quick else 3000)),
+             ("closed_loop", lambda: bench_loop(1 if quick else 3)),
+             ("render", lambda: bench_render(30 if quick else 60)),
+             ("memory", bench_memory)]
+    for name, f in steps:
+        print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        res[name] = f()
+    res["bench_wall_s"] = time.perf_counter() - t0
+    atomic_write_bytes(out, (json.dumps(res, indent=2) + "\n").encode())
+    return res
+
+
+def format_bench(r: dict) -> str:
+    g, m, lp, rd, mem = r["sdre_gain"], r["model_eval"], r["closed_loop"], r["render"], r["memory"]
+    v = r["versions"]
+    lines = [f"machine: {v['cpu_count']} cores {v['machine']}; python {v['python']}, numpy {v['numpy']}, "
+             f"scipy {v['scipy']}, mujoco {v['mujoco']}, numba {v['numba']}",
+             "",
+             f"{'what':<52}{'median':>12}{'p99':>12}",
+             f"{'SDRE gain, fast kernel (SDC+ctrb+Newton+checks) [us]':<52}{g['fast']['median_us']:12.1f}{g['fast']['p99_us']:12.1f}",
+             f"{'SDRE gain, scipy solve_continuous_are [us]':<52}{g['scipy_solve_continuous_are']['median_us']:12.1f}"
+             f"{g['scipy_solve_continuous_are']['p99_us']:12.1f}",
+             f"{'SDRE gain, same kernel in one compiled sequence [us]':<52}"
+             f"{g['fast_in_compiled_sequence']['mean_us_per_gain']:12.1f}{'(mean)':>12}",
+             f"  ratio scipy / fast: {g['ratio_median']:.1f}x per Python call, {g['ratio_median_compiled_sequence']:.0f}x "
+             f"in sequence; max residual {g['max_relative_residual_fast']:.1e}; "
+             f"max gain error vs scipy {g['max_gain_rel_error_vs_scipy']:.1e}; fallbacks {g['fallbacks_to_scipy']}/{g['calls']}",
+             f"  python-control lqr: {g['python_control_lqr'] if isinstance(g['python_control_lqr'], str) else '%.1f us' % g['python_control_lqr']['median_us']}",
+             f"{'analytic M + bias [us]':<52}{m['analytic_M_plus_bias']['median_us']:12.1f}{m['analytic_M_plus_bias']['p99_us']:12.1f}",
+             f"{'MuJoCo fwdPosition + fullM + rne from Python [us]':<52}{m['mujoco_fwdPosition_fullM_rne']['median_us']:12.1f}"
+             f"{m['mujoco_fwdPosition_fullM_rne']['p99_us']:12.1f}",
+             f"{'analytic M + bias, fused kernel (numba) [us]':<52}{m['analytic_fused_terms']['median_us']:12.1f}"
+             f"{m['analytic_fused_terms']['p99_us']:12.1f}",
+             f"  ratio MuJoCo / analytic: {m['ratio_mujoco_over_analytic']:.2f}x (per-function), "
+             f"{m['ratio_mujoco_over_fused']:.2f}x (fused)",
+             "closed loop, paper pick-and-place (3 boxes), SDRE control at 1 kHz, real-time factor (median):",
+             *[f"  {lp[k]['physics']:<40} SDRE compiled {lp[k]['sdre_compiled']['real_time_factor_median']:6.1f}x  "
+               f"PD compiled {lp[k]['pd_compiled']['real_time_factor_median']:6.1f}x  "
+               f"SDRE Python loop {lp[k]['sdre_python_loop']['real_time_factor_median']:5.1f}x"
+               + (f"  SDRE scipy {lp[k]['sdre_scipy_python_loop']['real_time_factor_median']:4.2f}x"
+                  if 'sdre_scipy_python_loop' in lp[k] else "")
+               + f"  (PD/SDRE {lp[k]['pd_over_sdre_compiled']:.2f})" for k in ("shipped", "fast_physics")],
+             f"  {'':<40} SDRE + integral compiled "
+             f"{lp['fast_physics']['sdre_integral_compiled']['real_time_factor_median']:.1f}x, Python loop "
+             f"{lp['fast_physics']['sdre_integral_python_loop']['real_time_factor_median']:.1f}x",
+             f"  fast vs shipped physics, max joint difference: "
+             f"{', '.join(f'{x:.1e}' for x in lp['fast_vs_shipped_max_joint_difference'])} (rad, rad, m)",
+             f"rendering 640x480: {rd['fps_rendered_and_encoded']:.1f} frames/s (render + H.264 encode)",
+             f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
+             f"bench wall time {r['bench_wall_s']:.1f} s"]
+    return "\n".join(lines)

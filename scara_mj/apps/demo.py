@@ -1,0 +1,136 @@
+"""``scara-mj demo``: the main job. Multi-object pick-and-place under SDRE in MuJoCo, then a
+video, a GIF preview, the paper-style figures, metrics and the log under ``renders/``."""
+
+from __future__ import annotations
+
+import resource
+import sys
+import time
+from pathlib import Path
+
+
+from ..atomic import atomic_write_json
+from ..outputs import plots
+from ..outputs.render import VideoOptions, check_video_options, render_log
+from ..scenarios import scenario_path
+from ..sim import runner
+from ..sim.errors import SimulationError
+from ..sim.log import compute_metrics
+from ..sim.pickplace import world_from_scenario
+from ..sim.scenario import load_scenario
+
+__all__ = ["parse_size", "run_demo"]
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"size = {text!r}: expected WIDTHxHEIGHT, e.g. 640x480") from None
+    return w, h
+
+
+def _summary(objs, m, wall_sim, rtf, render_info, meta=None):
+    lines = ["", f"{'object':<10}{'placement error [mm]':>22}{'grasped':>9}{'dropped':>9}{'within 5 mm':>13}"]
+    for o in objs:
+        lines.append(f"{o['object']:<10}{1e3 * o['placement_error_m']:22.4f}{str(o['grasped']):>9}"
+                     f"{str(o['dropped']):>9}{str(o['placed']):>13}")
+    lines.append("")
+    lines.append(f"{'joint':<10}{'RMS error':>12}{'max error':>12}{'peak force':>12}")
+    for j, name in enumerate(("theta1", "theta2", "d3")):
+        lines.append(f"{name:<10}{m['rms_error'][j]:12.3e}{m['max_error'][j]:12.3e}{m['peak_force'][j]:12.4f}")
+    meta = meta or {}
+    loop = f"{meta['engine']} loop" if "engine" in meta else "loop"
+    if meta.get("compile_time", 0.0) > 0.5:
+        loop += f", plus {meta['compile_time']:.1f} s compiling it once"
+    lines.append(f"simulated {m['duration_s']:.2f} s in {wall_sim:.2f} s wall (real-time factor {rtf:.2f}, {loop}); "
+                 f"torque saturated in {100 * m['saturated_fraction']:.2f} % of steps")
+    if render_info:
+        lines.append(f"video: {render_info['frames']} frames {render_info['width']}x{render_info['height']} "
+                     f"at {render_info['fps']:g} fps in {render_info['wall_time']:.1f} s")
+    return "\n".join(lines)
+
+
+def run_demo(*, out="renders", scenario=None, controller=None, video=True, size="640x480", fps=30.0,
+             seed=0, figures=True, progress=True, camera="overview") -> dict:
+    t_start = time.perf_counter()
+    w, h = parse_size(size)
+    opts = VideoOptions(width=w, height=h, fps=float(fps), camera=camera)
+    check_video_options(opts)
+    out = runner.check_out_dir(out)
+    sc = load_scenario(scenario or scenario_path("pick_and_place"))
+    if not sc.is_pick_and_place:
+        raise ValueError(f"{sc.source}: the demo needs a pick_and_place scenario, got {sc.trajectory['type']!r}")
+    if controller:
+        sc = sc.with_controller(controller)
+    sc = sc.with_sim(seed=int(seed))
+    world = world_from_scenario(sc)       # every check (reach, overlaps) before simulating
+    world.plan()
+
+    print(f"scara-mj demo: {len(world.objects)} objects, controller {sc.controller}, MuJoCo "
+          f"{sc.sim.integrator} at {sc.sim.physics_rate:g} Hz, control at {sc.sim.control_rate:g} Hz")
+    try:
+        log = runner.run(sc, progress=progress)
+    except SimulationError as e:
+        # Keep what the run had (Ctrl-C or a failing controller): the partial log.
+        if e.log is not None and len(e.log):
+            e.log.save_npz(out / "log.partial.npz")
+            print(f"scara-mj demo: run stopped ({e}); partial log in {out / 'log.partial.npz'}", file=sys.stderr)
+        raise
+    wall_sim = log.meta["wall_time"]
+    m = compute_metrics(log, sc.params)
+    objs = log.meta["objects"]
+    log.save_npz(out / "log.npz")
+    log.save_csv(out / "log.csv")
+
+    render_info = None
+    if video:
+        t0 = time.perf_counter()
+        render_info = render_log(log, out / "pick_and_place.mp4", gif=out / "preview.gif", options=opts,
+                                 progress=progress)
+        render_info["wall_time"] = time.perf_counter() - t0
+
+    figs = []
+    paper = {}
+    if figures:
+        figs += plots.fig4_workspace(log, sc.params, out / "fig4_workspace", objects=objs,
+                                     title=f"Pick-and-place tool path ({sc.controller.upper()}, MuJoCo)")
+        figs += plots.fig6_path_tracking(log, out / "fig_pick_and_place_tracking",
+                                         title=f"Pick-and-place tracking under {sc.controller.upper()} (MuJoCo)")
+        logs: dict = {}
+        paper_scs = [load_scenario(scenario_path("paper_fixed_point")), load_scenario(scenario_path("paper_path"))]
+        print("paper experiments: fixed point and pi/6 path under sdre, lqr, computed_torque, pd")
+        rows = runner.compare_controllers(paper_scs, ["sdre", "lqr", "computed_torque", "pd"], logs=logs)
+        figs += plots.fig5_fixed_point(logs[("paper_fixed_point", "sdre")], out / "fig5_fixed_point")
+        figs += plots.fig6_path_tracking(logs[("paper_path", "sdre")], out / "fig6_path_tracking")
+        figs += plots.fig_controller_comparison(rows, out / "fig_controller_comparison")
+        fp = next(r for r in rows if r["scenario"] == "paper_fixed_point" and r["controller"] == "sdre")
+        pp = next(r for r in rows if r["scenario"] == "paper_path" and r["controller"] == "sdre")
+        fp_verdict = runner.paper_verdict(paper_scs[0], fp)
+        pp_verdict = runner.paper_verdict(paper_scs[1], pp)
+        paper = {"fixed_point_final_error": max(fp["final_error"]),
+                 "fixed_point_settled": max(fp["final_error"]) <= runner.PAPER_FIXED_POINT_TOL,
+                 "fixed_point_torque_limit_hit": fp["saturated_fraction"] > 0,
+                 "fixed_point_verdict": fp_verdict,
+                 "path_max_error_rad": max(pp["max_error"][:2]),
+                 "path_within_tol": pp_verdict["passed"],
+                 "path_verdict": pp_verdict,
+                 "comparison": [{k: r[k] for k in ("scenario", "controller", "max_error", "final_error",
+                                                   "settling_time", "peak_force", "saturated_fraction")}
+                                for r in rows]}
+
+    peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    metrics = {"scenario": sc.name, "controller": sc.controller, "objects": objs,
+               "all_placed_within_5mm": all(o["placed"] for o in objs),
+               "tracking": m, "wall_time_sim_s": wall_sim, "real_time_factor": log.meta["real_time_factor"],
+               "render": render_info, "paper": paper, "figures": [str(p) for p in figs],
+               "peak_memory_MB": peak_rss_mb, "total_wall_time_s": time.perf_counter() - t_start,
+               "seed": int(seed)}
+    atomic_write_json(out / "metrics.json", metrics)
+    print(_summary(objs, m, wall_sim, log.meta["real_time_factor"], render_info, log.meta))
+    if paper:
+        print(f"paper fixed point (SDRE): final error {paper['fixed_point_final_error']:.2e}, torque limit hit: "
+              f"{paper['fixed_point_torque_limit_hit']}; pi/6 path max error {paper['path_max_error_rad']:.2e} rad")
+    print(f"wrote {out}/: " + ", ".join(sorted({p.name for p in out.iterdir() if not p.name.startswith('.')})))
+    print(f"total wall time {metrics['total_wall_time_s']:.1f} s")
+    return metrics

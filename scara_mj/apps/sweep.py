@@ -1,0 +1,430 @@
+"""Robustness sweeps: one scenario over a grid or random samples of parameters, run in
+parallel on a local process pool or on a Dask cluster with the same code.
+
+A sweep file (TOML)::
+
+    name = "payload_mismatch"
+    scenario = "paper_path"          # a built-in scenario name or a path (relative to this file)
+    mode = "grid"                    # or "random" (then `samples` draws, seeded by `seed`)
+    samples = 100
+    seed = 0
+    duration = 4.0                   # optional: override the scenario's simulated time, s
+    success_error = 1e-3             # a sample succeeds when its max hinge/quill error stays below
+
+    [parameters]                     # grid: values = [...]; random: low/high (uniform) or values (choice)
+    payload_mass = { values = [0.0, 0.15, 0.3] }
+    controller = { values = ["sdre", "lqr", "computed_torque"] }
+    integral = { values = [false, true] }
+
+Sample parameters (everything the controller is NOT told unless said):
+
+==================  ====================================================================
+payload_mass        kg at the tool, in the plant only (the controller's model has none)
+mass_error          relative error of the link and quill masses in the controller's model
+inertia_error       relative error of the link inertias in the controller's model
+friction            extra viscous damping on every joint of the plant (N m s/rad, N s/m)
+noise_std           std of the measured-position noise (rad, rad, m) on every joint
+delay_steps         control delay, steps
+q_weight_scale      scales SDRE/LQR position weights
+r_weight_scale      scales SDRE/LQR force weights
+controller          controller name
+integral            integral action on (SDRE, LQR, PD, computed torque)
+==================  ====================================================================
+
+Results stream to ``results.csv`` as samples finish (one row each, index first), so an
+interrupted sweep keeps what it had; a rerun skips the indices already there. Each sample
+is seeded from (seed, index): a rerun gives identical numbers, whichever executor runs it.
+A sample that raises is recorded with status "failed" and its error text; the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import csv
+import inspect
+import io
+import itertools
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..atomic import atomic_write_bytes, to_json
+from ..control.controllers import make_controller
+from ..model.dynamics import AnalyticModel
+from ..model.params import read_toml
+from ..outputs.plots import save_figure
+from ..scenarios import scenario_path, shipped_scenarios
+from ..sim import runner
+from ..sim.log import compute_metrics
+from ..sim.scenario import load_scenario
+
+__all__ = ["SweepSpec", "load_sweep", "sweep_from_dict", "sample_specs", "run_sample", "run_sweep",
+           "SAMPLE_PARAMETERS", "summary_figures"]
+
+SAMPLE_PARAMETERS = {"payload_mass": "float", "mass_error": "float", "inertia_error": "float",
+                     "friction": "float", "noise_std": "float", "delay_steps": "int",
+                     "q_weight_scale": "float", "r_weight_scale": "float", "controller": "str",
+                     "integral": "bool"}
+METRIC_COLUMNS = ["max_err_theta1", "max_err_theta2", "max_err_d3", "rms_err_theta1", "rms_err_theta2",
+                  "rms_err_d3", "final_err_max", "peak_tau1", "peak_tau2", "peak_f3", "energy_J",
+                  "saturated_fraction", "success", "wall_s"]
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    name: str
+    scenario: str
+    mode: str
+    samples: int
+    seed: int
+    parameters: dict[str, dict]
+    duration: float | None = None
+    success_error: float = 1e-3
+    source: str = "<dict>"
+    raw: dict = field(default_factory=dict, compare=False)
+
+
+def _resolve_scenario(name: str, base: Path | None) -> str:
+    if name in shipped_scenarios():
+        return str(scenario_path(name))
+    p = Path(name)
+    if not p.is_absolute() and base is not None:
+        p = base / p
+    if not p.exists():
+        raise ValueError(f"scenario = {name!r}: neither a built-in scenario nor an existing file")
+    return str(p)
+
+
+def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None) -> SweepSpec:
+    allowed = {"name", "scenario", "mode", "samples", "seed", "parameters", "duration", "success_error"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ValueError(f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(sorted(allowed))}")
+    mode = data.get("mode", "grid")
+    if mode not in ("grid", "random"):
+        raise ValueError(f"{source}: mode = {mode!r}: choose 'grid' or 'random'")
+    samples = data.get("samples", 100)
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= 1_000_000:
+        raise ValueError(f"{source}: samples = {samples!r}: must be an integer in [1, 1000000]")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"{source}: seed = {seed!r}: must be an integer >= 0")
+    duration = data.get("duration")
+    if duration is not None and (not isinstance(duration, (int, float)) or not 0 < duration <= 600):
+        raise ValueError(f"{source}: duration = {duration!r}: must lie in (0, 600] s")
+    se = data.get("success_error", 1e-3)
+    if not isinstance(se, (int, float)) or not se > 0:
+        raise ValueError(f"{source}: success_error = {se!r}: must be > 0")
+    params = data.get("parameters", {})
+    if not isinstance(params, dict) or not params:
+        raise ValueError(f"{source}: [parameters] must be a table with at least one parameter")
+    for k, v in params.items():
+        if k not in SAMPLE_PARAMETERS:
+            raise ValueError(f"{source}: [parameters] unknown parameter {k!r}; allowed: {', '.join(SAMPLE_PARAMETERS)}")
+        if not isinstance(v, dict) or not (set(v) <= {"values", "low", "high"}) or not v:
+            raise ValueError(f"{source}: [parameters] {k} = {v!r}: give {{values = [...]}} or {{low = a, high = b}}")
+        if "values" in v:
+            if not isinstance(v["values"], list) or not v["values"]:
+                raise ValueError(f"{source}: [parameters] {k}.values must be a non-empty list")
+        else:
+            if mode == "grid":
+                raise ValueError(f"{source}: [parameters] {k}: a grid needs values = [...], not low/high")
+            lo, hi = v.get("low"), v.get("high")
+            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (lo, hi)) or not lo <= hi:
+                raise ValueError(f"{source}: [parameters] {k}: need numbers low <= high, got {lo!r}, {hi!r}")
+        if k == "controller":
+            for c in v.get("values", []):
+                make_controller(c)
+    name = data.get("name", Path(source).stem)
+    scen = _resolve_scenario(data.get("scenario", "paper_path"), base)
+    return SweepSpec(str(name), scen, mode, samples, seed, params, None if duration is None else float(duration),
+                     float(se), source, data)
+
+
+def load_sweep(path) -> SweepSpec:
+    path = Path(path)
+    return sweep_from_dict(read_toml(path, "sweep file"), source=str(path), base=path.parent)
+
+
+def sample_specs(spec: SweepSpec) -> list[dict]:
+    """Every sample's parameters, with its index and seed (deterministic)."""
+    names = sorted(spec.parameters)
+    out = []
+    if spec.mode == "grid":
+        for i, combo in enumerate(itertools.product(*(spec.parameters[n]["values"] for n in names))):
+            out.append({"index": i, "seed": spec.seed * 1_000_003 + i, **dict(zip(names, combo))})
+        return out
+    rng = np.random.default_rng(spec.seed)
+    for i in range(spec.samples):
+        s = {"index": i, "seed": spec.seed * 1_000_003 + i}
+        for n in names:
+            v = spec.parameters[n]
+            if "values" in v:
+                s[n] = v["values"][int(rng.integers(len(v["values"])))]
+            else:
+                x = float(rng.uniform(v["low"], v["high"]))
+                s[n] = int(round(x)) if SAMPLE_PARAMETERS[n] == "int" else x
+        out.append(s)
+    return out
+
+
+def run_sample(scenario_path: str, sample: dict, duration: float | None = None,
+               success_error: float = 1e-3) -> dict:
+    """Run one sample; never raises: a failure is a row with status "failed"."""
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {k: sample[k] for k in sample}
+    try:
+        sc = load_scenario(scenario_path)
+        if sample.get("raise"):   # test hook: a worker that fails
+            raise RuntimeError(str(sample["raise"]))
+        plant_p = sc.params
+        if "payload_mass" in sample:
+            plant_p = plant_p.with_payload(plant_p.payload_mass + float(sample["payload_mass"]))
+        if "friction" in sample:
+            plant_p = plant_p.replace(damping=tuple(np.asarray(plant_p.damping) + float(sample["friction"])))
+        ctrl_p = sc.params
+        if "mass_error" in sample:
+            f = 1.0 + float(sample["mass_error"])
+            ctrl_p = ctrl_p.replace(link1_mass=ctrl_p.link1_mass * f, link2_mass=ctrl_p.link2_mass * f,
+                                    quill_mass=ctrl_p.quill_mass * f)
+        if "inertia_error" in sample:
+            f = 1.0 + float(sample["inertia_error"])
+            ctrl_p = ctrl_p.replace(link1_inertia=ctrl_p.link1_inertia * f, link2_inertia=ctrl_p.link2_inertia * f)
+        name = sample.get("controller", sc.controller)
+        settings = dict(sc.controller_settings) if name == sc.controller else {}
+        if "integral" in sample:
+            settings["integral"] = bool(sample["integral"])
+        for key, scale in (("q_weight_scale", "q_weights"), ("r_weight_scale", "r_weights")):
+            if key in sample and name in ("sdre", "lqr"):
+                default = inspect.signature(type(make_controller(name))).parameters[scale].default
+                settings[scale] = list(np.asarray(settings.get(scale, default), float) * float(sample[key]))
+        ctrl = make_controller(name, **settings)
+        s = sc.sim
+        noise = float(sample.get("noise_std", 0.0))
+        log = runner.run(sc, controller=ctrl, plant_params=plant_p, duration=duration or s.duration,
+                         noise_std=(noise, noise, noise) if noise else s.noise_std,
+                         delay_steps=int(sample.get("delay_steps", s.delay_steps)), seed=int(sample["seed"]),
+                         controller_model=AnalyticModel(ctrl_p), engine=s.engine)
+        m = compute_metrics(log, plant_p)
+        mx = m["max_error"]
+        row.update(status="ok", error="",
+                   max_err_theta1=mx[0], max_err_theta2=mx[1], max_err_d3=mx[2],
+                   rms_err_theta1=m["rms_error"][0], rms_err_theta2=m["rms_error"][1], rms_err_d3=m["rms_error"][2],
+                   final_err_max=max(m["final_error"]), peak_tau1=m["peak_force"][0], peak_tau2=m["peak_force"][1],
+                   peak_f3=m["peak_force"][2], energy_J=m["energy_used_J"],
+                   saturated_fraction=m["saturated_fraction"], success=bool(max(mx) < success_error))
+    except Exception as e:  # noqa: BLE001 - a failing sample is data, not a crash
+        row.update(status="failed", error=f"{type(e).__name__}: {e}".replace("\n", " ")[:500])
+        for c in METRIC_COLUMNS:
+            row.setdefault(c, "")
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def _columns(spec: SweepSpec) -> list[str]:
+    return ["index", "seed", *sorted(spec.parameters), "status", "error", *METRIC_COLUMNS]
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _read_done(path: Path) -> dict[int, dict]:
+    if not path.exists():
+        return {}
+    done = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            # A torn last line of an interrupted run lacks its trailing columns: skip it.
+            if row.get("status") not in ("ok", "failed") or row.get("wall_s") in (None, ""):
+                continue
+            try:
+                done[int(row["index"])] = row
+            except (KeyError, ValueError):
+                continue
+    return done
+
+
+def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, scheduler: str | None = None,
+              local_cluster: bool = False, progress: bool = True) -> dict:
+    """Run (or resume) the sweep; returns a summary and writes ``out/results.csv``,
+    ``out/table.csv`` (all samples, by index) and ``out/summary.json``.
+
+    ``workers``: local process pool size (default: all cores). ``scheduler``: the address of
+    a Dask scheduler; ``local_cluster=True`` starts a ``dask.distributed.LocalCluster`` with
+    ``workers`` processes for the run.
+    """
+    out = runner.check_out_dir(out)
+    specs = sample_specs(spec)
+    results_path = out / "results.csv"
+    done = _read_done(results_path)
+    todo = [s for s in specs if s["index"] not in done]
+    cols = _columns(spec)
+    new_file = not results_path.exists() or not done
+    mode = "w" if new_file else "a"
+    if not new_file:
+        # Drop a torn last line: rewrite the good rows first.
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        for i in sorted(done):
+            w.writerow(done[i])
+        atomic_write_bytes(results_path, buf.getvalue().encode())
+    f = open(results_path, mode, newline="")
+    writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+    if new_file:
+        writer.writeheader()
+        f.flush()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(specs), initial=len(specs) - len(todo), unit="sample", desc=f"sweep {spec.name}")
+    t0 = time.perf_counter()
+    executor_name = ""
+    client = cluster = None
+    try:
+        def record(row):
+            writer.writerow({k: _fmt(v) for k, v in row.items()})
+            f.flush()
+            os.fsync(f.fileno())
+            if bar is not None:
+                bar.update(1)
+
+        if scheduler or local_cluster:
+            try:
+                from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+            except ImportError:
+                raise ValueError("Dask is not installed: pip install 'scara-mj[sweep]'") from None
+
+            if scheduler:
+                client = Client(scheduler)
+                executor_name = f"dask scheduler {scheduler}"
+            else:
+                n = workers or os.cpu_count() or 1
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+                client = Client(cluster)
+                executor_name = f"dask LocalCluster ({n} workers)"
+            futs = client.map(run_sample, [spec.scenario] * len(todo), todo, [spec.duration] * len(todo),
+                              [spec.success_error] * len(todo), pure=False)
+            for fut in dask_completed(futs):
+                record(fut.result())
+        else:
+            n = workers or os.cpu_count() or 1
+            executor_name = f"process pool ({n} workers)"
+            with ProcessPoolExecutor(max_workers=n) as ex:
+                futs = [ex.submit(run_sample, spec.scenario, s, spec.duration, spec.success_error) for s in todo]
+                for fut in as_completed(futs):
+                    record(fut.result())
+    finally:
+        f.close()
+        if bar is not None:
+            bar.close()
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    wall = time.perf_counter() - t0
+    rows = _read_done(results_path)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for i in sorted(rows):
+        w.writerow(rows[i])
+    atomic_write_bytes(out / "table.csv", buf.getvalue().encode())
+    ok = [r for r in rows.values() if r["status"] == "ok"]
+    summary = {"name": spec.name, "samples": len(specs), "ran_now": len(todo), "resumed": len(specs) - len(todo),
+               "ok": len(ok), "failed": len(rows) - len(ok),
+               "success_rate": (sum(r["success"] == "True" for r in ok) / len(ok)) if ok else 0.0,
+               "executor": executor_name, "wall_s": wall}
+    atomic_write_bytes(out / "summary.json", to_json(summary).encode())
+    return summary
+
+
+def read_table(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def summary_figures(table_path, out_stem, x: str, group_by: tuple[str, ...] = ("controller", "integral"),
+                    ys=(("max hinge error [rad]", lambda r: max(float(r["max_err_theta1"]), float(r["max_err_theta2"]))),
+                        ("max quill error [m]", lambda r: float(r["max_err_d3"])),
+                        ("final error [rad or m]", lambda r: float(r["final_err_max"])),
+                        ("peak |f3| [N]", lambda r: float(r["peak_f3"]))), logy=True, xlabel=None, title=None):
+    """Metrics against one swept parameter, one line per group (e.g. controller x integral)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in read_table(table_path) if r["status"] == "ok"]
+    groups: dict[tuple, list] = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get(g, "") for g in group_by), []).append(r)
+    fig, axes = plt.subplots(1, len(ys), figsize=(4.6 * len(ys), 4))
+    for key, rs in sorted(groups.items()):
+        rs = sorted(rs, key=lambda r: float(r[x]))
+        xs = [float(r[x]) for r in rs]
+        label = ", ".join(f"{g}={k}" for g, k in zip(group_by, key))
+        for ax, (lab, fn) in zip(axes, ys):
+            ax.plot(xs, [max(fn(r), 1e-12) for r in rs], "o-", ms=3, label=label)
+    for ax, (lab, _) in zip(axes, ys):
+        ax.set_xlabel(xlabel or x)
+        ax.set_ylabel(lab)
+        if logy and "peak" not in lab:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title or f"Sweep over {x}")
+    fig.tight_layout()
+    return save_figure(fig, out_stem)
+
+
+def success_figure(table_path, out_stem, group_by: tuple[str, ...] = ("controller",), title=None):
+    """Success rate (max error below the sweep's ``success_error``) per group, with failures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = read_table(table_path)
+    groups: dict[str, list] = {}
+    for r in rows:
+        groups.setdefault(", ".join(f"{g}={r.get(g, '')}" for g in group_by), []).append(r)
+    names = sorted(groups)
+    rate = [100.0 * sum(r["success"] == "True" for r in groups[n]) / len(groups[n]) for n in names]
+    failed = [100.0 * sum(r["status"] == "failed" for r in groups[n]) / len(groups[n]) for n in names]
+    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(names) + 2), 4))
+    x = np.arange(len(names))
+    ax.bar(x - 0.2, rate, 0.4, label="success")
+    ax.bar(x + 0.2, failed, 0.4, label="failed (raised)", color="tab:red")
+    ax.set_xticks(x, names, rotation=20, ha="right")
+    ax.set_ylabel("share of samples [%]")
+    ax.set_xlabel(" x ".join(group_by))
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend()
+    ax.set_title(title or "Success rate per group")
+    fig.tight_layout()
+    return save_figure(fig, out_stem)
+
+
+def write_sweep_figures(spec: SweepSpec, out) -> list[Path]:
+    """The sweep's figures from ``out/table.csv``: one per swept numeric parameter (grouped by
+    the swept categories: controller, integral) and the success rate."""
+    out = Path(out)
+    cats = tuple(k for k in ("controller", "integral") if k in spec.parameters)
+    paths = []
+    for p in spec.parameters:
+        if SAMPLE_PARAMETERS[p] in ("float", "int") and (spec.mode == "random"
+                                                         or len(spec.parameters[p].get("values", [])) > 1):
+            paths += summary_figures(out / "table.csv", out / f"sweep_{p}", x=p, group_by=cats or ("status",))
+    paths += success_figure(out / "table.csv", out / "sweep_success", group_by=cats or ("status",),
+                            title=f"{spec.name}: success = max error < {spec.success_error:g}")
+    return paths

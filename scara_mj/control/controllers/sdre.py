@@ -1,0 +1,256 @@
+"""SDRE tracking controller (paper section 5, corrected; DESIGN.md section 3).
+
+At every control step: build the SDC pair (A(x), B(x)) at the measured state (step 1),
+check controllability (step 2), solve the CARE for P (step 3), and apply
+
+    tau = u_ff - K(x) (x - x_ref),   K = R^-1 B^T P                      (steps 5-6)
+
+If (A, B) is not controllable, the last controllable pair is used (steps 7-8) and the
+event is counted in the diagnostics. ``structure="coupled"`` (default) is one 6-state loop
+on the full model; ``"paper"`` is the paper's two loops (links 1-2, link 3).
+``feedforward=False`` gives the paper's law without u_ff (gravity then sags the quill).
+``integral=True`` adds the integral of the error to the state (no steady-state error from
+an unmodelled payload).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+from ..laws import (COUNT_CALLS, COUNT_CARE_FALLBACKS, COUNT_NEWTON, COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE,
+                    LAW_SDRE, CompiledLaw, feedforward_into, integrate_clamped)
+from ..riccati import CareStats, _scipy, is_controllable, solve_care
+from ..sdre_kernel import HAVE_NUMBA, SdreWorkspace, sdc_constants, sdre_step, warm_up
+from .base import Controller, as_vector
+from .sdc import sdc_coupled, sdc_paper, with_integral
+
+__all__ = ["SDREController", "feedforward_torque"]
+
+
+def feedforward_torque(model, q, qd, ref) -> np.ndarray:
+    """u_ff = M(q) qdd_ref + C(q, qd) qd_ref + G(q) - passive(q_ref, qd_ref) + f_c tanh(qd_ref / v_c),
+    shape (3,) (:func:`scara_mj.control.laws.feedforward_into`, the kernel the compiled engine
+    runs too). ``model``: an :class:`~scara_mj.model.dynamics.AnalyticModel`."""
+    f = lambda a: a if type(a) is np.ndarray and a.dtype == np.float64 else np.asarray(a, dtype=np.float64)
+    u = np.empty(3)
+    feedforward_into(model.constants, f(q), f(qd), f(ref.q), f(ref.qd), f(ref.qdd), np.empty(27), u)
+    return u
+
+
+class SDREController(Controller):
+    """SDRE with feedforward.
+
+    Parameters
+    ----------
+    q_weights : (3,) float
+        Q entries on the position errors (1/rad^2, 1/rad^2, 1/m^2).
+    v_weights : (3,) float
+        Q entries on the velocity errors.
+    r_weights : (3,) float
+        R entries on the joint forces.
+    i_weights : (3,) float
+        Q entries on the integral states (with ``integral=True``).
+    structure : {"coupled", "paper"}
+    feedforward, integral : bool
+    solver : {"fast", "newton", "scipy"}
+        CARE method. "fast" (default): the compiled kernel of :mod:`scara_mj.control.sdre_kernel`
+        (coupled loop, with or without integral; the paper's two loops or a custom SDC
+        use "newton"); "newton": numpy
+        Newton-Kleinman warm-started from the last P; "scipy": the reference. The fast
+        methods check every result and fall back to scipy (counted in the diagnostics).
+    ctrb_tol : float
+        Relative singular-value threshold of the controllability test.
+    integral_limit : (3,) float
+        Clamp of the integral state (anti-windup), rad s, rad s, m s.
+    sdc : callable, optional
+        ``sdc(model, q, qd) -> (A, B)`` replacing the coupled SDC (for studies and tests).
+    """
+
+    name = "sdre"
+
+    def __init__(self, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
+                 r_weights=(1.0, 1.0, 1.0), i_weights=(2000.0, 2000.0, 2.0e5),
+                 structure: str = "coupled", feedforward: bool = True, integral: bool = False,
+                 solver: str = "fast", ctrb_tol: float = 1e-9, integral_limit=(0.5, 0.5, 0.05),
+                 sdc=None):
+        self.qw = as_vector("q_weights", q_weights, 3, nonneg=True)
+        self.vw = as_vector("v_weights", v_weights, 3, nonneg=True)
+        self.rw = as_vector("r_weights", r_weights, 3, positive=True)
+        self.iw = as_vector("i_weights", i_weights, 3, nonneg=True)
+        self.ilim = as_vector("integral_limit", integral_limit, 3, positive=True)
+        if structure not in ("coupled", "paper"):
+            raise ValueError(f"structure = {structure!r}: choose 'coupled' or 'paper'")
+        if solver not in ("fast", "scipy", "newton"):
+            raise ValueError(f"solver = {solver!r}: choose 'fast', 'newton' or 'scipy'")
+        if structure == "paper" and sdc is not None:
+            raise ValueError("sdc: a custom SDC works with structure='coupled' only")
+        if not (0 < ctrb_tol < 1):
+            raise ValueError(f"ctrb_tol = {ctrb_tol!r}: must lie in (0, 1)")
+        self.structure, self.feedforward, self.integral = structure, bool(feedforward), bool(integral)
+        self.solver, self.ctrb_tol, self.sdc = solver, float(ctrb_tol), sdc
+
+    # -- set-up ------------------------------------------------------------------------
+    def reset(self, model, dt):
+        super().reset(model, dt)
+        self.z = np.zeros(3)
+        self._stats = CareStats()
+        # calls, Newton iterations, CARE fallbacks to scipy, SDRE fallbacks (last pair
+        # reused), uncontrollable steps: one array, shared with the compiled loop.
+        self.counts = np.zeros(5, dtype=np.int64)
+        self._last = {}        # loop -> last controllable (A, B)
+        self._P = {}           # loop -> last P (warm start)
+        self.last_K = None
+        self._use_kernel = False
+        if self.solver == "fast" and self.structure == "coupled" and self.sdc is None:
+            if HAVE_NUMBA:
+                warm_up()
+                # Bound once: the gain runs every control step.
+                self._step, self._scipy_care = sdre_step, _scipy
+                self._use_kernel = True
+                Q, R = self._weights(np.arange(3))
+                self.work = SdreWorkspace(Q, R)
+                self._Q6, self._R3, self._Rinv = self.work.Q, self.work.R, self.work.Rinv
+                self._bind_model(model)
+
+    # Counters (see ``counts``); ``stats`` is a snapshot in the kernel path.
+    fallbacks = property(lambda self: int(self.counts[COUNT_SDRE_FALLBACKS]))
+    uncontrollable_steps = property(lambda self: int(self.counts[COUNT_UNCONTROLLABLE]))
+
+    @property
+    def stats(self) -> CareStats:
+        if self._use_kernel:
+            c = self.counts
+            return CareStats(calls=int(c[COUNT_CALLS]), newton_iterations=int(c[COUNT_NEWTON]),
+                             fallbacks=int(c[COUNT_CARE_FALLBACKS]))
+        return self._stats
+
+    def _bind_model(self, model):
+        self.cst = sdc_constants(model)
+
+    def update_model(self, model):
+        super().update_model(model)
+        if getattr(self, "_use_kernel", False):
+            self._bind_model(model)
+
+    # The kernel accepts a P whose relative Riccati residual is <= 1e-12 (the tests ask
+    # 1e-9): there the gain agrees with scipy's to ~1e-9 relative even for R = 1e6 I.
+    KERNEL_TOL, KERNEL_MAX_ITER = 1e-12, 8
+
+    def _kernel_gain(self, q, qd):
+        w = self.work
+        status, it, _ = self._step(self.cst, float(q[1]), float(qd[0]), float(qd[1]), w.buf, w.L, w.x,
+                                   bool(w.has_P[0]), w.qmin, self.ctrb_tol, self.KERNEL_TOL,
+                                   self.KERNEL_MAX_ITER)
+        self.counts[COUNT_CALLS] += 1
+        self.counts[COUNT_NEWTON] += it
+        if status != 0:
+            self.solve_reference(status)
+        self._P["coupled"] = w.P
+        return w.K.copy()
+
+    def solve_reference(self, status: int) -> None:
+        """What the kernel could not do (``status`` of :func:`scara_mj.control.sdre_kernel.sdre_step`):
+        solve the CARE with scipy at the pair in the workspace (or, if that pair is not
+        controllable, at the last controllable one) and store P and K there. Counted."""
+        w = self.work
+        if status == 1:
+            self.counts[COUNT_UNCONTROLLABLE] += 1
+            last = w.last_controllable
+            if last is None:
+                raise ValueError("SDRE: the SDC pair is not controllable at the first step (loop coupled) "
+                                 "and no earlier controllable pair exists")
+            self.counts[COUNT_SDRE_FALLBACKS] += 1
+            A, B = w.pair_at(self.cst, last)
+            if self.integral:
+                A, B = with_integral(A, B)
+        else:
+            A, B = w.A.copy(), w.B.copy()
+            if status != 6:
+                self.counts[COUNT_CARE_FALLBACKS] += 1
+        P = self._scipy_care(A, B, w.Q, w.R)
+        w.P[:] = P
+        w.K[:] = w.Rinv @ B.T @ P
+        w.has_P[0] = True
+
+    def _weights(self, idx):
+        q, v = self.qw[idx], self.vw[idx]
+        Q = np.diag(np.concatenate([self.iw[idx], q, v]) if self.integral else np.concatenate([q, v]))
+        return Q, np.diag(self.rw[idx])
+
+    def _gain(self, loop, A, B, idx):
+        if self.integral:
+            A, B = with_integral(A, B)
+        if is_controllable(A, B, self.ctrb_tol):
+            self._last[loop] = (A, B)
+        else:
+            self.counts[COUNT_UNCONTROLLABLE] += 1
+            if loop not in self._last:
+                raise ValueError(f"SDRE: the SDC pair is not controllable at the first step "
+                                 f"(loop {loop}) and no earlier controllable pair exists")
+            self.counts[COUNT_SDRE_FALLBACKS] += 1
+            A, B = self._last[loop]
+        Q, R = self._weights(idx)
+        method = "newton" if self.solver == "fast" else self.solver
+        P = solve_care(A, B, Q, R, method=method, P0=self._P.get(loop), stats=self._stats)
+        self._P[loop] = P
+        return np.linalg.solve(R, B.T @ P)
+
+    def gain(self, q, qd) -> np.ndarray:
+        """The SDRE gain K(x) at the measured state, shape (3, 6) (or (3, 9) with the
+        integral, columns ordered (z, e, e')); for ``structure="paper"`` block-diagonal."""
+        if self._use_kernel:
+            return self._kernel_gain(q, qd)
+        if self.structure == "coupled":
+            A, B = (self.sdc or sdc_coupled)(self.model, q, qd)
+            return self._gain("coupled", A, B, np.arange(3))
+        (A12, B12), (A3, B3) = sdc_paper(self.model, q, qd)
+        K12 = self._gain("links12", A12, B12, np.array([0, 1]))
+        K3 = self._gain("link3", A3, B3, np.array([2]))
+        k = 3 if self.integral else 2
+        K = np.zeros((3, 3 * k))
+        # Scatter the per-loop gains (columns: [z], e, e' per joint block) into the 3-joint layout.
+        for rows, Kl, joints in ((slice(0, 2), K12, [0, 1]), (slice(2, 3), K3, [2])):
+            nj = len(joints)
+            for b in range(k):
+                for jj, j in enumerate(joints):
+                    K[rows, b * 3 + j] = Kl[:, b * nj + jj]
+        return K
+
+    def __call__(self, t, q, qd, ref):
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        e, ed = q - ref.q, qd - ref.qd
+        K = self.gain(q, qd)
+        self.last_K = K
+        if self.integral:
+            x = np.concatenate([self.z, e, ed])
+            integrate_clamped(self.z, e, self.dt, self.ilim)   # in place: shared with compiled_law
+        else:
+            x = np.concatenate([e, ed])
+        u = -K @ x
+        if self.feedforward:
+            u = u + feedforward_torque(self.model, q, qd, ref)
+        return u
+
+    def compiled_law(self):
+        """The law for the compiled loop (:mod:`scara_mj.sim.compiled`), sharing this
+        controller's workspace and counters; None unless the kernel path is in use
+        (``solver="fast"``, coupled, no custom SDC; with or without integral)."""
+        if not getattr(self, "_use_kernel", False) or not self._law_is_unchanged(
+                SDREController, "__call__", "gain", "_kernel_gain", "solve_reference"):
+            return None
+        return CompiledLaw(LAW_SDRE, self.cst, self.z, integral_limit=self.ilim, integral=self.integral,
+                           feedforward=self.feedforward, sdre=self.work, counts=self.counts,
+                           ctrb_tol=self.ctrb_tol, tol=self.KERNEL_TOL, max_iter=self.KERNEL_MAX_ITER,
+                           diag_names=("sdre_fallbacks", "sdre_uncontrollable", "care_fallbacks"),
+                           diag_index=np.array([COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE,
+                                                COUNT_CARE_FALLBACKS], dtype=np.int64))
+
+    def after_compiled_run(self):
+        if getattr(self, "_use_kernel", False):
+            self.last_K = self.work.K.copy()
+
+    def diagnostics(self):
+        return {"sdre_fallbacks": float(self.fallbacks),
+                "sdre_uncontrollable": float(self.uncontrollable_steps),
+                "care_fallbacks": float(self.counts[COUNT_CARE_FALLBACKS] if self._use_kernel else self._stats.fallbacks)}

@@ -1,0 +1,199 @@
+"""Built-in control laws as data and compiled kernels (no MuJoCo, no simulation loop here).
+
+A built-in controller offers its law to the compiled simulation engine through
+``compiled_law()``, which returns a :class:`CompiledLaw`: the law's code and its parameters
+in named fields, with arrays *shared* with the controller (integral state, SDRE workspace,
+counters), so the compiled engine and the controller's Python ``__call__`` can take turns.
+:func:`law_step` evaluates any of them for one control step; the engine
+(:mod:`scara_mj.sim.compiled`) calls it and never the reverse. The Python ``__call__`` of
+each controller stays the readable reference: the tests run both and compare.
+
+The shared pieces (:func:`integrate_clamped`, :func:`feedforward_into`) are what the Python
+controllers call too, so each formula is written once.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._numba import flush_stale_cache, njit
+from ..model import closed_form as cf
+from ..model.closed_form import terms_into
+from .sdre_kernel import KERNEL_FILE as _sdre_kernel_file
+from .sdre_kernel import SLOT_K, sdre_step
+
+__all__ = ["LAW_PD", "LAW_COMPUTED_TORQUE", "LAW_LQR", "LAW_SDRE", "LAW_NAMES", "COUNT_CALLS", "COUNT_NEWTON",
+           "COUNT_CARE_FALLBACKS", "COUNT_SDRE_FALLBACKS", "COUNT_UNCONTROLLABLE", "CompiledLaw", "LawArgs",
+           "law_args", "law_step", "integrate_clamped", "feedforward_into", "FRICTION_SMOOTHING"]
+
+LAW_PD, LAW_COMPUTED_TORQUE, LAW_LQR, LAW_SDRE = 0, 1, 2, 3
+LAW_NAMES = ("pd", "computed_torque", "lqr", "sdre")
+# Slots of CompiledLaw.counts (int64): SDRE calls, Newton iterations, CARE fallbacks to
+# scipy, SDRE fallbacks (last controllable pair reused), uncontrollable steps.
+COUNT_CALLS, COUNT_NEWTON, COUNT_CARE_FALLBACKS, COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE = range(5)
+#: v_c of the Coulomb-friction feedforward f_c tanh(qd_ref / v_c), m/s or rad/s.
+FRICTION_SMOOTHING = 1e-3
+
+_Z3 = lambda: np.zeros(3)
+
+
+@dataclass
+class CompiledLaw:
+    """A controller's law in the form the compiled engine evaluates.
+
+    kind : one of ``LAW_PD``, ``LAW_COMPUTED_TORQUE``, ``LAW_LQR``, ``LAW_SDRE``
+    constants : (N_CONSTANTS,) the controller model's packed constants
+        (:mod:`scara_mj.model.closed_form`)
+    z : (3,) the integral state (updated in place; shared with the controller)
+    kp, kd, ki : (3,) PD gains, or computed torque's Kp = wn^2, Kd = 2 zeta wn, Ki
+    integral_limit : (3,) clamp of the integral state (PD, LQR, SDRE)
+    integral, feedforward : LQR and SDRE: integral states (z, e, e'), feedforward u_ff
+    K : (3, 9) LQR gain (columns z, e, e' with the integral, else e, e' in the first 6)
+    sdre : :class:`scara_mj.control.sdre_kernel.SdreWorkspace` or None (SDRE only)
+    counts : (5,) int64, slots ``COUNT_*`` (shared with the controller)
+    ctrb_tol, tol, max_iter : the SDRE kernel's controllability threshold, residual bound
+        and Newton iterations
+    diag_names, diag_index : counters logged every step as diagnostics (the names the
+        controller's ``diagnostics()`` uses, their slots in ``counts``)
+    """
+
+    kind: int
+    constants: np.ndarray
+    z: np.ndarray
+    kp: np.ndarray = field(default_factory=_Z3)
+    kd: np.ndarray = field(default_factory=_Z3)
+    ki: np.ndarray = field(default_factory=_Z3)
+    integral_limit: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))
+    integral: bool = False
+    feedforward: bool = False
+    K: np.ndarray = field(default_factory=lambda: np.zeros((3, 9)))
+    sdre: object = None
+    counts: np.ndarray = field(default_factory=lambda: np.zeros(5, dtype=np.int64))
+    ctrb_tol: float = 1e-9
+    tol: float = 1e-12
+    max_iter: int = 8
+    diag_names: tuple = ()
+    diag_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def __post_init__(self):
+        if self.kind not in (LAW_PD, LAW_COMPUTED_TORQUE, LAW_LQR, LAW_SDRE):
+            raise ValueError(f"CompiledLaw kind = {self.kind!r}: one of {LAW_NAMES} (codes 0-3)")
+        if self.kind == LAW_SDRE and self.sdre is None:
+            raise ValueError("CompiledLaw: an SDRE law needs its workspace (sdre=SdreWorkspace)")
+
+
+#: What :func:`law_step` receives: a CompiledLaw flattened into one numba-typed tuple.
+LawArgs = namedtuple("LawArgs", "kind k z kp kd ki ilim integral feedforward K buf L x has_P qmin ctrb_tol tol "
+                                "max_iter counts")
+
+_DUMMY_BUF = np.zeros((12, 6, 6))
+_DUMMY_L = np.zeros((15, 15))
+_DUMMY_X = np.zeros(15)
+
+
+def law_args(law: CompiledLaw) -> LawArgs:
+    """The kernel form of ``law`` (arrays shared, not copied; dummies where a law has no
+    SDRE workspace: numba compiles one signature for all laws)."""
+    w = law.sdre
+    buf, L, x, has_P, qmin = ((w.buf, w.L, w.x, w.has_P, w.qmin) if w is not None
+                              else (_DUMMY_BUF, _DUMMY_L, _DUMMY_X, np.zeros(1, dtype=np.bool_), 0.0))
+    f = lambda a: np.ascontiguousarray(a, dtype=np.float64)
+    return LawArgs(int(law.kind), f(law.constants), law.z, f(law.kp), f(law.kd), f(law.ki), f(law.integral_limit),
+                   bool(law.integral), bool(law.feedforward), f(law.K), buf, L, x, has_P, float(qmin),
+                   float(law.ctrb_tol), float(law.tol), int(law.max_iter), law.counts)
+
+
+@njit
+def integrate_clamped(z, e, dt, limit):
+    """z <- clip(z + e dt, -limit, limit), in place (the integral state with anti-windup)."""
+    for i in range(3):
+        z[i] = min(max(z[i] + e[i] * dt, -limit[i]), limit[i])
+
+
+@njit
+def feedforward_into(k, q, qd, rq, rqd, rqdd, T, u):
+    """u = M(q) qdd_r + C(q, qd) qd_r + G(q) - passive(q_r, qd_r) + f_c tanh(qd_r / v_c), the
+    feedforward of SDRE and LQR, into ``u`` (3,); ``T`` (N_TERMS,) scratch. The last term
+    compensates the Coulomb friction the model knows of (``frictionloss``, zero unless
+    motors are modelled), smoothed over v_c = ``FRICTION_SMOOTHING``."""
+    terms_into(k, q, qd, T)
+    for i in range(3):
+        s = T[18 + i]
+        for j in range(3):
+            s += T[3 * i + j] * rqdd[j] + T[9 + 3 * i + j] * rqd[j]
+        s -= cf.passive_entry(k, i, rq[i], rqd[i])
+        fc = k[cf.FRIC + i]
+        if fc != 0.0:
+            s += fc * np.tanh(rqd[i] / FRICTION_SMOOTHING)
+        u[i] = s
+
+
+@njit
+def _riccati_feedback(Kg, z, e, ed, integral, u):
+    """u = -K x with x = (z, e, e') (integral) or (e, e')."""
+    for i in range(3):
+        s = 0.0
+        if integral:
+            for j in range(3):
+                s -= Kg[i, j] * z[j] + Kg[i, 3 + j] * e[j] + Kg[i, 6 + j] * ed[j]
+        else:
+            for j in range(3):
+                s -= Kg[i, j] * e[j] + Kg[i, 3 + j] * ed[j]
+        u[i] = s
+
+
+@njit
+def law_step(law, dt, qm, qdm, rq, rqd, rqdd, T, e, ed, u, uff):
+    """One step of ``law`` (:class:`LawArgs`) at the measured state (qm, qdm) and the
+    reference (rq, rqd, rqdd): the force into ``u`` (3,). ``T``, ``e``, ``ed``, ``uff`` are
+    scratch. Returns 0, or the SDRE kernel's status when it could not certify a gain (the
+    caller then hands the step to the controller's Python path; nothing was changed)."""
+    k = law.k
+    z = law.z
+    if law.kind == LAW_PD:       # PD + gravity + spring, the integral updated first
+        terms_into(k, qm, qdm, T)
+        for i in range(3):
+            e[i] = rq[i] - qm[i]
+        integrate_clamped(z, e, dt, law.ilim)
+        for i in range(3):
+            u[i] = (law.kp[i] * e[i] + law.kd[i] * (rqd[i] - qdm[i]) + law.ki[i] * z[i] + T[18 + i]
+                    + k[cf.K + i] * (qm[i] - k[cf.QREF + i]))
+        return 0
+    if law.kind == LAW_COMPUTED_TORQUE:
+        terms_into(k, qm, qdm, T)
+        for i in range(3):
+            ei = rq[i] - qm[i]
+            z[i] += ei * dt
+            e[i] = rqdd[i] + law.kd[i] * (rqd[i] - qdm[i]) + law.kp[i] * ei + law.ki[i] * z[i]
+        for i in range(3):
+            s = T[18 + i] - T[21 + i]                 # G - passive(q, qd)
+            for j in range(3):
+                s += T[3 * i + j] * e[j] + T[9 + 3 * i + j] * qdm[j]
+            u[i] = s
+        return 0
+    for i in range(3):
+        e[i] = qm[i] - rq[i]
+        ed[i] = qdm[i] - rqd[i]
+    if law.kind == LAW_LQR:
+        _riccati_feedback(law.K, z, e, ed, law.integral, u)
+    else:                        # SDRE, coupled loop
+        st, it, _ = sdre_step(k, qm[1], qdm[0], qdm[1], law.buf, law.L, law.x, law.has_P[0], law.qmin,
+                              law.ctrb_tol, law.tol, law.max_iter)
+        if st != 0:
+            return st
+        law.counts[COUNT_CALLS] += 1
+        law.counts[COUNT_NEWTON] += it
+        _riccati_feedback(law.buf[SLOT_K], z, e, ed, law.integral, u)
+    if law.integral:             # LQR and SDRE: the integral after the gain
+        integrate_clamped(z, e, dt, law.ilim)
+    if law.feedforward:
+        feedforward_into(k, qm, qdm, rq, rqd, rqdd, T, uff)
+        for i in range(3):
+            u[i] += uff[i]
+    return 0
+
+
+flush_stale_cache([law_step, feedforward_into, integrate_clamped], [cf.__file__, _sdre_kernel_file], "laws")

@@ -1,0 +1,586 @@
+"""Fast SDRE gain for the coupled 6-state SCARA loop: one compiled call per control step.
+
+The kernel (numba, ``cache=True``) fuses what a step needs:
+
+1. the SDC pair at the measured state from the packed constants of
+   :mod:`scara_mj.model.closed_form` (A = [[0, I], [-M^-1 K, -M^-1 (C + D)]], B = [0; M^-1]),
+2. the controllability test of the paper's step 2: for this structure the controllability
+   matrix contains [[0, M^-1], [M^-1, *]], so (A, B) is controllable exactly when M is
+   non-singular; the kernel tests det(M) against ``ctrb_tol`` times the product of its
+   diagonal (Hadamard's bound),
+3. Newton-Kleinman iterations warm-started from the previous step's P, each a symmetric
+   Lyapunov solve reduced by the SDC's structure to 15 unknowns (:func:`lyap_structured`);
+   the warm start's own residual is measured first, and iterations stop once the relative
+   residual is below ``tol``,
+4. the checks on the result: relative Riccati residual <= ``tol``, P positive definite
+   (Cholesky), A - BK Hurwitz (a Lyapunov certificate from the residual, eigenvalues only
+   when the certificate does not apply).
+
+No array is allocated per call: :class:`SdreWorkspace` holds the weights, the warm start
+and scratch, and the compiled simulation loop (:mod:`scara_mj.sim.compiled`) calls
+:func:`sdre_step` on the same buffers as the Python controller.
+
+When a check fails (or there is no warm start) the caller falls back to scipy's solver and
+counts it. Without numba the same algorithm runs in numpy (:func:`scara_mj.control.riccati.solve_care`
+with ``method="newton"``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._numba import HAVE_NUMBA, flush_stale_cache
+from .._numba import njit as _njit
+from .._numba import njit_inline as _inline
+from ..model import closed_form as cf
+from ..model.closed_form import coriolis_entries, mass_entries
+
+__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdc_constants", "sdre_step", "sdre_gains_along", "newton_certified",
+           "lyap_structured", "lyap_structured_integral", "sdc_kernel", "warm_up", "SLOTS",
+           "SLOT_Q", "SLOT_R", "SLOT_RINV", "SLOT_P", "SLOT_A", "SLOT_B", "SLOT_K"]
+
+
+@_njit
+def sdc_kernel(k, t2, w1, w2, A, B):
+    """Fill A (6, 6) and B (6, 3) of the coupled SDC in place from the packed model
+    constants ``k`` (:mod:`scara_mj.model.closed_form`) at theta2 = ``t2`` and joint
+    velocities ``w1``, ``w2``; return (det of the hinge block of M, M11 M22).
+
+    A = [[0, I], [-M^-1 K_s, -M^-1 (C + D)]], B = [0; M^-1], with M and C from the closed
+    form (K_s and D diagonal)."""
+    M11, M12, M22, M33 = mass_entries(k, t2)
+    det = M11 * M22 - M12 * M12
+    i11, i12, i22 = M22 / det, -M12 / det, M11 / det
+    i33 = 1.0 / M33
+    c11, c12, c21 = coriolis_entries(k, t2, w1, w2)
+    Kd0, Kd1, Kd2 = k[cf.K], k[cf.K + 1], k[cf.K + 2]
+    # C + D
+    C11, C12, C21, C22 = c11 + k[cf.DAMP], c12, c21, k[cf.DAMP + 1]
+    A[:, :] = 0.0
+    B[:, :] = 0.0
+    for i in range(3):
+        A[i, 3 + i] = 1.0
+    # -M^-1 Ks (diagonal Ks)
+    A[3, 0] = -i11 * Kd0
+    A[3, 1] = -i12 * Kd1
+    A[4, 0] = -i12 * Kd0
+    A[4, 1] = -i22 * Kd1
+    A[5, 2] = -i33 * Kd2
+    # -M^-1 (C + D)
+    A[3, 3] = -(i11 * C11 + i12 * C21)
+    A[3, 4] = -(i11 * C12 + i12 * C22)
+    A[4, 3] = -(i12 * C11 + i22 * C21)
+    A[4, 4] = -(i12 * C12 + i22 * C22)
+    A[5, 5] = -i33 * k[cf.DAMP + 2]
+    B[3, 0] = i11
+    B[3, 1] = i12
+    B[4, 0] = i12
+    B[4, 1] = i22
+    B[5, 2] = i33
+    return det, M11 * M22
+
+
+@_njit
+def _solve_inplace(L, x):
+    """Gaussian elimination with partial pivoting, small dense systems; x overwritten."""
+    m = L.shape[0]
+    for c in range(m):
+        p = c
+        big = abs(L[c, c])
+        for r in range(c + 1, m):
+            if abs(L[r, c]) > big:
+                big = abs(L[r, c])
+                p = r
+        if big == 0.0:
+            return False
+        if p != c:
+            for k in range(c, m):
+                L[c, k], L[p, k] = L[p, k], L[c, k]
+            x[c], x[p] = x[p], x[c]
+        inv = 1.0 / L[c, c]
+        for r in range(c + 1, m):
+            f = L[r, c] * inv
+            if f != 0.0:
+                for k in range(c + 1, m):
+                    L[r, k] -= f * L[c, k]
+                x[r] -= f * x[c]
+    for c in range(m - 1, -1, -1):
+        s = x[c]
+        for k in range(c + 1, m):
+            s -= L[c, k] * x[k]
+        x[c] = s / L[c, c]
+    return True
+
+
+# --------------------------------------------------------------------------------------
+# The allocation-free SDRE step
+# --------------------------------------------------------------------------------------
+def _sym_index(n):
+    idx = np.empty((n, n), dtype=np.int64)
+    c = 0
+    for i in range(n):
+        for j in range(i, n):
+            idx[i, j] = c
+            idx[j, i] = c
+            c += 1
+    return idx
+
+
+
+# Slots of SdreWorkspace.buf, a (12, n, n) array: one buffer, so a call passes few arguments.
+# _S row 0: (theta2, theta1', theta2', 1) of the last controllable state; _P0 the warm start
+# kept while Newton runs (restored into _P on failure). The public names (SLOT_*) are what
+# other modules read, e.g. the compiled loop reads the gain at buf[SLOT_K].
+KERNEL_FILE = __file__
+SLOTS = ("Q", "R", "Rinv", "P", "A", "B", "K", "T", "AK", "W", "S", "P0")
+_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S, _P0 = range(12)
+SLOT_Q, SLOT_R, SLOT_RINV, SLOT_P, SLOT_A, SLOT_B, SLOT_K = _Q, _R, _RINV, _P, _A, _B, _K
+# Status codes of sdre_step
+OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START = 0, 1, 2, 3, 4, 5, 6
+
+
+_IDX3 = _sym_index(3)     # (a, b) -> unknown of a symmetric 3 x 3 block
+
+
+@_njit
+def lyap_structured(Ak, W, L, x, X):
+    """Symmetric X (6, 6) with Ak^T X + X Ak = -W, for Ak = [[0, I], [F1, F2]] (any closed
+    loop A - BK of this SDC: A's first block row is [0, I] and B's is 0). Returns False if
+    the system is singular.
+
+    With X = [[X11, X12], [X12^T, X22]] the block equations are
+
+        (1,1)  F1^T X12^T + X12 F1                = -W11
+        (1,2)  X11 + F1^T X22 + X12 F2            = -W12
+        (2,2)  X12 + X12^T + F2^T X22 + X22 F2    = -W22
+
+    so X11 follows from (1,2) once X12 (9 unknowns) and X22 (6) are known; the symmetry of
+    that X11 gives 3 equations, (1,1) and (2,2) six each: 15 unknowns instead of the 21 of
+    the plain symmetric Kronecker form (a third of the elimination work).
+    Unknowns: u[3a + b] = X12[a, b], u[9 + IDX3[a, b]] = X22[a, b]. ``L`` (>= 15 x 15) and
+    ``x`` (>= 15) are scratch.
+    """
+    L[:15, :15] = 0.0
+    r = 0
+    for a in range(3):
+        for b in range(a, 3):
+            # (1,1)[a, b]: sum_k F1[k, a] X12[b, k] + X12[a, k] F1[k, b] = -W11[a, b]
+            for k in range(3):
+                L[r, 3 * b + k] += Ak[3 + k, a]
+                L[r, 3 * a + k] += Ak[3 + k, b]
+            x[r] = -W[a, b]
+            r += 1
+    for a in range(3):
+        for b in range(a, 3):
+            # (2,2)[a, b]: X12[a, b] + X12[b, a] + sum_k F2[k, a] X22[k, b] + X22[a, k] F2[k, b]
+            L[r, 3 * a + b] += 1.0
+            L[r, 3 * b + a] += 1.0
+            for k in range(3):
+                L[r, 9 + _IDX3[k, b]] += Ak[3 + k, 3 + a]
+                L[r, 9 + _IDX3[a, k]] += Ak[3 + k, 3 + b]
+            x[r] = -W[3 + a, 3 + b]
+            r += 1
+    for a in range(3):
+        for b in range(a + 1, 3):
+            # S = -W12 - F1^T X22 - X12 F2 symmetric: S[a, b] - S[b, a] = 0
+            for k in range(3):
+                L[r, 9 + _IDX3[k, b]] -= Ak[3 + k, a]
+                L[r, 9 + _IDX3[k, a]] += Ak[3 + k, b]
+                L[r, 3 * a + k] -= Ak[3 + k, 3 + b]
+                L[r, 3 * b + k] += Ak[3 + k, 3 + a]
+            x[r] = W[a, 3 + b] - W[b, 3 + a]
+            r += 1
+    if not _solve_inplace(L[:15, :15], x[:15]):
+        return False
+    for a in range(3):
+        for b in range(3):
+            X[a, 3 + b] = x[3 * a + b]
+            X[3 + b, a] = x[3 * a + b]
+            X[3 + a, 3 + b] = x[9 + _IDX3[a, b]]
+    for a in range(3):
+        for b in range(a, 3):
+            s = -W[a, 3 + b]
+            for k in range(3):
+                s -= Ak[3 + k, a] * X[3 + k, 3 + b] + X[a, 3 + k] * Ak[3 + k, 3 + b]
+            X[a, b] = s
+            X[b, a] = s
+    return True
+
+
+@_njit
+def lyap_structured_integral(Ak, W, L, x, X):
+    """Symmetric X (9, 9) with Ak^T X + X Ak = -W for the SDC with integral states,
+    Ak = [[0, I, 0], [0, 0, I], [G0, G1, G2]] (state z, e, e'). Returns False if singular.
+
+    With X = [X_ij] (3 x 3 blocks, i, j = 0..2) the block equations (i, j) give
+
+        (0,1)  X00 = -W01 - G0^T X21 - X02 G1
+        (0,2)  X01 = -W02 - G0^T X22 - X02 G2
+        (1,2)  X11 = -W12 - X02 - G1^T X22 - X12 G2
+
+    and the rest, (0,0) G0^T X20 + X02 G0 = -W00, (1,1) X01 + X10 + G1^T X21 + X12 G1 = -W11,
+    (2,2) X12 + X21 + G2^T X22 + X22 G2 = -W22, and the symmetry of X00 and X11, are 24
+    equations in the 24 unknowns X02 (9), X12 (9), X22 (6) (45 in the plain symmetric form).
+    Unknowns: u[3a + b] = X02[a, b], u[9 + 3a + b] = X12[a, b], u[18 + IDX3[a, b]] = X22[a, b].
+    """
+    L[:24, :24] = 0.0
+    r = 0
+    for a in range(3):          # (0,0)
+        for b in range(a, 3):
+            for k in range(3):
+                L[r, 3 * b + k] += Ak[6 + k, a]
+                L[r, 3 * a + k] += Ak[6 + k, b]
+            x[r] = -W[a, b]
+            r += 1
+    for a in range(3):          # (1,1), X01 and X10 substituted
+        for b in range(a, 3):
+            for k in range(3):
+                L[r, 18 + _IDX3[k, b]] -= Ak[6 + k, a]        # G0[k, a]
+                L[r, 18 + _IDX3[k, a]] -= Ak[6 + k, b]
+                L[r, 3 * a + k] -= Ak[6 + k, 6 + b]           # G2[k, b]
+                L[r, 3 * b + k] -= Ak[6 + k, 6 + a]
+                L[r, 9 + 3 * b + k] += Ak[6 + k, 3 + a]       # G1[k, a]
+                L[r, 9 + 3 * a + k] += Ak[6 + k, 3 + b]
+            x[r] = -W[3 + a, 3 + b] + W[a, 6 + b] + W[b, 6 + a]
+            r += 1
+    for a in range(3):          # (2,2)
+        for b in range(a, 3):
+            L[r, 9 + 3 * a + b] += 1.0
+            L[r, 9 + 3 * b + a] += 1.0
+            for k in range(3):
+                L[r, 18 + _IDX3[k, b]] += Ak[6 + k, 6 + a]
+                L[r, 18 + _IDX3[a, k]] += Ak[6 + k, 6 + b]
+            x[r] = -W[6 + a, 6 + b]
+            r += 1
+    for a in range(3):          # X00 symmetric
+        for b in range(a + 1, 3):
+            for k in range(3):
+                L[r, 9 + 3 * b + k] -= Ak[6 + k, a]
+                L[r, 3 * a + k] -= Ak[6 + k, 3 + b]
+                L[r, 9 + 3 * a + k] += Ak[6 + k, b]
+                L[r, 3 * b + k] += Ak[6 + k, 3 + a]
+            x[r] = W[a, 3 + b] - W[b, 3 + a]
+            r += 1
+    for a in range(3):          # X11 symmetric
+        for b in range(a + 1, 3):
+            L[r, 3 * a + b] -= 1.0
+            L[r, 3 * b + a] += 1.0
+            for k in range(3):
+                L[r, 18 + _IDX3[k, b]] -= Ak[6 + k, 3 + a]
+                L[r, 18 + _IDX3[k, a]] += Ak[6 + k, 3 + b]
+                L[r, 9 + 3 * a + k] -= Ak[6 + k, 6 + b]
+                L[r, 9 + 3 * b + k] += Ak[6 + k, 6 + a]
+            x[r] = W[3 + a, 6 + b] - W[3 + b, 6 + a]
+            r += 1
+    if not _solve_inplace(L[:24, :24], x[:24]):
+        return False
+    for a in range(3):
+        for b in range(3):
+            X[a, 6 + b] = x[3 * a + b]
+            X[6 + b, a] = x[3 * a + b]
+            X[3 + a, 6 + b] = x[9 + 3 * a + b]
+            X[6 + b, 3 + a] = x[9 + 3 * a + b]
+            X[6 + a, 6 + b] = x[18 + _IDX3[a, b]]
+    for a in range(3):
+        for b in range(3):
+            s01 = -W[a, 6 + b]
+            for k in range(3):
+                s01 -= Ak[6 + k, a] * X[6 + k, 6 + b] + X[a, 6 + k] * Ak[6 + k, 6 + b]
+            X[a, 3 + b] = s01
+            X[3 + b, a] = s01
+    for a in range(3):
+        for b in range(a, 3):
+            s00 = -W[a, 3 + b]
+            s11 = -W[3 + a, 6 + b] - X[a, 6 + b]
+            for k in range(3):
+                s00 -= Ak[6 + k, a] * X[6 + k, 3 + b] + X[a, 6 + k] * Ak[6 + k, 3 + b]
+                s11 -= Ak[6 + k, 3 + a] * X[6 + k, 6 + b] + X[3 + a, 6 + k] * Ak[6 + k, 6 + b]
+            X[a, b] = s00
+            X[b, a] = s00
+            X[3 + a, 3 + b] = s11
+            X[3 + b, 3 + a] = s11
+    return True
+
+
+@_njit
+def _gain_and_residual(buf):
+    """:func:`_gain_and_residual_n` with the size as a constant (LLVM unrolls each copy)."""
+    if buf.shape[1] == 6:
+        return _gain_and_residual_n(buf, 6)
+    return _gain_and_residual_n(buf, 9)
+
+
+@_inline
+def _gain_and_residual_n(buf, n):
+    """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
+    Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
+    :func:`scara_mj.riccati.care_residual`, ||Res||_F)."""
+    P, A, B, Q, Rinv, K, T = buf[_P], buf[_A], buf[_B], buf[_Q], buf[_RINV], buf[_K], buf[_T]
+    for i in range(3):
+        for j in range(n):
+            s = 0.0
+            for k in range(n - 3, n):       # B = [0; M^-1]: only the last 3 rows are non-zero
+                s += B[k, i] * P[k, j]
+            T[i, j] = s
+    for i in range(3):
+        for j in range(n):
+            K[i, j] = Rinv[i, 0] * T[0, j] + Rinv[i, 1] * T[1, j] + Rinv[i, 2] * T[2, j]
+    AtP = buf[_AK]                          # scratch here
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for k in range(n):
+                s += A[k, i] * P[k, j]
+            AtP[i, j] = s
+    n_atp = 0.0
+    n_pbp = 0.0
+    n_q = 0.0
+    n_res = 0.0
+    for i in range(n):
+        for j in range(n):
+            pbp = T[0, i] * K[0, j] + T[1, i] * K[1, j] + T[2, i] * K[2, j]
+            r = AtP[i, j] + AtP[j, i] - pbp + Q[i, j]
+            n_atp += AtP[i, j] * AtP[i, j]
+            n_pbp += pbp * pbp
+            n_q += Q[i, j] * Q[i, j]
+            n_res += r * r
+    scale = 2.0 * np.sqrt(n_atp) + np.sqrt(n_pbp) + np.sqrt(n_q)
+    res = np.sqrt(n_res)
+    return (res / scale if scale > 0.0 else res), res
+
+
+@_njit
+def _newton_step(buf, L, x):
+    """:func:`_newton_step_n` with the size as a constant."""
+    if buf.shape[1] == 6:
+        return _newton_step_n(buf, L, x, 6)
+    return _newton_step_n(buf, L, x, 9)
+
+
+@_inline
+def _newton_step_n(buf, L, x, n):
+    """One Newton-Kleinman step from the P in ``buf`` (K and T of that P already set):
+    P <- X with (A - BK)^T X + X (A - BK) = -(Q + K^T R K)."""
+    A, B, Q, K, T, Ak, P, W = buf[_A], buf[_B], buf[_Q], buf[_K], buf[_T], buf[_AK], buf[_P], buf[_W]
+    for i in range(n):
+        for j in range(n):
+            Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
+    for i in range(n):
+        for j in range(i, n):
+            w = Q[i, j] + T[0, i] * K[0, j] + T[1, i] * K[1, j] + T[2, i] * K[2, j]  # K^T R K = T^T K
+            W[i, j] = w
+            W[j, i] = w
+    if n == 6:
+        return lyap_structured(Ak, W, L, x, P)
+    return lyap_structured_integral(Ak, W, L, x, P)
+
+
+@_njit
+def _is_spd(P, Lc):
+    """Cholesky into the scratch ``Lc`` (numba's raises; we want a flag)."""
+    n = P.shape[0]
+    for j in range(n):
+        s = P[j, j]
+        for k in range(j):
+            s -= Lc[j, k] * Lc[j, k]
+        if not s > 0.0:
+            return False
+        Lc[j, j] = np.sqrt(s)
+        for i in range(j + 1, n):
+            t = P[i, j]
+            for k in range(j):
+                t -= Lc[i, k] * Lc[j, k]
+            Lc[i, j] = t / Lc[j, j]
+    return True
+
+
+@_njit
+def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter):
+    """One SDRE gain of the coupled loop, in place.
+
+    Parameters
+    ----------
+    cst : (N_CONSTANTS,) float
+        The packed model constants (:func:`scara_mj.model.closed_form.pack`).
+    t2, w1, w2 : float
+        theta2, theta1', theta2' of the measured state.
+    buf : (12, n, n) float, n = 6 (e, e') or 9 (z, e, e': integral states)
+        :class:`SdreWorkspace` buffer: Q, R, R^-1 in; P in (warm start) and out; A, B, K out.
+    L, x : (15, 15), (15,) float (24 and 24 for n = 9)
+        Scratch of the Lyapunov solve.
+    has_P0 : bool
+        Whether ``buf``'s P is a warm start.
+    qmin : float
+        Smallest eigenvalue of Q (the Hurwitz certificate, below).
+    ctrb_tol, tol : float
+        Controllability threshold; the relative residual at which Newton stops and which the
+        result must reach to be accepted.
+    max_iter : int
+        Newton iterations before giving up (a start far from the solution: the caller
+        falls back).
+
+    Returns
+    -------
+    (status, iterations, relative residual). Status ``OK`` (0): P and K in ``buf`` pass every
+    check. Otherwise (1 uncontrollable, 2-5 a failed check, 6 no warm start) the caller must
+    solve with the reference and write P; ``buf``'s A and B hold the pair.
+
+    Notes
+    -----
+    Checks on the accepted P: relative residual <= ``tol`` (converged: a looser bound
+    would let an ill-conditioned case, e.g. R = 1e6 I, through with a gain 1e-8 off); P positive definite (Cholesky,
+    which also needs symmetry: the solve returns a symmetric P by construction); A - BK
+    Hurwitz. For the last, with Res the Riccati residual,
+    (A - BK)^T P + P (A - BK) = -(Q + K^T R K - Res), so P > 0 and ||Res||_F < min eig(Q)
+    prove it (Lyapunov); only when that certificate fails are the eigenvalues computed.
+    Newton starts by measuring the warm start's own residual: a state that has not moved
+    (dwell) costs no solve at all.
+    """
+    A, B = buf[_A], buf[_B]
+    if A.shape[0] == 6:
+        det, diag_prod = sdc_kernel(cst, t2, w1, w2, A, B[:, :3])
+    else:
+        # With integral states (z, e, e'): A = [[0, I, 0], [0, A_sdc]], B = [0; B_sdc]. The
+        # augmented pair is controllable exactly when (A_sdc, B_sdc) is and [[A, B], [C, 0]]
+        # (C = [I 0]: z integrates the position error) has full rank, i.e. again det M != 0.
+        A[:3, :] = 0.0
+        A[3:, :3] = 0.0
+        B[:3, :] = 0.0
+        for i in range(3):
+            A[i, 3 + i] = 1.0
+        det, diag_prod = sdc_kernel(cst, t2, w1, w2, A[3:, 3:], B[3:, :3])
+    if not (abs(det) > ctrb_tol * abs(diag_prod)) or not (cst[cf.M33] > 0.0):
+        return UNCONTROLLABLE, 0, np.nan
+    last = buf[_S]
+    last[0, 0], last[0, 1], last[0, 2], last[0, 3] = t2, w1, w2, 1.0
+    if not has_P0:
+        return NO_WARM_START, 0, np.nan
+    return newton_certified(buf, L, x, qmin, tol, max_iter)
+
+
+@_njit
+def newton_certified(buf, L, x, qmin, tol, max_iter):
+    """Newton-Kleinman from the P in ``buf`` on the pair (A, B) in ``buf`` (the SDC
+    structure: A = [[0, I], [*, *]], B = [0; *]), then the checks; (status, iterations,
+    relative residual) as :func:`sdre_step`. On failure the warm start is put back into P,
+    so a second attempt (the Python path after the compiled loop) sees the same start."""
+    buf[_P0][:, :] = buf[_P]
+    status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter)
+    if status != OK:
+        buf[_P][:, :] = buf[_P0]
+    return status, it, rel
+
+
+@_njit
+def _newton_checked(buf, L, x, qmin, tol, max_iter):
+    A, B = buf[_A], buf[_B]
+    n = A.shape[0]
+    rel, res = _gain_and_residual(buf)
+    it = 0
+    while not (rel <= tol) and it < max_iter:
+        it += 1
+        if not _newton_step(buf, L, x):
+            return LYAP_SINGULAR, it, np.nan
+        rel, res = _gain_and_residual(buf)
+    if not (rel <= tol):
+        return RESIDUAL, it, rel
+    if not _is_spd(buf[_P], buf[_W]):
+        return NOT_SPD, it, rel
+    if not (qmin > res):
+        Ak, K = buf[_AK], buf[_K]
+        for i in range(n):
+            for j in range(n):
+                Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
+        if np.max(np.linalg.eigvals(Ak.astype(np.complex128)).real) >= 0.0:
+            return NOT_HURWITZ, it, rel
+    return OK, it, rel
+
+
+@_njit
+def sdre_gains_along(cst, t2, w1, w2, buf, L, x, qmin, ctrb_tol, tol, max_iter, K_out, status_out, iter_out):
+    """:func:`sdre_step` along a sequence of states (arrays ``t2``, ``w1``, ``w2`` of
+    length n), each warm-started from the one before, in one compiled call: gains into
+    ``K_out`` (n, 3, 6), statuses and iterations into ``status_out``, ``iter_out`` (n,).
+    Stops at the first state whose status is not OK (returns its index; n if none): the
+    caller solves that one with the reference and calls again from there. ``buf`` must
+    hold a warm start."""
+    n = t2.shape[0]
+    for i in range(n):
+        st, it, _ = sdre_step(cst, t2[i], w1[i], w2[i], buf, L, x, True, qmin, ctrb_tol, tol, max_iter)
+        status_out[i] = st
+        iter_out[i] = it
+        if st != 0:
+            return i
+        for r in range(3):
+            for c in range(K_out.shape[2]):
+                K_out[i, r, c] = buf[_K][r, c]
+    return n
+
+
+class SdreWorkspace:
+    """Arrays of one SDRE loop (coupled: 6 states (e, e'), or 9 with the integral (z, e, e')):
+    the weights, the warm start and the last result, as named views into one buffer that
+    :func:`sdre_step` reads and writes."""
+
+    def __init__(self, Q, R):
+        Q = np.asarray(Q, float)
+        R = np.asarray(R, float)
+        if Q.shape not in ((6, 6), (9, 9)) or R.shape != (3, 3):
+            raise ValueError(f"SdreWorkspace: Q must be 6 x 6 (or 9 x 9 with integral states) and R 3 x 3, "
+                             f"got {Q.shape} and {R.shape}")
+        n = Q.shape[0]
+        self.n = n
+        self.buf = np.zeros((12, n, n))
+        self.buf[_Q] = Q
+        self.buf[_R, :3, :3] = R
+        self.buf[_RINV, :3, :3] = np.linalg.inv(R)
+        m = 15 if n == 6 else 24          # unknowns of the structured Lyapunov solve
+        self.L = np.zeros((m, m))
+        self.x = np.zeros(m)
+        self.qmin = float(np.linalg.eigvalsh(0.5 * (Q + Q.T)).min())
+        self.has_P = np.zeros(1, dtype=np.bool_)     # array: shared with the compiled loop
+
+    Q = property(lambda s: s.buf[_Q])
+    R = property(lambda s: s.buf[_R, :3, :3])
+    Rinv = property(lambda s: s.buf[_RINV, :3, :3])
+    P = property(lambda s: s.buf[_P])
+    A = property(lambda s: s.buf[_A])
+    B = property(lambda s: s.buf[_B, :, :3])
+    K = property(lambda s: s.buf[_K, :3, :])
+
+    @property
+    def last_controllable(self):
+        """(theta2, theta1', theta2') of the last controllable state, or None."""
+        row = self.buf[_S, 0]
+        return (float(row[0]), float(row[1]), float(row[2])) if row[3] == 1.0 else None
+
+    def pair_at(self, cst, state):
+        """(A, B) of the 6-state SDC at ``state`` = (theta2, theta1', theta2') for constants
+        ``cst`` (:func:`scara_mj.controllers.sdc.with_integral` augments it)."""
+        A, B = np.zeros((6, 6)), np.zeros((6, 3))
+        sdc_kernel(cst, *state, A, B)
+        return A, B
+
+
+def sdc_constants(model) -> np.ndarray:
+    """The ``cst`` argument of :func:`sdre_step` for an
+    :class:`~scara_mj.model.dynamics.AnalyticModel`: its packed constants (armature included)."""
+    return model.constants
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernels once, outside any timed region."""
+    if not HAVE_NUMBA:
+        return
+    ws = SdreWorkspace(np.eye(6), np.eye(3))
+    from ..model.params import preset
+
+    cst = cf.pack(preset("paper"))
+    sdre_step(cst, 0.3, 0.1, 0.2, ws.buf, ws.L, ws.x, False, ws.qmin, 1e-9, 1e-12, 8)
+    ws9 = SdreWorkspace(np.eye(9), np.eye(3))
+    sdre_step(cst, 0.3, 0.1, 0.2, ws9.buf, ws9.L, ws9.x, False, ws9.qmin, 1e-9, 1e-12, 8)
+
+
+# The kernels above call closed_form's: recompile them when that file changes.
+flush_stale_cache([sdc_kernel, sdre_step, newton_certified, sdre_gains_along, _newton_checked],
+                  [cf.__file__], "sdre_kernel")

@@ -1,0 +1,403 @@
+"""Reference trajectories: quintic joint moves (paper eqs. 41-43), multi-segment paths,
+straight Cartesian tool moves, time scaling under joint limits, and pick-and-place plans.
+
+Every trajectory answers ``sample(t) -> (q, qd, qdd)`` (each shape (3,)) at any time t;
+before its start it holds the first point, after its end the last one (at rest unless the
+end velocity is non-zero, in which case it holds position and reports zero velocity).
+Plans are checked before anything runs: an unreachable target or a path that leaves the
+joint ranges raises :class:`PlanError` naming the segment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ..model import dynamics as dyn
+from ..model.kinematics import OutOfReachError, inverse_kinematics, jacobian, tool_position
+from ..model.params import ScaraParams
+
+__all__ = ["PlanError", "Quintic", "Hold", "CartesianLine", "Trajectory", "quintic_coefficients",
+           "via_path", "min_duration", "pick_and_place_plan", "PickPlaceTask", "Event"]
+
+
+class PlanError(ValueError):
+    """A trajectory that cannot be run (unreachable target, joint range, limits)."""
+
+
+def quintic_coefficients(q0, v0, a0, qf, vf, af, T: float) -> np.ndarray:
+    """Coefficients ``a0..a5`` (rows) of q(t) = sum a_k t^k meeting the boundary conditions.
+
+    Parameters
+    ----------
+    q0, v0, a0, qf, vf, af : array_like, shape (n,)
+        Boundary position, velocity, acceleration at t = 0 and t = T.
+    T : float
+        Duration, s (> 0).
+
+    Returns
+    -------
+    coeffs : ndarray, shape (6, n)
+        ``coeffs[k]`` multiplies ``t**k`` (eq. 41 with a_{ik} = coeffs[k, i]).
+    """
+    if not (T > 0 and math.isfinite(T)):
+        raise PlanError(f"duration = {T!r}: must be a finite number > 0")
+    q0, v0, a0, qf, vf, af = (np.atleast_1d(np.asarray(x, float)) for x in (q0, v0, a0, qf, vf, af))
+    h = qf - q0
+    c3 = (20 * h - (8 * vf + 12 * v0) * T - (3 * a0 - af) * T**2) / (2 * T**3)
+    c4 = (-30 * h + (14 * vf + 16 * v0) * T + (3 * a0 - 2 * af) * T**2) / (2 * T**4)
+    c5 = (12 * h - 6 * (vf + v0) * T + (af - a0) * T**2) / (2 * T**5)
+    return np.vstack([q0, v0, a0 / 2, c3, c4, c5])
+
+
+class Segment:
+    """Base of the pieces of a :class:`Trajectory` (local time 0..duration)."""
+
+    label: str = ""
+    duration: float = 0.0
+
+    def sample(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+
+class Quintic(Segment):
+    """A quintic joint move from (q0, v0, a0) to (qf, vf, af) in ``duration`` seconds."""
+
+    def __init__(self, q0, qf, duration: float, v0=None, vf=None, a0=None, af=None,
+                 label: str = "quintic"):
+        self.label = label
+        self.q0, self.qf = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(qf, float))
+        if self.q0.shape != self.qf.shape or not np.all(np.isfinite(self.q0)) or not np.all(np.isfinite(self.qf)):
+            raise PlanError(f"segment {label!r}: start {self.q0.tolist()} and end {self.qf.tolist()} "
+                            f"must be finite and of the same length")
+        z = np.zeros_like(self.q0)
+        bc = [z if x is None else np.asarray(x, float) for x in (v0, vf, a0, af)]
+        try:
+            self.c = quintic_coefficients(self.q0, bc[0], bc[2], self.qf, bc[1], bc[3], duration)
+        except PlanError as e:
+            raise PlanError(f"segment {label!r}: {e}") from None
+        self.duration = float(duration)
+        self._cols = [tuple(float(x) for x in self.c[:, j]) for j in range(self.c.shape[1])]
+
+    def sample(self, tau):
+        tau = min(max(tau, 0.0), self.duration)
+        # Horner on plain floats per joint (eqs. 41-43): it runs every control step, and for
+        # three joints Python floats beat a dozen tiny numpy temporaries.
+        q, qd, qdd = [], [], []
+        for c0, c1, c2, c3, c4, c5 in self._cols:
+            q.append(c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5)))))
+            qd.append(c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5))))
+            qdd.append(2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5)))
+        return np.array(q), np.array(qd), np.array(qdd)
+
+    def sample_many(self, taus):
+        """``sample`` at many local times, (n, 3) each: the same Horner expressions on
+        arrays, so every entry equals the scalar result bit for bit."""
+        tau = np.clip(np.asarray(taus, float), 0.0, self.duration)[:, None]
+        c0, c1, c2, c3, c4, c5 = (self.c[i][None, :] for i in range(6))
+        q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+        qd = c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
+        qdd = 2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
+        return q, qd, qdd
+
+
+class Hold(Segment):
+    """Stay at q for ``duration`` seconds (grasp, release, settle)."""
+
+    def __init__(self, q, duration: float, label: str = "hold"):
+        if not (duration >= 0 and math.isfinite(duration)):
+            raise PlanError(f"{label}: duration = {duration!r}: must be >= 0")
+        self.q = np.asarray(q, float)
+        self.duration = float(duration)
+        self.label = label
+
+    def sample(self, tau):
+        z = np.zeros(3)
+        return self.q.copy(), z, z.copy()
+
+
+class CartesianLine(Segment):
+    """A straight move of the tool point from p0 to p1 with a quintic time law (rest to
+    rest), mapped to joints by IK (the branch of ``q_start``) and the Jacobian.
+
+    Yaw: this arm has 3 DOF, so the tool yaw theta1 + theta2 follows from the position;
+    it is reported by :func:`scara_mj.kinematics.tool_yaw`, not commanded.
+    """
+
+    def __init__(self, params: ScaraParams, q_start, p1, duration: float, label: str = "line",
+                 min_det: float = 1e-4):
+        self.params = params
+        self.label = label
+        self.duration = float(duration)
+        self.q_start = np.asarray(q_start, float)
+        self.p0 = tool_position(params, self.q_start)
+        self.p1 = np.asarray(p1, float)
+        self.law = Quintic([0.0], [1.0], duration)
+        self.elbow = "up" if self.q_start[1] >= 0 else "down"
+        self.min_det = min_det
+        # Check the whole line now, not when it runs.
+        for s in np.linspace(0.0, 1.0, 41):
+            p = self.p0 + s * (self.p1 - self.p0)
+            try:
+                q = inverse_kinematics(params, p, elbow=self.elbow)
+            except OutOfReachError as e:
+                raise PlanError(f"segment {label!r}: {e}") from None
+            detJ = params.link1_length * params.link2_length * math.sin(q[1])
+            if abs(detJ) < min_det * params.link1_length * params.link2_length:
+                raise PlanError(f"segment {label!r}: passes through the elbow singularity "
+                                f"(theta2 = {q[1]:.4f} rad at {p.round(4).tolist()})")
+        self.qf = inverse_kinematics(params, self.p1, elbow=self.elbow)
+
+    def sample(self, tau):
+        s, sd, sdd = (float(x[0]) for x in self.law.sample(tau))
+        dp = self.p1 - self.p0
+        q = inverse_kinematics(self.params, self.p0 + s * dp, elbow=self.elbow)
+        J = jacobian(self.params, q)[:3]
+        v, a = dp * sd, dp * sdd
+        qd = np.linalg.solve(J, v)
+        # a = J qdd + Jdot qd; Jdot qd by the closed form of this Jacobian.
+        t1, t2 = q[0], q[1]
+        L1, L2 = self.params.link1_length, self.params.link2_length
+        w1, w12 = qd[0], qd[0] + qd[1]
+        Jdot_qd = np.array([-L1 * math.cos(t1) * w1 * w1 - L2 * math.cos(t1 + t2) * w12 * w12,
+                            -L1 * math.sin(t1) * w1 * w1 - L2 * math.sin(t1 + t2) * w12 * w12, 0.0])
+        qdd = np.linalg.solve(J, a - Jdot_qd)
+        return q, qd, qdd
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happens at a time in a plan: ``kind`` in {"grasp", "release"}."""
+
+    t: float
+    kind: str
+    target: str = ""
+
+
+@dataclass
+class Trajectory:
+    """Segments played one after the other, from ``t0``; ``events`` (grasp, release)."""
+
+    segments: list[Segment]
+    t0: float = 0.0
+    events: list[Event] = field(default_factory=list)
+
+    def __post_init__(self):
+        if not self.segments:
+            raise PlanError("trajectory has no segments")
+        self._starts = np.concatenate([[0.0], np.cumsum([s.duration for s in self.segments])]) + self.t0
+        self._starts_list = [float(x) for x in self._starts]
+        self._last = 0
+
+    @property
+    def duration(self) -> float:
+        return float(self._starts[-1] - self.t0)
+
+    @property
+    def t_end(self) -> float:
+        return float(self._starts[-1])
+
+    def segment_at(self, t: float) -> tuple[int, Segment]:
+        s, i = self._starts_list, self._last
+        # The loop samples forward in time: try the segment of the last call first.
+        if not (s[i] <= t < s[i + 1]):
+            i = int(np.searchsorted(self._starts, t, side="right") - 1)
+            i = min(max(i, 0), len(self.segments) - 1)
+            self._last = i
+        return i, self.segments[i]
+
+    def sample(self, t: float):
+        """(q, qd, qdd) at time t, each shape (3,)."""
+        if t >= self.t_end:
+            q, qd, qdd = self.segments[-1].sample(self.segments[-1].duration)
+            return q, np.zeros(3), np.zeros(3)
+        i, seg = self.segment_at(t)
+        return seg.sample(t - self._starts_list[i])
+
+    def sample_many(self, ts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``sample`` at many times, (n, 3) each, equal to the scalar calls entry by entry
+        (vectorised per segment where the segment can, one call per time otherwise)."""
+        ts = np.asarray(ts, float).reshape(-1)
+        out = [np.empty((len(ts), 3)) for _ in range(3)]
+        seg_of = np.clip(np.searchsorted(self._starts, ts, side="right") - 1, 0, len(self.segments) - 1)
+        after = ts >= self.t_end
+        for i, seg in enumerate(self.segments):
+            sel = np.nonzero((seg_of == i) & ~after)[0]
+            if not sel.size:
+                continue
+            taus = ts[sel] - self._starts_list[i]
+            if hasattr(seg, "sample_many"):
+                parts = seg.sample_many(taus)
+            else:
+                rows = [seg.sample(float(tau)) for tau in taus]
+                parts = [np.array(x) for x in zip(*rows)]
+            for o, v in zip(out, parts):
+                o[sel] = v
+        if after.any():
+            last = self.segments[-1]
+            out[0][after] = last.sample(last.duration)[0]
+            out[1][after] = 0.0
+            out[2][after] = 0.0
+        return out[0], out[1], out[2]
+
+    def check_ranges(self, params: ScaraParams, n: int = 50, tol: float = 1e-9) -> None:
+        """Raise PlanError naming the first segment whose samples leave the joint ranges."""
+        lo, hi = params.lower - tol, params.upper + tol
+        for seg in self.segments:
+            for tau in np.linspace(0.0, seg.duration, n):
+                q = seg.sample(tau)[0]
+                bad = np.nonzero((q < lo) | (q > hi))[0]
+                if bad.size:
+                    j = int(bad[0])
+                    name = ("theta1", "theta2", "d3")[j]
+                    raise PlanError(f"segment {seg.label!r} leaves the {name} range "
+                                    f"[{params.lower[j]:.4f}, {params.upper[j]:.4f}]: "
+                                    f"{name} = {q[j]:.4f} at t = {tau:.3f} s into the segment")
+
+
+def via_path(points: Sequence[Sequence[float]], durations: Sequence[float], label: str = "via") -> list[Quintic]:
+    """Quintic segments through via points with continuous velocity and acceleration.
+
+    Velocities at the inner via points: the mean of the adjacent slopes, or zero where the
+    motion reverses (the usual heuristic); accelerations there are zero; rest at both ends.
+    Each boundary is shared by the two segments, so q, qd, qdd are continuous.
+    """
+    P = np.asarray(points, float)
+    T = np.asarray(durations, float)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
+        raise PlanError(f"{label}: need >= 2 points of 3 joints, got shape {P.shape}")
+    if len(T) != len(P) - 1 or np.any(~np.isfinite(T)) or np.any(T <= 0):
+        raise PlanError(f"{label}: need {len(P) - 1} durations > 0, got {list(T)}")
+    slopes = np.diff(P, axis=0) / T[:, None]
+    V = np.zeros_like(P)
+    for i in range(1, len(P) - 1):
+        a, b = slopes[i - 1], slopes[i]
+        V[i] = np.where(np.sign(a) == np.sign(b), 0.5 * (a + b), 0.0)
+    return [Quintic(P[i], P[i + 1], T[i], v0=V[i], vf=V[i + 1], label=f"{label}[{i}]")
+            for i in range(len(P) - 1)]
+
+
+def min_duration(params: ScaraParams, q0, qf, *, v_max=None, a_max=None, torque_fraction: float = 0.8,
+                 t_min: float = 0.05) -> float:
+    """Shortest rest-to-rest quintic duration from q0 to qf that keeps |qd_i| <= v_max_i,
+    |qdd_i| <= a_max_i and the inverse-dynamics torque within ``torque_fraction`` of the
+    actuator limits (checked on 101 samples; gravity and springs included).
+
+    A rest-to-rest quintic peaks at |qd| = 15 h / (8 T) and |qdd| = 10 h / (sqrt(3) T^2).
+    """
+    q0, qf = np.asarray(q0, float), np.asarray(qf, float)
+    h = np.abs(qf - q0)
+    T = t_min
+    if v_max is not None:
+        T = max(T, float(np.max(15 * h / (8 * np.asarray(v_max, float)))))
+    if a_max is not None:
+        T = max(T, float(np.max(np.sqrt(10 * h / (math.sqrt(3) * np.asarray(a_max, float))))))
+    lim = torque_fraction * np.asarray(params.force_limits)
+
+    def peak_ratio(T):
+        seg = Quintic(q0, qf, T)
+        r = 0.0
+        for tau in np.linspace(0, T, 101):
+            q, qd, qdd = seg.sample(tau)
+            r = max(r, float(np.max(np.abs(dyn.inverse_dynamics(params, q, qd, qdd)) / lim)))
+        return r
+
+    if peak_ratio(1e6) > 1.0:
+        raise PlanError(f"holding the path needs more than {torque_fraction:.0%} of the force limits "
+                        f"{list(params.force_limits)} even at rest (gravity or springs)")
+    if peak_ratio(T) <= 1.0:
+        return T
+    lo, hi = T, T
+    while peak_ratio(hi) > 1.0:
+        lo, hi = hi, hi * 2
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if peak_ratio(mid) > 1.0 else (lo, mid)
+    return hi
+
+
+@dataclass(frozen=True)
+class PickPlaceTask:
+    """One object to move: pick at ``pick`` (the object's grasp point, its top), place so
+    that the grasp point ends at ``place``. Heights in m above the table."""
+
+    name: str
+    pick: tuple[float, float, float]
+    place: tuple[float, float, float]
+
+
+def _ik(params, p, q_near, label):
+    try:
+        return inverse_kinematics(params, p, elbow=None, q_near=q_near)
+    except OutOfReachError as e:
+        raise PlanError(f"segment {label!r}: {e}") from None
+
+
+def pick_and_place_plan(params: ScaraParams, tasks: Sequence[PickPlaceTask], q_start, *,
+                        clearance: float = 0.05, transit_time: float | None = None,
+                        vertical_time: float | None = None, dwell: float = 0.3,
+                        v_max=(2.0, 2.0, 0.5), a_max=(8.0, 8.0, 2.0), torque_fraction: float = 0.5,
+                        payload_mass: float = 0.0, settle: float = 0.5) -> Trajectory:
+    """Plan approach, descend, grasp, lift, move, descend, release, retreat for each task.
+
+    Transit moves are joint-space quintics; descents and lifts are vertical straight lines
+    (only d3 moves, so a joint quintic in d3 is exactly a straight line). Each segment is
+    timed by :func:`min_duration` under ``v_max``, ``a_max`` and ``torque_fraction`` of the
+    force limits (with the payload on board while carrying), unless a fixed time is given.
+    Grasp and release are :class:`Event` s at the start of the dwell.
+    """
+    if clearance <= 0:
+        raise PlanError(f"clearance = {clearance!r}: must be > 0 m")
+    if dwell < 0:
+        raise PlanError(f"dwell = {dwell!r}: must be >= 0 s")
+    q = np.asarray(q_start, float)
+    segs: list[Segment] = []
+    events: list[Event] = []
+    t = 0.0
+    loaded = params.with_payload(params.payload_mass + payload_mass)
+
+    def move(qa, qb, label, fixed, prm):
+        T = fixed if fixed is not None else min_duration(prm, qa, qb, v_max=v_max, a_max=a_max,
+                                                         torque_fraction=torque_fraction)
+        return Quintic(qa, qb, T, label=label)
+
+    for task in tasks:
+        pick, place = np.asarray(task.pick, float), np.asarray(task.place, float)
+        above_pick = pick + [0, 0, clearance]
+        above_place = place + [0, 0, clearance]
+        q_ap = _ik(params, above_pick, q, f"{task.name}: approach")
+        q_pk = _ik(params, pick, q_ap, f"{task.name}: descend")
+        q_aq = _ik(params, above_place, q_ap, f"{task.name}: move")
+        q_pl = _ik(params, place, q_aq, f"{task.name}: descend to place")
+        plan = [
+            (q, q_ap, "approach", transit_time, params),
+            (q_ap, q_pk, "descend", vertical_time, params),
+            None,  # grasp
+            (q_pk, q_ap, "lift", vertical_time, loaded),
+            (q_ap, q_aq, "move", transit_time, loaded),
+            (q_aq, q_pl, "descend to place", vertical_time, loaded),
+            "release",
+            (q_pl, q_aq, "retreat", vertical_time, params),
+        ]
+        for item in plan:
+            if item is None:
+                events.append(Event(t, "grasp", task.name))
+                segs.append(Hold(q_pk, dwell, label=f"{task.name}: grasp"))
+                t += dwell
+            elif item == "release":
+                events.append(Event(t, "release", task.name))
+                segs.append(Hold(q_pl, dwell, label=f"{task.name}: release"))
+                t += dwell
+            else:
+                qa, qb, label, fixed, prm = item
+                seg = move(qa, qb, f"{task.name}: {label}", fixed, prm)
+                segs.append(seg)
+                t += seg.duration
+        q = q_aq
+    segs.append(Hold(q, settle, label="settle"))
+    traj = Trajectory(segs, events=events)
+    traj.check_ranges(params)
+    return traj

@@ -1,0 +1,187 @@
+"""The closed-form Euler-Lagrange model of the RRP SCARA: the one place its formulas live.
+
+    tau = M(q) qdd + C(q, qd) qd + G(q) - tau_passive(q, qd)
+
+With the lumped constants (m3 and Izz3 include the payload, lc_i = c_i L_i the COM distance)
+
+    a  = I1 + m1 lc1^2 + I2 + m2 (L1^2 + lc2^2) + Izz3 + m3 (L1^2 + L2^2)
+    b  = m2 L1 lc2 + m3 L1 L2
+    d  = I2 + m2 lc2^2 + Izz3 + m3 L2^2
+    S1 = m1 lc1 + (m2 + m3) L1,     S2 = m2 lc2 + m3 L2      (first moments about joints 1, 2)
+
+the model is (arm_i: the reflected rotor inertia, ``ScaraParams.armature``)
+
+    M11 = a + arm1 + 2 b cos t2,  M12 = d + b cos t2,  M22 = d + arm2,  M33 = m3 + arm3
+    h = b sin t2,   C = [[-h qd2, -h (qd1 + qd2), 0], [h qd1, 0, 0], [0, 0, 0]]
+    G = -sum_k m_k J_ck^T g:  G2 = g_x S2 s12 - g_y S2 c12,  G1 = g_x S1 s1 - g_y S1 c1 + G2,
+        G3 = m3 g_z
+    tau_passive_i = -K_i (q_i - q_ref_i) - D_i qd_i          (MuJoCo's ``qfrc_passive``)
+
+C comes from the Christoffel symbols, so Mdot - 2C is skew. Every consumer evaluates the
+model through the kernels below: the numpy API (:mod:`scara_mj.model.dynamics`), the SDRE
+kernel and the compiled simulation loop. They are numba functions (``cache=True``); without
+numba the same code runs as Python.
+
+The packed layout
+-----------------
+:func:`pack` turns a :class:`~scara_mj.model.params.ScaraParams` into one float64 array of
+``N_CONSTANTS`` entries, the layout every kernel reads (index constants below):
+
+=========  =====  =====================================================
+name       index  meaning
+=========  =====  =====================================================
+M11C       0      a + arm1 (M11 without its cos t2 term), kg m^2
+B          1      b, kg m^2
+D          2      d (M12 without its cos t2 term), kg m^2
+M22        3      d + arm2, kg m^2
+M33        4      m3 + arm3, kg
+M3         5      m3 (quill + payload: the mass gravity acts on), kg
+S1, S2     6, 7   first moments, kg m
+GX..GZ     8-10   gravity vector, m/s^2
+K          11-13  joint stiffness (N m/rad, N m/rad, N/m)
+QREF       14-16  spring reference positions
+DAMP       17-19  viscous damping (N m s/rad, N m s/rad, N s/m)
+FRIC       20-22  Coulomb friction levels (``frictionloss``; MuJoCo only, not in M, C, G)
+=========  =====  =====================================================
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from .._numba import njit
+from .params import ScaraParams
+
+__all__ = ["N_CONSTANTS", "LAYOUT", "M11C", "B", "D", "M22", "M33", "M3", "S1", "S2", "GX", "GY", "GZ",
+           "K", "QREF", "DAMP", "FRIC", "N_TERMS", "pack", "mass_entries", "coriolis_entries",
+           "gravity_entries", "passive_entry", "mass_matrix_into", "coriolis_matrix_into", "gravity_into",
+           "passive_into", "terms_into"]
+
+M11C, B, D, M22, M33, M3, S1, S2, GX, GY, GZ = range(11)
+K, QREF, DAMP, FRIC = 11, 14, 17, 20           # first index of each 3-vector
+N_CONSTANTS = 23
+LAYOUT = ("M11c", "b", "d", "M22", "M33", "m3", "S1", "S2", "gx", "gy", "gz",
+          "K1", "K2", "K3", "q_ref1", "q_ref2", "q_ref3", "D1", "D2", "D3", "f_c1", "f_c2", "f_c3")
+
+#: Layout of :func:`terms_into`'s output: M (9, row-major), C (9), G (3), passive (3), C qd + G (3).
+N_TERMS = 27
+
+
+@lru_cache(maxsize=256)
+def _packed(p: ScaraParams) -> tuple[float, ...]:
+    L1, L2 = p.link1_length, p.link2_length
+    m1, m2 = p.link1_mass, p.link2_mass
+    m3 = p.quill_mass + p.payload_mass
+    Iz3 = p.quill_inertia + p.payload_inertia
+    lc1, lc2 = p.link1_com * L1, p.link2_com * L2
+    a = (p.link1_inertia + m1 * lc1**2 + p.link2_inertia + m2 * (L1**2 + lc2**2)
+         + Iz3 + m3 * (L1**2 + L2**2))
+    b = m2 * L1 * lc2 + m3 * L1 * L2
+    d = p.link2_inertia + m2 * lc2**2 + Iz3 + m3 * L2**2
+    arm = p.armature
+    return tuple(float(x) for x in (a + arm[0], b, d, d + arm[1], m3 + arm[2], m3,
+                                    m1 * lc1 + (m2 + m3) * L1, m2 * lc2 + m3 * L2, *p.gravity,
+                                    *p.stiffness, *p.spring_ref, *p.damping, *p.frictionloss))
+
+
+def pack(p: ScaraParams) -> np.ndarray:
+    """The model constants of ``p`` in the packed layout, a new array of shape (N_CONSTANTS,)."""
+    return np.array(_packed(p))
+
+
+# ---- the formulas ----------------------------------------------------------------------
+@njit
+def mass_entries(k, t2):
+    """(M11, M12, M22, M33) at theta2 = ``t2``; M13 = M23 = 0."""
+    c2 = np.cos(t2)
+    return k[M11C] + 2.0 * k[B] * c2, k[D] + k[B] * c2, k[M22], k[M33]
+
+
+@njit
+def coriolis_entries(k, t2, w1, w2):
+    """(C11, C12, C21) at theta2 = ``t2``, joint velocities ``w1``, ``w2``; the other entries are 0."""
+    h = k[B] * np.sin(t2)
+    return -h * w2, -h * (w1 + w2), h * w1
+
+
+@njit
+def gravity_entries(k, t1, t2):
+    """(G1, G2, G3) = -sum_k m_k J_ck^T g at (theta1, theta2) (G does not depend on d3)."""
+    s12, c12 = np.sin(t1 + t2), np.cos(t1 + t2)
+    g2 = -(k[GX] * (-k[S2] * s12) + k[GY] * (k[S2] * c12))
+    g1 = -(k[GX] * (-k[S1] * np.sin(t1)) + k[GY] * (k[S1] * np.cos(t1))) + g2
+    return g1, g2, k[M3] * k[GZ]
+
+
+@njit
+def passive_entry(k, i, qi, qdi):
+    """Spring and damper force on joint ``i``: -K_i (q_i - q_ref_i) - D_i qd_i."""
+    return -k[K + i] * (qi - k[QREF + i]) - k[DAMP + i] * qdi
+
+
+# ---- array forms (what the numpy API and the loops call) --------------------------------
+@njit
+def mass_matrix_into(k, q, out):
+    """M(q) into ``out`` (3, 3)."""
+    m11, m12, m22, m33 = mass_entries(k, q[1])
+    out[:, :] = 0.0
+    out[0, 0] = m11
+    out[0, 1] = m12
+    out[1, 0] = m12
+    out[1, 1] = m22
+    out[2, 2] = m33
+
+
+@njit
+def coriolis_matrix_into(k, q, qd, out):
+    """C(q, qd) into ``out`` (3, 3)."""
+    c11, c12, c21 = coriolis_entries(k, q[1], qd[0], qd[1])
+    out[:, :] = 0.0
+    out[0, 0] = c11
+    out[0, 1] = c12
+    out[1, 0] = c21
+
+
+@njit
+def gravity_into(k, q, out):
+    """G(q) into ``out`` (3,)."""
+    g1, g2, g3 = gravity_entries(k, q[0], q[1])
+    out[0] = g1
+    out[1] = g2
+    out[2] = g3
+
+
+@njit
+def passive_into(k, q, qd, out):
+    """tau_passive(q, qd) into ``out`` (3,)."""
+    for i in range(3):
+        out[i] = passive_entry(k, i, q[i], qd[i])
+
+
+@njit
+def terms_into(k, q, qd, out):
+    """M, C, G, passive and bias C qd + G for one state in one call, into ``out``
+    (N_TERMS,): M at [0:9] (row-major), C at [9:18], G at [18:21], passive at [21:24],
+    bias at [24:27]. No returned arrays: for the hot paths the dispatch cost dominates."""
+    out[:] = 0.0
+    m11, m12, m22, m33 = mass_entries(k, q[1])
+    out[0] = m11
+    out[1] = m12
+    out[3] = m12
+    out[4] = m22
+    out[8] = m33
+    c11, c12, c21 = coriolis_entries(k, q[1], qd[0], qd[1])
+    out[9] = c11
+    out[10] = c12
+    out[12] = c21
+    g1, g2, g3 = gravity_entries(k, q[0], q[1])
+    out[18] = g1
+    out[19] = g2
+    out[20] = g3
+    for i in range(3):
+        out[21 + i] = passive_entry(k, i, q[i], qd[i])
+    out[24] = c11 * qd[0] + c12 * qd[1] + g1
+    out[25] = c21 * qd[0] + g2
+    out[26] = g3

@@ -1,0 +1,237 @@
+"""ScaraParams -> MJCF text -> ``mujoco.MjModel``.
+
+The generated model has exactly the parameters' inertial values (explicit ``<inertial>``,
+``inertiafromgeom="false"``), hinge-hinge-slide joints (the slide axis points down, so
+d3 is positive downwards, as in the DH table), a ``tool`` site at the quill tip whose frame
+is Rz(t1 + t2) Rx(pi), joint ranges, springs and dampers, ``motor`` actuators with force
+limits, a table that does not collide with the arm, and cameras.
+
+Only the vertical (zz) inertia of the links enters the dynamics (every axis is vertical);
+the other two principal moments are chosen so that MuJoCo's triangle inequality holds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .kinematics import layout
+from .params import ScaraParams
+
+__all__ = ["mjcf_text", "build_model", "write_model", "SceneObject", "ScenePad",
+           "JOINT_NAMES", "ACTUATOR_NAMES", "lookat_xyaxes"]
+
+JOINT_NAMES = ("theta1", "theta2", "d3")
+ACTUATOR_NAMES = ("tau1", "tau2", "f3")
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """A free box on the table, to be picked. Sizes are half-extents, m."""
+
+    name: str
+    pos: tuple[float, float, float]
+    half_size: tuple[float, float, float] = (0.012, 0.012, 0.015)
+    mass: float = 0.05
+    friction: float = 1.0
+    rgba: tuple[float, float, float, float] = (0.85, 0.35, 0.2, 1.0)
+
+
+@dataclass(frozen=True)
+class ScenePad:
+    """A place station: a thin coloured pad on the table (visual only)."""
+
+    name: str
+    pos: tuple[float, float]
+    radius: float = 0.02
+    rgba: tuple[float, float, float, float] = (0.2, 0.7, 0.3, 0.6)
+
+
+def _f(x: float) -> str:
+    # repr gives the shortest string that round-trips: the MJCF holds the exact values.
+    return repr(float(x))
+
+
+def _v(xs) -> str:
+    return " ".join(_f(x) for x in xs)
+
+
+def lookat_xyaxes(pos, target, up=(0.0, 0.0, 1.0)) -> tuple[float, ...]:
+    """MJCF ``xyaxes`` of a camera at ``pos`` looking at ``target``."""
+    pos, target, up = (np.asarray(v, float) for v in (pos, target, up))
+    fwd = target - pos
+    fwd /= np.linalg.norm(fwd)
+    x = np.cross(fwd, up)
+    x /= np.linalg.norm(x)
+    y = np.cross(x, fwd)
+    return tuple(np.round(np.concatenate([x, y]), 6))
+
+
+def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK4",
+              objects: tuple[SceneObject, ...] = (), pads: tuple[ScenePad, ...] = (),
+              weld_solref: tuple[float, float] = (0.002, 1.0), sleep: bool = False,
+              sleep_tolerance: float = 1e-4, energy: bool = True) -> str:
+    """MJCF of the arm (and an optional pick-and-place scene) for parameters ``p``.
+
+    Parameters
+    ----------
+    timestep : float
+        Physics step, s.
+    integrator : {"RK4", "Euler", "implicit", "implicitfast"}
+    objects, pads : scene contents for pick-and-place; each object gets a free joint and a
+        weld equality ``grasp_<name>`` (inactive) to the quill.
+    weld_solref : (timeconst, dampratio) of the grasp welds: stiff, so the carried object
+        does not lag behind the tool.
+    sleep : bool
+        Enable MuJoCo's sleeping (``<flag sleep="enable"/>``): objects at rest (speed below
+        ``sleep_tolerance`` for 10 steps) drop out of collision and the solver until
+        something touches them. The arm never sleeps (it is actuated). MuJoCo does not
+        sleep with RK4.
+    sleep_tolerance : float
+        m/s (MuJoCo's default is 1e-3). 1e-4: a box dropped on the table creeps back out of
+        its contact penetration at ~1 mm/s, and at 1e-3 it fell asleep 20 um too deep.
+    energy : bool
+        Compute kinetic and potential energy every step (``<flag energy>``; the energy
+        checks use it, the fast loop does not need it).
+    """
+    if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
+        raise ValueError(f"integrator = {integrator!r}: choose RK4, Euler, implicit or implicitfast")
+    if sleep and integrator == "RK4":
+        raise ValueError("sleep = True: MuJoCo does not put bodies to sleep under RK4 (seen with 4.0.1); "
+                         "choose integrator 'implicitfast', 'implicit' or 'Euler'")
+    if not (0.0 < sleep_tolerance <= 0.1):
+        raise ValueError(f"sleep_tolerance = {sleep_tolerance!r}: must lie in (0, 0.1] m/s")
+    if not (1e-6 <= timestep <= 0.01):
+        raise ValueError(f"timestep = {timestep!r}: must lie in [1e-6, 0.01] s")
+    sleep_opt = f' sleep_tolerance="{_f(sleep_tolerance)}"' if sleep else ""
+    sleep_flag = ' sleep="enable"' if sleep else ""
+    lay = layout(p)
+    L1, L2, L3 = p.link1_length, p.link2_length, p.quill_length
+    reach = L1 + L2
+    I1, I2 = p.link1_inertia, p.link2_inertia
+    # Rod-like links: small inertia about their own long axis, zz about the vertical.
+    in1 = (0.05 * I1, I1, I1)
+    in2 = (0.05 * I2, I2, I2)
+    iq_side = p.quill_mass * L3 * L3 / 12.0 + 0.5 * p.quill_inertia
+    inq = (iq_side, iq_side, p.quill_inertia)
+    k, kref, damp, lim = p.stiffness, p.spring_ref, p.damping, p.force_limits
+    arm, fric = p.armature, p.frictionloss
+    ranges = (p.theta1_range, p.theta2_range, p.d3_range)
+
+    # Looking from +x and above, so the column stands behind the work area, not in front.
+    cam_target = (0.05 * reach, 0.25 * reach, 0.4 * lay.link2_z)
+    cam_pos = (2.9 * reach + 0.1, -1.3 * reach, lay.link1_z + 0.9 * reach)
+    top_pos = (0.0, 0.0, lay.link1_z + 3.0 * reach + 0.3)
+
+    payload = ""
+    if p.payload_mass > 0.0 or p.payload_inertia > 0.0:
+        ip = p.payload_inertia
+        side = max(ip, 1e-9)
+        payload = (f'\n            <body name="payload" pos="0 0 0">'
+                   f'\n              <inertial pos="0 0 0" mass="{_f(p.payload_mass)}" '
+                   f'diaginertia="{_v((side, side, ip))}"/>'
+                   f'\n              <geom type="sphere" size="0.012" rgba="0.9 0.7 0.1 1" '
+                   f'contype="0" conaffinity="0" mass="0"/>'
+                   f'\n            </body>')
+
+    joint = lambda i, typ, axis: (
+        f'<joint name="{JOINT_NAMES[i]}" type="{typ}" axis="{axis}" limited="true" '
+        f'range="{_v(ranges[i])}" stiffness="{_f(k[i])}" springref="{_f(kref[i])}" '
+        f'damping="{_f(damp[i])}"' + (f' armature="{_f(arm[i])}"' if arm[i] else "")
+        + (f' frictionloss="{_f(fric[i])}"' if fric[i] else "") + '/>')
+
+    obj_xml = []
+    weld_xml = []
+    for o in objects:
+        iz = o.mass * (o.half_size[0] ** 2 + o.half_size[1] ** 2) / 3.0
+        ix = o.mass * (o.half_size[1] ** 2 + o.half_size[2] ** 2) / 3.0
+        iy = o.mass * (o.half_size[0] ** 2 + o.half_size[2] ** 2) / 3.0
+        obj_xml.append(
+            f'    <body name="{o.name}" pos="{_v(o.pos)}">\n'
+            f'      <freejoint name="{o.name}_free"/>\n'
+            f'      <inertial pos="0 0 0" mass="{_f(o.mass)}" diaginertia="{_v((ix, iy, iz))}"/>\n'
+            f'      <geom name="{o.name}_geom" type="box" size="{_v(o.half_size)}" rgba="{_v(o.rgba)}" '
+            f'friction="{_f(o.friction)} 0.005 0.0001" contype="1" conaffinity="1" condim="4"/>\n'
+            f'      <site name="{o.name}_top" pos="0 0 {_f(o.half_size[2])}" size="0.002"/>\n'
+            f'    </body>')
+        weld_xml.append(
+            f'    <weld name="grasp_{o.name}" body1="quill" body2="{o.name}" active="false" '
+            f'solref="{_v(weld_solref)}" solimp="0.99 0.999 0.001 0.5 2"/>')
+    pad_xml = [
+        f'    <geom name="{pd.name}" type="cylinder" size="{_f(pd.radius)} 0.0005" '
+        f'pos="{_f(pd.pos[0])} {_f(pd.pos[1])} 0.0005" rgba="{_v(pd.rgba)}" contype="0" conaffinity="0"/>'
+        for pd in pads]
+    motors = [f'    <motor name="{ACTUATOR_NAMES[i]}" joint="{JOINT_NAMES[i]}" gear="1" '
+              f'ctrlrange="{_f(-lim[i])} {_f(lim[i])}" forcerange="{_f(-lim[i])} {_f(lim[i])}"/>' for i in range(3)]
+    equality = ("  <equality>\n" + "\n".join(weld_xml) + "\n  </equality>\n") if weld_xml else ""
+
+    return f"""<mujoco model="scara_{p.name}">
+  <!-- Generated by scara_mj.mjcf from ScaraParams (preset "{p.name}"). Do not edit by hand. -->
+  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
+  <option timestep="{_f(timestep)}" integrator="{integrator}" gravity="{_v(p.gravity)}"{sleep_opt}>
+    <flag energy="{'enable' if energy else 'disable'}"{sleep_flag}/>
+  </option>
+  <visual>
+    <global offwidth="1280" offheight="960"/>
+    <quality shadowsize="1024"/>
+  </visual>
+  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.78" rgb2="0.12 0.14 0.18" width="256" height="256"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.80" rgb2="0.74 0.74 0.72" width="256" height="256"/>
+    <material name="table" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+    <material name="link" rgba="0.25 0.45 0.75 1"/>
+    <material name="joint" rgba="0.32 0.33 0.36 1" specular="0.3"/>
+    <material name="quill" rgba="0.75 0.75 0.78 1"/>
+  </asset>
+  <worldbody>
+    <light name="key" pos="{_v((0.5 * reach, -reach, 2.0))}" dir="-0.2 0.4 -1" diffuse="0.8 0.8 0.8" castshadow="true"/>
+    <light name="fill" pos="{_v((-reach, reach, 1.5))}" dir="0.3 -0.3 -1" diffuse="0.35 0.35 0.35" castshadow="false"/>
+    <camera name="overview" pos="{_v(cam_pos)}" xyaxes="{_v(lookat_xyaxes(cam_pos, cam_target))}" fovy="45"/>
+    <camera name="top" pos="{_v(top_pos)}" xyaxes="1 0 0 0 1 0" fovy="45"/>
+    <geom name="table" type="box" size="{_v((1.6 * reach + 0.1, 1.6 * reach + 0.1, 0.02))}" pos="0 0 -0.02" material="table" contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
+    <geom name="column" type="cylinder" size="0.028 {_f(0.5 * lay.link1_z)}" pos="0 0 {_f(0.5 * lay.link1_z)}" material="joint" contype="0" conaffinity="0" mass="0"/>
+{chr(10).join(pad_xml)}
+    <body name="link1" pos="0 0 {_f(lay.link1_z)}">
+      {joint(0, "hinge", "0 0 1")}
+      <inertial pos="{_f(p.link1_com * L1)} 0 0" mass="{_f(p.link1_mass)}" diaginertia="{_v(in1)}"/>
+      <geom name="link1_geom" type="capsule" fromto="0 0 0 {_f(L1)} 0 0" size="0.018" material="link" contype="0" conaffinity="0" mass="0"/>
+      <body name="link2" pos="{_f(L1)} 0 {_f(lay.link2_z - lay.link1_z)}">
+        {joint(1, "hinge", "0 0 1")}
+        <inertial pos="{_f(p.link2_com * L2)} 0 0" mass="{_f(p.link2_mass)}" diaginertia="{_v(in2)}"/>
+        <geom name="elbow_geom" type="cylinder" fromto="0 0 -0.012 0 0 {_f(lay.link1_z - lay.link2_z + 0.012)}" size="0.022" material="joint" contype="0" conaffinity="0" mass="0"/>
+        <geom name="link2_geom" type="capsule" fromto="0 0 0 {_f(L2)} 0 0" size="0.016" material="link" contype="0" conaffinity="0" mass="0"/>
+        <geom name="wrist_geom" type="cylinder" fromto="{_f(L2)} 0 -0.02 {_f(L2)} 0 0.02" size="0.02" material="joint" contype="0" conaffinity="0" mass="0"/>
+        <!-- Visual guide sleeve of the quill (massless): the shaft slides out of it. -->
+        <geom name="sleeve_geom" type="cylinder" fromto="{_f(L2)} 0 {_f(-p.d3_range[1] + 0.005)} {_f(L2)} 0 0" size="0.011" material="joint" contype="0" conaffinity="0" mass="0"/>
+        <body name="quill" pos="{_f(L2)} 0 {_f(lay.tool_z0 - lay.link2_z)}">
+          {joint(2, "slide", "0 0 -1")}
+          <inertial pos="0 0 {_f(lay.quill_com_offset)}" mass="{_f(p.quill_mass)}" diaginertia="{_v(inq)}"/>
+          <geom name="quill_geom" type="cylinder" fromto="0 0 0.004 0 0 {_f(L3)}" size="0.008" material="quill" contype="0" conaffinity="0" mass="0"/>
+          <geom name="gripper_geom" type="box" size="0.014 0.014 0.004" pos="0 0 0.004" material="joint" contype="0" conaffinity="0" mass="0"/>
+          <site name="tool" pos="0 0 0" quat="0 1 0 0" size="0.004" rgba="1 0.2 0.2 1"/>{payload}
+        </body>
+      </body>
+    </body>
+{chr(10).join(obj_xml)}
+  </worldbody>
+{equality}  <actuator>
+{chr(10).join(motors)}
+  </actuator>
+</mujoco>
+"""
+
+
+def build_model(p: ScaraParams, **kwargs):
+    """``mujoco.MjModel`` for parameters ``p`` (keyword arguments as :func:`mjcf_text`)."""
+    import mujoco
+
+    return mujoco.MjModel.from_xml_string(mjcf_text(p, **kwargs))
+
+
+def write_model(p: ScaraParams, path: str | Path, **kwargs) -> Path:
+    """Write the MJCF atomically (temporary file, then rename)."""
+    from ..atomic import atomic_write_text
+
+    return atomic_write_text(path, mjcf_text(p, **kwargs))

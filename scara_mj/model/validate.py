@@ -1,0 +1,183 @@
+"""Cross-validation of the closed-form model against MuJoCo.
+
+For each sampled state (q inside the joint ranges, qd, qdd, tau random) the analytic
+quantities are compared with MuJoCo's own:
+
+=============  =====================================  ==============================
+quantity       analytic                               MuJoCo
+=============  =====================================  ==============================
+M              ``mass_matrix``                        ``mj_fullM``
+bias           ``bias_force`` (C qd + G)              ``qfrc_bias``
+passive        ``passive_force``                      ``qfrc_passive``
+inverse        ``inverse_dynamics``                   ``mj_inverse`` -> ``qfrc_inverse``
+forward        ``forward_dynamics``                   ``mj_forward`` -> ``qacc``
+FK             ``forward_kinematics``                 ``site_xpos``, ``site_xmat``
+Jacobian       ``jacobian``                           ``mj_jacSite``
+energy         ``potential_energy``, ``kinetic_...``  ``energy`` (flag enabled)
+=============  =====================================  ==============================
+
+Error norm: relative error ``||a - b|| / ||b||`` with the 2-norm for vectors and the
+Frobenius norm for matrices (for FK, the 4x4 pose's Frobenius norm); for the energy, the
+denominator is ``max(|V| + |T|, E0)`` with ``E0 = |g| sum(m) (L1 + L2 + d1 + L3)``, the
+scale of the potential over the workspace, since V alone may cross zero. A quantity
+passes when its largest relative error over all samples is <= ``tol`` (default 1e-9).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import dynamics as dyn
+from . import kinematics as kin
+from .params import ScaraParams, random_params
+
+__all__ = ["QUANTITIES", "ValidationReport", "cross_validate", "sample_state"]
+
+QUANTITIES = ("M", "bias", "passive", "inverse", "forward", "FK", "Jacobian", "energy")
+
+
+@dataclass
+class ValidationReport:
+    tol: float
+    samples: int = 0
+    param_sets: int = 0
+    max_abs: dict[str, float] = field(default_factory=lambda: {q: 0.0 for q in QUANTITIES})
+    max_rel: dict[str, float] = field(default_factory=lambda: {q: 0.0 for q in QUANTITIES})
+    seconds: float = 0.0
+
+    @property
+    def passed(self) -> dict[str, bool]:
+        return {q: bool(self.max_rel[q] <= self.tol) for q in QUANTITIES}
+
+    @property
+    def ok(self) -> bool:
+        return all(self.passed.values())
+
+    def table(self) -> str:
+        lines = [f"{'quantity':<10} {'max abs err':>12} {'max rel err':>12}  result (tol {self.tol:.0e})",
+                 "-" * 52]
+        for q in QUANTITIES:
+            lines.append(f"{q:<10} {self.max_abs[q]:12.3e} {self.max_rel[q]:12.3e}  "
+                         f"{'PASS' if self.passed[q] else 'FAIL'}")
+        lines.append(f"{self.samples} states over {self.param_sets} parameter set(s) in "
+                     f"{self.seconds:.2f} s: {'PASS' if self.ok else 'FAIL'}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        return {"tol": self.tol, "samples": self.samples, "param_sets": self.param_sets,
+                "seconds": self.seconds, "ok": self.ok,
+                "quantities": {q: {"max_abs": self.max_abs[q], "max_rel": self.max_rel[q],
+                                   "pass": self.passed[q]} for q in QUANTITIES}}
+
+
+def sample_state(p: ScaraParams, rng: np.random.Generator, margin: float = 1e-3):
+    """Random (q, qd, qdd, tau) with q strictly inside the joint ranges (no limit forces)."""
+    span = p.upper - p.lower
+    q = rng.uniform(p.lower + margin * span, p.upper - margin * span)
+    qd = rng.uniform(-3.0, 3.0, 3) * np.array([1.0, 1.0, 0.3])
+    qdd = rng.uniform(-20.0, 20.0, 3) * np.array([1.0, 1.0, 0.3])
+    tau = rng.uniform(-1.0, 1.0, 3) * np.asarray(p.force_limits)
+    return q, qd, qdd, tau
+
+
+def _rel(a, b) -> tuple[float, float]:
+    err = float(np.linalg.norm(np.asarray(a) - np.asarray(b)))
+    ref = float(np.linalg.norm(b))
+    if err == 0.0:
+        return 0.0, 0.0
+    return err, (err / ref if ref > 0.0 else math.inf)
+
+
+def _check_params(p: ScaraParams, n: int, rng: np.random.Generator, rep: ValidationReport) -> None:
+    import mujoco
+
+    from .mjcf import build_model
+
+    m = build_model(p)
+    d = mujoco.MjData(m)
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+    Mmj = np.zeros((3, 3))
+    jp, jr = np.zeros((3, 3)), np.zeros((3, 3))
+    E0 = np.linalg.norm(p.gravity) * (p.link1_mass + p.link2_mass + p.quill_mass + p.payload_mass) * (
+        p.link1_length + p.link2_length + p.base_height + p.quill_length)
+    E0 = max(E0, 1e-12)
+    for _ in range(n):
+        q, qd, qdd, tau = sample_state(p, rng)
+        d.qpos[:] = q
+        d.qvel[:] = qd
+        d.ctrl[:] = tau
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, Mmj)
+        mujoco.mj_jacSite(m, d, jp, jr, site)
+        T_mj = np.eye(4)
+        T_mj[:3, :3] = d.site_xmat[site].reshape(3, 3)
+        T_mj[:3, 3] = d.site_xpos[site]
+        results = {
+            "M": _rel(dyn.mass_matrix(p, q), Mmj),
+            "bias": _rel(dyn.bias_force(p, q, qd), d.qfrc_bias),
+            "passive": _rel(dyn.passive_force(p, q, qd), d.qfrc_passive),
+            "forward": _rel(dyn.forward_dynamics(p, q, qd, tau), d.qacc),
+            "FK": _rel(kin.forward_kinematics(p, q), T_mj),
+            "Jacobian": _rel(kin.jacobian(p, q), np.vstack([jp, jr])),
+        }
+        V, T = dyn.potential_energy(p, q), dyn.kinetic_energy(p, q, qd)
+        e_err = abs(V - d.energy[0]) + abs(T - d.energy[1])
+        results["energy"] = (e_err, e_err / max(abs(d.energy[0]) + abs(d.energy[1]), E0))
+        d.qacc[:] = qdd
+        mujoco.mj_inverse(m, d)
+        results["inverse"] = _rel(dyn.inverse_dynamics(p, q, qd, qdd), d.qfrc_inverse)
+        for k, (a, r) in results.items():
+            rep.max_abs[k] = max(rep.max_abs[k], a)
+            rep.max_rel[k] = max(rep.max_rel[k], r)
+    rep.samples += n
+    rep.param_sets += 1
+
+
+#: ``--random`` spreads the samples over one random parameter set per this many samples.
+SAMPLES_PER_RANDOM_SET = 50
+
+
+def random_sets_for(samples: int) -> int:
+    """How many random parameter sets a random validation of ``samples`` states uses."""
+    return max(1, -(-int(samples) // SAMPLES_PER_RANDOM_SET))
+
+
+def cross_validate(params: ScaraParams | None = None, *, samples: int = 200, seed: int = 0,
+                   random_sets: int = 0, tol: float = 1e-9) -> ValidationReport:
+    """Compare the closed form with MuJoCo.
+
+    Parameters
+    ----------
+    params : ScaraParams, optional
+        The parameter set to check (ignored when ``random_sets > 0``).
+    samples : int
+        Number of random states in all (>= 1).
+    seed : int
+        Seed of the random generator: the same seed gives the same states.
+    random_sets : int
+        If > 0, the samples are spread over this many random valid parameter sets (random
+        geometry, masses, inertias, springs, dampers, gravity direction and payload).
+    tol : float
+        Relative tolerance for PASS.
+    """
+    if samples < 1:
+        raise ValueError(f"samples = {samples}: must be >= 1")
+    if random_sets < 0:
+        raise ValueError(f"random_sets = {random_sets}: must be >= 0")
+    rng = np.random.default_rng(seed)
+    rep = ValidationReport(tol=tol)
+    t0 = time.perf_counter()
+    if random_sets:
+        counts = np.full(random_sets, samples // random_sets)
+        counts[: samples % random_sets] += 1
+        for n in counts:
+            if n:
+                _check_params(random_params(rng), int(n), rng, rep)
+    else:
+        _check_params(params if params is not None else ScaraParams(name="paper"), samples, rng, rep)
+    rep.seconds = time.perf_counter() - t0
+    return rep

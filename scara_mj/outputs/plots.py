@@ -1,0 +1,150 @@
+"""Figures like the paper's Figs. 4-6, and a controller comparison (matplotlib, Agg).
+
+Every function takes a log (and parameters), draws one figure, writes PNG and SVG
+atomically, and returns the paths.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..model.kinematics import forward_kinematics, workspace  # noqa: E402
+from ..atomic import atomic_write_bytes  # noqa: E402
+
+__all__ = ["fig4_workspace", "fig5_fixed_point", "fig6_path_tracking", "fig_controller_comparison",
+           "save_figure"]
+
+JOINTS = (r"$\theta_1$", r"$\theta_2$", r"$d_3$")
+UNITS = ("rad", "rad", "m")
+FORCE_UNITS = ("N m", "N m", "N")
+
+
+def save_figure(fig, stem: str | Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
+    stem = Path(stem)
+    out = []
+    for fmt in formats:
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
+        out.append(atomic_write_bytes(stem.with_suffix(f".{fmt}"), buf.getvalue()))
+    plt.close(fig)
+    return out
+
+
+def fig4_workspace(log, params, stem, objects: Sequence[dict] | None = None, title: str | None = None):
+    """Fig. 4: the tool path in the workspace (top view) with the reachable annulus."""
+    ws = workspace(params)
+    fig, ax = plt.subplots(figsize=(6.2, 6.0))
+    th = np.linspace(0, 2 * math.pi, 400)
+    ax.fill(ws.r_max * np.cos(th), ws.r_max * np.sin(th), color="0.93", zorder=0, label="reachable annulus")
+    ax.fill(ws.r_min * np.cos(th), ws.r_min * np.sin(th), color="white", zorder=0)
+    ax.plot(ws.r_max * np.cos(th), ws.r_max * np.sin(th), color="0.6", lw=0.8)
+    ax.plot(ws.r_min * np.cos(th), ws.r_min * np.sin(th), color="0.6", lw=0.8)
+    ref = np.array([forward_kinematics(params, q)[:3, 3] for q in log.q_ref[:: max(1, len(log.t) // 2000)]])
+    ax.plot(ref[:, 0], ref[:, 1], color="tab:green", lw=2.2, label="planned tool path")
+    ax.plot(log.tool[:, 0], log.tool[:, 1], color="tab:red", lw=1.0, ls="--", label="actual (MuJoCo)")
+    for o in objects or []:
+        ax.plot(*o["pick"][:2], "s", ms=8, mfc="none", mec="tab:blue")
+        ax.plot(*o["target"][:2], "o", ms=10, mfc="none", mec="tab:purple")
+        ax.plot(*o["final_position"][:2], "s", ms=5, color="tab:blue")
+        ax.annotate(o["object"], o["target"][:2], textcoords="offset points", xytext=(6, 6), fontsize=8)
+    if objects:
+        ax.plot([], [], "s", mfc="none", mec="tab:blue", label="pick station")
+        ax.plot([], [], "o", mfc="none", mec="tab:purple", label="place target")
+        ax.plot([], [], "s", color="tab:blue", ms=5, label="object, final")
+    L = params.link1_length + params.link2_length
+    ax.set_xlim(-1.1 * L, 1.1 * L)
+    ax.set_ylim(-1.1 * L, 1.1 * L)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title or "Tool path in the workspace (top view)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower left", fontsize=8)
+    return save_figure(fig, stem)
+
+
+def fig5_fixed_point(log, stem, title: str | None = None):
+    """Fig. 5: fixed point: each joint against its target over time, the error, the force."""
+    fig, axes = plt.subplots(3, 3, figsize=(12, 8), sharex=True)
+    for j in range(3):
+        ax = axes[0, j]
+        ax.plot(log.t, log.q[:, j], label="actual")
+        ax.plot(log.t, log.q_ref[:, j], "k--", lw=1, label="target")
+        ax.set_ylabel(f"{JOINTS[j]} [{UNITS[j]}]")
+        ax.set_title(f"joint {j + 1}")
+        ax.legend(fontsize=8)
+        e = np.abs(log.q[:, j] - log.q_ref[:, j])
+        axes[1, j].semilogy(log.t, np.maximum(e, 1e-16))
+        axes[1, j].axhline(1e-3, color="tab:red", ls=":", lw=1, label="1e-3")
+        axes[1, j].set_ylabel(f"|error| [{UNITS[j]}]")
+        axes[1, j].legend(fontsize=8)
+        axes[2, j].plot(log.t, log.tau[:, j], color="tab:orange")
+        axes[2, j].set_ylabel(f"force [{FORCE_UNITS[j]}]")
+        axes[2, j].set_xlabel("t [s]")
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+    fig.suptitle(title or f"Fixed point under {str(log.meta.get('controller', '')).upper()} (MuJoCo plant)")
+    fig.tight_layout()
+    return save_figure(fig, stem)
+
+
+def fig6_path_tracking(log, stem, title: str | None = None):
+    """Fig. 6: path tracking: reference and actual position and velocity, error, force."""
+    fig, axes = plt.subplots(4, 3, figsize=(12, 10), sharex=True)
+    for j in range(3):
+        axes[0, j].plot(log.t, log.q_ref[:, j], "k--", lw=1.2, label="reference")
+        axes[0, j].plot(log.t, log.q[:, j], lw=1, label="actual")
+        axes[0, j].set_ylabel(f"{JOINTS[j]} [{UNITS[j]}]")
+        axes[0, j].set_title(f"joint {j + 1}")
+        axes[0, j].legend(fontsize=8)
+        axes[1, j].plot(log.t, log.qd_ref[:, j], "k--", lw=1.2, label="reference")
+        axes[1, j].plot(log.t, log.qd[:, j], lw=1, label="actual")
+        axes[1, j].set_ylabel(f"velocity [{UNITS[j]}/s]")
+        axes[2, j].plot(log.t, log.q[:, j] - log.q_ref[:, j], color="tab:red")
+        axes[2, j].set_ylabel(f"error [{UNITS[j]}]")
+        axes[3, j].plot(log.t, log.tau[:, j], color="tab:orange")
+        axes[3, j].set_ylabel(f"force [{FORCE_UNITS[j]}]")
+        axes[3, j].set_xlabel("t [s]")
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    fig.suptitle(title or f"Path tracking under {str(log.meta.get('controller', '')).upper()} (MuJoCo plant)")
+    fig.tight_layout()
+    return save_figure(fig, stem)
+
+
+def fig_controller_comparison(rows: Sequence[dict], stem, title: str | None = None):
+    """Bar charts of max tracking error, settling time and peak force per controller and scenario."""
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))
+    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
+    metrics = [("max hinge tracking error [rad]", lambda r: max(r["max_error"][:2]), "log"),
+               ("final error [rad or m]", lambda r: max(max(r["final_error"]), 1e-16), "log"),
+               ("settling time (1e-3 band) [s]", lambda r: max(r["settling_time"]), "linear"),
+               ("peak |tau1| [N m]", lambda r: r["peak_force"][0], "linear")]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 4))
+    w = 0.8 / max(1, len(scen))
+    x = np.arange(len(ctrls))
+    for ax, (label, fn, scale) in zip(axes, metrics):
+        for i, s in enumerate(scen):
+            vals = [next((fn(r) for r in rows if r["scenario"] == s and r["controller"] == c), np.nan) for c in ctrls]
+            vals = [v if math.isfinite(v) else np.nan for v in vals]
+            ax.bar(x + (i - (len(scen) - 1) / 2) * w, vals, w, label=s)
+        ax.set_xticks(x, ctrls, rotation=20)
+        ax.set_yscale(scale)
+        ax.set_ylabel(label)
+        ax.set_xlabel("controller")
+        ax.set_title(label.split(" [")[0])
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title or "Controller comparison (paper preset, MuJoCo plant)")
+    fig.tight_layout()
+    return save_figure(fig, stem)

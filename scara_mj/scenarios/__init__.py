@@ -1,0 +1,27 @@
+"""The scenario files shipped with the package (TOML data; see :mod:`scara_mj.sim.scenario`).
+
+The one place that knows where they are: every command, study and benchmark finds a
+shipped scenario through :func:`scenario_path`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["SCENARIO_DIR", "scenario_path", "shipped_scenarios"]
+
+SCENARIO_DIR = Path(__file__).resolve().parent
+
+
+def scenario_path(name: str) -> Path:
+    """The shipped scenario ``name`` (with or without ``.toml``), e.g. ``"paper_path"``."""
+    stem = name[:-5] if name.endswith(".toml") else name
+    path = SCENARIO_DIR / f"{stem}.toml"
+    if not path.exists():
+        raise ValueError(f"scenario {name!r}: not shipped; shipped: {', '.join(shipped_scenarios())}")
+    return path
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the shipped scenarios, sorted."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))

@@ -1,0 +1,219 @@
+"""The run log (:class:`SimLog`, one row per control step), its recorder and the metrics
+computed from it."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..atomic import atomic_write_bytes
+from ..model.params import ScaraParams
+
+__all__ = ["SimLog", "LOG_ARRAYS", "Recorder", "compute_metrics", "motor_metrics"]
+
+
+LOG_ARRAYS = ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool", "saturated")
+
+
+@dataclass
+class SimLog:
+    """Everything a run produced, one row per control step."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    tool: np.ndarray
+    saturated: np.ndarray
+    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+    qpos_full: np.ndarray | None = None
+    events: list[dict] = field(default_factory=list)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def tool_yaw(self) -> np.ndarray:
+        """Tool yaw theta1 + theta2 about the vertical, rad, wrapped to (-pi, pi] (the tool
+        pose is ``tool`` (position) and this yaw; the tool z axis always points down)."""
+        return np.remainder(self.q[:, 0] + self.q[:, 1] + np.pi, 2 * np.pi) - np.pi
+
+    def save_npz(self, path) -> Path:
+        arrays = {k: getattr(self, k) for k in LOG_ARRAYS}
+        for k, v in self.diagnostics.items():
+            arrays[f"diag_{k}"] = v
+        if self.qpos_full is not None:
+            arrays["qpos_full"] = self.qpos_full
+        arrays["meta_json"] = np.array(json.dumps({"meta": self.meta, "events": self.events}, default=float))
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        return atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load_npz(cls, path) -> "SimLog":
+        path = Path(path)
+        if not path.exists():
+            raise ValueError(f"log {str(path)!r} does not exist")
+        with np.load(path, allow_pickle=False) as z:
+            extra = json.loads(str(z["meta_json"]))
+            return cls(**{k: z[k] for k in LOG_ARRAYS},
+                       diagnostics={k[5:]: z[k] for k in z.files if k.startswith("diag_")},
+                       qpos_full=z["qpos_full"] if "qpos_full" in z.files else None,
+                       events=extra["events"], meta=extra["meta"])
+
+    def save_csv(self, path) -> Path:
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        cols = ["t"]
+        for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau"):
+            cols += [f"{name}{i + 1}" for i in range(3)]
+        cols += ["tool_x", "tool_y", "tool_z", "tool_yaw", "saturated"] + list(self.diagnostics)
+        w.writerow(cols)
+        yaw = self.tool_yaw
+        for k in range(len(self.t)):
+            row = [self.t[k]]
+            for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau"):
+                row += list(getattr(self, name)[k])
+            row += list(self.tool[k]) + [float(yaw[k]), int(self.saturated[k])] + [v[k] for v in self.diagnostics.values()]
+            w.writerow([f"{x:.12g}" if isinstance(x, float) else x for x in row])
+        return atomic_write_bytes(path, buf.getvalue().encode())
+
+
+class Recorder:
+    """Preallocated log arrays, one row per control step; rows 0 .. n-1 are filled."""
+
+    def __init__(self, n_steps: int, dt: float, keep_qpos: bool, nq: int):
+        self.n = 0
+        self.dt = dt
+        self.t = np.arange(n_steps) * dt
+        for k in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool"):
+            setattr(self, k, np.zeros((n_steps, 3)))
+        self.saturated = np.zeros(n_steps, dtype=bool)
+        self.qpos = np.zeros((n_steps, nq)) if keep_qpos else None
+        self.diag: dict[str, np.ndarray] = {}
+        self.diag_block = np.zeros((0, 0))
+
+    def grow(self, n_steps: int) -> None:
+        """Room for ``n_steps`` rows (a run stepped past its planned duration)."""
+        old = len(self.t)
+        if n_steps <= old:
+            return
+        dt = self.t[1] - self.t[0] if old > 1 else self.dt
+        self.t = np.arange(n_steps) * dt
+        for k in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool"):
+            a = np.zeros((n_steps, 3))
+            a[:old] = getattr(self, k)
+            setattr(self, k, a)
+        sat = np.zeros(n_steps, dtype=bool)
+        sat[:old] = self.saturated
+        self.saturated = sat
+        if self.qpos is not None:
+            qp = np.zeros((n_steps, self.qpos.shape[1]))
+            qp[:old] = self.qpos
+            self.qpos = qp
+        for name, v in list(self.diag.items()):
+            col = np.full(n_steps, math.nan)
+            col[:old] = v
+            self.diag[name] = col
+        self.diag_block = np.zeros((0, 0))
+
+    def diag_column(self, name: str) -> np.ndarray:
+        if name not in self.diag:
+            self.diag[name] = np.full(len(self.t), math.nan)
+        return self.diag[name]
+
+    def use_diag_block(self, names) -> np.ndarray:
+        """(n_steps, len(names)) array whose columns are the named diagnostics (the
+        compiled loop writes the block, Python steps the columns: the same memory)."""
+        names = tuple(names)
+        if not names:
+            return np.zeros((0, 0))
+        if self.diag_block.shape[1:] != (len(names),) or tuple(self.diag) != names:
+            block = np.full((len(self.t), len(names)), math.nan)
+            for i, nm in enumerate(names):
+                if nm in self.diag:
+                    block[:, i] = self.diag[nm]
+                self.diag[nm] = block[:, i]
+            self.diag_block = block
+        return self.diag_block
+
+    def finish(self, meta, events) -> SimLog:
+        n = self.n
+        arr = {k: getattr(self, k)[:n] for k in LOG_ARRAYS}
+        diag = {k: np.ascontiguousarray(v[:n]) for k, v in self.diag.items()}
+        qpos = self.qpos[:n] if self.qpos is not None and n else None
+        return SimLog(**arr, diagnostics=diag, qpos_full=qpos, events=list(events), meta=dict(meta))
+
+
+def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -> dict[str, Any]:
+    """Tracking and effort metrics of a run.
+
+    Per joint: RMS and max |q - q_ref|, final error, settling time (first time after which
+    |q - q_ref| stays within ``band``), overshoot (% of the step beyond the final
+    reference, for a net move), peak and RMS force; and in all: energy used (integral of
+    sum |tau_i qd_i| dt, J), the fraction of steps with a saturated command.
+    """
+    band = np.asarray(band, float)
+    e = log.q - log.q_ref
+    dt = float(log.t[1] - log.t[0]) if len(log.t) > 1 else 0.0
+    out: dict[str, Any] = {"joints": ["theta1", "theta2", "d3"], "units": ["rad", "rad", "m"]}
+    out["rms_error"] = np.sqrt(np.mean(e**2, axis=0)).tolist()
+    out["max_error"] = np.max(np.abs(e), axis=0).tolist()
+    out["final_error"] = np.abs(e[-1]).tolist()
+    settle = []
+    for j in range(3):
+        outside = np.nonzero(np.abs(e[:, j]) > band[j])[0]
+        if outside.size == 0:
+            settle.append(0.0)
+        elif outside[-1] == len(e) - 1:
+            settle.append(math.inf)
+        else:
+            settle.append(float(log.t[outside[-1] + 1]))
+    out["settling_time"] = settle
+    out["settling_band"] = band.tolist()
+    step = log.q_ref[-1] - log.q[0]
+    over = []
+    for j in range(3):
+        if abs(step[j]) < 1e-9:
+            over.append(0.0)
+        else:
+            beyond = (log.q[:, j] - log.q_ref[-1, j]) * np.sign(step[j])
+            over.append(float(max(0.0, beyond.max()) / abs(step[j]) * 100.0))
+    out["overshoot_percent"] = over
+    out["peak_force"] = np.max(np.abs(log.tau), axis=0).tolist()
+    out["rms_force"] = np.sqrt(np.mean(log.tau**2, axis=0)).tolist()
+    out["force_limits"] = list(params.force_limits)
+    out["energy_used_J"] = float(np.sum(np.abs(log.tau * log.qd)) * dt)
+    out["saturated_fraction"] = float(np.mean(log.saturated)) if len(log.saturated) else 0.0
+    out["duration_s"] = float(log.t[-1] + dt) if len(log.t) else 0.0
+    for key in ("wall_time", "real_time_factor", "controller", "plant"):
+        if key in log.meta:
+            out[key] = log.meta[key]
+    for k, v in log.diagnostics.items():
+        if len(v):
+            out[f"diag_{k}_final"] = float(v[-1])
+    return out
+
+
+def motor_metrics(plant: MotorPlant, dt: float) -> dict:
+    """Peak |V|, |i|, |tau|, electrical power and energy per joint along the run."""
+    H = {k: np.array(v) for k, v in plant.history.items()}
+    return {"peak_voltage_V": np.abs(H["voltage"]).max(axis=0).tolist(),
+            "peak_current_A": np.abs(H["current"]).max(axis=0).tolist(),
+            "rms_current_A": np.sqrt(np.mean(H["current"] ** 2, axis=0)).tolist(),
+            "peak_motor_force": np.abs(H["torque"]).max(axis=0).tolist(),
+            "peak_power_W": np.abs(H["power"]).max(axis=0).tolist(),
+            "electrical_energy_J": (np.sum(np.abs(H["power"]), axis=0) * dt).tolist(),
+            "voltage_limit_V": plant.V_max.tolist(), "current_limit_A": plant.I_max.tolist()}

@@ -1,0 +1,240 @@
+"""Plants: what the simulation core drives, behind one protocol (:class:`Plant`).
+
+- :class:`MujocoPlant`: the arm (and any scene: boxes, pads) in MuJoCo, joint forces in.
+- :class:`AnalyticPlant`: the closed-form model integrated by ``solve_ivp`` (DOP853).
+- :class:`MotorPlant`: the MuJoCo arm driven by three DC motors, voltages in.
+
+:func:`make_plant` is the one place that turns a plant name into a plant.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import mujoco
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..model.drives import Drives
+from ..model.dynamics import forward_dynamics
+from ..model.kinematics import tool_position
+from ..model.mjcf import build_model
+from ..model.params import ScaraParams
+from .errors import SimulationError
+
+__all__ = ["Plant", "MujocoPlant", "AnalyticPlant", "MotorPlant", "PLANTS", "make_plant"]
+
+PLANTS = ("mujoco", "analytic")
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What the simulation core needs of a plant.
+
+    ``kind`` names it in the log; ``params`` are its parameters; the input of ``step`` is
+    joint forces (N m, N m, N) unless the plant has ``input_limits`` (then those are the
+    limits of its own input, e.g. motor voltages). Optional: ``sensors() -> dict`` (extra
+    measurements a controller may ``observe``), ``m``/``d``/``site`` (a MuJoCo plant: the
+    compiled engine and the pick-and-place world use them).
+    """
+
+    kind: str
+    params: ScaraParams
+
+    def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None: ...
+
+    def step(self, tau, dt: float) -> None: ...
+
+    @property
+    def time(self) -> float: ...
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def tool(self) -> np.ndarray: ...
+
+    def full_qpos(self) -> np.ndarray: ...
+
+
+class MujocoPlant:
+    """The arm in MuJoCo. ``q = qpos[:3]`` (the arm joints come first in the MJCF).
+
+    Parameters
+    ----------
+    params : ScaraParams
+    physics_rate : float
+        Physics steps per second (timestep = 1 / physics_rate).
+    integrator : str
+        MuJoCo integrator ("RK4", "implicitfast", "implicit", "Euler").
+    model : mujoco.MjModel, optional
+        A prebuilt model (e.g. a pick-and-place scene); otherwise built from ``params``.
+    """
+
+    kind = "mujoco"
+
+    def __init__(self, params: ScaraParams, physics_rate: float = 2000.0, integrator: str = "RK4",
+                 model=None):
+        self._mj = mujoco
+        self.params = params
+        self.m = model if model is not None else build_model(params, timestep=1.0 / physics_rate,
+                                                            integrator=integrator)
+        if model is not None:
+            self.m.opt.timestep = 1.0 / physics_rate
+        self.d = mujoco.MjData(self.m)
+        self.integrator = integrator
+        self.physics_rate = physics_rate
+        self.site = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+
+    def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
+        self._mj.mj_resetData(self.m, self.d)
+        self.d.qpos[:3] = q0
+        self.d.qvel[:3] = qd0
+        self._mj.mj_forward(self.m, self.d)
+
+    def step(self, tau, dt: float) -> None:
+        n = int(round(dt * self.physics_rate))
+        self.d.ctrl[:3] = tau
+        self._mj.mj_step(self.m, self.d, n)
+
+    @property
+    def time(self) -> float:
+        return float(self.d.time)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.d.qpos[:3].copy(), self.d.qvel[:3].copy()
+
+    def tool(self) -> np.ndarray:
+        """Tool point (3,) of the current state. MuJoCo's ``site_xpos`` is what the last
+        step computed *before* integrating (one physics step old); ``mj_kinematics``
+        brings it to the current qpos (the next step recomputes it anyway)."""
+        self._mj.mj_kinematics(self.m, self.d)
+        return self.d.site_xpos[self.site].copy()
+
+    def full_qpos(self) -> np.ndarray:
+        return self.d.qpos.copy()
+
+
+class AnalyticPlant:
+    """The closed-form model as the plant, integrated with ``scipy.integrate.solve_ivp``."""
+
+    kind = "analytic"
+
+    def __init__(self, params: ScaraParams, rtol: float = 1e-11, atol: float = 1e-12):
+        self.params = params
+        self.rtol, self.atol = rtol, atol
+        self.t = 0.0
+
+    def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
+        self.y = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
+        self.t = 0.0
+
+    def step(self, tau, dt: float) -> None:
+        tau = np.asarray(tau, float)
+        p = self.params
+        f = lambda _t, y: np.concatenate([y[3:], forward_dynamics(p, y[:3], y[3:], tau)])
+        sol = solve_ivp(f, (0.0, dt), self.y, method="DOP853", rtol=self.rtol, atol=self.atol)
+        if not sol.success:
+            raise SimulationError(f"analytic plant: integration failed at t = {self.t:.4f} s: {sol.message}")
+        self.y = sol.y[:, -1]
+        self.t += dt
+
+    @property
+    def time(self) -> float:
+        return self.t
+
+    def state(self):
+        return self.y[:3].copy(), self.y[3:].copy()
+
+    def tool(self):
+        return tool_position(self.params, self.y[:3])
+
+    def full_qpos(self):
+        return self.y[:3].copy()
+
+
+class MotorPlant:
+    """The MuJoCo arm driven by three DC motors: the input is the voltage (3,).
+
+    Each physics substep h integrates the armature current exactly for the voltage and the
+    joint velocity held over h (i -> i_ss + (i - i_ss) exp(-h R / L)), and applies the
+    mean motor force over h through the actuators. The driver saturates |V| at V_max and
+    limits the voltage so that the steady current stays within I_max.
+    """
+
+    kind = "mujoco+motors"
+
+    def __init__(self, params: ScaraParams, drives: Drives, physics_rate: float = 2000.0, integrator: str = "RK4",
+                 model=None):
+        self.drives = drives
+        self.params = params
+        self.inner = MujocoPlant(params, physics_rate=physics_rate, integrator=integrator, model=model)
+        self.m, self.d, self.site = self.inner.m, self.inner.d, self.inner.site
+        self.physics_rate = physics_rate
+        self.R, self.Lh = drives.vec("R"), drives.vec("L")
+        self.k_tau, self.k_emf = drives.vec("k_tau"), drives.vec("k_emf")
+        self.V_max, self.I_max = drives.vec("V_max"), drives.vec("I_max")
+        self.input_limits = self.V_max
+        self.i = np.zeros(3)
+        self.history: dict[str, list] = {"current": [], "voltage": [], "torque": [], "power": []}
+
+    def reset(self, q0, qd0=(0.0, 0.0, 0.0)):
+        self.inner.reset(q0, qd0)
+        self.i = np.zeros(3)
+        for v in self.history.values():
+            v.clear()
+
+    def sensors(self) -> dict:
+        return {"current": self.i.copy()}
+
+    def step(self, V, dt):
+        n = int(round(dt * self.physics_rate))
+        h = 1.0 / self.physics_rate
+        V = np.clip(np.asarray(V, float), -self.V_max, self.V_max)
+        a = np.exp(-h * self.R / self.Lh)
+        avg = (1.0 - a) / (h * self.R / self.Lh)
+        i_sum = np.zeros(3)
+        V_used = np.zeros(3)
+        for _ in range(n):
+            emf = self.k_emf * self.d.qvel[:3]
+            # driver current limit: keep the steady current within +-I_max
+            Vk = np.clip(V, emf - self.R * self.I_max, emf + self.R * self.I_max)
+            i_ss = (Vk - emf) / self.R
+            i_mean = i_ss + (self.i - i_ss) * avg
+            self.i = i_ss + (self.i - i_ss) * a
+            self.d.ctrl[:3] = self.k_tau * i_mean
+            mujoco.mj_step(self.m, self.d)
+            i_sum += i_mean
+            V_used += Vk
+        i_mean = i_sum / n
+        self.history["current"].append(self.i.copy())
+        self.history["voltage"].append(V_used / n)
+        self.history["torque"].append(self.k_tau * i_mean)
+        self.history["power"].append(V_used / n * i_mean)
+
+    @property
+    def time(self):
+        return self.inner.time
+
+    def state(self):
+        return self.inner.state()
+
+    def tool(self):
+        return self.inner.tool()
+
+    def full_qpos(self):
+        return self.inner.full_qpos()
+
+
+def make_plant(kind: str, params: ScaraParams, *, physics_rate: float = 2000.0, integrator: str = "RK4",
+               model=None, drives: Drives | None = None):
+    """The plant ``kind`` ("mujoco" or "analytic") for ``params``; with ``drives``, the MuJoCo
+    arm driven by those DC motors (``params`` should then carry them:
+    :func:`scara_mj.model.drives.with_drives`). ``model``: a prebuilt MuJoCo scene."""
+    if kind not in PLANTS:
+        raise ValueError(f"plant = {kind!r}: choose one of {', '.join(PLANTS)}")
+    if kind == "analytic":
+        if drives is not None or model is not None:
+            raise ValueError("plant = 'analytic': no DC motors and no MuJoCo scene (use plant = 'mujoco')")
+        return AnalyticPlant(params)
+    if drives is not None:
+        return MotorPlant(params, drives, physics_rate=physics_rate, integrator=integrator, model=model)
+    return MujocoPlant(params, physics_rate=physics_rate, integrator=integrator, model=model)

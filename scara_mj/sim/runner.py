@@ -1,0 +1,186 @@
+"""Running scenarios: the runner chooses the world (pick-and-place or the bare arm), builds
+plant, controller and reference, runs the simulation core and writes the outputs
+atomically. The one place that wires a scenario to :class:`~scara_mj.sim.core.Simulation`.
+
+It also holds the paper's verdicts on its two experiments (:func:`paper_verdict`), so the
+command line and the Python API judge a run the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Sequence
+
+from ..atomic import atomic_write_json
+from ..model.drives import Drives, with_drives
+from ..model.params import ScaraParams
+from .core import Simulation
+from .errors import SimulationError
+from .log import SimLog, compute_metrics
+from .pickplace import GraspManager, PickPlaceWorld, object_results, world_from_scenario, world_meta
+from .plants import make_plant
+from .scenario import Scenario, scenario_controller, scenario_trajectory
+
+__all__ = ["build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
+           "check_scenario", "paper_verdict", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL", "PLACEMENT_TOL"]
+
+PAPER_FIXED_POINT_TOL = 1e-3   # rad and m: the fixed point must settle within this
+PAPER_PATH_TOL = 1e-3          # rad: max tracking error of the pi/6 path
+PLACEMENT_TOL = 0.005          # m: an object counts as placed within this of its target
+
+
+def check_out_dir(out: str | Path) -> Path:
+    """Create ``out`` if needed and check it is writable, before any simulation runs."""
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".scara_mj_write_test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"output folder {str(out)!r} is not writable: {e.strerror or e}") from None
+    return out
+
+
+def check_scenario(sc: Scenario, plant: str | None = None) -> None:
+    """Everything that can be refused before a run: the plan, the plant choice."""
+    if sc.is_pick_and_place:
+        if (plant or sc.sim.plant) == "analytic":
+            raise ValueError("plant 'analytic': pick-and-place needs the MuJoCo plant (contacts, grasp)")
+        world_from_scenario(sc).plan()
+    else:
+        scenario_trajectory(sc)
+
+
+def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
+                     plant_params: ScaraParams | None = None, drives: Drives | None = None,
+                     world: PickPlaceWorld | None = None, **overrides) -> tuple[Simulation, object]:
+    """The :class:`Simulation` of scenario ``sc`` and its world (a
+    :class:`~scara_mj.sim.pickplace.PickPlaceWorld`, or None for the bare arm).
+
+    ``controller``: an object instead of the scenario's; ``plant``: "mujoco" or "analytic"
+    instead of ``[sim] plant``; ``plant_params``: the plant's parameters when they differ
+    from the scenario's (an unknown payload, extra friction); ``drives``: DC motors on the
+    MuJoCo arm (the controller then outputs voltages); ``world``: a pick-and-place world
+    instead of the scenario's (other physics rate, integrator, sleeping). ``overrides``: any keyword of
+    :class:`Simulation` (duration, noise_std, delay_steps, seed, controller_model, ...).
+    """
+    s = sc.sim
+    params = plant_params or sc.params
+    if drives is not None:
+        params = with_drives(params, drives)
+    ctrl = controller if controller is not None else scenario_controller(sc)
+    kw = dict(duration=s.duration, control_rate=s.control_rate, physics_rate=s.physics_rate,
+              integrator=s.integrator, noise_std=s.noise_std, velocity_noise_std=s.velocity_noise_std,
+              delay_steps=s.delay_steps, seed=s.seed, engine=s.engine, meta={"scenario": sc.name})
+    if sc.is_pick_and_place:
+        if plant == "analytic":
+            raise ValueError("plant 'analytic': pick-and-place needs the MuJoCo plant (contacts, grasp)")
+        world = replace(world or world_from_scenario(sc), params=params)
+        plan = world.plan()
+        pl = make_plant("mujoco", params, physics_rate=world.physics_rate, integrator=world.integrator,
+                        model=world.build_model(), drives=drives)
+        kw.update(physics_rate=world.physics_rate, integrator=world.integrator, duration=s.duration or plan.duration, q0=world.q0, hooks=[GraspManager(world, plan, pl)],
+                  keep_qpos=True, meta={"scenario": sc.name, **world_meta(world, plan)})
+        traj = plan
+    else:
+        if world is not None:
+            raise ValueError(f"{sc.source}: world: only a pick_and_place scenario has one")
+        traj, q0 = scenario_trajectory(sc)
+        pl = make_plant(plant or s.plant, params, physics_rate=s.physics_rate, integrator=s.integrator,
+                        drives=drives)
+        kw["q0"] = q0
+    kw.update(overrides)
+    return Simulation(params, ctrl, traj, plant=pl, **kw), world
+
+
+def run(sc: Scenario, *, progress: bool = False, **options) -> SimLog:
+    """Simulate scenario ``sc`` (options as :func:`build_simulation`) and return the log. A
+    pick-and-place log's ``meta["objects"]`` holds the per-object results; with drives, the
+    log's ``motor_plant`` (in memory only) holds the motor history."""
+    sim, world = build_simulation(sc, **options)
+    try:
+        log = sim.run(progress=progress)
+    except SimulationError as e:
+        if world is not None and e.log is not None:
+            e.log.meta["objects"] = object_results(world, sim.plant, e.log.events, tol=PLACEMENT_TOL)
+        raise
+    if world is not None:
+        log.meta["objects"] = object_results(world, sim.plant, log.events, tol=PLACEMENT_TOL)
+    if options.get("drives") is not None:
+        log.motor_plant = sim.plant
+    return log
+
+
+def write_run(log: SimLog, metrics: dict, out: Path, stem: str = "log") -> dict[str, Path]:
+    """Write ``<stem>.npz``, ``<stem>.csv`` and ``metrics.json`` atomically."""
+    paths = {"npz": log.save_npz(out / f"{stem}.npz"), "csv": log.save_csv(out / f"{stem}.csv")}
+    paths["metrics"] = atomic_write_json(out / "metrics.json", metrics)
+    return paths
+
+
+def paper_verdict(sc: Scenario, metrics: dict) -> dict | None:
+    """The paper's rule for this kind of experiment, applied to a run's metrics, or None.
+
+    A fixed point (``hold``) passes when it settles within ``PAPER_FIXED_POINT_TOL`` with no
+    force limit hit; a path (``quintic``) when the max hinge tracking error stays below
+    ``PAPER_PATH_TOL``. Returns {"passed", "text"}."""
+    kind = sc.trajectory["type"]
+    m = metrics
+    if kind == "hold":
+        fe = max(m["final_error"])
+        settled, clean = fe <= PAPER_FIXED_POINT_TOL, m["saturated_fraction"] == 0.0
+        ok = settled and clean
+        return {"passed": ok, "text": f"fixed point: final error {fe:.3e} (<= {PAPER_FIXED_POINT_TOL:g}: "
+                f"{'yes' if settled else 'no'}), torque limit hit: {'no' if clean else 'yes'} -> "
+                f"{'PASS' if ok else 'FAIL'}"}
+    if kind == "quintic":
+        mx = max(m["max_error"][:2])
+        ok = mx < PAPER_PATH_TOL
+        return {"passed": ok, "text": f"path: max hinge tracking error {mx:.3e} rad (< {PAPER_PATH_TOL:g}: "
+                f"{'PASS' if ok else 'FAIL'})"}
+    return None
+
+
+def run_scenario(sc: Scenario, out: Path | None = None, *, plant: str | None = None,
+                 progress: bool = False) -> tuple[SimLog, dict]:
+    """Run and (if ``out``) write; a failed run still writes the partial log, then raises.
+    The metrics carry the scenario's name, its objects (pick-and-place) and the paper's
+    verdict where one applies (``metrics["verdict"]``)."""
+    if out is not None:
+        check_out_dir(out)
+    try:
+        log = run(sc, plant=plant, progress=progress)
+    except SimulationError as e:
+        if out is not None and e.log is not None and len(e.log):
+            m = compute_metrics(e.log, sc.params)
+            m["failed"] = str(e)
+            write_run(e.log, m, out)
+        raise
+    metrics = compute_metrics(log, sc.params)
+    metrics["scenario"] = sc.name
+    if "objects" in log.meta:
+        metrics["objects"] = log.meta["objects"]
+    verdict = paper_verdict(sc, metrics)
+    if verdict is not None:
+        metrics["verdict"] = verdict
+    if out is not None:
+        write_run(log, metrics, out)
+    return log, metrics
+
+
+def compare_controllers(scenarios: Sequence[Scenario], controllers: Sequence[str],
+                        progress: bool = False, logs: dict | None = None) -> list[dict]:
+    """Run every scenario under every controller (default settings) and collect metrics.
+    If ``logs`` is a dict, the logs are stored in it under ``(scenario, controller)``."""
+    rows = []
+    for sc in scenarios:
+        for name in controllers:
+            s2 = sc if name == sc.controller else sc.with_controller(name)
+            log = run(s2, progress=progress)
+            m = compute_metrics(log, s2.params)
+            rows.append({"scenario": sc.name, "controller": name, **m})
+            if logs is not None:
+                logs[(sc.name, name)] = log
+    return rows

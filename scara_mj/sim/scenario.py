@@ -1,0 +1,302 @@
+"""Scenarios as pure data (the runner, :mod:`scara_mj.sim.runner`, runs them): TOML files that fix parameters, controller, trajectory and simulation.
+
+Layout (every table but ``[trajectory]`` optional)::
+
+    name = "paper_fixed_point"
+    description = "..."
+
+    [params]                 # a preset and/or any ScaraParams field
+    preset = "paper"
+
+    [controller]
+    name = "sdre"            # built-in, entry point, or "package.module:Class"
+    [controller.settings]    # keyword arguments of the controller
+    q_weights = [9.0, 9.0, 1e4]
+
+    [trajectory]
+    type = "hold"            # hold | quintic | via | cartesian | pick_and_place
+    ...                      # see TRAJECTORY_KEYS
+
+    [sim]
+    duration = 3.0           # s (default: trajectory end + 0.5 s)
+    control_rate = 1000.0    # Hz
+    physics_rate = 2000.0    # Hz, integer multiple of control_rate
+    integrator = "RK4"
+    plant = "mujoco"         # or "analytic"
+    noise_std = [0, 0, 0]    # measured-position noise (rad, rad, m)
+    velocity_noise_std = [0, 0, 0]
+    delay_steps = 0
+    seed = 0
+    sleep = false            # MuJoCo sleeping: resting objects leave the solver (not with RK4)
+    engine = "auto"          # auto | python | compiled (see scara_mj.sim.core)
+
+An unknown key, a wrong type or a value out of range raises ``ValueError`` naming the
+file, the table and the key, before anything runs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..control.controllers import make_controller
+from ..control.trajectory import CartesianLine, Hold, PlanError, Quintic, Trajectory, via_path
+from ..model.params import ScaraParams, read_toml
+from .core import ENGINES, check_rates
+from .plants import PLANTS
+
+__all__ = ["Scenario", "SimSettings", "load_scenario", "scenario_from_dict", "scenario_controller",
+           "scenario_trajectory", "TRAJECTORY_KEYS"]
+
+TRAJECTORY_TYPES = ("hold", "quintic", "via", "cartesian", "pick_and_place")
+
+# key -> (kind, required)
+TRAJECTORY_KEYS: dict[str, dict[str, tuple[str, bool]]] = {
+    "hold": {"target": ("vec3", True), "q0": ("vec3", False), "duration": ("pos", True)},
+    "quintic": {"q0": ("vec3", True), "qf": ("vec3", True), "duration": ("pos", True),
+                "v0": ("vec3", False), "vf": ("vec3", False), "a0": ("vec3", False), "af": ("vec3", False)},
+    "via": {"points": ("vec3list", True), "durations": ("poslist", True)},
+    "cartesian": {"q0": ("vec3", True), "points": ("vec3list", True), "durations": ("poslist", True)},
+    "pick_and_place": {"q0": ("vec3", False), "objects": ("tablelist", True),
+                       "clearance": ("pos", False), "dwell": ("nonneg", False),
+                       "payload_known": ("bool", False), "grasp_tolerance": ("pos", False),
+                       "object_mass": ("pos", False), "object_half_size": ("vec3", False)},
+}
+
+SIM_KEYS = {"duration": "pos", "control_rate": "pos", "physics_rate": "pos", "integrator": "str",
+            "plant": "str", "noise_std": "vec3nonneg", "velocity_noise_std": "vec3nonneg",
+            "delay_steps": "int", "seed": "int", "sleep": "bool", "engine": "str"}
+
+
+def _check(where: str, key: str, value: Any, kind: str):
+    label = f"{where} {key} = {value!r}"
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ValueError(f"{label}: expected a string")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ValueError(f"{label}: expected true or false")
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{label}: expected an integer")
+        if value < 0:
+            raise ValueError(f"{label}: must be >= 0")
+        return value
+    if kind in ("pos", "nonneg"):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{label}: expected a finite number")
+        if kind == "pos" and value <= 0:
+            raise ValueError(f"{label}: must be > 0")
+        if kind == "nonneg" and value < 0:
+            raise ValueError(f"{label}: must be >= 0")
+        return float(value)
+    if kind in ("vec3", "vec3nonneg"):
+        if (not isinstance(value, list) or len(value) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
+            raise ValueError(f"{label}: expected a list of 3 finite numbers")
+        if kind == "vec3nonneg" and any(v < 0 for v in value):
+            raise ValueError(f"{label}: entries must be >= 0")
+        return [float(v) for v in value]
+    if kind == "vec3list":
+        if not isinstance(value, list) or not value:
+            raise ValueError(f"{label}: expected a non-empty list of [x, y, z] / [q1, q2, q3]")
+        return [_check(where, f"{key}[{i}]", v, "vec3") for i, v in enumerate(value)]
+    if kind == "poslist":
+        if not isinstance(value, list) or not value:
+            raise ValueError(f"{label}: expected a non-empty list of durations")
+        return [_check(where, f"{key}[{i}]", v, "pos") for i, v in enumerate(value)]
+    if kind == "tablelist":
+        if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
+            raise ValueError(f"{label}: expected an array of tables ([[trajectory.objects]])")
+        return value
+    raise AssertionError(kind)
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    duration: float | None = None
+    control_rate: float = 1000.0
+    physics_rate: float = 2000.0
+    integrator: str = "RK4"
+    plant: str = "mujoco"
+    noise_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    velocity_noise_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    delay_steps: int = 0
+    seed: int = 0
+    sleep: bool = False
+    engine: str = "auto"
+
+    def __post_init__(self):
+        if self.engine not in ENGINES:
+            raise ValueError(f"[sim] engine = {self.engine!r}: choose one of {', '.join(ENGINES)}")
+        if self.sleep and self.integrator == "RK4":
+            raise ValueError("[sim] sleep = true: MuJoCo does not put bodies to sleep under RK4 "
+                             "(seen with 4.0.1); choose integrator = 'implicitfast', 'implicit' or 'Euler'")
+        if self.plant not in PLANTS:
+            raise ValueError(f"[sim] plant = {self.plant!r}: choose one of {', '.join(PLANTS)}")
+        if self.integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
+            raise ValueError(f"[sim] integrator = {self.integrator!r}: choose RK4, Euler, implicit or implicitfast")
+        if not 1.0 <= self.control_rate <= 1e5:
+            raise ValueError(f"[sim] control_rate = {self.control_rate}: must lie in [1, 1e5] Hz")
+        check_rates(self.control_rate, self.physics_rate, where="[sim] ")
+        if not 100.0 <= self.physics_rate <= 1e6:
+            raise ValueError(f"[sim] physics_rate = {self.physics_rate}: must lie in [100, 1e6] Hz")
+        if self.duration is not None and not 0 < self.duration <= 3600:
+            raise ValueError(f"[sim] duration = {self.duration}: must lie in (0, 3600] s")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    params: ScaraParams
+    controller: str
+    controller_settings: Mapping[str, Any]
+    trajectory: Mapping[str, Any]
+    sim: SimSettings
+    description: str = ""
+    source: str = "<dict>"
+    raw: Mapping[str, Any] = field(default_factory=dict, compare=False)
+
+    def with_controller(self, name: str, settings: Mapping[str, Any] | None = None) -> "Scenario":
+        """The scenario under another controller (default settings unless given), checked."""
+        from dataclasses import replace
+
+        sc = replace(self, controller=name, controller_settings=dict(settings or {}))
+        scenario_controller(sc)
+        return sc
+
+    def with_sim(self, **changes) -> "Scenario":
+        """The scenario with ``[sim]`` settings changed (checked as when loading)."""
+        from dataclasses import replace
+
+        try:
+            return replace(self, sim=replace(self.sim, **changes))
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{self.source}: {e}") from None
+
+    @property
+    def is_pick_and_place(self) -> bool:
+        return self.trajectory["type"] == "pick_and_place"
+
+
+def scenario_controller(sc: Scenario):
+    """A new controller as the scenario's ``[controller]`` table asks for."""
+    try:
+        return make_controller(sc.controller, **dict(sc.controller_settings))
+    except ValueError as e:
+        raise ValueError(f"{sc.source}: [controller] {e}") from None
+
+
+def scenario_trajectory(sc: Scenario) -> tuple[Trajectory, np.ndarray]:
+    """(trajectory, q0) of a scenario that is not pick-and-place (that one is planned by
+    its world, :mod:`scara_mj.sim.pickplace`); raises before anything runs."""
+    tr = sc.trajectory
+    kind = tr["type"]
+    p = sc.params
+    try:
+        if kind == "hold":
+            q0 = tr.get("q0", tr["target"])
+            traj = Trajectory([Hold(tr["target"], tr["duration"], label="fixed point")])
+        elif kind == "quintic":
+            q0 = tr["q0"]
+            z = [0.0, 0.0, 0.0]
+            traj = Trajectory([Quintic(tr["q0"], tr["qf"], tr["duration"], v0=tr.get("v0", z),
+                                       vf=tr.get("vf", z), a0=tr.get("a0", z), af=tr.get("af", z),
+                                       label="quintic")])
+        elif kind == "via":
+            pts = tr["points"]
+            q0 = pts[0]
+            traj = Trajectory(via_path(pts, tr["durations"]))
+        elif kind == "cartesian":
+            q0 = tr["q0"]
+            if len(tr["durations"]) != len(tr["points"]):
+                raise PlanError(f"cartesian: {len(tr['points'])} points need as many durations, "
+                                f"got {len(tr['durations'])}")
+            segs, q = [], np.asarray(q0, float)
+            for i, (pt, T) in enumerate(zip(tr["points"], tr["durations"])):
+                seg = CartesianLine(p, q, pt, T, label=f"line[{i}]")
+                segs.append(seg)
+                q = seg.qf
+            traj = Trajectory(segs)
+        else:
+            raise ValueError(f"{sc.source}: a pick_and_place scenario is planned by its world "
+                             "(scara_mj.sim.pickplace.world_from_scenario)")
+        traj.check_ranges(p)
+        for j, (lo, hi) in enumerate(zip(p.lower, p.upper)):
+            if not lo - 1e-12 <= q0[j] <= hi + 1e-12:
+                raise PlanError(f"q0[{j}] = {q0[j]} outside the joint range [{lo:.4f}, {hi:.4f}]")
+    except PlanError as e:
+        raise ValueError(f"{sc.source}: [trajectory] {e}") from None
+    return traj, np.asarray(q0, float)
+
+
+def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
+    data = dict(data)
+    top = {"name", "description", "params", "controller", "trajectory", "sim"}
+    unknown = sorted(set(data) - top)
+    if unknown:
+        raise ValueError(f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(sorted(top))}")
+    name = _check(source, "name", data.get("name", Path(source).stem), "str")
+    desc = _check(source, "description", data.get("description", ""), "str")
+    for t in ("params", "controller", "trajectory", "sim"):
+        if t in data and not isinstance(data[t], dict):
+            raise ValueError(f"{source}: [{t}] must be a table")
+    try:
+        params = ScaraParams.from_dict(data.get("params", {"preset": "paper"}), source=f"{source} [params]")
+    except ValueError as e:
+        msg = str(e)
+        raise ValueError(msg if msg.startswith(source) else f"{source} [params]: {msg}") from None
+
+    ctrl = dict(data.get("controller", {}))
+    unknown = sorted(set(ctrl) - {"name", "settings"})
+    if unknown:
+        raise ValueError(f"{source}: [controller] unknown key(s) {', '.join(map(repr, unknown))}; allowed: name, settings")
+    cname = _check(f"{source} [controller]", "name", ctrl.get("name", "sdre"), "str")
+    csettings = ctrl.get("settings", {})
+    if not isinstance(csettings, dict):
+        raise ValueError(f"{source}: [controller] settings must be a table")
+
+    if "trajectory" not in data:
+        raise ValueError(f"{source}: missing [trajectory] table")
+    tr = dict(data["trajectory"])
+    kind = tr.pop("type", None)
+    if kind not in TRAJECTORY_TYPES:
+        raise ValueError(f"{source}: [trajectory] type = {kind!r}: choose one of {', '.join(TRAJECTORY_TYPES)}")
+    allowed = TRAJECTORY_KEYS[kind]
+    unknown = sorted(set(tr) - set(allowed))
+    if unknown:
+        raise ValueError(f"{source}: [trajectory] unknown key(s) {', '.join(map(repr, unknown))} for type "
+                         f"{kind!r}; allowed: {', '.join(allowed)}")
+    for key, (k, required) in allowed.items():
+        if key in tr:
+            tr[key] = _check(f"{source} [trajectory]", key, tr[key], k)
+        elif required:
+            raise ValueError(f"{source}: [trajectory] missing key {key!r} (type {kind!r})")
+    tr["type"] = kind
+
+    sim = dict(data.get("sim", {}))
+    unknown = sorted(set(sim) - set(SIM_KEYS))
+    if unknown:
+        raise ValueError(f"{source}: [sim] unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(SIM_KEYS)}")
+    sim = {k: _check(f"{source} [sim]", k, v, SIM_KEYS[k]) for k, v in sim.items()}
+    for k in ("noise_std", "velocity_noise_std"):
+        if k in sim:
+            sim[k] = tuple(sim[k])
+    try:
+        sim_settings = SimSettings(**sim)
+    except ValueError as e:
+        raise ValueError(f"{source}: {e}") from None
+    sc = Scenario(name=name, params=params, controller=cname, controller_settings=csettings,
+                  trajectory=tr, sim=sim_settings, description=desc, source=source, raw=data)
+    scenario_controller(sc)     # settings checked now, not when the run starts
+    return sc
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    return scenario_from_dict(read_toml(path, "scenario"), source=str(path))
