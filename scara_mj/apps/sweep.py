@@ -251,6 +251,16 @@ def _read_done(path: Path) -> dict[int, dict]:
     return done
 
 
+def _write_rows(path: Path, cols: list[str], rows: dict[int, dict]) -> None:
+    """The rows (by sample index) as CSV with header ``cols``, written atomically."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for i in sorted(rows):
+        w.writerow(rows[i])
+    atomic_write_bytes(path, buf.getvalue().encode())
+
+
 def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, scheduler: str | None = None,
               local_cluster: bool = False, progress: bool = True) -> dict:
     """Run (or resume) the sweep; returns a summary and writes ``out/results.csv``,
@@ -270,12 +280,7 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, scheduler: st
     mode = "w" if new_file else "a"
     if not new_file:
         # Drop a torn last line: rewrite the good rows first.
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
-        w.writeheader()
-        for i in sorted(done):
-            w.writerow(done[i])
-        atomic_write_bytes(results_path, buf.getvalue().encode())
+        _write_rows(results_path, cols, done)
     f = open(results_path, mode, newline="")
     writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
     if new_file:
@@ -332,12 +337,7 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, scheduler: st
             cluster.close()
     wall = time.perf_counter() - t0
     rows = _read_done(results_path)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
-    w.writeheader()
-    for i in sorted(rows):
-        w.writerow(rows[i])
-    atomic_write_bytes(out / "table.csv", buf.getvalue().encode())
+    _write_rows(out / "table.csv", cols, rows)
     ok = [r for r in rows.values() if r["status"] == "ok"]
     summary = {"name": spec.name, "samples": len(specs), "ran_now": len(todo), "resumed": len(specs) - len(todo),
                "ok": len(ok), "failed": len(rows) - len(ok),

@@ -56,7 +56,7 @@ from .params import ScaraParams
 
 __all__ = ["N_CONSTANTS", "LAYOUT", "M11C", "B", "D", "M22", "M33", "M3", "S1", "S2", "GX", "GY", "GZ",
            "K", "QREF", "DAMP", "FRIC", "N_TERMS", "pack", "mass_entries", "coriolis_entries",
-           "gravity_entries", "passive_entry", "mass_matrix_into", "coriolis_matrix_into", "gravity_into",
+           "gravity_entries", "passive_entry", "mass_dot_entries", "mass_matrix_into", "mass_matrix_dot_into", "coriolis_matrix_into", "gravity_into",
            "passive_into", "terms_into"]
 
 M11C, B, D, M22, M33, M3, S1, S2, GX, GY, GZ = range(11)
@@ -116,6 +116,13 @@ def gravity_entries(k, t1, t2):
 
 
 @njit
+def mass_dot_entries(k, t2, w2):
+    """(dM11/dt, dM12/dt) = (-2 b sin t2 qd2, -b sin t2 qd2): M's only time dependence is t2."""
+    s = -k[B] * np.sin(t2) * w2
+    return 2.0 * s, s
+
+
+@njit
 def passive_entry(k, i, qi, qdi):
     """Spring and damper force on joint ``i``: -K_i (q_i - q_ref_i) - D_i qd_i."""
     return -k[K + i] * (qi - k[QREF + i]) - k[DAMP + i] * qdi
@@ -132,6 +139,16 @@ def mass_matrix_into(k, q, out):
     out[1, 0] = m12
     out[1, 1] = m22
     out[2, 2] = m33
+
+
+@njit
+def mass_matrix_dot_into(k, q, qd, out):
+    """dM/dt into ``out`` (3, 3)."""
+    d11, d12 = mass_dot_entries(k, q[1], qd[1])
+    out[:, :] = 0.0
+    out[0, 0] = d11
+    out[0, 1] = d12
+    out[1, 0] = d12
 
 
 @njit

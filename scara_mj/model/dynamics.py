@@ -66,9 +66,9 @@ def mass_matrix(p: ScaraParams, q) -> np.ndarray:
 
 def mass_matrix_dot(p: ScaraParams, q, qd) -> np.ndarray:
     """Time derivative dM/dt = (dM/dt2) qd2, shape (3, 3)."""
-    # d/dt of M11 = M11c + 2 b cos t2 and M12 = d + b cos t2; M's closed form has no other t2.
-    s = -cf.pack(p)[cf.B] * np.sin(float(q[1])) * float(qd[1])
-    return np.array([[2.0 * s, s, 0.0], [s, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    out = np.empty((3, 3))
+    cf.mass_matrix_dot_into(cf.pack(p), _vec(q), _vec(qd), out)
+    return out
 
 
 def coriolis_matrix(p: ScaraParams, q, qd) -> np.ndarray:

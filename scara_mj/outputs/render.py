@@ -139,6 +139,50 @@ def _tmp_name(path: Path) -> Path:
     return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
 
 
+def _camera(model, name: str):
+    """The camera ``name`` of the scene, or a tracking camera on the quill."""
+    import mujoco
+
+    if name != "tracking":
+        return name
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "quill")
+    cam.distance, cam.azimuth, cam.elevation = 0.6, 135.0, -30.0
+    return cam
+
+
+def _mp4_writer(path: Path, fps: float):
+    import imageio.v2 as iio2
+
+    return iio2.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=16, pixelformat="yuv420p",
+                           ffmpeg_log_level="error")
+
+
+def _draw_paths(scn, options: VideoOptions, ref_tool: np.ndarray, tool: np.ndarray, k: int) -> None:
+    """The planned tool path (green) and the tool's trace up to row k (red) into the scene."""
+    if options.draw_path:
+        _polyline(scn, ref_tool, (0.1, 0.75, 0.2, 1.0), 2.0)
+    if options.draw_trace and k > 0:
+        step = max(1, k // 300)
+        _polyline(scn, np.vstack([tool[:k + 1:step], tool[k]]), (0.95, 0.15, 0.15, 1.0), 3.0)
+
+
+def _write_gif(gif: Path, frames, frame_ms: float) -> Path:
+    import imageio.v3 as iio
+
+    tmp = _tmp_name(gif)
+    iio.imwrite(tmp, np.stack(frames), duration=frame_ms, loop=0)
+    os.replace(tmp, gif)
+    return gif
+
+
+def _progress_bar(n: int):
+    from tqdm import tqdm
+
+    return tqdm(total=n, unit="frame", desc="render", leave=False)
+
+
 def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
                options: VideoOptions = VideoOptions(), progress: bool = False, model=None,
                params=None) -> dict:
@@ -150,8 +194,6 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     """
     check_video_options(options)
     ensure_gl_backend()
-    import imageio.v2 as iio2
-    import imageio.v3 as iio
     import mujoco
 
     from ..model.kinematics import forward_kinematics
@@ -175,12 +217,7 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
         renderer = mujoco.Renderer(model, options.height, options.width, max_geom=4000)
     except Exception as e:  # noqa: BLE001 - any GL failure: say which library is missing
         raise RenderError(f"cannot start headless rendering: {_diagnose_gl(e)}") from e
-    cam: str | mujoco.MjvCamera = options.camera
-    if options.camera == "tracking":
-        cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "quill")
-        cam.distance, cam.azimuth, cam.elevation = 0.6, 135.0, -30.0
+    cam = _camera(model, options.camera)
 
     paths: dict[str, Path] = {}
     writer = None
@@ -189,26 +226,16 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
         mp4 = Path(mp4)
         mp4.parent.mkdir(parents=True, exist_ok=True)
         tmp_mp4 = _tmp_name(mp4)
-        writer = iio2.get_writer(tmp_mp4, fps=options.fps, codec="libx264", quality=7,
-                                 macro_block_size=16, pixelformat="yuv420p", ffmpeg_log_level="error")
+        writer = _mp4_writer(tmp_mp4, options.fps)
     gif_frames = []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=n_frames, unit="frame", desc="render", leave=False)
+    bar = _progress_bar(n_frames) if progress else None
     stats = {"frames": 0, "mean_intensity": []}
     try:
         for f, k in enumerate(idx):
             data.qpos[:] = log.qpos_full[k]
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=cam)
-            scn = renderer.scene
-            if options.draw_path:
-                _polyline(scn, ref_tool, (0.1, 0.75, 0.2, 1.0), 2.0)
-            if options.draw_trace and k > 0:
-                step = max(1, k // 300)
-                _polyline(scn, np.vstack([tool[:k + 1:step], tool[k]]), (0.95, 0.15, 0.15, 1.0), 3.0)
+            _draw_paths(renderer.scene, options, ref_tool, tool, k)
             frame = renderer.render()
             if options.caption:
                 frame = _caption(frame, f"{ctrl_name}  t = {t[k]:5.2f} s  |e| = {err[k, :2].max():.1e} rad, "
@@ -228,11 +255,7 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
             os.replace(tmp_mp4, mp4)
             paths["mp4"] = mp4
         if gif is not None:
-            gif = Path(gif)
-            tmp_gif = _tmp_name(gif)
-            iio.imwrite(tmp_gif, np.stack(gif_frames), duration=1000.0 * options.gif_stride / options.fps, loop=0)
-            os.replace(tmp_gif, gif)
-            paths["gif"] = gif
+            paths["gif"] = _write_gif(Path(gif), gif_frames, 1000.0 * options.gif_stride / options.fps)
     finally:
         renderer.close()
         if bar is not None:
