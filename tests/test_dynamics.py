@@ -1,7 +1,7 @@
 """Closed-form dynamics against MuJoCo (the independent truth) and against mechanics.
 
 Tolerances: relative error <= 1e-9 in the 2-norm (vectors) / Frobenius norm (matrices);
-DESIGN.md notes that a correct model agrees to ~1e-15, so 1e-9 leaves no room for a wrong term.
+A correct model agrees with MuJoCo to ~1e-15, so 1e-9 leaves no room for a wrong term.
 """
 
 import mujoco

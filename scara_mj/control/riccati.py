@@ -9,7 +9,7 @@
   step's solution is an excellent start), each a Lyapunov solve; the result is checked
   (relative residual, symmetry, positive definiteness, A - BK Hurwitz) and the reference
   is used instead when a check fails or the start is not stabilising.
-* ``"fast"``: the same iteration compiled (:func:`scara_mj.fast_sdre.newton_certified`) for
+* ``"fast"``: the same iteration compiled (:func:`scara_mj.control.sdre_kernel.newton_certified`) for
   the SCARA's SDC structure (n = 6, m = 3, A = [[0, I], [*, *]], B = [0; *]; or n = 9 with
   the integral states), with the Lyapunov solves reduced to 15 (24) unknowns; accepts only
   a relative residual <= 1e-12. Other shapes run "newton". The SDRE controller calls the kernel directly with a persistent

@@ -314,7 +314,7 @@ def _gain_and_residual(buf):
 def _gain_and_residual_n(buf, n):
     """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
     Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
-    :func:`scara_mj.riccati.care_residual`, ||Res||_F)."""
+    :func:`scara_mj.control.riccati.care_residual`, ||Res||_F)."""
     P, A, B, Q, Rinv, K, T = buf[_P], buf[_A], buf[_B], buf[_Q], buf[_RINV], buf[_K], buf[_T]
     for i in range(3):
         for j in range(n):
@@ -556,7 +556,7 @@ class SdreWorkspace:
 
     def pair_at(self, cst, state):
         """(A, B) of the 6-state SDC at ``state`` = (theta2, theta1', theta2') for constants
-        ``cst`` (:func:`scara_mj.controllers.sdc.with_integral` augments it)."""
+        ``cst`` (:func:`scara_mj.control.controllers.sdc.with_integral` augments it)."""
         A, B = np.zeros((6, 6)), np.zeros((6, 3))
         sdc_kernel(cst, *state, A, B)
         return A, B

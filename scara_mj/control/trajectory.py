@@ -124,7 +124,7 @@ class CartesianLine(Segment):
     rest), mapped to joints by IK (the branch of ``q_start``) and the Jacobian.
 
     Yaw: this arm has 3 DOF, so the tool yaw theta1 + theta2 follows from the position;
-    it is reported by :func:`scara_mj.kinematics.tool_yaw`, not commanded.
+    it is reported by :func:`scara_mj.model.kinematics.tool_yaw`, not commanded.
     """
 
     def __init__(self, params: ScaraParams, q_start, p1, duration: float, label: str = "line",

@@ -14,9 +14,9 @@ Steps, as a textbook (and the paper) would do them, but by machine:
    symbolic vector), plus the spring potential 1/2 sum k (q - q_ref)^2 and the Rayleigh
    dissipation 1/2 sum b qd^2 for the passive forces.
 4. M = d^2 T / d qd^2, C from the Christoffel symbols of M, G = dV_gravity / dq, and the
-   SDC pair A(x), B(x) of the tracking-error dynamics (DESIGN.md section 3).
+   SDC pair A(x), B(x) of the tracking-error dynamics (docs/design.md, SDRE).
 
-Nothing here uses :mod:`scara_mj.dynamics`: the two are compared in the tests (and with
+Nothing here uses :mod:`scara_mj.model.dynamics`: the two are compared in the tests (and with
 MuJoCo), so that a change to either alone fails.
 """
 
@@ -134,7 +134,7 @@ def derive() -> Derivation:
 
 
 def param_values(p) -> dict:
-    """Numbers for the derivation's symbols from a :class:`~scara_mj.params.ScaraParams`."""
+    """Numbers for the derivation's symbols from a :class:`~scara_mj.model.params.ScaraParams`."""
     return {"L1": p.link1_length, "L2": p.link2_length, "L3": p.quill_length, "d1": p.base_height,
             "m1": p.link1_mass, "m2": p.link2_mass, "m3": p.quill_mass, "mp": p.payload_mass,
             "c1": p.link1_com, "c2": p.link2_com, "I1": p.link1_inertia, "I2": p.link2_inertia,

@@ -172,12 +172,14 @@ class AnalyticModel:
         """(M, C, G, passive) for one state in one compiled call (the hot path of
         controllers that need all four). Views into one fresh buffer, so the results stay
         valid after the next call."""
-        out = _terms(self.constants, q, qd)
+        out = np.empty(cf.N_TERMS)          # inlined _terms: this is the controllers' hot path
+        cf.terms_into(self.constants, _vec(q), _vec(qd), out)
         return out[:9].reshape(3, 3), out[9:18].reshape(3, 3), out[18:21], out[21:24]
 
     def mass_and_bias(self, q, qd):
         """(M, C qd + G) in one compiled call."""
-        out = _terms(self.constants, q, qd)
+        out = np.empty(cf.N_TERMS)
+        cf.terms_into(self.constants, _vec(q), _vec(qd), out)
         return out[:9].reshape(3, 3), out[24:27]
 
     def inverse(self, q, qd, qdd) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Physical parameters of the 3-DOF SCARA (hinge, hinge, slide) and their presets.
 
-Conventions (see ``../shared/DESIGN.md`` section 1 and ``docs/errata.md``):
+Conventions (see ``docs/design.md`` (Conventions) and ``docs/errata.md``):
 
 * ``q = (theta1, theta2, d3)``; ``d3`` is the quill extension, **positive downwards**.
 * Link COM positions are given as a *fraction* of the link length (the paper's
@@ -120,7 +120,7 @@ class ScaraParams:
         Payload inertia about the tool axis, kg m^2 (adds to Izz3).
     armature : (3,) float
         Reflected rotor inertia per joint, N^2 J (kg m^2, kg m^2, kg): adds to M's diagonal
-        (MJCF ``armature``). Zero unless DC motors are modelled (:mod:`scara_mj.motors`).
+        (MJCF ``armature``). Zero unless DC motors are modelled (:mod:`scara_mj.model.drives`).
     frictionloss : (3,) float
         Coulomb friction per joint (N m, N m, N), MJCF ``frictionloss``. MuJoCo treats it as
         a constraint force (``qfrc_constraint``), so it is not part of the analytic passive
@@ -218,7 +218,7 @@ class ScaraParams:
 
 
 def paper() -> ScaraParams:
-    """Table 3 of the paper, read as DESIGN.md section 1 reads it.
+    """Table 3 of the paper, read as docs/design.md (Conventions) reads it.
 
     k3 = 0.15 enters as a *spring* on d3 (eq. 23), not as friction (erratum 5);
     Lc = 0.5 is the COM fraction (erratum 6); I = (1/3) m L^2 about the COM (erratum 7).

@@ -3,7 +3,7 @@
 A controller is any object with
 
     reset(model, dt) -> None
-        ``model``: :class:`scara_mj.dynamics.AnalyticModel` (M, C, G, passive for the
+        ``model``: :class:`scara_mj.model.dynamics.AnalyticModel` (M, C, G, passive for the
         current parameters and payload); ``dt``: the control period, s.
     __call__(t, q, qd, ref) -> tau
         ``t`` s; ``q``, ``qd`` the measured joint state, shape (3,); ``ref`` a

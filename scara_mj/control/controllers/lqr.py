@@ -17,7 +17,7 @@ __all__ = ["LQRController"]
 
 
 class LQRController(Controller):
-    """Parameters as :class:`~scara_mj.controllers.sdre.SDREController` (weights, feedforward,
+    """Parameters as :class:`~scara_mj.control.controllers.sdre.SDREController` (weights, feedforward,
     integral); ``goal``: linearisation point q (default: the trajectory's final point via
     ``set_goal``, else the first reference)."""
 

@@ -64,7 +64,7 @@ class VoltageSDREController:
 
     so x' = A(x) x + B v with A = [[0, I, 0], [-M^-1 K_s, -M^-1 (C + D), M^-1 k_tau],
     [0, -L^-1 k_emf, -L^-1 R]], B = [0; 0; L^-1], v = V - V_ff, V_ff = R i_ff + k_emf qd,
-    i_ff = u_ff / k_tau (the torque feedforward of DESIGN section 3). CARE by warm-started
+    i_ff = u_ff / k_tau (the torque feedforward of docs/design.md, SDRE). CARE by warm-started
     Newton-Kleinman (9 states), checked, scipy fallback."""
 
     name = "sdre_voltage"

@@ -7,7 +7,7 @@ With the feedforward ``u_ff = M(q) qdd_ref + C(q, qd) qd_ref + G(q) - passive(q_
 
 so ``x = (e, e')`` satisfies ``x' = A(x) x + B(x) v`` with
 
-    A = [[0, I], [-M^-1 K_s, -M^-1 (C + D)]],     B = [[0], [M^-1]]      (DESIGN.md section 3).
+    A = [[0, I], [-M^-1 K_s, -M^-1 (C + D)]],     B = [[0], [M^-1]]      (docs/design.md, SDRE).
 
 The matrices are built from M and C in code (the paper's typed-in entries, eqs. 31-38,
 are wrong: erratum 8).

@@ -1,4 +1,4 @@
-"""SDRE tracking controller (paper section 5, corrected; DESIGN.md section 3).
+"""SDRE tracking controller (paper section 5, corrected; docs/design.md, SDRE).
 
 At every control step: build the SDC pair (A(x), B(x)) at the measured state (step 1),
 check controllability (step 2), solve the CARE for P (step 3), and apply
