@@ -11,8 +11,8 @@ from pathlib import Path
 from ..atomic import atomic_write_json, atomic_write_text
 from ..model.params import PRESETS, load_params, preset
 from ..outputs.render import RenderError
-from ..scenarios import scenario_path
 from ..sim.errors import SimulationError, SimulationInterrupted
+from ..sim.runner import COMPARED_CONTROLLERS
 
 
 def _params_from_args(args):
@@ -112,8 +112,7 @@ def cmd_compare(args) -> int:
     from ..sim import runner
     from ..sim.scenario import load_scenario
 
-    files = args.scenario or [scenario_path("paper_fixed_point"), scenario_path("paper_path")]
-    scs = [load_scenario(f) for f in files]
+    scs = [load_scenario(f) for f in args.scenario] if args.scenario else runner.paper_scenarios()
     ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
     for sc in scs:
         for c in ctrls:
@@ -168,7 +167,7 @@ def _add_sim_commands(sub):
     sp = sub.add_parser("compare", help="the paper's experiments under several controllers, one table")
     sp.add_argument("--scenario", action="append", metavar="FILE.toml",
                     help="scenario(s) to run (default: the paper's fixed point and pi/6 path)")
-    sp.add_argument("--controllers", default="sdre,lqr,computed_torque,pd")
+    sp.add_argument("--controllers", default=",".join(COMPARED_CONTROLLERS))
     sp.add_argument("--json", metavar="PATH", help="also write the rows as JSON")
     sp.add_argument("--no-progress", action="store_true")
     sp.set_defaults(func=cmd_compare)

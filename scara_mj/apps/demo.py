@@ -98,9 +98,9 @@ def run_demo(*, out="renders", scenario=None, controller=None, video=True, size=
         figs += plots.fig6_path_tracking(log, out / "fig_pick_and_place_tracking",
                                          title=f"Pick-and-place tracking under {sc.controller.upper()} (MuJoCo)")
         logs: dict = {}
-        paper_scs = [load_scenario(scenario_path("paper_fixed_point")), load_scenario(scenario_path("paper_path"))]
-        print("paper experiments: fixed point and pi/6 path under sdre, lqr, computed_torque, pd")
-        rows = runner.compare_controllers(paper_scs, ["sdre", "lqr", "computed_torque", "pd"], logs=logs)
+        paper_scs = runner.paper_scenarios()
+        print(f"paper experiments: fixed point and pi/6 path under {', '.join(runner.COMPARED_CONTROLLERS)}")
+        rows = runner.compare_controllers(paper_scs, runner.COMPARED_CONTROLLERS, logs=logs)
         figs += plots.fig5_fixed_point(logs[("paper_fixed_point", "sdre")], out / "fig5_fixed_point")
         figs += plots.fig6_path_tracking(logs[("paper_path", "sdre")], out / "fig6_path_tracking")
         figs += plots.fig_controller_comparison(rows, out / "fig_controller_comparison")

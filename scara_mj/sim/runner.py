@@ -20,14 +20,24 @@ from .errors import SimulationError
 from .log import SimLog, compute_metrics
 from .pickplace import GraspManager, PickPlaceWorld, object_results, world_from_scenario, world_meta
 from .plants import make_plant
-from .scenario import Scenario, scenario_controller, scenario_trajectory
+from ..scenarios import scenario_path
+from .scenario import Scenario, load_scenario, scenario_controller, scenario_trajectory
 
-__all__ = ["build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
+__all__ = ["PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
            "check_scenario", "paper_verdict", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL", "PLACEMENT_TOL"]
 
 PAPER_FIXED_POINT_TOL = 1e-3   # rad and m: the fixed point must settle within this
 PAPER_PATH_TOL = 1e-3          # rad: max tracking error of the pi/6 path
 PLACEMENT_TOL = 0.005          # m: an object counts as placed within this of its target
+#: The paper's two experiments (Fig. 5: a fixed point; Table 2: the pi/6 quintic path) and
+#: the built-in controllers they are compared under (``scara-mj compare``, the demo).
+PAPER_SCENARIOS = ("paper_fixed_point", "paper_path")
+COMPARED_CONTROLLERS = ("sdre", "lqr", "computed_torque", "pd")
+
+
+def paper_scenarios() -> list[Scenario]:
+    """The paper's experiments as loaded scenarios (:data:`PAPER_SCENARIOS`)."""
+    return [load_scenario(scenario_path(name)) for name in PAPER_SCENARIOS]
 
 
 def check_out_dir(out: str | Path) -> Path:
