@@ -23,7 +23,9 @@ from .._numba import flush_stale_cache, njit
 from ..model import closed_form as cf
 from ..model.closed_form import terms_into
 from .sdre_kernel import KERNEL_FILE as _sdre_kernel_file
-from .sdre_kernel import SLOT_K, sdre_step
+# Slots of CompiledLaw.counts (the SDRE controller's counters), defined with the kernel.
+from .sdre_kernel import (COUNT_CALLS, COUNT_CARE_FALLBACKS, COUNT_NEWTON, COUNT_SDRE_FALLBACKS,  # noqa: F401
+                          COUNT_UNCONTROLLABLE, N_SLOTS, SLOT_K, sdre_step)
 
 __all__ = ["LAW_PD", "LAW_COMPUTED_TORQUE", "LAW_LQR", "LAW_SDRE", "LAW_NAMES", "COUNT_CALLS", "COUNT_NEWTON",
            "COUNT_CARE_FALLBACKS", "COUNT_SDRE_FALLBACKS", "COUNT_UNCONTROLLABLE", "CompiledLaw", "LawArgs",
@@ -31,9 +33,6 @@ __all__ = ["LAW_PD", "LAW_COMPUTED_TORQUE", "LAW_LQR", "LAW_SDRE", "LAW_NAMES", 
 
 LAW_PD, LAW_COMPUTED_TORQUE, LAW_LQR, LAW_SDRE = 0, 1, 2, 3
 LAW_NAMES = ("pd", "computed_torque", "lqr", "sdre")
-# Slots of CompiledLaw.counts (int64): SDRE calls, Newton iterations, CARE fallbacks to
-# scipy, SDRE fallbacks (last controllable pair reused), uncontrollable steps.
-COUNT_CALLS, COUNT_NEWTON, COUNT_CARE_FALLBACKS, COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE = range(5)
 #: v_c of the Coulomb-friction feedforward f_c tanh(qd_ref / v_c), m/s or rad/s.
 FRICTION_SMOOTHING = 1e-3
 
@@ -89,7 +88,7 @@ class CompiledLaw:
 LawArgs = namedtuple("LawArgs", "kind k z kp kd ki ilim integral feedforward K buf L x has_P qmin ctrb_tol tol "
                                 "max_iter counts")
 
-_DUMMY_BUF = np.zeros((12, 6, 6))
+_DUMMY_BUF = np.zeros((N_SLOTS, 6, 6))
 _DUMMY_L = np.zeros((15, 15))
 _DUMMY_X = np.zeros(15)
 

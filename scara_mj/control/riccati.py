@@ -2,6 +2,14 @@
 
     A^T P + P A - P B R^-1 B^T P + Q = 0,     K = R^-1 B^T P
 
+Every path returns only a *certified* solution (:func:`certify_care`): P is refined by
+Newton-Kleinman steps until the next step changes the gain K by at most ``GAIN_TOL``
+relative (Frobenius norm). The size of a further Newton correction is a first-order
+estimate of the forward error (the correction is the inverse closed-loop Lyapunov operator
+applied to the residual: condition times residual), so an ill-conditioned problem whose
+small residual hides a wrong gain is refined, or refused with :class:`RiccatiError`, never
+passed on as right. The residual alone does not bound the gain error.
+
 ``solve_care(A, B, Q, R, method=...)``:
 
 * ``"scipy"``: the reference, :func:`scipy.linalg.solve_continuous_are`.
@@ -23,8 +31,35 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["solve_care", "care_residual", "lqr_gain", "is_controllable", "CareStats",
-           "lyapunov_small"]
+# GAIN_TOL: one forward-error bound for every path, the compiled kernel's too.
+from .sdre_kernel import GAIN_TOL, HAVE_NUMBA, SdreWorkspace, newton_certified
+
+__all__ = ["solve_care", "care_residual", "lqr_gain", "is_controllable", "CareStats", "Certificate",
+           "RiccatiError", "certify_care", "GAIN_TOL", "lyapunov_small"]
+
+#: Newton refinement steps tried on a solver's answer before it is refused.
+MAX_REFINE = 6
+
+
+class RiccatiError(ValueError):
+    """No CARE solution could be certified (its gain's estimated error stays above the bound,
+    or it does not stabilise)."""
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """What :func:`certify_care` measured of an accepted P.
+
+    gain_error : the relative change of K by the last Newton step (forward-error estimate)
+    residual : relative Riccati residual (:func:`care_residual`)
+    refinements : Newton steps taken
+    closed_loop_abscissa : max real part of the eigenvalues of A - BK (< 0)
+    """
+
+    gain_error: float
+    residual: float
+    refinements: int
+    closed_loop_abscissa: float
 
 
 @dataclass
@@ -85,19 +120,52 @@ def _scipy(A, B, Q, R):
     return sla.solve_continuous_are(A, B, Q, R)
 
 
-def _checks_ok(A, B, Q, R, P, tol) -> bool:
-    if not np.all(np.isfinite(P)):
-        return False
-    if np.abs(P - P.T).max() > 1e-10 * max(np.abs(P).max(), 1e-300):
-        return False
-    if care_residual(A, B, Q, R, P) > tol:
-        return False
+def certify_care(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_refine: int = MAX_REFINE,
+                 where: str = "") -> tuple[np.ndarray, Certificate]:
+    """Refine a CARE solution ``P`` by Newton-Kleinman steps until the gain's next correction
+    is at most ``gain_tol`` relative; return (P, certificate).
+
+    Each step solves (A - BK)^T P+ + P+ (A - BK) = -(Q + K^T R K) with K = R^-1 B^T P; the
+    change of K it makes estimates K's forward error to first order. Raises
+    :class:`RiccatiError` (naming ``where``, the estimate reached and the closed-loop
+    abscissa) when P does not stabilise, is not positive definite, or no step within
+    ``max_refine`` reaches the bound.
+    """
+    A, B, Q, R = (np.asarray(x, float) for x in (A, B, Q, R))
+    P = np.asarray(P, float)
+    label = f"{where}: " if where else ""
+    if P.shape != A.shape or not np.all(np.isfinite(P)):
+        raise RiccatiError(f"{label}CARE: no finite {A.shape[0]} x {A.shape[0]} solution to certify")
+    P = 0.5 * (P + P.T)
+    RinvBt = np.linalg.solve(R, B.T)
+    K = RinvBt @ P
+    rel, steps, absc = np.inf, 0, np.nan
+    for steps in range(1, max_refine + 1):
+        Ak = A - B @ K
+        absc = float(np.max(np.linalg.eigvals(Ak).real))
+        if not absc < 0:
+            raise RiccatiError(f"{label}CARE: the solution does not stabilise (max Re eig(A - BK) = {absc:.3g})")
+        Pn = lyapunov_small(Ak, -(Q + K.T @ R @ K))
+        Pn = 0.5 * (Pn + Pn.T)
+        Kn = RinvBt @ Pn
+        nk = np.linalg.norm(Kn)
+        rel = float(np.linalg.norm(Kn - K) / nk) if nk > 0 else float(np.linalg.norm(Kn - K))
+        P, K = Pn, Kn
+        if rel <= gain_tol:
+            break
+    if not rel <= gain_tol:
+        raise RiccatiError(f"{label}CARE: no certified gain: after {steps} Newton refinements the gain still "
+                           f"changes by {rel:.2e} relative (bound {gain_tol:.0e}); the closed-loop Lyapunov "
+                           f"operator is too ill-conditioned here (max Re eig(A - BK) = {absc:.3g}, "
+                           f"||P|| = {np.linalg.norm(P):.3g})")
+    absc = float(np.max(np.linalg.eigvals(A - B @ K).real))
     try:
-        np.linalg.cholesky(0.5 * (P + P.T))
+        np.linalg.cholesky(P)
     except np.linalg.LinAlgError:
-        return False
-    K = np.linalg.solve(R, B.T @ P)
-    return bool(np.max(np.linalg.eigvals(A - B @ K).real) < 0)
+        raise RiccatiError(f"{label}CARE: the solution is not positive definite") from None
+    if not absc < 0:
+        raise RiccatiError(f"{label}CARE: the solution does not stabilise (max Re eig(A - BK) = {absc:.3g})")
+    return P, Certificate(rel, care_residual(A, B, Q, R, P), steps, absc)
 
 
 def _sdc_structured(A, B) -> bool:
@@ -113,8 +181,8 @@ def _sdc_structured(A, B) -> bool:
 
 
 def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10,
-               max_iter: int = 20, stats: CareStats | None = None) -> np.ndarray:
-    """Stabilising solution P of the CARE, shape (n, n).
+               max_iter: int = 20, stats: CareStats | None = None, where: str = "") -> np.ndarray:
+    """Stabilising solution P of the CARE, shape (n, n), certified (:func:`certify_care`).
 
     Parameters
     ----------
@@ -123,40 +191,58 @@ def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10
     P0 : (n, n), optional
         Warm start for "newton" (must make A - B R^-1 B^T P0 Hurwitz, else scipy is used).
     tol : float
-        Relative residual accepted from "newton" (see :func:`care_residual`).
+        Relative residual at which "newton" stops iterating (see :func:`care_residual`).
     stats : CareStats, optional
         Updated with the number of calls, iterations and fallbacks.
+    where : str
+        Named in the error when no solution can be certified (e.g. the state).
+
+    Raises
+    ------
+    RiccatiError
+        When neither the method nor scipy's solver, refined, gives a certified gain.
     """
     if method not in ("scipy", "newton", "fast"):
         raise ValueError(f"method = {method!r}: choose 'scipy', 'newton' or 'fast'")
     if stats is not None:
         stats.calls += 1
-    if method == "scipy" or P0 is None:
-        return _scipy(A, B, Q, R)
-    if method == "fast" and _sdc_structured(A, B):
-        from .sdre_kernel import HAVE_NUMBA, SdreWorkspace, newton_certified
+    P = None
+    if method != "scipy" and P0 is not None:
+        P = _fast(A, B, Q, R, P0, max_iter, stats) if method == "fast" and _sdc_structured(A, B) else None
+        if P is None:
+            P = _newton(A, B, Q, R, P0, tol, max_iter, stats)
+        if P is not None:
+            try:
+                return certify_care(A, B, Q, R, P, where=where)[0]
+            except RiccatiError:
+                pass
+        if stats is not None:
+            stats.fallbacks += 1
+    return certify_care(A, B, Q, R, _scipy(A, B, Q, R), where=where)[0]
 
-        if HAVE_NUMBA:
-            w = SdreWorkspace(Q, R)
-            w.A[:] = A
-            w.B[:] = B
-            w.P[:] = P0
-            status, it, _ = newton_certified(w.buf, w.L, w.x, w.qmin, 1e-12, max_iter)
-            if stats is not None:
-                stats.newton_iterations += it
-            if status == 0:
-                return w.P.copy()
-            if stats is not None:
-                stats.fallbacks += 1
-            return _scipy(A, B, Q, R)
+
+def _fast(A, B, Q, R, P0, max_iter, stats):
+    """The compiled certified Newton on the SDC structure; None if it fails."""
+    if not HAVE_NUMBA:
+        return None
+    w = SdreWorkspace(Q, R)
+    w.A[:] = A
+    w.B[:] = B
+    w.P[:] = P0
+    status, it, _ = newton_certified(w.buf, w.L, w.x, w.qmin, 1e-12, max_iter)
+    if stats is not None:
+        stats.newton_iterations += it
+    return w.P.copy() if status == 0 else None
+
+
+def _newton(A, B, Q, R, P0, tol, max_iter, stats):
+    """Newton-Kleinman from P0 in numpy; None if P0 does not stabilise."""
     P = np.asarray(P0, float)
     RinvBt = np.linalg.solve(R, B.T)
     # Kleinman needs a stabilising start; a P0 from a nearby state nearly always is.
     if np.max(np.linalg.eigvals(A - B @ (RinvBt @ P)).real) >= 0:
-        if stats is not None:
-            stats.fallbacks += 1
-        return _scipy(A, B, Q, R)
-    for it in range(max_iter):
+        return None
+    for _ in range(max_iter):
         K = RinvBt @ P
         Ak = A - B @ K
         # (A - BK)^T P+ + P+ (A - BK) = -(Q + K^T R K)
@@ -168,11 +254,7 @@ def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10
         P = Pn
         if done:
             break
-    if _checks_ok(A, B, Q, R, P, max(tol, 1e-12)):
-        return P
-    if stats is not None:
-        stats.fallbacks += 1
-    return _scipy(A, B, Q, R)
+    return P
 
 
 def lqr_gain(A, B, Q, R, **kwargs) -> tuple[np.ndarray, np.ndarray]:

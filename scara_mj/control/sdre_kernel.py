@@ -35,7 +35,8 @@ from .._numba import njit_inline as _inline
 from ..model import closed_form as cf
 from ..model.closed_form import coriolis_entries, mass_entries
 
-__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdc_constants", "sdre_step", "sdre_gains_along", "newton_certified",
+__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdc_constants", "sdre_step", "sdre_gain_into", "GAIN_TOL", "COUNT_CALLS",
+           "COUNT_NEWTON", "COUNT_CARE_FALLBACKS", "COUNT_SDRE_FALLBACKS", "COUNT_UNCONTROLLABLE", "sdre_gains_along", "newton_certified",
            "lyap_structured", "lyap_structured_integral", "sdc_kernel", "warm_up", "SLOTS",
            "SLOT_Q", "SLOT_R", "SLOT_RINV", "SLOT_P", "SLOT_A", "SLOT_B", "SLOT_K"]
 
@@ -132,11 +133,19 @@ def _sym_index(n):
 # kept while Newton runs (restored into _P on failure). The public names (SLOT_*) are what
 # other modules read, e.g. the compiled loop reads the gain at buf[SLOT_K].
 KERNEL_FILE = __file__
-SLOTS = ("Q", "R", "Rinv", "P", "A", "B", "K", "T", "AK", "W", "S", "P0")
-_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S, _P0 = range(12)
+SLOTS = ("Q", "R", "Rinv", "P", "A", "B", "K", "T", "AK", "W", "S", "P0", "K0")
+_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S, _P0, _K0 = range(13)
+N_SLOTS = len(SLOTS)
+# Slots of an SDRE controller's counters (int64, shared with the compiled engine): calls,
+# Newton iterations, CARE fallbacks to scipy, SDRE fallbacks (last controllable pair
+# reused), uncontrollable steps.
+COUNT_CALLS, COUNT_NEWTON, COUNT_CARE_FALLBACKS, COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE = range(5)
+#: Relative change of the gain the last Newton step may make for a P to be accepted (the
+#: forward-error bound every CARE path applies: :func:`scara_mj.control.riccati.certify_care`).
+GAIN_TOL = 1e-9
 SLOT_Q, SLOT_R, SLOT_RINV, SLOT_P, SLOT_A, SLOT_B, SLOT_K = _Q, _R, _RINV, _P, _A, _B, _K
 # Status codes of sdre_step
-OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START = 0, 1, 2, 3, 4, 5, 6
+OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START, NOT_CERTIFIED = range(8)
 
 
 _IDX3 = _sym_index(3)     # (a, b) -> unknown of a symmetric 3 x 3 block
@@ -310,12 +319,19 @@ def _gain_and_residual(buf):
     return _gain_and_residual_n(buf, 9)
 
 
+@_njit
+def _gain_only(buf):
+    """:func:`_gain_only_n` with the size as a constant."""
+    if buf.shape[1] == 6:
+        _gain_only_n(buf, 6)
+    else:
+        _gain_only_n(buf, 9)
+
+
 @_inline
-def _gain_and_residual_n(buf, n):
-    """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
-    Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
-    :func:`scara_mj.control.riccati.care_residual`, ||Res||_F)."""
-    P, A, B, Q, Rinv, K, T = buf[_P], buf[_A], buf[_B], buf[_Q], buf[_RINV], buf[_K], buf[_T]
+def _gain_only_n(buf, n):
+    """From P: T = B^T P (rows 0-2) and K = R^-1 T."""
+    P, B, Rinv, K, T = buf[_P], buf[_B], buf[_RINV], buf[_K], buf[_T]
     for i in range(3):
         for j in range(n):
             s = 0.0
@@ -325,6 +341,15 @@ def _gain_and_residual_n(buf, n):
     for i in range(3):
         for j in range(n):
             K[i, j] = Rinv[i, 0] * T[0, j] + Rinv[i, 1] * T[1, j] + Rinv[i, 2] * T[2, j]
+
+
+@_inline
+def _gain_and_residual_n(buf, n):
+    """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
+    Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
+    :func:`scara_mj.control.riccati.care_residual`, ||Res||_F)."""
+    _gain_only_n(buf, n)
+    P, A, Q, K, T = buf[_P], buf[_A], buf[_Q], buf[_K], buf[_T]
     AtP = buf[_AK]                          # scratch here
     for i in range(n):
         for j in range(n):
@@ -404,7 +429,7 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
         The packed model constants (:func:`scara_mj.model.closed_form.pack`).
     t2, w1, w2 : float
         theta2, theta1', theta2' of the measured state.
-    buf : (12, n, n) float, n = 6 (e, e') or 9 (z, e, e': integral states)
+    buf : (N_SLOTS, n, n) float, n = 6 (e, e') or 9 (z, e, e': integral states)
         :class:`SdreWorkspace` buffer: Q, R, R^-1 in; P in (warm start) and out; A, B, K out.
     L, x : (15, 15), (15,) float (24 and 24 for n = 9)
         Scratch of the Lyapunov solve.
@@ -472,16 +497,46 @@ def newton_certified(buf, L, x, qmin, tol, max_iter):
 
 
 @_njit
+def _gain_change(K, K0, n):
+    """||K - K0||_F / ||K||_F over the 3 x n gain."""
+    num = 0.0
+    den = 0.0
+    for i in range(3):
+        for j in range(n):
+            d = K[i, j] - K0[i, j]
+            num += d * d
+            den += K[i, j] * K[i, j]
+    return np.sqrt(num / den) if den > 0.0 else np.sqrt(num)
+
+
+@_njit
 def _newton_checked(buf, L, x, qmin, tol, max_iter):
     A, B = buf[_A], buf[_B]
     n = A.shape[0]
-    rel, res = _gain_and_residual(buf)
+    _gain_only(buf)
+    K, K0 = buf[_K], buf[_K0]
     it = 0
-    while not (rel <= tol) and it < max_iter:
+    dk = np.inf
+    rel, res = np.inf, np.inf
+    # Newton until the last step changed the gain by at most GAIN_TOL AND the residual is
+    # small: the size of a further correction is the forward-error estimate (the residual
+    # alone does not bound it when the Lyapunov operator is ill-conditioned). The residual
+    # is evaluated only once the gain has settled.
+    while it < max_iter:
+        for i in range(3):
+            for j in range(n):
+                K0[i, j] = K[i, j]
         it += 1
         if not _newton_step(buf, L, x):
             return LYAP_SINGULAR, it, np.nan
-        rel, res = _gain_and_residual(buf)
+        _gain_only(buf)
+        dk = _gain_change(K, K0, n)
+        if dk <= GAIN_TOL:
+            rel, res = _gain_and_residual(buf)
+            if rel <= tol:
+                break
+    if not (dk <= GAIN_TOL):
+        return NOT_CERTIFIED, it, rel
     if not (rel <= tol):
         return RESIDUAL, it, rel
     if not _is_spd(buf[_P], buf[_W]):
@@ -494,6 +549,23 @@ def _newton_checked(buf, L, x, qmin, tol, max_iter):
         if np.max(np.linalg.eigvals(Ak.astype(np.complex128)).real) >= 0.0:
             return NOT_HURWITZ, it, rel
     return OK, it, rel
+
+
+@_njit
+def sdre_gain_into(cst, q, qd, buf, L, x, has_P, cfg, counts, K_out):
+    """:func:`sdre_step` at the state (q, qd) as one call from Python: ``cfg`` = (qmin,
+    ctrb_tol, tol, max_iter), the counters updated, the gain copied into ``K_out`` (3, n)
+    when the status is OK. Returns the status. (Few arguments, all arrays: the dispatch
+    cost is most of a call from Python.)"""
+    st, it, _ = sdre_step(cst, q[1], qd[0], qd[1], buf, L, x, has_P[0], cfg[0], cfg[1], cfg[2], int(cfg[3]))
+    counts[COUNT_CALLS] += 1
+    counts[COUNT_NEWTON] += it
+    if st == OK:
+        K = buf[_K]
+        for i in range(3):
+            for j in range(K_out.shape[1]):
+                K_out[i, j] = K[i, j]
+    return st
 
 
 @_njit
@@ -530,7 +602,7 @@ class SdreWorkspace:
                              f"got {Q.shape} and {R.shape}")
         n = Q.shape[0]
         self.n = n
-        self.buf = np.zeros((12, n, n))
+        self.buf = np.zeros((N_SLOTS, n, n))
         self.buf[_Q] = Q
         self.buf[_R, :3, :3] = R
         self.buf[_RINV, :3, :3] = np.linalg.inv(R)
@@ -579,8 +651,13 @@ def warm_up() -> None:
     sdre_step(cst, 0.3, 0.1, 0.2, ws.buf, ws.L, ws.x, False, ws.qmin, 1e-9, 1e-12, 8)
     ws9 = SdreWorkspace(np.eye(9), np.eye(3))
     sdre_step(cst, 0.3, 0.1, 0.2, ws9.buf, ws9.L, ws9.x, False, ws9.qmin, 1e-9, 1e-12, 8)
+    q = np.array([0.0, 0.3, 0.0])
+    for w in (ws, ws9):
+        sdre_gain_into(cst, q, q, w.buf, w.L, w.x, w.has_P, np.array([w.qmin, 1e-9, 1e-12, 8.0]),
+                       np.zeros(5, dtype=np.int64), np.zeros((3, w.n)))
 
 
 # The kernels above call closed_form's: recompile them when that file changes.
-flush_stale_cache([sdc_kernel, sdre_step, newton_certified, sdre_gains_along, _newton_checked],
+flush_stale_cache([sdc_kernel, sdre_step, newton_certified, sdre_gains_along, sdre_gain_into, _newton_checked,
+                   _gain_only, _gain_and_residual, _newton_step],
                   [cf.__file__], "sdre_kernel")

@@ -20,8 +20,8 @@ import numpy as np
 
 from ..laws import (COUNT_CALLS, COUNT_CARE_FALLBACKS, COUNT_NEWTON, COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE,
                     LAW_SDRE, CompiledLaw, feedforward_into, integrate_clamped)
-from ..riccati import CareStats, _scipy, is_controllable, solve_care
-from ..sdre_kernel import HAVE_NUMBA, SdreWorkspace, sdc_constants, sdre_step, warm_up
+from ..riccati import CareStats, _scipy, certify_care, is_controllable, solve_care
+from ..sdre_kernel import HAVE_NUMBA, SdreWorkspace, sdc_constants, sdre_gain_into, warm_up
 from .base import Controller, as_vector
 from .sdc import sdc_coupled, sdc_paper, with_integral
 
@@ -106,11 +106,13 @@ class SDREController(Controller):
             if HAVE_NUMBA:
                 warm_up()
                 # Bound once: the gain runs every control step.
-                self._step, self._scipy_care = sdre_step, _scipy
+                self._gain_into, self._scipy_care = sdre_gain_into, _scipy
                 self._use_kernel = True
                 Q, R = self._weights(np.arange(3))
                 self.work = SdreWorkspace(Q, R)
                 self._Q6, self._R3, self._Rinv = self.work.Q, self.work.R, self.work.Rinv
+                self._cfg = np.array([self.work.qmin, self.ctrb_tol, self.KERNEL_TOL, float(self.KERNEL_MAX_ITER)])
+                self._P["coupled"] = self.work.P        # a view: the kernel updates it in place
                 self._bind_model(model)
 
     # Counters (see ``counts``); ``stats`` is a snapshot in the kernel path.
@@ -133,26 +135,28 @@ class SDREController(Controller):
         if getattr(self, "_use_kernel", False):
             self._bind_model(model)
 
-    # The kernel accepts a P whose relative Riccati residual is <= 1e-12 (the tests ask
-    # 1e-9): there the gain agrees with scipy's to ~1e-9 relative even for R = 1e6 I.
+    # The kernel accepts a P whose relative Riccati residual is <= 1e-12 and whose last
+    # Newton step changed the gain by <= GAIN_TOL (1e-9) relative: the forward-error
+    # estimate, which the residual alone is not on ill-conditioned problems.
     KERNEL_TOL, KERNEL_MAX_ITER = 1e-12, 8
 
     def _kernel_gain(self, q, qd):
         w = self.work
-        status, it, _ = self._step(self.cst, float(q[1]), float(qd[0]), float(qd[1]), w.buf, w.L, w.x,
-                                   bool(w.has_P[0]), w.qmin, self.ctrb_tol, self.KERNEL_TOL,
-                                   self.KERNEL_MAX_ITER)
-        self.counts[COUNT_CALLS] += 1
-        self.counts[COUNT_NEWTON] += it
+        K = np.empty((3, w.n))
+        status = self._gain_into(self.cst, q, qd, w.buf, w.L, w.x, w.has_P, self._cfg, self.counts, K)
         if status != 0:
-            self.solve_reference(status)
-        self._P["coupled"] = w.P
-        return w.K.copy()
+            self.solve_reference(status, where=f"SDRE at theta2 = {float(q[1]):.6g} rad, "
+                                               f"theta1' = {float(qd[0]):.6g}, theta2' = {float(qd[1]):.6g} rad/s")
+            K[:] = w.K
+        return K
 
-    def solve_reference(self, status: int) -> None:
+    def solve_reference(self, status: int, where: str = "SDRE") -> None:
         """What the kernel could not do (``status`` of :func:`scara_mj.control.sdre_kernel.sdre_step`):
         solve the CARE with scipy at the pair in the workspace (or, if that pair is not
-        controllable, at the last controllable one) and store P and K there. Counted."""
+        controllable, at the last controllable one), certify it (Newton refinement to the
+        same gain bound, :func:`scara_mj.control.riccati.certify_care`) and store P and K
+        there. Counted. Raises :class:`~scara_mj.control.riccati.RiccatiError` (naming
+        ``where``: the state) when even that gain cannot be certified."""
         w = self.work
         if status == 1:
             self.counts[COUNT_UNCONTROLLABLE] += 1
@@ -168,7 +172,7 @@ class SDREController(Controller):
             A, B = w.A.copy(), w.B.copy()
             if status != 6:
                 self.counts[COUNT_CARE_FALLBACKS] += 1
-        P = self._scipy_care(A, B, w.Q, w.R)
+        P, _ = certify_care(A, B, w.Q, w.R, self._scipy_care(A, B, w.Q, w.R), where=where)
         w.P[:] = P
         w.K[:] = w.Rinv @ B.T @ P
         w.has_P[0] = True
@@ -178,7 +182,7 @@ class SDREController(Controller):
         Q = np.diag(np.concatenate([self.iw[idx], q, v]) if self.integral else np.concatenate([q, v]))
         return Q, np.diag(self.rw[idx])
 
-    def _gain(self, loop, A, B, idx):
+    def _gain(self, loop, A, B, idx, q, qd):
         if self.integral:
             A, B = with_integral(A, B)
         if is_controllable(A, B, self.ctrb_tol):
@@ -192,7 +196,8 @@ class SDREController(Controller):
             A, B = self._last[loop]
         Q, R = self._weights(idx)
         method = "newton" if self.solver == "fast" else self.solver
-        P = solve_care(A, B, Q, R, method=method, P0=self._P.get(loop), stats=self._stats)
+        P = solve_care(A, B, Q, R, method=method, P0=self._P.get(loop), stats=self._stats,
+                       where=f"SDRE loop {loop} at q = {np.round(q, 6).tolist()}, qd = {np.round(qd, 6).tolist()}")
         self._P[loop] = P
         return np.linalg.solve(R, B.T @ P)
 
@@ -200,13 +205,17 @@ class SDREController(Controller):
         """The SDRE gain K(x) at the measured state, shape (3, 6) (or (3, 9) with the
         integral, columns ordered (z, e, e')); for ``structure="paper"`` block-diagonal."""
         if self._use_kernel:
+            if type(q) is not np.ndarray or q.dtype != np.float64:
+                q = np.asarray(q, dtype=np.float64)
+            if type(qd) is not np.ndarray or qd.dtype != np.float64:
+                qd = np.asarray(qd, dtype=np.float64)
             return self._kernel_gain(q, qd)
         if self.structure == "coupled":
             A, B = (self.sdc or sdc_coupled)(self.model, q, qd)
-            return self._gain("coupled", A, B, np.arange(3))
+            return self._gain("coupled", A, B, np.arange(3), q, qd)
         (A12, B12), (A3, B3) = sdc_paper(self.model, q, qd)
-        K12 = self._gain("links12", A12, B12, np.array([0, 1]))
-        K3 = self._gain("link3", A3, B3, np.array([2]))
+        K12 = self._gain("links12", A12, B12, np.array([0, 1]), q, qd)
+        K3 = self._gain("link3", A3, B3, np.array([2]), q, qd)
         k = 3 if self.integral else 2
         K = np.zeros((3, 3 * k))
         # Scatter the per-loop gains (columns: [z], e, e' per joint block) into the 3-joint layout.
