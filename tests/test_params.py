@@ -36,7 +36,7 @@ def test_paper_preset_is_table3_as_design_reads_it():
     ("damping", (0.0, -1.0, 0.0), "damping[1]"),
     ("force_limits", (1.0, 0.0, 1.0), "force_limits[1]"),
     ("payload_mass", -0.1, ">= 0"),
-    ("link1_inertia", "heavy", "real number"),
+    ("link1_inertia", "heavy", "expected a number, got str"),
 ])
 def test_bad_values_name_the_field(field, value, needle):
     with pytest.raises(ValueError) as e:

@@ -28,6 +28,10 @@ class PlanError(ValueError):
     """A trajectory that cannot be run (unreachable target, joint range, limits)."""
 
 
+#: Longest segment, s: beyond it T^5 overflows long before the plan is useful.
+MAX_SEGMENT = 1e5
+
+
 def quintic_coefficients(q0, v0, a0, qf, vf, af, T: float) -> np.ndarray:
     """Coefficients ``a0..a5`` (rows) of q(t) = sum a_k t^k meeting the boundary conditions.
 
@@ -43,8 +47,8 @@ def quintic_coefficients(q0, v0, a0, qf, vf, af, T: float) -> np.ndarray:
     coeffs : ndarray, shape (6, n)
         ``coeffs[k]`` multiplies ``t**k`` (eq. 41 with a_{ik} = coeffs[k, i]).
     """
-    if not (T > 0 and math.isfinite(T)):
-        raise PlanError(f"duration = {T!r}: must be a finite number > 0")
+    if isinstance(T, bool) or not isinstance(T, (int, float, np.floating, np.integer)) or not 0 < T <= MAX_SEGMENT:
+        raise PlanError(f"duration = {T!r}: must be a number in (0, {MAX_SEGMENT:g}] s")
     q0, v0, a0, qf, vf, af = (np.atleast_1d(np.asarray(x, float)) for x in (q0, v0, a0, qf, vf, af))
     h = qf - q0
     c3 = (20 * h - (8 * vf + 12 * v0) * T - (3 * a0 - af) * T**2) / (2 * T**3)
@@ -108,8 +112,8 @@ class Hold(Segment):
     """Stay at q for ``duration`` seconds (grasp, release, settle)."""
 
     def __init__(self, q, duration: float, label: str = "hold"):
-        if not (duration >= 0 and math.isfinite(duration)):
-            raise PlanError(f"{label}: duration = {duration!r}: must be >= 0")
+        if isinstance(duration, bool) or not (0 <= duration <= MAX_SEGMENT):
+            raise PlanError(f"{label}: duration = {duration!r}: must lie in [0, {MAX_SEGMENT:g}] s")
         self.q = np.asarray(q, float)
         self.duration = float(duration)
         self.label = label
@@ -305,7 +309,7 @@ def min_duration(params: ScaraParams, q0, qf, *, v_max=None, a_max=None, torque_
             r = max(r, float(np.max(np.abs(dyn.inverse_dynamics(params, q, qd, qdd)) / lim)))
         return r
 
-    if peak_ratio(1e6) > 1.0:
+    if peak_ratio(MAX_SEGMENT) > 1.0:     # the slowest move a segment can be: at rest, nearly
         raise PlanError(f"holding the path needs more than {torque_fraction:.0%} of the force limits "
                         f"{list(params.force_limits)} even at rest (gravity or springs)")
     if peak_ratio(T) <= 1.0:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,10 +33,10 @@ Range = tuple[float, float]
 
 
 def _finite(name: str, value: Any) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r}: expected a real number") from None
+    # Numbers only: float("0.25") and float(True) would make a string or a boolean a mass.
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} = {value!r}: expected a number, got {type(value).__name__}")
+    x = float(value)
     if not math.isfinite(x):
         raise ValueError(f"{name} = {value!r}: must be finite (not NaN or inf)")
     return x
@@ -56,16 +57,20 @@ def _nonneg(name: str, value: Any) -> float:
 
 
 def _vec3(name: str, value: Any, check=_finite) -> Vec3:
+    if isinstance(value, (str, bytes, Mapping)):
+        raise ValueError(f"{name} = {value!r}: expected a list of 3 numbers, got {type(value).__name__}")
     try:
         items = list(value)
     except TypeError:
-        raise ValueError(f"{name} = {value!r}: expected 3 numbers") from None
+        raise ValueError(f"{name} = {value!r}: expected a list of 3 numbers") from None
     if len(items) != 3:
         raise ValueError(f"{name} = {value!r}: expected 3 numbers, got {len(items)}")
     return tuple(check(f"{name}[{i}]", v) for i, v in enumerate(items))  # type: ignore[return-value]
 
 
 def _range(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> Range:
+    if isinstance(value, (str, bytes, Mapping)):
+        raise ValueError(f"{name} = {value!r}: expected [min, max], got {type(value).__name__}")
     try:
         items = list(value)
     except TypeError:
@@ -207,6 +212,8 @@ class ScaraParams:
         keys override its fields. An unknown key is an error that names it."""
         data = dict(data)
         base_name = data.pop("preset", None)
+        if base_name is not None and not isinstance(base_name, str):
+            raise ValueError(f"{source}: preset = {base_name!r}: expected a string, one of {', '.join(sorted(PRESETS))}")
         base = preset(base_name) if base_name is not None else cls()
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
@@ -282,11 +289,17 @@ def read_toml(path: str | Path, what: str = "file") -> dict:
     """Parse a TOML file; a missing file or bad TOML is a one-line ValueError."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ValueError(f"{what} {str(path)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"{what} {str(path)!r} is a folder, not a TOML file") from None
+    except PermissionError:
+        raise ValueError(f"{what} {str(path)!r} cannot be read (permission denied)") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{what} {str(path)!r} is not a text (UTF-8) file") from None
     except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"{path}: not valid TOML: {e}") from None
+        raise ValueError(f"{path}: not valid TOML: {' '.join(str(e).split())}") from None
 
 
 def load_params(path: str | Path) -> ScaraParams:

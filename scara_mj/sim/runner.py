@@ -21,7 +21,7 @@ from .log import SimLog, compute_metrics
 from .pickplace import GraspManager, PickPlaceWorld, object_results, world_from_scenario, world_meta
 from .plants import make_plant
 from ..scenarios import scenario_path
-from .scenario import Scenario, load_scenario, scenario_controller, scenario_trajectory
+from .scenario import Scenario, ScenarioError, load_scenario, scenario_controller, scenario_trajectory
 
 __all__ = ["PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
            "check_scenario", "paper_verdict", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL", "PLACEMENT_TOL"]
@@ -54,13 +54,20 @@ def check_out_dir(out: str | Path) -> Path:
 
 
 def check_scenario(sc: Scenario, plant: str | None = None) -> None:
-    """Everything that can be refused before a run: the plan, the plant choice."""
-    if sc.is_pick_and_place:
-        if (plant or sc.sim.plant) == "analytic":
-            raise ValueError("plant 'analytic': pick-and-place needs the MuJoCo plant (contacts, grasp)")
-        world_from_scenario(sc).plan()
-    else:
-        scenario_trajectory(sc)
+    """Everything that can be refused before a run (the plan, the plant choice), as a
+    :class:`~scara_mj.sim.scenario.ScenarioError` naming the scenario."""
+    try:
+        if sc.is_pick_and_place:
+            if (plant or sc.sim.plant) == "analytic":
+                raise ValueError("plant 'analytic': pick-and-place needs the MuJoCo plant (contacts, grasp)")
+            world_from_scenario(sc).plan()
+        else:
+            scenario_trajectory(sc)
+    except ScenarioError:
+        raise
+    except ValueError as e:
+        msg = " ".join(str(e).split())
+        raise ScenarioError(msg if msg.startswith(sc.source) else f"{sc.source}: {msg}") from None
 
 
 def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,

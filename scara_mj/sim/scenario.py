@@ -49,7 +49,7 @@ from ..model.params import ScaraParams, read_toml
 from .core import ENGINES, check_rates
 from .plants import PLANTS
 
-__all__ = ["Scenario", "SimSettings", "load_scenario", "scenario_from_dict", "scenario_controller",
+__all__ = ["Scenario", "ScenarioError", "SimSettings", "load_scenario", "scenario_from_dict", "scenario_controller",
            "scenario_trajectory", "TRAJECTORY_KEYS"]
 
 TRAJECTORY_TYPES = ("hold", "quintic", "via", "cartesian", "pick_and_place")
@@ -236,7 +236,25 @@ def scenario_trajectory(sc: Scenario) -> tuple[Trajectory, np.ndarray]:
     return traj, np.asarray(q0, float)
 
 
+class ScenarioError(ValueError):
+    """A scenario that cannot run: one line naming the file, the table and the key."""
+
+
 def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
+    """A checked :class:`Scenario` from a mapping (a parsed TOML file); raises
+    :class:`ScenarioError` naming ``source``, the table and the key."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{source}: a scenario is a table of tables, got {type(data).__name__}")
+    try:
+        return _scenario_from_dict(data, source)
+    except ScenarioError:
+        raise
+    except ValueError as e:
+        msg = " ".join(str(e).split())
+        raise ScenarioError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+
+
+def _scenario_from_dict(data: Mapping[str, Any], source: str) -> Scenario:
     data = dict(data)
     top = {"name", "description", "params", "controller", "trajectory", "sim"}
     unknown = sorted(set(data) - top)
@@ -299,4 +317,9 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    return scenario_from_dict(read_toml(path, "scenario"), source=str(path))
+    """Load and check a scenario file; :class:`ScenarioError` on anything wrong with it."""
+    try:
+        data = read_toml(path, "scenario")
+    except ValueError as e:
+        raise ScenarioError(" ".join(str(e).split())) from None
+    return scenario_from_dict(data, source=str(path))

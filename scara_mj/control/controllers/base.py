@@ -77,6 +77,9 @@ class Controller:
 
 def as_vector(name: str, value: Any, n: int, *, positive: bool = False, nonneg: bool = False) -> np.ndarray:
     """A setting as a float vector of length n (a scalar is broadcast), validated."""
+    if isinstance(value, (str, bytes, bool, np.bool_)) or (
+            isinstance(value, (list, tuple)) and any(isinstance(v, (str, bytes, bool, np.bool_)) for v in value)):
+        raise ValueError(f"{name} = {value!r}: expected a number or {n} numbers")
     try:
         v = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
