@@ -256,7 +256,7 @@ def _versions() -> dict:
     return v
 
 
-def run_bench(out: str | Path = "renders/bench.json", quick: bool = False) -> dict:
+def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progress: bool = False) -> dict:
     t0 = time.perf_counter()
     res = {"versions": _versions()}
     steps = [("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
@@ -264,9 +264,21 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False) -> di
              ("closed_loop", lambda: bench_loop(1 if quick else 3)),
              ("render", lambda: bench_render(30 if quick else 60)),
              ("memory", bench_memory)]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(steps), unit="part", desc="bench")
     for name, f in steps:
-        print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        if bar is not None:
+            bar.set_postfix_str(name)
+        else:
+            print(f"bench: {name} ...", file=sys.stderr, flush=True)
         res[name] = f()
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     res["bench_wall_s"] = time.perf_counter() - t0
     atomic_write_bytes(out, (json.dumps(res, indent=2) + "\n").encode())
     return res

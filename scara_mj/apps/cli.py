@@ -1,18 +1,23 @@
-"""The ``scara-mj`` command line."""
+"""The ``scara-mj`` command line: it parses, calls the library and prints.
+
+Nothing that loads MuJoCo is imported before :func:`main` has checked that MuJoCo can start
+(a missing GL library is one line naming it, not a traceback).
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
-
+from .. import __version__
 from ..atomic import atomic_write_json, atomic_write_text
+from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
-from ..outputs.render import RenderError
-from ..sim.errors import SimulationError, SimulationInterrupted
-from ..sim.runner import COMPARED_CONTROLLERS
+from ..outputs.render import RenderError, diagnose_gl
+from ..scenarios import SCENARIO_DIR, shipped_scenarios
+
+NO_PROGRESS = "no progress bar (for logs and CI)"
 
 
 def _params_from_args(args):
@@ -21,11 +26,35 @@ def _params_from_args(args):
     return preset(args.preset)
 
 
+def _scenario_file(spec: str) -> Path:
+    """A scenario file, or the name of a shipped one (``paper_path``)."""
+    p = Path(spec)
+    if p.exists() or "/" in spec or spec.endswith(".toml"):
+        return p
+    if spec in shipped_scenarios():
+        return SCENARIO_DIR / f"{spec}.toml"
+    raise ValueError(f"scenario {spec!r}: no such file and no shipped scenario of that name; shipped: "
+                     f"{', '.join(shipped_scenarios())} (scara-mj list)")
+
+
+def _writable_file(path: str | Path) -> Path:
+    """Refuse an output file that cannot be written, before any work."""
+    from ..sim.runner import check_out_dir
+
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{str(path)!r} is a folder; give a file name")
+    check_out_dir(path.parent if str(path.parent) else Path("."))
+    return path
+
+
+# ---- commands -------------------------------------------------------------------------------
 def cmd_validate(args) -> int:
     from ..model.validate import cross_validate, random_sets_for
 
     if args.samples < 1:
         raise ValueError(f"--samples = {args.samples}: must be >= 1")
+    json_path = _writable_file(args.json) if args.json else None
     if args.random:
         sets = random_sets_for(args.samples)
         rep = cross_validate(samples=args.samples, seed=args.seed, random_sets=sets, tol=args.tol)
@@ -36,8 +65,8 @@ def cmd_validate(args) -> int:
         label = f"preset {p.name}" if not args.params else f"parameters {args.params}"
     print(f"scara-mj validate: analytic model vs MuJoCo, {label}, seed {args.seed}")
     print(rep.table())
-    if args.json:
-        atomic_write_text(Path(args.json), json.dumps(rep.to_dict(), indent=2))
+    if json_path:
+        atomic_write_json(json_path, rep.to_dict())
     return 0 if rep.ok else 1
 
 
@@ -45,38 +74,27 @@ def cmd_model(args) -> int:
     from ..model.mjcf import write_model
 
     p = _params_from_args(args)
-    path = write_model(p, args.out)
+    path = write_model(p, _writable_file(args.out))
     print(f"wrote {path} (preset {p.name})")
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="scara-mj", description="SCARA (RRP) simulator on MuJoCo.")
-    sub = ap.add_subparsers(dest="command", required=True)
+def cmd_list(args) -> int:
+    from ..sim.scenario import load_scenario
 
-    def add_params(sp):
-        g = sp.add_mutually_exclusive_group()
-        g.add_argument("--preset", default="paper", choices=sorted(PRESETS), help="parameter preset")
-        g.add_argument("--params", metavar="FILE.toml", help="parameters from a TOML file")
-
-    sp = sub.add_parser("validate", help="cross-validate the analytic model against MuJoCo")
-    add_params(sp)
-    sp.add_argument("--random", action="store_true",
-                    help="spread the samples over random parameter sets (one per 50 samples)")
-    sp.add_argument("--samples", type=int, default=200)
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--tol", type=float, default=1e-9, help="relative tolerance (default 1e-9)")
-    sp.add_argument("--json", metavar="PATH", help="also write the report as JSON")
-    sp.set_defaults(func=cmd_validate)
-
-    sp = sub.add_parser("model", help="write the MJCF model for a preset")
-    add_params(sp)
-    sp.add_argument("--out", required=True, metavar="PATH")
-    sp.set_defaults(func=cmd_model)
-
-    for extra in _EXTRA_COMMANDS:
-        extra(sub)
-    return ap
+    print("scenarios (scara-mj simulate NAME, or a file):")
+    for name in shipped_scenarios():
+        sc = load_scenario(SCENARIO_DIR / f"{name}.toml")
+        print(f"  {name:<22}{sc.trajectory['type']:<16}{sc.description.splitlines()[0] if sc.description else ''}")
+    print("controllers (--controller NAME; or package.module:Class):")
+    for name, where in available_controllers().items():
+        print(f"  {name:<22}{where}")
+    print("presets (--preset NAME):")
+    for name in PRESETS:
+        p = preset(name)
+        print(f"  {name:<22}L1 {p.link1_length:g} m, L2 {p.link2_length:g} m, stroke {p.d3_range[1]:g} m, "
+              f"force limits {list(p.force_limits)}")
+    return 0
 
 
 def cmd_simulate(args) -> int:
@@ -84,19 +102,15 @@ def cmd_simulate(args) -> int:
     from ..sim import runner
     from ..sim.scenario import load_scenario
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(_scenario_file(args.scenario))
     if args.controller:
         sc = sc.with_controller(args.controller)
     if args.engine:
         sc = sc.with_sim(engine=args.engine)
     runner.check_scenario(sc, plant=args.plant)
-    out = runner.check_out_dir(args.out)
-    print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {out}")
-    try:
-        log, m = runner.run_scenario(sc, out, plant=args.plant, progress=not args.no_progress)
-    except SimulationError as e:
-        print(f"scara-mj simulate: run stopped: {e}; partial log written to {out}", file=sys.stderr)
-        return 130 if isinstance(e, SimulationInterrupted) else 1
+    print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {args.out}")
+    log, m = runner.run_scenario(sc, Path(args.out), plant=args.plant, progress=not args.no_progress)
+    out = Path(args.out)
     print(format_metrics(m))
     print(f"loop engine: {log.meta['engine']}, real-time factor {log.meta['real_time_factor']:.1f}x")
     if m.get("objects"):
@@ -104,7 +118,7 @@ def cmd_simulate(args) -> int:
     if "verdict" in m:
         print(m["verdict"]["text"])
     print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}")
-    return 0
+    return 1 if "verdict" in m and not m["verdict"]["passed"] else 0
 
 
 def cmd_compare(args) -> int:
@@ -112,17 +126,18 @@ def cmd_compare(args) -> int:
     from ..sim import runner
     from ..sim.scenario import load_scenario
 
-    scs = [load_scenario(f) for f in args.scenario] if args.scenario else runner.paper_scenarios()
+    scs = [load_scenario(_scenario_file(f)) for f in args.scenario] if args.scenario else runner.paper_scenarios()
     ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    if not ctrls:
+        raise ValueError(f"--controllers = {args.controllers!r}: name at least one, comma-separated")
     for sc in scs:
         for c in ctrls:
             sc.with_controller(c)
-    if args.json:
-        runner.check_out_dir(Path(args.json).parent)
+    json_path = _writable_file(args.json) if args.json else None
     rows = runner.compare_controllers(scs, ctrls, progress=not args.no_progress)
     print(format_comparison(rows))
-    if args.json:
-        atomic_write_json(args.json, rows)
+    if json_path:
+        atomic_write_json(json_path, rows)
     return 0
 
 
@@ -143,7 +158,7 @@ def cmd_render(args) -> int:
     w, h = parse_size(args.size)
     opts = VideoOptions(width=w, height=h, fps=float(args.fps), camera=args.camera)
     check_video_options(opts)
-    out = Path(args.out)
+    out = _writable_file(args.out)
     if out.suffix not in (".mp4", ".gif"):
         raise ValueError(f"--out {args.out!r}: must end in .mp4 or .gif")
     log = SimLog.load_npz(args.log)
@@ -151,50 +166,6 @@ def cmd_render(args) -> int:
                       options=opts, progress=not args.no_progress)
     print(f"wrote {out}: {info['frames']} frames {w}x{h} at {opts.fps:g} fps")
     return 0
-
-
-def _add_sim_commands(sub):
-    sp = sub.add_parser("simulate", help="run a scenario TOML and write log and metrics")
-    sp.add_argument("scenario", metavar="SCENARIO.toml")
-    sp.add_argument("--out", required=True, metavar="DIR")
-    sp.add_argument("--controller", help="override the scenario's controller (defaults for its settings)")
-    sp.add_argument("--plant", choices=["mujoco", "analytic"], help="override the plant")
-    sp.add_argument("--engine", choices=["auto", "python", "compiled"],
-                    help="override the scenario's loop engine (default: its [sim] engine, auto)")
-    sp.add_argument("--no-progress", action="store_true")
-    sp.set_defaults(func=cmd_simulate)
-
-    sp = sub.add_parser("compare", help="the paper's experiments under several controllers, one table")
-    sp.add_argument("--scenario", action="append", metavar="FILE.toml",
-                    help="scenario(s) to run (default: the paper's fixed point and pi/6 path)")
-    sp.add_argument("--controllers", default=",".join(COMPARED_CONTROLLERS))
-    sp.add_argument("--json", metavar="PATH", help="also write the rows as JSON")
-    sp.add_argument("--no-progress", action="store_true")
-    sp.set_defaults(func=cmd_compare)
-
-
-def _add_demo_commands(sub):
-    sp = sub.add_parser("demo", help="the main job: multi-object pick-and-place, video, figures, metrics")
-    sp.add_argument("--out", default="renders", metavar="DIR")
-    sp.add_argument("--scenario", metavar="FILE.toml", help="a pick_and_place scenario (default: built-in)")
-    sp.add_argument("--controller", help="controller name (default: the scenario's, SDRE)")
-    sp.add_argument("--no-video", action="store_true")
-    sp.add_argument("--no-figures", action="store_true", help="skip the figures and the paper experiments")
-    sp.add_argument("--size", default="640x480", help="video size WIDTHxHEIGHT (multiples of 16)")
-    sp.add_argument("--fps", type=float, default=30.0)
-    sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"])
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--no-progress", action="store_true")
-    sp.set_defaults(func=cmd_demo)
-
-    sp = sub.add_parser("render", help="render a saved log (log.npz) without simulating again")
-    sp.add_argument("log", metavar="LOG.npz")
-    sp.add_argument("--out", required=True, metavar="VIDEO.mp4|VIDEO.gif")
-    sp.add_argument("--size", default="640x480")
-    sp.add_argument("--fps", type=float, default=30.0)
-    sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"])
-    sp.add_argument("--no-progress", action="store_true")
-    sp.set_defaults(func=cmd_render)
 
 
 def cmd_derive(args) -> int:
@@ -211,38 +182,40 @@ def cmd_derive(args) -> int:
 def cmd_errata(args) -> int:
     from .errata import errata_markdown, gravity_figure
 
+    out = _writable_file(args.write) if args.write else None
     text = errata_markdown()
-    if args.write:
-        out = Path(args.write)
-        gravity_figure(out.parent / "figures" / "paper_gravity.png")
+    if out:
+        fig = out.parent / "figures" / "paper_gravity.png"
+        gravity_figure(fig)
         atomic_write_text(out, text)
-        print(f"wrote {out} and {out.parent / 'figures' / 'paper_gravity.png'}")
+        print(f"wrote {out} and {fig}")
     else:
         print(text, end="")
     return 0
 
 
 def cmd_bench(args) -> int:
-    from ..sim.runner import check_out_dir
     from .bench import format_bench, run_bench
 
-    check_out_dir(Path(args.out).parent)
-    r = run_bench(args.out, quick=args.quick)
+    out = _writable_file(args.out)
+    r = run_bench(out, quick=args.quick, progress=not args.no_progress)
     print(format_bench(r))
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 
 def cmd_sweep(args) -> int:
     from .sweep import load_sweep, run_sweep, write_sweep_figures
 
+    from ..sim.runner import output_folder
+
     spec = load_sweep(args.sweep)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers}: must be >= 1")
-    summary = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                        local_cluster=args.local_cluster, progress=not args.no_progress)
-    out = Path(args.out)
-    write_sweep_figures(spec, out)
+    with output_folder(args.out) as out:
+        summary = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
+                            local_cluster=args.local_cluster, progress=not args.no_progress)
+        write_sweep_figures(spec, out)
     print(f"sweep {summary['name']}: {summary['samples']} samples ({summary['ran_now']} run now, "
           f"{summary['resumed']} resumed), {summary['ok']} ok, {summary['failed']} failed, "
           f"success rate {100 * summary['success_rate']:.1f} %, {summary['wall_s']:.1f} s on {summary['executor']}")
@@ -252,39 +225,48 @@ def cmd_sweep(args) -> int:
 
 def cmd_motors(args) -> int:
     from ..outputs.report import format_motor_table
-    from ..sim.runner import check_out_dir
+    from ..sim.runner import output_folder
     from .studies import motor_study, motors_within_limits
 
-    out = check_out_dir(args.out)
-    rows = motor_study(out, progress=not args.no_progress)
-    print(format_motor_table(rows))
-    ok = motors_within_limits(rows)
-    print(f"voltages and currents within the motors' limits: {'yes' if ok else 'NO'}")
-    atomic_write_json(out / "motors.json", rows)
+    with output_folder(args.out) as out:
+        rows = motor_study(out, progress=not args.no_progress)
+        print(format_motor_table(rows))
+        ok = motors_within_limits(rows)
+        print(f"voltages and currents within the motors' limits: {'yes' if ok else 'NO'}")
+        atomic_write_json(out / "motors.json", rows)
     print(f"wrote {out / 'motors.json'} and the figures motors_*.png/svg")
     return 0 if ok else 1
 
 
-def _add_model_commands(sub):
-    sp = sub.add_parser("motors", help="the pi/6 path and pick-and-place with and without DC motors")
-    sp.add_argument("--out", default="renders", metavar="DIR")
-    sp.add_argument("--no-progress", action="store_true")
-    sp.set_defaults(func=cmd_motors)
+# ---- the parser -------------------------------------------------------------------------------
+def _controllers_help() -> str:
+    names = list(available_controllers())
+    return f"controller: {', '.join(names)}, or package.module:Class"
 
-    sp = sub.add_parser("sweep", help="run a robustness sweep (process pool or Dask)")
-    sp.add_argument("sweep", metavar="SWEEP.toml")
-    sp.add_argument("--out", required=True, metavar="DIR")
+
+def _add_params(sp):
     g = sp.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
-    g.add_argument("--local-cluster", action="store_true", help="start a Dask LocalCluster for the run")
-    sp.add_argument("--workers", type=int, help="processes (default: all cores)")
-    sp.add_argument("--no-progress", action="store_true")
-    sp.set_defaults(func=cmd_sweep)
+    g.add_argument("--preset", default="paper", choices=list(PRESETS), help="parameter preset (default: paper)")
+    g.add_argument("--params", metavar="FILE.toml", help="parameters from a TOML file (preset = ... plus fields)")
 
-    sp = sub.add_parser("bench", help="benchmark the hot paths side by side (writes renders/bench.json)")
-    sp.add_argument("--out", default="renders/bench.json", metavar="PATH")
-    sp.add_argument("--quick", action="store_true", help="fewer samples and repeats")
-    sp.set_defaults(func=cmd_bench)
+
+def _add_model_commands(sub):
+    sp = sub.add_parser("validate", help="cross-validate the analytic model against MuJoCo",
+                        description="M, bias, passive, inverse and forward dynamics, FK, Jacobian and energies "
+                                    "of the analytic model against MuJoCo at random states; exit 1 on FAIL.")
+    _add_params(sp)
+    sp.add_argument("--random", action="store_true",
+                    help="spread the samples over random parameter sets (one per 50 samples)")
+    sp.add_argument("--samples", type=int, default=200, help="random states to compare (default 200)")
+    sp.add_argument("--seed", type=int, default=0, help="seed of the random states and parameter sets (default 0)")
+    sp.add_argument("--tol", type=float, default=1e-9, help="relative tolerance of PASS (default 1e-9)")
+    sp.add_argument("--json", metavar="PATH", help="also write the report as JSON")
+    sp.set_defaults(func=cmd_validate)
+
+    sp = sub.add_parser("model", help="write the MJCF model for a preset or parameter file")
+    _add_params(sp)
+    sp.add_argument("--out", required=True, metavar="PATH", help="the MJCF file to write")
+    sp.set_defaults(func=cmd_model)
 
     sp = sub.add_parser("derive", help="print the dynamics derived symbolically from the DH table (needs sympy)")
     g = sp.add_mutually_exclusive_group()
@@ -296,23 +278,124 @@ def _add_model_commands(sub):
     sp.add_argument("--write", metavar="PATH", help="write the page (and its figure) instead of printing it")
     sp.set_defaults(func=cmd_errata)
 
+    sp = sub.add_parser("list", help="the shipped scenarios, the controllers (entry points included), the presets")
+    sp.set_defaults(func=cmd_list)
 
-_EXTRA_COMMANDS: list = [_add_sim_commands, _add_demo_commands, _add_model_commands]
+
+def _add_sim_commands(sub):
+    sp = sub.add_parser("simulate", help="run a scenario and write log and metrics",
+                        description="Run one scenario; exit 1 when the scenario's own acceptance check (the "
+                                    "paper's rule for a fixed point or a path) fails or the run stops.")
+    sp.add_argument("scenario", metavar="SCENARIO", help="a scenario TOML file, or a shipped name (scara-mj list)")
+    sp.add_argument("--out", required=True, metavar="DIR", help="folder for log.npz, log.csv and metrics.json")
+    sp.add_argument("--controller", help=f"override the scenario's ({_controllers_help()}; default settings)")
+    sp.add_argument("--plant", choices=["mujoco", "analytic"], help="override the scenario's plant")
+    sp.add_argument("--engine", choices=["auto", "python", "compiled"],
+                    help="override the scenario's loop engine (default: its [sim] engine, auto)")
+    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
+    sp.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("compare", help="the paper's experiments under several controllers, one table")
+    sp.add_argument("--scenario", action="append", metavar="SCENARIO",
+                    help="scenario file or shipped name, repeatable (default: paper_fixed_point and paper_path)")
+    sp.add_argument("--controllers", default=",".join(BUILTIN_NAMES),
+                    help=f"comma-separated controller names (default: {','.join(BUILTIN_NAMES)})")
+    sp.add_argument("--json", metavar="PATH", help="also write the rows as JSON")
+    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
+    sp.set_defaults(func=cmd_compare)
+
+    sp = sub.add_parser("sweep", help="run a robustness sweep (process pool or Dask)")
+    sp.add_argument("sweep", metavar="SWEEP.toml", help="the sweep file (see sweeps/)")
+    sp.add_argument("--out", required=True, metavar="DIR", help="folder for results.csv, table.csv, summary.json, "
+                                                                 "figures; an interrupted sweep resumes there")
+    g = sp.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
+    g.add_argument("--local-cluster", action="store_true", help="start a Dask LocalCluster for the run")
+    sp.add_argument("--workers", type=int, help="processes (default: all cores)")
+    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
+    sp.set_defaults(func=cmd_sweep)
+
+    sp = sub.add_parser("motors", help="the pi/6 path and pick-and-place with and without DC motors")
+    sp.add_argument("--out", default="renders", metavar="DIR", help="folder for motors.json and the figures")
+    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
+    sp.set_defaults(func=cmd_motors)
+
+    sp = sub.add_parser("bench", help="benchmark the hot paths side by side (writes renders/bench.json)")
+    sp.add_argument("--out", default="renders/bench.json", metavar="PATH", help="the JSON file to write")
+    sp.add_argument("--quick", action="store_true", help="fewer samples and repeats")
+    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
+    sp.set_defaults(func=cmd_bench)
+
+
+def _add_video_commands(sub):
+    sp = sub.add_parser("demo", help="the main job: multi-object pick-and-place, video, figures, metrics")
+    sp.add_argument("--out", default="renders", metavar="DIR",
+                    help="folder for the video, GIF, figures, metrics.json and the log (default renders)")
+    sp.add_argument("--scenario", metavar="SCENARIO",
+                    help="a pick_and_place scenario file or shipped name (default: pick_and_place)")
+    sp.add_argument("--controller", help=f"{_controllers_help()} (default: the scenario's, sdre)")
+    sp.add_argument("--no-video", action="store_true", help="skip the video and the GIF")
+    sp.add_argument("--no-figures", action="store_true", help="skip the figures and the paper experiments")
+    sp.add_argument("--size", default="640x480", help="video size WIDTHxHEIGHT, multiples of 16 (default 640x480)")
+    sp.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
+    sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"], help="video camera")
+    sp.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
+    sp.set_defaults(func=cmd_demo)
+
+    sp = sub.add_parser("render", help="render a saved log (log.npz) without simulating again")
+    sp.add_argument("log", metavar="LOG.npz", help="a log written by simulate or demo")
+    sp.add_argument("--out", required=True, metavar="VIDEO.mp4|VIDEO.gif", help="the video to write")
+    sp.add_argument("--size", default="640x480", help="WIDTHxHEIGHT, multiples of 16 (default 640x480)")
+    sp.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"], help="camera")
+    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
+    sp.set_defaults(func=cmd_render)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="scara-mj", description="A 3-DOF SCARA (hinge, hinge, slide) simulator on "
+                                 "MuJoCo: pick-and-place, SDRE/LQR/computed-torque/PD control, validated model.")
+    ap.add_argument("--version", action="version", version=f"scara-mj {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_video_commands(sub)
+    _add_sim_commands(sub)
+    _add_model_commands(sub)
+    return ap
+
+
+def _mujoco_starts() -> str | None:
+    """None if MuJoCo imports; else why not, in one line (a missing GL library, named)."""
+    try:
+        import mujoco  # noqa: F401
+    except Exception as e:  # noqa: BLE001 - any failure of the import: say which library
+        return diagnose_gl(e)
+    return None
 
 
 def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
+    why = _mujoco_starts()
+    if why is not None:
+        print(f"scara-mj {args.command}: error: MuJoCo cannot start: {why}", file=sys.stderr)
+        return 2
+    from ..sim.errors import SimulationError, SimulationInterrupted
+
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, PermissionError, RenderError) as e:
-        print(f"scara-mj {args.command}: error: {e}", file=sys.stderr)
+    except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
+        print(f"scara-mj {args.command}: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
-    except SimulationInterrupted as e:
-        print(f"scara-mj {args.command}: {e}; the partial log was kept", file=sys.stderr)
-        return 130
     except SimulationError as e:
-        print(f"scara-mj {args.command}: run stopped: {e}", file=sys.stderr)
+        # saved_to: set by the commands that write a partial log (a path, or None when the run
+        # stopped before its first step); absent for the others.
+        saved = getattr(e, "saved_to", False)
+        where = f"; partial log in {saved}" if saved else "" if saved is False else "; no step completed, nothing written"
+        if isinstance(e, SimulationInterrupted):
+            print(f"scara-mj {args.command}: {e}{where}", file=sys.stderr)
+            return 130
+        print(f"scara-mj {args.command}: run stopped: {e}{where}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"scara-mj {args.command}: interrupted", file=sys.stderr)

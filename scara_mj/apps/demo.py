@@ -4,7 +4,6 @@ video, a GIF preview, the paper-style figures, metrics and the log under ``rende
 from __future__ import annotations
 
 import resource
-import sys
 import time
 from pathlib import Path
 
@@ -57,25 +56,34 @@ def run_demo(*, out="renders", scenario=None, controller=None, video=True, size=
     w, h = parse_size(size)
     opts = VideoOptions(width=w, height=h, fps=float(fps), camera=camera)
     check_video_options(opts)
-    out = runner.check_out_dir(out)
-    sc = load_scenario(scenario or scenario_path("pick_and_place"))
+    # Every check (the scenario, reach, overlaps) before the output folder is made.
+    sc = load_scenario(scenario_path(scenario) if _shipped_name(scenario) else scenario or scenario_path("pick_and_place"))
     if not sc.is_pick_and_place:
         raise ValueError(f"{sc.source}: the demo needs a pick_and_place scenario, got {sc.trajectory['type']!r}")
     if controller:
         sc = sc.with_controller(controller)
     sc = sc.with_sim(seed=int(seed))
-    world = world_from_scenario(sc)       # every check (reach, overlaps) before simulating
-    world.plan()
+    runner.check_scenario(sc)
+    with runner.output_folder(out) as out:
+        return _demo(sc, out, opts, video, figures, progress, seed, t_start)
+
+
+def _shipped_name(scenario) -> bool:
+    """A bare name (no folder, no suffix) of a shipped scenario, e.g. ``pick_and_place_fast``."""
+    return isinstance(scenario, str) and "/" not in scenario and not scenario.endswith(".toml") and bool(scenario)
+
+
+def _demo(sc, out, opts, video, figures, progress, seed, t_start) -> dict:
+    world = world_from_scenario(sc)
 
     print(f"scara-mj demo: {len(world.objects)} objects, controller {sc.controller}, MuJoCo "
           f"{sc.sim.integrator} at {sc.sim.physics_rate:g} Hz, control at {sc.sim.control_rate:g} Hz")
     try:
         log = runner.run(sc, progress=progress)
     except SimulationError as e:
-        # Keep what the run had (Ctrl-C or a failing controller): the partial log.
-        if e.log is not None and len(e.log):
-            e.log.save_npz(out / "log.partial.npz")
-            print(f"scara-mj demo: run stopped ({e}); partial log in {out / 'log.partial.npz'}", file=sys.stderr)
+        # Keep what the run had (Ctrl-C or a failing controller), as simulate does: log.npz,
+        # log.csv and metrics.json with "failed"; the caller says where (e.saved_to).
+        runner.save_partial(e, sc, out)
         raise
     wall_sim = log.meta["wall_time"]
     m = compute_metrics(log, sc.params)

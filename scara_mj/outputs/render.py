@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ensure_gl_backend", "RenderError", "VideoOptions", "render_log", "model_for_log",
+__all__ = ["ensure_gl_backend", "diagnose_gl", "RenderError", "VideoOptions", "render_log", "model_for_log",
            "check_video_options"]
 
 
@@ -37,7 +37,8 @@ def ensure_gl_backend() -> str:
     return gl
 
 
-def _diagnose_gl(exc: BaseException) -> str:
+def diagnose_gl(exc: BaseException) -> str:
+    """Why MuJoCo's GL backend failed, in one line naming the missing system library."""
     gl = os.environ.get("MUJOCO_GL", "")
     if gl == "egl":
         if ctypes.util.find_library("EGL") is None:
@@ -49,7 +50,8 @@ def _diagnose_gl(exc: BaseException) -> str:
                 f"for software rendering: apt-get install libegl-mesa0 libgl1-mesa-dri")
     if gl == "osmesa" and ctypes.util.find_library("OSMesa") is None:
         return "libOSMesa.so was not found: apt-get install libosmesa6 (or use MUJOCO_GL=egl)"
-    return f"MUJOCO_GL={gl!r}: {exc}"
+    msg = " ".join(str(exc).split()) or type(exc).__name__
+    return f"MUJOCO_GL={gl!r}: {type(exc).__name__}: {msg} (MUJOCO_GL=egl works with Mesa's software EGL)"
 
 
 @dataclass(frozen=True)
@@ -200,6 +202,11 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
 
     if log.qpos_full is None or not len(log.qpos_full):
         raise ValueError("log has no recorded qpos (run with keep_qpos=True) and cannot be rendered")
+    bad = ~np.all(np.isfinite(log.qpos_full), axis=1) | ~np.all(np.isfinite(log.q), axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ValueError(f"log has non-finite joint positions from t = {float(log.t[k]):.4f} s (row {k}); "
+                         "a video of them would show nothing true")
     if model is None:
         model, params = model_for_log(log)
     data = mujoco.MjData(model)
@@ -216,7 +223,7 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     try:
         renderer = mujoco.Renderer(model, options.height, options.width, max_geom=4000)
     except Exception as e:  # noqa: BLE001 - any GL failure: say which library is missing
-        raise RenderError(f"cannot start headless rendering: {_diagnose_gl(e)}") from e
+        raise RenderError(f"cannot start headless rendering: {diagnose_gl(e)}") from e
     cam = _camera(model, options.camera)
 
     paths: dict[str, Path] = {}

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["SCENARIO_DIR", "scenario_path", "shipped_scenarios"]
+__all__ = ["SCENARIO_DIR", "PAPER_SCENARIOS", "scenario_path", "shipped_scenarios"]
 
 SCENARIO_DIR = Path(__file__).resolve().parent
+#: The paper's two experiments: Fig. 5 (a fixed point) and Table 2 (the pi/6 quintic path).
+PAPER_SCENARIOS = ("paper_fixed_point", "paper_path")
 
 
 def scenario_path(name: str) -> Path:

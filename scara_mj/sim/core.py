@@ -30,6 +30,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..control.controllers import Reference, make_controller
+from ..control.controllers.base import controller_label
 from ..control.trajectory import Hold, Trajectory
 from ..model.dynamics import AnalyticModel
 from ..model.params import ScaraParams
@@ -39,7 +40,7 @@ from .errors import ControllerError, SimulationError, SimulationInterrupted
 from .log import Recorder, SimLog
 from .plants import MujocoPlant, make_plant
 
-__all__ = ["Simulation", "simulate", "ENGINES", "compiled_engine_blockers", "check_rates", "controller_label"]
+__all__ = ["Simulation", "simulate", "ENGINES", "compiled_engine_blockers", "check_rates"]
 
 ENGINES = ("auto", "python", "compiled")
 _CHUNK = 4096      # compiled steps between returns to Python (Ctrl-C, progress bar)
@@ -55,10 +56,6 @@ def check_rates(control_rate: float, physics_rate: float, where: str = "") -> in
         raise ValueError(f"{where}physics_rate = {physics_rate} Hz must be an integer multiple of "
                          f"control_rate = {control_rate} Hz")
     return int(round(ratio))
-
-
-def controller_label(c) -> str:
-    return getattr(c, "name", None) or type(c).__name__
 
 
 def _first_step_at(tn: float, k_min: int, dt: float) -> int:
@@ -92,6 +89,12 @@ def compiled_engine_blockers(plant, controller, hooks, observe=None) -> list[str
         if not callable(getattr(h, "next_time", None)):
             why.append(f"hook {h!r} has no next_time(t) (it would have to run every step)")
     return why
+
+
+def _what(e: BaseException, plain: bool = False) -> str:
+    """An exception in one line (its type named unless ``plain``)."""
+    msg = " ".join(str(e).split())
+    return msg if plain and msg else f"{type(e).__name__}: {msg}" if msg else type(e).__name__
 
 
 def _vector3(name: str, value, *, nonneg: bool = False) -> np.ndarray:
@@ -153,6 +156,8 @@ class Simulation:
         check_rates(control_rate, physics_rate) if plant is None else check_rates(control_rate, control_rate)
         if isinstance(delay_steps, bool) or delay_steps < 0 or int(delay_steps) != delay_steps:
             raise ValueError(f"delay_steps = {delay_steps!r}: must be an integer >= 0")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed = {seed!r}: must be an integer >= 0")
         self.noise_std = _vector3("noise_std", noise_std, nonneg=True)
         self.velocity_noise_std = _vector3("velocity_noise_std", velocity_noise_std, nonneg=True)
         if trajectory is None:
@@ -186,14 +191,20 @@ class Simulation:
         """Start the run again from the initial state (``seed``: a new noise seed); returns
         the initial (q, qd)."""
         if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ValueError(f"seed = {seed!r}: must be an integer >= 0")
             self.seed = seed
         self.rng = np.random.default_rng(self.seed)
         self.plant.reset(self.q_init, self.qd0)
         c = self.controller
         if c is not None:
-            c.reset(self.model, self.dt)
-            if hasattr(c, "set_goal"):
-                c.set_goal(self.trajectory.sample(float(self.trajectory.duration) + 1e9)[0])
+            label = controller_label(c)
+            try:
+                c.reset(self.model, self.dt)
+                if hasattr(c, "set_goal"):
+                    c.set_goal(self.trajectory.sample(float(self.trajectory.duration) + 1e9)[0])
+            except Exception as e:  # noqa: BLE001 - a user's controller: one line, not a traceback
+                raise ControllerError(f"controller {label!r} failed in reset: {_what(e)}") from e
         # Extra sensors (motor currents) reach controllers that ask for them.
         self._observe = getattr(c, "observe", None) if hasattr(self.plant, "sensors") else None
         engine = self.engine_requested
@@ -382,9 +393,19 @@ class Simulation:
         try:
             out = c(t, qm, qdm, ref)
         except (ValueError, np.linalg.LinAlgError, ArithmeticError) as e:
-            raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {e}") from e
-        tau = (out if type(out) is np.ndarray and out.dtype == np.float64
-               else np.asarray(out, dtype=float) if out is not None else np.array([np.nan]))
+            raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {_what(e, plain=True)}") from e
+        except Exception as e:  # noqa: BLE001 - a user's controller: one line, the log kept
+            raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {_what(e)}") from e
+        if type(out) is np.ndarray and out.dtype == np.float64:
+            tau = out
+        else:
+            if out is None:
+                raise ControllerError(f"controller {label!r} returned None at t = {t:.4f} s; expected 3 forces")
+            try:
+                tau = np.asarray(out, dtype=float)
+            except (TypeError, ValueError):
+                raise ControllerError(f"controller {label!r} returned {out!r} at t = {t:.4f} s; "
+                                      "expected 3 numbers") from None
         if tau.shape != (3,):
             raise ControllerError(f"controller {label!r} returned shape {tau.shape} at t = {t:.4f} s; expected (3,)")
         if not math.isfinite(float(tau.sum())):   # NaN or +-inf anywhere

@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -66,12 +67,30 @@ class SimLog:
         path = Path(path)
         if not path.exists():
             raise ValueError(f"log {str(path)!r} does not exist")
-        with np.load(path, allow_pickle=False) as z:
-            extra = json.loads(str(z["meta_json"]))
-            return cls(**{k: z[k] for k in LOG_ARRAYS},
-                       diagnostics={k[5:]: z[k] for k in z.files if k.startswith("diag_")},
-                       qpos_full=z["qpos_full"] if "qpos_full" in z.files else None,
-                       events=extra["events"], meta=extra["meta"])
+        if path.is_dir():
+            raise ValueError(f"log {str(path)!r} is a folder, not a log.npz file")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if not hasattr(z, "files"):
+                    raise ValueError("a single array, not an archive of arrays")
+                missing = [k for k in (*LOG_ARRAYS, "meta_json") if k not in z.files]
+                if missing:
+                    raise ValueError(f"arrays {', '.join(missing)} are missing")
+                extra = json.loads(str(z["meta_json"]))
+                log = cls(**{k: z[k] for k in LOG_ARRAYS},
+                          diagnostics={k[5:]: z[k] for k in z.files if k.startswith("diag_")},
+                          qpos_full=z["qpos_full"] if "qpos_full" in z.files else None,
+                          events=extra["events"], meta=extra["meta"])
+        except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError) as e:
+            why = " ".join(str(e).split()) or type(e).__name__
+            if "pickled" in why or "Cannot load file" in why:
+                why = "not a NumPy .npz archive"
+            raise ValueError(f"log {str(path)!r} is not a scara-mj log (saved by SimLog.save_npz): {why}") from None
+        n = len(log.t)
+        bad = [k for k in LOG_ARRAYS if len(getattr(log, k)) != n]
+        if bad:
+            raise ValueError(f"log {str(path)!r} is inconsistent: {', '.join(bad)} have not {n} rows like t")
+        return log
 
     def save_csv(self, path) -> Path:
         buf = io.StringIO()

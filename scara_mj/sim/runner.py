@@ -8,6 +8,8 @@ command line and the Python API judge a run the same way.
 
 from __future__ import annotations
 
+import os
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Sequence
@@ -20,24 +22,85 @@ from .errors import SimulationError
 from .log import SimLog, compute_metrics
 from .pickplace import GraspManager, PickPlaceWorld, object_results, world_from_scenario, world_meta
 from .plants import make_plant
-from ..scenarios import scenario_path
+from ..control.controllers.registry import BUILTIN_NAMES
+from ..scenarios import PAPER_SCENARIOS, scenario_path
 from .scenario import Scenario, ScenarioError, load_scenario, scenario_controller, scenario_trajectory
 
-__all__ = ["PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
+__all__ = ["output_folder", "save_partial", "scenario_metrics", "PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
            "check_scenario", "paper_verdict", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL", "PLACEMENT_TOL"]
 
 PAPER_FIXED_POINT_TOL = 1e-3   # rad and m: the fixed point must settle within this
 PAPER_PATH_TOL = 1e-3          # rad: max tracking error of the pi/6 path
 PLACEMENT_TOL = 0.005          # m: an object counts as placed within this of its target
-#: The paper's two experiments (Fig. 5: a fixed point; Table 2: the pi/6 quintic path) and
-#: the built-in controllers they are compared under (``scara-mj compare``, the demo).
-PAPER_SCENARIOS = ("paper_fixed_point", "paper_path")
-COMPARED_CONTROLLERS = ("sdre", "lqr", "computed_torque", "pd")
+#: The built-in controllers the paper's experiments are compared under (``scara-mj
+#: compare``, the demo).
+COMPARED_CONTROLLERS = BUILTIN_NAMES
 
 
 def paper_scenarios() -> list[Scenario]:
     """The paper's experiments as loaded scenarios (:data:`PAPER_SCENARIOS`)."""
     return [load_scenario(scenario_path(name)) for name in PAPER_SCENARIOS]
+
+
+LOCK_NAME = ".scara_mj.lock"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextmanager
+def output_folder(out: str | Path):
+    """``out`` created if needed, checked writable and locked for this run: a second run
+    writing to the same folder at the same time is refused (a lock left by a run that
+    died is taken over). On leaving, the lock is released, and a folder this run created
+    and left empty (it failed before writing anything) is removed."""
+    out = Path(out)
+    created = not out.exists()
+    check_out_dir(out)
+    lock = out / LOCK_NAME
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            break
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or "0")
+            except (OSError, ValueError):
+                pid = 0
+            if pid and pid != os.getpid() and _pid_alive(pid):
+                raise ValueError(f"output folder {str(out)!r} is in use by another scara-mj run (pid {pid}); "
+                                 "wait for it to finish or choose another --out") from None
+            lock.unlink(missing_ok=True)     # stale: its run is gone
+    else:  # pragma: no cover - a race lost twice
+        raise ValueError(f"output folder {str(out)!r}: could not take its lock {LOCK_NAME}")
+    os.write(fd, str(os.getpid()).encode())
+    os.close(fd)
+    try:
+        yield out
+    finally:
+        lock.unlink(missing_ok=True)
+        if created and out.exists() and not any(out.iterdir()):
+            out.rmdir()
+
+
+def save_partial(e: SimulationError, sc: Scenario, out: Path, stem: str = "log") -> Path | None:
+    """Write what a failed run had (``<stem>.npz``, ``.csv``, ``metrics.json`` with
+    ``failed``) and record where on the error (``e.saved_to``); None if it had no step."""
+    e.saved_to = None
+    if e.log is None or not len(e.log):
+        return None
+    m = compute_metrics(e.log, sc.params)
+    m["failed"] = str(e)
+    write_run(e.log, m, out, stem=stem)
+    e.saved_to = out / f"{stem}.npz"
+    return e.saved_to
 
 
 def check_out_dir(out: str | Path) -> Path:
@@ -165,16 +228,23 @@ def run_scenario(sc: Scenario, out: Path | None = None, *, plant: str | None = N
     """Run and (if ``out``) write; a failed run still writes the partial log, then raises.
     The metrics carry the scenario's name, its objects (pick-and-place) and the paper's
     verdict where one applies (``metrics["verdict"]``)."""
-    if out is not None:
-        check_out_dir(out)
-    try:
+    if out is None:
         log = run(sc, plant=plant, progress=progress)
-    except SimulationError as e:
-        if out is not None and e.log is not None and len(e.log):
-            m = compute_metrics(e.log, sc.params)
-            m["failed"] = str(e)
-            write_run(e.log, m, out)
-        raise
+        return log, scenario_metrics(sc, log)
+    with output_folder(out) as out:
+        try:
+            log = run(sc, plant=plant, progress=progress)
+        except SimulationError as e:
+            save_partial(e, sc, out)
+            raise
+        metrics = scenario_metrics(sc, log)
+        write_run(log, metrics, out)
+    return log, metrics
+
+
+def scenario_metrics(sc: Scenario, log: SimLog) -> dict:
+    """:func:`compute_metrics` plus the scenario's name, its objects (pick-and-place) and
+    the paper's verdict where one applies."""
     metrics = compute_metrics(log, sc.params)
     metrics["scenario"] = sc.name
     if "objects" in log.meta:
@@ -182,9 +252,7 @@ def run_scenario(sc: Scenario, out: Path | None = None, *, plant: str | None = N
     verdict = paper_verdict(sc, metrics)
     if verdict is not None:
         metrics["verdict"] = verdict
-    if out is not None:
-        write_run(log, metrics, out)
-    return log, metrics
+    return metrics
 
 
 def compare_controllers(scenarios: Sequence[Scenario], controllers: Sequence[str],

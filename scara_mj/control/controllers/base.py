@@ -29,7 +29,14 @@ import numpy as np
 
 from ...model.dynamics import AnalyticModel
 
-__all__ = ["Reference", "Controller", "ControllerProtocol", "as_vector"]
+__all__ = ["Reference", "Controller", "ControllerProtocol", "as_vector", "controller_label"]
+
+
+def controller_label(c) -> str:
+    """How a controller is named to the user: its ``name`` (a built-in's registered name,
+    or one the class sets), else its class name."""
+    name = getattr(c, "name", None)
+    return name if isinstance(name, str) and name else type(c).__name__
 
 
 @dataclass(frozen=True)
@@ -49,9 +56,10 @@ class ControllerProtocol(Protocol):
 
 
 class Controller:
-    """Convenience base class: stores the model and dt; subclasses implement ``__call__``."""
+    """Convenience base class: stores the model and dt; subclasses implement ``__call__``.
 
-    name = "controller"
+    A subclass may set ``name`` (shown in progress bars, logs, tables and errors); without
+    one it is shown by its class name."""
 
     def reset(self, model: AnalyticModel, dt: float) -> None:
         self.model = model

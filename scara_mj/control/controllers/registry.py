@@ -17,7 +17,7 @@ from .lqr import LQRController
 from .pd import PDGravityController
 from .sdre import SDREController
 
-__all__ = ["register", "make_controller", "available_controllers", "ENTRY_POINT_GROUP", "check_settings",
+__all__ = ["BUILTIN_NAMES", "register", "make_controller", "available_controllers", "ENTRY_POINT_GROUP", "check_settings",
            "setting_kind"]
 
 #: The kinds a setting can be declared as (``settings_schema = {"name": kind}`` on a
@@ -87,6 +87,8 @@ ENTRY_POINT_GROUP = "scara_mj.controllers"
 
 _BUILTINS: dict[str, Callable[..., Any]] = {c.name: c for c in (SDREController, LQRController,
                                                                   ComputedTorqueController, PDGravityController)}
+#: The built-in controllers' names, in the order tables list them.
+BUILTIN_NAMES = tuple(_BUILTINS)
 
 
 def register(name: str):
