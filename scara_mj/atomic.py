@@ -42,11 +42,14 @@ def _json_default(x):
 
 
 def to_json(obj: Any) -> str:
-    """JSON text of ``obj`` (numpy scalars and arrays as numbers and lists; NaN as null,
-    infinities as the strings "inf" / "-inf": strict JSON has neither)."""
+    """JSON text of ``obj`` (numpy scalars and arrays as numbers and lists). NaN and the
+    infinities become null: strict JSON has neither, and a reader expecting a number must
+    not find a string (docs/metrics.md says what null means for each field)."""
     def clean(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        if isinstance(v, (float, np.floating)) and not math.isfinite(v):
+            return None
+        if isinstance(v, np.ndarray):
+            return clean(v.tolist())
         if isinstance(v, dict):
             return {k: clean(x) for k, x in v.items()}
         if isinstance(v, (list, tuple)):

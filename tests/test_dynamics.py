@@ -108,3 +108,26 @@ def test_unforced_undamped_rollout_conserves_analytic_energy():
     for _ in range(2000):
         mujoco.mj_step(m, d2)
     assert E0 - (dyn.potential_energy(p, d2.qpos) + dyn.kinetic_energy(p, d2.qpos, d2.qvel)) > 1e-6
+
+
+def test_the_model_a_controller_gets_has_inverse_and_forward_dynamics():
+    # What a plug-in author writing a feedforward uses: model.inverse is MuJoCo's
+    # qfrc_inverse (mj_inverse), model.forward its inverse map.
+    import mujoco
+
+    from scara_mj.model.dynamics import AnalyticModel
+    from scara_mj.model.mjcf import build_model
+    from scara_mj.model.params import preset
+
+    p = preset("realistic").with_payload(0.05)
+    m, d = build_model(p), None
+    d = mujoco.MjData(m)
+    model = AnalyticModel(p)
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        q, qd, qdd = rng.uniform(p.lower, p.upper), rng.normal(size=3), rng.normal(size=3)
+        d.qpos[:], d.qvel[:], d.qacc[:] = q, qd, qdd
+        mujoco.mj_inverse(m, d)
+        tau = model.inverse(q, qd, qdd)
+        np.testing.assert_allclose(tau, d.qfrc_inverse, rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(model.forward(q, qd, tau), qdd, rtol=1e-10, atol=1e-11)

@@ -63,7 +63,7 @@ def test_pi6_path_with_motors_within_limits(make):
     assert np.all(np.array(mm["peak_voltage_V"]) <= 12.0 + 1e-9)
     assert np.all(np.array(mm["peak_current_A"]) <= 5.5 + 1e-9)
     m = compute_metrics(log, p)
-    assert max(m["max_error"][:2]) < 3e-3          # Coulomb friction of the gears costs accuracy
+    assert max(m["max_error_rad_rad_m"][:2]) < 3e-3          # Coulomb friction of the gears costs accuracy
     np.testing.assert_allclose(log.q[-1, :2], math.pi / 6, atol=3e-3)
 
 

@@ -32,9 +32,9 @@ def test_paper_fixed_point_under_sdre_in_mujoco():
     sc = load_scenario("scenarios/paper_fixed_point.toml")
     log = runner.run(sc)
     m = compute_metrics(log, sc.params)
-    assert max(m["final_error"]) <= PAPER_FIXED_POINT_TOL
-    assert max(m["settling_time"]) < 2.0
-    assert m["saturated_fraction"] == 0.0 and np.all(np.array(m["peak_force"]) < P.force_limits)
+    assert max(m["final_error_rad_rad_m"]) <= PAPER_FIXED_POINT_TOL
+    assert max(m["settling_time_s"]) < 2.0
+    assert m["saturated_fraction"] == 0.0 and np.all(np.array(m["peak_force_Nm_Nm_N"]) < P.force_limits)
     assert log.meta["plant"] == "mujoco" and log.meta["integrator"] == "RK4"
 
 
@@ -42,7 +42,7 @@ def test_paper_path_tracked_under_sdre():
     sc = load_scenario("scenarios/paper_path.toml")
     log = runner.run(sc)
     m = compute_metrics(log, sc.params)
-    assert max(m["max_error"][:2]) < PAPER_PATH_TOL
+    assert max(m["max_error_rad_rad_m"][:2]) < PAPER_PATH_TOL
     np.testing.assert_allclose(log.q[-1, :2], math.pi / 6, atol=1e-4)
 
 

@@ -37,7 +37,7 @@ def _summary(objs, m, wall_sim, rtf, render_info, meta=None):
     lines.append("")
     lines.append(f"{'joint':<10}{'RMS error':>12}{'max error':>12}{'peak force':>12}")
     for j, name in enumerate(("theta1", "theta2", "d3")):
-        lines.append(f"{name:<10}{m['rms_error'][j]:12.3e}{m['max_error'][j]:12.3e}{m['peak_force'][j]:12.4f}")
+        lines.append(f"{name:<10}{m['rms_error_rad_rad_m'][j]:12.3e}{m['max_error_rad_rad_m'][j]:12.3e}{m['peak_force_Nm_Nm_N'][j]:12.4f}")
     meta = meta or {}
     loop = f"{meta['engine']} loop" if "engine" in meta else "loop"
     if meta.get("compile_time", 0.0) > 0.5:
@@ -116,15 +116,16 @@ def _demo(sc, out, opts, video, figures, progress, seed, t_start) -> dict:
         pp = next(r for r in rows if r["scenario"] == "paper_path" and r["controller"] == "sdre")
         fp_verdict = runner.paper_verdict(paper_scs[0], fp)
         pp_verdict = runner.paper_verdict(paper_scs[1], pp)
-        paper = {"fixed_point_final_error": max(fp["final_error"]),
-                 "fixed_point_settled": max(fp["final_error"]) <= runner.PAPER_FIXED_POINT_TOL,
+        paper = {"fixed_point_final_error": max(fp["final_error_rad_rad_m"]),
+                 "fixed_point_settled": max(fp["final_error_rad_rad_m"]) <= runner.PAPER_FIXED_POINT_TOL,
                  "fixed_point_torque_limit_hit": fp["saturated_fraction"] > 0,
                  "fixed_point_verdict": fp_verdict,
-                 "path_max_error_rad": max(pp["max_error"][:2]),
+                 "path_max_error_rad": max(pp["max_error_rad_rad_m"][:2]),
                  "path_within_tol": pp_verdict["passed"],
                  "path_verdict": pp_verdict,
-                 "comparison": [{k: r[k] for k in ("scenario", "controller", "max_error", "final_error",
-                                                   "settling_time", "peak_force", "saturated_fraction")}
+                 "comparison": [{k: r[k] for k in ("scenario", "controller", "max_error_rad_rad_m",
+                                                   "final_error_rad_rad_m", "settling_time_s", "peak_force_Nm_Nm_N",
+                                                   "saturated_fraction")}
                                 for r in rows]}
 
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

@@ -66,8 +66,8 @@ def motor_study(out, *, progress: bool = False) -> list[dict]:
             plant = getattr(log, "motor_plant", None)
             params = with_drives(sc.params, drives) if motorised else sc.params
             m = compute_metrics(log, params)
-            row = {"task": task, "variant": variant, "max_error": m["max_error"], "final_error": m["final_error"],
-                   "peak_force": m["peak_force"] if not motorised else None, "wall_s": log.meta["wall_time"]}
+            row = {"task": task, "variant": variant, "max_error": m["max_error_rad_rad_m"], "final_error": m["final_error_rad_rad_m"],
+                   "peak_force": m["peak_force_Nm_Nm_N"] if not motorised else None, "wall_s": log.meta["wall_time"]}
             if task == "pick_and_place":
                 row["max_placement_error_mm"] = 1e3 * max(o["placement_error_m"] for o in log.meta["objects"])
             if motorised:

@@ -210,12 +210,12 @@ def run_sample(scenario_path: str, sample: dict, duration: float | None = None,
                          delay_steps=int(sample.get("delay_steps", s.delay_steps)), seed=int(sample["seed"]),
                          controller_model=AnalyticModel(ctrl_p), engine=s.engine)
         m = compute_metrics(log, plant_p)
-        mx = m["max_error"]
+        mx = m["max_error_rad_rad_m"]
         row.update(status="ok", error="",
                    max_err_theta1=mx[0], max_err_theta2=mx[1], max_err_d3=mx[2],
-                   rms_err_theta1=m["rms_error"][0], rms_err_theta2=m["rms_error"][1], rms_err_d3=m["rms_error"][2],
-                   final_err_max=max(m["final_error"]), peak_tau1=m["peak_force"][0], peak_tau2=m["peak_force"][1],
-                   peak_f3=m["peak_force"][2], energy_J=m["energy_used_J"],
+                   rms_err_theta1=m["rms_error_rad_rad_m"][0], rms_err_theta2=m["rms_error_rad_rad_m"][1], rms_err_d3=m["rms_error_rad_rad_m"][2],
+                   final_err_max=max(m["final_error_rad_rad_m"]), peak_tau1=m["peak_force_Nm_Nm_N"][0], peak_tau2=m["peak_force_Nm_Nm_N"][1],
+                   peak_f3=m["peak_force_Nm_Nm_N"][2], energy_J=m["energy_used_J"],
                    saturated_fraction=m["saturated_fraction"], success=bool(max(mx) < success_error))
     except Exception as e:  # noqa: BLE001 - a failing sample is data, not a crash
         row.update(status="failed", error=f"{type(e).__name__}: {e}".replace("\n", " ")[:500])

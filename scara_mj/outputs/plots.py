@@ -126,10 +126,10 @@ def fig_controller_comparison(rows: Sequence[dict], stem, title: str | None = No
     """Bar charts of max tracking error, settling time and peak force per controller and scenario."""
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     ctrls = list(dict.fromkeys(r["controller"] for r in rows))
-    metrics = [("max hinge tracking error [rad]", lambda r: max(r["max_error"][:2]), "log"),
-               ("final error [rad or m]", lambda r: max(max(r["final_error"]), 1e-16), "log"),
-               ("settling time (1e-3 band) [s]", lambda r: max(r["settling_time"]), "linear"),
-               ("peak |tau1| [N m]", lambda r: r["peak_force"][0], "linear")]
+    metrics = [("max hinge tracking error [rad]", lambda r: max(r["max_error_rad_rad_m"][:2]), "log"),
+               ("final error [rad or m]", lambda r: max(max(r["final_error_rad_rad_m"]), 1e-16), "log"),
+               ("settling time (1e-3 band) [s]", lambda r: max(r["settling_time_s"]), "linear"),
+               ("peak |tau1| [N m]", lambda r: r["peak_force_Nm_Nm_N"][0], "linear")]
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 4))
     w = 0.8 / max(1, len(scen))
     x = np.arange(len(ctrls))

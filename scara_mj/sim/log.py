@@ -188,9 +188,9 @@ def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -
     e = log.q - log.q_ref
     dt = float(log.t[1] - log.t[0]) if len(log.t) > 1 else 0.0
     out: dict[str, Any] = {"joints": ["theta1", "theta2", "d3"], "units": ["rad", "rad", "m"]}
-    out["rms_error"] = np.sqrt(np.mean(e**2, axis=0)).tolist()
-    out["max_error"] = np.max(np.abs(e), axis=0).tolist()
-    out["final_error"] = np.abs(e[-1]).tolist()
+    out["rms_error_rad_rad_m"] = np.sqrt(np.mean(e**2, axis=0)).tolist()
+    out["max_error_rad_rad_m"] = np.max(np.abs(e), axis=0).tolist()
+    out["final_error_rad_rad_m"] = np.abs(e[-1]).tolist()
     settle = []
     for j in range(3):
         outside = np.nonzero(np.abs(e[:, j]) > band[j])[0]
@@ -200,8 +200,8 @@ def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -
             settle.append(math.inf)
         else:
             settle.append(float(log.t[outside[-1] + 1]))
-    out["settling_time"] = settle
-    out["settling_band"] = band.tolist()
+    out["settling_time_s"] = settle
+    out["settling_band_rad_rad_m"] = band.tolist()
     step = log.q_ref[-1] - log.q[0]
     over = []
     for j in range(3):
@@ -211,13 +211,15 @@ def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -
             beyond = (log.q[:, j] - log.q_ref[-1, j]) * np.sign(step[j])
             over.append(float(max(0.0, beyond.max()) / abs(step[j]) * 100.0))
     out["overshoot_percent"] = over
-    out["peak_force"] = np.max(np.abs(log.tau), axis=0).tolist()
-    out["rms_force"] = np.sqrt(np.mean(log.tau**2, axis=0)).tolist()
-    out["force_limits"] = list(params.force_limits)
+    out["peak_force_Nm_Nm_N"] = np.max(np.abs(log.tau), axis=0).tolist()
+    out["rms_force_Nm_Nm_N"] = np.sqrt(np.mean(log.tau**2, axis=0)).tolist()
+    out["force_limits_Nm_Nm_N"] = list(params.force_limits)
     out["energy_used_J"] = float(np.sum(np.abs(log.tau * log.qd)) * dt)
     out["saturated_fraction"] = float(np.mean(log.saturated)) if len(log.saturated) else 0.0
     out["duration_s"] = float(log.t[-1] + dt) if len(log.t) else 0.0
-    for key in ("wall_time", "real_time_factor", "controller", "plant"):
+    if "wall_time" in log.meta:
+        out["wall_time_s"] = log.meta["wall_time"]
+    for key in ("real_time_factor", "controller", "plant"):
         if key in log.meta:
             out[key] = log.meta[key]
     for k, v in log.diagnostics.items():

@@ -209,14 +209,14 @@ def paper_verdict(sc: Scenario, metrics: dict) -> dict | None:
     kind = sc.trajectory["type"]
     m = metrics
     if kind == "hold":
-        fe = max(m["final_error"])
+        fe = max(m["final_error_rad_rad_m"])
         settled, clean = fe <= PAPER_FIXED_POINT_TOL, m["saturated_fraction"] == 0.0
         ok = settled and clean
         return {"passed": ok, "text": f"fixed point: final error {fe:.3e} (<= {PAPER_FIXED_POINT_TOL:g}: "
                 f"{'yes' if settled else 'no'}), torque limit hit: {'no' if clean else 'yes'} -> "
                 f"{'PASS' if ok else 'FAIL'}"}
     if kind == "quintic":
-        mx = max(m["max_error"][:2])
+        mx = max(m["max_error_rad_rad_m"][:2])
         ok = mx < PAPER_PATH_TOL
         return {"passed": ok, "text": f"path: max hinge tracking error {mx:.3e} rad (< {PAPER_PATH_TOL:g}: "
                 f"{'PASS' if ok else 'FAIL'})"}

@@ -1,0 +1,41 @@
+"""docs/metrics.md lists every field metrics.json has, and metrics.json has no string where
+a number belongs (NaN and infinities are null)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+from scara_mj.atomic import to_json
+from scara_mj.scenarios import scenario_path
+from scara_mj.sim import runner
+from scara_mj.sim.scenario import load_scenario
+
+DOC = (Path(__file__).resolve().parents[1] / "docs" / "metrics.md").read_text()
+DOCUMENTED = set(re.findall(r"^\| `([a-zA-Z_]+)`", DOC, re.M)) | {"pick", "target"}
+
+
+def _fields(m: dict) -> set[str]:
+    out = set()
+    for k in m:
+        out.add("diag_NAME_final" if k.startswith("diag_") and k.endswith("_final") else k)
+    return out
+
+
+def test_every_metrics_field_is_documented():
+    sc = load_scenario(scenario_path("paper_fixed_point"))
+    _, m = runner.run_scenario(sc, None)
+    pp = load_scenario(scenario_path("pick_and_place_fast")).with_sim(duration=0.3)
+    _, mp = runner.run_scenario(pp, None)
+    fields = _fields(m) | _fields(mp) | set(mp["objects"][0]) | {"failed"}
+    assert fields - DOCUMENTED == set()
+    assert "verdict" in m and m["verdict"]["passed"] is True
+
+
+def test_non_finite_values_are_null_not_strings(tmp_path):
+    text = to_json({"settling_time_s": [math.inf, 1.0, math.nan], "x": -math.inf})
+    data = json.loads(text)
+    assert data == {"settling_time_s": [None, 1.0, None], "x": None}
+    assert "inf" not in text and "NaN" not in text
