@@ -154,3 +154,18 @@ def test_mutated_scenarios_are_refused_in_one_line_or_run(case):
     except SimulationError:
         return                      # the project's own error, with the partial log
     assert len(log) == 4 and np.all(np.isfinite(log.q))
+
+
+@pytest.mark.parametrize("data, key", [
+    ({"parameters": {"integral": {"values": ["false", True]}}}, "integral"),
+    ({"parameters": {"payload_mass": {"values": [0.1, "0.2"]}}}, "payload_mass"),
+    ({"parameters": {"delay_steps": {"values": [1.5]}}}, "delay_steps"),
+    ({"parameters": {"controller": {"values": [3]}}}, "controller"),
+    ({"parameters": {"payload_mass": {"values": [0.1]}}, "success_error": True}, "success_error"),
+    ({"parameters": {"payload_mass": {"values": [0.1]}}, "duration": "2"}, "duration"),
+])
+def test_sweep_files_are_typed_too(data, key):
+    from scara_mj.apps.sweep import sweep_from_dict
+
+    with pytest.raises(ValueError, match=key):
+        sweep_from_dict(data, source="w.toml")

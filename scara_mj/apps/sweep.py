@@ -43,6 +43,7 @@ import csv
 import inspect
 import io
 import itertools
+import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -99,6 +100,19 @@ def _resolve_scenario(name: str, base: Path | None) -> str:
     return str(p)
 
 
+_KIND_TEXT = {"float": "a number", "int": "an integer", "str": "a string", "bool": "true or false"}
+
+
+def _value_matches(kind: str, x) -> bool:
+    if kind == "bool":
+        return isinstance(x, bool)
+    if kind == "str":
+        return isinstance(x, str)
+    if isinstance(x, bool):
+        return False
+    return isinstance(x, int) if kind == "int" else isinstance(x, (int, float)) and math.isfinite(x)
+
+
 def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None) -> SweepSpec:
     allowed = {"name", "scenario", "mode", "samples", "seed", "parameters", "duration", "success_error"}
     unknown = sorted(set(data) - allowed)
@@ -114,10 +128,11 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"{source}: seed = {seed!r}: must be an integer >= 0")
     duration = data.get("duration")
-    if duration is not None and (not isinstance(duration, (int, float)) or not 0 < duration <= 600):
+    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, (int, float))
+                                 or not 0 < duration <= 600):
         raise ValueError(f"{source}: duration = {duration!r}: must lie in (0, 600] s")
     se = data.get("success_error", 1e-3)
-    if not isinstance(se, (int, float)) or not se > 0:
+    if isinstance(se, bool) or not isinstance(se, (int, float)) or not se > 0:
         raise ValueError(f"{source}: success_error = {se!r}: must be > 0")
     params = data.get("parameters", {})
     if not isinstance(params, dict) or not params:
@@ -130,6 +145,9 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
         if "values" in v:
             if not isinstance(v["values"], list) or not v["values"]:
                 raise ValueError(f"{source}: [parameters] {k}.values must be a non-empty list")
+            for x in v["values"]:
+                if not _value_matches(SAMPLE_PARAMETERS[k], x):
+                    raise ValueError(f"{source}: [parameters] {k}.values: {x!r} is not {_KIND_TEXT[SAMPLE_PARAMETERS[k]]}")
         else:
             if mode == "grid":
                 raise ValueError(f"{source}: [parameters] {k}: a grid needs values = [...], not low/high")

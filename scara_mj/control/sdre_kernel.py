@@ -552,8 +552,9 @@ def _newton_checked(buf, L, x, qmin, tol, max_iter):
 
 
 @_njit
-def sdre_gain_into(cst, q, qd, buf, L, x, has_P, cfg, counts, K_out):
-    """:func:`sdre_step` at the state (q, qd) as one call from Python: ``cfg`` = (qmin,
+def sdre_gain_into(q, qd, K_out, cst, buf, L, x, has_P, cfg, counts):
+    """:func:`sdre_step` at the state (q, qd) as one call from Python (the state and the
+    output first, so a caller binds the rest once): ``cfg`` = (qmin,
     ctrb_tol, tol, max_iter), the counters updated, the gain copied into ``K_out`` (3, n)
     when the status is OK. Returns the status. (Few arguments, all arrays: the dispatch
     cost is most of a call from Python.)"""
@@ -653,8 +654,8 @@ def warm_up() -> None:
     sdre_step(cst, 0.3, 0.1, 0.2, ws9.buf, ws9.L, ws9.x, False, ws9.qmin, 1e-9, 1e-12, 8)
     q = np.array([0.0, 0.3, 0.0])
     for w in (ws, ws9):
-        sdre_gain_into(cst, q, q, w.buf, w.L, w.x, w.has_P, np.array([w.qmin, 1e-9, 1e-12, 8.0]),
-                       np.zeros(5, dtype=np.int64), np.zeros((3, w.n)))
+        sdre_gain_into(q, q, np.zeros((3, w.n)), cst, w.buf, w.L, w.x, w.has_P,
+                       np.array([w.qmin, 1e-9, 1e-12, 8.0]), np.zeros(5, dtype=np.int64))
 
 
 # The kernels above call closed_form's: recompile them when that file changes.

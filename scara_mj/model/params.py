@@ -56,25 +56,25 @@ def _nonneg(name: str, value: Any) -> float:
     return x
 
 
-def _vec3(name: str, value: Any, check=_finite) -> Vec3:
+def _items(name: str, value: Any, expected: str) -> list:
+    """``value`` as a list; a string or a table is refused (list("0 0 -9.81") is 9 characters)."""
     if isinstance(value, (str, bytes, Mapping)):
-        raise ValueError(f"{name} = {value!r}: expected a list of 3 numbers, got {type(value).__name__}")
+        raise ValueError(f"{name} = {value!r}: expected {expected}, got {type(value).__name__}")
     try:
-        items = list(value)
+        return list(value)
     except TypeError:
-        raise ValueError(f"{name} = {value!r}: expected a list of 3 numbers") from None
+        raise ValueError(f"{name} = {value!r}: expected {expected}") from None
+
+
+def _vec3(name: str, value: Any, check=_finite) -> Vec3:
+    items = _items(name, value, "a list of 3 numbers")
     if len(items) != 3:
         raise ValueError(f"{name} = {value!r}: expected 3 numbers, got {len(items)}")
     return tuple(check(f"{name}[{i}]", v) for i, v in enumerate(items))  # type: ignore[return-value]
 
 
 def _range(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> Range:
-    if isinstance(value, (str, bytes, Mapping)):
-        raise ValueError(f"{name} = {value!r}: expected [min, max], got {type(value).__name__}")
-    try:
-        items = list(value)
-    except TypeError:
-        raise ValueError(f"{name} = {value!r}: expected [min, max]") from None
+    items = _items(name, value, "[min, max]")
     if len(items) != 2:
         raise ValueError(f"{name} = {value!r}: expected [min, max]")
     a, b = (_finite(f"{name}[{i}]", v) for i, v in enumerate(items))

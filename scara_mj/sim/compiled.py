@@ -81,24 +81,6 @@ except Exception as e:  # pragma: no cover - numba and mujoco are core dependenc
     _REASON = f"{type(e).__name__}: {e}"
 
 
-try:
-    import llvmlite.binding as _llvm
-    import numba
-    from numba import types as _t
-
-    _lib = _find_libmujoco()
-    if _lib is None:
-        raise ImportError("libmujoco not found next to the mujoco package")
-    _llvm.load_library_permanently(_lib)
-    # mj_step(const mjModel*, mjData*): pointers passed as integers (same ABI on every
-    # platform numba targets); resolved by name, so the compiled loop can be cached.
-    _mj_step = _t.ExternalFunction("mj_step", _t.void(_t.intp, _t.intp))
-    _mj_kinematics = _t.ExternalFunction("mj_kinematics", _t.void(_t.intp, _t.intp))
-    AVAILABLE = True
-except Exception as e:  # pragma: no cover - numba and mujoco are core dependencies
-    _REASON = f"{type(e).__name__}: {e}"
-
-
 def unavailable_reason() -> str:
     return _REASON
 

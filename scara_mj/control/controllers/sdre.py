@@ -129,6 +129,9 @@ class SDREController(Controller):
 
     def _bind_model(self, model):
         self.cst = sdc_constants(model)
+        w = self.work
+        # Bound once (the gain runs every control step): all of the kernel's arguments but the state.
+        self._kernel_args = (self.cst, w.buf, w.L, w.x, w.has_P, self._cfg, self.counts)
 
     def update_model(self, model):
         super().update_model(model)
@@ -141,10 +144,10 @@ class SDREController(Controller):
     KERNEL_TOL, KERNEL_MAX_ITER = 1e-12, 8
 
     def _kernel_gain(self, q, qd):
-        w = self.work
-        K = np.empty((3, w.n))
-        status = self._gain_into(self.cst, q, qd, w.buf, w.L, w.x, w.has_P, self._cfg, self.counts, K)
+        K = np.empty((3, self.work.n))
+        status = self._gain_into(q, qd, K, *self._kernel_args)
         if status != 0:
+            w = self.work
             self.solve_reference(status, where=f"SDRE at theta2 = {float(q[1]):.6g} rad, "
                                                f"theta1' = {float(qd[0]):.6g}, theta2' = {float(qd[1]):.6g} rad/s")
             K[:] = w.K
