@@ -11,13 +11,13 @@
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.78" rgb2="0.12 0.14 0.18" width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.80" rgb2="0.74 0.74 0.72" width="256" height="256"/>
-    <material name="table" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+    <material name="table" texture="grid" texrepeat="8 8" reflectance="0" specular="0.1" shininess="0.2"/>
     <material name="link" rgba="0.25 0.45 0.75 1"/>
     <material name="joint" rgba="0.32 0.33 0.36 1" specular="0.3"/>
     <material name="quill" rgba="0.75 0.75 0.78 1"/>
   </asset>
   <worldbody>
-    <light name="key" pos="0.15 -0.3 2.0" dir="-0.2 0.4 -1" diffuse="0.8 0.8 0.8" castshadow="true"/>
+    <light name="key" pos="0.15 -0.3 2.0" dir="-0.2 0.4 -1" diffuse="0.8 0.8 0.8" cutoff="30" castshadow="true"/>
     <light name="fill" pos="-0.3 0.3 1.5" dir="0.3 -0.3 -1" diffuse="0.35 0.35 0.35" castshadow="false"/>
     <camera name="overview" pos="0.97 -0.39 0.81" xyaxes="0.437774 0.899085 -0.0 -0.445535 0.216936 0.868583" fovy="45"/>
     <camera name="top" pos="0.0 0.0 1.74" xyaxes="1 0 0 0 1 0" fovy="45"/>

@@ -144,8 +144,11 @@ def test_unwritable_outputs_are_refused_before_the_work(tmp_path, capsys, monkey
 
 def test_a_rejected_demo_scenario_leaves_no_folder(tmp_path, capsys):
     out = tmp_path / "demo_out"
-    code, err = _run(["demo", "--scenario", "paper_path", "--out", out, "--no-progress"], capsys)
-    assert code == 2 and "needs a pick_and_place scenario" in err and not out.exists()
+    bad = tmp_path / "far.toml"
+    bad.write_text('[trajectory]\ntype = "pick_and_place"\n[[trajectory.objects]]\nname = "box"\n'
+                   'pick = [0.9, 0.0]\nplace = [0.15, 0.15]\n')
+    code, err = _run(["demo", "--scenario", bad, "--out", out, "--no-progress"], capsys)
+    assert code == 2 and "out of reach" in err and not out.exists()
 
 
 def test_two_runs_on_one_folder_are_refused(tmp_path, capsys):

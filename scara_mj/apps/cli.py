@@ -118,6 +118,13 @@ def cmd_simulate(args) -> int:
     if "verdict" in m:
         print(m["verdict"]["text"])
     print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}")
+    if args.video:
+        from ..outputs.render import VideoOptions, render_log
+
+        info = render_log(log, out / "video.mp4", gif=out / "preview.gif", progress=not args.no_progress,
+                          options=VideoOptions(profile=args.profile))
+        print(f"wrote {out / 'video.mp4'} and {out / 'preview.gif'}: {info['frames']} frames "
+              f"({info['profile']} profile)")
     return 1 if "verdict" in m and not m["verdict"]["passed"] else 0
 
 
@@ -146,8 +153,8 @@ def cmd_demo(args) -> int:
 
     m = run_demo(out=args.out, scenario=args.scenario, controller=args.controller, video=not args.no_video,
                  size=args.size, fps=args.fps, seed=args.seed, figures=not args.no_figures,
-                 progress=not args.no_progress, camera=args.camera)
-    return 0 if m["all_placed_within_5mm"] else 1
+                 progress=not args.no_progress, camera=args.camera, profile=args.profile)
+    return 0 if m["passed"] else 1
 
 
 def cmd_render(args) -> int:
@@ -156,7 +163,7 @@ def cmd_render(args) -> int:
     from .demo import parse_size
 
     w, h = parse_size(args.size)
-    opts = VideoOptions(width=w, height=h, fps=float(args.fps), camera=args.camera)
+    opts = VideoOptions(width=w, height=h, fps=float(args.fps), camera=args.camera, profile=args.profile)
     check_video_options(opts)
     out = _writable_file(args.out)
     if out.suffix not in (".mp4", ".gif"):
@@ -164,7 +171,8 @@ def cmd_render(args) -> int:
     log = SimLog.load_npz(args.log)
     info = render_log(log, out if out.suffix == ".mp4" else None, gif=out if out.suffix == ".gif" else None,
                       options=opts, progress=not args.no_progress)
-    print(f"wrote {out}: {info['frames']} frames {w}x{h} at {opts.fps:g} fps")
+    print(f"wrote {out}: {info['frames']} frames {w}x{h} at {opts.fps:g} fps ({info['profile']} profile, "
+          f"GL renderer {info['gl_renderer']})")
     return 0
 
 
@@ -244,6 +252,12 @@ def _controllers_help() -> str:
     return f"controller: {', '.join(names)}, or package.module:Class"
 
 
+def _add_profile(sp):
+    sp.add_argument("--profile", default="auto", choices=["auto", "fast", "quality"],
+                    help="render profile: fast (no shadows, no multisampling), quality (shadows, 4x "
+                         "multisampling); auto: fast on a software GL renderer, else quality")
+
+
 def _add_params(sp):
     g = sp.add_mutually_exclusive_group()
     g.add_argument("--preset", default="paper", choices=list(PRESETS), help="parameter preset (default: paper)")
@@ -292,6 +306,8 @@ def _add_sim_commands(sub):
     sp.add_argument("--plant", choices=["mujoco", "analytic"], help="override the scenario's plant")
     sp.add_argument("--engine", choices=["auto", "python", "compiled"],
                     help="override the scenario's loop engine (default: its [sim] engine, auto)")
+    sp.add_argument("--video", action="store_true", help="also write video.mp4 and preview.gif of the run")
+    _add_profile(sp)
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=cmd_simulate)
 
@@ -328,17 +344,19 @@ def _add_sim_commands(sub):
 
 
 def _add_video_commands(sub):
-    sp = sub.add_parser("demo", help="the main job: multi-object pick-and-place, video, figures, metrics")
+    sp = sub.add_parser("demo", help="the main job: multi-object pick-and-place (or any scenario), video, "
+                                     "figures, metrics")
     sp.add_argument("--out", default="renders", metavar="DIR",
                     help="folder for the video, GIF, figures, metrics.json and the log (default renders)")
     sp.add_argument("--scenario", metavar="SCENARIO",
-                    help="a pick_and_place scenario file or shipped name (default: pick_and_place)")
+                    help="any scenario file or shipped name (default: pick_and_place)")
     sp.add_argument("--controller", help=f"{_controllers_help()} (default: the scenario's, sdre)")
     sp.add_argument("--no-video", action="store_true", help="skip the video and the GIF")
     sp.add_argument("--no-figures", action="store_true", help="skip the figures and the paper experiments")
     sp.add_argument("--size", default="640x480", help="video size WIDTHxHEIGHT, multiples of 16 (default 640x480)")
     sp.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
     sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"], help="video camera")
+    _add_profile(sp)
     sp.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=cmd_demo)
@@ -349,6 +367,7 @@ def _add_video_commands(sub):
     sp.add_argument("--size", default="640x480", help="WIDTHxHEIGHT, multiples of 16 (default 640x480)")
     sp.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"], help="camera")
+    _add_profile(sp)
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=cmd_render)
 

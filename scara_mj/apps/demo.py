@@ -30,14 +30,17 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def _summary(objs, m, wall_sim, rtf, render_info, meta=None):
-    lines = ["", f"{'object':<10}{'placement error [mm]':>22}{'grasped':>9}{'dropped':>9}{'within 5 mm':>13}"]
-    for o in objs:
-        lines.append(f"{o['object']:<10}{1e3 * o['placement_error_m']:22.4f}{str(o['grasped']):>9}"
-                     f"{str(o['dropped']):>9}{str(o['placed']):>13}")
-    lines.append("")
+    lines = [""]
+    if objs:
+        lines.append(f"{'object':<10}{'placement error [mm]':>22}{'grasped':>9}{'dropped':>9}{'within 5 mm':>13}")
+        for o in objs:
+            lines.append(f"{o['object']:<10}{1e3 * o['placement_error_m']:22.4f}{str(o['grasped']):>9}"
+                         f"{str(o['dropped']):>9}{str(o['placed']):>13}")
+        lines.append("")
     lines.append(f"{'joint':<10}{'RMS error':>12}{'max error':>12}{'peak force':>12}")
     for j, name in enumerate(("theta1", "theta2", "d3")):
-        lines.append(f"{name:<10}{m['rms_error_rad_rad_m'][j]:12.3e}{m['max_error_rad_rad_m'][j]:12.3e}{m['peak_force_Nm_Nm_N'][j]:12.4f}")
+        lines.append(f"{name:<10}{m['rms_error_rad_rad_m'][j]:12.3e}{m['max_error_rad_rad_m'][j]:12.3e}"
+                     f"{m['peak_force_Nm_Nm_N'][j]:12.4f}")
     meta = meta or {}
     loop = f"{meta['engine']} loop" if "engine" in meta else "loop"
     if meta.get("compile_time", 0.0) > 0.5:
@@ -46,20 +49,23 @@ def _summary(objs, m, wall_sim, rtf, render_info, meta=None):
                  f"torque saturated in {100 * m['saturated_fraction']:.2f} % of steps")
     if render_info:
         lines.append(f"video: {render_info['frames']} frames {render_info['width']}x{render_info['height']} "
-                     f"at {render_info['fps']:g} fps in {render_info['wall_time']:.1f} s")
+                     f"at {render_info['fps']:g} fps in {render_info['wall_time']:.1f} s "
+                     f"({render_info['profile']} profile, GL renderer {render_info['gl_renderer']})")
     return "\n".join(lines)
 
 
 def run_demo(*, out="renders", scenario=None, controller=None, video=True, size="640x480", fps=30.0,
-             seed=0, figures=True, progress=True, camera="overview") -> dict:
+             seed=0, figures=True, progress=True, camera="overview", profile="auto") -> dict:
+    """Run a scenario (default: the three-box pick-and-place) and write its video, GIF,
+    figures, metrics and log under ``out``. Any scenario works; the paper's experiments
+    and their figures come with ``figures``. ``metrics["passed"]``: every object placed
+    (pick-and-place), else the paper's verdict where one applies."""
     t_start = time.perf_counter()
     w, h = parse_size(size)
-    opts = VideoOptions(width=w, height=h, fps=float(fps), camera=camera)
+    opts = VideoOptions(width=w, height=h, fps=float(fps), camera=camera, profile=profile)
     check_video_options(opts)
     # Every check (the scenario, reach, overlaps) before the output folder is made.
     sc = load_scenario(scenario_path(scenario) if _shipped_name(scenario) else scenario or scenario_path("pick_and_place"))
-    if not sc.is_pick_and_place:
-        raise ValueError(f"{sc.source}: the demo needs a pick_and_place scenario, got {sc.trajectory['type']!r}")
     if controller:
         sc = sc.with_controller(controller)
     sc = sc.with_sim(seed=int(seed))
@@ -73,10 +79,38 @@ def _shipped_name(scenario) -> bool:
     return isinstance(scenario, str) and "/" not in scenario and not scenario.endswith(".toml") and bool(scenario)
 
 
-def _demo(sc, out, opts, video, figures, progress, seed, t_start) -> dict:
-    world = world_from_scenario(sc)
+def _paper_figures(out: Path) -> tuple[list, dict]:
+    """The paper's experiments under the compared controllers: Figs. 5 and 6, the
+    comparison figure, and their verdicts."""
+    logs: dict = {}
+    paper_scs = runner.paper_scenarios()
+    print(f"paper experiments: fixed point and pi/6 path under {', '.join(runner.COMPARED_CONTROLLERS)}")
+    rows = runner.compare_controllers(paper_scs, runner.COMPARED_CONTROLLERS, logs=logs)
+    figs = plots.fig5_fixed_point(logs[("paper_fixed_point", "sdre")], out / "fig5_fixed_point")
+    figs += plots.fig6_path_tracking(logs[("paper_path", "sdre")], out / "fig6_path_tracking")
+    figs += plots.fig_controller_comparison(rows, out / "fig_controller_comparison")
+    fp = next(r for r in rows if r["scenario"] == "paper_fixed_point" and r["controller"] == "sdre")
+    pp = next(r for r in rows if r["scenario"] == "paper_path" and r["controller"] == "sdre")
+    fp_verdict = runner.paper_verdict(paper_scs[0], fp)
+    pp_verdict = runner.paper_verdict(paper_scs[1], pp)
+    paper = {"fixed_point_final_error": max(fp["final_error_rad_rad_m"]),
+             "fixed_point_settled": max(fp["final_error_rad_rad_m"]) <= runner.PAPER_FIXED_POINT_TOL,
+             "fixed_point_torque_limit_hit": fp["saturated_fraction"] > 0,
+             "fixed_point_verdict": fp_verdict,
+             "path_max_error_rad": max(pp["max_error_rad_rad_m"][:2]),
+             "path_within_tol": pp_verdict["passed"],
+             "path_verdict": pp_verdict,
+             "comparison": [{k: r[k] for k in ("scenario", "controller", "max_error_rad_rad_m",
+                                               "final_error_rad_rad_m", "settling_time_s", "peak_force_Nm_Nm_N",
+                                               "saturated_fraction")}
+                            for r in rows]}
+    return figs, paper
 
-    print(f"scara-mj demo: {len(world.objects)} objects, controller {sc.controller}, MuJoCo "
+
+def _demo(sc, out, opts, video, figures, progress, seed, t_start) -> dict:
+    what = (f"{len(world_from_scenario(sc).objects)} objects" if sc.is_pick_and_place
+            else f"scenario {sc.name} ({sc.trajectory['type']})")
+    print(f"scara-mj demo: {what}, controller {sc.controller}, plant {sc.sim.plant}, "
           f"{sc.sim.integrator} at {sc.sim.physics_rate:g} Hz, control at {sc.sim.control_rate:g} Hz")
     try:
         log = runner.run(sc, progress=progress)
@@ -86,51 +120,29 @@ def _demo(sc, out, opts, video, figures, progress, seed, t_start) -> dict:
         runner.save_partial(e, sc, out)
         raise
     wall_sim = log.meta["wall_time"]
-    m = compute_metrics(log, sc.params)
-    objs = log.meta["objects"]
+    m = runner.scenario_metrics(sc, log)
+    objs = log.meta.get("objects", [])
     log.save_npz(out / "log.npz")
     log.save_csv(out / "log.csv")
-
     render_info = None
     if video:
         t0 = time.perf_counter()
-        render_info = render_log(log, out / "pick_and_place.mp4", gif=out / "preview.gif", options=opts,
+        render_info = render_log(log, out / f"{sc.name}.mp4", gif=out / "preview.gif", options=opts,
                                  progress=progress)
         render_info["wall_time"] = time.perf_counter() - t0
-
-    figs = []
-    paper = {}
+    figs, paper = [], {}
     if figures:
-        figs += plots.fig4_workspace(log, sc.params, out / "fig4_workspace", objects=objs,
-                                     title=f"Pick-and-place tool path ({sc.controller.upper()}, MuJoCo)")
-        figs += plots.fig6_path_tracking(log, out / "fig_pick_and_place_tracking",
-                                         title=f"Pick-and-place tracking under {sc.controller.upper()} (MuJoCo)")
-        logs: dict = {}
-        paper_scs = runner.paper_scenarios()
-        print(f"paper experiments: fixed point and pi/6 path under {', '.join(runner.COMPARED_CONTROLLERS)}")
-        rows = runner.compare_controllers(paper_scs, runner.COMPARED_CONTROLLERS, logs=logs)
-        figs += plots.fig5_fixed_point(logs[("paper_fixed_point", "sdre")], out / "fig5_fixed_point")
-        figs += plots.fig6_path_tracking(logs[("paper_path", "sdre")], out / "fig6_path_tracking")
-        figs += plots.fig_controller_comparison(rows, out / "fig_controller_comparison")
-        fp = next(r for r in rows if r["scenario"] == "paper_fixed_point" and r["controller"] == "sdre")
-        pp = next(r for r in rows if r["scenario"] == "paper_path" and r["controller"] == "sdre")
-        fp_verdict = runner.paper_verdict(paper_scs[0], fp)
-        pp_verdict = runner.paper_verdict(paper_scs[1], pp)
-        paper = {"fixed_point_final_error": max(fp["final_error_rad_rad_m"]),
-                 "fixed_point_settled": max(fp["final_error_rad_rad_m"]) <= runner.PAPER_FIXED_POINT_TOL,
-                 "fixed_point_torque_limit_hit": fp["saturated_fraction"] > 0,
-                 "fixed_point_verdict": fp_verdict,
-                 "path_max_error_rad": max(pp["max_error_rad_rad_m"][:2]),
-                 "path_within_tol": pp_verdict["passed"],
-                 "path_verdict": pp_verdict,
-                 "comparison": [{k: r[k] for k in ("scenario", "controller", "max_error_rad_rad_m",
-                                                   "final_error_rad_rad_m", "settling_time_s", "peak_force_Nm_Nm_N",
-                                                   "saturated_fraction")}
-                                for r in rows]}
-
+        kind = "Pick-and-place" if sc.is_pick_and_place else sc.name
+        figs += plots.fig4_workspace(log, sc.params, out / "fig4_workspace", objects=objs or None,
+                                     title=f"{kind} tool path ({sc.controller.upper()}, {sc.sim.plant})")
+        figs += plots.fig6_path_tracking(log, out / f"fig_{sc.name}_tracking",
+                                         title=f"{kind} tracking under {sc.controller.upper()} ({sc.sim.plant})")
+        more, paper = _paper_figures(out)
+        figs += more
+    passed = all(o["placed"] for o in objs) if sc.is_pick_and_place else m.get("verdict", {}).get("passed", True)
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    metrics = {"scenario": sc.name, "controller": sc.controller, "objects": objs,
-               "all_placed_within_5mm": all(o["placed"] for o in objs),
+    metrics = {"scenario": sc.name, "controller": sc.controller, "objects": objs, "passed": bool(passed),
+               "all_placed_within_5mm": all(o["placed"] for o in objs) if objs else None,
                "tracking": m, "wall_time_sim_s": wall_sim, "real_time_factor": log.meta["real_time_factor"],
                "render": render_info, "paper": paper, "figures": [str(p) for p in figs],
                "peak_memory_MB": peak_rss_mb, "total_wall_time_s": time.perf_counter() - t_start,

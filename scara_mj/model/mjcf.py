@@ -180,13 +180,13 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.78" rgb2="0.12 0.14 0.18" width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.80" rgb2="0.74 0.74 0.72" width="256" height="256"/>
-    <material name="table" texture="grid" texrepeat="8 8" reflectance="0.05"/>
+    <material name="table" texture="grid" texrepeat="8 8" reflectance="0" specular="0.1" shininess="0.2"/>
     <material name="link" rgba="0.25 0.45 0.75 1"/>
     <material name="joint" rgba="0.32 0.33 0.36 1" specular="0.3"/>
     <material name="quill" rgba="0.75 0.75 0.78 1"/>
   </asset>
   <worldbody>
-    <light name="key" pos="{_v((0.5 * reach, -reach, 2.0))}" dir="-0.2 0.4 -1" diffuse="0.8 0.8 0.8" castshadow="true"/>
+    <light name="key" pos="{_v((0.5 * reach, -reach, 2.0))}" dir="-0.2 0.4 -1" diffuse="0.8 0.8 0.8" cutoff="30" castshadow="true"/>
     <light name="fill" pos="{_v((-reach, reach, 1.5))}" dir="0.3 -0.3 -1" diffuse="0.35 0.35 0.35" castshadow="false"/>
     <camera name="overview" pos="{_v(cam_pos)}" xyaxes="{_v(lookat_xyaxes(cam_pos, cam_target))}" fovy="45"/>
     <camera name="top" pos="{_v(top_pos)}" xyaxes="1 0 0 0 1 0" fovy="45"/>

@@ -1,5 +1,14 @@
-"""Headless rendering: MuJoCo offscreen (EGL) frames of a logged run, written as MP4
+"""Headless rendering: MuJoCo offscreen (EGL) frames of any logged run, written as MP4
 (H.264 through imageio-ffmpeg) and GIF.
+
+Two render profiles (:data:`PROFILES`): ``fast`` (no shadows, no multisampling: what a
+software rasteriser such as Mesa's llvmpipe draws cheaply) and ``quality`` (shadows from a
+2048 px shadow map, 4x multisampling). ``auto`` picks ``fast`` on a software GL renderer
+and ``quality`` on a GPU. The overlay (planned tool path in green, the tool's trace in red,
+a caption) is drawn into the image, not into the 3D scene: hundreds of line geoms cost more
+than the whole scene in software GL. Points are projected with the camera MuJoCo rendered
+with (:func:`project`), so the overlay lies on the scene. The H.264 encoder runs in its own
+process (ffmpeg), overlapping the rendering.
 
 ``MUJOCO_GL=egl`` must be chosen before mujoco is imported; :func:`ensure_gl_backend`
 does it (``import scara_mj`` calls it), keeping a value the user set, and keeps
@@ -18,8 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ensure_gl_backend", "diagnose_gl", "RenderError", "VideoOptions", "render_log", "model_for_log",
-           "check_video_options"]
+__all__ = ["ensure_gl_backend", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
+           "choose_profile", "gl_renderer_name", "project", "render_log", "model_for_log", "check_video_options",
+           "gif_durations_ms"]
 
 
 class RenderError(RuntimeError):
@@ -55,6 +65,28 @@ def diagnose_gl(exc: BaseException) -> str:
 
 
 @dataclass(frozen=True)
+class RenderProfile:
+    """How frames are drawn and encoded.
+
+    shadows : shadow mapping on (the key light casts shadows)
+    msaa : offscreen multisampling (0: none)
+    shadowsize : shadow map size, px (a small map gives acne on a large floor)
+    x264_preset : the H.264 encoder's speed/size trade-off
+    """
+
+    name: str
+    shadows: bool
+    msaa: int
+    shadowsize: int
+    x264_preset: str
+
+
+PROFILES = {"fast": RenderProfile("fast", shadows=False, msaa=0, shadowsize=1024, x264_preset="veryfast"),
+            "quality": RenderProfile("quality", shadows=True, msaa=4, shadowsize=2048, x264_preset="medium")}
+SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast", "software", "lavapipe")
+
+
+@dataclass(frozen=True)
 class VideoOptions:
     width: int = 640
     height: int = 480
@@ -63,7 +95,8 @@ class VideoOptions:
     draw_path: bool = True
     draw_trace: bool = True
     caption: bool = True
-    gif_stride: int = 2             # GIF: every n-th video frame, downscaled by n
+    profile: str = "auto"           # "auto", "fast" or "quality"
+    gif_stride: int = 2             # GIF: every n-th video frame, downscaled by gif_scale
     gif_scale: int = 2
 
 
@@ -74,10 +107,34 @@ def check_video_options(o: VideoOptions) -> None:
         raise ValueError(f"size: height = {o.height!r} must be an integer in [48, 960] px")
     if o.width % 16 or o.height % 16:
         raise ValueError(f"size = {o.width}x{o.height}: width and height must be multiples of 16 (H.264 blocks)")
-    if not (1.0 <= o.fps <= 120.0):
+    if isinstance(o.fps, bool) or not isinstance(o.fps, (int, float)) or not (1.0 <= o.fps <= 120.0):
         raise ValueError(f"fps = {o.fps!r} must lie in [1, 120]")
     if o.camera not in ("overview", "top", "tracking"):
         raise ValueError(f"camera = {o.camera!r}: choose overview, top or tracking")
+    if o.profile not in ("auto", *PROFILES):
+        raise ValueError(f"profile = {o.profile!r}: choose auto, {', '.join(PROFILES)}")
+    for k in ("gif_stride", "gif_scale"):
+        v = getattr(o, k)
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 8:
+            raise ValueError(f"{k} = {v!r}: must be an integer in [1, 8]")
+
+
+def gl_renderer_name() -> str:
+    """The GL renderer of the current context (e.g. 'llvmpipe (LLVM 15.0.6, 256 bits)')."""
+    try:
+        from OpenGL import GL
+
+        name = GL.glGetString(GL.GL_RENDERER)
+        return name.decode() if isinstance(name, bytes) else str(name or "unknown")
+    except Exception:  # noqa: BLE001 - no PyOpenGL or no query: unknown renderer
+        return "unknown"
+
+
+def choose_profile(name: str, renderer: str) -> RenderProfile:
+    """``name`` ("auto", "fast", "quality"); auto: fast on a software renderer, else quality."""
+    if name == "auto":
+        name = "fast" if any(w in renderer.lower() for w in SOFTWARE_GL) else "quality"
+    return PROFILES[name]
 
 
 def model_for_log(log):
@@ -100,40 +157,99 @@ def model_for_log(log):
     return build_model(params), params
 
 
-def _add_segment(scn, a, b, rgba, width):
-    import mujoco
+def _log_qpos(log, nq: int) -> np.ndarray:
+    """The full qpos per logged step: recorded (pick-and-place), or the arm's q for a model
+    with the arm alone (every other run, any plant)."""
+    if log.qpos_full is not None and len(log.qpos_full):
+        if log.qpos_full.shape[1] != nq:
+            raise ValueError(f"log: recorded qpos has {log.qpos_full.shape[1]} entries, its scene has {nq}")
+        return log.qpos_full
+    if nq != 3:
+        raise ValueError(f"log has no recorded qpos and its scene has {nq} coordinates, not the arm's 3")
+    return log.q
 
-    if scn.ngeom >= scn.maxgeom:
+
+# ---- projection and the image-space overlay ----------------------------------------------------
+def project(scene, points, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates (n, 2) (column, row; row 0 at the top) of world ``points`` (n, 3)
+    as MuJoCo rendered ``scene``, and a mask of the points in front of the camera.
+
+    The scene holds two GL cameras, the eyes of a stereo pair ``ipd`` apart; a mono image
+    is rendered from their average (mjv_averageCamera), so that is the one used here (the
+    left eye alone is off by ipd / 2, 11 px at 640 px). The frustum is MuJoCo's: its
+    vertical extent from the camera, the horizontal one from the image's aspect ratio."""
+    c0, c1 = scene.camera[0], scene.camera[1]
+    pos = 0.5 * (np.asarray(c0.pos, float) + np.asarray(c1.pos, float))
+    fwd = 0.5 * (np.asarray(c0.forward, float) + np.asarray(c1.forward, float))
+    up = 0.5 * (np.asarray(c0.up, float) + np.asarray(c1.up, float))
+    cam = c0
+    right = np.cross(fwd, up)
+    d = np.asarray(points, float).reshape(-1, 3) - pos
+    xc, yc, zc = d @ right, d @ up, d @ fwd
+    front = zc > cam.frustum_near
+    z = np.where(front, zc, np.nan)
+    near, bottom, top = cam.frustum_near, cam.frustum_bottom, cam.frustum_top
+    half_w = 0.5 * (top - bottom) * width / height
+    center = 0.5 * (c0.frustum_center + c1.frustum_center)
+    u = ((xc * near / z) - (center - half_w)) / (2.0 * half_w) * width
+    v = (top - yc * near / z) / (top - bottom) * height
+    return np.column_stack([u, v]), front
+
+
+def _draw_polyline(frame: np.ndarray, uv: np.ndarray, rgb, width: int = 2) -> None:
+    """Draw the polyline through pixel points ``uv`` into ``frame`` in place (every pixel
+    the segments cross; ``width`` pixels thick). Vectorised: one pass over all segments."""
+    uv = uv[np.all(np.isfinite(uv), axis=1)]
+    if len(uv) < 2:
         return
-    g = scn.geoms[scn.ngeom]
-    # Lines (width in pixels) cost almost nothing in software GL; capsules cost a mesh each.
-    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                        np.asarray(rgba, np.float32))
-    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width, np.asarray(a, float), np.asarray(b, float))
-    scn.ngeom += 1
+    a, b = uv[:-1], uv[1:]
+    n = np.maximum(np.ceil(np.abs(b - a).max(axis=1)).astype(int), 1) + 1
+    seg = np.repeat(np.arange(len(a)), n)
+    frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n - 1, n)
+    pts = a[seg] + (b[seg] - a[seg]) * frac[:, None]
+    h, w = frame.shape[:2]
+    color = np.asarray(rgb, np.uint8)
+    for dx in range(width):
+        for dy in range(width):
+            cols = np.round(pts[:, 0]).astype(int) + dx - width // 2
+            rows = np.round(pts[:, 1]).astype(int) + dy - width // 2
+            ok = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+            frame[rows[ok], cols[ok]] = color
 
 
-def _polyline(scn, pts, rgba, width):
-    for a, b in zip(pts[:-1], pts[1:]):
-        if np.linalg.norm(b - a) > 1e-6:
-            _add_segment(scn, a, b, rgba, width)
+def _font(size: int):
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # older Pillow: a fixed bitmap font
+        return ImageFont.load_default()
 
 
-def _caption(frame: np.ndarray, text: str) -> np.ndarray:
+def _caption(frame: np.ndarray, text: str, size: int | None = None) -> np.ndarray:
+    """The caption in a dark box at the top left, drawn on that strip only (cheap)."""
     from PIL import Image, ImageDraw
 
-    img = Image.fromarray(frame)
+    size = size or max(12, frame.shape[0] // 24)
+    strip_h = min(frame.shape[0], size + 12)
+    img = Image.fromarray(np.ascontiguousarray(frame[:strip_h]))
     draw = ImageDraw.Draw(img)
-    h = max(12, frame.shape[0] // 24)
-    try:
-        from PIL import ImageFont
-        font = ImageFont.load_default(size=h)
-    except TypeError:  # older Pillow
-        font = None
-    box = draw.textbbox((8, 6), text, font=font)
-    draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(20, 20, 24))
-    draw.text((8, 6), text, fill=(240, 240, 240), font=font)
-    return np.asarray(img)
+    font = _font(size)
+    box = draw.textbbox((6, 4), text, font=font)
+    draw.rectangle((box[0] - 4, box[1] - 3, min(box[2] + 4, frame.shape[1] - 1), box[3] + 3), fill=(20, 20, 24))
+    draw.text((6, 4), text, fill=(240, 240, 240), font=font)
+    frame[:strip_h] = np.asarray(img)
+    return frame
+
+
+def gif_durations_ms(starts_s, end_s: float) -> list[int]:
+    """Per-frame GIF delays (ms, whole centiseconds: the GIF unit) for frames shown from
+    ``starts_s`` (increasing, s) until ``end_s``: each frame's start is rounded, not each
+    delay, so the delays sum to ``end_s - starts_s[0]`` within 5 ms (a constant delay of
+    2/30 s would be cut to 60 ms and the GIF would run 10 % fast)."""
+    edges = np.append(np.asarray(starts_s, float), float(end_s))
+    cs = np.round(edges * 100.0).astype(int)
+    return [int(10 * max(x, 1)) for x in np.diff(cs)]
 
 
 def _tmp_name(path: Path) -> Path:
@@ -154,27 +270,23 @@ def _camera(model, name: str):
     return cam
 
 
-def _mp4_writer(path: Path, fps: float):
+def _mp4_writer(path: Path, fps: float, preset: str):
     import imageio.v2 as iio2
 
     return iio2.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=16, pixelformat="yuv420p",
-                           ffmpeg_log_level="error")
+                           ffmpeg_log_level="error", output_params=["-preset", preset])
 
 
-def _draw_paths(scn, options: VideoOptions, ref_tool: np.ndarray, tool: np.ndarray, k: int) -> None:
-    """The planned tool path (green) and the tool's trace up to row k (red) into the scene."""
-    if options.draw_path:
-        _polyline(scn, ref_tool, (0.1, 0.75, 0.2, 1.0), 2.0)
-    if options.draw_trace and k > 0:
-        step = max(1, k // 300)
-        _polyline(scn, np.vstack([tool[:k + 1:step], tool[k]]), (0.95, 0.15, 0.15, 1.0), 3.0)
+def _write_gif(gif: Path, frames, durations_ms) -> Path:
+    """Pillow directly, fast-octree palettes: 0.2 s for a hundred 320x240 frames, where the
+    default (median-cut) quantisation took 11 s here."""
+    from PIL import Image
 
-
-def _write_gif(gif: Path, frames, frame_ms: float) -> Path:
-    import imageio.v3 as iio
-
+    ims = [Image.fromarray(f).quantize(colors=255, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+           for f in frames]
     tmp = _tmp_name(gif)
-    iio.imwrite(tmp, np.stack(frames), duration=frame_ms, loop=0)
+    ims[0].save(tmp, format="GIF", save_all=True, append_images=ims[1:], duration=durations_ms, loop=0,
+                optimize=False, disposal=1)
     os.replace(tmp, gif)
     return gif
 
@@ -185,75 +297,125 @@ def _progress_bar(n: int):
     return tqdm(total=n, unit="frame", desc="render", leave=False)
 
 
+def _apply_profile(model, prof: RenderProfile, camera: str) -> None:
+    """Multisampling, shadow map and, for the top view, a dimmer headlight (straight down
+    onto the table it washed the floor out to white)."""
+    model.vis.quality.offsamples = prof.msaa
+    model.vis.quality.shadowsize = prof.shadowsize
+    if camera == "top":
+        model.vis.headlight.diffuse[:] = 0.25
+        model.vis.headlight.ambient[:] = 0.2
+        model.vis.headlight.specular[:] = 0.0
+
+
+def _open_renderer(model, options: VideoOptions):
+    import mujoco
+
+    try:
+        return mujoco.Renderer(model, options.height, options.width, max_geom=1000)
+    except Exception as e:  # noqa: BLE001 - any GL failure: say which library is missing
+        raise RenderError(f"cannot start headless rendering: {diagnose_gl(e)}") from e
+
+
+class _Frames:
+    """Draws frame k of a log: scene, overlay, caption (video size) and the GIF frame."""
+
+    def __init__(self, log, model, params, options: VideoOptions, renderer, prof: RenderProfile):
+        import mujoco
+
+        from ..model.kinematics import forward_kinematics
+
+        self.mj, self.log, self.model, self.options, self.r = mujoco, log, model, options, renderer
+        self.data = mujoco.MjData(model)
+        self.qpos = _log_qpos(log, model.nq)
+        self.cam = _camera(model, options.camera)
+        self.shadows = prof.shadows
+        n = len(log.t)
+        self.ref_tool = np.array([forward_kinematics(params, q)[:3, 3] for q in log.q_ref[:: max(1, n // 400)]])
+        self.tool = np.asarray(log.tool)
+        self.err = np.abs(log.q - log.q_ref)
+        self.label = str(log.meta.get("controller", "?")).upper()
+
+    def raw(self, k: int) -> np.ndarray:
+        """The rendered scene with the path overlay, no caption."""
+        mj, o = self.mj, self.options
+        self.data.qpos[:] = self.qpos[k]
+        mj.mj_forward(self.model, self.data)
+        self.r.update_scene(self.data, camera=self.cam)
+        self.r.scene.flags[mj.mjtRndFlag.mjRND_SHADOW] = self.shadows
+        self.r.scene.flags[mj.mjtRndFlag.mjRND_REFLECTION] = False
+        frame = self.r.render()
+        if o.draw_path:
+            uv, _ = project(self.r.scene, self.ref_tool, o.width, o.height)
+            _draw_polyline(frame, uv, (40, 190, 60), width=2)
+        if o.draw_trace and k > 0:
+            pts = np.vstack([self.tool[:k + 1:max(1, k // 300)], self.tool[k]])
+            uv, _ = project(self.r.scene, pts, o.width, o.height)
+            _draw_polyline(frame, uv, (235, 40, 40), width=2)
+        return frame
+
+    def caption(self, k: int) -> str:
+        e = self.err[k]
+        return f"{self.label}  t = {self.log.t[k]:5.2f} s  |e| = {e[:2].max():.1e} rad, {e[2]:.1e} m"
+
+
 def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
                options: VideoOptions = VideoOptions(), progress: bool = False, model=None,
                params=None) -> dict:
-    """Render ``log`` (a :class:`~scara_mj.sim.SimLog` with ``qpos_full``) to MP4 and/or GIF.
+    """Render ``log`` (a :class:`~scara_mj.sim.log.SimLog` of any run: the recorded qpos of a
+    pick-and-place scene, else the arm's q) to MP4 and/or GIF.
 
-    Returns a dict with the frame count, size, fps and the paths written. Outputs are
-    written under temporary names and renamed when complete: an interrupted render leaves
-    no half-written video.
+    Returns a dict with the frame count, size, fps, the profile and GL renderer used, and
+    the paths written. Outputs are written under temporary names and renamed when complete:
+    an interrupted render leaves no half-written video. The GIF's frame delays sum to the
+    motion's duration (whole centiseconds, :func:`gif_durations_ms`) and its caption is
+    drawn at the GIF's own size.
     """
     check_video_options(options)
     ensure_gl_backend()
-    import mujoco
-
-    from ..model.kinematics import forward_kinematics
-
-    if log.qpos_full is None or not len(log.qpos_full):
-        raise ValueError("log has no recorded qpos (run with keep_qpos=True) and cannot be rendered")
-    bad = ~np.all(np.isfinite(log.qpos_full), axis=1) | ~np.all(np.isfinite(log.q), axis=1)
+    bad = ~np.all(np.isfinite(log.q), axis=1)
+    if log.qpos_full is not None and len(log.qpos_full):
+        bad |= ~np.all(np.isfinite(log.qpos_full), axis=1)
     if bad.any():
         k = int(np.argmax(bad))
         raise ValueError(f"log has non-finite joint positions from t = {float(log.t[k]):.4f} s (row {k}); "
                          "a video of them would show nothing true")
     if model is None:
         model, params = model_for_log(log)
-    data = mujoco.MjData(model)
     t = np.asarray(log.t)
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     duration = float(t[-1] + dt)
     n_frames = max(1, int(math.floor(duration * options.fps)))
     idx = np.minimum(np.round(np.arange(n_frames) / options.fps / dt).astype(int), len(t) - 1)
-    ref_tool = np.array([forward_kinematics(params, q)[:3, 3] for q in log.q_ref[:: max(1, len(t) // 400)]])
-    tool = np.asarray(log.tool)
-    err = np.abs(log.q - log.q_ref)
-    ctrl_name = str(log.meta.get("controller", "?")).upper()
-
-    try:
-        renderer = mujoco.Renderer(model, options.height, options.width, max_geom=4000)
-    except Exception as e:  # noqa: BLE001 - any GL failure: say which library is missing
-        raise RenderError(f"cannot start headless rendering: {diagnose_gl(e)}") from e
-    cam = _camera(model, options.camera)
-
+    _log_qpos(log, model.nq)                      # refuse a log that cannot be replayed, before GL starts
+    renderer = _open_renderer(model, options)
+    gl = gl_renderer_name()
+    prof = choose_profile(options.profile, gl)
+    _apply_profile(model, prof, options.camera)
+    renderer.close()                              # reopened with the profile's multisampling
+    renderer = _open_renderer(model, options)
+    frames = _Frames(log, model, params, options, renderer, prof)
     paths: dict[str, Path] = {}
-    writer = None
-    tmp_mp4 = None
+    writer = tmp_mp4 = None
     if mp4 is not None:
         mp4 = Path(mp4)
         mp4.parent.mkdir(parents=True, exist_ok=True)
         tmp_mp4 = _tmp_name(mp4)
-        writer = _mp4_writer(tmp_mp4, options.fps)
-    gif_frames = []
+        writer = _mp4_writer(tmp_mp4, options.fps, prof.x264_preset)
+    gif_frames, intensity = [], []
+    s = options.gif_scale
+    gif_font = max(12, options.height // s // 20)
     bar = _progress_bar(n_frames) if progress else None
-    stats = {"frames": 0, "mean_intensity": []}
     try:
         for f, k in enumerate(idx):
-            data.qpos[:] = log.qpos_full[k]
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera=cam)
-            _draw_paths(renderer.scene, options, ref_tool, tool, k)
-            frame = renderer.render()
-            if options.caption:
-                frame = _caption(frame, f"{ctrl_name}  t = {t[k]:5.2f} s  |e| = {err[k, :2].max():.1e} rad, "
-                                        f"{err[k, 2]:.1e} m")
-            stats["mean_intensity"].append(float(frame.mean()))
+            raw = frames.raw(k)
+            if gif is not None and f % options.gif_stride == 0:
+                small = np.ascontiguousarray(raw[::s, ::s])
+                gif_frames.append(_caption(small, frames.caption(k), gif_font) if options.caption else small)
+            frame = _caption(raw, frames.caption(k)) if options.caption else raw
+            intensity.append(float(frame[::8, ::8].mean()))
             if writer is not None:
                 writer.append_data(frame)
-            if gif is not None and f % options.gif_stride == 0:
-                s = options.gif_scale
-                gif_frames.append(frame[::s, ::s].copy())
-            stats["frames"] += 1
             if bar is not None:
                 bar.update(1)
         if writer is not None:
@@ -262,7 +424,8 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
             os.replace(tmp_mp4, mp4)
             paths["mp4"] = mp4
         if gif is not None:
-            paths["gif"] = _write_gif(Path(gif), gif_frames, 1000.0 * options.gif_stride / options.fps)
+            starts = np.arange(len(gif_frames)) * options.gif_stride / options.fps
+            paths["gif"] = _write_gif(Path(gif), gif_frames, gif_durations_ms(starts, n_frames / options.fps))
     finally:
         renderer.close()
         if bar is not None:
@@ -271,6 +434,6 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
             writer.close()
         if tmp_mp4 is not None and tmp_mp4.exists():
             tmp_mp4.unlink()
-    return {"frames": stats["frames"], "width": options.width, "height": options.height, "fps": options.fps,
-            "duration_s": duration, "paths": {k: str(v) for k, v in paths.items()},
-            "mean_intensity": float(np.mean(stats["mean_intensity"]))}
+    return {"frames": len(idx), "width": options.width, "height": options.height, "fps": options.fps,
+            "duration_s": duration, "profile": prof.name, "gl_renderer": gl,
+            "paths": {k: str(v) for k, v in paths.items()}, "mean_intensity": float(np.mean(intensity))}
