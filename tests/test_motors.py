@@ -75,3 +75,14 @@ def test_pick_and_place_with_motors_places_every_object():
     mm = motor_metrics(log.motor_plant, 1e-3)
     assert np.all(np.array(mm["peak_current_A"]) <= 5.5 + 1e-9)
     assert np.all(np.array(mm["peak_voltage_V"]) <= 12.0 + 1e-9)
+
+
+def test_the_motor_table_formats_the_study_rows():
+    from scara_mj.outputs.report import format_motor_table
+
+    rows = [{"task": "paper_path", "variant": "torque (no motors)", "max_error": [1e-5, 2e-5, 0.0]},
+            {"task": "paper_path", "variant": "motors, cascade SDRE", "max_error": [6e-4, 1e-4, 1e-6],
+             "peak_voltage_V": [0.9, 0.8, 1.3], "peak_current_A": [0.4, 0.3, 0.5],
+             "electrical_energy_J": [0.4, 0.3, 1.4], "max_placement_error_mm": 0.5}]
+    text = format_motor_table(rows)
+    assert "1.00e-05" in text and "0.90/0.80/1.30" in text and "0.500" in text

@@ -217,28 +217,50 @@ def bench_loop(repeat: int = 3) -> dict:
     return out
 
 
-def bench_render(frames: int = 60) -> dict:
-    sc = scenario_from_dict({"trajectory": {"type": "pick_and_place", "q0": [0.0, 1.3, 0.0],
-                                            "objects": [{"name": "box", "pick": [0.22, -0.05], "place": [0.15, 0.15]}]}})
+def bench_render(frames: int = 120) -> dict:
+    """The whole video path (render, overlay, caption, H.264, GIF) at 640x480 on the
+    three-box pick-and-place, in both profiles, against MuJoCo's Renderer alone drawing the
+    same frames as the scene ships (the baseline, measured in the same run)."""
+    import mujoco
+
+    from ..outputs.render import model_for_log
+
+    sc = load_scenario(scenario_path("pick_and_place_fast"))
     log = runner.run(sc, duration=frames / 30.0)
+    model, _ = model_for_log(log)
+    data = mujoco.MjData(model)
+    r = mujoco.Renderer(model, 480, 640)
+    idx = np.minimum(np.round(np.arange(frames) / 30.0 / 1e-3).astype(int), len(log.t) - 1)
+    t0 = time.perf_counter()
+    for k in idx:
+        data.qpos[:] = log.qpos_full[k]
+        mujoco.mj_forward(model, data)
+        r.update_scene(data, camera="overview")
+        r.render()
+    base = frames / (time.perf_counter() - t0)
+    r.close()
+    out = {"size": "640x480", "frames": frames, "mujoco_renderer_alone_fps": base}
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        info = render_log(log, Path(tmp) / "b.mp4", options=VideoOptions())
-        wall = time.perf_counter() - t0
-    return {"size": "640x480", "frames": info["frames"], "fps_rendered_and_encoded": info["frames"] / wall}
+        for prof in ("fast", "quality"):
+            t0 = time.perf_counter()
+            info = render_log(log, Path(tmp) / f"{prof}.mp4", gif=Path(tmp) / f"{prof}.gif",
+                              options=VideoOptions(profile=prof))
+            fps = info["frames"] / (time.perf_counter() - t0)
+            out[prof] = {"whole_video_path_fps": fps, "over_renderer_alone": fps / base}
+        out["gl_renderer"] = info["gl_renderer"]
+    return out
 
 
 def bench_memory() -> dict:
-    """Peak RSS of a demo run in a child process (no figures, 10 fps video: the simulation
-    and the rendering path of the demo, in a bounded time)."""
+    """The main job as a user runs it (``scara-mj demo``: simulation, video, GIF, figures,
+    the paper's experiments) in a child process: wall time and peak RSS."""
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "scara_mj.apps.cli", "demo", "--no-figures", "--fps", "10",
-                            "--no-progress", "--out", tmp], capture_output=True, text=True)
+        r = subprocess.run([sys.executable, "-m", "scara_mj.apps.cli", "demo", "--no-progress", "--out", tmp],
+                           capture_output=True, text=True)
         wall = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    return {"command": "scara-mj demo --no-figures --fps 10", "exit_code": r.returncode,
-            "peak_rss_MB": peak, "wall_s": wall}
+    return {"command": "scara-mj demo", "exit_code": r.returncode, "peak_rss_MB": peak, "wall_s": wall}
 
 
 def _versions() -> dict:
@@ -262,7 +284,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
     steps = [("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
              ("model_eval", lambda: bench_model(1000 if quick else 3000)),
              ("closed_loop", lambda: bench_loop(1 if quick else 3)),
-             ("render", lambda: bench_render(30 if quick else 60)),
+             ("render", lambda: bench_render(60 if quick else 120)),
              ("memory", bench_memory)]
     bar = None
     if progress:
@@ -319,7 +341,10 @@ def format_bench(r: dict) -> str:
              f"{lp['fast_physics']['sdre_integral_python_loop']['real_time_factor_median']:.1f}x",
              f"  fast vs shipped physics, max joint difference: "
              f"{', '.join(f'{x:.1e}' for x in lp['fast_vs_shipped_max_joint_difference'])} (rad, rad, m)",
-             f"rendering 640x480: {rd['fps_rendered_and_encoded']:.1f} frames/s (render + H.264 encode)",
+             f"video 640x480, whole path (render + overlay + caption + H.264 + GIF), {rd['gl_renderer']}: "
+             f"fast {rd['fast']['whole_video_path_fps']:.1f} frames/s, quality {rd['quality']['whole_video_path_fps']:.1f}"
+             f" (MuJoCo's Renderer alone, shipped scene: {rd['mujoco_renderer_alone_fps']:.1f}; fast/alone "
+             f"{rd['fast']['over_renderer_alone']:.2f})",
              f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
              f"bench wall time {r['bench_wall_s']:.1f} s"]
     return "\n".join(lines)

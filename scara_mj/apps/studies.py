@@ -23,8 +23,9 @@ def _motor_figure(log, plant, stem, title):
     H = {k: np.array(v) for k, v in plant.history.items()}
     t = log.t[: len(H["current"])]
     fig, axes = plt.subplots(4, 3, figsize=(12, 9), sharex=True)
+    # Short labels, units per column where they differ (the quill's force is in N).
     labels = (("voltage", "V", "voltage [V]"), ("current", "A", "current [A]"),
-              ("torque", "", "motor force at the joint [N m, N m, N]"), ("power", "W", "electrical power [W]"))
+              ("torque", "", "joint force"), ("power", "W", "power [W]"))
     for r, (key, _, ylabel) in enumerate(labels):
         for j in range(3):
             ax = axes[r, j]
@@ -35,13 +36,15 @@ def _motor_figure(log, plant, stem, title):
             if key == "current":
                 ax.axhline(plant.I_max[j], color="tab:red", ls=":", lw=1)
                 ax.axhline(-plant.I_max[j], color="tab:red", ls=":", lw=1)
-            ax.set_ylabel(ylabel if j == 0 else "")
+            unit = (" [N]" if j == 2 else " [N m]") if key == "torque" else ""
+            ax.set_ylabel((ylabel + unit) if (j == 0 or key == "torque") else "", fontsize=9)
             ax.grid(alpha=0.3)
             if r == 0:
                 ax.set_title(f"joint {j + 1}")
             if r == 3:
                 ax.set_xlabel("t [s]")
     fig.suptitle(title)
+    fig.align_ylabels(axes[:, 0])
     fig.tight_layout()
     return save_figure(fig, stem)
 

@@ -373,7 +373,7 @@ def read_table(path) -> list[dict]:
 def summary_figures(table_path, out_stem, x: str, group_by: tuple[str, ...] = ("controller", "integral"),
                     ys=(("max hinge error [rad]", lambda r: max(float(r["max_err_theta1"]), float(r["max_err_theta2"]))),
                         ("max quill error [m]", lambda r: float(r["max_err_d3"])),
-                        ("final error [rad or m]", lambda r: float(r["final_err_max"])),
+                        ("final error, largest joint [rad | m]", lambda r: float(r["final_err_max"])),
                         ("peak |f3| [N]", lambda r: float(r["peak_f3"]))), logy=True, xlabel=None, title=None):
     """Metrics against one swept parameter, one line per group (e.g. controller x integral)."""
     import matplotlib
@@ -385,22 +385,32 @@ def summary_figures(table_path, out_stem, x: str, group_by: tuple[str, ...] = ("
     groups: dict[tuple, list] = {}
     for r in rows:
         groups.setdefault(tuple(r.get(g, "") for g in group_by), []).append(r)
-    fig, axes = plt.subplots(1, len(ys), figsize=(4.6 * len(ys), 4))
-    for key, rs in sorted(groups.items()):
+    fig, axes = plt.subplots(1, len(ys), figsize=(4.6 * len(ys), 4.4))
+    # Groups that coincide (LQR and SDRE at rest) must stay visible: each its own line style
+    # and marker, drawn in decreasing width so the one beneath shows around the one above.
+    styles = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"), ((0, (5, 1, 1, 1)), "v"), ((0, (1, 2)), "x")]
+    for gi, (key, rs) in enumerate(sorted(groups.items())):
         rs = sorted(rs, key=lambda r: float(r[x]))
-        xs = [float(r[x]) for r in rs]
+        xs = np.array([float(r[x]) for r in rs])
         label = ", ".join(f"{g}={k}" for g, k in zip(group_by, key))
+        ls, mk = styles[gi % len(styles)]
         for ax, (lab, fn) in zip(axes, ys):
-            ax.plot(xs, [max(fn(r), 1e-12) for r in rs], "o-", ms=3, label=label)
+            v = np.array([fn(r) for r in rs], float)
+            if logy and "peak" not in lab:
+                v = np.where(v > 0, v, np.nan)          # a zero has no place on a log axis: not drawn
+            n = len(groups)
+            ax.plot(xs, v, linestyle=ls, marker=mk, ms=9 - 6 * gi / max(1, n - 1), mfc="none",
+                    lw=4.0 - 3.0 * gi / max(1, n - 1), zorder=2 + gi, label=label)
     for ax, (lab, _) in zip(axes, ys):
         ax.set_xlabel(xlabel or x)
         ax.set_ylabel(lab)
         if logy and "peak" not in lab:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(title or f"Sweep over {x}")
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=7, frameon=False)
+    fig.suptitle(title or f"Sweep over {x}" + ("  (exact zeros are not drawn on the log axes)" if logy else ""))
+    fig.tight_layout(rect=(0, 0.06 + 0.03 * ((len(labels) - 1) // 4), 1, 1))
     return save_figure(fig, out_stem)
 
 

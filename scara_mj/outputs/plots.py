@@ -122,29 +122,53 @@ def fig6_path_tracking(log, stem, title: str | None = None):
     return save_figure(fig, stem)
 
 
+def _bar_labels(ax, bars, vals, fmt="{:.2g}"):
+    """The value on each bar, so a bar too small to see (a zero, or 0.03 on a 0-4 axis) reads."""
+    for b, v in zip(bars, vals):
+        if v is None or not math.isfinite(v):
+            continue
+        ax.annotate("0" if v == 0 else fmt.format(v), (b.get_x() + b.get_width() / 2, b.get_height()),
+                    ha="center", va="bottom", fontsize=6, rotation=90, xytext=(0, 2), textcoords="offset points")
+
+
 def fig_controller_comparison(rows: Sequence[dict], stem, title: str | None = None):
-    """Bar charts of max tracking error, settling time and peak force per controller and scenario."""
+    """Bar charts per controller and scenario: max hinge error, final hinge and quill errors,
+    settling time and peak hinge torque, each bar labelled with its value; zeros on a log
+    axis are drawn at the axis floor and labelled 0."""
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     ctrls = list(dict.fromkeys(r["controller"] for r in rows))
     metrics = [("max hinge tracking error [rad]", lambda r: max(r["max_error_rad_rad_m"][:2]), "log"),
-               ("final error [rad or m]", lambda r: max(max(r["final_error_rad_rad_m"]), 1e-16), "log"),
+               ("final hinge error [rad]", lambda r: max(r["final_error_rad_rad_m"][:2]), "log"),
+               ("final quill error [m]", lambda r: r["final_error_rad_rad_m"][2], "log"),
                ("settling time (1e-3 band) [s]", lambda r: max(r["settling_time_s"]), "linear"),
-               ("peak |tau1| [N m]", lambda r: r["peak_force_Nm_Nm_N"][0], "linear")]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 4))
+               ("peak |tau1| [N m]", lambda r: r["peak_force_Nm_Nm_N"][0], "log")]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.6 * len(metrics), 4.2))
     w = 0.8 / max(1, len(scen))
     x = np.arange(len(ctrls))
+    handles = []
     for ax, (label, fn, scale) in zip(axes, metrics):
+        vals_all = []
         for i, s in enumerate(scen):
             vals = [next((fn(r) for r in rows if r["scenario"] == s and r["controller"] == c), np.nan) for c in ctrls]
-            vals = [v if math.isfinite(v) else np.nan for v in vals]
-            ax.bar(x + (i - (len(scen) - 1) / 2) * w, vals, w, label=s)
-        ax.set_xticks(x, ctrls, rotation=20)
+            vals = [v if v is not None and math.isfinite(v) else np.nan for v in vals]
+            vals_all.append(vals)
+        pos = [v for vs in vals_all for v in vs if v > 0]
+        floor = (min(pos) / 10.0) if (scale == "log" and pos) else 0.0
+        for i, (s, vals) in enumerate(zip(scen, vals_all)):
+            shown = [max(v, floor) if math.isfinite(v) else np.nan for v in vals]
+            bars = ax.bar(x + (i - (len(scen) - 1) / 2) * w, shown, w, label=s, bottom=None)
+            _bar_labels(ax, bars, vals)
+            if len(handles) < len(scen):
+                handles.append(bars)
+        ax.set_xticks(x, ctrls, rotation=25, ha="right")
         ax.set_yscale(scale)
-        ax.set_ylabel(label)
-        ax.set_xlabel("controller")
-        ax.set_title(label.split(" [")[0])
+        if scale == "log" and pos:
+            ax.set_ylim(floor, max(pos) * 30)
+        else:
+            ax.set_ylim(0, max([v for vs in vals_all for v in vs if math.isfinite(v)] + [1e-9]) * 1.35)
+        ax.set_title(label, fontsize=9)
         ax.grid(alpha=0.3, axis="y")
-    axes[0].legend(fontsize=8)
+    fig.legend(handles, scen, loc="lower center", ncol=len(scen), fontsize=8, frameon=False)
     fig.suptitle(title or "Controller comparison (paper preset, MuJoCo plant)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     return save_figure(fig, stem)

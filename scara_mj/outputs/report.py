@@ -43,7 +43,7 @@ def format_motor_table(rows) -> str:
         i = "/".join(f"{x:.2f}" for x in r["peak_current_A"]) if "peak_current_A" in r else "-"
         e = "/".join(f"{x:.2f}" for x in r["electrical_energy_J"]) if "electrical_energy_J" in r else "-"
         pe = f"{r['max_placement_error_mm']:.3f}" if "max_placement_error_mm" in r else "-"
-        lines.append(f"{r['task']:<16}{r['variant']:<24}{r['max_error_rad_rad_m'][0]:12.2e}{r['max_error_rad_rad_m'][2]:12.2e}"
+        lines.append(f"{r['task']:<16}{r['variant']:<24}{r['max_error'][0]:12.2e}{r['max_error'][2]:12.2e}"
                      f"{v:>22}{i:>22}{e:>20}{pe:>10}")
     return "\n".join(lines)
 
