@@ -217,16 +217,18 @@ def bench_loop(repeat: int = 3) -> dict:
     return out
 
 
-def bench_render(frames: int = 120) -> dict:
+def bench_render(frames: int | None = None) -> dict:
     """The whole video path (render, overlay, caption, H.264, GIF) at 640x480 on the
-    three-box pick-and-place, in both profiles, against MuJoCo's Renderer alone drawing the
+    three-box pick-and-place (the demo's video: its whole plan, 452 frames at 30 fps, or
+    the first ``frames``), in both profiles, against MuJoCo's Renderer alone drawing the
     same frames as the scene ships (the baseline, measured in the same run)."""
     import mujoco
 
     from ..outputs.render import model_for_log
 
     sc = load_scenario(scenario_path("pick_and_place_fast"))
-    log = runner.run(sc, duration=frames / 30.0)
+    log = runner.run(sc, **({"duration": frames / 30.0} if frames else {}))
+    frames = int(np.floor((log.t[-1] + 1e-3) * 30.0))
     model, _ = model_for_log(log)
     data = mujoco.MjData(model)
     r = mujoco.Renderer(model, 480, 640)
@@ -284,7 +286,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
     steps = [("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
              ("model_eval", lambda: bench_model(1000 if quick else 3000)),
              ("closed_loop", lambda: bench_loop(1 if quick else 3)),
-             ("render", lambda: bench_render(60 if quick else 120)),
+             ("render", lambda: bench_render(120 if quick else None)),
              ("memory", bench_memory)]
     bar = None
     if progress:

@@ -119,15 +119,30 @@ def check_video_options(o: VideoOptions) -> None:
             raise ValueError(f"{k} = {v!r}: must be an integer in [1, 8]")
 
 
-def gl_renderer_name() -> str:
-    """The GL renderer of the current context (e.g. 'llvmpipe (LLVM 15.0.6, 256 bits)')."""
-    try:
-        from OpenGL import GL
+_GL_RENDERER: list[str] = []
 
-        name = GL.glGetString(GL.GL_RENDERER)
-        return name.decode() if isinstance(name, bytes) else str(name or "unknown")
-    except Exception:  # noqa: BLE001 - no PyOpenGL or no query: unknown renderer
-        return "unknown"
+
+def gl_renderer_name() -> str:
+    """The GL renderer MuJoCo's offscreen contexts get here (e.g. 'llvmpipe (LLVM 15.0.6,
+    256 bits)'), read once per process from a 16 x 16 context; 'unknown' if it cannot be
+    read (then ``auto`` takes the quality profile)."""
+    if not _GL_RENDERER:
+        name = "unknown"
+        try:
+            import mujoco
+            from OpenGL import GL
+
+            ctx = mujoco.GLContext(16, 16)
+            ctx.make_current()
+            try:
+                raw = GL.glGetString(GL.GL_RENDERER)
+                name = raw.decode() if isinstance(raw, bytes) else str(raw or "unknown")
+            finally:
+                ctx.free()
+        except Exception:  # noqa: BLE001 - no PyOpenGL or no context: unknown renderer
+            pass
+        _GL_RENDERER.append(name)
+    return _GL_RENDERER[0]
 
 
 def choose_profile(name: str, renderer: str) -> RenderProfile:
@@ -277,13 +292,17 @@ def _mp4_writer(path: Path, fps: float, preset: str):
                            ffmpeg_log_level="error", output_params=["-preset", preset])
 
 
-def _write_gif(gif: Path, frames, durations_ms) -> Path:
-    """Pillow directly, fast-octree palettes: 0.2 s for a hundred 320x240 frames, where the
-    default (median-cut) quantisation took 11 s here."""
+def _gif_frame(rgb: np.ndarray):
+    """A GIF frame as a palette image, made as it comes (a third of the RGB frame's memory).
+    Fast-octree palettes: 0.2 s for a hundred 320x240 frames, where the default median-cut
+    quantisation (imageio's) took 11 s here."""
     from PIL import Image
 
-    ims = [Image.fromarray(f).quantize(colors=255, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
-           for f in frames]
+    return Image.fromarray(rgb).quantize(colors=255, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+
+
+def _write_gif(gif: Path, ims, durations_ms) -> Path:
+    """The palette frames of :func:`_gif_frame` as one GIF, written atomically."""
     tmp = _tmp_name(gif)
     ims[0].save(tmp, format="GIF", save_all=True, append_images=ims[1:], duration=durations_ms, loop=0,
                 optimize=False, disposal=1)
@@ -297,11 +316,15 @@ def _progress_bar(n: int):
     return tqdm(total=n, unit="frame", desc="render", leave=False)
 
 
-def _apply_profile(model, prof: RenderProfile, camera: str) -> None:
-    """Multisampling, shadow map and, for the top view, a dimmer headlight (straight down
-    onto the table it washed the floor out to white)."""
+def _apply_profile(model, prof: RenderProfile, camera: str, size: tuple[int, int] | None = None) -> None:
+    """Multisampling, shadow map, the offscreen buffer at the video's ``size`` (width,
+    height; MuJoCo allocates the model's offwidth x offheight, 1280 x 960, whatever the
+    image) and, for the top view, a dimmer headlight (straight down onto the table it
+    washed the floor out to white)."""
     model.vis.quality.offsamples = prof.msaa
     model.vis.quality.shadowsize = prof.shadowsize
+    if size is not None:
+        model.vis.global_.offwidth, model.vis.global_.offheight = size
     if camera == "top":
         model.vis.headlight.diffuse[:] = 0.25
         model.vis.headlight.ambient[:] = 0.2
@@ -388,11 +411,9 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     n_frames = max(1, int(math.floor(duration * options.fps)))
     idx = np.minimum(np.round(np.arange(n_frames) / options.fps / dt).astype(int), len(t) - 1)
     _log_qpos(log, model.nq)                      # refuse a log that cannot be replayed, before GL starts
-    renderer = _open_renderer(model, options)
     gl = gl_renderer_name()
     prof = choose_profile(options.profile, gl)
-    _apply_profile(model, prof, options.camera)
-    renderer.close()                              # reopened with the profile's multisampling
+    _apply_profile(model, prof, options.camera, (options.width, options.height))
     renderer = _open_renderer(model, options)
     frames = _Frames(log, model, params, options, renderer, prof)
     paths: dict[str, Path] = {}
@@ -411,7 +432,7 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
             raw = frames.raw(k)
             if gif is not None and f % options.gif_stride == 0:
                 small = np.ascontiguousarray(raw[::s, ::s])
-                gif_frames.append(_caption(small, frames.caption(k), gif_font) if options.caption else small)
+                gif_frames.append(_gif_frame(_caption(small, frames.caption(k), gif_font) if options.caption else small))
             frame = _caption(raw, frames.caption(k)) if options.caption else raw
             intensity.append(float(frame[::8, ::8].mean()))
             if writer is not None:
