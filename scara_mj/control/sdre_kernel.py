@@ -642,20 +642,18 @@ def sdc_constants(model) -> np.ndarray:
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) the kernels once, outside any timed region."""
+    """Compile (or load from the cache) the kernel a controller calls, once, outside any
+    timed region: :func:`sdre_gain_into` (one signature serves 6 and 9 states; the compiled
+    simulation loop compiles its own copy of :func:`sdre_step`)."""
     if not HAVE_NUMBA:
         return
-    ws = SdreWorkspace(np.eye(6), np.eye(3))
     from ..model.params import preset
 
     cst = cf.pack(preset("paper"))
-    sdre_step(cst, 0.3, 0.1, 0.2, ws.buf, ws.L, ws.x, False, ws.qmin, 1e-9, 1e-12, 8)
-    ws9 = SdreWorkspace(np.eye(9), np.eye(3))
-    sdre_step(cst, 0.3, 0.1, 0.2, ws9.buf, ws9.L, ws9.x, False, ws9.qmin, 1e-9, 1e-12, 8)
+    w = SdreWorkspace(np.eye(6), np.eye(3))
     q = np.array([0.0, 0.3, 0.0])
-    for w in (ws, ws9):
-        sdre_gain_into(q, q, np.zeros((3, w.n)), cst, w.buf, w.L, w.x, w.has_P,
-                       np.array([w.qmin, 1e-9, 1e-12, 8.0]), np.zeros(5, dtype=np.int64))
+    sdre_gain_into(q, q, np.zeros((3, 6)), cst, w.buf, w.L, w.x, w.has_P,
+                   np.array([w.qmin, 1e-9, 1e-12, 8.0]), np.zeros(5, dtype=np.int64))
 
 
 # The kernels above call closed_form's: recompile them when that file changes.
