@@ -57,7 +57,7 @@ from .params import ScaraParams
 __all__ = ["N_CONSTANTS", "LAYOUT", "M11C", "B", "D", "M22", "M33", "M3", "S1", "S2", "GX", "GY", "GZ",
            "K", "QREF", "DAMP", "FRIC", "N_TERMS", "pack", "mass_entries", "coriolis_entries",
            "gravity_entries", "passive_entry", "mass_dot_entries", "mass_matrix_into", "mass_matrix_dot_into", "coriolis_matrix_into", "gravity_into",
-           "passive_into", "terms_into"]
+           "passive_into", "terms_into", "bias_jacobians_into", "mass_derivative_t2_into"]
 
 M11C, B, D, M22, M33, M3, S1, S2, GX, GY, GZ = range(11)
 K, QREF, DAMP, FRIC = 11, 14, 17, 20           # first index of each 3-vector
@@ -126,6 +126,44 @@ def mass_dot_entries(k, t2, w2):
 def passive_entry(k, i, qi, qdi):
     """Spring and damper force on joint ``i``: -K_i (q_i - q_ref_i) - D_i qd_i."""
     return -k[K + i] * (qi - k[QREF + i]) - k[DAMP + i] * qdi
+
+
+# ---- derivatives (the analytic Jacobians of the linearisation) ----------------------------
+@njit
+def bias_jacobians_into(k, q, qd, dq, dqd):
+    """Partial derivatives of C(q, qd) qd + G(q) - tau_passive(q, qd): with respect to q
+    into ``dq`` (3, 3) and to qd into ``dqd`` (3, 3). With h = b sin t2, the Coriolis
+    vector is (-h (2 qd1 qd2 + qd2^2), h qd1^2, 0); G2 = g_x S2 s12 - g_y S2 c12,
+    G1 = g_x S1 s1 - g_y S1 c1 + G2; the passive forces are linear (-K, -D)."""
+    t1, t2, w1, w2 = q[0], q[1], qd[0], qd[1]
+    h = k[B] * np.sin(t2)
+    dh = k[B] * np.cos(t2)                     # dh / dt2
+    s1, c1 = np.sin(t1), np.cos(t1)
+    s12, c12 = np.sin(t1 + t2), np.cos(t1 + t2)
+    dg2 = k[GX] * k[S2] * c12 + k[GY] * k[S2] * s12          # dG2/dt1 = dG2/dt2
+    dg1_1 = k[GX] * k[S1] * c1 + k[GY] * k[S1] * s1 + dg2
+    dq[:, :] = 0.0
+    dqd[:, :] = 0.0
+    dq[0, 0] = dg1_1
+    dq[0, 1] = -dh * (2.0 * w1 * w2 + w2 * w2) + dg2
+    dq[1, 0] = dg2
+    dq[1, 1] = dh * w1 * w1 + dg2
+    dqd[0, 0] = -2.0 * h * w2
+    dqd[0, 1] = -2.0 * h * (w1 + w2)
+    dqd[1, 0] = 2.0 * h * w1
+    for i in range(3):
+        dq[i, i] += k[K + i]                   # - d(passive)/dq = +K
+        dqd[i, i] += k[DAMP + i]               # - d(passive)/dqd = +D
+
+
+@njit
+def mass_derivative_t2_into(k, q, out):
+    """dM/dtheta2 into ``out`` (3, 3) (M depends on theta2 only)."""
+    s = -k[B] * np.sin(q[1])
+    out[:, :] = 0.0
+    out[0, 0] = 2.0 * s
+    out[0, 1] = s
+    out[1, 0] = s
 
 
 # ---- array forms (what the numpy API and the loops call) --------------------------------
