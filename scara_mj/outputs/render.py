@@ -29,7 +29,7 @@ import numpy as np
 
 __all__ = ["ensure_gl_backend", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
            "choose_profile", "gl_renderer_name", "project", "render_log", "model_for_log", "check_video_options",
-           "gif_durations_ms"]
+           "gif_durations_ms", "LiveRenderer"]
 
 
 class RenderError(RuntimeError):
@@ -380,6 +380,42 @@ class _Frames:
     def caption(self, k: int) -> str:
         e = self.err[k]
         return f"{self.label}  t = {self.log.t[k]:5.2f} s  |e| = {e[:2].max():.1e} rad, {e[2]:.1e} m"
+
+
+class LiveRenderer:
+    """Frames of a live simulation (an environment's ``render()``): one Renderer kept open on
+    the scene, the profile chosen as for videos, an optional marker (a point drawn as a cross
+    from the camera's projection)."""
+
+    def __init__(self, model, width: int = 320, height: int = 240, camera: str = "overview", profile: str = "auto"):
+        import mujoco
+
+        self.mj = mujoco
+        opts = VideoOptions(width=width, height=height, camera=camera, profile=profile)
+        check_video_options(opts)
+        self.prof = choose_profile(profile, gl_renderer_name())
+        _apply_profile(model, self.prof, camera, (width, height))
+        self.r = _open_renderer(model, opts)
+        self.cam = _camera(model, camera)
+        self.width, self.height = width, height
+
+    def frame(self, data, marker=None) -> np.ndarray:
+        """The scene of ``data`` now, (height, width, 3) uint8."""
+        mj = self.mj
+        self.r.update_scene(data, camera=self.cam)
+        self.r.scene.flags[mj.mjtRndFlag.mjRND_SHADOW] = self.prof.shadows
+        self.r.scene.flags[mj.mjtRndFlag.mjRND_REFLECTION] = False
+        img = self.r.render()
+        if marker is not None:
+            uv, front = project(self.r.scene, np.asarray(marker, float)[None], self.width, self.height)
+            if front[0] and np.all(np.isfinite(uv)):
+                u, v = uv[0]
+                _draw_polyline(img, np.array([[u - 5, v], [u + 5, v]]), (40, 190, 60), 2)
+                _draw_polyline(img, np.array([[u, v - 5], [u, v + 5]]), (40, 190, 60), 2)
+        return img
+
+    def close(self) -> None:
+        self.r.close()
 
 
 def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,

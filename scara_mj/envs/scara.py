@@ -1,0 +1,247 @@
+"""Gymnasium environments on the step-wise simulation core.
+
+``ScaraReach``: drive the tool along a random quintic to a random reachable target and
+hold it there. ``ScaraPickPlace``: the pick-and-place world of a scenario (default: the
+shipped three-box ``pick_and_place``), its weld grasp and boxes, the plan's reference.
+
+One ``step`` is one control period of the scenario (1 ms for the shipped ones; the
+``control_rate`` keyword changes it), simulated by :class:`scara_mj.sim.core.Simulation`
+in MuJoCo at the scenario's physics rate.
+
+Action modes (``action_mode=``), an action a in [-1, 1]^3:
+
+- ``"torque"``: joint forces a * force_limits (N m, N m, N); no controller.
+- ``"residual"``: SDRE's force (the built-in, with the scenario's settings) plus
+  ``residual_scale`` * a * force_limits: a learned policy starts from the model-based
+  controller (a = 0 reproduces the scenario's SDRE run).
+- ``"target"``: joint targets lower + (a + 1) / 2 (upper - lower), tracked by SDRE.
+
+Grasp and release (pick-and-place) happen at the plan's events, as in every run of the
+world (the weld switched on when the tool is on the box's top): the action space stays the
+three joint forces, and a policy learns to move the arm, not when to close a gripper the
+plan already times.
+
+Observation (float64): measured q (3) and qd (3) (with the scenario's sensor noise, drawn
+from the environment's seeded generator), the tool position (3, exact), the tool's target
+(3: ScaraReach's target; pick-and-place: the plan's reference tool position now) and, for
+pick-and-place, 1 while a box is held, else 0.
+
+Reward per step: -(100 ||tool - target||^2 [m^2] + 0.01 ||qd||^2 + 0.001 ||a||^2); for
+pick-and-place at the end of the episode, +10 for every box placed within 5 mm (upright).
+Termination (Gymnasium's meaning, a terminal state): the simulation failed (a non-finite
+state); reward -100. Truncation: the episode's time is up (ScaraReach 2 s, pick-and-place
+the plan's duration).
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from ..control.trajectory import Hold, Quintic, Trajectory
+from ..model.kinematics import forward_kinematics
+from ..outputs.render import LiveRenderer
+from ..scenarios import scenario_path
+from ..sim import runner
+from ..sim.core import Simulation
+from ..sim.errors import SimulationError
+from ..sim.pickplace import object_results
+from ..sim.scenario import load_scenario, scenario_controller
+
+__all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs"]
+
+ACTION_MODES = ("torque", "residual", "target")
+W_POS, W_VEL, W_ACT, PLACE_BONUS, FAIL_REWARD = 100.0, 0.01, 0.001, 10.0, -100.0
+
+
+class _TargetReference:
+    """The reference of ``target`` mode: a hold at the joint target the last action set."""
+
+    def __init__(self, q):
+        self.q = np.asarray(q, float).copy()
+        self.duration = 0.0
+
+    def sample(self, t):
+        return self.q.copy(), np.zeros(3), np.zeros(3)
+
+
+class _ScaraEnv(gymnasium.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, scenario, *, action_mode: str = "residual", residual_scale: float = 0.2,
+                 control_rate: float | None = None, render_mode: str | None = None,
+                 width: int = 320, height: int = 240):
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode = {action_mode!r}: choose one of {', '.join(ACTION_MODES)}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode = {render_mode!r}: choose None or 'rgb_array'")
+        if isinstance(residual_scale, bool) or not isinstance(residual_scale, (int, float)) or not 0 < residual_scale <= 1:
+            raise ValueError(f"residual_scale = {residual_scale!r}: must lie in (0, 1]")
+        sc = load_scenario(scenario_path(scenario) if "/" not in str(scenario) and not str(scenario).endswith(".toml")
+                           else scenario)
+        if control_rate is not None:
+            sc = sc.with_sim(control_rate=float(control_rate))
+        runner.check_scenario(sc)
+        scenario_controller(sc)
+        self.scenario, self.action_mode, self.residual_scale = sc, action_mode, float(residual_scale)
+        self.render_mode, self.width, self.height = render_mode, int(width), int(height)
+        p = sc.params
+        self.limits = np.asarray(p.force_limits, float)
+        self.lower, self.upper = np.asarray(p.lower, float), np.asarray(p.upper, float)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float64)
+        n = 13 if sc.is_pick_and_place else 12
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
+        self.noise = (np.asarray(sc.sim.noise_std, float), np.asarray(sc.sim.velocity_noise_std, float))
+        self.sim = None
+        self._renderer = None
+
+    # ---- building a simulation (the subclasses say which) ------------------------------------
+    def _controller(self):
+        return None if self.action_mode == "torque" else scenario_controller(self.scenario)
+
+    def _make_simulation(self, seed: int) -> Simulation:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _target(self) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # ---- the Gymnasium API ----------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        sim_seed = int(self.np_random.integers(0, 2**31 - 1))
+        self.sim = self._make_simulation(sim_seed)
+        self.sim.reset(seed=sim_seed)
+        self._failed = False
+        return self._observation(), self._info()
+
+    def step(self, action):
+        if self.sim is None:
+            raise RuntimeError("step() before reset()")
+        a = np.asarray(action, dtype=np.float64) if not isinstance(action, str) else None
+        if a is None or a.shape != (3,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"action = {action!r}: expected 3 finite numbers in [-1, 1] (shape (3,))")
+        a = np.clip(a, -1.0, 1.0)
+        try:
+            if self.action_mode == "torque":
+                self.sim.step(1, force=a * self.limits)
+            elif self.action_mode == "residual":
+                self.sim.step(1, force=self.residual_scale * a * self.limits)
+            else:
+                self.sim.trajectory.q[:] = self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower)
+                self.sim.step(1)
+        except SimulationError as e:
+            self._failed = True
+            obs = np.nan_to_num(self._observation(), nan=0.0, posinf=0.0, neginf=0.0)
+            return obs, FAIL_REWARD, True, False, {**self._info(), "failed": str(e)}
+        obs = self._observation()
+        tool, target = obs[6:9], obs[9:12]
+        reward = -(W_POS * float(np.sum((tool - target) ** 2)) + W_VEL * float(np.sum(obs[3:6] ** 2))
+                   + W_ACT * float(np.sum(a * a)))
+        truncated = self.sim.done
+        info = self._info()
+        if truncated:
+            reward += self._final_bonus(info)
+        return obs, reward, False, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.sim is None:
+            return None
+        if self._renderer is None:
+            self._renderer = LiveRenderer(self.sim.plant.m, self.width, self.height)
+        return self._renderer.frame(self.sim.plant.d, marker=self._target())
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ---- pieces ----------------------------------------------------------------------------------
+    def _observation(self) -> np.ndarray:
+        q, qd = self.sim.state
+        nq, nqd = self.noise
+        if np.any(nq):
+            q = q + self.np_random.normal(0.0, nq)
+        if np.any(nqd):
+            qd = qd + self.np_random.normal(0.0, nqd)
+        parts = [q, qd, self.sim.plant.tool(), self._target()]
+        if self.scenario.is_pick_and_place:
+            parts.append([1.0 if self._grasp.held is not None else 0.0])
+        return np.concatenate(parts).astype(np.float64)
+
+    def _info(self) -> dict:
+        return {"t": self.sim.time, "action_mode": self.action_mode}
+
+    def _final_bonus(self, info: dict) -> float:
+        return 0.0
+
+
+class ScaraReachEnv(_ScaraEnv):
+    """Reach a random reachable target along a random quintic (1 s), then hold it (to 2 s).
+
+    Keywords: ``scenario`` (the arm, controller and rates; default the shipped
+    ``paper_path``), ``action_mode``, ``residual_scale``, ``control_rate``, ``render_mode``,
+    ``width``, ``height`` (of the rgb_array frames)."""
+
+    EPISODE_S, MOVE_S = 2.0, 1.0
+
+    def __init__(self, scenario="paper_path", **kwargs):
+        super().__init__(scenario, **kwargs)
+
+    def _make_simulation(self, seed: int) -> Simulation:
+        s, p = self.scenario.sim, self.scenario.params
+        margin = 0.1 * (self.upper - self.lower)
+        q0 = self.np_random.uniform(self.lower + margin, self.upper - margin)
+        qf = self.np_random.uniform(self.lower + margin, self.upper - margin)
+        self.q_target = qf
+        self.tool_target = forward_kinematics(p, qf)[:3, 3]
+        if self.action_mode == "target":
+            traj = _TargetReference(q0)
+        else:
+            traj = Trajectory([Quintic(q0, qf, self.MOVE_S, label="reach"),
+                               Hold(qf, self.EPISODE_S - self.MOVE_S, label="hold")])
+        return Simulation(p, self._controller(), traj, duration=self.EPISODE_S, control_rate=s.control_rate,
+                          physics_rate=s.physics_rate, integrator=s.integrator, q0=q0,
+                          noise_std=s.noise_std, velocity_noise_std=s.velocity_noise_std,
+                          delay_steps=s.delay_steps, seed=seed, engine="python")
+
+    def _target(self) -> np.ndarray:
+        return self.tool_target
+
+
+class ScaraPickPlaceEnv(_ScaraEnv):
+    """The pick-and-place world of ``scenario`` (default the shipped ``pick_and_place``);
+    the episode lasts the plan. Keywords as :class:`ScaraReachEnv`."""
+
+    def __init__(self, scenario="pick_and_place", **kwargs):
+        super().__init__(scenario, **kwargs)
+        if not self.scenario.is_pick_and_place:
+            raise ValueError(f"scenario {self.scenario.source!r}: ScaraPickPlace needs a pick_and_place scenario")
+
+    def _make_simulation(self, seed: int) -> Simulation:
+        sim, world = runner.build_simulation(self.scenario, controller=self._controller(), seed=seed,
+                                             engine="python")
+        self._world, self._grasp = world, sim.hooks[0]
+        self.plan = sim.trajectory
+        if self.action_mode == "target":
+            sim.trajectory = _TargetReference(world.q0)
+        return sim
+
+    def _target(self) -> np.ndarray:
+        q_ref = self.plan.sample(self.sim.time)[0]
+        return forward_kinematics(self.scenario.params, q_ref)[:3, 3]
+
+    def _final_bonus(self, info: dict) -> float:
+        objs = object_results(self._world, self.sim.plant, self.sim.events)
+        info["objects"] = objs
+        return PLACE_BONUS * sum(o["placed"] for o in objs)
+
+
+def register_envs() -> None:
+    """Register ``scara_mj/ScaraReach-v0`` and ``scara_mj/ScaraPickPlace-v0`` (namespaced ids,
+    ``module:Class`` entry points), once."""
+    for name, cls in (("ScaraReach-v0", "ScaraReachEnv"), ("ScaraPickPlace-v0", "ScaraPickPlaceEnv")):
+        env_id = f"scara_mj/{name}"
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=f"scara_mj.envs.scara:{cls}")
+
