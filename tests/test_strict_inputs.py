@@ -150,7 +150,7 @@ def test_mutated_scenarios_are_refused_in_one_line_or_run(case):
         assert "\n" not in msg and msg.startswith(src), msg
         return
     try:
-        log = runner.run(sc, duration=0.004)
+        log = runner.run(sc, duration=4 / sc.sim.control_rate)      # four control periods
     except SimulationError:
         return                      # the project's own error, with the partial log
     assert len(log) == 4 and np.all(np.isfinite(log.q))

@@ -253,6 +253,55 @@ def bench_render(frames: int | None = None) -> dict:
     return out
 
 
+def bench_env(steps: int = 3000) -> dict:
+    """Environment steps against their physics floor (a raw ``mj_step`` loop of the same model
+    at the same substeps), for ScaraReach (torque and residual modes) and, when gymnasium's
+    MuJoCo environments are installed, Gymnasium's own Reacher-v5; each through
+    ``gymnasium.make`` (with its wrappers) and unwrapped. Ratios are per step."""
+    try:
+        import gymnasium
+
+        from .. import envs  # noqa: F401  (registers the environments)
+    except ImportError:
+        return {"skipped": "gymnasium not installed (pip install 'scara-mj[rl]')"}
+
+    def per_step(env, action, n):
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            env.step(action)
+        return (time.perf_counter() - t0) / n * 1e6
+
+    def floor(m, d, nsub, n):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(m, d, nsub)
+        return (time.perf_counter() - t0) / n * 1e6
+
+    out = {}
+    for mode in ("torque", "residual"):
+        env = gymnasium.make("scara_mj/ScaraReach-v0", action_mode=mode)
+        wrapped = per_step(env, np.zeros(3), steps)
+        raw = per_step(env.unwrapped, np.zeros(3), steps)
+        sim = env.unwrapped.sim
+        fl = floor(sim.plant.m, sim.plant.d, int(round(sim.dt * sim.physics_rate)), steps)
+        out[f"scara_reach_{mode}"] = {"step_us": raw, "step_us_make": wrapped, "physics_floor_us": fl,
+                                      "over_floor": raw / fl, "over_floor_make": wrapped / fl}
+        env.close()
+    try:
+        env = gymnasium.make("Reacher-v5")
+        wrapped = per_step(env, np.zeros(2), steps)
+        u = env.unwrapped
+        raw = per_step(u, np.zeros(2), steps)
+        fl = floor(u.model, u.data, u.frame_skip, steps)
+        out["gymnasium_reacher_v5"] = {"step_us": raw, "step_us_make": wrapped, "physics_floor_us": fl,
+                                       "over_floor": raw / fl, "over_floor_make": wrapped / fl}
+        env.close()
+    except Exception as e:  # noqa: BLE001 - gymnasium without its MuJoCo extra
+        out["gymnasium_reacher_v5"] = f"not available ({type(e).__name__}: {e})"
+    return out
+
+
 def bench_memory() -> dict:
     """The main job as a user runs it (``scara-mj demo``: simulation, video, GIF, figures,
     the paper's experiments) in a child process: wall time and peak RSS."""
@@ -287,6 +336,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
              ("model_eval", lambda: bench_model(1000 if quick else 3000)),
              ("closed_loop", lambda: bench_loop(1 if quick else 3)),
              ("render", lambda: bench_render(120 if quick else None)),
+             ("env", lambda: bench_env(1000 if quick else 3000)),
              ("memory", bench_memory)]
     bar = None
     if progress:
@@ -308,8 +358,22 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
     return res
 
 
+def _env_lines(ev: dict) -> list[str]:
+    if "skipped" in ev or not ev:
+        return [f"environments: {ev.get('skipped', 'not measured')}"]
+    lines = ["environment step [us] (unwrapped / through gymnasium.make) against its physics floor:"]
+    for k, v in ev.items():
+        if isinstance(v, dict):
+            lines.append(f"  {k:<24} {v['step_us']:6.1f} / {v['step_us_make']:6.1f}  floor {v['physics_floor_us']:6.1f}  "
+                         f"ratio {v['over_floor']:.2f} / {v['over_floor_make']:.2f}")
+        else:
+            lines.append(f"  {k:<24} {v}")
+    return lines
+
+
 def format_bench(r: dict) -> str:
     g, m, lp, rd, mem = r["sdre_gain"], r["model_eval"], r["closed_loop"], r["render"], r["memory"]
+    ev = r.get("env", {})
     v = r["versions"]
     lines = [f"machine: {v['cpu_count']} cores {v['machine']}; python {v['python']}, numpy {v['numpy']}, "
              f"scipy {v['scipy']}, mujoco {v['mujoco']}, numba {v['numba']}",
@@ -347,6 +411,7 @@ def format_bench(r: dict) -> str:
              f"fast {rd['fast']['whole_video_path_fps']:.1f} frames/s, quality {rd['quality']['whole_video_path_fps']:.1f}"
              f" (MuJoCo's Renderer alone, shipped scene: {rd['mujoco_renderer_alone_fps']:.1f}; fast/alone "
              f"{rd['fast']['over_renderer_alone']:.2f})",
+             *_env_lines(ev),
              f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
              f"bench wall time {r['bench_wall_s']:.1f} s"]
     return "\n".join(lines)

@@ -35,6 +35,8 @@ the plan's duration).
 
 from __future__ import annotations
 
+import math
+
 import gymnasium
 import numpy as np
 from gymnasium import spaces
@@ -93,6 +95,9 @@ class _ScaraEnv(gymnasium.Env):
         n = 13 if sc.is_pick_and_place else 12
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
         self.noise = (np.asarray(sc.sim.noise_std, float), np.asarray(sc.sim.velocity_noise_std, float))
+        self._noisy_q, self._noisy_qd = bool(np.any(self.noise[0])), bool(np.any(self.noise[1]))
+        self._obs = np.zeros(n)
+        self._force_scale = self.limits * (1.0 if action_mode == "torque" else self.residual_scale)
         self.sim = None
         self._renderer = None
 
@@ -118,15 +123,17 @@ class _ScaraEnv(gymnasium.Env):
     def step(self, action):
         if self.sim is None:
             raise RuntimeError("step() before reset()")
-        a = np.asarray(action, dtype=np.float64) if not isinstance(action, str) else None
-        if a is None or a.shape != (3,) or not np.all(np.isfinite(a)):
-            raise ValueError(f"action = {action!r}: expected 3 finite numbers in [-1, 1] (shape (3,))")
-        a = np.clip(a, -1.0, 1.0)
         try:
-            if self.action_mode == "torque":
-                self.sim.step(1, force=a * self.limits)
-            elif self.action_mode == "residual":
-                self.sim.step(1, force=self.residual_scale * a * self.limits)
+            a = action if type(action) is np.ndarray and action.dtype == np.float64 else np.asarray(action, np.float64)
+        except (TypeError, ValueError):
+            a = None
+        # sum: NaN or +-inf anywhere makes it non-finite (cheaper than isfinite().all() per step)
+        if a is None or a.shape != (3,) or not math.isfinite(float(a.sum())):
+            raise ValueError(f"action = {action!r}: expected 3 finite numbers in [-1, 1] (shape (3,))")
+        a = np.minimum(np.maximum(a, -1.0), 1.0)
+        try:
+            if self.action_mode != "target":
+                self.sim.step(1, force=a * self._force_scale)     # torque, or the residual on SDRE
             else:
                 self.sim.trajectory.q[:] = self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower)
                 self.sim.step(1)
@@ -135,9 +142,8 @@ class _ScaraEnv(gymnasium.Env):
             obs = np.nan_to_num(self._observation(), nan=0.0, posinf=0.0, neginf=0.0)
             return obs, FAIL_REWARD, True, False, {**self._info(), "failed": str(e)}
         obs = self._observation()
-        tool, target = obs[6:9], obs[9:12]
-        reward = -(W_POS * float(np.sum((tool - target) ** 2)) + W_VEL * float(np.sum(obs[3:6] ** 2))
-                   + W_ACT * float(np.sum(a * a)))
+        e, v = obs[6:9] - obs[9:12], obs[3:6]
+        reward = -(W_POS * float(e @ e) + W_VEL * float(v @ v) + W_ACT * float(a @ a))
         truncated = self.sim.done
         info = self._info()
         if truncated:
@@ -159,15 +165,18 @@ class _ScaraEnv(gymnasium.Env):
     # ---- pieces ----------------------------------------------------------------------------------
     def _observation(self) -> np.ndarray:
         q, qd = self.sim.state
-        nq, nqd = self.noise
-        if np.any(nq):
-            q = q + self.np_random.normal(0.0, nq)
-        if np.any(nqd):
-            qd = qd + self.np_random.normal(0.0, nqd)
-        parts = [q, qd, self.sim.plant.tool(), self._target()]
+        obs = self._obs
+        obs[0:3] = q
+        obs[3:6] = qd
+        if self._noisy_q:
+            obs[0:3] += self.np_random.normal(0.0, self.noise[0])
+        if self._noisy_qd:
+            obs[3:6] += self.np_random.normal(0.0, self.noise[1])
+        obs[6:9] = self.sim.plant.tool()
+        obs[9:12] = self._target()
         if self.scenario.is_pick_and_place:
-            parts.append([1.0 if self._grasp.held is not None else 0.0])
-        return np.concatenate(parts).astype(np.float64)
+            obs[12] = 1.0 if self._grasp.held is not None else 0.0
+        return obs.copy()
 
     def _info(self) -> dict:
         return {"t": self.sim.time, "action_mode": self.action_mode}

@@ -184,6 +184,9 @@ class Simulation:
         # The plant's input limits: joint forces for MuJoCo, voltages for a motor-driven plant.
         self.limits = np.asarray(getattr(self.plant, "input_limits", params.force_limits), float)
         self._lim = tuple(float(x) for x in self.limits)
+        # A plant may say cheaply whether its state is finite (MuJoCo: qpos read in place).
+        self._state_finite = getattr(self.plant, "state_is_finite", None) or (
+            lambda: math.isfinite(float(self.plant.state()[0].sum())))
         self._ready = False
 
     # ---- set-up ---------------------------------------------------------------------------
@@ -303,7 +306,9 @@ class Simulation:
         if not self._ready:
             self.reset()
         if force is not None:
-            force = _vector3("force", force)
+            if not (type(force) is np.ndarray and force.dtype == np.float64 and force.shape == (3,)
+                    and math.isfinite(float(force.sum()))):
+                force = _vector3("force", force)
         elif self.controller is None:
             raise ValueError("force: required at every step of a simulation without a controller")
         self._guarded(self._advance, self.k + int(n), force)
@@ -420,7 +425,9 @@ class Simulation:
         qdm = qd + nz_qd if nz_qd is not None else qd
         if ref_row is None:
             rq, rqd, rqdd = self.trajectory.sample(t)
-            ref = Reference(*(x if type(x) is np.ndarray else np.asarray(x, float) for x in (rq, rqd, rqdd)))
+            arr = np.ndarray
+            ref = Reference(rq if type(rq) is arr else np.asarray(rq, float), rqd if type(rqd) is arr else
+                            np.asarray(rqd, float), rqdd if type(rqdd) is arr else np.asarray(rqdd, float))
         else:
             ref = Reference(ref_row[:3], ref_row[3:6], ref_row[6:])
         tau_cmd = self._command(t, qm, qdm, ref, force)
@@ -454,7 +461,7 @@ class Simulation:
                 rec.diag_column(name)[k] = float(v)
         rec.n = k + 1
         self.plant.step(tau, self.dt)
-        if not math.isfinite(float(self.plant.state()[0].sum())):
+        if not self._state_finite():
             raise SimulationError(f"plant state became non-finite at t = {t_after(k, self.dt):.4f} s")
 
     # ---- the compiled engine ------------------------------------------------------------------

@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Protocol, runtime_checkable
 
 import mujoco
@@ -101,6 +102,11 @@ class MujocoPlant:
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return self.d.qpos[:3].copy(), self.d.qvel[:3].copy()
+
+    def state_is_finite(self) -> bool:
+        """Whether the arm's joint positions are finite (no copy: checked every step)."""
+        qp = self.d.qpos
+        return math.isfinite(qp[0] + qp[1] + qp[2])
 
     def tool(self) -> np.ndarray:
         """Tool point (3,) of the current state. MuJoCo's ``site_xpos`` is what the last
