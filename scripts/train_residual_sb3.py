@@ -55,6 +55,7 @@ def main() -> int:
     ap.add_argument("--timesteps", type=int, default=100_000, help="PPO training steps (default 100000)")
     ap.add_argument("--out", default="renders/rl", help="folder for the curve, the figure and results.json")
     ap.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    ap.add_argument("--log-std-init", type=float, default=-2.0, help="initial log std of the policy (default -2)")
     args = ap.parse_args()
     from stable_baselines3 import PPO
     from stable_baselines3.common.monitor import Monitor
@@ -62,7 +63,10 @@ def main() -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     env = Monitor(make_env(), str(out / "monitor"))
-    model = PPO("MlpPolicy", env, n_steps=1536, batch_size=256, seed=args.seed, verbose=0)
+    # Exploration starts small (std e^-2 = 0.14 of the residual range): with SB3's default
+    # std of 1 the first rollouts knock the tool off every grasp.
+    model = PPO("MlpPolicy", env, n_steps=1536, batch_size=256, seed=args.seed, verbose=0,
+                policy_kwargs={"log_std_init": args.log_std_init})
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.timesteps)
     train_s = time.perf_counter() - t0
@@ -88,6 +92,7 @@ def main() -> int:
     fig.tight_layout()
     fig.savefig(out / "learning_curve.png", dpi=120)
     res = {"timesteps": args.timesteps, "train_wall_s": train_s, "episodes": len(rets),
+           "log_std_init": args.log_std_init,
            "plain_sdre": sdre, "learned_residual": learned}
     (out / "results.json").write_text(json.dumps(res, indent=2))
     for name, rows in (("plain SDRE", sdre), ("learned residual", learned)):

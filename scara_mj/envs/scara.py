@@ -27,7 +27,8 @@ from the environment's seeded generator), the tool position (3, exact), the tool
 pick-and-place, 1 while a box is held, else 0.
 
 Reward per step: -(100 ||tool - target||^2 [m^2] + 0.01 ||qd||^2 + 0.001 ||a||^2); for
-pick-and-place at the end of the episode, +10 for every box placed within 5 mm (upright).
+pick-and-place, +5 in the step of a grasp that took hold and -5 for one that missed, and at
+the end of the episode +10 for every box placed within 5 mm (upright).
 Termination (Gymnasium's meaning, a terminal state): the simulation failed (a non-finite
 state); reward -100. Truncation: the episode's time is up (ScaraReach 2 s, pick-and-place
 the plan's duration).
@@ -54,7 +55,7 @@ from ..sim.scenario import load_scenario, scenario_controller
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs"]
 
 ACTION_MODES = ("torque", "residual", "target")
-W_POS, W_VEL, W_ACT, PLACE_BONUS, FAIL_REWARD = 100.0, 0.01, 0.001, 10.0, -100.0
+W_POS, W_VEL, W_ACT, PLACE_BONUS, GRASP_REWARD, FAIL_REWARD = 100.0, 0.01, 0.001, 10.0, 5.0, -100.0
 
 
 class _TargetReference:
@@ -143,7 +144,7 @@ class _ScaraEnv(gymnasium.Env):
             return obs, FAIL_REWARD, True, False, {**self._info(), "failed": str(e)}
         obs = self._observation()
         e, v = obs[6:9] - obs[9:12], obs[3:6]
-        reward = -(W_POS * float(e @ e) + W_VEL * float(v @ v) + W_ACT * float(a @ a))
+        reward = -(W_POS * float(e @ e) + W_VEL * float(v @ v) + W_ACT * float(a @ a)) + self._event_reward()
         truncated = self.sim.done
         info = self._info()
         if truncated:
@@ -182,6 +183,9 @@ class _ScaraEnv(gymnasium.Env):
         return {"t": self.sim.time, "action_mode": self.action_mode}
 
     def _final_bonus(self, info: dict) -> float:
+        return 0.0
+
+    def _event_reward(self) -> float:
         return 0.0
 
 
@@ -231,6 +235,7 @@ class ScaraPickPlaceEnv(_ScaraEnv):
         sim, world = runner.build_simulation(self.scenario, controller=self._controller(), seed=seed,
                                              engine="python")
         self._world, self._grasp = world, sim.hooks[0]
+        self._seen_events = 0
         self.plan = sim.trajectory
         if self.action_mode == "target":
             sim.trajectory = _TargetReference(world.q0)
@@ -239,6 +244,13 @@ class ScaraPickPlaceEnv(_ScaraEnv):
     def _target(self) -> np.ndarray:
         q_ref = self.plan.sample(self.sim.time)[0]
         return forward_kinematics(self.scenario.params, q_ref)[:3, 3]
+
+    def _event_reward(self) -> float:
+        """+5 for a grasp that took hold, -5 for one that missed (the tool farther than the
+        grasp tolerance from the box's top), in the step where the plan's event fell."""
+        new = self.sim.events[self._seen_events:]
+        self._seen_events = len(self.sim.events)
+        return sum(GRASP_REWARD if ev.get("ok") else -GRASP_REWARD for ev in new if ev.get("kind") == "grasp")
 
     def _final_bonus(self, info: dict) -> float:
         objs = object_results(self._world, self.sim.plant, self.sim.events)
