@@ -241,3 +241,28 @@ def test_closed_form_solutions(name, method):
     except RiccatiError:
         pytest.fail(f"{name}: a well-posed closed-form case was refused")
     assert rel_gain_error(B, R, P, P_true) <= BOUND
+
+
+def test_hurwitz_check_by_lyapunov_when_the_certificate_does_not_apply():
+    # Q with a zero eigenvalue: the certificate ||Res|| < min eig Q can never hold, so the
+    # kernel proves A - BK Hurwitz by solving a Lyapunov equation; the gain must still be
+    # scipy's, and an unstable closed loop must be refused.
+    from scara_mj.control import sdre_kernel as sk
+
+    m = AnalyticModel(P0)
+    q, qd = np.array([0.3, 0.9, 0.1]), np.array([0.5, -0.2, 0.0])
+    A, B = sdc_coupled(m, q, qd)
+    Q, R = np.diag([9.0, 9.0, 1e4, 0.0, 0.01, 1.0]), np.eye(3)
+    w = SdreWorkspace(Q, R)
+    assert w.qmin == 0.0
+    w.P[:] = sla.solve_continuous_are(A, B, Q + 1e-3 * np.eye(6), R)
+    w.has_P[0] = True
+    st, _, _ = sdre_step(m.constants, q[1], qd[0], qd[1], w.buf, w.L, w.x, True, w.qmin, 1e-9, 1e-12, 8)
+    assert st == OK
+    assert rel_gain_error(B, R, w.P, sla.solve_continuous_are(A, B, Q, R)) <= BOUND
+    n = 6
+    w.buf[sk._AK][:, :] = A - B @ gain(B, R, w.P)
+    assert sk._hurwitz_by_lyapunov(w.buf, w.L, w.x, n)
+    w.buf[sk._AK][:, :] = A                      # the open loop of the paper arm,
+    w.buf[sk._AK][3:, 3:] += 5.0 * np.eye(3)     # pushed unstable on purpose
+    assert not sk._hurwitz_by_lyapunov(w.buf, w.L, w.x, n)

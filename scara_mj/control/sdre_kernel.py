@@ -10,11 +10,12 @@ The kernel (numba, ``cache=True``) fuses what a step needs:
    diagonal (Hadamard's bound),
 3. Newton-Kleinman iterations warm-started from the previous step's P, each a symmetric
    Lyapunov solve reduced by the SDC's structure to 15 unknowns (:func:`lyap_structured`);
-   the warm start's own residual is measured first, and iterations stop once the relative
-   residual is below ``tol``,
+   iterations stop once the last one changed the gain by at most ``GAIN_TOL`` (the size of a
+   further Newton correction: the forward-error estimate) and the relative residual is
+   below ``tol``,
 4. the checks on the result: relative Riccati residual <= ``tol``, P positive definite
-   (Cholesky), A - BK Hurwitz (a Lyapunov certificate from the residual, eigenvalues only
-   when the certificate does not apply).
+   (Cholesky), A - BK Hurwitz (a Lyapunov certificate from the residual; when it does not
+   apply, a Lyapunov equation solved for the closed loop).
 
 No array is allocated per call: :class:`SdreWorkspace` holds the weights, the warm start
 and scratch, and the compiled simulation loop (:mod:`scara_mj.sim.compiled`) calls
@@ -452,14 +453,15 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
 
     Notes
     -----
-    Checks on the accepted P: relative residual <= ``tol`` (converged: a looser bound
-    would let an ill-conditioned case, e.g. R = 1e6 I, through with a gain 1e-8 off); P positive definite (Cholesky,
-    which also needs symmetry: the solve returns a symmetric P by construction); A - BK
-    Hurwitz. For the last, with Res the Riccati residual,
+    Checks on the accepted P: the last Newton step changed K by <= ``GAIN_TOL`` relative (the
+    forward-error estimate) and the relative residual is <= ``tol``; P positive definite
+    (Cholesky, which also needs symmetry: the solve returns a symmetric P by construction);
+    A - BK Hurwitz. For the last, with Res the Riccati residual,
     (A - BK)^T P + P (A - BK) = -(Q + K^T R K - Res), so P > 0 and ||Res||_F < min eig(Q)
-    prove it (Lyapunov); only when that certificate fails are the eigenvalues computed.
-    Newton starts by measuring the warm start's own residual: a state that has not moved
-    (dwell) costs no solve at all.
+    prove it (Lyapunov); when that certificate fails, the Lyapunov equation of A - BK with
+    -I is solved and its solution must be positive definite.
+    At least one Newton step is taken from the warm start, so that the gain's change can be
+    measured: the residual alone does not bound the gain error on ill-conditioned problems.
     """
     A, B = buf[_A], buf[_B]
     if A.shape[0] == 6:
@@ -546,9 +548,23 @@ def _newton_checked(buf, L, x, qmin, tol, max_iter):
         for i in range(n):
             for j in range(n):
                 Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
-        if np.max(np.linalg.eigvals(Ak.astype(np.complex128)).real) >= 0.0:
+        if not _hurwitz_by_lyapunov(buf, L, x, n):
             return NOT_HURWITZ, it, rel
     return OK, it, rel
+
+
+@_njit
+def _hurwitz_by_lyapunov(buf, L, x, n):
+    """Whether Ak = buf[_AK] is Hurwitz, by Lyapunov's theorem: Ak^T X + X Ak = -I has a
+    positive definite solution exactly when it is (a singular equation: eigenvalues summing
+    to zero, not Hurwitz). The structured solvers and the Cholesky already here do it; no
+    eigenvalue routine (numba's took seconds to compile)."""
+    W, X = buf[_W], buf[_K0]
+    W[:, :] = 0.0
+    for i in range(n):
+        W[i, i] = 1.0
+    ok = lyap_structured(buf[_AK], W, L, x, X) if n == 6 else lyap_structured_integral(buf[_AK], W, L, x, X)
+    return ok and _is_spd(X, W)
 
 
 @_njit
