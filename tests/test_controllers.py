@@ -199,3 +199,15 @@ def test_readme_controller_example_runs():
     traj = Trajectory([Quintic([0, 0, 0.05], [0.3, 0.2, 0.08], 1.0)])
     log = simulate(P, ns["MyPD"](), traj, duration=2.0)
     assert np.abs(log.q[-1] - [0.3, 0.2, 0.08]).max() < 5e-3
+
+
+@pytest.mark.parametrize("marker", ["runner.scenario_metrics", "sim = Simulation(", "statespace(preset",
+                                    "gymnasium.make(\"scara_mj/ScaraPickPlace-v0\""])
+def test_readme_python_examples_run(marker, tmp_path, monkeypatch):
+    # The README's Python examples must work as printed (run in a scratch folder).
+    import re
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    code = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if marker in b)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
