@@ -255,7 +255,8 @@ def bench_render(frames: int | None = None) -> dict:
 
 def bench_env(steps: int = 3000) -> dict:
     """Environment steps against their physics floor (a raw ``mj_step`` loop of the same model
-    at the same substeps), for ScaraReach (torque and residual modes) and, when gymnasium's
+    at the same substeps, replaying the same states: the episode's own forces from its
+    initial state; medians of 3 repeats), for ScaraReach (torque and residual modes) and, when gymnasium's
     MuJoCo environments are installed, Gymnasium's own Reacher-v5; each through
     ``gymnasium.make`` (with its wrappers) and unwrapped. Ratios are per step."""
     try:
@@ -278,22 +279,46 @@ def bench_env(steps: int = 3000) -> dict:
             mujoco.mj_step(m, d, nsub)
         return (time.perf_counter() - t0) / n * 1e6
 
+    def replay_floor(sim, n):
+        """The same physics work as the episode just run: a fresh MjData from its initial
+        state, each step's applied forces, the same substeps."""
+        m, log = sim.plant.m, sim.log
+        d = mujoco.MjData(m)
+        d.qpos[:3], d.qvel[:3] = sim.q_init, sim.qd0
+        nsub = int(round(sim.dt * sim.physics_rate))
+        t0 = time.perf_counter()
+        for k in range(n):
+            d.ctrl[:3] = log.tau[k]
+            mujoco.mj_step(m, d, nsub)
+        return (time.perf_counter() - t0) / n * 1e6
+
+    def median3(f):
+        return float(statistics.median(f() for _ in range(3)))
+
     out = {}
     for mode in ("torque", "residual"):
         env = gymnasium.make("scara_mj/ScaraReach-v0", action_mode=mode)
-        wrapped = per_step(env, np.zeros(3), steps)
-        raw = per_step(env.unwrapped, np.zeros(3), steps)
-        sim = env.unwrapped.sim
-        fl = floor(sim.plant.m, sim.plant.d, int(round(sim.dt * sim.physics_rate)), steps)
+        wrapped = median3(lambda: per_step(env, np.zeros(3), steps))
+        raw = median3(lambda: per_step(env.unwrapped, np.zeros(3), steps))
+        fl = median3(lambda: replay_floor(env.unwrapped.sim, steps))
         out[f"scara_reach_{mode}"] = {"step_us": raw, "step_us_make": wrapped, "physics_floor_us": fl,
                                       "over_floor": raw / fl, "over_floor_make": wrapped / fl}
         env.close()
     try:
         env = gymnasium.make("Reacher-v5")
-        wrapped = per_step(env, np.zeros(2), steps)
+        wrapped = median3(lambda: per_step(env, np.zeros(2), steps))
         u = env.unwrapped
-        raw = per_step(u, np.zeros(2), steps)
-        fl = floor(u.model, u.data, u.frame_skip, steps)
+        u.reset(seed=0)
+        d0 = mujoco.MjData(u.model)
+        d0.qpos[:], d0.qvel[:] = u.data.qpos, u.data.qvel     # the same start as the timed episode
+        raw = median3(lambda: per_step(u, np.zeros(2), steps))
+
+        def reacher_floor():
+            d = mujoco.MjData(u.model)
+            d.qpos[:], d.qvel[:] = d0.qpos, d0.qvel
+            return floor(u.model, d, u.frame_skip, steps)
+
+        fl = median3(reacher_floor)
         out["gymnasium_reacher_v5"] = {"step_us": raw, "step_us_make": wrapped, "physics_floor_us": fl,
                                        "over_floor": raw / fl, "over_floor_make": wrapped / fl}
         env.close()
