@@ -173,7 +173,11 @@ class _ScaraEnv(gymnasium.Env):
             obs[0:3] += self.np_random.normal(0.0, self.noise[0])
         if self._noisy_qd:
             obs[3:6] += self.np_random.normal(0.0, self.noise[1])
-        obs[6:9] = self.sim.plant.tool()
+        tool_into = getattr(self.sim.plant, "tool_into", None)
+        if tool_into is not None:
+            tool_into(obs[6:9])
+        else:
+            obs[6:9] = self.sim.plant.tool()
         obs[9:12] = self._target()
         if self.scenario.is_pick_and_place:
             obs[12] = 1.0 if self._grasp.held is not None else 0.0

@@ -184,6 +184,7 @@ class Simulation:
         # The plant's input limits: joint forces for MuJoCo, voltages for a motor-driven plant.
         self.limits = np.asarray(getattr(self.plant, "input_limits", params.force_limits), float)
         self._lim = tuple(float(x) for x in self.limits)
+        self._tool_into = getattr(self.plant, "tool_into", None)
         # A plant may say cheaply whether its state is finite (MuJoCo: qpos read in place).
         self._state_finite = getattr(self.plant, "state_is_finite", None) or (
             lambda: math.isfinite(float(self.plant.state()[0].sum())))
@@ -452,7 +453,11 @@ class Simulation:
             rec.grow(max(2 * len(rec.t), k + 1))
         rec.q[k], rec.qd[k] = q, qd
         rec.q_ref[k], rec.qd_ref[k], rec.qdd_ref[k] = ref.q, ref.qd, ref.qdd
-        rec.tau_cmd[k], rec.tau[k], rec.tool[k] = tau_cmd, tau, self.plant.tool()
+        rec.tau_cmd[k], rec.tau[k] = tau_cmd, tau
+        if self._tool_into is not None:
+            self._tool_into(rec.tool[k])
+        else:
+            rec.tool[k] = self.plant.tool()
         rec.saturated[k] = abs(a0) > L0 or abs(a1) > L1 or abs(a2) > L2
         if rec.qpos is not None:
             rec.qpos[k] = self.plant.full_qpos()

@@ -118,6 +118,11 @@ class MujocoPlant:
     def full_qpos(self) -> np.ndarray:
         return self.d.qpos.copy()
 
+    def tool_into(self, out: np.ndarray) -> None:
+        """The tool point of the current state into ``out`` (3,) (no intermediate copy)."""
+        self._mj.mj_kinematics(self.m, self.d)
+        out[:] = self.d.site_xpos[self.site]
+
 
 class AnalyticPlant:
     """The closed-form model as the plant, integrated with ``scipy.integrate.solve_ivp``."""
