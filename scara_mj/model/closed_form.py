@@ -57,7 +57,8 @@ from .params import ScaraParams
 __all__ = ["N_CONSTANTS", "LAYOUT", "M11C", "B", "D", "M22", "M33", "M3", "S1", "S2", "GX", "GY", "GZ",
            "K", "QREF", "DAMP", "FRIC", "N_TERMS", "pack", "mass_entries", "coriolis_entries",
            "gravity_entries", "passive_entry", "mass_dot_entries", "mass_matrix_into", "mass_matrix_dot_into", "coriolis_matrix_into", "gravity_into",
-           "passive_into", "terms_into", "bias_jacobians_into", "mass_derivative_t2_into"]
+           "passive_into", "terms_into", "bias_jacobians_into", "mass_derivative_t2_into",
+           "regressor_columns"]
 
 M11C, B, D, M22, M33, M3, S1, S2, GX, GY, GZ = range(11)
 K, QREF, DAMP, FRIC = 11, 14, 17, 20           # first index of each 3-vector
@@ -164,6 +165,31 @@ def mass_derivative_t2_into(k, q, out):
     out[0, 0] = 2.0 * s
     out[0, 1] = s
     out[1, 0] = s
+
+
+# ---- the same formulas, linear in the dynamic parameters (identification) ----------------
+def regressor_columns(xp, q, qd, qdd, g):
+    """The formulas above regrouped linearly in the dynamic parameters (the joint-force
+    regressor of :mod:`scara_mj.model.regressor`): ``{parameter: (tau1 term, tau2 term,
+    tau3 term)}``, for any array module ``xp`` with sin, cos and sign (numpy for numbers,
+    sympy for the symbolic proof)."""
+    t1, t2, t3 = q
+    w1, w2, w3 = qd
+    a1, a2, a3 = qdd
+    gx, gy, gz = g
+    s1, c1, s2, c2 = xp.sin(t1), xp.cos(t1), xp.sin(t2), xp.cos(t2)
+    s12, c12 = xp.sin(t1 + t2), xp.cos(t1 + t2)
+    zero = 0 * t1
+    g12 = gx * s12 - gy * c12
+    return {"ZZ1": (a1, zero, zero),
+            "MX2L1": (c2 * (2 * a1 + a2) - s2 * (2 * w1 * w2 + w2 * w2), c2 * a1 + s2 * w1 * w1, zero),
+            "ZZ2": (a2, a1 + a2, zero), "JA2": (zero, a2, zero), "M3A": (zero, zero, a3),
+            "M3": (zero, zero, gz + zero), "S1": (gx * s1 - gy * c1, zero, zero), "S2": (g12, g12, zero),
+            "K1": (t1, zero, zero), "K2": (zero, t2, zero), "K3": (zero, zero, t3),
+            "KQ1": (zero - 1, zero, zero), "KQ2": (zero, zero - 1, zero), "KQ3": (zero, zero, zero - 1),
+            "D1": (w1, zero, zero), "D2": (zero, w2, zero), "D3": (zero, zero, w3),
+            "FC1": (xp.sign(w1), zero, zero), "FC2": (zero, xp.sign(w2), zero), "FC3": (zero, zero, xp.sign(w3))}
+
 
 
 # ---- array forms (what the numpy API and the loops call) --------------------------------
