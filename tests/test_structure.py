@@ -164,7 +164,8 @@ def test_only_model_modules_import_mujoco_below_the_simulation():
 # (kinematics, the trajectory's Cartesian lines, drawing); the symbolic derivation and the
 # paper's equations as printed are the documented exceptions.
 TRIG_ALLOWED = {"scara_mj.model.closed_form", "scara_mj.model.kinematics", "scara_mj.model.derive",
-                "scara_mj.model.paper_equations", "scara_mj.control.trajectory", "scara_mj.outputs.plots",
+                "scara_mj.model.paper_equations", "scara_mj.control.trajectory", "scara_mj.control.excitation",
+                "scara_mj.outputs.plots",
                 "scara_mj.outputs.render", "scara_mj.apps.errata"}
 
 

@@ -14,7 +14,7 @@ Layout (every table but ``[trajectory]`` optional)::
     q_weights = [9.0, 9.0, 1e4]
 
     [trajectory]
-    type = "hold"            # hold | quintic | via | cartesian | pick_and_place
+    type = "hold"            # hold | quintic | via | cartesian | fourier | pick_and_place
     ...                      # see TRAJECTORY_KEYS
 
     [sim]
@@ -44,6 +44,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..control.controllers import make_controller
+from ..control.excitation import FourierExcitation
 from ..control.trajectory import CartesianLine, Hold, PlanError, Quintic, Trajectory, via_path
 from ..model.params import ScaraParams, read_toml
 from .core import ENGINES, check_rates
@@ -52,7 +53,7 @@ from .plants import PLANTS
 __all__ = ["Scenario", "ScenarioError", "SimSettings", "load_scenario", "scenario_from_dict", "scenario_controller",
            "scenario_trajectory", "TRAJECTORY_KEYS"]
 
-TRAJECTORY_TYPES = ("hold", "quintic", "via", "cartesian", "pick_and_place")
+TRAJECTORY_TYPES = ("hold", "quintic", "via", "cartesian", "fourier", "pick_and_place")
 
 # key -> (kind, required)
 TRAJECTORY_KEYS: dict[str, dict[str, tuple[str, bool]]] = {
@@ -61,6 +62,8 @@ TRAJECTORY_KEYS: dict[str, dict[str, tuple[str, bool]]] = {
                 "v0": ("vec3", False), "vf": ("vec3", False), "a0": ("vec3", False), "af": ("vec3", False)},
     "via": {"points": ("vec3list", True), "durations": ("poslist", True)},
     "cartesian": {"q0": ("vec3", True), "points": ("vec3list", True), "durations": ("poslist", True)},
+    "fourier": {"q0": ("vec3", True), "a": ("rows3", True), "b": ("rows3", True), "period": ("pos", True),
+                "cycles": ("count", False)},
     "pick_and_place": {"q0": ("vec3", False), "objects": ("tablelist", True),
                        "clearance": ("pos", False), "dwell": ("nonneg", False),
                        "payload_known": ("bool", False), "grasp_tolerance": ("pos", False),
@@ -111,6 +114,19 @@ def _check(where: str, key: str, value: Any, kind: str):
         if not isinstance(value, list) or not value:
             raise ValueError(f"{label}: expected a non-empty list of durations")
         return [_check(where, f"{key}[{i}]", v, "pos") for i, v in enumerate(value)]
+    if kind == "count":
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1000:
+            raise ValueError(f"{label}: expected an integer in [1, 1000]")
+        return value
+    if kind == "rows3":
+        if (not isinstance(value, list) or len(value) != 3 or not all(isinstance(r, list) and r for r in value)
+                or len({len(r) for r in value}) != 1):
+            raise ValueError(f"{label}: expected 3 lists of the same length (one per joint)")
+        return [[_check(where, f"{key}[{i}][{j}]", x, "real") for j, x in enumerate(r)] for i, r in enumerate(value)]
+    if kind == "real":
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{label}: expected a finite number")
+        return float(value)
     if kind == "tablelist":
         if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
             raise ValueError(f"{label}: expected an array of tables ([[trajectory.objects]])")
@@ -213,6 +229,9 @@ def scenario_trajectory(sc: Scenario) -> tuple[Trajectory, np.ndarray]:
             pts = tr["points"]
             q0 = pts[0]
             traj = Trajectory(via_path(pts, tr["durations"]))
+        elif kind == "fourier":
+            q0 = tr["q0"]
+            traj = Trajectory([FourierExcitation(q0, tr["a"], tr["b"], tr["period"], tr.get("cycles", 1))])
         elif kind == "cartesian":
             q0 = tr["q0"]
             if len(tr["durations"]) != len(tr["points"]):

@@ -1,0 +1,121 @@
+"""Exciting trajectories for identification: finite Fourier series per joint (Swevers et al.'s
+form), periodic, starting and ending at rest, their coefficients chosen to minimise the
+condition number of the stacked regressor.
+
+    q_i(t) = q0_i + sum_k  a_ik / (k wf) sin(k wf t) - b_ik / (k wf) (cos(k wf t) - 1)
+
+for k = 1..N, wf = 2 pi / period. The last harmonic is fixed by the others so that
+qd(0) = sum_k a_ik = 0 and qdd(0) = sum_k k wf b_ik = 0: every period starts and ends at rest
+at q0, so cycles can follow each other and a run starts from rest.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model.params import ScaraParams
+from ..model.regressor import PARAMETERS, identifiable, regressor
+from .trajectory import PlanError, Segment
+
+__all__ = ["FourierExcitation", "optimize_excitation", "excitation_condition"]
+
+
+def _close(a, b):
+    """The last harmonic from the others: sum_k a_k = 0 and sum_k k b_k = 0 per joint."""
+    a, b = np.array(a, float), np.array(b, float)
+    n = a.shape[1]
+    a[:, -1] = -a[:, :-1].sum(axis=1)
+    b[:, -1] = -(b[:, :-1] * np.arange(1, n)).sum(axis=1) / n
+    return a, b
+
+
+class FourierExcitation(Segment):
+    """``cycles`` periods of the Fourier series above. ``a``, ``b``: (3, N) coefficients in
+    rad/s (m/s for the quill); their last column is recomputed (rest at both ends)."""
+
+    def __init__(self, q0, a, b, period: float, cycles: int = 1, label: str = "excitation"):
+        self.q0 = np.asarray(q0, float)
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        if self.q0.shape != (3,) or a.ndim != 2 or a.shape[0] != 3 or a.shape != b.shape or a.shape[1] < 2:
+            raise PlanError(f"{label}: q0 must have 3 entries and a, b be 3 rows of the same length >= 2, "
+                            f"got {self.q0.shape}, {a.shape}, {b.shape}")
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(np.isfinite(self.q0))):
+            raise PlanError(f"{label}: coefficients and q0 must be finite")
+        if not (isinstance(period, (int, float)) and 0 < period <= 1e4):
+            raise PlanError(f"{label}: period = {period!r}: must lie in (0, 1e4] s")
+        if isinstance(cycles, bool) or not isinstance(cycles, int) or not 1 <= cycles <= 1000:
+            raise PlanError(f"{label}: cycles = {cycles!r}: must be an integer in [1, 1000]")
+        self.a, self.b = _close(a, b)
+        self.period, self.cycles, self.label = float(period), int(cycles), label
+        self.duration = self.period * self.cycles
+        self.wf = 2 * math.pi / self.period
+
+    def sample(self, tau):
+        q, qd, qdd = self.sample_many(np.array([tau]))
+        return q[0], qd[0], qdd[0]
+
+    def sample_many(self, taus):
+        t = np.clip(np.asarray(taus, float), 0.0, self.duration)[:, None, None]
+        k = np.arange(1, self.a.shape[1] + 1)[None, None, :]
+        w = k * self.wf
+        s, c = np.sin(w * t), np.cos(w * t)
+        q = self.q0 + np.sum(self.a / w * s - self.b / w * (c - 1.0), axis=2)
+        qd = np.sum(self.a * c + self.b * s, axis=2)
+        qdd = np.sum(-self.a * w * s + self.b * w * c, axis=2)
+        return q, qd, qdd
+
+
+def excitation_condition(params: ScaraParams, traj: FourierExcitation, samples: int = 400) -> float:
+    """Condition number of the regressor stacked over ``samples`` instants of one period,
+    on the identifiable columns under the parameters' gravity, each column scaled to unit
+    norm (parameters in different units weigh alike)."""
+    t = np.linspace(0.0, traj.period, samples, endpoint=False)
+    q, qd, qdd = traj.sample_many(t)
+    names, _ = identifiable(params.gravity)
+    idx = [PARAMETERS.index(n) for n in names]
+    W = regressor(q, qd, qdd, params.gravity)[..., idx].reshape(-1, len(idx))
+    W = W / np.maximum(np.linalg.norm(W, axis=0), 1e-300)
+    s = np.linalg.svd(W, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+
+
+def optimize_excitation(params: ScaraParams, *, q0=None, harmonics: int = 5, period: float = 10.0,
+                        v_max=(1.5, 1.5, 0.2), a_max=(4.0, 4.0, 1.0), margin: float = 0.05, seed: int = 0,
+                        max_iter: int = 4000) -> tuple[FourierExcitation, float]:
+    """Coefficients minimising :func:`excitation_condition` with the joints inside their
+    ranges (less ``margin`` of each range) and |qd| <= v_max, |qdd| <= a_max (penalties);
+    returns (trajectory, its condition number). Deterministic for a given ``seed``."""
+    from scipy.optimize import minimize
+
+    lo, hi = np.asarray(params.lower, float), np.asarray(params.upper, float)
+    span = hi - lo
+    lo_m, hi_m = lo + margin * span, hi - margin * span
+    q0 = 0.5 * (lo + hi) if q0 is None else np.asarray(q0, float)
+    v_max, a_max = np.asarray(v_max, float), np.asarray(a_max, float)
+    n = int(harmonics)
+    rng = np.random.default_rng(seed)
+    x0 = rng.normal(0.0, 0.1, 2 * 3 * (n - 1)) * np.repeat(v_max, 2 * (n - 1))
+    t = np.linspace(0.0, period, 200, endpoint=False)
+
+    def build(x):
+        z = x.reshape(3, 2, n - 1)
+        a = np.concatenate([z[:, 0], np.zeros((3, 1))], axis=1)
+        b = np.concatenate([z[:, 1], np.zeros((3, 1))], axis=1)
+        return FourierExcitation(q0, a, b, period)
+
+    def cost(x):
+        tr = build(x)
+        q, qd, qdd = tr.sample_many(t)
+        pen = (np.sum(np.maximum(0, q - hi_m) ** 2 + np.maximum(0, lo_m - q) ** 2) / span.mean() ** 2
+               + np.sum(np.maximum(0, np.abs(qd) - v_max) ** 2) + np.sum(np.maximum(0, np.abs(qdd) - a_max) ** 2))
+        c = excitation_condition(params, tr, samples=200)
+        return math.log(c) + 1e3 * pen
+
+    res = minimize(cost, x0, method="Powell", options={"maxfev": max_iter, "xtol": 1e-4, "ftol": 1e-6})
+    tr = build(res.x)
+    q, qd, qdd = tr.sample_many(np.linspace(0.0, period, 2000))
+    if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
+        raise PlanError("excitation: the optimiser left a joint range; widen the margin or lower v_max")
+    return tr, excitation_condition(params, tr)

@@ -1,0 +1,62 @@
+"""The exciting trajectory for identification: derivatives, rest at both ends, the shipped
+scenario inside the joint ranges and well conditioned, the optimiser improving on its start."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scara_mj.control.excitation import FourierExcitation, excitation_condition, optimize_excitation
+from scara_mj.control.trajectory import PlanError
+from scara_mj.model.params import preset
+from scara_mj.scenarios import scenario_path
+from scara_mj.sim.scenario import load_scenario, scenario_trajectory
+
+RNG = np.random.default_rng(0)
+TR = FourierExcitation([0.1, -0.2, 0.1], RNG.normal(0, 0.2, (3, 4)), RNG.normal(0, 0.2, (3, 4)), 4.0, cycles=2)
+
+
+def test_velocity_and_acceleration_are_the_derivatives():
+    t = np.linspace(0.1, 7.9, 50)
+    h = 1e-6
+    q1, qd1, qdd1 = TR.sample_many(t - h)
+    q2, qd2, qdd2 = TR.sample_many(t + h)
+    _, qd, qdd = TR.sample_many(t)
+    np.testing.assert_allclose((q2 - q1) / (2 * h), qd, atol=1e-7)
+    np.testing.assert_allclose((qd2 - qd1) / (2 * h), qdd, atol=1e-6)
+
+
+def test_every_period_starts_and_ends_at_rest_at_q0():
+    for t in (0.0, 4.0, 8.0):
+        q, qd, qdd = TR.sample(t)
+        np.testing.assert_allclose(q, [0.1, -0.2, 0.1], atol=1e-12)
+        np.testing.assert_allclose(qd, 0.0, atol=1e-12)
+        np.testing.assert_allclose(qdd, 0.0, atol=1e-12)
+    assert TR.duration == 8.0
+
+
+def test_the_shipped_excitation_is_in_range_and_well_conditioned():
+    sc = load_scenario(scenario_path("excitation"))
+    traj, q0 = scenario_trajectory(sc)               # checks the joint ranges
+    seg = traj.segments[0]
+    assert excitation_condition(sc.params, seg) < 5.0
+    q, qd, qdd = seg.sample_many(np.linspace(0, seg.period, 2000))
+    p = sc.params
+    assert np.all(q >= p.lower) and np.all(q <= p.upper)
+    assert np.abs(qd).max(axis=0)[2] <= 0.21 and np.abs(qd).max(axis=0)[:2].max() <= 1.51
+
+
+def test_the_optimiser_improves_on_its_start():
+    p = preset("paper")
+    start, _ = optimize_excitation(p, harmonics=3, period=6.0, seed=1, max_iter=1)
+    tr, c = optimize_excitation(p, harmonics=3, period=6.0, seed=1, max_iter=400)
+    assert c < 0.5 * excitation_condition(p, start)
+
+
+@pytest.mark.parametrize("kw, match", [({"period": 0.0}, "period"), ({"cycles": 0}, "cycles"),
+                                       ({"a": np.zeros((2, 3))}, "3 rows")])
+def test_bad_coefficients_are_refused(kw, match):
+    args = dict(q0=[0, 0, 0.1], a=np.zeros((3, 3)), b=np.zeros((3, 3)), period=5.0)
+    args.update(kw)
+    with pytest.raises(PlanError, match=match):
+        FourierExcitation(**args)
