@@ -15,7 +15,7 @@ from ..atomic import atomic_write_json, atomic_write_text
 from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
 from ..outputs.render import RenderError, diagnose_gl
-from ..scenarios import SCENARIO_DIR, shipped_scenarios
+from ..scenarios import SCENARIO_DIR, resolve_scenario, shipped_scenarios
 
 NO_PROGRESS = "no progress bar (for logs and CI)"
 
@@ -24,17 +24,6 @@ def _params_from_args(args):
     if getattr(args, "params", None):
         return load_params(args.params)
     return preset(args.preset)
-
-
-def _scenario_file(spec: str) -> Path:
-    """A scenario file, or the name of a shipped one (``paper_path``)."""
-    p = Path(spec)
-    if p.exists() or "/" in spec or spec.endswith(".toml"):
-        return p
-    if spec in shipped_scenarios():
-        return SCENARIO_DIR / f"{spec}.toml"
-    raise ValueError(f"scenario {spec!r}: no such file and no shipped scenario of that name; shipped: "
-                     f"{', '.join(shipped_scenarios())} (scara-mj list)")
 
 
 def _writable_file(path: str | Path) -> Path:
@@ -102,7 +91,7 @@ def cmd_simulate(args) -> int:
     from ..sim import runner
     from ..sim.scenario import load_scenario
 
-    sc = load_scenario(_scenario_file(args.scenario))
+    sc = load_scenario(resolve_scenario(args.scenario))
     if args.controller:
         sc = sc.with_controller(args.controller)
     if args.engine:
@@ -133,7 +122,7 @@ def cmd_compare(args) -> int:
     from ..sim import runner
     from ..sim.scenario import load_scenario
 
-    scs = [load_scenario(_scenario_file(f)) for f in args.scenario] if args.scenario else runner.paper_scenarios()
+    scs = [load_scenario(resolve_scenario(f)) for f in args.scenario] if args.scenario else runner.paper_scenarios()
     ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
     if not ctrls:
         raise ValueError(f"--controllers = {args.controllers!r}: name at least one, comma-separated")

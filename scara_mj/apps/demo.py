@@ -11,7 +11,7 @@ from pathlib import Path
 from ..atomic import atomic_write_json
 from ..outputs import plots
 from ..outputs.render import VideoOptions, check_video_options, render_log
-from ..scenarios import scenario_path
+from ..scenarios import resolve_scenario
 from ..sim import runner
 from ..sim.errors import SimulationError
 from ..sim.log import compute_metrics
@@ -65,18 +65,13 @@ def run_demo(*, out="renders", scenario=None, controller=None, video=True, size=
     opts = VideoOptions(width=w, height=h, fps=float(fps), camera=camera, profile=profile)
     check_video_options(opts)
     # Every check (the scenario, reach, overlaps) before the output folder is made.
-    sc = load_scenario(scenario_path(scenario) if _shipped_name(scenario) else scenario or scenario_path("pick_and_place"))
+    sc = load_scenario(resolve_scenario(scenario or "pick_and_place"))
     if controller:
         sc = sc.with_controller(controller)
     sc = sc.with_sim(seed=int(seed))
     runner.check_scenario(sc)
     with runner.output_folder(out) as out:
         return _demo(sc, out, opts, video, figures, progress, seed, t_start)
-
-
-def _shipped_name(scenario) -> bool:
-    """A bare name (no folder, no suffix) of a shipped scenario, e.g. ``pick_and_place_fast``."""
-    return isinstance(scenario, str) and "/" not in scenario and not scenario.endswith(".toml") and bool(scenario)
 
 
 def _paper_figures(out: Path) -> tuple[list, dict]:

@@ -45,7 +45,7 @@ from gymnasium import spaces
 from ..control.trajectory import Hold, Quintic, Trajectory
 from ..model.kinematics import forward_kinematics
 from ..outputs.render import LiveRenderer
-from ..scenarios import scenario_path
+from ..scenarios import resolve_scenario
 from ..sim import runner
 from ..sim.core import Simulation
 from ..sim.errors import SimulationError
@@ -81,8 +81,7 @@ class _ScaraEnv(gymnasium.Env):
             raise ValueError(f"render_mode = {render_mode!r}: choose None or 'rgb_array'")
         if isinstance(residual_scale, bool) or not isinstance(residual_scale, (int, float)) or not 0 < residual_scale <= 1:
             raise ValueError(f"residual_scale = {residual_scale!r}: must lie in (0, 1]")
-        sc = load_scenario(scenario_path(scenario) if "/" not in str(scenario) and not str(scenario).endswith(".toml")
-                           else scenario)
+        sc = load_scenario(resolve_scenario(scenario))
         if control_rate is not None:
             sc = sc.with_sim(control_rate=float(control_rate))
         runner.check_scenario(sc)
@@ -173,11 +172,7 @@ class _ScaraEnv(gymnasium.Env):
             obs[0:3] += self.np_random.normal(0.0, self.noise[0])
         if self._noisy_qd:
             obs[3:6] += self.np_random.normal(0.0, self.noise[1])
-        tool_into = getattr(self.sim.plant, "tool_into", None)
-        if tool_into is not None:
-            tool_into(obs[6:9])
-        else:
-            obs[6:9] = self.sim.plant.tool()
+        obs[6:9] = self.sim.plant.tool()
         obs[9:12] = self._target()
         if self.scenario.is_pick_and_place:
             obs[12] = 1.0 if self._grasp.held is not None else 0.0

@@ -343,16 +343,14 @@ def _open_renderer(model, options: VideoOptions):
 class _Frames:
     """Draws frame k of a log: scene, overlay, caption (video size) and the GIF frame."""
 
-    def __init__(self, log, model, params, options: VideoOptions, renderer, prof: RenderProfile):
+    def __init__(self, log, model, params, options: VideoOptions, live: "LiveRenderer"):
         import mujoco
 
         from ..model.kinematics import forward_kinematics
 
-        self.mj, self.log, self.model, self.options, self.r = mujoco, log, model, options, renderer
+        self.mj, self.log, self.model, self.options, self.live = mujoco, log, model, options, live
         self.data = mujoco.MjData(model)
         self.qpos = _log_qpos(log, model.nq)
-        self.cam = _camera(model, options.camera)
-        self.shadows = prof.shadows
         n = len(log.t)
         self.ref_tool = np.array([forward_kinematics(params, q)[:3, 3] for q in log.q_ref[:: max(1, n // 400)]])
         self.tool = np.asarray(log.tool)
@@ -361,19 +359,16 @@ class _Frames:
 
     def raw(self, k: int) -> np.ndarray:
         """The rendered scene with the path overlay, no caption."""
-        mj, o = self.mj, self.options
+        o = self.options
         self.data.qpos[:] = self.qpos[k]
-        mj.mj_forward(self.model, self.data)
-        self.r.update_scene(self.data, camera=self.cam)
-        self.r.scene.flags[mj.mjtRndFlag.mjRND_SHADOW] = self.shadows
-        self.r.scene.flags[mj.mjtRndFlag.mjRND_REFLECTION] = False
-        frame = self.r.render()
+        self.mj.mj_forward(self.model, self.data)
+        frame = self.live.render(self.data)
         if o.draw_path:
-            uv, _ = project(self.r.scene, self.ref_tool, o.width, o.height)
+            uv, _ = project(self.live.scene, self.ref_tool, o.width, o.height)
             _draw_polyline(frame, uv, (40, 190, 60), width=2)
         if o.draw_trace and k > 0:
             pts = np.vstack([self.tool[:k + 1:max(1, k // 300)], self.tool[k]])
-            uv, _ = project(self.r.scene, pts, o.width, o.height)
+            uv, _ = project(self.live.scene, pts, o.width, o.height)
             _draw_polyline(frame, uv, (235, 40, 40), width=2)
         return frame
 
@@ -383,9 +378,9 @@ class _Frames:
 
 
 class LiveRenderer:
-    """Frames of a live simulation (an environment's ``render()``): one Renderer kept open on
-    the scene, the profile chosen as for videos, an optional marker (a point drawn as a cross
-    from the camera's projection)."""
+    """One Renderer kept open on a scene with its profile (chosen from the GL renderer, or
+    given): the frames of a video (:func:`render_log`) and of a live simulation (an
+    environment's ``render()``, with an optional marker drawn from the camera's projection)."""
 
     def __init__(self, model, width: int = 320, height: int = 240, camera: str = "overview", profile: str = "auto"):
         import mujoco
@@ -393,19 +388,29 @@ class LiveRenderer:
         self.mj = mujoco
         opts = VideoOptions(width=width, height=height, camera=camera, profile=profile)
         check_video_options(opts)
-        self.prof = choose_profile(profile, gl_renderer_name())
+        self.gl_renderer = gl_renderer_name()
+        self.prof = choose_profile(profile, self.gl_renderer)
         _apply_profile(model, self.prof, camera, (width, height))
         self.r = _open_renderer(model, opts)
         self.cam = _camera(model, camera)
         self.width, self.height = width, height
 
-    def frame(self, data, marker=None) -> np.ndarray:
-        """The scene of ``data`` now, (height, width, 3) uint8."""
+    @property
+    def scene(self):
+        """The scene last drawn (its camera is what :func:`project` needs)."""
+        return self.r.scene
+
+    def render(self, data) -> np.ndarray:
+        """The scene of ``data`` as it stands (kinematics computed), (height, width, 3) uint8."""
         mj = self.mj
         self.r.update_scene(data, camera=self.cam)
         self.r.scene.flags[mj.mjtRndFlag.mjRND_SHADOW] = self.prof.shadows
         self.r.scene.flags[mj.mjtRndFlag.mjRND_REFLECTION] = False
-        img = self.r.render()
+        return self.r.render()
+
+    def frame(self, data, marker=None) -> np.ndarray:
+        """:meth:`render`, with ``marker`` (a world point) drawn as a green cross."""
+        img = self.render(data)
         if marker is not None:
             uv, front = project(self.r.scene, np.asarray(marker, float)[None], self.width, self.height)
             if front[0] and np.all(np.isfinite(uv)):
@@ -447,11 +452,9 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     n_frames = max(1, int(math.floor(duration * options.fps)))
     idx = np.minimum(np.round(np.arange(n_frames) / options.fps / dt).astype(int), len(t) - 1)
     _log_qpos(log, model.nq)                      # refuse a log that cannot be replayed, before GL starts
-    gl = gl_renderer_name()
-    prof = choose_profile(options.profile, gl)
-    _apply_profile(model, prof, options.camera, (options.width, options.height))
-    renderer = _open_renderer(model, options)
-    frames = _Frames(log, model, params, options, renderer, prof)
+    live = LiveRenderer(model, options.width, options.height, options.camera, options.profile)
+    gl, prof = live.gl_renderer, live.prof
+    frames = _Frames(log, model, params, options, live)
     paths: dict[str, Path] = {}
     writer = tmp_mp4 = None
     if mp4 is not None:
@@ -484,7 +487,7 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
             starts = np.arange(len(gif_frames)) * options.gif_stride / options.fps
             paths["gif"] = _write_gif(Path(gif), gif_frames, gif_durations_ms(starts, n_frames / options.fps))
     finally:
-        renderer.close()
+        live.close()
         if bar is not None:
             bar.close()
         if writer is not None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["SCENARIO_DIR", "PAPER_SCENARIOS", "scenario_path", "shipped_scenarios"]
+__all__ = ["SCENARIO_DIR", "PAPER_SCENARIOS", "scenario_path", "shipped_scenarios", "resolve_scenario"]
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 #: The paper's two experiments: Fig. 5 (a fixed point) and Table 2 (the pi/6 quintic path).
@@ -27,3 +27,16 @@ def scenario_path(name: str) -> Path:
 def shipped_scenarios() -> list[str]:
     """Names of the shipped scenarios, sorted."""
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def resolve_scenario(spec) -> Path:
+    """A scenario file, or the name of a shipped one (``"paper_path"``): an existing path, or
+    anything with a folder or a ``.toml`` suffix, is a file; a bare name must be shipped."""
+    text = str(spec)
+    p = Path(spec)
+    if p.exists() or "/" in text or text.endswith(".toml"):
+        return p
+    if text in shipped_scenarios():
+        return SCENARIO_DIR / f"{text}.toml"
+    raise ValueError(f"scenario {text!r}: no such file and no shipped scenario of that name; shipped: "
+                     f"{', '.join(shipped_scenarios())} (scara-mj list)")

@@ -112,8 +112,9 @@ class MujocoPlant:
         """Tool point (3,) of the current state. MuJoCo's ``site_xpos`` is what the last
         step computed *before* integrating (one physics step old); ``mj_kinematics``
         brings it to the current qpos (the next step recomputes it anyway)."""
-        self._mj.mj_kinematics(self.m, self.d)
-        return self.d.site_xpos[self.site].copy()
+        out = np.empty(3)
+        self.tool_into(out)
+        return out
 
     def full_qpos(self) -> np.ndarray:
         return self.d.qpos.copy()
