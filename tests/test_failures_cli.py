@@ -197,12 +197,77 @@ def test_version_list_and_help(capsys):
                 assert a.help, f"scara-mj {name} {a.option_strings or a.dest} has no help text"
 
 
-def test_mujoco_gl_osmesa_without_the_library_is_one_line(tmp_path):
-    env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa")
-    r = subprocess.run([sys.executable, "-m", "scara_mj.apps.cli", "list"], env=env, capture_output=True,
-                       text=True, timeout=120)
+# PyOpenGL 3.1 fails inside ``import OpenGL.GL`` when MUJOCO_GL=osmesa has no libOSMesa (its
+# platform object is None); PyOpenGL 4 imports and fails only when a context is made. The first
+# is emulated by a stand-in ``OpenGL`` package that fails the way 3.1 does, so both are tested
+# whichever release is installed.
+_PYOPENGL_31_IMPORT_FAILURE = """raise AttributeError("'NoneType' object has no attribute 'glGetError'")\n"""
+
+
+@pytest.mark.parametrize("pyopengl", ["installed", "3.1 import failure"])
+def test_mujoco_gl_osmesa_without_the_library_refuses_only_rendering(tmp_path, pyopengl):
     import ctypes.util
 
     if ctypes.util.find_library("OSMesa") is not None:
         pytest.skip("libOSMesa is installed here: MuJoCo can start with it")
-    assert r.returncode == 2 and "libOSMesa" in r.stderr and "Traceback" not in r.stderr
+    env = dict(os.environ, MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="osmesa")
+    if pyopengl != "installed":
+        fake = tmp_path / "fake" / "OpenGL"
+        (fake / "GL").mkdir(parents=True)
+        (fake / "__init__.py").write_text("")
+        (fake / "GL" / "__init__.py").write_text(_PYOPENGL_31_IMPORT_FAILURE)
+        env["PYTHONPATH"] = str(tmp_path / "fake")
+
+    def cli_run(*argv):
+        return subprocess.run([sys.executable, "-m", "scara_mj.apps.cli", *argv], env=env, capture_output=True,
+                              text=True, timeout=300, cwd=tmp_path)
+
+    # what does not render runs: the physics needs no GL
+    r = cli_run("list")
+    assert r.returncode == 0 and "paper_path" in r.stdout and r.stderr == ""
+    r = cli_run("simulate", "paper_fixed_point", "--out", str(tmp_path / "sim"), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "sim" / "log.npz").is_file() and "Traceback" not in r.stderr
+    # what renders is refused in one line naming the library, before any work
+    for argv, out in ((["render", str(tmp_path / "sim" / "log.npz"), "--out", str(tmp_path / "v.mp4")], "v.mp4"),
+                      (["simulate", "paper_fixed_point", "--out", str(tmp_path / "sv"), "--video"], "sv"),
+                      (["demo", "--out", str(tmp_path / "demo")], "demo")):
+        r = cli_run(*argv)
+        assert r.returncode == 2, (argv, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "headless rendering cannot start" in lines[0] and "libOSMesa" in lines[0], lines
+        assert "Traceback" not in r.stderr and "Exception ignored" not in r.stderr
+        assert not (tmp_path / out).exists()
+    # the user's setting is theirs: nothing in the process switched it
+    assert env["MUJOCO_GL"] == "osmesa"
+
+
+def test_a_failed_gl_context_prints_no_clean_up_traceback(monkeypatch):
+    """A GL context whose constructor fails raises from ``__del__`` (MuJoCo's osmesa context under
+    PyOpenGL 4); the refusal is one error, nothing is printed behind it."""
+    import mujoco
+
+    from scara_mj.outputs import render
+
+    class HalfBuilt:
+        def __init__(self, *a, **k):
+            raise RuntimeError("no context")
+
+        def __del__(self):
+            self._context.free()        # the attribute was never set, as in MuJoCo's
+
+    class FailingRenderer:
+        def __init__(self, *a, **k):
+            self.ctx = HalfBuilt.__new__(HalfBuilt)
+            HalfBuilt.__init__(self.ctx)
+
+    import gc
+
+    monkeypatch.setattr(mujoco, "Renderer", FailingRenderer)
+    monkeypatch.setattr(render, "gl_backend_problem", lambda: None)
+    printed = []                        # what Python would print as "Exception ignored in ..."
+    monkeypatch.setattr(sys, "unraisablehook", printed.append)
+    with pytest.raises(render.RenderError, match="cannot start headless rendering: .*no context"):
+        render._open_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), render.VideoOptions())
+    gc.collect()
+    assert printed == [] and sys.unraisablehook == printed.append

@@ -7,6 +7,8 @@ Nothing that loads MuJoCo is imported before :func:`main` has checked that MuJoC
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from pathlib import Path
 
@@ -14,7 +16,7 @@ from .. import __version__
 from ..atomic import atomic_write_json, atomic_write_text
 from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
-from ..outputs.render import RenderError, diagnose_gl
+from ..outputs.render import RenderError, diagnose_gl, gl_backend_problem
 from ..scenarios import SCENARIO_DIR, resolve_scenario, shipped_scenarios
 
 NO_PROGRESS = "no progress bar (for logs and CI)"
@@ -464,21 +466,59 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _mujoco_starts() -> str | None:
-    """None if MuJoCo imports; else why not, in one line (a missing GL library, named)."""
+def _needs_rendering(args) -> bool:
+    """Whether the command draws frames (and so needs the headless GL backend)."""
+    return (args.command == "render" or (args.command == "demo" and not args.no_video)
+            or (args.command == "simulate" and args.video))
+
+
+def _mujoco_starts(rendering: bool) -> str | None:
+    """None if MuJoCo imports (and, for a command that renders, its GL backend's libraries are
+    there); else why not, in one line (a missing GL library, named).
+
+    A command that does not render runs whatever the GL backend: PyOpenGL 3.1 fails inside
+    ``import mujoco`` when the library of ``MUJOCO_GL=osmesa`` is missing (PyOpenGL 4 does not),
+    so such a command imports MuJoCo with its GL backend switched off for the import only; the
+    user's ``MUJOCO_GL`` is put back at once (child processes see it unchanged)."""
+    if rendering:
+        missing = gl_backend_problem()
+        if missing is not None:
+            return missing
     try:
         import mujoco  # noqa: F401
     except Exception as e:  # noqa: BLE001 - any failure of the import: say which library
-        return diagnose_gl(e)
+        why = diagnose_gl(e)
+        if rendering:
+            return why
+        try:
+            with _gl_backend_off():
+                import mujoco  # noqa: F401,F811
+        except Exception:  # noqa: BLE001 - not the GL backend after all: report the first failure
+            return why
     return None
+
+
+@contextlib.contextmanager
+def _gl_backend_off():
+    saved = os.environ.get("MUJOCO_GL")
+    os.environ["MUJOCO_GL"] = "disable"
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("MUJOCO_GL", None)
+        else:
+            os.environ["MUJOCO_GL"] = saved
 
 
 def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
-    why = _mujoco_starts()
+    rendering = _needs_rendering(args)
+    why = _mujoco_starts(rendering)
     if why is not None:
-        print(f"scara-mj {args.command}: error: MuJoCo cannot start: {why}", file=sys.stderr)
+        what = "headless rendering cannot start" if rendering else "MuJoCo cannot start"
+        print(f"scara-mj {args.command}: error: {what}: {why}", file=sys.stderr)
         return 2
     from ..sim.errors import SimulationError, SimulationInterrupted
 

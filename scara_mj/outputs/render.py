@@ -19,15 +19,18 @@ closed at the end (a reused renderer is a known cause of black videos after the 
 
 from __future__ import annotations
 
+import contextlib
 import ctypes.util
+import gc
 import math
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ensure_gl_backend", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
+__all__ = ["ensure_gl_backend", "gl_backend_problem", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
            "choose_profile", "gl_renderer_name", "project", "render_log", "model_for_log", "check_video_options",
            "gif_durations_ms", "LiveRenderer"]
 
@@ -47,20 +50,39 @@ def ensure_gl_backend() -> str:
     return gl
 
 
-def diagnose_gl(exc: BaseException) -> str:
-    """Why MuJoCo's GL backend failed, in one line naming the missing system library."""
-    gl = os.environ.get("MUJOCO_GL", "")
+def gl_backend_problem() -> str | None:
+    """Why the chosen headless GL backend cannot start, found without starting it.
+
+    Looks up the system libraries that ``MUJOCO_GL=egl`` or ``osmesa`` loads (no GL context is
+    created). Returns one line naming the missing library, or None when they are present (or
+    the backend is another one, which only starting it can tell).
+
+    Asking first matters: PyOpenGL 4 imports without the library and only fails inside
+    ``mujoco.Renderer``, whose half-built context then prints a traceback from its ``__del__``;
+    PyOpenGL 3.1 fails at import. Refusing here gives the same one line with either.
+    """
+    gl = os.environ.get("MUJOCO_GL", "").strip().lower()
     if gl == "egl":
         if ctypes.util.find_library("EGL") is None:
             return ("the EGL library libEGL.so.1 was not found; install Mesa's software EGL: "
                     "apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri")
         if ctypes.util.find_library("OpenGL") is None and ctypes.util.find_library("GL") is None:
             return "libOpenGL.so.0 was not found; install it: apt-get install libopengl0 libgl1"
-        return (f"EGL found but no context could be created ({exc}); Mesa's drivers are needed "
-                f"for software rendering: apt-get install libegl-mesa0 libgl1-mesa-dri")
     if gl == "osmesa" and ctypes.util.find_library("OSMesa") is None:
         return "libOSMesa.so was not found: apt-get install libosmesa6 (or use MUJOCO_GL=egl)"
+    return None
+
+
+def diagnose_gl(exc: BaseException) -> str:
+    """Why MuJoCo's GL backend failed, in one line naming the missing system library."""
+    missing = gl_backend_problem()
+    if missing is not None:
+        return missing
+    gl = os.environ.get("MUJOCO_GL", "")
     msg = " ".join(str(exc).split()) or type(exc).__name__
+    if gl == "egl":
+        return (f"EGL found but no context could be created ({msg}); Mesa's drivers are needed "
+                f"for software rendering: apt-get install libegl-mesa0 libgl1-mesa-dri")
     return f"MUJOCO_GL={gl!r}: {type(exc).__name__}: {msg} (MUJOCO_GL=egl works with Mesa's software EGL)"
 
 
@@ -334,10 +356,36 @@ def _apply_profile(model, prof: RenderProfile, camera: str, size: tuple[int, int
 def _open_renderer(model, options: VideoOptions):
     import mujoco
 
+    ensure_gl_backend()
+    missing = gl_backend_problem()
+    if missing is not None:
+        raise RenderError(f"cannot start headless rendering: {missing}")
+    with _unraisable_swallowed() as swallowed:
+        try:
+            return mujoco.Renderer(model, options.height, options.width, max_geom=1000)
+        except Exception as e:  # noqa: BLE001 - any GL failure: say which library is missing
+            why = diagnose_gl(e)
+            e.__traceback__ = None      # free the half-built GL context now, inside the guard
+            del e
+            gc.collect()
+    raise RenderError(f"cannot start headless rendering: {why}" + (
+        f" ({len(swallowed)} clean-up error(s) of the half-built GL context suppressed)" if swallowed else ""))
+
+
+@contextlib.contextmanager
+def _unraisable_swallowed():
+    """Collect, instead of printing, the errors raised in ``__del__`` while the block runs.
+
+    A GL context whose constructor failed (MuJoCo's ``osmesa`` and ``egl`` contexts) raises
+    AttributeError from its ``__del__``; Python prints that as an "Exception ignored" traceback
+    on stderr. Only the block's own clean-up is swallowed: the hook is restored on exit."""
+    seen: list = []
+    previous = sys.unraisablehook
+    sys.unraisablehook = seen.append
     try:
-        return mujoco.Renderer(model, options.height, options.width, max_geom=1000)
-    except Exception as e:  # noqa: BLE001 - any GL failure: say which library is missing
-        raise RenderError(f"cannot start headless rendering: {diagnose_gl(e)}") from e
+        yield seen
+    finally:
+        sys.unraisablehook = previous
 
 
 class _Frames:
