@@ -11,14 +11,35 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "to_json"]
+__all__ = ["temporary_name", "remove_temporaries_of", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "to_json"]
+
+
+def temporary_name(path: str | Path, *, keep_suffix: bool = False) -> Path:
+    """The name ``path`` is written under before its rename: hidden, in the same folder,
+    marked with this process's id (``.NAME.PID.tmp``; with ``keep_suffix``, ``.STEM.PID.tmp.SUFFIX``,
+    for writers that choose the format from the extension)."""
+    path = Path(path)
+    if keep_suffix:
+        return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+def remove_temporaries_of(folder: str | Path, pid: int) -> list[Path]:
+    """Remove the temporaries (:func:`temporary_name`) that process ``pid`` left in ``folder``
+    (a run killed while writing); returns the paths removed."""
+    gone = []
+    for p in Path(folder).glob(f".*.{int(pid)}.tmp*"):
+        if p.is_file():
+            p.unlink(missing_ok=True)
+            gone.append(p)
+    return gone
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and a rename (never half written)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = temporary_name(path)
     try:
         with open(tmp, "wb") as f:
             f.write(data)

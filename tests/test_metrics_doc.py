@@ -27,10 +27,12 @@ def _fields(m: dict) -> set[str]:
 def test_every_metrics_field_is_documented():
     sc = load_scenario(scenario_path("paper_fixed_point"))
     _, m = runner.run_scenario(sc, None)
-    pp = load_scenario(scenario_path("pick_and_place_fast")).with_sim(duration=0.3)
-    _, mp = runner.run_scenario(pp, None)
-    to = load_scenario(scenario_path("standard_cycle")).with_sim(duration=0.2)
-    _, mt = runner.run_scenario(to, None)
+    # cut short from Python (a scenario's [sim] duration may not be shorter than its plan)
+    pp = load_scenario(scenario_path("pick_and_place_fast"))
+    mp = runner.scenario_metrics(pp, runner.run(pp, duration=0.3))
+    to = load_scenario(scenario_path("standard_cycle"))
+    mt = runner.scenario_metrics(to, runner.run(to, duration=0.2))
+    assert mp["stopped_before_plan_end"] and mt["stopped_before_plan_end"] and not m["stopped_before_plan_end"]
     fields = _fields(m) | _fields(mp) | _fields(mt) | set(mp["objects"][0]) | set(mt["plan_limits"]) | {"failed"}
     assert fields - DOCUMENTED == set()
     assert "verdict" in m and m["verdict"]["passed"] is True

@@ -16,7 +16,8 @@ from .. import __version__
 from ..atomic import atomic_write_json, atomic_write_text
 from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
-from ..outputs.render import RenderError, diagnose_gl, gl_backend_problem
+from ..outputs.render import (CAMERAS, FPS_RANGE, HEIGHT_RANGE, PROFILES, WIDTH_RANGE, RenderError, VideoOptions,
+                              check_video_options, diagnose_gl, gl_backend_problem)
 from ..scenarios import SCENARIO_DIR, resolve_scenario, shipped_scenarios
 
 NO_PROGRESS = "no progress bar (for logs and CI)"
@@ -101,6 +102,7 @@ def cmd_simulate(args) -> int:
     if args.engine:
         sc = sc.with_sim(engine=args.engine)
     runner.check_scenario(sc, plant=args.plant)
+    video_opts = _video_options(args) if args.video else None
     print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {args.out}")
     log, m = runner.run_scenario(sc, Path(args.out), plant=args.plant, progress=not args.no_progress)
     out = Path(args.out)
@@ -112,12 +114,11 @@ def cmd_simulate(args) -> int:
         print(m["verdict"]["text"])
     print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}")
     if args.video:
-        from ..outputs.render import VideoOptions, render_log
+        from ..outputs.render import describe_written, render_log
 
         info = render_log(log, out / "video.mp4", gif=out / "preview.gif", progress=not args.no_progress,
-                          options=VideoOptions(profile=args.profile))
-        print(f"wrote {out / 'video.mp4'} and {out / 'preview.gif'}: {info['frames']} frames "
-              f"({info['profile']} profile)")
+                          options=video_opts)
+        print("\n".join(describe_written(info)) + f" ({info['profile']} profile, GL renderer {info['gl_renderer']})")
     return 1 if "verdict" in m and not m["verdict"]["passed"] else 0
 
 
@@ -151,21 +152,17 @@ def cmd_demo(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from ..outputs.render import VideoOptions, check_video_options, render_log
+    from ..outputs.render import describe_written, render_log
     from ..sim.log import SimLog
-    from .demo import parse_size
 
-    w, h = parse_size(args.size)
-    opts = VideoOptions(width=w, height=h, fps=float(args.fps), camera=args.camera, profile=args.profile)
-    check_video_options(opts)
+    opts = _video_options(args)
     out = _writable_file(args.out)
     if out.suffix not in (".mp4", ".gif"):
         raise ValueError(f"--out {args.out!r}: must end in .mp4 or .gif")
     log = SimLog.load_npz(args.log)
     info = render_log(log, out if out.suffix == ".mp4" else None, gif=out if out.suffix == ".gif" else None,
                       options=opts, progress=not args.no_progress)
-    print(f"wrote {out}: {info['frames']} frames {w}x{h} at {opts.fps:g} fps ({info['profile']} profile, "
-          f"GL renderer {info['gl_renderer']})")
+    print("\n".join(describe_written(info)) + f" ({info['profile']} profile, GL renderer {info['gl_renderer']})")
     return 0
 
 
@@ -256,6 +253,8 @@ def cmd_identify(args) -> int:
     report = _writable_file(args.report) if args.report else None
     if args.figure and not args.check:
         raise ValueError("--figure: needs --check LOG (the figure shows the check)")
+    if args.figure:
+        _writable_file(f"{args.figure}.png")       # its folder, before the work
     emulate = None
     if args.emulate_sensors:
         emulate = {"encoder_bits": args.encoder_bits, "force_noise": args.force_noise, "seed": args.seed}
@@ -287,10 +286,29 @@ def _controllers_help() -> str:
     return f"controller: {', '.join(names)}, or package.module:Class"
 
 
-def _add_profile(sp):
-    sp.add_argument("--profile", default="auto", choices=["auto", "fast", "quality"],
+def _add_video_options(sp):
+    """--size, --fps, --camera, --profile: the same for every command that writes a video."""
+    d = VideoOptions()
+    sp.add_argument("--size", default=f"{d.width}x{d.height}",
+                    help=f"video size WIDTHxHEIGHT, multiples of 16, width in [{WIDTH_RANGE[0]}, {WIDTH_RANGE[1]}], "
+                         f"height in [{HEIGHT_RANGE[0]}, {HEIGHT_RANGE[1]}] px (default {d.width}x{d.height}; a "
+                         f"GIF has one frame in {d.gif_stride} at 1/{d.gif_scale} of the size)")
+    sp.add_argument("--fps", type=float, default=d.fps,
+                    help=f"video frames per second, in [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}] (default {d.fps:g})")
+    sp.add_argument("--camera", default=d.camera, choices=list(CAMERAS), help=f"camera (default {d.camera})")
+    sp.add_argument("--profile", default=d.profile, choices=["auto", *PROFILES],
                     help="render profile: fast (no shadows, no multisampling), quality (shadows, 4x "
-                         "multisampling); auto: fast on a software GL renderer, else quality")
+                         "multisampling); auto (default): fast on a software GL renderer, else quality")
+
+
+def _video_options(args):
+    """The checked :class:`VideoOptions` of --size/--fps/--camera/--profile."""
+    from .demo import parse_size
+
+    w, h = parse_size(args.size)
+    opts = VideoOptions(width=w, height=h, fps=float(args.fps), camera=args.camera, profile=args.profile)
+    check_video_options(opts)
+    return opts
 
 
 def _add_params(sp):
@@ -344,7 +362,7 @@ def _add_sim_commands(sub):
     sp.add_argument("--engine", choices=["auto", "python", "compiled"],
                     help="override the scenario's loop engine (default: its [sim] engine, auto)")
     sp.add_argument("--video", action="store_true", help="also write video.mp4 and preview.gif of the run")
-    _add_profile(sp)
+    _add_video_options(sp)
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=cmd_simulate)
 
@@ -435,10 +453,7 @@ def _add_video_commands(sub):
     sp.add_argument("--controller", help=f"{_controllers_help()} (default: the scenario's, sdre)")
     sp.add_argument("--no-video", action="store_true", help="skip the video and the GIF")
     sp.add_argument("--no-figures", action="store_true", help="skip the figures and the paper experiments")
-    sp.add_argument("--size", default="640x480", help="video size WIDTHxHEIGHT, multiples of 16 (default 640x480)")
-    sp.add_argument("--fps", type=float, default=30.0, help="video frames per second (default 30)")
-    sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"], help="video camera")
-    _add_profile(sp)
+    _add_video_options(sp)
     sp.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=cmd_demo)
@@ -446,10 +461,7 @@ def _add_video_commands(sub):
     sp = sub.add_parser("render", help="render a saved log (log.npz) without simulating again")
     sp.add_argument("log", metavar="LOG.npz", help="a log written by simulate or demo")
     sp.add_argument("--out", required=True, metavar="VIDEO.mp4|VIDEO.gif", help="the video to write")
-    sp.add_argument("--size", default="640x480", help="WIDTHxHEIGHT, multiples of 16 (default 640x480)")
-    sp.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
-    sp.add_argument("--camera", default="overview", choices=["overview", "top", "tracking"], help="camera")
-    _add_profile(sp)
+    _add_video_options(sp)
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=cmd_render)
 
@@ -525,7 +537,12 @@ def main(argv=None) -> int:
     try:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
-        print(f"scara-mj {args.command}: error: {' '.join(str(e).split())}", file=sys.stderr)
+        msg = " ".join(str(e).split())
+        # a library message may start with the name of the function that raised it, which is
+        # often the command's own: "scara-mj identify: error: identify: ..." says it twice
+        if msg.startswith(f"{args.command}: "):
+            msg = msg[len(args.command) + 2:]
+        print(f"scara-mj {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except SimulationError as e:
         # saved_to: set by the commands that write a partial log (a path, or None when the run

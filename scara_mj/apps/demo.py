@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..atomic import atomic_write_json
 from ..outputs import plots
-from ..outputs.render import VideoOptions, check_video_options, render_log
+from ..outputs.render import VideoOptions, check_video_options, describe_written, render_log
 from ..scenarios import resolve_scenario
 from ..sim import runner
 from ..sim.errors import SimulationError
@@ -48,9 +48,9 @@ def _summary(objs, m, wall_sim, rtf, render_info, meta=None):
     lines.append(f"simulated {m['duration_s']:.2f} s in {wall_sim:.2f} s wall (real-time factor {rtf:.2f}, {loop}); "
                  f"torque saturated in {100 * m['saturated_fraction']:.2f} % of steps")
     if render_info:
-        lines.append(f"video: {render_info['frames']} frames {render_info['width']}x{render_info['height']} "
-                     f"at {render_info['fps']:g} fps in {render_info['wall_time']:.1f} s "
-                     f"({render_info['profile']} profile, GL renderer {render_info['gl_renderer']})")
+        lines += describe_written(render_info)
+        lines.append(f"rendered in {render_info['wall_time']:.1f} s ({render_info['profile']} profile, "
+                     f"GL renderer {render_info['gl_renderer']})")
     return "\n".join(lines)
 
 

@@ -18,6 +18,7 @@ from ..model.identify import emulate_sensors, identify, make_consistent, prepare
 from ..model.params import ScaraParams, load_params, params_toml, preset
 from ..model.regressor import inverse_dynamics_many
 from ..outputs.plots import fig_identification
+from ..sim.log import read_npz
 
 __all__ = ["read_log", "identify_log", "check_prediction", "format_report"]
 
@@ -25,50 +26,75 @@ _COLUMNS = ("t", "q1", "q2", "q3", "tau1", "tau2", "tau3")
 
 
 def read_log(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t, q, tau) of a log file; a file that is not a 3-joint SCARA log is one line naming
-    what is missing."""
+    """(t, q, tau) of a log file; a file that is not a 3-joint SCARA log, or has a non-finite
+    sample, is one line naming the file and what is wrong."""
+    t, q, tau, _ = _read_log(path)
+    return t, q, tau
+
+
+def _read_log(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """(t, q, tau, written_by_scara_mj)."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"log {str(path)!r} does not exist or is not a file")
     what = ("identify reads logs of the 3-joint SCARA: t, q (theta1, theta2 rad, d3 m) and tau (N m, N m, N); "
             "a log of another robot?")
+    ours = False
     if path.suffix == ".npz":
+        z = read_npz(path, what="a log with arrays t, q and tau")
+        missing = [k for k in ("t", "q", "tau") if k not in z]
+        if missing:
+            raise ValueError(f"log {str(path)!r}: no array(s) {', '.join(missing)}: {what}")
         try:
-            with np.load(path, allow_pickle=False) as z:
-                missing = [k for k in ("t", "q", "tau") if k not in z.files]
-                if missing:
-                    raise ValueError(f"log {path}: no array(s) {', '.join(missing)}: {what}")
-                t, q, tau = (np.asarray(z[k], float) for k in ("t", "q", "tau"))
-        except (OSError, ValueError) as e:
-            if str(e).startswith("log "):
-                raise
-            raise ValueError(f"log {path}: not a readable .npz file ({' '.join(str(e).split())})") from None
+            t, q, tau = (np.asarray(z[k], float) for k in ("t", "q", "tau"))
+        except (TypeError, ValueError):
+            raise ValueError(f"log {str(path)!r}: t, q and tau must be arrays of numbers") from None
+        ours = "meta_json" in z
+    elif not path.is_file():
+        raise ValueError(f"log {str(path)!r} does not exist or is not a file")
     else:
-        try:
-            with path.open(newline="", encoding="utf-8") as f:
-                reader = csv.reader(f)
-                header = next(reader, None)
-                if header is None:
-                    raise ValueError(f"log {path}: empty file")
-                missing = [c for c in _COLUMNS if c not in header]
-                extra = [c for c in header if re.fullmatch(r"(q|tau)\d+", c) and int(re.sub(r"\D", "", c)) > 3]
-                if extra:
-                    raise ValueError(f"log {path}: columns {', '.join(extra)}: more than 3 joints: {what}")
-                if missing:
-                    raise ValueError(f"log {path}: no column(s) {', '.join(missing)}: {what}")
-                cols = [header.index(c) for c in _COLUMNS]
-                rows = [[float(r[c]) for c in cols] for r in reader if r]
-        except UnicodeDecodeError:
-            raise ValueError(f"log {path}: not a text (CSV) file; give a .npz or .csv log") from None
-        except (IndexError, ValueError) as e:
-            if str(e).startswith("log "):
-                raise
-            raise ValueError(f"log {path}: a row is not numbers ({' '.join(str(e).split())})") from None
-        data = np.array(rows, float).reshape(-1, 7)
-        t, q, tau = data[:, 0], data[:, 1:4], data[:, 4:7]
-    if q.ndim != 2 or q.shape[1] != 3 or tau.shape != q.shape:
-        raise ValueError(f"log {path}: q {q.shape} and tau {tau.shape} are not (n, 3): {what}")
-    return t, q, tau
+        t, q, tau = _read_csv(path, what)
+    if q.ndim != 2 or q.shape[1] != 3 or tau.shape != q.shape or t.shape != (len(q),):
+        raise ValueError(f"log {str(path)!r}: t {t.shape}, q {q.shape} and tau {tau.shape} are not (n,), (n, 3), "
+                         f"(n, 3): {what}")
+    finite = np.isfinite(t) & np.isfinite(q).all(1) & np.isfinite(tau).all(1)
+    if not finite.all():
+        k = int(np.argmax(~finite))
+        cols = [name for name, ok in (("t", np.isfinite(t[k])), ("q", np.isfinite(q[k]).all()),
+                                      ("tau", np.isfinite(tau[k]).all())) if not ok]
+        raise ValueError(f"log {str(path)!r}: non-finite {' and '.join(cols)} at row {k} (t = {t[k]:g} s) and "
+                         f"{int((~finite).sum()) - 1} more row(s); remove or fill them first")
+    return t, q, tau, ours
+
+
+def _read_csv(path: Path, what: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            if header is None:
+                raise ValueError(f"log {str(path)!r}: empty file")
+            missing = [c for c in _COLUMNS if c not in header]
+            extra = [c for c in header if re.fullmatch(r"(q|tau)\d+", c) and int(re.sub(r"\D", "", c)) > 3]
+            if extra:
+                raise ValueError(f"log {str(path)!r}: columns {', '.join(extra)}: more than 3 joints: {what}")
+            if missing:
+                raise ValueError(f"log {str(path)!r}: no column(s) {', '.join(missing)}: {what}")
+            cols = [header.index(c) for c in _COLUMNS]
+            rows = [[float(r[c]) for c in cols] for r in reader if r]
+    except UnicodeDecodeError:
+        raise ValueError(f"log {str(path)!r}: not a text (CSV) file; give a .npz or .csv log") from None
+    except (IndexError, ValueError) as e:
+        if str(e).startswith("log "):
+            raise
+        raise ValueError(f"log {str(path)!r}: a row is not numbers ({' '.join(str(e).split())})") from None
+    data = np.array(rows, float).reshape(-1, 7)
+    return data[:, 0], data[:, 1:4], data[:, 4:7]
+
+
+def _check_hold(path, ours: bool, hold: str) -> None:
+    if ours and hold == "sample":
+        raise ValueError(f"--hold sample: log {str(path)!r} was written by scara-mj, whose forces are held over each "
+                         f"control period (as a drive applies them): identify it with --hold zoh (the default); "
+                         f"'sample' is for logs whose forces were sampled, not held")
 
 
 def _prior(spec: str | None) -> tuple[ScaraParams, str]:
@@ -101,7 +127,12 @@ def identify_log(log: str | Path, out: str | Path, *, prior: str | None = None, 
     ``emulate``: keywords of :func:`scara_mj.model.identify.emulate_sensors` applied to the
     log first (for simulated logs, whose positions and forces are exact)."""
     p0, prior_label = _prior(prior)
-    t, q, tau = read_log(log)
+    t, q, tau, ours = _read_log(log)
+    _check_hold(log, ours, hold)
+    checked = None
+    if check is not None:
+        checked = _read_log(check)             # refused before the work, not after it
+        _check_hold(check, checked[3], hold)
     if emulate is not None:
         q, tau = emulate_sensors(p0, q, tau, **emulate)
     plain = identify(t, q, tau, p0.gravity, cutoff_hz=cutoff_hz, hold=hold)
@@ -115,7 +146,7 @@ def identify_log(log: str | Path, out: str | Path, *, prior: str | None = None, 
                                   for n, e, s, e0 in zip(ident.names, ident.estimate, ident.std, plain.estimate)],
               "params_file": str(out), "params": params.to_dict()}
     if check is not None:
-        tc, qc, tauc = read_log(check)
+        tc, qc, tauc, _ = checked
         if emulate is not None:
             qc, tauc = emulate_sensors(p0, qc, tauc, **{**emulate, "seed": emulate.get("seed", 0) + 1})
         c = check_prediction(params, tc, qc, tauc, cutoff_hz=cutoff_hz, hold=hold)

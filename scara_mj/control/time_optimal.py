@@ -34,14 +34,14 @@ from typing import Sequence
 import numpy as np
 
 from ..model.kinematics import OutOfReachError, inverse_kinematics, joint_rates
-from ..model.params import ScaraParams
+from ..model.params import JOINT_NAMES, ScaraParams
 from ..model.regressor import inverse_dynamics_many
 from .trajectory import PlanError, Quintic, Segment
 
 __all__ = ["DriveLimits", "BlendedPath", "TimeOptimal", "PathQuintic", "min_path_quintic", "LIMIT_NAMES",
            "ACTIVE_TOL", "limit_ratios", "JOINTS", "timed_legs", "time_optimal_move"]
 
-JOINTS = ("theta1", "theta2", "d3")
+JOINTS = JOINT_NAMES
 _UNITS = {"velocity": ("rad/s", "rad/s", "m/s"), "acceleration": ("rad/s^2", "rad/s^2", "m/s^2"),
           "force": ("N m", "N m", "N")}
 #: Column names of :func:`limit_ratios` (and codes 1..9 of ``active_limit``; 0 = none).

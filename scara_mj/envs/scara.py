@@ -8,7 +8,9 @@ One ``step`` is one control period of the scenario (1 ms for the shipped ones; t
 ``control_rate`` keyword changes it), simulated by :class:`scara_mj.sim.core.Simulation`
 in MuJoCo at the scenario's physics rate.
 
-Action modes (``action_mode=``), an action a in [-1, 1]^3:
+Action modes (``action_mode=``), an action a in [-1, 1]^3 (an action outside it is clipped
+to it, with one warning per environment through ``gymnasium.logger.warn``; a NaN or an
+infinite entry is refused):
 
 - ``"torque"``: joint forces a * force_limits (N m, N m, N); no controller.
 - ``"residual"``: SDRE's force (the built-in, with the scenario's settings) plus
@@ -100,6 +102,7 @@ class _ScaraEnv(gymnasium.Env):
         self._force_scale = self.limits * (1.0 if action_mode == "torque" else self.residual_scale)
         self.sim = None
         self._renderer = None
+        self._clip_warned = False
 
     # ---- building a simulation (the subclasses say which) ------------------------------------
     def _controller(self):
@@ -130,6 +133,11 @@ class _ScaraEnv(gymnasium.Env):
         # sum: NaN or +-inf anywhere makes it non-finite (cheaper than isfinite().all() per step)
         if a is None or a.shape != (3,) or not math.isfinite(float(a.sum())):
             raise ValueError(f"action = {action!r}: expected 3 finite numbers in [-1, 1] (shape (3,))")
+        if not self._clip_warned and float(np.max(np.abs(a))) > 1.0:
+            # Documented: the action is clipped to the action space; said once per environment.
+            gymnasium.logger.warn(f"action {a.tolist()} lies outside the action space [-1, 1]^3: clipped to it "
+                                  f"(this warning is given once per environment)")
+            self._clip_warned = True
         a = np.minimum(np.maximum(a, -1.0), 1.0)
         try:
             if self.action_mode != "target":
@@ -151,7 +159,14 @@ class _ScaraEnv(gymnasium.Env):
         return obs, reward, False, truncated, info
 
     def render(self):
-        if self.render_mode != "rgb_array" or self.sim is None:
+        if self.render_mode is None:
+            # as Gymnasium's own environments do: say why nothing is returned
+            gymnasium.logger.warn("render() called on an environment made without render_mode: nothing to "
+                                  "render; make it with render_mode='rgb_array' (gymnasium.make(id, "
+                                  "render_mode='rgb_array'))")
+            return None
+        if self.sim is None:
+            gymnasium.logger.warn("render() before reset(): nothing to render yet")
             return None
         if self._renderer is None:
             self._renderer = LiveRenderer(self.sim.plant.m, self.width, self.height)

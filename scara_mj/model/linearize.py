@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import closed_form as cf
-from .params import ScaraParams
+from .params import ScaraParams, as_params, joint_position
 
 __all__ = ["linearize", "statespace", "holding_force", "dynamics_jacobians"]
 
@@ -32,23 +32,27 @@ def _vec(name: str, x) -> np.ndarray:
     return v
 
 
-def holding_force(params: ScaraParams, q) -> np.ndarray:
-    """The joint forces that hold the arm at rest at ``q`` (gravity and springs), shape (3,)."""
+def holding_force(params: ScaraParams | str, q) -> np.ndarray:
+    """The joint forces that hold the arm at rest at ``q`` (gravity and springs), shape (3,).
+
+    ``params``: a :class:`ScaraParams` or a preset name; ``q`` must lie in its joint ranges."""
+    params = as_params(params)
     k = cf.pack(params)
-    q = _vec("q", q)
+    q = joint_position(params, q)
     T = np.empty(cf.N_TERMS)
     cf.terms_into(k, q, np.zeros(3), T)
     return T[18:21] - T[21:24]
 
 
-def dynamics_jacobians(params: ScaraParams, q, qd=(0.0, 0.0, 0.0), tau=None) -> dict:
+def dynamics_jacobians(params: ScaraParams | str, q, qd=(0.0, 0.0, 0.0), tau=None) -> dict:
     """The pieces of the linearisation at (q, qd, tau), from the closed form: ``M`` (3, 3),
     ``dM_dtheta2`` (3, 3), the partial derivatives of f = tau + tau_passive - C qd - G with
     respect to q and qd (``df_dq``, ``df_dqd``, each (3, 3)), and the acceleration ``qdd``
     = M^-1 f. (A discretisation other than the exact one, e.g. MuJoCo's Euler step with
     implicit damping, is built from these.)"""
+    params = as_params(params)
     k = cf.pack(params)
-    q, qd = _vec("q", q), _vec("qd", qd)
+    q, qd = joint_position(params, q), _vec("qd", qd)
     tau = holding_force(params, q) if tau is None else _vec("tau", tau)
     T = np.empty(cf.N_TERMS)
     cf.terms_into(k, q, qd, T)
@@ -60,10 +64,26 @@ def dynamics_jacobians(params: ScaraParams, q, qd=(0.0, 0.0, 0.0), tau=None) -> 
     return {"M": M, "dM_dtheta2": dM, "df_dq": -dq, "df_dqd": -dqd, "qdd": np.linalg.solve(M, f), "f": f}
 
 
-def linearize(params: ScaraParams, q, qd=(0.0, 0.0, 0.0), tau=None) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of x' = A dx + B du at the operating point (q, qd, tau), shapes (6, 6), (6, 3).
+def linearize(params: ScaraParams | str, q, qd=(0.0, 0.0, 0.0), tau=None) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of x' = A dx + B du at the operating point (q, qd, tau).
 
-    ``tau`` defaults to :func:`holding_force` (an equilibrium when qd = 0)."""
+    Parameters
+    ----------
+    params : ScaraParams or str
+        The arm, or a preset name (``"paper"``).
+    q : (3,)
+        Joint position (rad, rad, m), inside the joint ranges of ``params``.
+    qd : (3,)
+        Joint velocity (rad/s, rad/s, m/s).
+    tau : (3,), optional
+        Joint force (N m, N m, N); default :func:`holding_force` (an equilibrium when qd = 0).
+
+    Returns
+    -------
+    A : (6, 6)
+    B : (6, 3)
+        State x = (q, qd), input the joint forces.
+    """
     J = dynamics_jacobians(params, q, qd, tau)
     Minv = np.linalg.inv(J["M"])
     df_dq = J["df_dq"].copy()
@@ -77,7 +97,7 @@ def linearize(params: ScaraParams, q, qd=(0.0, 0.0, 0.0), tau=None) -> tuple[np.
     return A, B
 
 
-def statespace(params: ScaraParams, q, qd=(0.0, 0.0, 0.0), tau=None):
+def statespace(params: ScaraParams | str, q, qd=(0.0, 0.0, 0.0), tau=None):
     """The linearisation as a ``control.StateSpace`` (python-control: ``pip install
     'scara-mj[control]'``): states theta1, theta2, d3 and their rates, inputs the joint
     forces, outputs the full state."""

@@ -18,12 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from .kinematics import layout
-from .params import ScaraParams
+from .params import JOINT_NAMES, ScaraParams
 
 __all__ = ["mjcf_text", "build_model", "write_model", "SceneObject", "ScenePad",
            "JOINT_NAMES", "ACTUATOR_NAMES", "lookat_xyaxes"]
 
-JOINT_NAMES = ("theta1", "theta2", "d3")
 ACTUATOR_NAMES = ("tau1", "tau2", "f3")
 
 

@@ -26,7 +26,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["ScaraParams", "PRESETS", "preset", "load_params", "params_toml"]
+__all__ = ["ScaraParams", "PRESETS", "JOINT_NAMES", "JOINT_UNITS", "preset", "as_params", "joint_position",
+           "load_params", "params_toml"]
+
+#: The joints in the order of every (3,) array: hinge, hinge, the quill's extension (positive down).
+JOINT_NAMES = ("theta1", "theta2", "d3")
+JOINT_UNITS = ("rad", "rad", "m")
 
 Vec3 = tuple[float, float, float]
 Range = tuple[float, float]
@@ -283,6 +288,35 @@ def preset(name: str) -> ScaraParams:
         return PRESETS[name]()
     except (KeyError, TypeError):
         raise ValueError(f"preset = {name!r}: unknown; choose one of {', '.join(PRESETS)}") from None
+
+
+def as_params(params, where: str = "params") -> ScaraParams:
+    """``params`` as :class:`ScaraParams`: a ScaraParams is returned as is, a preset name
+    (``"paper"``) is looked up; anything else is refused by name."""
+    if isinstance(params, ScaraParams):
+        return params
+    if isinstance(params, str):
+        try:
+            return preset(params)
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from None
+    raise ValueError(f"{where}: expected ScaraParams or a preset name ({', '.join(PRESETS)}), "
+                     f"got {type(params).__name__}")
+
+
+def joint_position(params: ScaraParams, q, name: str = "q") -> np.ndarray:
+    """``q`` as a (3,) float array inside the joint ranges of ``params``; refused, naming the
+    joint and its range, when it is not 3 finite numbers or lies outside them."""
+    v = np.asarray(q, dtype=float) if not isinstance(q, str) else np.full(1, np.nan)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} = {q!r}: expected 3 finite numbers (theta1 rad, theta2 rad, d3 m)")
+    lo, hi = params.lower, params.upper
+    for j, joint in enumerate(JOINT_NAMES):
+        if not lo[j] - 1e-12 <= v[j] <= hi[j] + 1e-12:
+            unit = JOINT_UNITS[j]
+            raise ValueError(f"{name}: {joint} = {v[j]:g} {unit} lies outside its range [{lo[j]:g}, {hi[j]:g}] {unit} "
+                             f"(preset {params.name!r})")
+    return v
 
 
 def read_toml(path: str | Path, what: str = "file") -> dict:

@@ -30,8 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import temporary_name
+
 __all__ = ["ensure_gl_backend", "gl_backend_problem", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
-           "choose_profile", "gl_renderer_name", "project", "render_log", "model_for_log", "check_video_options",
+           "choose_profile", "gl_renderer_name", "project", "render_log", "describe_written", "model_for_log", "check_video_options",
            "gif_durations_ms", "LiveRenderer"]
 
 
@@ -122,17 +124,24 @@ class VideoOptions:
     gif_scale: int = 2
 
 
+WIDTH_RANGE = (64, 1280)     # px; MuJoCo's offscreen buffer of the scene is 1280 x 960
+HEIGHT_RANGE = (48, 960)
+FPS_RANGE = (1.0, 120.0)
+CAMERAS = ("overview", "top", "tracking")
+
+
 def check_video_options(o: VideoOptions) -> None:
-    if not (isinstance(o.width, int) and 64 <= o.width <= 1280):
-        raise ValueError(f"size: width = {o.width!r} must be an integer in [64, 1280] px")
-    if not (isinstance(o.height, int) and 48 <= o.height <= 960):
-        raise ValueError(f"size: height = {o.height!r} must be an integer in [48, 960] px")
+    """Refuse options no video can be made with, naming the field and its range."""
+    if not (isinstance(o.width, int) and WIDTH_RANGE[0] <= o.width <= WIDTH_RANGE[1]):
+        raise ValueError(f"size: width = {o.width!r} must be an integer in [{WIDTH_RANGE[0]}, {WIDTH_RANGE[1]}] px")
+    if not (isinstance(o.height, int) and HEIGHT_RANGE[0] <= o.height <= HEIGHT_RANGE[1]):
+        raise ValueError(f"size: height = {o.height!r} must be an integer in [{HEIGHT_RANGE[0]}, {HEIGHT_RANGE[1]}] px")
     if o.width % 16 or o.height % 16:
         raise ValueError(f"size = {o.width}x{o.height}: width and height must be multiples of 16 (H.264 blocks)")
-    if isinstance(o.fps, bool) or not isinstance(o.fps, (int, float)) or not (1.0 <= o.fps <= 120.0):
-        raise ValueError(f"fps = {o.fps!r} must lie in [1, 120]")
-    if o.camera not in ("overview", "top", "tracking"):
-        raise ValueError(f"camera = {o.camera!r}: choose overview, top or tracking")
+    if isinstance(o.fps, bool) or not isinstance(o.fps, (int, float)) or not (FPS_RANGE[0] <= o.fps <= FPS_RANGE[1]):
+        raise ValueError(f"fps = {o.fps!r} must lie in [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}]")
+    if o.camera not in CAMERAS:
+        raise ValueError(f"camera = {o.camera!r}: choose {', '.join(CAMERAS)}")
     if o.profile not in ("auto", *PROFILES):
         raise ValueError(f"profile = {o.profile!r}: choose auto, {', '.join(PROFILES)}")
     for k in ("gif_stride", "gif_scale"):
@@ -289,11 +298,6 @@ def gif_durations_ms(starts_s, end_s: float) -> list[int]:
     return [int(10 * max(x, 1)) for x in np.diff(cs)]
 
 
-def _tmp_name(path: Path) -> Path:
-    # Keep the extension last: imageio picks the format from it.
-    return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
-
-
 def _camera(model, name: str):
     """The camera ``name`` of the scene, or a tracking camera on the quill."""
     import mujoco
@@ -325,10 +329,13 @@ def _gif_frame(rgb: np.ndarray):
 
 def _write_gif(gif: Path, ims, durations_ms) -> Path:
     """The palette frames of :func:`_gif_frame` as one GIF, written atomically."""
-    tmp = _tmp_name(gif)
-    ims[0].save(tmp, format="GIF", save_all=True, append_images=ims[1:], duration=durations_ms, loop=0,
-                optimize=False, disposal=1)
-    os.replace(tmp, gif)
+    tmp = temporary_name(gif, keep_suffix=True)
+    try:
+        ims[0].save(tmp, format="GIF", save_all=True, append_images=ims[1:], duration=durations_ms, loop=0,
+                    optimize=False, disposal=1)
+        os.replace(tmp, gif)
+    finally:
+        tmp.unlink(missing_ok=True)
     return gif
 
 
@@ -477,8 +484,9 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     """Render ``log`` (a :class:`~scara_mj.sim.log.SimLog` of any run: the recorded qpos of a
     pick-and-place scene, else the arm's q) to MP4 and/or GIF.
 
-    Returns a dict with the frame count, size, fps, the profile and GL renderer used, and
-    the paths written. Outputs are written under temporary names and renamed when complete:
+    Returns a dict with the frame count, size, fps, the profile and GL renderer used, the
+    paths written, and ``written``: for each file ("mp4", "gif") its own path, frame count,
+    size and frame rate (:func:`describe_written` prints them). Outputs are written under temporary names and renamed when complete:
     an interrupted render leaves no half-written video. The GIF's frame delays sum to the
     motion's duration (whole centiseconds, :func:`gif_durations_ms`) and its caption is
     drawn at the GIF's own size.
@@ -508,7 +516,7 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     if mp4 is not None:
         mp4 = Path(mp4)
         mp4.parent.mkdir(parents=True, exist_ok=True)
-        tmp_mp4 = _tmp_name(mp4)
+        tmp_mp4 = temporary_name(mp4, keep_suffix=True)
         writer = _mp4_writer(tmp_mp4, options.fps, prof.x264_preset)
     gif_frames, intensity = [], []
     s = options.gif_scale
@@ -542,6 +550,22 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
             writer.close()
         if tmp_mp4 is not None and tmp_mp4.exists():
             tmp_mp4.unlink()
+    written = {}
+    if "mp4" in paths:
+        written["mp4"] = {"path": str(paths["mp4"]), "frames": len(idx), "width": options.width,
+                          "height": options.height, "fps": float(options.fps)}
+    if "gif" in paths:
+        gw, gh = gif_frames[0].size            # PIL images: (width, height)
+        written["gif"] = {"path": str(paths["gif"]), "frames": len(gif_frames), "width": int(gw), "height": int(gh),
+                          "fps": float(options.fps) / options.gif_stride}
     return {"frames": len(idx), "width": options.width, "height": options.height, "fps": options.fps,
             "duration_s": duration, "profile": prof.name, "gl_renderer": gl,
-            "paths": {k: str(v) for k, v in paths.items()}, "mean_intensity": float(np.mean(intensity))}
+            "paths": {k: str(v) for k, v in paths.items()}, "written": written,
+            "mean_intensity": float(np.mean(intensity))}
+
+
+def describe_written(info: dict) -> list[str]:
+    """One line per file :func:`render_log` wrote, with that file's own frames, size and rate
+    (a GIF has every ``gif_stride``-th frame at 1/``gif_scale`` of the video's size)."""
+    return [f"wrote {w['path']}: {w['frames']} frames {w['width']}x{w['height']} at {w['fps']:g} fps"
+            for w in info["written"].values()]

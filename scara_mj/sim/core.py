@@ -241,6 +241,10 @@ class Simulation:
                     integrator=self.integrator if kind == "mujoco" else "DOP853",
                     delay_steps=self.delay_steps, seed=self.seed, params=self.params.name, duration=self.duration,
                     params_values=self.params.to_dict(), engine=self.engine)
+        # Where the plan ends: the final error is measured against this, not against the
+        # reference at the last step (which is still moving when a run stops before the end).
+        end = float(self.trajectory.duration)
+        info.update(plan_duration=end, q_end=np.asarray(self.trajectory.sample(end)[0], float).tolist())
         return info
 
     def _make_compiled_engine(self):

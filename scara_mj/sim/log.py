@@ -8,6 +8,7 @@ import io
 import json
 import math
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,10 +18,41 @@ import numpy as np
 from ..atomic import atomic_write_bytes
 from ..model.params import ScaraParams
 
-__all__ = ["SimLog", "LOG_ARRAYS", "Recorder", "compute_metrics", "motor_metrics"]
+__all__ = ["SimLog", "LOG_ARRAYS", "read_npz", "Recorder", "compute_metrics", "motor_metrics"]
 
 
 LOG_ARRAYS = ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool", "saturated")
+
+
+def read_npz(path, *, required=(), what: str = "a log") -> dict[str, np.ndarray]:
+    """Every array of the NumPy ``.npz`` archive at ``path``, read in full.
+
+    The one reader of archives for every command (``render``, ``identify``, ``SimLog.load_npz``):
+    a missing file, a folder, a truncated archive, a file that is not an ``.npz`` archive
+    (pickled data is never loaded) or one without the ``required`` arrays is a one-line
+    ValueError naming the file and ``what`` it should be."""
+    path = Path(path)
+    label = f"log {str(path)!r}"
+    if not path.exists():
+        raise ValueError(f"{label} does not exist")
+    if path.is_dir():
+        raise ValueError(f"{label} is a folder, not a file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if not hasattr(z, "files"):
+                raise ValueError("it holds a single array, not an archive of arrays")
+            arrays = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, EOFError, zlib.error):
+        raise ValueError(f"{label} is not {what}: the archive is truncated or damaged") from None
+    except (OSError, ValueError) as e:
+        why = " ".join(str(e).split()) or type(e).__name__
+        if "pickle" in why or "Cannot load file" in why or "Failed to interpret" in why:
+            why = "not a NumPy .npz archive"
+        raise ValueError(f"{label} is not {what}: {why}") from None
+    missing = [k for k in required if k not in arrays]
+    if missing:
+        raise ValueError(f"{label} is not {what}: arrays {', '.join(missing)} are missing")
+    return arrays
 
 
 @dataclass
@@ -64,28 +96,18 @@ class SimLog:
 
     @classmethod
     def load_npz(cls, path) -> "SimLog":
-        path = Path(path)
-        if not path.exists():
-            raise ValueError(f"log {str(path)!r} does not exist")
-        if path.is_dir():
-            raise ValueError(f"log {str(path)!r} is a folder, not a log.npz file")
+        """The log saved at ``path`` by :meth:`save_npz`; a file that is not one is a one-line
+        ValueError naming it and what is wrong (missing, a folder, truncated, not an .npz
+        archive, arrays missing or of different lengths)."""
+        z = read_npz(path, required=(*LOG_ARRAYS, "meta_json"), what="a scara-mj log (saved by SimLog.save_npz)")
         try:
-            with np.load(path, allow_pickle=False) as z:
-                if not hasattr(z, "files"):
-                    raise ValueError("a single array, not an archive of arrays")
-                missing = [k for k in (*LOG_ARRAYS, "meta_json") if k not in z.files]
-                if missing:
-                    raise ValueError(f"arrays {', '.join(missing)} are missing")
-                extra = json.loads(str(z["meta_json"]))
-                log = cls(**{k: z[k] for k in LOG_ARRAYS},
-                          diagnostics={k[5:]: z[k] for k in z.files if k.startswith("diag_")},
-                          qpos_full=z["qpos_full"] if "qpos_full" in z.files else None,
-                          events=extra["events"], meta=extra["meta"])
-        except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError) as e:
-            why = " ".join(str(e).split()) or type(e).__name__
-            if "pickled" in why or "Cannot load file" in why:
-                why = "not a NumPy .npz archive"
-            raise ValueError(f"log {str(path)!r} is not a scara-mj log (saved by SimLog.save_npz): {why}") from None
+            extra = json.loads(str(z["meta_json"]))
+            log = cls(**{k: z[k] for k in LOG_ARRAYS},
+                      diagnostics={k[5:]: z[k] for k in z if k.startswith("diag_")},
+                      qpos_full=z.get("qpos_full"), events=extra["events"], meta=extra["meta"])
+        except (KeyError, TypeError, json.JSONDecodeError) as e:
+            raise ValueError(f"log {str(path)!r} is not a scara-mj log (saved by SimLog.save_npz): its meta_json "
+                             f"is not the one save_npz writes ({type(e).__name__}: {e})") from None
         n = len(log.t)
         bad = [k for k in LOG_ARRAYS if len(getattr(log, k)) != n]
         if bad:
@@ -190,7 +212,13 @@ def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -
     out: dict[str, Any] = {"joints": ["theta1", "theta2", "d3"], "units": ["rad", "rad", "m"]}
     out["rms_error_rad_rad_m"] = np.sqrt(np.mean(e**2, axis=0)).tolist()
     out["max_error_rad_rad_m"] = np.max(np.abs(e), axis=0).tolist()
-    out["final_error_rad_rad_m"] = np.abs(e[-1]).tolist()
+    # Against the plan's end point (meta "q_end"), not the reference at the last step: a run
+    # that stopped before its plan ended has not arrived, whatever it tracked until then.
+    q_end = np.asarray(log.meta.get("q_end", log.q_ref[-1]), float)
+    out["final_error_rad_rad_m"] = np.abs(log.q[-1] - q_end).tolist()
+    if "plan_duration" in log.meta and len(log.t):
+        out["plan_duration_s"] = float(log.meta["plan_duration"])
+        out["stopped_before_plan_end"] = bool(log.t[-1] + dt < log.meta["plan_duration"] - 1e-9)
     settle = []
     for j in range(3):
         outside = np.nonzero(np.abs(e[:, j]) > band[j])[0]

@@ -16,7 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..atomic import atomic_write_json
+from ..atomic import atomic_write_json, remove_temporaries_of
 from ..control.time_optimal import ACTIVE_TOL, LIMIT_NAMES
 from ..model.drives import Drives, with_drives
 from ..model.params import ScaraParams
@@ -80,7 +80,10 @@ def output_folder(out: str | Path):
             if pid and pid != os.getpid() and _pid_alive(pid):
                 raise ValueError(f"output folder {str(out)!r} is in use by another scara-mj run (pid {pid}); "
                                  "wait for it to finish or choose another --out") from None
-            lock.unlink(missing_ok=True)     # stale: its run is gone
+            # stale: its run is gone; so are the files it was writing (a video killed half way)
+            if pid and pid != os.getpid():
+                remove_temporaries_of(out, pid)
+            lock.unlink(missing_ok=True)
     else:  # pragma: no cover - a race lost twice
         raise ValueError(f"output folder {str(out)!r}: could not take its lock {LOCK_NAME}")
     os.write(fd, str(os.getpid()).encode())
@@ -109,6 +112,12 @@ def save_partial(e: SimulationError, sc: Scenario, out: Path, stem: str = "log")
 def check_out_dir(out: str | Path) -> Path:
     """Create ``out`` if needed and check it is writable, before any simulation runs."""
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"output folder {str(out)!r} is not writable: it is a file, not a folder (give a folder; "
+                         f"it is made if missing)")
+    for parent in out.parents:
+        if parent.exists() and not parent.is_dir():
+            raise ValueError(f"output folder {str(out)!r} is not writable: {str(parent)!r} is a file, not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".scara_mj_write_test"
@@ -126,14 +135,24 @@ def check_scenario(sc: Scenario, plant: str | None = None) -> None:
         if sc.is_pick_and_place:
             if (plant or sc.sim.plant) == "analytic":
                 raise ValueError("plant 'analytic': pick-and-place needs the MuJoCo plant (contacts, grasp)")
-            world_from_scenario(sc).plan()
+            check_duration(sc, world_from_scenario(sc).plan())
         else:
-            scenario_trajectory(sc)
+            check_duration(sc, scenario_trajectory(sc)[0])
     except ScenarioError:
         raise
     except ValueError as e:
         msg = " ".join(str(e).split())
         raise ScenarioError(msg if msg.startswith(sc.source) else f"{sc.source}: {msg}") from None
+
+
+def check_duration(sc: Scenario, plan) -> None:
+    """Refuse a ``[sim] duration`` shorter than the scenario's plan: the run would stop
+    mid-move and its final error be measured against a reference that is still moving."""
+    d, end = sc.sim.duration, float(plan.duration)
+    if d is not None and d < end - 1e-9:
+        raise ValueError(f"[sim] duration = {d:g} s is shorter than the {sc.trajectory['type']} plan ({end:.4g} s): "
+                         f"the run would stop mid-move; give at least {end:.4g} s, or leave duration out "
+                         f"(the plan's end + 0.5 s)")
 
 
 def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
@@ -162,6 +181,7 @@ def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
             raise ValueError("plant 'analytic': pick-and-place needs the MuJoCo plant (contacts, grasp)")
         world = replace(world or world_from_scenario(sc), params=params)
         plan = world.plan()
+        check_duration(sc, plan)
         pl = make_plant("mujoco", params, physics_rate=world.physics_rate, integrator=world.integrator,
                         model=world.build_model(), drives=drives)
         kw.update(physics_rate=world.physics_rate, integrator=world.integrator, duration=s.duration or plan.duration, q0=world.q0, hooks=[GraspManager(world, plan, pl)],
@@ -171,6 +191,7 @@ def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
         if world is not None:
             raise ValueError(f"{sc.source}: world: only a pick_and_place scenario has one")
         traj, q0 = scenario_trajectory(sc)
+        check_duration(sc, traj)
         pl = make_plant(plant or s.plant, params, physics_rate=s.physics_rate, integrator=s.integrator,
                         drives=drives)
         kw["q0"] = q0
