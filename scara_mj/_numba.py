@@ -9,9 +9,14 @@ keying a function's cache by its own file only.
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from pathlib import Path
 
-__all__ = ["HAVE_NUMBA", "njit", "njit_inline", "flush_stale_cache"]
+__all__ = ["HAVE_NUMBA", "njit", "njit_inline", "flush_stale_cache", "announce_compiling", "COMPILING_NOTICE"]
+
+COMPILING_NOTICE = ("compiling the numba kernels: this happens once (after installing or upgrading); "
+                    "later runs load them from numba's cache")
 
 try:
     import numba
@@ -49,3 +54,30 @@ def flush_stale_cache(dispatchers, deps, tag: str) -> None:
             marker.write_text(stamp)
     except (OSError, AttributeError):   # unwritable cache or another numba: compile as usual
         pass
+
+
+@contextlib.contextmanager
+def announce_compiling(stream=None, message: str = COMPILING_NOTICE):
+    """While the block runs, say once on ``stream`` (default stderr) that numba is compiling.
+
+    A first run spends seconds compiling kernels with nothing else to show; numba announces
+    each compilation (not a load from its cache) as a ``numba:compile`` event, and the
+    listener installed here for the block only prints one line at the first of them."""
+    if not HAVE_NUMBA:
+        yield
+        return
+    from numba.core import event
+
+    class _Once(event.Listener):
+        said = False
+
+        def on_start(self, ev):
+            if not self.said:
+                self.said = True
+                print(message, file=stream if stream is not None else sys.stderr, flush=True)
+
+        def on_end(self, ev):
+            pass
+
+    with event.install_listener("numba:compile", _Once()):
+        yield

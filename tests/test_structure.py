@@ -18,7 +18,7 @@ import scara_mj
 PKG = Path(scara_mj.__file__).resolve().parent
 
 # Lower layers first; a module may import its own layer or a lower one, never a higher one.
-LAYERS = {"scara_mj": 0, "scara_mj._numba": 0, "scara_mj.atomic": 0, "scara_mj.scenarios": 0,
+LAYERS = {"scara_mj": 0, "scara_mj._numba": 0, "scara_mj._progress": 0, "scara_mj.atomic": 0, "scara_mj.scenarios": 0,
           "scara_mj.model": 1, "scara_mj.control": 2, "scara_mj.sim": 3, "scara_mj.outputs": 4, "scara_mj.apps": 5,
           "scara_mj.envs": 5}
 

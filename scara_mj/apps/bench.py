@@ -21,6 +21,7 @@ import numpy as np
 
 import mujoco
 
+from .._progress import progress_bar
 from ..atomic import atomic_write_bytes
 from ..control.controllers import SDREController, make_controller
 from ..control.controllers.sdc import sdc_coupled
@@ -419,9 +420,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
              ("memory", bench_memory)]
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(steps), unit="part", desc="bench")
+        bar = progress_bar(len(steps), unit="part", desc="bench", leave=True)
     for name, f in steps:
         if bar is not None:
             bar.set_postfix_str(name)

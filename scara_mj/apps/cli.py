@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from .. import __version__
+from .._numba import announce_compiling
 from ..atomic import atomic_write_json, atomic_write_text
 from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
@@ -72,20 +73,25 @@ def cmd_model(args) -> int:
 
 
 def cmd_list(args) -> int:
+    import shutil
+
+    from ..outputs.report import describe_params, format_table
     from ..sim.scenario import load_scenario
 
+    width = max(60, shutil.get_terminal_size((120, 24)).columns)
     print("scenarios (scara-mj simulate NAME, or a file):")
+    rows = []
     for name in shipped_scenarios():
         sc = load_scenario(SCENARIO_DIR / f"{name}.toml")
-        print(f"  {name:<22}{sc.trajectory['type']:<16}{sc.description.splitlines()[0] if sc.description else ''}")
+        rows.append((name, sc.trajectory["type"], sc.description))
+    name_w = sum(max(len(r[c]) for r in rows) + 2 for c in range(2)) + 2
+    print("\n".join(format_table(rows, last_width=max(30, width - name_w))))
     print("controllers (--controller NAME; or package.module:Class):")
-    for name, where in available_controllers().items():
-        print(f"  {name:<22}{where}")
+    print("\n".join(format_table([(name, where) for name, where in available_controllers().items()])))
     print("presets (--preset NAME):")
     for name in PRESETS:
-        p = preset(name)
-        print(f"  {name:<22}L1 {p.link1_length:g} m, L2 {p.link2_length:g} m, stroke {p.d3_range[1]:g} m, "
-              f"force limits {list(p.force_limits)}")
+        first, second = describe_params(preset(name))
+        print(f"  {name}: {first}\n    {second}")
     return 0
 
 
@@ -535,7 +541,8 @@ def main(argv=None) -> int:
     from ..sim.errors import SimulationError, SimulationInterrupted
 
     try:
-        return int(args.func(args) or 0)
+        with announce_compiling():
+            return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
         msg = " ".join(str(e).split())
         # a library message may start with the name of the function that raised it, which is
@@ -557,6 +564,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"scara-mj {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (scara-mj list | head): stop quietly, as command-line tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import progress_bar
 from ..atomic import atomic_write_bytes, to_json
 from ..control.controllers import make_controller
 from ..model.dynamics import AnalyticModel
@@ -306,9 +307,8 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, scheduler: st
         f.flush()
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(specs), initial=len(specs) - len(todo), unit="sample", desc=f"sweep {spec.name}")
+        bar = progress_bar(len(specs), initial=len(specs) - len(todo), unit="sample", desc=f"sweep {spec.name}",
+                           leave=True)
     t0 = time.perf_counter()
     executor_name = ""
     client = cluster = None

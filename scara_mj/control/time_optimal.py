@@ -34,7 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from ..model.kinematics import OutOfReachError, inverse_kinematics, joint_rates
-from ..model.params import JOINT_NAMES, ScaraParams
+from ..model.params import JOINT_NAMES, JOINT_UNITS, ScaraParams
 from ..model.regressor import inverse_dynamics_many
 from .trajectory import PlanError, Quintic, Segment
 
@@ -159,9 +159,13 @@ class BlendedPath:
     """
 
     def __init__(self, points, blend: float = 0.0, *, space: str = "joint", params: ScaraParams | None = None,
-                 q_start=None, scale=None, label: str = "path"):
+                 q_start=None, scale=None, label: str = "path", names: Sequence[str] | None = None):
         P = np.asarray(points, float)
         self.label = label
+        # How errors name the points (a scenario's "q0", "points[0]", ...): the user's words, not s.
+        self.names = list(names) if names is not None else [f"point {i}" for i in range(len(P))]
+        if len(self.names) != len(P):
+            raise PlanError(f"segment {label!r}: {len(self.names)} names for {len(P)} points")
         if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2 or not np.all(np.isfinite(P)):
             raise PlanError(f"segment {label!r}: need >= 2 finite points of 3 coordinates, got shape {P.shape}")
         if isinstance(blend, bool) or not isinstance(blend, (int, float)) or not 0.0 <= blend <= 1.0:
@@ -176,7 +180,7 @@ class BlendedPath:
         lengths = np.linalg.norm(legs * self.scale, axis=1)
         if np.any(lengths <= 1e-12):
             i = int(np.argmin(lengths))
-            raise PlanError(f"segment {label!r}: points {i} and {i + 1} coincide (a leg of zero length)")
+            raise PlanError(f"segment {label!r}: {self.names[i]} and {self.names[i + 1]} coincide (a leg of zero length)")
         self.points, self.lengths = P, lengths
         self.dirs = legs / lengths[:, None]          # dP/ds on each leg
         self.corners = np.cumsum(lengths)[:-1]
@@ -195,10 +199,20 @@ class BlendedPath:
             if bad.size:
                 k = int(bad[0])
                 j = int(np.nonzero((q[k] < lo) | (q[k] > hi))[0][0])
-                raise PlanError(f"segment {label!r}: the path leaves the {JOINTS[j]} range "
-                                f"[{params.lower[j]:.4f}, {params.upper[j]:.4f}]: {JOINTS[j]} = {q[k, j]:.4f} "
-                                f"at s = {s[k]:.4f} of {self.length:.4f}")
+                unit = JOINT_UNITS[j]
+                raise PlanError(f"segment {label!r}: the path {self._where(s[k])} leaves the {JOINTS[j]} range "
+                                f"[{params.lower[j]:.4f}, {params.upper[j]:.4f}] {unit}: {JOINTS[j]} = "
+                                f"{q[k, j]:.4f} {unit} there")
         self.q0, self.qf = q[0].copy(), q[-1].copy()
+
+    def _where(self, s: float) -> str:
+        """Where the path parameter ``s`` lies, in the points' names: at a point, or between two."""
+        ends = np.concatenate([[0.0], np.cumsum(self.lengths)])
+        near = int(np.argmin(np.abs(ends - s)))
+        if abs(ends[near] - s) <= 1e-9 * max(self.length, 1.0):
+            return f"at {self.names[near]}"
+        k = int(np.clip(np.searchsorted(ends, s) - 1, 0, len(self.lengths) - 1))
+        return f"between {self.names[k]} and {self.names[k + 1]} ({100 * (s - ends[k]) / self.lengths[k]:.0f} % of the way)"
 
     # toppra's AbstractGeometricPath interface
     @property
@@ -254,12 +268,14 @@ class BlendedPath:
             try:
                 q[i] = inverse_kinematics(self.params, p[i], elbow=self._elbow)
             except OutOfReachError as e:
-                raise PlanError(f"segment {self.label!r}: {e}") from None
+                si = float(np.clip(np.asarray(s, float).reshape(-1)[i], 0.0, self.length))
+                raise PlanError(f"segment {self.label!r}: the tool line {self._where(si)} leaves the reach: {e}") from None
             try:
                 dq[i], ddq[i] = joint_rates(self.params, q[i], d1[i], d2[i])
             except np.linalg.LinAlgError:
-                raise PlanError(f"segment {self.label!r}: the tool line passes through the elbow singularity "
-                                f"at {p[i].round(4).tolist()}") from None
+                si = float(np.clip(np.asarray(s, float).reshape(-1)[i], 0.0, self.length))
+                raise PlanError(f"segment {self.label!r}: the tool line {self._where(si)} passes through the elbow "
+                                f"singularity at {p[i].round(4).tolist()}") from None
         return q, dq, ddq
 
 
@@ -476,12 +492,12 @@ def min_path_quintic(params: ScaraParams, path: BlendedPath, limits: DriveLimits
     return PathQuintic(params, path, hi, limits, label=label)
 
 
-def _pieces(P: np.ndarray, blend: float, scale) -> list[np.ndarray]:
+def _pieces(P: np.ndarray, blend: float, scale) -> list[tuple[int, int]]:
     """Split the points where the path must stop: at every corner with blend = 0, and at
     reversals (the path comes back the way it went: rounding them would never reach the
-    point) otherwise."""
+    point) otherwise. Returns the (first, last) point index of each piece."""
     if len(P) == 2:
-        return [P]
+        return [(0, 1)]
     d = np.diff(P, axis=0) * np.asarray(scale, float)[None, :]
     d /= np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
     cut = [0]
@@ -489,25 +505,29 @@ def _pieces(P: np.ndarray, blend: float, scale) -> list[np.ndarray]:
         if blend == 0 or float(d[k - 1] @ d[k]) < -1 + 1e-9:
             cut.append(k)
     cut.append(len(P) - 1)
-    return [P[a:b + 1] for a, b in zip(cut[:-1], cut[1:])]
+    return list(zip(cut[:-1], cut[1:]))
 
 
 def timed_legs(params: ScaraParams, points: Sequence, limits: DriveLimits | None = None, *, blend: float = 0.0,
-               space: str = "joint", q_start=None, timing: str = "time_optimal", label: str = "time_optimal") -> list:
+               space: str = "joint", q_start=None, timing: str = "time_optimal", label: str = "time_optimal",
+               names: Sequence[str] | None = None) -> list:
     """``points`` timed fastest (``timing = "time_optimal"``) or by the limit-scaled quintic on
     the same path (``"quintic"``): one segment per piece between stops (every corner if
-    blend = 0, else only where the path reverses), at rest at each stop."""
+    blend = 0, else only where the path reverses), at rest at each stop. ``names``: how
+    errors name the points (default "point 0", "point 1", ...)."""
     if timing not in ("time_optimal", "quintic"):
         raise PlanError(f"timing = {timing!r}: choose time_optimal or quintic")
     P = np.asarray(points, float)
     if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
         raise PlanError(f"segment {label!r}: need >= 2 points of 3 coordinates, got shape {P.shape}")
     scale = (1.0, 1.0, 10.0) if space == "joint" else (1.0, 1.0, 1.0)
+    names = list(names) if names is not None else [f"point {i}" for i in range(len(P))]
     pieces = _pieces(P, blend, scale)
     segs, q = [], q_start
-    for i, piece in enumerate(pieces):
+    for i, (a, b) in enumerate(pieces):
         name = label if len(pieces) == 1 else f"{label}[{i}]"
-        path = BlendedPath(piece, blend, space=space, params=params, q_start=q, label=name)
+        path = BlendedPath(P[a:b + 1], blend, space=space, params=params, q_start=q, label=name,
+                           names=names[a:b + 1])
         segs.append(TimeOptimal(params, path, limits, label=name) if timing == "time_optimal"
                     else min_path_quintic(params, path, limits, label=name))
         q = path.qf

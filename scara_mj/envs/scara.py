@@ -243,7 +243,7 @@ class ScaraPickPlaceEnv(_ScaraEnv):
     def __init__(self, scenario="pick_and_place", **kwargs):
         super().__init__(scenario, **kwargs)
         if not self.scenario.is_pick_and_place:
-            raise ValueError(f"scenario {self.scenario.source!r}: ScaraPickPlace needs a pick_and_place scenario")
+            raise ValueError(f"{self.scenario.source}: ScaraPickPlace needs a pick_and_place scenario")
 
     def _make_simulation(self, seed: int) -> Simulation:
         sim, world = runner.build_simulation(self.scenario, controller=self._controller(), seed=seed,

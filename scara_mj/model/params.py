@@ -216,15 +216,16 @@ class ScaraParams:
         """Build from a mapping. Key ``preset`` (optional) names the base preset; other
         keys override its fields. An unknown key is an error that names it."""
         data = dict(data)
+        at = f"{source} " if source.endswith("]") else f"{source}: "     # "file.toml: [params] key"
         base_name = data.pop("preset", None)
         if base_name is not None and not isinstance(base_name, str):
-            raise ValueError(f"{source}: preset = {base_name!r}: expected a string, one of {', '.join(sorted(PRESETS))}")
+            raise ValueError(f"{at}preset = {base_name!r}: expected a string, one of {', '.join(sorted(PRESETS))}")
         base = preset(base_name) if base_name is not None else cls()
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(
-                f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                f"{at}unknown key(s) {', '.join(map(repr, unknown))}; "
                 f"allowed: preset, {', '.join(sorted(known))}")
         return dataclasses.replace(base, **data)
 

@@ -1,4 +1,5 @@
-"""Figures like the paper's Figs. 4-6, and a controller comparison (matplotlib, Agg).
+"""Figures like the paper's Figs. 4-6, and a controller comparison (matplotlib figures
+without pyplot: the host's backend is left alone).
 
 Every function takes a log (and parameters), draws one figure, writes PNG and SVG
 atomically, and returns the paths.
@@ -11,39 +12,76 @@ import math
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..control.time_optimal import ACTIVE_TOL  # noqa: E402
-from ..model.kinematics import forward_kinematics, workspace  # noqa: E402
-from ..atomic import atomic_write_bytes  # noqa: E402
+from ..atomic import atomic_write_bytes
+from ..control.time_optimal import ACTIVE_TOL
+from ..model.kinematics import forward_kinematics, workspace
 
 __all__ = ["fig4_workspace", "fig5_fixed_point", "fig6_path_tracking", "fig_controller_comparison",
-           "fig_limit_profiles", "fig_repeatability", "fig_identification", "save_figure"]
+           "fig_limit_profiles", "fig_repeatability", "fig_identification", "save_figure", "subplots", "thin",
+           "MAX_POINTS"]
 
 JOINTS = (r"$\theta_1$", r"$\theta_2$", r"$d_3$")
 UNITS = ("rad", "rad", "m")
 FORCE_UNITS = ("N m", "N m", "N")
 
 
+#: At most this many points of a time series go into a figure: beyond it a line shows nothing
+#: more at 120 dpi, and an SVG of every point of a long run grows to tens of MB.
+MAX_POINTS = 4000
+
+
+def subplots(nrows: int = 1, ncols: int = 1, **kw):
+    """A figure and its axes, as ``pyplot.subplots`` makes them, without pyplot: no backend
+    is chosen and no global figure registry is touched (the host process keeps its own)."""
+    fig = Figure(figsize=kw.pop("figsize", None))
+    return fig, fig.subplots(nrows, ncols, **kw)
+
+
+def thin(x, *ys, max_points: int = MAX_POINTS):
+    """``x`` and the series ``ys`` (each (n,) or (n, k)) cut to about ``max_points`` rows for
+    plotting: in each of ``max_points / 2`` buckets the rows of the smallest and the largest
+    value of the first series are kept (in time order), so peaks and limits stay visible."""
+    x = np.asarray(x)
+    n = len(x)
+    if n <= max_points:
+        return (x, *ys)
+    first = np.asarray(ys[0], float) if ys else x.astype(float)
+    lead = first if first.ndim == 1 else np.abs(first).max(axis=1)
+    edges = np.linspace(0, n, max_points // 2 + 1).astype(int)
+    keep = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b > a:
+            seg = lead[a:b]
+            keep += sorted({a + int(np.argmin(seg)), a + int(np.argmax(seg))})
+    keep = np.unique(np.concatenate([[0], keep, [n - 1]]))
+    return (x[keep], *(np.asarray(y)[keep] for y in ys))
+
+
 def save_figure(fig, stem: str | Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
+    """Write ``fig`` as ``stem.png`` and ``stem.svg`` (atomically); returns the paths."""
     stem = Path(stem)
     out = []
     for fmt in formats:
         buf = io.BytesIO()
         fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
         out.append(atomic_write_bytes(stem.with_suffix(f".{fmt}"), buf.getvalue()))
-    plt.close(fig)
     return out
+
+
+def _series(ax, x, y, *args, **kw):
+    """``ax.plot`` of a time series thinned to :data:`MAX_POINTS` (peaks kept)."""
+    xs, ys = thin(x, y)
+    return ax.plot(xs, ys, *args, **kw)
 
 
 def fig4_workspace(log, params, stem, objects: Sequence[dict] | None = None, title: str | None = None):
     """Fig. 4: the tool path in the workspace (top view) with the reachable annulus."""
     ws = workspace(params)
-    fig, ax = plt.subplots(figsize=(6.2, 6.0))
+    fig, ax = subplots(figsize=(6.2, 6.0))
     th = np.linspace(0, 2 * math.pi, 400)
     ax.fill(ws.r_max * np.cos(th), ws.r_max * np.sin(th), color="0.93", zorder=0, label="reachable annulus")
     ax.fill(ws.r_min * np.cos(th), ws.r_min * np.sin(th), color="white", zorder=0)
@@ -51,7 +89,8 @@ def fig4_workspace(log, params, stem, objects: Sequence[dict] | None = None, tit
     ax.plot(ws.r_min * np.cos(th), ws.r_min * np.sin(th), color="0.6", lw=0.8)
     ref = np.array([forward_kinematics(params, q)[:3, 3] for q in log.q_ref[:: max(1, len(log.t) // 2000)]])
     ax.plot(ref[:, 0], ref[:, 1], color="tab:green", lw=2.2, label="planned tool path")
-    ax.plot(log.tool[:, 0], log.tool[:, 1], color="tab:red", lw=1.0, ls="--", label="actual (MuJoCo)")
+    tx, ty = thin(log.tool[:, 0], log.tool[:, 1])
+    ax.plot(tx, ty, color="tab:red", lw=1.0, ls="--", label="actual (MuJoCo)")
     for o in objects or []:
         ax.plot(*o["pick"][:2], "s", ms=8, mfc="none", mec="tab:blue")
         ax.plot(*o["target"][:2], "o", ms=10, mfc="none", mec="tab:purple")
@@ -75,11 +114,11 @@ def fig4_workspace(log, params, stem, objects: Sequence[dict] | None = None, tit
 
 def fig5_fixed_point(log, stem, title: str | None = None):
     """Fig. 5: fixed point: each joint against its target over time, the error, the force."""
-    fig, axes = plt.subplots(3, 3, figsize=(12, 8), sharex=True)
+    fig, axes = subplots(3, 3, figsize=(12, 8), sharex=True)
     for j in range(3):
         ax = axes[0, j]
-        ax.plot(log.t, log.q[:, j], label="actual")
-        ax.plot(log.t, log.q_ref[:, j], "k--", lw=1, label="target")
+        _series(ax, log.t, log.q[:, j], label="actual")
+        _series(ax, log.t, log.q_ref[:, j], "k--", lw=1, label="target")
         ax.set_ylabel(f"{JOINTS[j]} [{UNITS[j]}]")
         ax.set_title(f"joint {j + 1}")
         ax.legend(fontsize=8)
@@ -88,7 +127,7 @@ def fig5_fixed_point(log, stem, title: str | None = None):
         axes[1, j].axhline(1e-3, color="tab:red", ls=":", lw=1, label="1e-3")
         axes[1, j].set_ylabel(f"|error| [{UNITS[j]}]")
         axes[1, j].legend(fontsize=8)
-        axes[2, j].plot(log.t, log.tau[:, j], color="tab:orange")
+        _series(axes[2, j], log.t, log.tau[:, j], color="tab:orange")
         axes[2, j].set_ylabel(f"force [{FORCE_UNITS[j]}]")
         axes[2, j].set_xlabel("t [s]")
     for ax in axes.ravel():
@@ -100,19 +139,19 @@ def fig5_fixed_point(log, stem, title: str | None = None):
 
 def fig6_path_tracking(log, stem, title: str | None = None):
     """Fig. 6: path tracking: reference and actual position and velocity, error, force."""
-    fig, axes = plt.subplots(4, 3, figsize=(12, 10), sharex=True)
+    fig, axes = subplots(4, 3, figsize=(12, 10), sharex=True)
     for j in range(3):
-        axes[0, j].plot(log.t, log.q_ref[:, j], "k--", lw=1.2, label="reference")
-        axes[0, j].plot(log.t, log.q[:, j], lw=1, label="actual")
+        _series(axes[0, j], log.t, log.q_ref[:, j], "k--", lw=1.2, label="reference")
+        _series(axes[0, j], log.t, log.q[:, j], lw=1, label="actual")
         axes[0, j].set_ylabel(f"{JOINTS[j]} [{UNITS[j]}]")
         axes[0, j].set_title(f"joint {j + 1}")
         axes[0, j].legend(fontsize=8)
-        axes[1, j].plot(log.t, log.qd_ref[:, j], "k--", lw=1.2, label="reference")
-        axes[1, j].plot(log.t, log.qd[:, j], lw=1, label="actual")
+        _series(axes[1, j], log.t, log.qd_ref[:, j], "k--", lw=1.2, label="reference")
+        _series(axes[1, j], log.t, log.qd[:, j], lw=1, label="actual")
         axes[1, j].set_ylabel(f"velocity [{UNITS[j]}/s]")
-        axes[2, j].plot(log.t, log.q[:, j] - log.q_ref[:, j], color="tab:red")
+        _series(axes[2, j], log.t, log.q[:, j] - log.q_ref[:, j], color="tab:red")
         axes[2, j].set_ylabel(f"error [{UNITS[j]}]")
-        axes[3, j].plot(log.t, log.tau[:, j], color="tab:orange")
+        _series(axes[3, j], log.t, log.tau[:, j], color="tab:orange")
         axes[3, j].set_ylabel(f"force [{FORCE_UNITS[j]}]")
         axes[3, j].set_xlabel("t [s]")
     for ax in axes.ravel():
@@ -143,7 +182,7 @@ def fig_controller_comparison(rows: Sequence[dict], stem, title: str | None = No
                ("final quill error [m]", lambda r: r["final_error_rad_rad_m"][2], "log"),
                ("settling time (1e-3 band) [s]", lambda r: max(r["settling_time_s"]), "linear"),
                ("peak |tau1| [N m]", lambda r: r["peak_force_Nm_Nm_N"][0], "log")]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.6 * len(metrics), 4.2))
+    fig, axes = subplots(1, len(metrics), figsize=(3.6 * len(metrics), 4.2))
     w = 0.8 / max(1, len(scen))
     x = np.arange(len(ctrls))
     handles = []
@@ -189,20 +228,20 @@ def fig_limit_profiles(log, params, stem, velocity_limits, margin: float, title:
     if names is None or code is None:
         raise ValueError("fig_limit_profiles: the log has no limit activity (not a limit-timed plan)")
     t = log.t
-    fig, axes = plt.subplots(3, 3, figsize=(12, 7.5), sharex=True,
+    fig, axes = subplots(3, 3, figsize=(12, 7.5), sharex=True,
                              gridspec_kw={"height_ratios": [3, 3, 1]})
     flim = np.asarray(params.force_limits)
     vlim = np.asarray(velocity_limits, float)
     for j in range(3):
         ax = axes[0, j]
-        ax.plot(t, np.abs(log.qd_ref[:, j]), lw=1.2, label="plan")
-        ax.plot(t, np.abs(log.qd[:, j]), lw=0.8, ls="--", label="MuJoCo, tracked")
+        _series(ax, t, np.abs(log.qd_ref[:, j]), lw=1.2, label="plan")
+        _series(ax, t, np.abs(log.qd[:, j]), lw=0.8, ls="--", label="MuJoCo, tracked")
         ax.axhline(vlim[j], color="k", lw=0.8, label="limit")
         ax.axhline((1 - margin) * vlim[j], color="k", lw=0.8, ls=":", label=f"planned ({1 - margin:.0%})")
         ax.set_title(f"{JOINTS[j]}")
         ax.set_ylabel(f"|velocity| [{UNITS[j]}/s]")
         ax = axes[1, j]
-        ax.plot(t, np.abs(log.tau_cmd[:, j]), lw=0.8, color="C1", label="commanded (SDRE)")
+        _series(ax, t, np.abs(log.tau_cmd[:, j]), lw=0.8, color="C1", label="commanded (SDRE)")
         ax.axhline(flim[j], color="k", lw=0.8)
         ax.axhline((1 - margin) * flim[j], color="k", lw=0.8, ls=":")
         ax.set_ylabel(f"|force| [{FORCE_UNITS[j]}]")
@@ -211,7 +250,8 @@ def fig_limit_profiles(log, params, stem, velocity_limits, margin: float, title:
             kind, joint = name.split()
             sel = (code == k + 1) & (ratio >= 1.0 - ACTIVE_TOL)
             if joint == ("theta1", "theta2", "d3")[j] and sel.any():
-                ax.fill_between(t, 0, 1, where=sel, color=_KIND_COLOURS[kind], step="mid", lw=0, label=kind)
+                ts, ss = thin(t, sel.astype(float))
+                ax.fill_between(ts, 0, 1, where=ss > 0, color=_KIND_COLOURS[kind], step="mid", lw=0, label=kind)
         ax.set_yticks([])
         ax.set_xlabel("t [s]")
         if j == 0:
@@ -230,11 +270,11 @@ def fig_repeatability(points, stats: dict, stem, title: str | None = None):
     """Attained positions (n, 3), m, about their barycentre, in um (x-y and x-z views), with
     the ISO 9283 repeatability RP = l_mean + 3 S_l as a circle."""
     P = (np.asarray(points, float) - np.asarray(stats["barycentre_m"])[None, :]) * 1e6
-    fig, axes = plt.subplots(1, 2, figsize=(9, 4.2))
+    fig, axes = subplots(1, 2, figsize=(9, 4.2))
     rp = stats["RP_m"] * 1e6
     for ax, (a, b, la, lb) in zip(axes, ((0, 1, "x", "y"), (0, 2, "x", "z"))):
         ax.scatter(P[:, a], P[:, b], s=12)
-        ax.add_patch(plt.Circle((0, 0), rp, fill=False, ls="--", color="k"))
+        ax.add_patch(Circle((0, 0), rp, fill=False, ls="--", color="k"))
         ax.set_aspect("equal")
         lim = 1.15 * max(rp, float(np.abs(P).max()) if len(P) else 1.0)
         ax.set_xlim(-lim, lim)
@@ -252,16 +292,16 @@ def fig_identification(t, measured, predicted, stem, title: str | None = None):
     """Logged against predicted joint forces (n, 3) on a validation motion, per joint, with
     the difference beneath each."""
     t, measured, predicted = (np.asarray(x, float) for x in (t, measured, predicted))
-    fig, axes = plt.subplots(2, 3, figsize=(12, 5.5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    fig, axes = subplots(2, 3, figsize=(12, 5.5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     for j in range(3):
         rms = math.sqrt(float(np.mean(measured[:, j] ** 2))) or 1.0
         err = math.sqrt(float(np.mean((predicted[:, j] - measured[:, j]) ** 2)))
         ax = axes[0, j]
-        ax.plot(t, measured[:, j], lw=1.0, label="logged (filtered)")
-        ax.plot(t, predicted[:, j], lw=0.8, ls="--", label="identified model")
+        _series(ax, t, measured[:, j], lw=1.0, label="logged (filtered)")
+        _series(ax, t, predicted[:, j], lw=0.8, ls="--", label="identified model")
         ax.set_title(f"{JOINTS[j]}: RMS error {err:.3g} {FORCE_UNITS[j]} ({err / rms:.2%})", fontsize=9)
         ax.set_ylabel(f"force [{FORCE_UNITS[j]}]")
-        axes[1, j].plot(t, predicted[:, j] - measured[:, j], lw=0.6, color="C3")
+        _series(axes[1, j], t, predicted[:, j] - measured[:, j], lw=0.6, color="C3")
         axes[1, j].set_ylabel("difference")
         axes[1, j].set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=8)

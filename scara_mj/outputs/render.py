@@ -30,10 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .._progress import progress_bar
 from ..atomic import temporary_name
 
 __all__ = ["ensure_gl_backend", "gl_backend_problem", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
-           "choose_profile", "gl_renderer_name", "project", "render_log", "describe_written", "model_for_log", "check_video_options",
+           "choose_profile", "gl_renderer_name", "project", "render_log", "framing_camera", "task_points", "describe_written", "model_for_log", "check_video_options",
            "gif_durations_ms", "LiveRenderer"]
 
 
@@ -298,10 +299,75 @@ def gif_durations_ms(starts_s, end_s: float) -> list[int]:
     return [int(10 * max(x, 1)) for x in np.diff(cs)]
 
 
-def _camera(model, name: str):
-    """The camera ``name`` of the scene, or a tracking camera on the quill."""
+def framing_camera(model, points, aspect: float, fill: float = 0.9, elevation: float = -38.0):
+    """A free camera looking from the side the model's ``overview`` camera looks from (its
+    azimuth), ``elevation`` degrees down, placed so that ``points`` (n, 3; world, m) fill the
+    image: their projection centred, ``fill`` of the binding half-width used.
+
+    A few fixed-point steps of the pinhole projection: with f the view direction and r, u the
+    image's right and up axes, a point p seen from the camera at c is at (p - c).r / (p - c).f
+    horizontally, and likewise for u. Each step moves the look-at point so that the projected
+    bounding rectangle is centred, and the distance so that it just fits."""
     import mujoco
 
+    P = np.asarray(points, float).reshape(-1, 3)
+    P = P[np.all(np.isfinite(P), axis=1)]
+    cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "overview")
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, model.cam_quat[cam_id])
+    f0 = -R.reshape(3, 3)[:, 2]                  # a camera looks along its -z
+    az, el = math.atan2(f0[1], f0[0]), math.radians(elevation)
+    f = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    right = np.cross(f, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    ty = math.tan(math.radians(0.5 * float(model.vis.global_.fovy)))   # free cameras use this fovy
+    tx = ty * aspect
+    look = 0.5 * (P.min(axis=0) + P.max(axis=0))
+    D = P - look
+    dist = float(np.max(np.maximum(np.abs(D @ up) / ty, np.abs(D @ right) / tx) - D @ f)) / fill
+    for _ in range(8):
+        c = look - dist * f
+        depth = np.maximum((P - c) @ f, 1e-6)
+        x, y = ((P - c) @ right) / depth / tx, ((P - c) @ up) / depth / ty       # in [-1, 1] when in view
+        xm, ym = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
+        half = max(0.5 * (x.max() - x.min()), 0.5 * (y.max() - y.min()))
+        look = look + dist * (xm * tx * right + ym * ty * up)
+        dist *= half / fill
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = look
+    cam.distance = max(dist, 1e-3)
+    cam.azimuth = math.degrees(az)
+    cam.elevation = elevation
+    return cam
+
+
+def task_points(log, params) -> np.ndarray:
+    """The points a video of ``log`` should show, (n, 3): the base column (foot and top), the
+    elbow and the quill's top along the run, the tool's trace and the planned tool path."""
+    from ..model.kinematics import forward_kinematics, layout
+
+    lay = layout(params)
+    top = lay.link1_z + 0.03                  # the joint housings stand a little above link 1
+    q = np.asarray(log.q)[:: max(1, len(log.t) // 400)]
+    q_ref = np.asarray(log.q_ref)[:: max(1, len(log.t) // 400)]
+    elbow = np.column_stack([params.link1_length * np.cos(q[:, 0]), params.link1_length * np.sin(q[:, 0]),
+                             np.full(len(q), top)])
+    tool = np.array([forward_kinematics(params, x)[:3, 3] for x in q])
+    wrist = np.column_stack([tool[:, :2], np.full(len(q), lay.link2_z + 0.03)])
+    ref = np.array([forward_kinematics(params, x)[:3, 3] for x in q_ref])
+    column = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, top]])
+    return np.vstack([column, elbow, wrist, tool, ref])
+
+
+def _camera(model, name: str, frame=None, aspect: float = 4 / 3):
+    """The camera ``name`` of the scene, or a tracking camera on the quill; ``overview`` with
+    ``frame`` (points, (n, 3)) is the overview's direction framed on them."""
+    import mujoco
+
+    if name == "overview" and frame is not None and len(frame):
+        return framing_camera(model, frame, aspect)
     if name != "tracking":
         return name
     cam = mujoco.MjvCamera()
@@ -337,12 +403,6 @@ def _write_gif(gif: Path, ims, durations_ms) -> Path:
     finally:
         tmp.unlink(missing_ok=True)
     return gif
-
-
-def _progress_bar(n: int):
-    from tqdm import tqdm
-
-    return tqdm(total=n, unit="frame", desc="render", leave=False)
 
 
 def _apply_profile(model, prof: RenderProfile, camera: str, size: tuple[int, int] | None = None) -> None:
@@ -437,7 +497,10 @@ class LiveRenderer:
     given): the frames of a video (:func:`render_log`) and of a live simulation (an
     environment's ``render()``, with an optional marker drawn from the camera's projection)."""
 
-    def __init__(self, model, width: int = 320, height: int = 240, camera: str = "overview", profile: str = "auto"):
+    def __init__(self, model, width: int = 320, height: int = 240, camera: str = "overview", profile: str = "auto",
+                 frame=None):
+        """``frame``: points (n, 3) the ``overview`` camera frames (:func:`task_points`);
+        None: the model's own overview camera."""
         import mujoco
 
         self.mj = mujoco
@@ -447,7 +510,7 @@ class LiveRenderer:
         self.prof = choose_profile(profile, self.gl_renderer)
         _apply_profile(model, self.prof, camera, (width, height))
         self.r = _open_renderer(model, opts)
-        self.cam = _camera(model, camera)
+        self.cam = _camera(model, camera, frame, width / height)
         self.width, self.height = width, height
 
     @property
@@ -508,7 +571,8 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     n_frames = max(1, int(math.floor(duration * options.fps)))
     idx = np.minimum(np.round(np.arange(n_frames) / options.fps / dt).astype(int), len(t) - 1)
     _log_qpos(log, model.nq)                      # refuse a log that cannot be replayed, before GL starts
-    live = LiveRenderer(model, options.width, options.height, options.camera, options.profile)
+    live = LiveRenderer(model, options.width, options.height, options.camera, options.profile,
+                        frame=task_points(log, params) if params is not None else None)
     gl, prof = live.gl_renderer, live.prof
     frames = _Frames(log, model, params, options, live)
     paths: dict[str, Path] = {}
@@ -521,7 +585,7 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     gif_frames, intensity = [], []
     s = options.gif_scale
     gif_font = max(12, options.height // s // 20)
-    bar = _progress_bar(n_frames) if progress else None
+    bar = progress_bar(n_frames, unit="frame", desc="render") if progress else None
     try:
         for f, k in enumerate(idx):
             raw = frames.raw(k)

@@ -3,7 +3,10 @@ physics)."""
 
 from __future__ import annotations
 
-__all__ = ["format_metrics", "format_comparison", "format_motor_table", "format_objects"]
+import re
+
+__all__ = ["format_metrics", "format_comparison", "format_motor_table", "format_objects", "format_table",
+           "describe_params"]
 
 
 def format_metrics(m: dict) -> str:
@@ -52,3 +55,42 @@ def format_objects(objects) -> str:
     """One line per pick-and-place object: placement error, grasped, dropped, placed."""
     return "\n".join(f"object {o['object']}: placement error {1e3 * o['placement_error_m']:.4f} mm, "
                      f"grasped {o['grasped']}, dropped {o['dropped']}, within 5 mm {o['placed']}" for o in objects)
+
+
+def _first_sentence(text: str, width: int) -> str:
+    """The description's first sentence, cut at ``width`` characters with an ellipsis."""
+    # a sentence ends at ". " before a capital ("Fig. 5" goes on)
+    first = re.split(r"\.\s+(?=[A-Z])", text.strip(), maxsplit=1)[0].rstrip(".")
+    return first if len(first) <= width else first[:width - 3].rstrip() + "..."
+
+
+def format_table(rows: list[tuple[str, ...]], indent: str = "  ", last_width: int | None = None) -> list[str]:
+    """Rows as aligned columns: every column but the last as wide as its longest entry plus
+    two spaces (a long name never runs into the next column); the last cut to ``last_width``."""
+    if not rows:
+        return []
+    widths = [max(len(r[c]) for r in rows) + 2 for c in range(len(rows[0]) - 1)]
+    out = []
+    for r in rows:
+        last = r[-1] if last_width is None else _first_sentence(r[-1], last_width)
+        out.append(indent + "".join(f"{x:<{w}}" for x, w in zip(r[:-1], widths)) + last)
+    return out
+
+
+def describe_params(p) -> list[str]:
+    """What sets a parameter set apart, in two lines: geometry and limits; masses, inertias
+    and the passive forces (the presets differ in these, not in their lengths)."""
+    g = " ".join(f"{x:g}" for x in p.gravity)
+    line1 = (f"L1 {p.link1_length:g} m, L2 {p.link2_length:g} m, stroke {p.d3_range[1]:g} m, force limits "
+             f"{', '.join(f'{x:g}' for x in p.force_limits)} (N m, N m, N), gravity ({g}) m/s^2")
+    line2 = (f"masses {p.link1_mass:g}, {p.link2_mass:g}, {p.quill_mass:g} kg; inertias I1 {p.link1_inertia:.3g}, "
+             f"I2 {p.link2_inertia:.3g}, Izz3 {p.quill_inertia:.3g} kg m^2; COM {p.link1_com:g}, {p.link2_com:g} L; "
+             f"springs {', '.join(f'{x:g}' for x in p.stiffness)}; damping {', '.join(f'{x:g}' for x in p.damping)}")
+    extra = []
+    if any(p.armature):
+        extra.append(f"armature {', '.join(f'{x:g}' for x in p.armature)}")
+    if any(p.frictionloss):
+        extra.append(f"Coulomb friction {', '.join(f'{x:g}' for x in p.frictionloss)}")
+    if p.payload_mass:
+        extra.append(f"payload {p.payload_mass:g} kg")
+    return [line1, line2 + ("; " + "; ".join(extra) if extra else "")]

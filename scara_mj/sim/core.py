@@ -29,6 +29,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .._progress import progress_bar
 from ..control.controllers import Reference, make_controller
 from ..control.controllers.base import controller_label
 from ..control.trajectory import Hold, Trajectory
@@ -324,9 +325,7 @@ class Simulation:
         self.reset()
         bar = None
         if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=self.n_steps, unit="step", desc=f"simulate ({self.info['controller']})", leave=False)
+            bar = progress_bar(self.n_steps, unit="step", desc=f"simulate ({self.info['controller']})")
         try:
             self._guarded(self._advance, self.n_steps, None, bar)
         finally:

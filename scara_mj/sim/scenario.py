@@ -47,10 +47,11 @@ from ..control.controllers import make_controller
 from ..control.excitation import FourierExcitation
 from ..control.time_optimal import DriveLimits, timed_legs
 from ..control.trajectory import CartesianLine, Hold, PlanError, Quintic, Trajectory, via_path
-from ..model.kinematics import tool_position
-from ..model.params import ScaraParams, read_toml
+from ..model.kinematics import OutOfReachError, inverse_kinematics, tool_position
+from ..model.params import ScaraParams, joint_position, read_toml
 from .core import ENGINES, check_rates
 from .plants import PLANTS
+from ..scenarios import SCENARIO_DIR
 
 __all__ = ["Scenario", "ScenarioError", "SimSettings", "load_scenario", "scenario_from_dict", "scenario_controller",
            "scenario_trajectory", "TRAJECTORY_KEYS"]
@@ -284,7 +285,9 @@ def scenario_trajectory(sc: Scenario) -> tuple[Trajectory, np.ndarray]:
         for j, (lo, hi) in enumerate(zip(p.lower, p.upper)):
             if not lo - 1e-12 <= q0[j] <= hi + 1e-12:
                 raise PlanError(f"q0[{j}] = {q0[j]} outside the joint range [{lo:.4f}, {hi:.4f}]")
-    except PlanError as e:
+    except ValueError as e:             # PlanError, or a point refused by joint_position
+        if str(e).startswith(sc.source):
+            raise
         raise ValueError(f"{sc.source}: [trajectory] {e}") from None
     return traj, np.asarray(q0, float)
 
@@ -308,32 +311,42 @@ def time_optimal_segments(p: ScaraParams, tr: Mapping[str, Any]) -> list:
     the drive limits (``timing = "quintic"``: the limit-scaled quintic on the same path); at
     rest at every corner if blend = 0, else where the path reverses."""
     space, timing, limits = _choice(tr, "space", SPACES), _choice(tr, "timing", TIMINGS), DriveLimits.from_table(tr)
-    q0 = np.asarray(tr["q0"], float)
-    if space == "tool":
-        pts = [tool_position(p, q0), *tr["points"]]
-    else:
-        pts = [q0, *tr["points"]]
+    q0 = joint_position(p, tr["q0"], name="q0")
+    user = [np.asarray(x, float) for x in tr["points"]]
+    names = ["q0", *[f"points[{i}]" for i in range(len(user))]]
+    # Each point the user wrote is checked as written (range, reach), before any path between them.
+    for name, x in zip(names[1:], user):
+        if space == "joint":
+            joint_position(p, x, name=name)
+        else:
+            try:
+                inverse_kinematics(p, x, elbow="up" if q0[1] >= 0 else "down")
+            except OutOfReachError as e:
+                raise PlanError(f"{name} = {x.tolist()}: {e}") from None
+    pts = [tool_position(p, q0) if space == "tool" else q0, *user]
     lift = tr.get("lift", 0.0)
     if lift > 0:
         # The usual retreat and approach: straight up from the start, straight down onto the
         # last point (the quill's d3 counts downwards, the tool's z upwards).
         up = np.array([0.0, 0.0, lift if space == "tool" else -lift])
-        pts = [pts[0], np.asarray(pts[0], float) + up, *[np.asarray(x, float) + up for x in pts[1:]], pts[-1]]
+        pts = [pts[0], pts[0] + up, *[x + up for x in pts[1:]], pts[-1]]
+        names = [names[0], f"{names[0]} + lift", *[f"{n} + lift" for n in names[1:]], names[-1]]
     return timed_legs(p, pts, limits, blend=tr.get("blend", 0.0), space=space, q_start=q0, timing=timing,
-                      label="time_optimal" if timing == "time_optimal" else "quintic")
+                      label="time_optimal" if timing == "time_optimal" else "quintic", names=names)
 
 
 class ScenarioError(ValueError):
     """A scenario that cannot run: one line naming the file, the table and the key."""
 
 
-def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
+def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>", *, default_name: str | None = None) -> Scenario:
     """A checked :class:`Scenario` from a mapping (a parsed TOML file); raises
-    :class:`ScenarioError` naming ``source``, the table and the key."""
+    :class:`ScenarioError` naming ``source``, the table and the key. ``default_name``: the
+    name when the data has none (default: the stem of ``source``)."""
     if not isinstance(data, Mapping):
         raise ScenarioError(f"{source}: a scenario is a table of tables, got {type(data).__name__}")
     try:
-        return _scenario_from_dict(data, source)
+        return _scenario_from_dict(data, source, default_name)
     except ScenarioError:
         raise
     except ValueError as e:
@@ -341,28 +354,28 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         raise ScenarioError(msg if msg.startswith(source) else f"{source}: {msg}") from None
 
 
-def _scenario_from_dict(data: Mapping[str, Any], source: str) -> Scenario:
+def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str | None) -> Scenario:
     data = dict(data)
     top = {"name", "description", "params", "controller", "trajectory", "sim"}
     unknown = sorted(set(data) - top)
     if unknown:
         raise ValueError(f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(sorted(top))}")
-    name = _check(source, "name", data.get("name", Path(source).stem), "str")
+    name = _check(source, "name", data.get("name", default_name or Path(source).stem), "str")
     desc = _check(source, "description", data.get("description", ""), "str")
     for t in ("params", "controller", "trajectory", "sim"):
         if t in data and not isinstance(data[t], dict):
             raise ValueError(f"{source}: [{t}] must be a table")
     try:
-        params = ScaraParams.from_dict(data.get("params", {"preset": "paper"}), source=f"{source} [params]")
+        params = ScaraParams.from_dict(data.get("params", {"preset": "paper"}), source=f"{source}: [params]")
     except ValueError as e:
         msg = str(e)
-        raise ValueError(msg if msg.startswith(source) else f"{source} [params]: {msg}") from None
+        raise ValueError(msg if msg.startswith(source) else f"{source}: [params] {msg}") from None
 
     ctrl = dict(data.get("controller", {}))
     unknown = sorted(set(ctrl) - {"name", "settings"})
     if unknown:
         raise ValueError(f"{source}: [controller] unknown key(s) {', '.join(map(repr, unknown))}; allowed: name, settings")
-    cname = _check(f"{source} [controller]", "name", ctrl.get("name", "sdre"), "str")
+    cname = _check(f"{source}: [controller]", "name", ctrl.get("name", "sdre"), "str")
     csettings = ctrl.get("settings", {})
     if not isinstance(csettings, dict):
         raise ValueError(f"{source}: [controller] settings must be a table")
@@ -380,7 +393,7 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str) -> Scenario:
                          f"{kind!r}; allowed: {', '.join(allowed)}")
     for key, (k, required) in allowed.items():
         if key in tr:
-            tr[key] = _check(f"{source} [trajectory]", key, tr[key], k)
+            tr[key] = _check(f"{source}: [trajectory]", key, tr[key], k)
         elif required:
             raise ValueError(f"{source}: [trajectory] missing key {key!r} (type {kind!r})")
     tr["type"] = kind
@@ -389,7 +402,7 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str) -> Scenario:
     unknown = sorted(set(sim) - set(SIM_KEYS))
     if unknown:
         raise ValueError(f"{source}: [sim] unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(SIM_KEYS)}")
-    sim = {k: _check(f"{source} [sim]", k, v, SIM_KEYS[k]) for k, v in sim.items()}
+    sim = {k: _check(f"{source}: [sim]", k, v, SIM_KEYS[k]) for k, v in sim.items()}
     for k in ("noise_std", "velocity_noise_std"):
         if k in sim:
             sim[k] = tuple(sim[k])
@@ -409,4 +422,8 @@ def load_scenario(path: str | Path) -> Scenario:
         data = read_toml(path, "scenario")
     except ValueError as e:
         raise ScenarioError(" ".join(str(e).split())) from None
-    return scenario_from_dict(data, source=str(path))
+    path = Path(path)
+    # A shipped scenario is named by its name, not by a path inside site-packages.
+    shipped = path.resolve().parent == SCENARIO_DIR and path.suffix == ".toml"
+    return scenario_from_dict(data, source=f"shipped scenario {path.stem!r}" if shipped else str(path),
+                              default_name=path.stem)
