@@ -472,6 +472,17 @@ def _add_video_commands(sub):
     sp.set_defaults(func=cmd_render)
 
 
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Every option that has a default says it in its help (unless the help already does)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        d = action.default
+        if (action.option_strings and d not in (None, False, argparse.SUPPRESS) and "default" not in text.lower()):
+            text += f" (default {d})"
+        return text
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="scara-mj", description="A 3-DOF SCARA (hinge, hinge, slide) simulator on "
                                  "MuJoCo: pick-and-place, SDRE/LQR/computed-torque/PD control, validated model.")
@@ -481,6 +492,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sim_commands(sub)
     _add_model_commands(sub)
     _add_study_commands(sub)
+    for sp in sub.choices.values():
+        sp.formatter_class = _DefaultsFormatter
     return ap
 
 

@@ -246,8 +246,9 @@ class ScaraPickPlaceEnv(_ScaraEnv):
             raise ValueError(f"{self.scenario.source}: ScaraPickPlace needs a pick_and_place scenario")
 
     def _make_simulation(self, seed: int) -> Simulation:
-        sim, world = runner.build_simulation(self.scenario, controller=self._controller(), seed=seed,
-                                             engine="python")
+        ctrl = self._controller()
+        sim, world = runner.build_simulation(self.scenario, controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
+                                             seed=seed, engine="python")
         self._world, self._grasp = world, sim.hooks[0]
         self._seen_events = 0
         self.plan = sim.trajectory

@@ -29,7 +29,7 @@ from ..control.controllers.registry import BUILTIN_NAMES
 from ..scenarios import PAPER_SCENARIOS, scenario_path
 from .scenario import Scenario, ScenarioError, load_scenario, scenario_controller, scenario_trajectory
 
-__all__ = ["output_folder", "save_partial", "scenario_metrics", "PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
+__all__ = ["NO_CONTROLLER", "check_duration", "output_folder", "save_partial", "scenario_metrics", "PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
            "check_scenario", "paper_verdict", "record_limit_activity", "plan_limit_metrics", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL", "PLACEMENT_TOL"]
 
 PAPER_FIXED_POINT_TOL = 1e-3   # rad and m: the fixed point must settle within this
@@ -145,6 +145,10 @@ def check_scenario(sc: Scenario, plant: str | None = None) -> None:
         raise ScenarioError(msg if msg.startswith(sc.source) else f"{sc.source}: {msg}") from None
 
 
+#: ``build_simulation(controller=NO_CONTROLLER)``: no controller at all (None means the scenario's).
+NO_CONTROLLER = object()
+
+
 def check_duration(sc: Scenario, plan) -> None:
     """Refuse a ``[sim] duration`` shorter than the scenario's plan: the run would stop
     mid-move and its final error be measured against a reference that is still moving."""
@@ -161,7 +165,8 @@ def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
     """The :class:`Simulation` of scenario ``sc`` and its world (a
     :class:`~scara_mj.sim.pickplace.PickPlaceWorld`, or None for the bare arm).
 
-    ``controller``: an object instead of the scenario's; ``plant``: "mujoco" or "analytic"
+    ``controller``: an object instead of the scenario's, or :data:`NO_CONTROLLER` for none
+    (every step's force then comes from ``Simulation.step(force=...)``); ``plant``: "mujoco" or "analytic"
     instead of ``[sim] plant``; ``plant_params``: the plant's parameters when they differ
     from the scenario's (an unknown payload, extra friction); ``drives``: DC motors on the
     MuJoCo arm (the controller then outputs voltages); ``world``: a pick-and-place world
@@ -172,7 +177,10 @@ def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
     params = plant_params or sc.params
     if drives is not None:
         params = with_drives(params, drives)
-    ctrl = controller if controller is not None else scenario_controller(sc)
+    if controller is NO_CONTROLLER:
+        ctrl = None
+    else:
+        ctrl = controller if controller is not None else scenario_controller(sc)
     kw = dict(duration=s.duration, control_rate=s.control_rate, physics_rate=s.physics_rate,
               integrator=s.integrator, noise_std=s.noise_std, velocity_noise_std=s.velocity_noise_std,
               delay_steps=s.delay_steps, seed=s.seed, engine=s.engine, meta={"scenario": sc.name})
