@@ -151,10 +151,10 @@ def test_a_scenario_can_ask_for_the_quintic_on_the_same_path():
 def test_pick_and_place_with_time_optimal_timing_is_faster_and_places_the_box():
     sc = load_scenario(scenario_path("pick_and_place"))
     raw = dict(sc.raw)
-    raw["trajectory"] = {**raw["trajectory"], "objects": raw["trajectory"]["objects"][:1], "timing": "time_optimal"}
+    raw["world"] = {**raw["world"], "objects": raw["world"]["objects"][:1], "timing": "time_optimal"}
     fast = scenario_from_dict(raw, source="to.toml")
     raw_q = dict(raw)
-    raw_q["trajectory"] = {**raw["trajectory"], "timing": "quintic"}
+    raw_q["world"] = {**raw["world"], "timing": "quintic"}
     slow = scenario_from_dict(raw_q, source="q.toml")
     from scara_mj.sim.pickplace import world_from_scenario
 
@@ -208,7 +208,7 @@ def test_scenario_refusals_name_the_key():
             runner.check_scenario(scenario_from_dict(raw, source="bad.toml"))
     pp = load_scenario(scenario_path("pick_and_place"))
     raw = dict(pp.raw)
-    raw["trajectory"] = {**raw["trajectory"], "margin": 0.3}
+    raw["world"] = {**raw["world"], "margin": 0.3}
     with pytest.raises(ScenarioError, match="margin: only with timing = 'time_optimal'"):
         scenario_from_dict(raw, source="pp.toml")
         runner.check_scenario(scenario_from_dict(raw, source="pp.toml"))

@@ -6,8 +6,9 @@ import pytest
 from scara_mj.model import dynamics as dyn
 from scara_mj.model.kinematics import tool_position
 from scara_mj.model.params import preset
-from scara_mj.control.trajectory import (CartesianLine, Hold, PickPlaceTask, PlanError, Quintic, Trajectory,
-                                 min_duration, pick_and_place_plan, quintic_coefficients, via_path)
+from scara_mj.control.trajectory import (CartesianLine, Hold, PlanError, Quintic, Trajectory, min_duration,
+                                         quintic_coefficients, via_path)
+from scara_mj.sim.pickplace import PickPlaceTask, pick_and_place_plan   # the plan belongs to its world
 
 P = preset("paper")
 

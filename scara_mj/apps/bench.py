@@ -33,8 +33,7 @@ from ..model.params import preset
 from ..outputs.render import VideoOptions, render_log
 from ..scenarios import scenario_path
 from ..sim import runner
-from ..sim.pickplace import world_from_scenario
-from ..sim.scenario import load_scenario, scenario_from_dict
+from ..sim.scenario import load_scenario, scenario_from_dict, scenario_world
 
 __all__ = ["run_bench"]
 
@@ -57,7 +56,7 @@ def _stats(us: np.ndarray) -> dict:
 def _states_along_path(n: int):
     """(q, qd) samples along the paper's pick-and-place plan (real trajectory states)."""
     sc = load_scenario(scenario_path("pick_and_place"))
-    plan = world_from_scenario(sc).plan()
+    plan = scenario_world(sc).plan()
     ts = np.linspace(0.0, plan.duration, n)
     q, qd, _ = plan.sample_many(ts)
     return sc, q, qd

@@ -83,7 +83,7 @@ def cmd_list(args) -> int:
     rows = []
     for name in shipped_scenarios():
         sc = load_scenario(SCENARIO_DIR / f"{name}.toml")
-        rows.append((name, sc.trajectory["type"], sc.description))
+        rows.append((name, sc.trajectory["type"] if sc.trajectory is not None else sc.world_type, sc.description))
     name_w = sum(max(len(r[c]) for r in rows) + 2 for c in range(2)) + 2
     print("\n".join(format_table(rows, last_width=max(30, width - name_w))))
     print("controllers (--controller NAME; or package.module:Class):")

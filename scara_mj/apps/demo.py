@@ -15,8 +15,7 @@ from ..scenarios import resolve_scenario
 from ..sim import runner
 from ..sim.errors import SimulationError
 from ..sim.log import compute_metrics
-from ..sim.pickplace import world_from_scenario
-from ..sim.scenario import load_scenario
+from ..sim.scenario import load_scenario, scenario_world
 
 __all__ = ["parse_size", "run_demo"]
 
@@ -103,9 +102,8 @@ def _paper_figures(out: Path) -> tuple[list, dict]:
 
 
 def _demo(sc, out, opts, video, figures, progress, seed, t_start) -> dict:
-    what = (f"{len(world_from_scenario(sc).objects)} objects" if sc.is_pick_and_place
-            else f"scenario {sc.name} ({sc.trajectory['type']})")
-    print(f"scara-mj demo: {what}, controller {sc.controller}, plant {sc.sim.plant}, "
+    world = scenario_world(sc)
+    print(f"scara-mj demo: {sc.name}: {world.describe()}, controller {sc.controller}, plant {sc.sim.plant}, "
           f"{sc.sim.integrator} at {sc.sim.physics_rate:g} Hz, control at {sc.sim.control_rate:g} Hz")
     try:
         log = runner.run(sc, progress=progress)
@@ -127,14 +125,14 @@ def _demo(sc, out, opts, video, figures, progress, seed, t_start) -> dict:
         render_info["wall_time"] = time.perf_counter() - t0
     figs, paper = [], {}
     if figures:
-        kind = "Pick-and-place" if sc.is_pick_and_place else sc.name
+        kind = sc.name
         figs += plots.fig4_workspace(log, sc.params, out / "fig4_workspace", objects=objs or None,
                                      title=f"{kind} tool path ({sc.controller.upper()}, {sc.sim.plant})")
         figs += plots.fig6_path_tracking(log, out / f"fig_{sc.name}_tracking",
                                          title=f"{kind} tracking under {sc.controller.upper()} ({sc.sim.plant})")
         more, paper = _paper_figures(out)
         figs += more
-    passed = all(o["placed"] for o in objs) if sc.is_pick_and_place else m.get("verdict", {}).get("passed", True)
+    passed = m.get("verdict", {}).get("passed", True)       # the world's own acceptance check
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     metrics = {"scenario": sc.name, "controller": sc.controller, "objects": objs, "passed": bool(passed),
                "all_placed_within_5mm": all(o["placed"] for o in objs) if objs else None,

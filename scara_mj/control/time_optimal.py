@@ -36,9 +36,10 @@ import numpy as np
 from ..model.kinematics import OutOfReachError, inverse_kinematics, joint_rates
 from ..model.params import JOINT_NAMES, JOINT_UNITS, ScaraParams
 from ..model.regressor import inverse_dynamics_many
+from ..schema import Field
 from .trajectory import PlanError, Quintic, Segment
 
-__all__ = ["DriveLimits", "BlendedPath", "TimeOptimal", "PathQuintic", "min_path_quintic", "LIMIT_NAMES",
+__all__ = ["DriveLimits", "LIMIT_FIELDS", "BlendedPath", "TimeOptimal", "PathQuintic", "min_path_quintic", "LIMIT_NAMES",
            "ACTIVE_TOL", "limit_ratios", "JOINTS", "timed_legs", "time_optimal_move"]
 
 JOINTS = JOINT_NAMES
@@ -94,7 +95,7 @@ class DriveLimits:
             raise PlanError(f"margin = {m!r}: must lie in (0, 1) (the fraction of each limit left for feedback)")
         object.__setattr__(self, "margin", float(m))
 
-    #: The keys of a ``[trajectory]`` table that hold drive limits.
+    #: The keys of a scenario table that hold drive limits (:data:`LIMIT_FIELDS`).
     KEYS = ("velocity_limits", "acceleration_limits", "margin")
 
     @classmethod
@@ -113,6 +114,17 @@ class DriveLimits:
         inf = (math.inf,) * 3
         full = np.array([*(self.velocity or inf), *(self.acceleration or inf), *params.force_limits])
         return (1.0 - self.margin) * full
+
+
+#: The drive-limit keys of a scenario table (time_optimal trajectories, the pick-and-place world).
+LIMIT_FIELDS = {
+    "velocity_limits": Field("vec3pos", unit="rad/s, rad/s, m/s", doc="joint speed limits (default: none)"),
+    "acceleration_limits": Field("vec3pos", unit="rad/s^2, rad/s^2, m/s^2",
+                                 doc="joint acceleration limits (default: none: the force limits bound it)"),
+    "margin": Field("pos", default=DriveLimits.__dataclass_fields__["margin"].default,
+                    doc="fraction of every limit left for feedback, in (0, 1)"),
+}
+assert tuple(LIMIT_FIELDS) == DriveLimits.KEYS
 
 
 def limit_ratios(params: ScaraParams, q, qd, qdd, planned) -> np.ndarray:
@@ -282,6 +294,8 @@ class BlendedPath:
 # ---- timing laws on a path ---------------------------------------------------------------------
 class _PathSegment(Segment):
     """A path timed by s(t): shared sampling and the limit bookkeeping."""
+
+    limit_timed = True
 
     def __init__(self, params: ScaraParams, path: BlendedPath, limits: DriveLimits, label: str):
         self.params, self.path, self.limits, self.label = params, path, limits, label

@@ -1,5 +1,7 @@
 """Reference trajectories: quintic joint moves (paper eqs. 41-43), multi-segment paths,
-straight Cartesian tool moves, time scaling under joint limits, and pick-and-place plans.
+straight Cartesian tool moves and time scaling under joint limits (the pick-and-place plan
+belongs to its world, :mod:`scara_mj.sim.pickplace`; the types a scenario names are in
+:mod:`scara_mj.control.trajectory_types`).
 
 Every trajectory answers ``sample(t) -> (q, qd, qdd)`` (each shape (3,)) at any time t;
 before its start it holds the first point, after its end the last one (at rest unless the
@@ -20,19 +22,15 @@ from ..model import dynamics as dyn
 from ..model.kinematics import OutOfReachError, inverse_kinematics, joint_rates, tool_position
 from ..model.params import ScaraParams
 
-__all__ = ["PlanError", "Quintic", "Hold", "CartesianLine", "Trajectory", "quintic_coefficients",
-           "via_path", "min_duration", "pick_and_place_plan", "PickPlaceTask", "Event",
-           "PICK_PLACE_VELOCITY", "PICK_PLACE_ACCELERATION"]
+__all__ = ["PlanError", "Segment", "SampledReference", "as_trajectory", "Quintic", "Hold", "CartesianLine",
+           "Trajectory", "quintic_coefficients",
+           "via_path", "min_duration", "Event"]
 
 
 class PlanError(ValueError):
     """A trajectory that cannot be run (unreachable target, joint range, limits)."""
 
 
-#: Joint velocity and acceleration limits of pick-and-place plans unless given (rad/s,
-#: rad/s, m/s and rad/s^2, rad/s^2, m/s^2).
-PICK_PLACE_VELOCITY = (2.0, 2.0, 0.5)
-PICK_PLACE_ACCELERATION = (8.0, 8.0, 2.0)
 
 #: Longest segment, s: beyond it T^5 overflows long before the plan is useful.
 MAX_SEGMENT = 1e5
@@ -64,13 +62,61 @@ def quintic_coefficients(q0, v0, a0, qf, vf, af, T: float) -> np.ndarray:
 
 
 class Segment:
-    """Base of the pieces of a :class:`Trajectory` (local time 0..duration)."""
+    """Base of the pieces of a :class:`Trajectory` (local time 0..duration): the extension
+    point of a new kind of motion.
+
+    Required: ``sample(tau) -> (q, qd, qdd)`` (each (3,); rad, rad, m and their rates) at the
+    local time ``tau`` in [0, duration], and ``duration`` (s). Optional, with defaults:
+    ``sample_many(taus)`` (vectorised; default: one ``sample`` per time), ``limit_ratios(taus)``
+    (the planned limits' use, (n, 9); default None: the segment is not limit-timed), ``label``.
+    """
 
     label: str = ""
     duration: float = 0.0
+    #: True for a segment timed against drive limits (it then implements :meth:`limit_ratios`).
+    limit_timed: bool = False
 
     def sample(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
+
+    def sample_many(self, taus) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``sample`` at many local times, (n, 3) each."""
+        rows = [self.sample(float(tau)) for tau in np.asarray(taus, float).reshape(-1)]
+        if not rows:
+            return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3))
+        q, qd, qdd = (np.array(x, float) for x in zip(*rows))
+        return q, qd, qdd
+
+    def limit_ratios(self, taus) -> np.ndarray | None:
+        """(n, 9) ratios of the planned velocity, acceleration and force to their limits
+        (``scara_mj.control.time_optimal.LIMIT_NAMES``) for a ``limit_timed`` segment; None
+        (default) for a segment timed otherwise."""
+        return None
+
+
+class SampledReference(Segment):
+    """Any object with ``sample(t)`` and ``duration`` as a segment (a reference a user or
+    an environment changes as the run goes)."""
+
+    def __init__(self, ref, label: str = "reference"):
+        self.ref, self.label = ref, label
+        self.duration = float(ref.duration)
+
+    def sample(self, tau):
+        q, qd, qdd = self.ref.sample(tau)
+        return np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)
+
+
+def as_trajectory(obj) -> "Trajectory":
+    """``obj`` as a :class:`Trajectory`: itself, a :class:`Segment` alone, or an object with
+    ``sample(t)`` and ``duration``."""
+    if isinstance(obj, Trajectory):
+        return obj
+    if isinstance(obj, Segment):
+        return Trajectory([obj])
+    if callable(getattr(obj, "sample", None)) and hasattr(obj, "duration"):
+        return Trajectory([SampledReference(obj)])
+    raise ValueError(f"trajectory {obj!r}: expected a Trajectory, a Segment or an object with sample(t) and duration")
 
 
 class Quintic(Segment):
@@ -225,11 +271,7 @@ class Trajectory:
         out = [np.empty((len(ts), 3)) for _ in range(3)]
         after = ts >= self.t_end
         for seg, sel, taus in self._rows_by_segment(ts):
-            if hasattr(seg, "sample_many"):
-                parts = seg.sample_many(taus)
-            else:
-                rows = [seg.sample(float(tau)) for tau in taus]
-                parts = [np.array(x) for x in zip(*rows)]
+            parts = seg.sample_many(taus)
             for o, v in zip(out, parts):
                 o[sel] = v
         if after.any():
@@ -244,12 +286,12 @@ class Trajectory:
         times ``ts``, the code of the limit nearest to active (1..9, ``LIMIT_NAMES[code - 1]``
         of that module; 0 where no segment carries limits: holds, quintics, after the end) and
         its ratio to the planned limit. None if no segment carries limits."""
-        if not any(hasattr(seg, "limit_ratios") for seg in self.segments):
+        if not any(seg.limit_timed for seg in self.segments):
             return None
         ts = np.asarray(ts, float).reshape(-1)
         code, ratio = np.zeros(len(ts), np.int8), np.zeros(len(ts))
         for seg, sel, taus in self._rows_by_segment(ts):
-            if hasattr(seg, "limit_ratios"):
+            if seg.limit_timed:
                 r = seg.limit_ratios(taus)
                 code[sel] = np.argmax(r, axis=1) + 1
                 ratio[sel] = np.max(r, axis=1)
@@ -339,92 +381,3 @@ def min_duration(params: ScaraParams, q0, qf, *, v_max=None, a_max=None, torque_
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if peak_ratio(mid) > 1.0 else (lo, mid)
     return hi
-
-
-@dataclass(frozen=True)
-class PickPlaceTask:
-    """One object to move: pick at ``pick`` (the object's grasp point, its top), place so
-    that the grasp point ends at ``place``. Heights in m above the table."""
-
-    name: str
-    pick: tuple[float, float, float]
-    place: tuple[float, float, float]
-
-
-def _ik(params, p, q_near, label):
-    try:
-        return inverse_kinematics(params, p, elbow=None, q_near=q_near)
-    except OutOfReachError as e:
-        raise PlanError(f"segment {label!r}: {e}") from None
-
-
-def pick_and_place_plan(params: ScaraParams, tasks: Sequence[PickPlaceTask], q_start, *,
-                        clearance: float = 0.05, transit_time: float | None = None,
-                        vertical_time: float | None = None, dwell: float = 0.3,
-                        v_max=PICK_PLACE_VELOCITY, a_max=PICK_PLACE_ACCELERATION, torque_fraction: float = 0.5,
-                        payload_mass: float = 0.0, settle: float = 0.5, timing=None) -> Trajectory:
-    """Plan approach, descend, grasp, lift, move, descend, release, retreat for each task.
-
-    Transit moves are joint-space straight lines; descents and lifts are vertical straight
-    lines (only d3 moves). Each segment is a quintic timed by :func:`min_duration` under
-    ``v_max``, ``a_max`` and ``torque_fraction`` of the force limits (with the payload on
-    board while carrying), unless a fixed time is given, or, with ``timing`` (a callable
-    ``timing(params, q_from, q_to, label) -> Segment``, e.g.
-    :func:`scara_mj.control.time_optimal.time_optimal_move`), timed by it with the
-    parameters of that segment (payload on board while carrying).
-    Grasp and release are :class:`Event` s at the start of the dwell.
-    """
-    if clearance <= 0:
-        raise PlanError(f"clearance = {clearance!r}: must be > 0 m")
-    if dwell < 0:
-        raise PlanError(f"dwell = {dwell!r}: must be >= 0 s")
-    q = np.asarray(q_start, float)
-    segs: list[Segment] = []
-    events: list[Event] = []
-    t = 0.0
-    loaded = params.with_payload(params.payload_mass + payload_mass)
-
-    def move(qa, qb, label, fixed, prm):
-        if timing is not None and fixed is None:
-            return timing(prm, qa, qb, label)
-        T = fixed if fixed is not None else min_duration(prm, qa, qb, v_max=v_max, a_max=a_max,
-                                                         torque_fraction=torque_fraction)
-        return Quintic(qa, qb, T, label=label)
-
-    for task in tasks:
-        pick, place = np.asarray(task.pick, float), np.asarray(task.place, float)
-        above_pick = pick + [0, 0, clearance]
-        above_place = place + [0, 0, clearance]
-        q_ap = _ik(params, above_pick, q, f"{task.name}: approach")
-        q_pk = _ik(params, pick, q_ap, f"{task.name}: descend")
-        q_aq = _ik(params, above_place, q_ap, f"{task.name}: move")
-        q_pl = _ik(params, place, q_aq, f"{task.name}: descend to place")
-        plan = [
-            (q, q_ap, "approach", transit_time, params),
-            (q_ap, q_pk, "descend", vertical_time, params),
-            None,  # grasp
-            (q_pk, q_ap, "lift", vertical_time, loaded),
-            (q_ap, q_aq, "move", transit_time, loaded),
-            (q_aq, q_pl, "descend to place", vertical_time, loaded),
-            "release",
-            (q_pl, q_aq, "retreat", vertical_time, params),
-        ]
-        for item in plan:
-            if item is None:
-                events.append(Event(t, "grasp", task.name))
-                segs.append(Hold(q_pk, dwell, label=f"{task.name}: grasp"))
-                t += dwell
-            elif item == "release":
-                events.append(Event(t, "release", task.name))
-                segs.append(Hold(q_pl, dwell, label=f"{task.name}: release"))
-                t += dwell
-            else:
-                qa, qb, label, fixed, prm = item
-                seg = move(qa, qb, f"{task.name}: {label}", fixed, prm)
-                segs.append(seg)
-                t += seg.duration
-        q = q_aq
-    segs.append(Hold(q, settle, label="settle"))
-    traj = Trajectory(segs, events=events)
-    traj.check_ranges(params)
-    return traj

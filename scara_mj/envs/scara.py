@@ -44,15 +44,15 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from ..control.trajectory import Hold, Quintic, Trajectory
+from ..control.trajectory import Hold, Quintic, Segment, Trajectory
 from ..model.kinematics import forward_kinematics
 from ..outputs.render import LiveRenderer
 from ..scenarios import resolve_scenario
 from ..sim import runner
 from ..sim.core import Simulation
 from ..sim.errors import SimulationError
-from ..sim.pickplace import object_results
-from ..sim.scenario import load_scenario, scenario_controller
+from ..sim.scenario import load_scenario, scenario_controller, scenario_world
+from ..sim.pickplace import PickPlaceWorld
 
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs"]
 
@@ -60,12 +60,17 @@ ACTION_MODES = ("torque", "residual", "target")
 W_POS, W_VEL, W_ACT, PLACE_BONUS, GRASP_REWARD, FAIL_REWARD = 100.0, 0.01, 0.001, 10.0, 5.0, -100.0
 
 
-class _TargetReference:
-    """The reference of ``target`` mode: a hold at the joint target the last action set."""
+class _TargetReference(Segment):
+    """The reference of ``target`` mode: a hold at the joint target the last action set
+    (:meth:`set`)."""
+
+    label, duration = "target", 0.0
 
     def __init__(self, q):
         self.q = np.asarray(q, float).copy()
-        self.duration = 0.0
+
+    def set(self, q) -> None:
+        self.q[:] = q
 
     def sample(self, t):
         return self.q.copy(), np.zeros(3), np.zeros(3)
@@ -88,13 +93,14 @@ class _ScaraEnv(gymnasium.Env):
             sc = sc.with_sim(control_rate=float(control_rate))
         runner.check_scenario(sc)
         scenario_controller(sc)
+        self.world = scenario_world(sc)
         self.scenario, self.action_mode, self.residual_scale = sc, action_mode, float(residual_scale)
         self.render_mode, self.width, self.height = render_mode, int(width), int(height)
         p = sc.params
         self.limits = np.asarray(p.force_limits, float)
         self.lower, self.upper = np.asarray(p.lower, float), np.asarray(p.upper, float)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float64)
-        n = 13 if sc.is_pick_and_place else 12
+        n = 12 + self.world.observation_size
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
         self.noise = (np.asarray(sc.sim.noise_std, float), np.asarray(sc.sim.velocity_noise_std, float))
         self._noisy_q, self._noisy_qd = bool(np.any(self.noise[0])), bool(np.any(self.noise[1]))
@@ -143,7 +149,7 @@ class _ScaraEnv(gymnasium.Env):
             if self.action_mode != "target":
                 self.sim.step(1, force=a * self._force_scale)     # torque, or the residual on SDRE
             else:
-                self.sim.trajectory.q[:] = self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower)
+                self._target_ref.set(self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower))
                 self.sim.step(1)
         except SimulationError as e:
             self._failed = True
@@ -189,8 +195,7 @@ class _ScaraEnv(gymnasium.Env):
             obs[3:6] += self.np_random.normal(0.0, self.noise[1])
         obs[6:9] = self.sim.plant.tool()
         obs[9:12] = self._target()
-        if self.scenario.is_pick_and_place:
-            obs[12] = 1.0 if self._grasp.held is not None else 0.0
+        obs[12:] = self.world.observation(self.sim.plant)
         return obs.copy()
 
     def _info(self) -> dict:
@@ -223,7 +228,7 @@ class ScaraReachEnv(_ScaraEnv):
         self.q_target = qf
         self.tool_target = forward_kinematics(p, qf)[:3, 3]
         if self.action_mode == "target":
-            traj = _TargetReference(q0)
+            traj = self._target_ref = _TargetReference(q0)
         else:
             traj = Trajectory([Quintic(q0, qf, self.MOVE_S, label="reach"),
                                Hold(qf, self.EPISODE_S - self.MOVE_S, label="hold")])
@@ -242,18 +247,18 @@ class ScaraPickPlaceEnv(_ScaraEnv):
 
     def __init__(self, scenario="pick_and_place", **kwargs):
         super().__init__(scenario, **kwargs)
-        if not self.scenario.is_pick_and_place:
-            raise ValueError(f"{self.scenario.source}: ScaraPickPlace needs a pick_and_place scenario")
+        if not isinstance(self.world, PickPlaceWorld):
+            raise ValueError(f"{self.scenario.source}: ScaraPickPlace needs a pick_and_place world, "
+                             f"not {self.world.name!r}")
 
     def _make_simulation(self, seed: int) -> Simulation:
         ctrl = self._controller()
-        sim, world = runner.build_simulation(self.scenario, controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
-                                             seed=seed, engine="python")
-        self._world, self._grasp = world, sim.hooks[0]
+        target = self._target_ref = _TargetReference(self.world.q0) if self.action_mode == "target" else None
+        sim, self.world = runner.build_simulation(self.scenario, controller=runner.NO_CONTROLLER if ctrl is None
+                                                  else ctrl, seed=seed, engine="python", world=self.world,
+                                                  reference=target)
         self._seen_events = 0
-        self.plan = sim.trajectory
-        if self.action_mode == "target":
-            sim.trajectory = _TargetReference(world.q0)
+        self.plan = self.world.plan()
         return sim
 
     def _target(self) -> np.ndarray:
@@ -268,7 +273,7 @@ class ScaraPickPlaceEnv(_ScaraEnv):
         return sum(GRASP_REWARD if ev.get("ok") else -GRASP_REWARD for ev in new if ev.get("kind") == "grasp")
 
     def _final_bonus(self, info: dict) -> float:
-        objs = object_results(self._world, self.sim.plant, self.sim.events)
+        objs = self.world.results(self.sim.plant, self.sim.events)["objects"]
         info["objects"] = objs
         return PLACE_BONUS * sum(o["placed"] for o in objs)
 

@@ -185,23 +185,24 @@ def choose_profile(name: str, renderer: str) -> RenderProfile:
 
 
 def model_for_log(log):
-    """Rebuild the MuJoCo model a log was recorded on (arm alone or pick-and-place scene)."""
+    """Rebuild the MuJoCo model a log was recorded on: its world's scene (the world named in
+    the log's meta, rebuilt from what it recorded), or the arm alone."""
     from ..model.mjcf import build_model
     from ..model.params import ScaraParams
+    from ..sim.worlds import world_for_meta
 
     pv = log.meta.get("params_values")
     if pv is None:
         raise ValueError("log has no 'params_values' in its metadata: it cannot be rendered")
     params = ScaraParams.from_dict(pv)
-    specs = log.meta.get("objects_spec")
-    if specs:
-        from ..sim.pickplace import PickPlaceObject, PickPlaceWorld
-
-        objs = [PickPlaceObject(s["name"], tuple(s["pick"]), tuple(s["place"]), s["mass"], tuple(s["half_size"]))
-                for s in specs]
-        world = PickPlaceWorld(params, objs, np.zeros(3))
-        return world.build_model(), params
-    return build_model(params), params
+    try:
+        world = world_for_meta(log.meta, params)
+    except (ValueError, KeyError, NotImplementedError) as e:
+        raise ValueError(f"log: its world {log.meta.get('world')!r} cannot be rebuilt to render it ({e})") from None
+    integrator = log.meta.get("integrator")
+    integrator = integrator if integrator in ("RK4", "Euler", "implicit", "implicitfast") else "RK4"
+    scene = world.scene(float(log.meta.get("physics_rate", 2000.0)), integrator)
+    return (scene if scene is not None else build_model(params)), params
 
 
 def _log_qpos(log, nq: int) -> np.ndarray:

@@ -39,12 +39,16 @@ import mujoco
 import numpy as np
 
 from .._numba import flush_stale_cache
-from ..control.laws import CompiledLaw, law_args, law_step
+from ..control.laws import LAW_PD, CompiledLaw, law_args, law_step
+from ..control.plugin_law import PLUGIN_SIGNATURE, PluginLaw, check_plugin_law
+from ..control.plugin_law import __file__ as _plugin_file
+from ..model.closed_form import N_CONSTANTS
 from ..control.sdre_kernel import KERNEL_FILE
 from ..model.closed_form import __file__ as _closed_form_file
 from ..control.laws import __file__ as _laws_file
 
-__all__ = ["AVAILABLE", "unavailable_reason", "PlantArgs", "InputArgs", "LogArgs", "run_chunk", "CompiledEngine",
+__all__ = ["AVAILABLE", "unavailable_reason", "PlantArgs", "InputArgs", "LogArgs", "PluginArgs", "run_chunk",
+           "CompiledEngine",
            "DONE", "NEED_PYTHON", "BAD_COMMAND", "BAD_STATE"]
 
 # Why run_chunk stopped
@@ -91,15 +95,19 @@ PlantArgs = namedtuple("PlantArgs", "mptr dptr qpos qvel ctrl site_xpos site nsu
 #: Per-step inputs: the reference rows (n, 9) = q, qd, qdd; the noise rows of this chunk
 #: (k1 - k0, 6) or (0, 6); the delay ring buffer (d, 3) and its head (1,) int64.
 InputArgs = namedtuple("InputArgs", "ref noise delay head")
-#: The log arrays the loop writes (rows k), and the counter slots logged as diagnostics.
-LogArgs = namedtuple("LogArgs", "q qd cmd tau tool saturated qpos diag diag_index")
+#: The log arrays the loop writes (rows k), the counter slots (built-in laws) and the state
+#: entries (a plug-in) logged as diagnostics, in that order in ``diag``.
+LogArgs = namedtuple("LogArgs", "q qd cmd tau tool saturated qpos diag diag_index state_index")
+#: A plug-in law (:class:`scara_mj.control.plugin_law.PluginLaw`): whether it is used, its
+#: model constants, parameters and state; the kernel itself is passed beside it.
+PluginArgs = namedtuple("PluginArgs", "use constants params state")
 
 
 if AVAILABLE:
     _njit = numba.njit(cache=True, fastmath=False)
 
     @_njit
-    def _apply(k, plant, inputs, log, q, qd, u, counts):
+    def _apply(k, plant, inputs, log, q, qd, u, counts, state):
         """Log the state and command of step k, delay, saturate and step MuJoCo; returns
         False if the state became non-finite."""
         sat = False
@@ -129,22 +137,27 @@ if AVAILABLE:
         if log.qpos.shape[0] > 0:
             for i in range(log.qpos.shape[1]):
                 log.qpos[k, i] = plant.qpos[i]
-        for i in range(log.diag_index.shape[0]):
+        nc = log.diag_index.shape[0]
+        for i in range(nc):
             log.diag[k, i] = counts[log.diag_index[i]]
+        for i in range(log.state_index.shape[0]):
+            log.diag[k, nc + i] = state[log.state_index[i]]
         for _ in range(plant.nsub):
             _mj_step(plant.mptr, plant.dptr)
         qp = plant.qpos
         return np.isfinite(qp[0] + qp[1] + qp[2])
 
     @_njit
-    def run_chunk(k0, k1, dt, plant, law, inputs, log):
-        """Steps k0 .. k1-1 of the closed loop: measure (plus noise), the law
-        (:func:`scara_mj.control.laws.law_step`), then log, delay, saturate, ``mj_step``.
+    def run_chunk(k0, k1, dt, plant, law, plug, kernel, inputs, log):
+        """Steps k0 .. k1-1 of the closed loop: measure (plus noise), the law (a built-in's,
+        :func:`scara_mj.control.laws.law_step`, or a plug-in's ``kernel`` when ``plug.use``),
+        then log, delay, saturate, ``mj_step``.
 
         Parameters: ``plant`` :data:`PlantArgs`, ``law`` :class:`scara_mj.control.laws.LawArgs`,
-        ``inputs`` :data:`InputArgs`, ``log`` :data:`LogArgs`. Returns (the step where it
-        stopped, why: DONE, NEED_PYTHON, BAD_COMMAND or BAD_STATE, the SDRE kernel's status
-        at a NEED_PYTHON)."""
+        ``plug`` :data:`PluginArgs`, ``kernel`` a first-class function of
+        :data:`scara_mj.control.plugin_law.PLUGIN_SIGNATURE`, ``inputs`` :data:`InputArgs`,
+        ``log`` :data:`LogArgs`. Returns (the step where it stopped, why: DONE, NEED_PYTHON,
+        BAD_COMMAND or BAD_STATE, the law's status at a NEED_PYTHON)."""
         q = np.empty(3)
         qd = np.empty(3)
         qm = np.empty(3)
@@ -167,50 +180,103 @@ if AVAILABLE:
                     qm[i] += noise[k - k0, i]
                     qdm[i] += noise[k - k0, 3 + i]
             ref = inputs.ref
-            st = law_step(law, dt, qm, qdm, ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], T, e, ed, u, uff)
+            if plug.use:
+                st = kernel(k * dt, dt, qm, qdm, ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], plug.constants, plug.params,
+                            plug.state, u)
+            else:
+                st = law_step(law, dt, qm, qdm, ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], T, e, ed, u, uff)
             if st != 0:
                 return k, NEED_PYTHON, st
             if not np.isfinite(u[0] + u[1] + u[2]):
                 for i in range(3):
                     log.cmd[k, i] = u[i]
                 return k, BAD_COMMAND, 0
-            if not _apply(k, plant, inputs, log, q, qd, u, law.counts):
+            if not _apply(k, plant, inputs, log, q, qd, u, law.counts, plug.state):
                 return k, BAD_STATE, 0
         return k1, DONE, 0
 
+    @numba.cfunc(PLUGIN_SIGNATURE, cache=True)
+    def _no_plugin(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u):
+        """The kernel argument when a built-in law runs (never called then)."""
+        return 1
+
     # run_chunk calls the law kernels: recompile it when their files change.
-    flush_stale_cache([run_chunk, _apply], [_laws_file, KERNEL_FILE, _closed_form_file], "compiled")
+    flush_stale_cache([run_chunk, _apply], [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file], "compiled")
+
+    _NO_PLUGIN_ARGS = PluginArgs(False, np.zeros(1), np.zeros(1), np.zeros(1))
+    _DUMMY_LAW = None
+    _PLUGIN_CFUNCS: dict = {}
+
+    def _plugin_cfunc(kernel):
+        """The plug-in's kernel as a C function of the plug-in signature (compiled once per
+        kernel and process): the loop calls it through a pointer, so the loop itself is
+        compiled once, for every plug-in, and cached."""
+        cf = _PLUGIN_CFUNCS.get(kernel)
+        if cf is None:
+            cf = _PLUGIN_CFUNCS[kernel] = numba.cfunc(PLUGIN_SIGNATURE)(kernel.py_func)
+        return cf
 
 
 class CompiledEngine:
-    """The compiled engine of one run: binds the plant's MuJoCo arrays, the reference rows,
-    the delay buffer and the recorder's arrays once; :meth:`run` advances chunks."""
+    """The compiled engine of one run: binds the plant's MuJoCo arrays (its
+    :class:`~scara_mj.sim.plants.MujocoHandles`), the reference rows, the delay buffer and the
+    recorder's arrays once; :meth:`run` advances chunks of a built-in
+    (:class:`~scara_mj.control.laws.CompiledLaw`) or plug-in
+    (:class:`~scara_mj.control.plugin_law.PluginLaw`) law."""
 
-    def __init__(self, plant, dt: float, ref: np.ndarray, lim: np.ndarray, delay, head, rec):
-        m, d = plant.m, plant.d
+    def __init__(self, handles, dt: float, ref: np.ndarray, lim: np.ndarray, delay, head, rec):
+        m, d = handles.model, handles.data
         self.dt = float(dt)
-        self.plant = PlantArgs(m._address, d._address, d.qpos, d.qvel, d.ctrl, d.site_xpos, int(plant.site),
-                               int(round(dt * plant.physics_rate)), np.ascontiguousarray(lim, dtype=np.float64))
+        self.plant = PlantArgs(m._address, d._address, d.qpos, d.qvel, d.ctrl, d.site_xpos, int(handles.tool_site),
+                               int(round(dt * handles.physics_rate)), np.ascontiguousarray(lim, dtype=np.float64))
         self.ref = np.ascontiguousarray(ref)
         self.delay, self.head = delay, head
         self.rec = rec
         self._empty_noise = np.zeros((0, 6))
         self._qpos = rec.qpos if rec.qpos is not None else np.zeros((0, 0))
+        self._none = np.zeros(0, dtype=np.int64)
 
-    def _log_args(self, law: CompiledLaw) -> tuple:
+    def _bind(self, law):
+        """(LawArgs, PluginArgs, kernel, LogArgs) of ``law``, built-in or plug-in."""
         rec = self.rec
-        return LogArgs(rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, self._qpos,
-                       rec.use_diag_block(law.diag_names), np.ascontiguousarray(law.diag_index, dtype=np.int64))
+        if isinstance(law, PluginLaw):
+            global _DUMMY_LAW
+            if _DUMMY_LAW is None:
+                _DUMMY_LAW = law_args(CompiledLaw(LAW_PD, np.zeros(N_CONSTANTS), np.zeros(3)))
+            log = LogArgs(rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, self._qpos,
+                          rec.use_diag_block(law.diag_names), self._none,
+                          np.ascontiguousarray(law.diag_index, dtype=np.int64))
+            plug = PluginArgs(True, law.constants, law.params, law.state)
+            return _DUMMY_LAW, plug, _plugin_cfunc(law.kernel), log
+        log = LogArgs(rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, self._qpos,
+                      rec.use_diag_block(law.diag_names), np.ascontiguousarray(law.diag_index, dtype=np.int64),
+                      self._none)
+        return law_args(law), _NO_PLUGIN_ARGS, _no_plugin, log
 
-    def compile(self, law: CompiledLaw) -> float:
-        """Compile (or load from numba's cache) by a call of zero steps; returns the seconds."""
+    def compile(self, law, label: str = "controller") -> float:
+        """Check ``law``, then compile (or load from numba's cache) by a call of zero steps;
+        returns the seconds. A plug-in law is first run once on a copy of its state at the
+        first reference: it must give 3 finite forces."""
         t0 = time.perf_counter()
+        if isinstance(law, PluginLaw):
+            check_plugin_law(law, label, N_CONSTANTS)
+            r = self.ref[0]
+            u = np.full(3, np.nan)
+            st = law.kernel(0.0, self.dt, r[:3].copy(), r[3:6].copy(), r[:3].copy(), r[3:6].copy(), r[6:].copy(),
+                            law.constants, law.params, law.state.copy(), u)
+            if st == 0 and not np.all(np.isfinite(u)):
+                raise ValueError(f"controller {label!r}: its PluginLaw kernel left u = {u.tolist()} at the first "
+                                 "reference: it must write 3 finite forces into u (or return a non-zero status)")
+        elif not isinstance(law, CompiledLaw):
+            raise ValueError(f"controller {label!r}: compiled_law() returned {type(law).__name__}; expected a "
+                             "PluginLaw (a plug-in) or a CompiledLaw (the built-ins) or None")
         self.run(0, 0, law, None)
         return time.perf_counter() - t0
 
-    def run(self, k0: int, k1: int, law: CompiledLaw, noise) -> tuple[int, int, int]:
+    def run(self, k0: int, k1: int, law, noise) -> tuple[int, int, int]:
         """Steps k0 .. k1-1 with ``noise`` rows (k1 - k0, 6) or None; returns what
         :func:`run_chunk` returns."""
         inputs = InputArgs(self.ref, noise if noise is not None else self._empty_noise, self.delay, self.head)
-        stop, why, status = run_chunk(k0, k1, self.dt, self.plant, law_args(law), inputs, self._log_args(law))
+        law_a, plug, kernel, log = self._bind(law)
+        stop, why, status = run_chunk(k0, k1, self.dt, self.plant, law_a, plug, kernel, inputs, log)
         return int(stop), int(why), int(status)

@@ -11,12 +11,13 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
 from ..atomic import atomic_write_bytes
 from ..model.params import ScaraParams
+from .errors import ControllerError
 
 __all__ = ["SimLog", "LOG_ARRAYS", "read_npz", "Recorder", "compute_metrics", "motor_metrics"]
 
@@ -169,6 +170,35 @@ class Recorder:
             col[:old] = v
             self.diag[name] = col
         self.diag_block = np.zeros((0, 0))
+
+    def record_diagnostics(self, k: int, controller, label: str) -> None:
+        """Row k of the controller's ``diagnostics()``: each a name and one number. Anything
+        else (an array, a string, a raising ``diagnostics()``) stops the run with a
+        :class:`~scara_mj.sim.errors.ControllerError` naming the controller and the key."""
+        t = float(self.t[k]) if k < len(self.t) else k * self.dt
+        try:
+            values = controller.diagnostics()
+        except Exception as e:  # noqa: BLE001 - a user's controller: one line, the log kept
+            raise ControllerError(f"controller {label!r}: diagnostics() failed at t = {t:.4f} s: "
+                                  f"{type(e).__name__}: {' '.join(str(e).split())}") from e
+        if not values:
+            return
+        if not isinstance(values, Mapping):
+            raise ControllerError(f"controller {label!r}: diagnostics() returned {type(values).__name__} at "
+                                  f"t = {t:.4f} s; expected a dict of name: number")
+        for name, v in values.items():
+            if not isinstance(name, str) or not name.isidentifier():
+                raise ControllerError(f"controller {label!r}: diagnostic name {name!r}: use letters, digits and _ "
+                                      "(it becomes a column of log.csv and an array diag_NAME of log.npz)")
+            if isinstance(v, (str, bytes)) or np.ndim(v) != 0:
+                raise ControllerError(f"controller {label!r}: diagnostic {name!r} = {v!r} at t = {t:.4f} s: "
+                                      f"expected one number per step (log an array as several names)")
+            try:
+                x = float(v)
+            except (TypeError, ValueError):
+                raise ControllerError(f"controller {label!r}: diagnostic {name!r} = {v!r} at t = {t:.4f} s: "
+                                      "expected a number") from None
+            self.diag_column(name)[k] = x
 
     def diag_column(self, name: str) -> np.ndarray:
         if name not in self.diag:

@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 import math
-from typing import Protocol, runtime_checkable
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -23,40 +23,160 @@ from ..model.mjcf import build_model
 from ..model.params import ScaraParams
 from .errors import SimulationError
 
-__all__ = ["Plant", "MujocoPlant", "AnalyticPlant", "MotorPlant", "PLANTS", "make_plant"]
+__all__ = ["Plant", "MujocoHandles", "as_plant", "PLANT_REQUIRED", "MujocoPlant", "AnalyticPlant", "MotorPlant",
+           "PLANTS", "make_plant"]
 
 PLANTS = ("mujoco", "analytic")
 
 
-@runtime_checkable
-class Plant(Protocol):
-    """What the simulation core needs of a plant.
+@dataclass(frozen=True)
+class MujocoHandles:
+    """What the compiled engine needs of a plant: MuJoCo's model and data (it reads qpos and
+    qvel, writes ctrl and calls ``mj_step`` on them), the tool site's id and the physics rate
+    (substeps per control step = physics_rate x dt)."""
 
-    ``kind`` names it in the log; ``params`` are its parameters; the input of ``step`` is
-    joint forces (N m, N m, N) unless the plant has ``input_limits`` (then those are the
-    limits of its own input, e.g. motor voltages). Optional: ``sensors() -> dict`` (extra
-    measurements a controller may ``observe``), ``m``/``d``/``site`` (a MuJoCo plant: the
-    compiled engine and the pick-and-place world use them).
+    model: object
+    data: object
+    tool_site: int
+    physics_rate: float
+
+
+class Plant:
+    """Base class of plants: what the simulation core drives.
+
+    Required (a subclass implements them): ``reset(q0, qd0)``, ``step(u, dt)`` (hold the
+    input ``u`` (3,) for ``dt`` s), ``state() -> (q, qd)`` (each (3,), the true joint state),
+    ``tool() -> (3,)`` (the tool point of the current state, m), ``time`` (s).
+
+    Optional, with these defaults:
+
+    - ``kind`` (how logs name the plant): the class name;
+    - ``input_limits`` (3,): the limits the core saturates the input at: the parameters'
+      force limits (a motor plant: its voltages);
+    - ``full_qpos()``: the joint positions (a scene with free bodies: all of ``qpos``, which
+      videos replay);
+    - ``tool_into(out)``: :meth:`tool` written into ``out`` (3,) (a plant may avoid the copy);
+    - ``state_is_finite()``: whether ``state()`` is finite (checked after every step);
+    - ``sensors()``: extra measurements for the controller's ``observe`` (None: none);
+    - ``compiled_handles()``: :class:`MujocoHandles` when the compiled engine can step this
+      plant (None: the run takes the Python step).
     """
 
-    kind: str
     params: ScaraParams
 
-    def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None: ...
-
-    def step(self, tau, dt: float) -> None: ...
+    @property
+    def kind(self) -> str:
+        return type(self).__name__
 
     @property
-    def time(self) -> float: ...
+    def input_limits(self) -> np.ndarray:
+        return np.asarray(self.params.force_limits, float)
 
-    def state(self) -> tuple[np.ndarray, np.ndarray]: ...
+    def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
+        raise NotImplementedError
 
-    def tool(self) -> np.ndarray: ...
+    def step(self, u, dt: float) -> None:
+        raise NotImplementedError
 
-    def full_qpos(self) -> np.ndarray: ...
+    @property
+    def time(self) -> float:
+        raise NotImplementedError
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def tool(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def full_qpos(self) -> np.ndarray:
+        return self.state()[0]
+
+    def tool_into(self, out: np.ndarray) -> None:
+        out[:] = self.tool()
+
+    def state_is_finite(self) -> bool:
+        q, qd = self.state()
+        return math.isfinite(float(q.sum() + qd.sum()))
+
+    def sensors(self) -> dict | None:
+        return None
+
+    def compiled_handles(self) -> MujocoHandles | None:
+        return None
 
 
-class MujocoPlant:
+#: The methods a plant must have (the others have defaults on :class:`Plant`).
+PLANT_REQUIRED = ("reset", "step", "state", "tool")
+
+
+class _AdaptedPlant(Plant):
+    """A plain object with the required plant methods as a :class:`Plant` (its own optional
+    members where it has them)."""
+
+    _OPTIONAL = ("kind", "input_limits", "full_qpos", "tool_into", "state_is_finite", "sensors", "compiled_handles")
+
+    def __init__(self, obj):
+        self.wrapped = obj
+        self.params = obj.params
+        for name in self._OPTIONAL:
+            if hasattr(type(obj), name) or name in getattr(obj, "__dict__", {}):
+                object.__setattr__(self, f"_own_{name}", True)
+
+    def _own(self, name):
+        return getattr(self, f"_own_{name}", False)
+
+    kind = property(lambda self: self.wrapped.kind if self._own("kind") else type(self.wrapped).__name__)
+    input_limits = property(lambda self: np.asarray(self.wrapped.input_limits, float) if self._own("input_limits")
+                            else np.asarray(self.params.force_limits, float))
+    time = property(lambda self: self.wrapped.time)
+
+    def reset(self, q0, qd0=(0.0, 0.0, 0.0)):
+        self.wrapped.reset(q0, qd0)
+
+    def step(self, u, dt):
+        self.wrapped.step(u, dt)
+
+    def state(self):
+        return self.wrapped.state()
+
+    def tool(self):
+        return self.wrapped.tool()
+
+    def full_qpos(self):
+        return self.wrapped.full_qpos() if self._own("full_qpos") else super().full_qpos()
+
+    def tool_into(self, out):
+        self.wrapped.tool_into(out) if self._own("tool_into") else super().tool_into(out)
+
+    def state_is_finite(self):
+        return self.wrapped.state_is_finite() if self._own("state_is_finite") else super().state_is_finite()
+
+    def sensors(self):
+        return self.wrapped.sensors() if self._own("sensors") else None
+
+    def compiled_handles(self):
+        return self.wrapped.compiled_handles() if self._own("compiled_handles") else None
+
+    def __getattr__(self, attr):
+        if attr == "wrapped" or attr.startswith("_own_"):
+            raise AttributeError(attr)
+        return getattr(self.wrapped, attr)
+
+
+def as_plant(obj) -> Plant:
+    """``obj`` as a :class:`Plant`: itself if it is one, else adapted (it must have ``params``
+    and the methods of :data:`PLANT_REQUIRED`)."""
+    if isinstance(obj, Plant):
+        return obj
+    missing = [m for m in PLANT_REQUIRED if not callable(getattr(obj, m, None))]
+    if missing or not hasattr(obj, "params"):
+        raise ValueError(f"plant {type(obj).__name__}: needs params and {', '.join(PLANT_REQUIRED)}() "
+                         f"(missing: {', '.join(missing + ([] if hasattr(obj, 'params') else ['params']))}); "
+                         "subclass scara_mj.sim.plants.Plant")
+    return _AdaptedPlant(obj)
+
+
+class MujocoPlant(Plant):
     """The arm in MuJoCo. ``q = qpos[:3]`` (the arm joints come first in the MJCF).
 
     Parameters
@@ -124,8 +244,11 @@ class MujocoPlant:
         self._mj.mj_kinematics(self.m, self.d)
         out[:] = self.d.site_xpos[self.site]
 
+    def compiled_handles(self) -> MujocoHandles:
+        return MujocoHandles(self.m, self.d, int(self.site), float(self.physics_rate))
 
-class AnalyticPlant:
+
+class AnalyticPlant(Plant):
     """The closed-form model as the plant, integrated with ``scipy.integrate.solve_ivp``."""
 
     kind = "analytic"
@@ -163,7 +286,7 @@ class AnalyticPlant:
         return self.y[:3].copy()
 
 
-class MotorPlant:
+class MotorPlant(Plant):
     """The MuJoCo arm driven by three DC motors: the input is the voltage (3,).
 
     Each physics substep h integrates the armature current exactly for the voltage and the
@@ -184,7 +307,6 @@ class MotorPlant:
         self.R, self.Lh = drives.vec("R"), drives.vec("L")
         self.k_tau, self.k_emf = drives.vec("k_tau"), drives.vec("k_emf")
         self.V_max, self.I_max = drives.vec("V_max"), drives.vec("I_max")
-        self.input_limits = self.V_max
         self.i = np.zeros(3)
         self.history: dict[str, list] = {"current": [], "voltage": [], "torque": [], "power": []}
 
@@ -194,8 +316,19 @@ class MotorPlant:
         for v in self.history.values():
             v.clear()
 
+    @property
+    def input_limits(self) -> np.ndarray:
+        """The drivers' voltage limits, V: a motor plant's input is the voltage."""
+        return self.V_max
+
     def sensors(self) -> dict:
         return {"current": self.i.copy()}
+
+    def state_is_finite(self) -> bool:
+        return self.inner.state_is_finite()
+
+    def tool_into(self, out: np.ndarray) -> None:
+        self.inner.tool_into(out)
 
     def step(self, V, dt):
         n = int(round(dt * self.physics_rate))

@@ -1,16 +1,18 @@
-"""Running scenarios: the runner chooses the world (pick-and-place or the bare arm), builds
-plant, controller and reference, runs the simulation core and writes the outputs
-atomically. The one place that wires a scenario to :class:`~scara_mj.sim.core.Simulation`.
+"""Running scenarios: the runner asks the scenario's world (:mod:`scara_mj.sim.worlds`) for its
+scene, plan and hooks, builds plant and controller, runs the simulation core and writes the
+outputs atomically. The one place that wires a scenario to :class:`~scara_mj.sim.core.Simulation`;
+it knows no world by name.
 
-It also holds the paper's verdicts on its two experiments (:func:`paper_verdict`), so the
-command line and the Python API judge a run the same way.
+Verdicts: a run is judged by its world (:meth:`World.verdict`; the bare arm asks its
+trajectory type: the paper's rules for a fixed point and a path), so the command line and
+the Python API judge a run the same way.
 """
 
 from __future__ import annotations
 
 import os
 from contextlib import contextmanager
-from dataclasses import replace
+import inspect
 from pathlib import Path
 from typing import Sequence
 
@@ -23,18 +25,17 @@ from ..model.params import ScaraParams
 from .core import Simulation
 from .errors import SimulationError
 from .log import SimLog, compute_metrics
-from .pickplace import GraspManager, PickPlaceWorld, object_results, world_from_scenario, world_meta
 from .plants import make_plant
-from ..control.controllers.registry import BUILTIN_NAMES
+from ..control.controllers.registry import BUILTIN_NAMES, make_controller
+from ..control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
 from ..scenarios import PAPER_SCENARIOS, scenario_path
-from .scenario import Scenario, ScenarioError, load_scenario, scenario_controller, scenario_trajectory
+from .pickplace import PLACEMENT_TOL
+from .scenario import Scenario, ScenarioError, load_scenario, scenario_controller, scenario_world
+from .worlds import World
 
 __all__ = ["NO_CONTROLLER", "check_duration", "output_folder", "save_partial", "scenario_metrics", "PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
            "check_scenario", "paper_verdict", "record_limit_activity", "plan_limit_metrics", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL", "PLACEMENT_TOL"]
 
-PAPER_FIXED_POINT_TOL = 1e-3   # rad and m: the fixed point must settle within this
-PAPER_PATH_TOL = 1e-3          # rad: max tracking error of the pi/6 path
-PLACEMENT_TOL = 0.005          # m: an object counts as placed within this of its target
 #: The built-in controllers the paper's experiments are compared under (``scara-mj
 #: compare``, the demo).
 COMPARED_CONTROLLERS = BUILTIN_NAMES
@@ -129,20 +130,24 @@ def check_out_dir(out: str | Path) -> Path:
 
 
 def check_scenario(sc: Scenario, plant: str | None = None) -> None:
-    """Everything that can be refused before a run (the plan, the plant choice), as a
-    :class:`~scara_mj.sim.scenario.ScenarioError` naming the scenario."""
+    """Everything that can be refused before a run (the world and its plan, the plant
+    choice, the duration), as a :class:`~scara_mj.sim.scenario.ScenarioError` naming the
+    scenario."""
     try:
-        if sc.is_pick_and_place:
-            if (plant or sc.sim.plant) == "analytic":
-                raise ValueError("plant 'analytic': pick-and-place needs the MuJoCo plant (contacts, grasp)")
-            check_duration(sc, world_from_scenario(sc).plan())
-        else:
-            check_duration(sc, scenario_trajectory(sc)[0])
+        world = scenario_world(sc)
+        _check_plant(world, plant or sc.sim.plant)
+        check_duration(sc, world.plan())
     except ScenarioError:
         raise
     except ValueError as e:
         msg = " ".join(str(e).split())
         raise ScenarioError(msg if msg.startswith(sc.source) else f"{sc.source}: {msg}") from None
+
+
+def _check_plant(world: World, plant: str) -> None:
+    if world.needs_scene and plant == "analytic":
+        raise ValueError(f"plant 'analytic': the {world.name} world needs the MuJoCo plant (its scene: contacts, "
+                         "sites, the grasp)")
 
 
 #: ``build_simulation(controller=NO_CONTROLLER)``: no controller at all (None means the scenario's).
@@ -154,23 +159,25 @@ def check_duration(sc: Scenario, plan) -> None:
     mid-move and its final error be measured against a reference that is still moving."""
     d, end = sc.sim.duration, float(plan.duration)
     if d is not None and d < end - 1e-9:
-        raise ValueError(f"[sim] duration = {d:g} s is shorter than the {sc.trajectory['type']} plan ({end:.4g} s): "
+        kind = sc.trajectory["type"] if sc.trajectory is not None else sc.world_type
+        raise ValueError(f"[sim] duration = {d:g} s is shorter than the {kind} plan ({end:.4g} s): "
                          f"the run would stop mid-move; give at least {end:.4g} s, or leave duration out "
                          f"(the plan's end + 0.5 s)")
 
 
 def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
                      plant_params: ScaraParams | None = None, drives: Drives | None = None,
-                     world: PickPlaceWorld | None = None, **overrides) -> tuple[Simulation, object]:
-    """The :class:`Simulation` of scenario ``sc`` and its world (a
-    :class:`~scara_mj.sim.pickplace.PickPlaceWorld`, or None for the bare arm).
+                     world: World | None = None, reference=None, **overrides) -> tuple[Simulation, World]:
+    """The :class:`Simulation` of scenario ``sc`` and its :class:`~scara_mj.sim.worlds.World`.
 
-    ``controller``: an object instead of the scenario's, or :data:`NO_CONTROLLER` for none
-    (every step's force then comes from ``Simulation.step(force=...)``); ``plant``: "mujoco" or "analytic"
-    instead of ``[sim] plant``; ``plant_params``: the plant's parameters when they differ
-    from the scenario's (an unknown payload, extra friction); ``drives``: DC motors on the
-    MuJoCo arm (the controller then outputs voltages); ``world``: a pick-and-place world
-    instead of the scenario's (other physics rate, integrator, sleeping). ``overrides``: any keyword of
+    ``controller``: an object (or a class) instead of the scenario's, or :data:`NO_CONTROLLER`
+    for none (every step's force then comes from ``Simulation.step(force=...)``); ``plant``:
+    "mujoco" or "analytic" instead of ``[sim] plant``; ``plant_params``: the plant's
+    parameters when they differ from the scenario's (an unknown payload, extra friction);
+    ``drives``: DC motors on the MuJoCo arm (the controller then outputs voltages);
+    ``world``: a world instead of the scenario's; ``reference``: a reference to track instead
+    of the world's plan (the world's hooks still act at the plan's events: an environment's
+    target mode). ``overrides``: any keyword of
     :class:`Simulation` (duration, noise_std, delay_steps, seed, controller_model, ...).
     """
     s = sc.sim
@@ -179,47 +186,38 @@ def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
         params = with_drives(params, drives)
     if controller is NO_CONTROLLER:
         ctrl = None
+    elif controller is None:
+        ctrl = scenario_controller(sc)
     else:
-        ctrl = controller if controller is not None else scenario_controller(sc)
-    kw = dict(duration=s.duration, control_rate=s.control_rate, physics_rate=s.physics_rate,
-              integrator=s.integrator, noise_std=s.noise_std, velocity_noise_std=s.velocity_noise_std,
-              delay_steps=s.delay_steps, seed=s.seed, engine=s.engine, meta={"scenario": sc.name})
-    if sc.is_pick_and_place:
-        if plant == "analytic":
-            raise ValueError("plant 'analytic': pick-and-place needs the MuJoCo plant (contacts, grasp)")
-        world = replace(world or world_from_scenario(sc), params=params)
-        plan = world.plan()
-        check_duration(sc, plan)
-        pl = make_plant("mujoco", params, physics_rate=world.physics_rate, integrator=world.integrator,
-                        model=world.build_model(), drives=drives)
-        kw.update(physics_rate=world.physics_rate, integrator=world.integrator, duration=s.duration or plan.duration, q0=world.q0, hooks=[GraspManager(world, plan, pl)],
-                  keep_qpos=True, meta={"scenario": sc.name, **world_meta(world, plan)})
-        traj = plan
-    else:
-        if world is not None:
-            raise ValueError(f"{sc.source}: world: only a pick_and_place scenario has one")
-        traj, q0 = scenario_trajectory(sc)
-        check_duration(sc, traj)
-        pl = make_plant(plant or s.plant, params, physics_rate=s.physics_rate, integrator=s.integrator,
-                        drives=drives)
-        kw["q0"] = q0
+        ctrl = make_controller(controller) if inspect.isclass(controller) else controller
+    world = (world or scenario_world(sc)).with_params(params)
+    kind = plant or s.plant
+    _check_plant(world, kind)
+    plan = world.plan()
+    check_duration(sc, plan)
+    scene = world.scene(s.physics_rate, s.integrator)
+    pl = make_plant(kind, params, physics_rate=s.physics_rate, integrator=s.integrator, model=scene, drives=drives)
+    kw = dict(duration=s.duration or plan.duration + world.settle_time, control_rate=s.control_rate,
+              physics_rate=s.physics_rate, integrator=s.integrator, noise_std=s.noise_std,
+              velocity_noise_std=s.velocity_noise_std, delay_steps=s.delay_steps, seed=s.seed, engine=s.engine,
+              q0=world.q0, hooks=world.hooks(pl), keep_qpos=world.keeps_qpos,
+              meta={"scenario": sc.name, **world.meta(plan)})
     kw.update(overrides)
-    return Simulation(params, ctrl, traj, plant=pl, **kw), world
+    return Simulation(params, ctrl, plan if reference is None else reference, plant=pl, **kw), world
 
 
 def run(sc: Scenario, *, progress: bool = False, **options) -> SimLog:
-    """Simulate scenario ``sc`` (options as :func:`build_simulation`) and return the log. A
-    pick-and-place log's ``meta["objects"]`` holds the per-object results; with drives, the
-    log's ``motor_plant`` (in memory only) holds the motor history."""
+    """Simulate scenario ``sc`` (options as :func:`build_simulation`) and return the log. The
+    world's results go into ``log.meta`` (pick-and-place: ``meta["objects"]``, per object);
+    with drives, the log's ``motor_plant`` (in memory only) holds the motor history."""
     sim, world = build_simulation(sc, **options)
     try:
         log = sim.run(progress=progress)
     except SimulationError as e:
-        if world is not None and e.log is not None:
-            e.log.meta["objects"] = object_results(world, sim.plant, e.log.events, tol=PLACEMENT_TOL)
+        if e.log is not None:
+            e.log.meta.update(world.results(sim.plant, e.log.events))
         raise
-    if world is not None:
-        log.meta["objects"] = object_results(world, sim.plant, log.events, tol=PLACEMENT_TOL)
+    log.meta.update(world.results(sim.plant, log.events))
     record_limit_activity(log, sim.trajectory)
     if options.get("drives") is not None:
         log.motor_plant = sim.plant
@@ -231,7 +229,7 @@ def record_limit_activity(log: SimLog, trajectory) -> None:
     planned limit is nearest to active at each logged step, as diagnostics ``active_limit``
     (0: none, k: ``LIMIT_NAMES[k - 1]``) and ``limit_ratio`` (the plan's own ratio to it), and
     ``meta["limit_names"]``."""
-    act = trajectory.limit_activity(log.t) if hasattr(trajectory, "limit_activity") else None
+    act = trajectory.limit_activity(log.t)
     if act is None:
         return
     log.diagnostics["active_limit"], log.diagnostics["limit_ratio"] = act
@@ -246,26 +244,12 @@ def write_run(log: SimLog, metrics: dict, out: Path, stem: str = "log") -> dict[
 
 
 def paper_verdict(sc: Scenario, metrics: dict) -> dict | None:
-    """The paper's rule for this kind of experiment, applied to a run's metrics, or None.
-
-    A fixed point (``hold``) passes when it settles within ``PAPER_FIXED_POINT_TOL`` with no
-    force limit hit; a path (``quintic``) when the max hinge tracking error stays below
-    ``PAPER_PATH_TOL``. Returns {"passed", "text"}."""
-    kind = sc.trajectory["type"]
-    m = metrics
-    if kind == "hold":
-        fe = max(m["final_error_rad_rad_m"])
-        settled, clean = fe <= PAPER_FIXED_POINT_TOL, m["saturated_fraction"] == 0.0
-        ok = settled and clean
-        return {"passed": ok, "text": f"fixed point: final error {fe:.3e} (<= {PAPER_FIXED_POINT_TOL:g}: "
-                f"{'yes' if settled else 'no'}), torque limit hit: {'no' if clean else 'yes'} -> "
-                f"{'PASS' if ok else 'FAIL'}"}
-    if kind == "quintic":
-        mx = max(m["max_error_rad_rad_m"][:2])
-        ok = mx < PAPER_PATH_TOL
-        return {"passed": ok, "text": f"path: max hinge tracking error {mx:.3e} rad (< {PAPER_PATH_TOL:g}: "
-                f"{'PASS' if ok else 'FAIL'})"}
-    return None
+    """The scenario's acceptance check applied to a run's metrics, or None: its world's
+    verdict (the bare arm: the paper's rule for its trajectory type: a fixed point
+    (``hold``) settles within ``PAPER_FIXED_POINT_TOL`` with no force limit hit, a path
+    (``quintic``) keeps the max hinge tracking error below ``PAPER_PATH_TOL``; pick-and-place:
+    every object placed). Returns {"passed", "text"}."""
+    return scenario_world(sc).verdict(metrics)
 
 
 def run_scenario(sc: Scenario, out: Path | None = None, *, plant: str | None = None,
@@ -292,11 +276,11 @@ def scenario_metrics(sc: Scenario, log: SimLog) -> dict:
     the paper's verdict where one applies."""
     metrics = compute_metrics(log, sc.params)
     metrics["scenario"] = sc.name
-    if "objects" in log.meta:
-        metrics["objects"] = log.meta["objects"]
+    world = scenario_world(sc)
+    metrics.update(world.metrics(log))
     if "active_limit" in log.diagnostics:
         metrics["plan_limits"] = plan_limit_metrics(log)
-    verdict = paper_verdict(sc, metrics)
+    verdict = world.verdict(metrics)
     if verdict is not None:
         metrics["verdict"] = verdict
     return metrics

@@ -55,8 +55,7 @@ class LQRController(Controller):
             A, B = with_integral(A, B)
         self.K, _ = lqr_gain(A, B, self.Q, self.R)
 
-    def update_model(self, model):
-        super().update_model(model)
+    def _model_changed(self, model, change):
         if self.K is not None:
             self._compute(self.q_lin)
 

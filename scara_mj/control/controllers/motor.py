@@ -8,13 +8,14 @@ import numpy as np
 
 from ...model.drives import Drives
 from ..riccati import CareStats, solve_care
+from .base import Controller, as_controller, controller_label
 from .registry import make_controller
 from .sdre import feedforward_torque
 
 __all__ = ["CascadeController", "VoltageSDREController"]
 
 
-class CascadeController:
+class CascadeController(Controller):
     """Torque controller (any registered one, e.g. SDRE) -> current reference -> current loop
     -> voltage: V = R i_ref + Ke N qd + k_i (i_ref - i) + L di_ref/dt (the motor model inverted,
     plus proportional current feedback). Needs the plant's current (``observe``)."""
@@ -23,31 +24,30 @@ class CascadeController:
 
     def __init__(self, drives: Drives, torque_controller="sdre", current_gain: float = 0.5, **settings):
         self.drives = drives
-        self.inner = make_controller(torque_controller, **settings)
-        self.name = f"cascade({getattr(self.inner, 'name', type(self.inner).__name__)})"
+        self.inner = as_controller(make_controller(torque_controller, **settings))
+        self.name = f"cascade({controller_label(self.inner)})"
         self.kc = float(current_gain)
         self.R, self.Lh = drives.vec("R"), drives.vec("L")
         self.k_tau, self.k_emf, self.I_max = drives.vec("k_tau"), drives.vec("k_emf"), drives.vec("I_max")
 
     def reset(self, model, dt):
+        super().reset(model, dt)
         self.inner.reset(model, dt)
-        self.dt = dt
         self.i_meas = np.zeros(3)
         self.i_ref_prev = None
 
-    def update_model(self, model):
-        if hasattr(self.inner, "update_model"):
-            self.inner.update_model(model)
+    def _model_changed(self, model, change):
+        self.inner.take_model(model, change)
 
     def set_goal(self, q):
-        if hasattr(self.inner, "set_goal"):
-            self.inner.set_goal(q)
+        super().set_goal(q)
+        self.inner.set_goal(q)
 
     def observe(self, sensors: dict):
         self.i_meas = np.asarray(sensors["current"], float)
 
     def diagnostics(self):
-        return self.inner.diagnostics() if hasattr(self.inner, "diagnostics") else {}
+        return self.inner.diagnostics()
 
     def __call__(self, t, q, qd, ref):
         tau = np.asarray(self.inner(t, q, qd, ref), float)
@@ -57,7 +57,7 @@ class CascadeController:
         return self.R * i_ref + self.k_emf * np.asarray(qd, float) + self.kc * (i_ref - self.i_meas) + self.Lh * di
 
 
-class VoltageSDREController:
+class VoltageSDREController(Controller):
     """SDRE on the augmented state (e, e', i - i_ff) with the voltage as the input.
 
         M e'' = k_tau (i - i_ff) - (C + D) e' - K_s e,     L i' = V - R i - k_emf qd
@@ -78,13 +78,10 @@ class VoltageSDREController:
         self.k_tau, self.k_emf, self.I_max = drives.vec("k_tau"), drives.vec("k_emf"), drives.vec("I_max")
 
     def reset(self, model, dt):
-        self.model, self.dt = model, dt
+        super().reset(model, dt)
         self.P = None
         self.stats = CareStats()
         self.i_meas = np.zeros(3)
-
-    def update_model(self, model):
-        self.model = model
 
     def observe(self, sensors):
         self.i_meas = np.asarray(sensors["current"], float)

@@ -68,6 +68,7 @@ class SDREController(Controller):
     """
 
     name = "sdre"
+    _use_kernel = False      # set by reset: the compiled kernel computes the gain
 
     def __init__(self, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
                  r_weights=(1.0, 1.0, 1.0), i_weights=(2000.0, 2000.0, 2.0e5),
@@ -133,9 +134,8 @@ class SDREController(Controller):
         # Bound once (the gain runs every control step): all of the kernel's arguments but the state.
         self._kernel_args = (self.cst, w.buf, w.L, w.x, w.has_P, self._cfg, self.counts)
 
-    def update_model(self, model):
-        super().update_model(model)
-        if getattr(self, "_use_kernel", False):
+    def _model_changed(self, model, change):
+        if self._use_kernel:
             self._bind_model(model)
 
     # The kernel accepts a P whose relative Riccati residual is <= 1e-12 and whose last
@@ -248,7 +248,7 @@ class SDREController(Controller):
         """The law for the compiled loop (:mod:`scara_mj.sim.compiled`), sharing this
         controller's workspace and counters; None unless the kernel path is in use
         (``solver="fast"``, coupled, no custom SDC; with or without integral)."""
-        if not getattr(self, "_use_kernel", False) or not self._law_is_unchanged(
+        if not self._use_kernel or not self._law_is_unchanged(
                 SDREController, "__call__", "gain", "_kernel_gain", "solve_reference"):
             return None
         return CompiledLaw(LAW_SDRE, self.cst, self.z, integral_limit=self.ilim, integral=self.integral,
@@ -259,7 +259,7 @@ class SDREController(Controller):
                                                 COUNT_CARE_FALLBACKS], dtype=np.int64))
 
     def after_compiled_run(self):
-        if getattr(self, "_use_kernel", False):
+        if self._use_kernel:
             self.last_K = self.work.K.copy()
 
     def diagnostics(self):

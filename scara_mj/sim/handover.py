@@ -1,0 +1,130 @@
+"""Choosing the engine, and the hand-overs between the compiled engine and Python.
+
+The compiled engine (:mod:`scara_mj.sim.compiled`) runs the closed loop without Python until
+something only Python can do: a hook's event (grasp, release), an SDRE step the kernel could
+not certify, a non-finite force or state. :class:`CompiledRun` advances it chunk by chunk
+and does those steps in Python, so that both engines give the same log.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..control.controllers.base import Controller, controller_label
+from ..control.plugin_law import PluginLaw
+from .compiled import AVAILABLE as COMPILED_AVAILABLE
+from .compiled import BAD_COMMAND, DONE, NEED_PYTHON, CompiledEngine, unavailable_reason
+from .errors import ControllerError, SimulationError
+from .inputs import InputPipeline
+from .stepping import t_after
+
+__all__ = ["compiled_engine_blockers", "CompiledRun", "first_step_at", "CHUNK"]
+
+CHUNK = 4096      # compiled steps between returns to Python (Ctrl-C, progress bar)
+
+
+def first_step_at(tn: float, k_min: int, dt: float) -> int:
+    """The first step k >= k_min with k dt >= tn - 1e-12: the test a hook makes (the Python
+    step calls hooks every step; the compiled engine must stop at the same step)."""
+    k = max(k_min, math.ceil((tn - 1e-12) / dt))
+    while k > k_min and (k - 1) * dt >= tn - 1e-12:
+        k -= 1
+    while k * dt < tn - 1e-12:
+        k += 1
+    return k
+
+
+def compiled_engine_blockers(plant, controller: Controller | None, hooks) -> list[str]:
+    """Why ``engine="compiled"`` cannot run this set-up (empty: it can). It asks each part:
+    the plant for its MuJoCo handles, the controller for its law, each hook when it acts."""
+    why = []
+    if not COMPILED_AVAILABLE:
+        why.append(f"the compiled loop is unavailable ({unavailable_reason()})")
+    if plant.compiled_handles() is None:
+        why.append(f"plant {plant.kind} ({type(plant).__name__}) offers the compiled engine no MuJoCo arm "
+                   "(compiled_handles() is None: only MujocoPlant has one; a motor or analytic plant runs in Python)")
+    if controller is None:
+        why.append("no controller (forces come from outside, one step at a time)")
+    else:
+        if plant.sensors() is not None:
+            why.append("the controller observes extra sensors")
+        law = controller.compiled_law()
+        if law is None:
+            why.append(f"controller {controller_label(controller)!r} offers no compiled law "
+                       "(built-ins: pd, computed_torque, lqr, sdre with the coupled structure and solver fast; "
+                       "a plug-in: compiled_law() returning a PluginLaw)")
+        elif not _diagnostics_compiled(controller, law):
+            why.append(f"controller {controller_label(controller)!r} has its own diagnostics() (Python: logged by "
+                       "the Python step; a PluginLaw logs its state through diag_names)")
+    for h in hooks:
+        if h.runs_every_step:
+            why.append(f"hook {h!r} has no next_time(t) (it would have to run every step)")
+    return why
+
+
+def _diagnostics_compiled(controller, law) -> bool:
+    """Whether the compiled law logs everything ``diagnostics()`` gives: the built-in laws
+    log their counters, so a subclass overriding ``diagnostics`` needs Python."""
+    if isinstance(law, PluginLaw):
+        return True
+    base = next((cls for cls in type(controller).__mro__ if "compiled_law" in vars(cls)), Controller)
+    return controller._diagnostics_are(base)
+
+
+class CompiledRun:
+    """The compiled engine of one run and its hand-overs: :meth:`advance` runs from step k to
+    the next hook event (or a chunk's end), doing in Python what the compiled code cannot."""
+
+    def __init__(self, sim):
+        self.sim = sim
+        tr, ts = sim.trajectory, sim.rec.t[:sim.n_steps]
+        rq, rqd, rqdd = tr.sample_many(ts)
+        ref = np.ascontiguousarray(np.hstack([rq, rqd, rqdd]))
+        rec = sim.rec
+        rec.q_ref[:], rec.qd_ref[:], rec.qdd_ref[:] = ref[:, :3], ref[:, 3:6], ref[:, 6:]
+        inp = sim.inputs
+        self.engine = CompiledEngine(sim.plant.compiled_handles(), sim.dt, ref, inp.limits, inp.delay_buf, inp.head,
+                                     rec)
+        # Compiling (or loading from numba's cache) is kept out of the wall time: the first
+        # run after installing takes a few seconds for it.
+        self.compile_time = self.engine.compile(sim.controller.compiled_law(), sim.info["controller"])
+
+    def advance(self, k: int, k_target: int) -> int:
+        """From step k up to (at most) ``k_target``; returns the next step."""
+        sim = self.sim
+        dt, label = sim.dt, sim.info["controller"]
+        t = k * dt
+        sim.before_step(t)
+        law = sim.controller.compiled_law()
+        if law is None:
+            raise SimulationError(f"controller {label!r} stopped offering a compiled law at t = {t:.4f} s")
+        # Run until the first step at which a hook has something to do.
+        k_end = min(k_target, k + CHUNK)
+        for h in sim.hooks:
+            tn = h.next_time(t)
+            if math.isfinite(tn):
+                k_end = min(k_end, first_step_at(tn, k + 1, dt))
+        noise = sim.inputs.noise_rows(k_end - k)
+        ks = k
+        while ks < k_end:
+            stop, why, _ = self.engine.run(ks, k_end, law, noise[ks - k:] if noise is not None else None)
+            sim.rec.n = stop
+            if why == DONE:
+                break
+            if why == NEED_PYTHON:    # e.g. an SDRE solve the kernel could not certify
+                row = noise[stop - k] if noise is not None else None
+                sim.python_step(stop, noise=InputPipeline.split_row(row, sim.inputs.noisy),
+                                ref_row=self.engine.ref[stop])
+                ks = stop + 1
+            elif why == BAD_COMMAND:
+                raise ControllerError(f"controller {label!r} returned a non-finite force "
+                                      f"{sim.rec.tau_cmd[stop].tolist()} at t = {stop * dt:.4f} s")
+            else:
+                sim.rec.n = stop + 1
+                sim.k = stop + 1
+                raise SimulationError(f"plant state became non-finite at t = {t_after(stop, dt):.4f} s")
+        if k_end >= sim.n_steps:
+            sim.controller.after_compiled_run()
+        return k_end

@@ -1,0 +1,204 @@
+"""Worlds: the task around the arm, the extension point for a new kind of scenario.
+
+A world owns its scene (the MuJoCo model: the arm alone, or the arm with boxes and pads),
+its plan (the reference trajectory), its hooks (what it does between control steps: grasp
+and release), what it measures after a run, and its verdict. The runner, the demo, the CLI
+and the Gymnasium environments ask the world; none of them knows which world it is.
+
+Shipped worlds: ``bare_arm`` (the arm alone, along a ``[trajectory]`` of any registered
+type: the default), ``pick_and_place`` (:mod:`scara_mj.sim.pickplace`) and ``inspection``
+(:mod:`scara_mj.sim.inspection`, a probe touching marked points: the small example of a world
+of one's own). A new world is one module with a :class:`World` subclass and a
+:func:`register_world` call (or an entry point of the group ``scara_mj.worlds``, or
+``[world] type = "package.module:Class"`` in the scenario).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from ..control.trajectory import Trajectory
+from ..control.trajectory_types import build_trajectory, trajectory_type
+from ..model.params import ScaraParams
+from ..plugins import find_plugin
+from ..schema import Field
+
+__all__ = ["World", "BareArm", "WORLDS", "WORLD_GROUP", "register_world", "world_class", "world_for_meta"]
+
+WORLD_GROUP = "scara_mj.worlds"
+
+
+class World:
+    """Base class of worlds. A subclass sets ``name`` and ``keys`` and implements
+    :meth:`from_scenario`, :meth:`plan` and :attr:`q0`; every other member has a default.
+
+    Class attributes
+    ----------------
+    name : the ``[world] type`` string
+    keys : the schema (``key -> Field``) of the ``[world]`` table (``type`` aside)
+    uses_trajectory : the scenario has a ``[trajectory]`` table the world plans with (the bare arm)
+    needs_scene : the world needs the MuJoCo plant (a scene with contacts or sites); the
+        analytic plant is refused
+    keeps_qpos : the log records the whole ``qpos`` (free bodies: videos replay them)
+    observation_size : entries the world adds to an environment's observation
+    settle_time : s the run goes on after the plan's end unless ``[sim] duration`` says
+    doc : one line for the documentation
+    """
+
+    name: ClassVar[str] = ""
+    keys: ClassVar[Mapping[str, Field]] = {}
+    uses_trajectory: ClassVar[bool] = False
+    needs_scene: ClassVar[bool] = True
+    keeps_qpos: ClassVar[bool] = False
+    observation_size: ClassVar[int] = 0
+    settle_time: ClassVar[float] = 0.5
+    doc: ClassVar[str] = ""
+
+    params: ScaraParams
+
+    # ---- construction ----------------------------------------------------------------------
+    @classmethod
+    def from_scenario(cls, sc) -> "World":
+        """The world of scenario ``sc`` (its ``world`` table checked against :attr:`keys`,
+        ``sc.params``, ``sc.sim``); ValueError naming the key when it cannot be."""
+        raise NotImplementedError(f"world {cls.name!r}: from_scenario")
+
+    def with_params(self, params: ScaraParams) -> "World":
+        """The same world on other parameters (the plant's, when they differ from the
+        scenario's). Default: a shallow copy with ``params`` replaced."""
+        import copy
+
+        w = copy.copy(self)
+        w.params = params
+        return w
+
+    @classmethod
+    def from_meta(cls, meta: Mapping[str, Any], params: ScaraParams) -> "World":
+        """The world again from what :meth:`meta` wrote into a log (to render it)."""
+        raise NotImplementedError(f"world {cls.name!r}: from_meta (its logs cannot be rendered)")
+
+    # ---- what a run needs --------------------------------------------------------------------
+    @property
+    def q0(self) -> np.ndarray:
+        """The initial joint position (3,)."""
+        raise NotImplementedError
+
+    def plan(self) -> Trajectory:
+        """The reference of the run."""
+        raise NotImplementedError
+
+    def scene(self, physics_rate: float, integrator: str):
+        """The MuJoCo model of the scene (``mujoco.MjModel``), or None (default): the arm
+        alone, built from the parameters by the plant."""
+        return None
+
+    def hooks(self, plant) -> list:
+        """The hooks (:class:`~scara_mj.sim.hooks.Hook`) the world runs on ``plant``. Default: none."""
+        return []
+
+    # ---- what it says about a run ------------------------------------------------------------
+    def meta(self, plan: Trajectory) -> dict:
+        """What the log's ``meta`` records of the world: its name, and enough for
+        :meth:`from_meta` to rebuild the scene."""
+        return {"world": self.name}
+
+    def results(self, plant, events) -> dict:
+        """After a run (or at its failure), from the plant's final state and the hooks'
+        events: entries for the log's ``meta`` (e.g. ``{"objects": [...]}``). Default: none."""
+        return {}
+
+    def metrics(self, log) -> dict:
+        """Fields this world adds to metrics.json (from the log). Default: none."""
+        return {}
+
+    def verdict(self, metrics: Mapping[str, Any]) -> dict | None:
+        """``{"passed": bool, "text": str}``: the run's acceptance check, or None (default)."""
+        return None
+
+    def observation(self, plant) -> np.ndarray:
+        """:attr:`observation_size` entries an environment appends to its observation."""
+        return np.zeros(0)
+
+    def describe(self) -> str:
+        """A few words for a command's header line."""
+        return self.name
+
+
+class BareArm(World):
+    """The arm alone along the scenario's ``[trajectory]`` (any registered type)."""
+
+    name = "bare_arm"
+    uses_trajectory = True
+    needs_scene = False
+    doc = "the arm alone, along the scenario's [trajectory] (any registered trajectory type)"
+
+    def __init__(self, params: ScaraParams, trajectory: Mapping[str, Any]):
+        self.params, self.trajectory = params, dict(trajectory)
+        self._plan = None
+
+    @classmethod
+    def from_scenario(cls, sc) -> "BareArm":
+        return cls(sc.params, sc.trajectory)
+
+    @classmethod
+    def from_meta(cls, meta, params) -> "BareArm":
+        return cls(params, {"type": "hold", "target": [0.0, 0.0, 0.0], "duration": 0.0})
+
+    def with_params(self, params):
+        return BareArm(params, self.trajectory)
+
+    def _planned(self):
+        if self._plan is None:
+            try:
+                self._plan = build_trajectory(self.params, self.trajectory)
+            except ValueError as e:     # PlanError, or a point refused: name the table
+                raise ValueError(f"[trajectory] {' '.join(str(e).split())}") from None
+        return self._plan
+
+    @property
+    def q0(self):
+        return self._planned()[1]
+
+    def plan(self):
+        return self._planned()[0]
+
+    def verdict(self, metrics):
+        check = trajectory_type(self.trajectory["type"]).verdict
+        return check(metrics) if check is not None else None
+
+    def describe(self):
+        return f"{self.trajectory['type']} trajectory"
+
+
+WORLDS: dict[str, type[World]] = {}
+
+
+def register_world(cls: type[World]) -> type[World]:
+    """Register a :class:`World` subclass under its ``name`` (usable as a class decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, World)):
+        raise ValueError(f"register_world({cls!r}): expected a subclass of scara_mj.sim.worlds.World")
+    if not isinstance(cls.name, str) or not cls.name.isidentifier():
+        raise ValueError(f"world {cls.__name__}: name = {cls.name!r}: use letters, digits and _")
+    WORLDS[cls.name] = cls
+    return cls
+
+
+def world_class(spec: str, search=()) -> type[World]:
+    """The world a ``[world] type`` names: a registered name, an entry point of
+    :data:`WORLD_GROUP`, or ``package.module:Class``."""
+    obj = find_plugin(spec, WORLDS, WORLD_GROUP, "world", search)
+    if not (isinstance(obj, type) and issubclass(obj, World)):
+        raise ValueError(f"world {spec!r}: {obj!r} is not a subclass of scara_mj.sim.worlds.World")
+    return obj
+
+
+def world_for_meta(meta: Mapping[str, Any], params: ScaraParams) -> World:
+    """The world a log was recorded in (its ``meta["world"]``; a log without one: the bare
+    arm, or a pick-and-place log of an earlier version, which recorded ``objects_spec``)."""
+    name = meta.get("world") or ("pick_and_place" if meta.get("objects_spec") else "bare_arm")
+    return world_class(name).from_meta(meta, params)
+
+
+register_world(BareArm)
