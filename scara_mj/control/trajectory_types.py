@@ -18,12 +18,13 @@ import numpy as np
 
 from ..model.kinematics import OutOfReachError, inverse_kinematics, tool_position
 from ..model.params import ScaraParams, joint_position
+from ..plugins import entry_point_names, find_plugin
 from ..schema import Field
 from .excitation import FourierExcitation
 from .time_optimal import LIMIT_FIELDS, DriveLimits, timed_legs
 from .trajectory import CartesianLine, Hold, PlanError, Quintic, Trajectory, via_path
 
-__all__ = ["TrajectoryType", "TRAJECTORY_TYPES", "register_trajectory_type", "trajectory_type", "build_trajectory",
+__all__ = ["TrajectoryType", "TRAJECTORY_TYPES", "TRAJECTORY_GROUP", "register_trajectory_type", "trajectory_type", "build_trajectory",
            "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL"]
 
 PAPER_FIXED_POINT_TOL = 1e-3   # rad and m: the paper's fixed point must settle within this
@@ -53,6 +54,8 @@ class TrajectoryType:
 
 
 TRAJECTORY_TYPES: dict[str, TrajectoryType] = {}
+#: The entry-point group of installed trajectory types.
+TRAJECTORY_GROUP = "scara_mj.trajectory_types"
 
 
 def register_trajectory_type(name: str, keys: Mapping[str, Field], build: Builder, *, verdict: Verdict | None = None,
@@ -67,12 +70,24 @@ def register_trajectory_type(name: str, keys: Mapping[str, Field], build: Builde
     return t
 
 
-def trajectory_type(name: str) -> TrajectoryType:
-    """The registered type ``name``; ValueError naming the types there are."""
-    try:
+def trajectory_type(name: str, search=()) -> TrajectoryType:
+    """The type ``name``: registered in this process, an entry point of the group
+    :data:`TRAJECTORY_GROUP` (a :class:`TrajectoryType`; registered when first named), or
+    ``package.module:NAME``; ValueError naming the types there are."""
+    if not isinstance(name, str):
+        raise ValueError(f"type = {name!r}: choose one of {', '.join(TRAJECTORY_TYPES)}")
+    if name in TRAJECTORY_TYPES:
         return TRAJECTORY_TYPES[name]
-    except (KeyError, TypeError):
-        raise ValueError(f"type = {name!r}: choose one of {', '.join(TRAJECTORY_TYPES)}") from None
+    if name not in entry_point_names(TRAJECTORY_GROUP) and ":" not in name:
+        raise ValueError(f"type = {name!r}: choose one of {', '.join(TRAJECTORY_TYPES)} (or an installed type of "
+                         f"{TRAJECTORY_GROUP}, or 'package.module:NAME')")
+    t = find_plugin(name, TRAJECTORY_TYPES, TRAJECTORY_GROUP, "trajectory type", search)
+    if not isinstance(t, TrajectoryType):
+        raise ValueError(f"trajectory type {name!r}: {t!r} is not a scara_mj.control.trajectory_types.TrajectoryType")
+    TRAJECTORY_TYPES[t.name] = t
+    if t.name != name:
+        TRAJECTORY_TYPES[name] = t
+    return t
 
 
 def build_trajectory(params: ScaraParams, table: Mapping[str, Any]) -> tuple[Trajectory, np.ndarray]:

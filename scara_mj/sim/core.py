@@ -31,6 +31,7 @@ faster. ``engine="auto"`` picks the compiled one where it can run; the log's
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from typing import Callable, Sequence
@@ -121,8 +122,8 @@ class Simulation:
                  velocity_noise_std=(0.0, 0.0, 0.0), delay_steps: int = 0, seed: int = 0,
                  controller_model: AnalyticModel | None = None, hooks: Sequence[Callable] = (),
                  keep_qpos: bool = False, meta: dict | None = None, engine: str = "auto"):
-        if isinstance(controller, str):
-            controller = make_controller(controller)
+        if isinstance(controller, str) or inspect.isclass(controller):
+            controller = make_controller(controller)          # a name or a class: default settings
         if engine not in ENGINES:
             raise ValueError(f"engine = {engine!r}: choose one of {', '.join(ENGINES)}")
         check_rates(control_rate, physics_rate) if plant is None else check_rates(control_rate, control_rate)

@@ -29,12 +29,11 @@ from .plants import make_plant
 from ..control.controllers.registry import BUILTIN_NAMES, make_controller
 from ..control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
 from ..scenarios import PAPER_SCENARIOS, scenario_path
-from .pickplace import PLACEMENT_TOL
 from .scenario import Scenario, ScenarioError, load_scenario, scenario_controller, scenario_world
 from .worlds import World
 
 __all__ = ["NO_CONTROLLER", "check_duration", "output_folder", "save_partial", "scenario_metrics", "PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
-           "check_scenario", "paper_verdict", "record_limit_activity", "plan_limit_metrics", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL", "PLACEMENT_TOL"]
+           "check_scenario", "paper_verdict", "record_limit_activity", "plan_limit_metrics", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL"]
 
 #: The built-in controllers the paper's experiments are compared under (``scara-mj
 #: compare``, the demo).
@@ -201,7 +200,8 @@ def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
               physics_rate=s.physics_rate, integrator=s.integrator, noise_std=s.noise_std,
               velocity_noise_std=s.velocity_noise_std, delay_steps=s.delay_steps, seed=s.seed, engine=s.engine,
               q0=world.q0, hooks=world.hooks(pl), keep_qpos=world.keeps_qpos,
-              meta={"scenario": sc.name, **world.meta(plan)})
+              meta={"scenario": sc.name, **world.meta(plan), "world_spec": sc.world.get("spec", sc.world_type),
+                    "world_path": str(sc.folder.resolve()) if sc.folder else None})
     kw.update(overrides)
     return Simulation(params, ctrl, plan if reference is None else reference, plant=pl, **kw), world
 

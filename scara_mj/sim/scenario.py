@@ -185,7 +185,7 @@ def scenario_controller(sc: Scenario):
 
 def scenario_world(sc: Scenario):
     """The :class:`~scara_mj.sim.worlds.World` of the scenario, built and validated."""
-    cls = world_class(sc.world_type, [sc.folder] if sc.folder else ())
+    cls = world_class(sc.world.get("spec", sc.world_type), [sc.folder] if sc.folder else ())
     return cls.from_scenario(sc)
 
 
@@ -240,11 +240,13 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str 
                       [Path(source).parent] if source.endswith(".toml") else ())
     world = {"type": cls.name or wtype, **check_table(f"{source}: [world]", world, cls.keys,
                                                       what=f"for world {cls.name or wtype!r}")}
+    if wtype != world["type"]:
+        world["spec"] = wtype           # how the file named it ("package.module:Class"): logs record it
     if cls.uses_trajectory:
         if trajectory is None:
             raise ValueError(f"{source}: missing [trajectory] table (types: {', '.join(TRAJECTORY_TYPES)})")
         kind = trajectory.pop("type", None)
-        ttype = trajectory_type(kind) if isinstance(kind, str) else trajectory_type(repr(kind))
+        ttype = trajectory_type(kind, [Path(source).parent] if source.endswith(".toml") else ())
         trajectory = {"type": ttype.name, **check_table(f"{source}: [trajectory]", trajectory, ttype.keys,
                                                         what=f"for type {ttype.name!r}")}
     elif trajectory is not None:

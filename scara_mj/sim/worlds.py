@@ -198,7 +198,9 @@ def world_for_meta(meta: Mapping[str, Any], params: ScaraParams) -> World:
     """The world a log was recorded in (its ``meta["world"]``; a log without one: the bare
     arm, or a pick-and-place log of an earlier version, which recorded ``objects_spec``)."""
     name = meta.get("world") or ("pick_and_place" if meta.get("objects_spec") else "bare_arm")
-    return world_class(name).from_meta(meta, params)
+    spec = meta.get("world_spec", name)
+    search = [meta["world_path"]] if meta.get("world_path") else ()
+    return world_class(name if name in WORLDS else spec, search).from_meta(meta, params)
 
 
 register_world(BareArm)

@@ -40,9 +40,11 @@ HOOKS = ("set_goal", "observe", "diagnostics", "update_model", "compiled_law", "
 
 
 def controller_label(c) -> str:
-    """How a controller is named to the user: its ``name`` (a built-in's registered name,
-    or one the class sets), else its class name."""
-    name = getattr(c, "name", None)
+    """How a controller is named to the user: the ``name`` its own class (or the object)
+    sets (a built-in's registered name), else its class name: a subclass of a built-in that
+    sets none is shown by its own class name, not the built-in's."""
+    name = vars(c).get("name") if hasattr(c, "__dict__") else None
+    name = name or vars(type(c)).get("name")
     return name if isinstance(name, str) and name else type(c).__name__
 
 
