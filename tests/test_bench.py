@@ -1,6 +1,6 @@
 """The benchmark's correctness outputs (not its timings, which are never asserted)."""
 
-from scara_mj.apps.bench import bench_gain, bench_model
+from scara_mj.studies.bench import bench_gain, bench_model
 
 
 def test_bench_gain_reports_certified_gains():
@@ -21,7 +21,7 @@ def test_bench_model_times_all_three_paths():
 
 
 def test_bench_planning_times_the_leg_it_plans():
-    from scara_mj.apps.bench import bench_planning
+    from scara_mj.studies.bench import bench_planning
 
     r = bench_planning(repeat=1)
     assert r["solves"] >= 2 and r["grid_points"] == 401

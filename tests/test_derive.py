@@ -122,7 +122,7 @@ def test_derive_without_sympy_names_the_extra(monkeypatch, capsys):
 def test_errata_page_is_generated_and_every_row_measured():
     from pathlib import Path
 
-    from scara_mj.apps.errata import errata_markdown, measured_rows
+    from scara_mj.studies.errata import errata_markdown, measured_rows
     root = Path(__file__).resolve().parents[1]
     assert (root / "docs" / "errata.md").read_text() == errata_markdown()
     rows = measured_rows()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from scara_mj.apps.cli import main
-from scara_mj.apps.identification import check_prediction, identify_log, read_log
+from scara_mj.studies.identification import check_prediction, identify_log, read_log
 from scara_mj.control.excitation import relative_std_bound
 from scara_mj.model.identify import consistency, emulate_sensors, identify, make_consistent, to_params
 from scara_mj.model.params import load_params

@@ -165,7 +165,7 @@ def test_mutated_scenarios_are_refused_in_one_line_or_run(case):
     ({"parameters": {"payload_mass": {"values": [0.1]}}, "duration": "2"}, "duration"),
 ])
 def test_sweep_files_are_typed_too(data, key):
-    from scara_mj.apps.sweep import sweep_from_dict
+    from scara_mj.studies.sweep import sweep_from_dict
 
     with pytest.raises(ValueError, match=key):
         sweep_from_dict(data, source="w.toml")

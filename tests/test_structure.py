@@ -19,7 +19,9 @@ PKG = Path(scara_mj.__file__).resolve().parent
 
 # Lower layers first; a module may import its own layer or a lower one, never a higher one.
 LAYERS = {"scara_mj": 0, "scara_mj._numba": 0, "scara_mj._progress": 0, "scara_mj.atomic": 0, "scara_mj.scenarios": 0,
-          "scara_mj.model": 1, "scara_mj.control": 2, "scara_mj.sim": 3, "scara_mj.outputs": 4, "scara_mj.apps": 5,
+          "scara_mj.schema": 0, "scara_mj.plugins": 0,
+          "scara_mj.model": 1, "scara_mj.control": 2, "scara_mj.sim": 3, "scara_mj.outputs": 4, "scara_mj.studies": 5,
+          "scara_mj.apps": 6,
           "scara_mj.envs": 5}
 
 
@@ -166,7 +168,7 @@ def test_only_model_modules_import_mujoco_below_the_simulation():
 TRIG_ALLOWED = {"scara_mj.model.closed_form", "scara_mj.model.kinematics", "scara_mj.model.derive",
                 "scara_mj.model.paper_equations", "scara_mj.control.trajectory", "scara_mj.control.excitation",
                 "scara_mj.outputs.plots",
-                "scara_mj.outputs.render", "scara_mj.apps.errata"}
+                "scara_mj.outputs.render", "scara_mj.studies.errata"}
 
 
 def test_the_closed_form_lives_in_one_module():

@@ -3,7 +3,7 @@ import csv
 import pytest
 
 from scara_mj.apps import cli
-from scara_mj.apps.sweep import load_sweep, run_sweep, sample_specs, sweep_from_dict
+from scara_mj.studies.sweep import load_sweep, run_sweep, sample_specs, sweep_from_dict
 
 TINY = {"name": "tiny", "scenario": "paper_path", "mode": "random", "samples": 4, "seed": 5, "duration": 0.3,
         "parameters": {"controller": {"values": ["sdre", "lqr"]}, "payload_mass": {"low": 0.0, "high": 0.2},
@@ -33,7 +33,7 @@ def test_local_cluster_gives_the_same_table_as_the_pool(tmp_path):
 
 
 def test_failing_sample_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
-    import scara_mj.apps.sweep as sw
+    import scara_mj.studies.sweep as sw
     spec = sweep_from_dict(TINY)
     real = sw.sample_specs
 

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from scara_mj.apps.cycle import ACROSS, LIFT, cycle_legs, cycle_points, iso_repeatability, repeatability
+from scara_mj.studies.cycle import ACROSS, LIFT, cycle_legs, cycle_points, iso_repeatability, repeatability
 from scara_mj.control.time_optimal import (LIMIT_NAMES, BlendedPath, DriveLimits, TimeOptimal, min_path_quintic,
                                            timed_legs)
 from scara_mj.control.trajectory import PlanError, Trajectory
@@ -108,7 +108,7 @@ def test_time_optimal_beats_the_limit_scaled_quintic_and_a_payload_slows_it():
 
 
 def test_tracked_in_mujoco_within_the_margin(loaded_legs):
-    from scara_mj.apps.cycle import _tracking
+    from scara_mj.studies.cycle import _tracking
 
     p, legs = loaded_legs
     m, log = _tracking(p, legs)

@@ -184,7 +184,7 @@ def cmd_derive(args) -> int:
 
 
 def cmd_errata(args) -> int:
-    from .errata import errata_markdown, gravity_figure
+    from ..studies.errata import errata_markdown, gravity_figure
 
     out = _writable_file(args.write) if args.write else None
     text = errata_markdown()
@@ -199,7 +199,8 @@ def cmd_errata(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import format_bench, run_bench
+    from ..outputs.report import format_bench
+    from ..studies.bench import run_bench
 
     out = _writable_file(args.out)
     r = run_bench(out, quick=args.quick, progress=not args.no_progress)
@@ -209,7 +210,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import load_sweep, run_sweep, write_sweep_figures
+    from ..studies.sweep import load_sweep, run_sweep, write_sweep_figures
 
     from ..sim.runner import output_folder
 
@@ -230,7 +231,7 @@ def cmd_sweep(args) -> int:
 def cmd_motors(args) -> int:
     from ..outputs.report import format_motor_table
     from ..sim.runner import output_folder
-    from .studies import motor_study, motors_within_limits
+    from ..studies.motors import motor_study, motors_within_limits
 
     with output_folder(args.out) as out:
         rows = motor_study(out, progress=not args.no_progress)
@@ -253,7 +254,8 @@ def _numbers(text: str, name: str, n: int | None = None) -> list[float]:
 
 
 def cmd_identify(args) -> int:
-    from .identification import format_report, identify_log
+    from ..outputs.report import format_identification as format_report
+    from ..studies.identification import identify_log
 
     out = _writable_file(args.out)
     report = _writable_file(args.report) if args.report else None
@@ -273,17 +275,15 @@ def cmd_identify(args) -> int:
 
 
 def cmd_cycle(args) -> int:
-    from .cycle import standard_cycle
+    from ..studies.cycle import standard_cycle
 
     payloads = _numbers(args.payloads, "--payloads")
     vlim = _numbers(args.velocity_limits, "--velocity-limits", 3)
     r = standard_cycle(args.out, payloads=payloads, cycles=args.cycles, seed=args.seed, margin=args.margin,
                        velocity_limits=vlim, progress=None if args.no_progress else print)
-    ok = all(row["tracking"]["saturated_fraction"] == 0.0 and max(row["tracking"]["peak_force_over_limit"]) <= 1.0
-             for row in r["payloads"])
-    print(f"forces within the limits under tracking, every payload: {'yes' if ok else 'NO'}")
+    print(r["verdict"]["text"])
     print(f"wrote {args.out}/cycle.json, cycle_profiles.png/svg, repeatability.png/svg")
-    return 0 if ok else 1
+    return 0 if r["verdict"]["passed"] else 1
 
 
 # ---- the parser -------------------------------------------------------------------------------

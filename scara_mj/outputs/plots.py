@@ -21,7 +21,8 @@ from ..control.time_optimal import ACTIVE_TOL
 from ..model.kinematics import forward_kinematics, workspace
 
 __all__ = ["fig4_workspace", "fig5_fixed_point", "fig6_path_tracking", "fig_controller_comparison",
-           "fig_limit_profiles", "fig_repeatability", "fig_identification", "save_figure", "subplots", "thin",
+           "fig_limit_profiles", "fig_repeatability", "fig_identification", "fig_sweep_metrics", "fig_sweep_success",
+           "fig_motor_run", "fig_paper_gravity", "save_figure", "subplots", "thin",
            "MAX_POINTS"]
 
 JOINTS = (r"$\theta_1$", r"$\theta_2$", r"$d_3$")
@@ -308,3 +309,124 @@ def fig_identification(t, measured, predicted, stem, title: str | None = None):
     fig.suptitle(title or "identified model: logged vs predicted forces")
     fig.tight_layout()
     return save_figure(fig, stem)
+
+
+def fig_sweep_metrics(rows: Sequence[dict], out_stem, x: str, group_by: tuple[str, ...] = ("controller", "integral"),
+                    ys=(("max hinge error [rad]", lambda r: max(float(r["max_err_theta1"]), float(r["max_err_theta2"]))),
+                        ("max quill error [m]", lambda r: float(r["max_err_d3"])),
+                        ("final error, largest joint [rad | m]", lambda r: float(r["final_err_max"])),
+                        ("peak |f3| [N]", lambda r: float(r["peak_f3"]))), logy=True, xlabel=None, title=None):
+    """A sweep's metrics (``rows`` of its table.csv) against one swept parameter, one line per
+    group (e.g. controller x integral)."""
+    rows = [r for r in rows if r["status"] == "ok"]
+    groups: dict[tuple, list] = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get(g, "") for g in group_by), []).append(r)
+    fig, axes = subplots(1, len(ys), figsize=(4.6 * len(ys), 4.4))
+    # Groups that coincide (LQR and SDRE at rest) must stay visible: each its own line style
+    # and marker, drawn in decreasing width so the one beneath shows around the one above.
+    styles = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"), ((0, (5, 1, 1, 1)), "v"), ((0, (1, 2)), "x")]
+    for gi, (key, rs) in enumerate(sorted(groups.items())):
+        rs = sorted(rs, key=lambda r: float(r[x]))
+        xs = np.array([float(r[x]) for r in rs])
+        label = ", ".join(f"{g}={k}" for g, k in zip(group_by, key))
+        ls, mk = styles[gi % len(styles)]
+        for ax, (lab, fn) in zip(axes, ys):
+            v = np.array([fn(r) for r in rs], float)
+            if logy and "peak" not in lab:
+                v = np.where(v > 0, v, np.nan)          # a zero has no place on a log axis: not drawn
+            n = len(groups)
+            ax.plot(xs, v, linestyle=ls, marker=mk, ms=9 - 6 * gi / max(1, n - 1), mfc="none",
+                    lw=4.0 - 3.0 * gi / max(1, n - 1), zorder=2 + gi, label=label)
+    for ax, (lab, _) in zip(axes, ys):
+        ax.set_xlabel(xlabel or x)
+        ax.set_ylabel(lab)
+        if logy and "peak" not in lab:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=7, frameon=False)
+    fig.suptitle(title or f"Sweep over {x}" + ("  (exact zeros are not drawn on the log axes)" if logy else ""))
+    fig.tight_layout(rect=(0, 0.06 + 0.03 * ((len(labels) - 1) // 4), 1, 1))
+    return save_figure(fig, out_stem)
+
+
+def fig_sweep_success(rows: Sequence[dict], out_stem, group_by: tuple[str, ...] = ("controller",), title=None):
+    """Success rate (max error below the sweep's ``success_error``) per group, with failures
+    (``rows`` of the sweep's table.csv)."""
+    groups: dict[str, list] = {}
+    for r in rows:
+        groups.setdefault(", ".join(f"{g}={r.get(g, '')}" for g in group_by), []).append(r)
+    names = sorted(groups)
+    rate = [100.0 * sum(r["success"] == "True" for r in groups[n]) / len(groups[n]) for n in names]
+    failed = [100.0 * sum(r["status"] == "failed" for r in groups[n]) / len(groups[n]) for n in names]
+    fig, ax = subplots(figsize=(max(5, 1.2 * len(names) + 2), 4))
+    x = np.arange(len(names))
+    ax.bar(x - 0.2, rate, 0.4, label="success")
+    ax.bar(x + 0.2, failed, 0.4, label="failed (raised)", color="tab:red")
+    ax.set_xticks(x, names, rotation=20, ha="right")
+    ax.set_ylabel("share of samples [%]")
+    ax.set_xlabel(" x ".join(group_by))
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend()
+    ax.set_title(title or "Success rate per group")
+    fig.tight_layout()
+    return save_figure(fig, out_stem)
+
+
+def fig_motor_run(t, history: dict, V_max, I_max, stem, title: str):
+    """A motor-driven run: voltage, current, joint force and electrical power per joint
+    (``history``: arrays (n, 3) under those names, the motor plant's), with the voltage and
+    current limits (3,)."""
+    H = {k: np.asarray(v) for k, v in history.items()}
+    t = np.asarray(t)[: len(H["current"])]
+    fig, axes = subplots(4, 3, figsize=(12, 9), sharex=True)
+    # Short labels, units per column where they differ (the quill's force is in N).
+    labels = (("voltage", "V", "voltage [V]"), ("current", "A", "current [A]"),
+              ("torque", "", "joint force"), ("power", "W", "power [W]"))
+    for r, (key, _, ylabel) in enumerate(labels):
+        for j in range(3):
+            ax = axes[r, j]
+            _series(ax, t, H[key][:, j], lw=1)
+            if key == "voltage":
+                ax.axhline(V_max[j], color="tab:red", ls=":", lw=1)
+                ax.axhline(-V_max[j], color="tab:red", ls=":", lw=1)
+            if key == "current":
+                ax.axhline(I_max[j], color="tab:red", ls=":", lw=1)
+                ax.axhline(-I_max[j], color="tab:red", ls=":", lw=1)
+            unit = (" [N]" if j == 2 else " [N m]") if key == "torque" else ""
+            ax.set_ylabel((ylabel + unit) if (j == 0 or key == "torque") else "", fontsize=9)
+            ax.grid(alpha=0.3)
+            if r == 0:
+                ax.set_title(f"joint {j + 1}")
+            if r == 3:
+                ax.set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.align_ylabels(axes[:, 0])
+    fig.tight_layout()
+    return save_figure(fig, stem)
+
+
+def fig_paper_gravity(theta1, curves: dict, kp1: float, stem) -> list[Path]:
+    """The paper's G(q) (eq. 22) on a horizontal SCARA against theta1 (rad), one pair of
+    curves per theta2 (``curves``: theta2 -> (n, 3) torques), and the steady-state theta1
+    error ~ G1 / kp1 a PD controller compensating it would keep. PNG only."""
+    th1 = np.asarray(theta1)
+    fig, ax = subplots(1, 2, figsize=(11, 4))
+    for t2, G in curves.items():
+        ax[0].plot(th1, G[:, 0], label=f"G1, theta2 = {t2:.2f} rad")
+        ax[0].plot(th1, G[:, 1], "--", label=f"G2, theta2 = {t2:.2f} rad")
+        ax[1].plot(th1, np.degrees(G[:, 0] / kp1), label=f"theta1 error, theta2 = {t2:.2f} rad")
+    ax[0].axhline(0.0, color="k", lw=2, label="correct (horizontal SCARA): 0")
+    ax[0].set_xlabel("theta1 [rad]")
+    ax[0].set_ylabel("hinge torque from eq. 22 [N m]")
+    ax[0].set_title("The paper's G(q) on a horizontal SCARA")
+    ax[1].set_xlabel("theta1 [rad]")
+    ax[1].set_ylabel("steady-state theta1 error ~ G1 / kp1 [deg]")
+    ax[1].set_title(f"PD (kp1 = {kp1:g} N m/rad) compensating eq. 22")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, stem, formats=("png",))

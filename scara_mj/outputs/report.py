@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 
 __all__ = ["format_metrics", "format_comparison", "format_motor_table", "format_objects", "format_table",
-           "describe_params"]
+           "describe_params", "format_bench", "format_identification"]
 
 
 def format_metrics(m: dict) -> str:
@@ -94,3 +94,101 @@ def describe_params(p) -> list[str]:
     if p.payload_mass:
         extra.append(f"payload {p.payload_mass:g} kg")
     return [line1, line2 + ("; " + "; ".join(extra) if extra else "")]
+
+
+def _env_lines(ev: dict) -> list[str]:
+    if "skipped" in ev or not ev:
+        return [f"environments: {ev.get('skipped', 'not measured')}"]
+    lines = ["environment step [us] (unwrapped / through gymnasium.make) against its physics floor:"]
+    for k, v in ev.items():
+        if isinstance(v, dict):
+            lines.append(f"  {k:<24} {v['step_us']:6.1f} / {v['step_us_make']:6.1f}  floor {v['physics_floor_us']:6.1f}  "
+                         f"ratio {v['over_floor']:.2f} / {v['over_floor_make']:.2f}")
+        else:
+            lines.append(f"  {k:<24} {v}")
+    return lines
+
+
+def _planning_lines(pl: dict | None) -> list[str]:
+    if not pl:
+        return ["planning: not measured"]
+    return [f"time-optimal plan of a standard-cycle leg ({pl['grid_points']} grid points): {pl['plan_ms']:.0f} ms "
+            f"({pl['solves']} TOPP-RA solves, {pl['ms_per_solve']:.0f} ms each, dense check included); one solve with "
+            f"toppra's JointTorqueConstraint {pl['toppra_joint_torque_one_solve_ms']:.0f} ms "
+            f"({pl['toppra_own_over_our_solve']:.2f}x ours); limit-scaled quintic bisection {pl['quintic_bisection_ms']:.0f} ms"]
+
+
+def _plugin_lines(pl: dict | None) -> list[str]:
+    if not pl:
+        return ["plug-in law: not measured"]
+    return [f"plug-in PD (PluginLaw kernel) vs built-in PD, compiled engine, pi/6 path: "
+            f"{pl['plugin_real_time_factor_median']:.1f}x vs {pl['builtin_pd_real_time_factor_median']:.1f}x real time "
+            f"(built-in / plug-in {pl['builtin_over_plugin']:.2f}; max joint difference {pl['max_joint_difference']:.1e})"]
+
+
+def format_bench(r: dict) -> str:
+    """The result of :func:`scara_mj.studies.bench.run_bench` as the table ``scara-mj bench``
+    prints."""
+    g, m, lp, rd, mem = r["sdre_gain"], r["model_eval"], r["closed_loop"], r["render"], r["memory"]
+    ev = r.get("env", {})
+    v = r["versions"]
+    lines = [f"machine: {v['cpu_count']} cores {v['machine']}; python {v['python']}, numpy {v['numpy']}, "
+             f"scipy {v['scipy']}, mujoco {v['mujoco']}, numba {v['numba']}",
+             "",
+             f"{'what':<52}{'median':>12}{'p99':>12}",
+             f"{'SDRE gain, fast kernel (SDC+ctrb+Newton+checks) [us]':<52}{g['fast']['median_us']:12.1f}{g['fast']['p99_us']:12.1f}",
+             f"{'SDRE gain, scipy solve_continuous_are [us]':<52}{g['scipy_solve_continuous_are']['median_us']:12.1f}"
+             f"{g['scipy_solve_continuous_are']['p99_us']:12.1f}",
+             f"{'SDRE gain, same kernel in one compiled sequence [us]':<52}"
+             f"{g['fast_in_compiled_sequence']['mean_us_per_gain']:12.1f}{'(mean)':>12}",
+             f"  ratio scipy / fast: {g['ratio_median']:.1f}x per Python call, {g['ratio_median_compiled_sequence']:.0f}x "
+             f"in sequence; max residual {g['max_relative_residual_fast']:.1e}; "
+             f"max gain error vs scipy {g['max_gain_rel_error_vs_scipy']:.1e}; fallbacks {g['fallbacks_to_scipy']}/{g['calls']}",
+             f"  python-control lqr: {g['python_control_lqr'] if isinstance(g['python_control_lqr'], str) else '%.1f us' % g['python_control_lqr']['median_us']}",
+             f"{'analytic M + bias [us]':<52}{m['analytic_M_plus_bias']['median_us']:12.1f}{m['analytic_M_plus_bias']['p99_us']:12.1f}",
+             f"{'MuJoCo fwdPosition + fullM + rne from Python [us]':<52}{m['mujoco_fwdPosition_fullM_rne']['median_us']:12.1f}"
+             f"{m['mujoco_fwdPosition_fullM_rne']['p99_us']:12.1f}",
+             f"{'analytic M + bias, fused kernel (numba) [us]':<52}{m['analytic_fused_terms']['median_us']:12.1f}"
+             f"{m['analytic_fused_terms']['p99_us']:12.1f}",
+             f"  ratio MuJoCo / analytic: {m['ratio_mujoco_over_analytic']:.2f}x (per-function), "
+             f"{m['ratio_mujoco_over_fused']:.2f}x (fused)",
+             "closed loop, paper pick-and-place (3 boxes), SDRE control at 1 kHz, real-time factor (median):",
+             *[f"  {lp[k]['physics']:<40} SDRE compiled {lp[k]['sdre_compiled']['real_time_factor_median']:6.1f}x  "
+               f"PD compiled {lp[k]['pd_compiled']['real_time_factor_median']:6.1f}x  "
+               f"SDRE Python loop {lp[k]['sdre_python_loop']['real_time_factor_median']:5.1f}x"
+               + (f"  SDRE scipy {lp[k]['sdre_scipy_python_loop']['real_time_factor_median']:4.2f}x"
+                  if 'sdre_scipy_python_loop' in lp[k] else "")
+               + f"  (PD/SDRE {lp[k]['pd_over_sdre_compiled']:.2f})" for k in ("shipped", "fast_physics")],
+             f"  {'':<40} SDRE + integral compiled "
+             f"{lp['fast_physics']['sdre_integral_compiled']['real_time_factor_median']:.1f}x, Python loop "
+             f"{lp['fast_physics']['sdre_integral_python_loop']['real_time_factor_median']:.1f}x",
+             f"  fast vs shipped physics, max joint difference: "
+             f"{', '.join(f'{x:.1e}' for x in lp['fast_vs_shipped_max_joint_difference'])} (rad, rad, m)",
+             *_plugin_lines(r.get("plugin_law")),
+             f"video 640x480, whole path (render + overlay + caption + H.264 + GIF), {rd['gl_renderer']}: "
+             f"fast {rd['fast']['whole_video_path_fps']:.1f} frames/s, quality {rd['quality']['whole_video_path_fps']:.1f}"
+             f" (MuJoCo's Renderer alone, shipped scene: {rd['mujoco_renderer_alone_fps']:.1f}; fast/alone "
+             f"{rd['fast']['over_renderer_alone']:.2f})",
+             *_env_lines(ev),
+             *_planning_lines(r.get("planning")),
+             f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
+             f"bench wall time {r['bench_wall_s']:.1f} s"]
+    return "\n".join(lines)
+
+
+def format_identification(r: dict) -> str:
+    """The report as a table: each base parameter with its standard deviation."""
+    lines = [f"{'parameter':10s} {'estimate':>13s} {'std':>10s} {'rel. std':>9s}"]
+    for b in r["base_parameters"]:
+        rel = f"{abs(b['std'] / b['estimate']):9.2%}" if b["estimate"] else f"{'-':>9s}"
+        lines.append(f"{b['name']:10s} {b['estimate']:13.6g} {b['std']:10.3g} {rel}")
+    lines.append(f"condition number {r['condition']:.3g}; {r['samples_per_joint']} rows per joint; residual RMS "
+                 f"{', '.join(f'{x:.3g}' for x in r['residual_rms_Nm_Nm_N'])} (N m, N m, N)")
+    if r["constrained"]:
+        lines.append(f"consistent by a constrained fit, active: {', '.join(r['constrained'])}")
+    else:
+        lines.append("the plain fit is physically consistent")
+    if "check" in r:
+        rel = r["check"]["relative_rms_error"]
+        lines.append(f"check on {r['check']['log']}: RMS force error {', '.join(f'{x:.2%}' for x in rel)} of the RMS force")
+    return "\n".join(lines)

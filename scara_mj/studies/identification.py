@@ -20,7 +20,7 @@ from ..model.regressor import inverse_dynamics_many
 from ..outputs.plots import fig_identification
 from ..sim.log import read_npz
 
-__all__ = ["read_log", "identify_log", "check_prediction", "format_report"]
+__all__ = ["read_log", "identify_log", "check_prediction"]
 
 _COLUMNS = ("t", "q1", "q2", "q3", "tau1", "tau2", "tau3")
 
@@ -161,21 +161,3 @@ def identify_log(log: str | Path, out: str | Path, *, prior: str | None = None, 
     if report is not None:
         atomic_write_json(report, result)
     return result
-
-
-def format_report(r: dict) -> str:
-    """The report as a table: each base parameter with its standard deviation."""
-    lines = [f"{'parameter':10s} {'estimate':>13s} {'std':>10s} {'rel. std':>9s}"]
-    for b in r["base_parameters"]:
-        rel = f"{abs(b['std'] / b['estimate']):9.2%}" if b["estimate"] else f"{'-':>9s}"
-        lines.append(f"{b['name']:10s} {b['estimate']:13.6g} {b['std']:10.3g} {rel}")
-    lines.append(f"condition number {r['condition']:.3g}; {r['samples_per_joint']} rows per joint; residual RMS "
-                 f"{', '.join(f'{x:.3g}' for x in r['residual_rms_Nm_Nm_N'])} (N m, N m, N)")
-    if r["constrained"]:
-        lines.append(f"consistent by a constrained fit, active: {', '.join(r['constrained'])}")
-    else:
-        lines.append("the plain fit is physically consistent")
-    if "check" in r:
-        rel = r["check"]["relative_rms_error"]
-        lines.append(f"check on {r['check']['log']}: RMS force error {', '.join(f'{x:.2%}' for x in rel)} of the RMS force")
-    return "\n".join(lines)

@@ -23,7 +23,10 @@ import mujoco
 
 from .._progress import progress_bar
 from ..atomic import atomic_write_bytes
-from ..control.controllers import SDREController, make_controller
+from ..control.controllers import Controller, SDREController, make_controller
+from ..control.plugin_law import PluginLaw, plugin_kernel
+from ..model import closed_form as cf
+from ..model.closed_form import N_TERMS, terms_into
 from ..control.controllers.sdc import sdc_coupled
 from ..control.riccati import care_residual
 from ..control.sdre_kernel import SdreWorkspace, sdc_constants, sdre_gains_along, warm_up
@@ -35,7 +38,8 @@ from ..scenarios import scenario_path
 from ..sim import runner
 from ..sim.scenario import load_scenario, scenario_from_dict, scenario_world
 
-__all__ = ["run_bench"]
+__all__ = ["run_bench", "bench_gain", "bench_model", "bench_loop", "bench_render", "bench_env", "bench_planning",
+           "bench_memory", "bench_plugin_law"]
 
 
 def _timeit(f, n: int, repeat: int = 1) -> np.ndarray:
@@ -215,6 +219,65 @@ def bench_loop(repeat: int = 3) -> dict:
     n = min(len(a), len(b))
     out["fast_vs_shipped_max_joint_difference"] = np.abs(a.q[:n] - b.q[:n]).max(axis=0).tolist()
     return out
+
+
+def bench_plugin_law(repeat: int = 3, seconds: float = 4.0) -> dict:
+    """A plug-in's compiled law against the built-in PD's, in the same run: the pi/6 path for
+    ``seconds`` under PD + gravity written as a plug-in (a :class:`PluginLaw` kernel, called by
+    the compiled engine through a function pointer) and under the built-in PD (law data the
+    engine knows); real-time factors (median of ``repeat``), their ratio, and the largest
+    joint difference between the two (the same law: it must be 0 to rounding)."""
+    traj_sc = load_scenario(scenario_path("paper_path"))
+    params = traj_sc.params
+    from ..sim.core import Simulation
+
+    plan = scenario_world(traj_sc).plan()
+
+    def run(ctrl):
+        return Simulation(params, ctrl, plan, duration=seconds, engine="compiled").run()
+
+    run(_PluginPD()), run(make_controller("pd"))          # compile / load outside the timings
+    rtf = {"plugin": [], "builtin": []}
+    logs = {}
+    for _ in range(repeat):
+        for key, factory in (("plugin", _PluginPD), ("builtin", lambda: make_controller("pd"))):
+            logs[key] = run(factory())
+            rtf[key].append(logs[key].meta["real_time_factor"])
+    med = {k: float(statistics.median(v)) for k, v in rtf.items()}
+    return {"seconds_simulated": seconds, "plugin_real_time_factor_median": med["plugin"],
+            "builtin_pd_real_time_factor_median": med["builtin"], "builtin_over_plugin": med["builtin"] / med["plugin"],
+            "runs": rtf, "engines": [logs["plugin"].meta["engine"], logs["builtin"].meta["engine"]],
+            "max_joint_difference": float(np.abs(logs["plugin"].q - logs["builtin"].q).max())}
+
+
+@plugin_kernel
+def _pd_gravity_kernel(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u):
+    """The built-in PD + gravity + spring (integral off) as a plug-in kernel would be written."""
+    T = np.empty(N_TERMS)
+    terms_into(constants, q, qd, T)
+    for i in range(3):
+        u[i] = (params[i] * (rq[i] - q[i]) + params[3 + i] * (rqd[i] - qd[i]) + T[18 + i]
+                + constants[cf.K + i] * (q[i] - constants[cf.QREF + i]))
+    return 0
+
+
+class _PluginPD(Controller):
+    """PD + gravity as a plug-in: the same gains as the built-in's defaults."""
+
+    name = "pd_plugin"
+
+    def __init__(self):
+        d = make_controller("pd")
+        self.gains = np.concatenate([d.kp, d.kd])
+        self.state = np.zeros(1)
+
+    def __call__(self, t, q, qd, ref):
+        m = self.model
+        return (self.gains[:3] * (ref.q - q) + self.gains[3:] * (ref.qd - qd) + m.G(q)
+                + m.stiffness_matrix() @ (q - m.spring_ref()))
+
+    def compiled_law(self):
+        return PluginLaw(_pd_gravity_kernel, self.model.constants, self.gains, self.state)
 
 
 def bench_render(frames: int | None = None) -> dict:
@@ -413,6 +476,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
     steps = [("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
              ("model_eval", lambda: bench_model(1000 if quick else 3000)),
              ("closed_loop", lambda: bench_loop(1 if quick else 3)),
+             ("plugin_law", lambda: bench_plugin_law(1 if quick else 5)),
              ("render", lambda: bench_render(120 if quick else None)),
              ("env", lambda: bench_env(1000 if quick else 3000)),
              ("planning", lambda: bench_planning(1 if quick else 3)),
@@ -433,72 +497,3 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
     res["bench_wall_s"] = time.perf_counter() - t0
     atomic_write_bytes(out, (json.dumps(res, indent=2) + "\n").encode())
     return res
-
-
-def _env_lines(ev: dict) -> list[str]:
-    if "skipped" in ev or not ev:
-        return [f"environments: {ev.get('skipped', 'not measured')}"]
-    lines = ["environment step [us] (unwrapped / through gymnasium.make) against its physics floor:"]
-    for k, v in ev.items():
-        if isinstance(v, dict):
-            lines.append(f"  {k:<24} {v['step_us']:6.1f} / {v['step_us_make']:6.1f}  floor {v['physics_floor_us']:6.1f}  "
-                         f"ratio {v['over_floor']:.2f} / {v['over_floor_make']:.2f}")
-        else:
-            lines.append(f"  {k:<24} {v}")
-    return lines
-
-
-def _planning_lines(pl: dict | None) -> list[str]:
-    if not pl:
-        return ["planning: not measured"]
-    return [f"time-optimal plan of a standard-cycle leg ({pl['grid_points']} grid points): {pl['plan_ms']:.0f} ms "
-            f"({pl['solves']} TOPP-RA solves, {pl['ms_per_solve']:.0f} ms each, dense check included); one solve with "
-            f"toppra's JointTorqueConstraint {pl['toppra_joint_torque_one_solve_ms']:.0f} ms "
-            f"({pl['toppra_own_over_our_solve']:.2f}x ours); limit-scaled quintic bisection {pl['quintic_bisection_ms']:.0f} ms"]
-
-
-def format_bench(r: dict) -> str:
-    g, m, lp, rd, mem = r["sdre_gain"], r["model_eval"], r["closed_loop"], r["render"], r["memory"]
-    ev = r.get("env", {})
-    v = r["versions"]
-    lines = [f"machine: {v['cpu_count']} cores {v['machine']}; python {v['python']}, numpy {v['numpy']}, "
-             f"scipy {v['scipy']}, mujoco {v['mujoco']}, numba {v['numba']}",
-             "",
-             f"{'what':<52}{'median':>12}{'p99':>12}",
-             f"{'SDRE gain, fast kernel (SDC+ctrb+Newton+checks) [us]':<52}{g['fast']['median_us']:12.1f}{g['fast']['p99_us']:12.1f}",
-             f"{'SDRE gain, scipy solve_continuous_are [us]':<52}{g['scipy_solve_continuous_are']['median_us']:12.1f}"
-             f"{g['scipy_solve_continuous_are']['p99_us']:12.1f}",
-             f"{'SDRE gain, same kernel in one compiled sequence [us]':<52}"
-             f"{g['fast_in_compiled_sequence']['mean_us_per_gain']:12.1f}{'(mean)':>12}",
-             f"  ratio scipy / fast: {g['ratio_median']:.1f}x per Python call, {g['ratio_median_compiled_sequence']:.0f}x "
-             f"in sequence; max residual {g['max_relative_residual_fast']:.1e}; "
-             f"max gain error vs scipy {g['max_gain_rel_error_vs_scipy']:.1e}; fallbacks {g['fallbacks_to_scipy']}/{g['calls']}",
-             f"  python-control lqr: {g['python_control_lqr'] if isinstance(g['python_control_lqr'], str) else '%.1f us' % g['python_control_lqr']['median_us']}",
-             f"{'analytic M + bias [us]':<52}{m['analytic_M_plus_bias']['median_us']:12.1f}{m['analytic_M_plus_bias']['p99_us']:12.1f}",
-             f"{'MuJoCo fwdPosition + fullM + rne from Python [us]':<52}{m['mujoco_fwdPosition_fullM_rne']['median_us']:12.1f}"
-             f"{m['mujoco_fwdPosition_fullM_rne']['p99_us']:12.1f}",
-             f"{'analytic M + bias, fused kernel (numba) [us]':<52}{m['analytic_fused_terms']['median_us']:12.1f}"
-             f"{m['analytic_fused_terms']['p99_us']:12.1f}",
-             f"  ratio MuJoCo / analytic: {m['ratio_mujoco_over_analytic']:.2f}x (per-function), "
-             f"{m['ratio_mujoco_over_fused']:.2f}x (fused)",
-             "closed loop, paper pick-and-place (3 boxes), SDRE control at 1 kHz, real-time factor (median):",
-             *[f"  {lp[k]['physics']:<40} SDRE compiled {lp[k]['sdre_compiled']['real_time_factor_median']:6.1f}x  "
-               f"PD compiled {lp[k]['pd_compiled']['real_time_factor_median']:6.1f}x  "
-               f"SDRE Python loop {lp[k]['sdre_python_loop']['real_time_factor_median']:5.1f}x"
-               + (f"  SDRE scipy {lp[k]['sdre_scipy_python_loop']['real_time_factor_median']:4.2f}x"
-                  if 'sdre_scipy_python_loop' in lp[k] else "")
-               + f"  (PD/SDRE {lp[k]['pd_over_sdre_compiled']:.2f})" for k in ("shipped", "fast_physics")],
-             f"  {'':<40} SDRE + integral compiled "
-             f"{lp['fast_physics']['sdre_integral_compiled']['real_time_factor_median']:.1f}x, Python loop "
-             f"{lp['fast_physics']['sdre_integral_python_loop']['real_time_factor_median']:.1f}x",
-             f"  fast vs shipped physics, max joint difference: "
-             f"{', '.join(f'{x:.1e}' for x in lp['fast_vs_shipped_max_joint_difference'])} (rad, rad, m)",
-             f"video 640x480, whole path (render + overlay + caption + H.264 + GIF), {rd['gl_renderer']}: "
-             f"fast {rd['fast']['whole_video_path_fps']:.1f} frames/s, quality {rd['quality']['whole_video_path_fps']:.1f}"
-             f" (MuJoCo's Renderer alone, shipped scene: {rd['mujoco_renderer_alone_fps']:.1f}; fast/alone "
-             f"{rd['fast']['over_renderer_alone']:.2f})",
-             *_env_lines(ev),
-             *_planning_lines(r.get("planning")),
-             f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
-             f"bench wall time {r['bench_wall_s']:.1f} s"]
-    return "\n".join(lines)

@@ -55,17 +55,17 @@ import numpy as np
 
 from .._progress import progress_bar
 from ..atomic import atomic_write_bytes, to_json
+from ..outputs import plots
 from ..control.controllers import make_controller
 from ..model.dynamics import AnalyticModel
 from ..model.params import read_toml
-from ..outputs.plots import save_figure
 from ..scenarios import scenario_path, shipped_scenarios
 from ..sim import runner
 from ..sim.log import compute_metrics
 from ..sim.scenario import load_scenario
 
 __all__ = ["SweepSpec", "load_sweep", "sweep_from_dict", "sample_specs", "run_sample", "run_sweep",
-           "SAMPLE_PARAMETERS", "summary_figures"]
+           "SAMPLE_PARAMETERS", "write_sweep_figures", "read_table"]
 
 SAMPLE_PARAMETERS = {"payload_mass": "float", "mass_error": "float", "inertia_error": "float",
                      "friction": "float", "noise_std": "float", "delay_steps": "int",
@@ -370,89 +370,17 @@ def read_table(path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def summary_figures(table_path, out_stem, x: str, group_by: tuple[str, ...] = ("controller", "integral"),
-                    ys=(("max hinge error [rad]", lambda r: max(float(r["max_err_theta1"]), float(r["max_err_theta2"]))),
-                        ("max quill error [m]", lambda r: float(r["max_err_d3"])),
-                        ("final error, largest joint [rad | m]", lambda r: float(r["final_err_max"])),
-                        ("peak |f3| [N]", lambda r: float(r["peak_f3"]))), logy=True, xlabel=None, title=None):
-    """Metrics against one swept parameter, one line per group (e.g. controller x integral)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = [r for r in read_table(table_path) if r["status"] == "ok"]
-    groups: dict[tuple, list] = {}
-    for r in rows:
-        groups.setdefault(tuple(r.get(g, "") for g in group_by), []).append(r)
-    fig, axes = plt.subplots(1, len(ys), figsize=(4.6 * len(ys), 4.4))
-    # Groups that coincide (LQR and SDRE at rest) must stay visible: each its own line style
-    # and marker, drawn in decreasing width so the one beneath shows around the one above.
-    styles = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"), ((0, (5, 1, 1, 1)), "v"), ((0, (1, 2)), "x")]
-    for gi, (key, rs) in enumerate(sorted(groups.items())):
-        rs = sorted(rs, key=lambda r: float(r[x]))
-        xs = np.array([float(r[x]) for r in rs])
-        label = ", ".join(f"{g}={k}" for g, k in zip(group_by, key))
-        ls, mk = styles[gi % len(styles)]
-        for ax, (lab, fn) in zip(axes, ys):
-            v = np.array([fn(r) for r in rs], float)
-            if logy and "peak" not in lab:
-                v = np.where(v > 0, v, np.nan)          # a zero has no place on a log axis: not drawn
-            n = len(groups)
-            ax.plot(xs, v, linestyle=ls, marker=mk, ms=9 - 6 * gi / max(1, n - 1), mfc="none",
-                    lw=4.0 - 3.0 * gi / max(1, n - 1), zorder=2 + gi, label=label)
-    for ax, (lab, _) in zip(axes, ys):
-        ax.set_xlabel(xlabel or x)
-        ax.set_ylabel(lab)
-        if logy and "peak" not in lab:
-            ax.set_yscale("log")
-        ax.grid(alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=7, frameon=False)
-    fig.suptitle(title or f"Sweep over {x}" + ("  (exact zeros are not drawn on the log axes)" if logy else ""))
-    fig.tight_layout(rect=(0, 0.06 + 0.03 * ((len(labels) - 1) // 4), 1, 1))
-    return save_figure(fig, out_stem)
-
-
-def success_figure(table_path, out_stem, group_by: tuple[str, ...] = ("controller",), title=None):
-    """Success rate (max error below the sweep's ``success_error``) per group, with failures."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = read_table(table_path)
-    groups: dict[str, list] = {}
-    for r in rows:
-        groups.setdefault(", ".join(f"{g}={r.get(g, '')}" for g in group_by), []).append(r)
-    names = sorted(groups)
-    rate = [100.0 * sum(r["success"] == "True" for r in groups[n]) / len(groups[n]) for n in names]
-    failed = [100.0 * sum(r["status"] == "failed" for r in groups[n]) / len(groups[n]) for n in names]
-    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(names) + 2), 4))
-    x = np.arange(len(names))
-    ax.bar(x - 0.2, rate, 0.4, label="success")
-    ax.bar(x + 0.2, failed, 0.4, label="failed (raised)", color="tab:red")
-    ax.set_xticks(x, names, rotation=20, ha="right")
-    ax.set_ylabel("share of samples [%]")
-    ax.set_xlabel(" x ".join(group_by))
-    ax.set_ylim(0, 100)
-    ax.grid(alpha=0.3, axis="y")
-    ax.legend()
-    ax.set_title(title or "Success rate per group")
-    fig.tight_layout()
-    return save_figure(fig, out_stem)
-
-
 def write_sweep_figures(spec: SweepSpec, out) -> list[Path]:
     """The sweep's figures from ``out/table.csv``: one per swept numeric parameter (grouped by
     the swept categories: controller, integral) and the success rate."""
     out = Path(out)
+    rows = read_table(out / "table.csv")
     cats = tuple(k for k in ("controller", "integral") if k in spec.parameters)
     paths = []
     for p in spec.parameters:
         if SAMPLE_PARAMETERS[p] in ("float", "int") and (spec.mode == "random"
                                                          or len(spec.parameters[p].get("values", [])) > 1):
-            paths += summary_figures(out / "table.csv", out / f"sweep_{p}", x=p, group_by=cats or ("status",))
-    paths += success_figure(out / "table.csv", out / "sweep_success", group_by=cats or ("status",),
-                            title=f"{spec.name}: success = max error < {spec.success_error:g}")
+            paths += plots.fig_sweep_metrics(rows, out / f"sweep_{p}", x=p, group_by=cats or ("status",))
+    paths += plots.fig_sweep_success(rows, out / "sweep_success", group_by=cats or ("status",),
+                                     title=f"{spec.name}: success = max error < {spec.success_error:g}")
     return paths

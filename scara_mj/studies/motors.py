@@ -1,5 +1,5 @@
-"""Studies that run several scenarios and summarise them: the DC-motor study (the paper's
-pi/6 path and the pick-and-place task, with and without the Pololu drives)."""
+"""The DC-motor study: the paper's pi/6 path and the pick-and-place task, with and without
+the Pololu drives (one table, a figure per motor run)."""
 
 from __future__ import annotations
 
@@ -10,43 +10,13 @@ import numpy as np
 from ..control.controllers import make_controller
 from ..control.controllers.motor import CascadeController, VoltageSDREController
 from ..model.drives import pololu_37d_drives, with_drives
-from ..outputs.plots import plt, save_figure
+from ..outputs.plots import fig_motor_run
 from ..scenarios import scenario_path
 from ..sim import runner
 from ..sim.log import compute_metrics, motor_metrics
 from ..sim.scenario import load_scenario
 
 __all__ = ["motor_study", "motors_within_limits"]
-
-
-def _motor_figure(log, plant, stem, title):
-    H = {k: np.array(v) for k, v in plant.history.items()}
-    t = log.t[: len(H["current"])]
-    fig, axes = plt.subplots(4, 3, figsize=(12, 9), sharex=True)
-    # Short labels, units per column where they differ (the quill's force is in N).
-    labels = (("voltage", "V", "voltage [V]"), ("current", "A", "current [A]"),
-              ("torque", "", "joint force"), ("power", "W", "power [W]"))
-    for r, (key, _, ylabel) in enumerate(labels):
-        for j in range(3):
-            ax = axes[r, j]
-            ax.plot(t, H[key][:, j], lw=1)
-            if key == "voltage":
-                ax.axhline(plant.V_max[j], color="tab:red", ls=":", lw=1)
-                ax.axhline(-plant.V_max[j], color="tab:red", ls=":", lw=1)
-            if key == "current":
-                ax.axhline(plant.I_max[j], color="tab:red", ls=":", lw=1)
-                ax.axhline(-plant.I_max[j], color="tab:red", ls=":", lw=1)
-            unit = (" [N]" if j == 2 else " [N m]") if key == "torque" else ""
-            ax.set_ylabel((ylabel + unit) if (j == 0 or key == "torque") else "", fontsize=9)
-            ax.grid(alpha=0.3)
-            if r == 0:
-                ax.set_title(f"joint {j + 1}")
-            if r == 3:
-                ax.set_xlabel("t [s]")
-    fig.suptitle(title)
-    fig.align_ylabels(axes[:, 0])
-    fig.tight_layout()
-    return save_figure(fig, stem)
 
 
 def motor_study(out, *, progress: bool = False) -> list[dict]:
@@ -78,8 +48,9 @@ def motor_study(out, *, progress: bool = False) -> list[dict]:
                 mm = motor_metrics(mp, 1.0 / sc.sim.control_rate)
                 row.update(mm)
                 row["peak_force"] = mm["peak_motor_force"]
-                row["figure"] = [str(p) for p in _motor_figure(
-                    log, mp, out / f"motors_{task}_{'cascade' if 'cascade' in variant else 'voltage'}",
+                row["figure"] = [str(p) for p in fig_motor_run(
+                    log.t, mp.history, mp.V_max, mp.I_max,
+                    out / f"motors_{task}_{'cascade' if 'cascade' in variant else 'voltage'}",
                     f"{task}: {variant} (Pololu 37D drives)")]
             rows.append(row)
     return rows

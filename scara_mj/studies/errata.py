@@ -22,7 +22,7 @@ from ..model import paper_equations as pe
 from ..model.dynamics import AnalyticModel
 from ..model.kinematics import forward_kinematics
 from ..model.params import preset
-from ..outputs.plots import save_figure
+from ..outputs.plots import fig_paper_gravity
 
 __all__ = ["errata_markdown", "measured_rows", "gravity_figure", "STATE"]
 
@@ -113,31 +113,11 @@ def errata_markdown(figure: str | None = "paper_gravity.png") -> str:
 
 
 def gravity_figure(path: str | Path) -> list[Path]:
-    """The paper's G(q) on a horizontal SCARA, and the PD steady-state error it would cause."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """The paper's G(q) on a horizontal SCARA, and the PD steady-state error it would cause
+    (computed here, drawn by :func:`scara_mj.outputs.plots.fig_paper_gravity`)."""
     p = preset("paper")
     s = pe.paper_symbols(p)
     kp = PDGravityController().kp
     th1 = np.linspace(-math.pi, math.pi, 361)
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    for t2 in (0.0, math.pi / 6, math.pi / 2):
-        G = np.array([pe.G_eq22(s, a, t2) for a in th1])
-        ax[0].plot(th1, G[:, 0], label=f"G1, theta2 = {t2:.2f} rad")
-        ax[0].plot(th1, G[:, 1], "--", label=f"G2, theta2 = {t2:.2f} rad")
-        ax[1].plot(th1, np.degrees(G[:, 0] / kp[0]), label=f"theta1 error, theta2 = {t2:.2f} rad")
-    ax[0].axhline(0.0, color="k", lw=2, label="correct (horizontal SCARA): 0")
-    ax[0].set_xlabel("theta1 [rad]")
-    ax[0].set_ylabel("hinge torque from eq. 22 [N m]")
-    ax[0].set_title("The paper's G(q) on a horizontal SCARA")
-    ax[1].set_xlabel("theta1 [rad]")
-    ax[1].set_ylabel("steady-state theta1 error ~ G1 / kp1 [deg]")
-    ax[1].set_title(f"PD (kp1 = {kp[0]:g} N m/rad) compensating eq. 22")
-    for a in ax:
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7)
-    fig.tight_layout()
-    return save_figure(fig, Path(path).with_suffix(""), formats=("png",))
+    curves = {t2: np.array([pe.G_eq22(s, a, t2) for a in th1]) for t2 in (0.0, math.pi / 6, math.pi / 2)}
+    return fig_paper_gravity(th1, curves, float(kp[0]), Path(path).with_suffix(""))

@@ -30,7 +30,7 @@ from ..control.trajectory import Hold, PlanError, Trajectory
 from ..model.kinematics import inverse_kinematics, tool_position
 from ..model.params import ScaraParams, preset
 from ..outputs.plots import fig_limit_profiles, fig_repeatability
-from ..sim.core import Simulation
+from ..sim.core import Simulation, check_seed
 from ..sim.runner import output_folder, plan_limit_metrics, record_limit_activity
 
 __all__ = ["LIFT", "ACROSS", "CYCLE_X", "CYCLE_Z", "INDUSTRIAL_VELOCITY", "RATED_PAYLOAD", "VENDOR_CYCLE",
@@ -182,8 +182,7 @@ def standard_cycle(out: str | Path | None = "renders/cycle", *, payloads: Sequen
 
 def _compute(payloads, cycles, seed, margin, velocity_limits, progress):
     payloads = _check_payloads(payloads)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed = {seed!r}: must be an integer >= 0")
+    seed = check_seed(seed)
     limits = DriveLimits(velocity=tuple(velocity_limits), margin=margin)
     repeatability_cycles_check(cycles)
     base = preset("industrial")
@@ -216,4 +215,13 @@ def _compute(payloads, cycles, seed, margin, velocity_limits, progress):
         "controller": {"name": CYCLE_CONTROLLER[0], **{k: list(v) for k, v in CYCLE_CONTROLLER[1].items()}},
         "limit_names": list(LIMIT_NAMES), "vendor": VENDOR_CYCLE, "payloads": rows,
         "repeatability": {**rep, "payload_kg": rated}}
+    result["verdict"] = cycle_verdict(result)
     return result, logs[rated], p, at_b
+
+
+def cycle_verdict(result: dict) -> dict:
+    """The cycle's acceptance check: under tracking, no saturated step and every peak force
+    within its limit, at every payload. ``{"passed": bool, "text": str}``."""
+    ok = all(row["tracking"]["saturated_fraction"] == 0.0 and max(row["tracking"]["peak_force_over_limit"]) <= 1.0
+             for row in result["payloads"])
+    return {"passed": ok, "text": f"forces within the limits under tracking, every payload: {'yes' if ok else 'NO'}"}
