@@ -6,12 +6,8 @@ closed form, MJCF) -> :mod:`.control` (controllers, laws, Riccati solvers, traje
 (video, figures, reports) -> :mod:`.apps` (command line, demo, bench, sweeps).
 """
 
-import os as _os
-
-# Headless rendering needs the GL backend chosen before mujoco is first imported; keep a
-# value the user set (see scara_mj.outputs.render.ensure_gl_backend).
-_os.environ.setdefault("MUJOCO_GL", "egl")
-if _os.environ["MUJOCO_GL"] in ("egl", "osmesa"):
-    _os.environ.setdefault("PYOPENGL_PLATFORM", _os.environ["MUJOCO_GL"])
+# Importing the package changes nothing in the host process (environment, matplotlib's
+# backend, loggers): a render chooses its headless GL context itself
+# (scara_mj.outputs.render.gl_backend), tests/test_structure.py checks it.
 
 __version__ = "0.1.0"

@@ -1,6 +1,9 @@
 """Headless rendering must run here (EGL, no display, no GPU): these tests never skip."""
 
 import os
+import subprocess
+import sys
+import textwrap
 
 import imageio.v3 as iio
 import numpy as np
@@ -21,9 +24,33 @@ def short_log():
     return runner.run(sc, duration=1.0)
 
 
-def test_gl_backend_is_egl_and_consistent():
-    assert ensure_gl_backend() == os.environ["MUJOCO_GL"] == "egl"
-    assert os.environ["PYOPENGL_PLATFORM"] == "egl"
+def test_gl_backend_is_egl_unless_the_user_chose_and_the_environment_is_left_alone(monkeypatch):
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
+    assert ensure_gl_backend() == "egl" and "MUJOCO_GL" not in os.environ and "PYOPENGL_PLATFORM" not in os.environ
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert ensure_gl_backend() == "osmesa"
+
+
+def test_a_video_without_MUJOCO_GL_renders_headless_and_changes_no_variable(tmp_path):
+    """MuJoCo imported with no MUJOCO_GL picks GLFW (a display); a render then makes its own
+    EGL context, and the process environment stays as it was."""
+    code = textwrap.dedent(f"""
+        import os
+        from scara_mj.sim import runner
+        from scara_mj.sim.scenario import scenario_from_dict
+        from scara_mj.outputs.render import render_log, VideoOptions
+        before = dict(os.environ)
+        log = runner.run(scenario_from_dict({{"trajectory": {{"type": "hold", "target": [0.3, 0.5, 0.05],
+                                                               "duration": 0.3}}}}), duration=0.3)
+        info = render_log(log, {str(tmp_path / "v.mp4")!r}, options=VideoOptions(width=160, height=128, fps=10))
+        print(info["mean_intensity"] > 20, dict(os.environ) == before)
+    """)
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["True", "True"]
+    assert iio.imread(tmp_path / "v.mp4").shape == (3, 128, 160, 3)
 
 
 def test_two_videos_in_a_row_decode_with_expected_frames(short_log, tmp_path):

@@ -6,7 +6,9 @@ checks docs/design.md promises."""
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
+import textwrap
 import sys
 from pathlib import Path
 
@@ -234,3 +236,40 @@ def test_no_function_over_80_lines(name):
             if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and _code_lines(n, src) > 80
             and (name, n.name) not in DATA_TABLES]
     assert long == []
+
+
+def test_importing_the_package_changes_nothing_in_the_host_process():
+    """Every module imported in a fresh interpreter: the environment, matplotlib's backend and
+    the loggers are what they were (the third-party libraries are imported first, so what
+    they do on import is not counted)."""
+    code = textwrap.dedent("""
+        import importlib, logging, os, pkgutil
+        for lib in ("numpy", "scipy", "matplotlib", "mujoco", "numba", "toppra", "imageio", "tqdm", "gymnasium",
+                    "llvmlite.binding"):
+            try:
+                importlib.import_module(lib)
+            except ImportError:
+                pass
+        import matplotlib
+        env = dict(os.environ)
+        backend = matplotlib.rcParams._get_backend_or_none()
+        def levels():
+            return {n: (getattr(l, "level", None), len(getattr(l, "handlers", []))) for n, l in
+                    logging.root.manager.loggerDict.items()}
+        before, root = levels(), (logging.root.level, len(logging.root.handlers))
+        import scara_mj
+        names = [m.name for m in pkgutil.walk_packages(scara_mj.__path__, "scara_mj.")]
+        for name in names:
+            importlib.import_module(name)
+        after = levels()
+        changed = {n: v for n, v in after.items() if n in before and before[n] != v}
+        new = {n: v for n, v in after.items() if n not in before and v not in ((0, 0), (None, 0))}
+        print(len(names))
+        print(dict(os.environ) == env, matplotlib.rcParams._get_backend_or_none() == backend,
+              (logging.root.level, len(logging.root.handlers)) == root, changed == {}, new == {})
+    """)
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    n, flags = r.stdout.strip().splitlines()
+    assert int(n) >= 60 and flags.split() == ["True"] * 5, r.stdout

@@ -26,6 +26,7 @@ each velocity, acceleration and force limit.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 from dataclasses import dataclass
@@ -49,8 +50,22 @@ _UNITS = {"velocity": ("rad/s", "rad/s", "m/s"), "acceleration": ("rad/s^2", "ra
 LIMIT_NAMES = tuple(f"{kind} {j}" for kind in ("velocity", "acceleration", "force") for j in JOINTS)
 #: A limit counts as active where its ratio to the planned limit is >= 1 - ACTIVE_TOL.
 ACTIVE_TOL = 0.02
-# toppra warns through logging on every retry it makes; the failures we report ourselves.
-logging.getLogger("toppra").setLevel(logging.ERROR)
+
+
+@contextlib.contextmanager
+def _toppra_quiet():
+    """toppra warns through logging on every retry it makes; the failures we report
+    ourselves. Quieted while a plan is made, unless the host set toppra's level itself; the
+    level is put back after."""
+    log = logging.getLogger("toppra")
+    before = log.level
+    if before == logging.NOTSET:
+        log.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        log.setLevel(before)
+
 _GRID = 400          # grid intervals of one segment
 _CHECK = 10          # dense-check samples per grid interval
 
@@ -402,7 +417,8 @@ class TimeOptimal(_PathSegment):
                 cons.append(constraint.JointAccelerationConstraint(
                     np.vstack([-lim[3:6], lim[3:6]]).T, discretization_scheme=constraint.DiscretizationType.Interpolation))
             inst = algo.TOPPRA(cons, self.path, gridpoints=self.grid, solver_wrapper="seidel")
-            _, sd_vec, _ = inst.compute_parameterization(0.0, 0.0)
+            with _toppra_quiet():
+                _, sd_vec, _ = inst.compute_parameterization(0.0, 0.0)
             self.solves += 1
             if sd_vec is None or np.any(~np.isfinite(sd_vec)):
                 raise PlanError(f"segment {self.label!r}: no motion along the path meets the limits "

@@ -10,9 +10,10 @@ than the whole scene in software GL. Points are projected with the camera MuJoCo
 with (:func:`project`), so the overlay lies on the scene. The H.264 encoder runs in its own
 process (ffmpeg), overlapping the rendering.
 
-``MUJOCO_GL=egl`` must be chosen before mujoco is imported; :func:`ensure_gl_backend`
-does it (``import scara_mj`` calls it), keeping a value the user set, and keeps
-``PYOPENGL_PLATFORM`` equal to it. Frames are taken from the log at the video rate (not
+The GL backend is the user's ``MUJOCO_GL``, or EGL when none is set (:func:`gl_backend`):
+importing the package changes nothing in the process; a render makes MuJoCo's EGL context
+itself when the user chose none (MuJoCo picked GLFW at its import then, which needs a
+display), and ``PYOPENGL_PLATFORM`` must agree with the backend when it is set. Frames are taken from the log at the video rate (not
 every physics step) by replaying the recorded ``qpos``; one ``mujoco.Renderer`` per video,
 closed at the end (a reused renderer is a known cause of black videos after the first).
 """
@@ -33,7 +34,7 @@ import numpy as np
 from .._progress import progress_bar
 from ..atomic import temporary_name
 
-__all__ = ["ensure_gl_backend", "gl_backend_problem", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
+__all__ = ["gl_backend", "ensure_gl_backend", "gl_backend_problem", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
            "choose_profile", "gl_renderer_name", "project", "render_log", "framing_camera", "task_points", "describe_written", "model_for_log", "check_video_options",
            "gif_durations_ms", "LiveRenderer"]
 
@@ -42,15 +43,66 @@ class RenderError(RuntimeError):
     """Rendering could not start or a video could not be written."""
 
 
-def ensure_gl_backend() -> str:
-    """Choose EGL unless the user chose a backend; keep PYOPENGL_PLATFORM consistent."""
-    gl = os.environ.setdefault("MUJOCO_GL", "egl")
-    if gl in ("egl", "osmesa"):
-        pyo = os.environ.setdefault("PYOPENGL_PLATFORM", gl)
-        if pyo != gl:
-            raise RenderError(f"MUJOCO_GL={gl!r} but PYOPENGL_PLATFORM={pyo!r}: set both to the same "
-                              f"value (e.g. both 'egl') or unset PYOPENGL_PLATFORM")
+def gl_backend() -> str:
+    """The headless GL backend a render uses: the user's ``MUJOCO_GL`` if set, else ``egl``
+    (Mesa's software EGL: no display, no GPU). Nothing in the process environment is changed.
+    ``PYOPENGL_PLATFORM``, when set, must agree with it (a known cause of failing contexts)."""
+    user = os.environ.get("MUJOCO_GL", "").strip().lower()
+    gl = user or "egl"
+    pyo = os.environ.get("PYOPENGL_PLATFORM", "").strip().lower()
+    if gl in ("egl", "osmesa") and pyo and pyo != gl:
+        raise RenderError(f"MUJOCO_GL={user or '(unset: egl)'} but PYOPENGL_PLATFORM={pyo!r}: set both to the same "
+                          f"value (e.g. both 'egl') or unset PYOPENGL_PLATFORM")
     return gl
+
+
+def ensure_gl_backend() -> str:
+    """:func:`gl_backend` (kept for callers of earlier versions; it no longer changes the
+    environment)."""
+    return gl_backend()
+
+
+def _context_class():
+    """The GL context class of a render: MuJoCo's own choice when the user set ``MUJOCO_GL``;
+    otherwise MuJoCo's EGL context, imported now. PyOpenGL reads ``PYOPENGL_PLATFORM`` once,
+    at its first import: it is set to egl for that import only (when unset) and removed
+    again, so the host process keeps its environment."""
+    import mujoco
+
+    if os.environ.get("MUJOCO_GL", "").strip():
+        return getattr(mujoco, "GLContext", None)
+    set_here = "PYOPENGL_PLATFORM" not in os.environ
+    if set_here:
+        os.environ["PYOPENGL_PLATFORM"] = "egl"
+    try:
+        from mujoco.egl import GLContext
+    except Exception as e:  # noqa: BLE001 - any failure to load EGL: say which library
+        raise RenderError(f"cannot start headless rendering: {diagnose_gl(e)}") from None
+    finally:
+        if set_here:
+            os.environ.pop("PYOPENGL_PLATFORM", None)
+    return GLContext
+
+
+@contextlib.contextmanager
+def _renderer_context(cls):
+    """MuJoCo's Renderer makes its context from ``mujoco.rendering.classic.gl_context.GLContext``,
+    the class MuJoCo chose when it was imported (from ``MUJOCO_GL``, unset then: GLFW, which
+    needs a display). For the Renderer made in this block, the headless class ``cls``."""
+    try:
+        from mujoco.rendering.classic import gl_context as holder
+    except ImportError:  # pragma: no cover - another layout of the bindings: MuJoCo's own choice
+        yield
+        return
+    before = getattr(holder, "GLContext", None)
+    holder.GLContext = cls
+    try:
+        yield
+    finally:
+        if before is None:
+            del holder.GLContext
+        else:
+            holder.GLContext = before
 
 
 def gl_backend_problem() -> str | None:
@@ -64,7 +116,7 @@ def gl_backend_problem() -> str | None:
     ``mujoco.Renderer``, whose half-built context then prints a traceback from its ``__del__``;
     PyOpenGL 3.1 fails at import. Refusing here gives the same one line with either.
     """
-    gl = os.environ.get("MUJOCO_GL", "").strip().lower()
+    gl = os.environ.get("MUJOCO_GL", "").strip().lower() or "egl"
     if gl == "egl":
         if ctypes.util.find_library("EGL") is None:
             return ("the EGL library libEGL.so.1 was not found; install Mesa's software EGL: "
@@ -81,7 +133,7 @@ def diagnose_gl(exc: BaseException) -> str:
     missing = gl_backend_problem()
     if missing is not None:
         return missing
-    gl = os.environ.get("MUJOCO_GL", "")
+    gl = os.environ.get("MUJOCO_GL", "") or "egl"
     msg = " ".join(str(exc).split()) or type(exc).__name__
     if gl == "egl":
         return (f"EGL found but no context could be created ({msg}); Mesa's drivers are needed "
@@ -161,10 +213,10 @@ def gl_renderer_name() -> str:
     if not _GL_RENDERER:
         name = "unknown"
         try:
-            import mujoco
+            cls = _context_class()
             from OpenGL import GL
 
-            ctx = mujoco.GLContext(16, 16)
+            ctx = cls(16, 16)
             ctx.make_current()
             try:
                 raw = GL.glGetString(GL.GL_RENDERER)
@@ -424,13 +476,15 @@ def _apply_profile(model, prof: RenderProfile, camera: str, size: tuple[int, int
 def _open_renderer(model, options: VideoOptions):
     import mujoco
 
-    ensure_gl_backend()
+    gl_backend()
     missing = gl_backend_problem()
     if missing is not None:
         raise RenderError(f"cannot start headless rendering: {missing}")
+    cls = _context_class()
     with _unraisable_swallowed() as swallowed:
         try:
-            return mujoco.Renderer(model, options.height, options.width, max_geom=1000)
+            with _renderer_context(cls):
+                return mujoco.Renderer(model, options.height, options.width, max_geom=1000)
         except Exception as e:  # noqa: BLE001 - any GL failure: say which library is missing
             why = diagnose_gl(e)
             e.__traceback__ = None      # free the half-built GL context now, inside the guard
@@ -556,7 +610,7 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
     drawn at the GIF's own size.
     """
     check_video_options(options)
-    ensure_gl_backend()
+    gl_backend()
     bad = ~np.all(np.isfinite(log.q), axis=1)
     if log.qpos_full is not None and len(log.qpos_full):
         bad |= ~np.all(np.isfinite(log.qpos_full), axis=1)
