@@ -25,8 +25,8 @@ def _check_against_scipy(ctrl, model, qs, qds):
     for q, qd in zip(qs, qds):
         K = ctrl.gain(q, qd)
         A, B = sdc_coupled(model, q, qd)
-        Pf = ctrl._P["coupled"]
-        Q, R = ctrl._Q6, ctrl._R3
+        Pf = ctrl.P
+        Q, R = ctrl.work.Q, ctrl.work.R
         Pref = sla.solve_continuous_are(A, B, Q, R)
         Kref = np.linalg.solve(R, B.T @ Pref)
         assert care_residual(A, B, Q, R, Pf) <= 1e-9
@@ -43,7 +43,7 @@ def test_kernel_matches_scipy_along_the_pick_and_place_plan():
     model = AnalyticModel(P)
     c = SDREController(solver="fast")
     c.reset(model, 1e-3)
-    assert c._use_kernel
+    assert c.uses_kernel
     _check_against_scipy(c, model, qs, qds)
     assert c.stats.fallbacks == 0          # the warm start works on real paths
 
@@ -141,9 +141,9 @@ def test_solve_care_fast_method_matches_scipy_and_falls_back():
     from scara_mj.control.controllers.sdc import with_integral
 
     A9, B9 = with_integral(A, B)
-    from scara_mj.control.riccati import _sdc_structured
+    from scara_mj.control.sdre_kernel import sdc_structured    # the structure is the kernel's business
 
-    assert _sdc_structured(A9, B9) and _sdc_structured(A, B) and not _sdc_structured(A9[:6, :6] + 1.0, B)
+    assert sdc_structured(A9, B9) and sdc_structured(A, B) and not sdc_structured(A9[:6, :6] + 1.0, B)
     Q9 = np.diag([2000.0, 2000.0, 2e5, 9.0, 9.0, 1e4, 0.01, 0.01, 1.0])
     P9ref = sla.solve_continuous_are(A9, B9, Q9, R)
     stats = CareStats()
@@ -198,7 +198,7 @@ def test_integral_kernel_matches_scipy(case):
     model = AnalyticModel(p)
     c = SDREController(solver="fast", integral=True)
     c.reset(model, 1e-3)
-    assert c._use_kernel and c.work.n == 9
+    assert c.uses_kernel and c.work.n == 9
     if case == "plan":
         plan = world_from_scenario(load_scenario("scenarios/pick_and_place.toml")).plan()
         qs, qds, _ = plan.sample_many(np.linspace(0, plan.duration, 200))
@@ -208,8 +208,8 @@ def test_integral_kernel_matches_scipy(case):
     for q, qd in zip(qs, qds):
         K = c.gain(q, qd)
         A, B = with_integral(*sdc_coupled(model, q, qd))
-        Pf = c._P["coupled"]
-        Q, R = c._Q6, c._R3
+        Pf = c.P
+        Q, R = c.work.Q, c.work.R
         Pref = sla.solve_continuous_are(A, B, Q, R)
         Kref = np.linalg.solve(R, B.T @ Pref)
         assert care_residual(A, B, Q, R, Pf) <= 1e-9
@@ -218,3 +218,48 @@ def test_integral_kernel_matches_scipy(case):
         assert np.linalg.norm(K - Kref) <= 1e-8 * np.linalg.norm(Kref)
     if case == "plan":
         assert c.stats.fallbacks == 0
+
+
+def test_ctrb_tol_means_one_measure_in_the_kernel_and_in_numpy():
+    """The kernel tests det and column norms of M's hinge block; the numpy path the Hadamard
+    ratio of the input block B2 = M^-1 of the SDC pair: the same number (to rounding)."""
+    from scara_mj.control.controllers.sdc import controllability_ratio, with_integral
+    from scara_mj.control.sdre_kernel import sdc_kernel
+
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        p = random_params(rng)
+        m = AnalyticModel(p)
+        q = np.array([0.0, rng.uniform(-2.5, 2.5), 0.1])
+        qd = rng.normal(size=3)
+        A, B = np.zeros((6, 6)), np.zeros((6, 3))
+        det, norms = sdc_kernel(m.constants, q[1], qd[0], qd[1], A, B)
+        r = controllability_ratio(*sdc_coupled(m, q, qd))
+        assert abs(det / norms - r) <= 1e-12 * r
+        assert abs(controllability_ratio(*with_integral(*sdc_coupled(m, q, qd))) - r) <= 1e-12 * r
+    with pytest.raises(ValueError, match="B must be"):
+        controllability_ratio(np.eye(6), np.ones((6, 3)))
+
+
+def test_solve_care_tol_is_the_newton_stop_and_riccati_knows_no_kernel():
+    import ast as _ast
+    from pathlib import Path
+
+    from scara_mj.control import riccati
+    from scara_mj.control.riccati import GAIN_TOL, CareStats, certify_care, solve_care
+
+    m = AnalyticModel(preset("paper"))
+    A, B = sdc_coupled(m, np.array([0.0, 0.7, 0.1]), np.array([0.5, -0.2, 0.0]))
+    Q, R = np.diag([9.0, 9.0, 1e4, 0.01, 0.01, 1.0]), np.eye(3)
+    Pref = sla.solve_continuous_are(A, B, Q, R)
+    loose, tight = CareStats(), CareStats()
+    P_loose = solve_care(A, B, Q, R, method="newton", P0=Pref * 1.3, tol=1e-3, stats=loose)
+    P_tight = solve_care(A, B, Q, R, method="newton", P0=Pref * 1.3, tol=1e-12, stats=tight)
+    assert loose.newton_iterations < tight.newton_iterations           # tol stops the iteration
+    for P in (P_loose, P_tight):                                        # and both are certified
+        assert certify_care(A, B, Q, R, P)[1].gain_error <= GAIN_TOL
+    with pytest.raises(ValueError, match="tol = 2"):
+        solve_care(A, B, Q, R, method="newton", P0=Pref, tol=2)
+    tree = _ast.parse(Path(riccati.__file__).read_text())
+    imported = {n.module for n in _ast.walk(tree) if isinstance(n, _ast.ImportFrom)}
+    assert not any(mod and "sdre_kernel" in mod for mod in imported)   # generic below specific

@@ -193,8 +193,8 @@ def test_the_sdre_controller_on_stiff_springs_is_right_along_a_path():
         q = q + 0.01 * rng.normal(size=3)
         K = c.gain(q, qd)
         A, B = sdc_coupled(m, q, qd)
-        P_ref = care_mp(A, B, c._Q6, c._R3)
-        K_ref = gain(B, c._R3, P_ref)
+        P_ref = care_mp(A, B, c.work.Q, c.work.R)
+        K_ref = gain(B, c.work.R, P_ref)
         assert np.linalg.norm(K - K_ref) / np.linalg.norm(K_ref) <= BOUND, k
 
 

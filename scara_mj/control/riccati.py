@@ -1,4 +1,6 @@
-"""Continuous algebraic Riccati equation (CARE) solvers and checks.
+"""Continuous algebraic Riccati equation (CARE) solvers and checks: generic (any n, m), with
+nothing of the SCARA in them. The SCARA's structured kernel (:mod:`.sdre_kernel`) builds on
+this module and registers itself for ``method="fast"``.
 
     A^T P + P A - P B R^-1 B^T P + Q = 0,     K = R^-1 B^T P
 
@@ -12,16 +14,16 @@ passed on as right. The residual alone does not bound the gain error.
 
 ``solve_care(A, B, Q, R, method=...)``:
 
-* ``"scipy"``: the reference, :func:`scipy.linalg.solve_continuous_are`.
+* ``"scipy"``: the reference, :func:`scipy.linalg.solve_continuous_are`, then certified.
 * ``"newton"``: Newton-Kleinman iterations warm-started from ``P0`` (the previous control
-  step's solution is an excellent start), each a Lyapunov solve; the result is checked
-  (relative residual, symmetry, positive definiteness, A - BK Hurwitz) and the reference
-  is used instead when a check fails or the start is not stabilising.
-* ``"fast"``: the same iteration compiled (:func:`scara_mj.control.sdre_kernel.newton_certified`) for
-  the SCARA's SDC structure (n = 6, m = 3, A = [[0, I], [*, *]], B = [0; *]; or n = 9 with
-  the integral states), with the Lyapunov solves reduced to 15 (24) unknowns; accepts only
-  a relative residual <= 1e-12. Other shapes run "newton". The SDRE controller calls the kernel directly with a persistent
-  workspace (no allocation per step); this entry point is for everything else.
+  step's solution is an excellent start) until the gain changes by at most ``tol``, then
+  certified; the reference is used instead when the start is not stabilising or the result
+  cannot be certified.
+* ``"fast"``: a registered structured solver (:func:`register_structured_solver`; the SCARA's
+  compiled kernel registers itself for its SDC structures, n = 6 or 9, m = 3), else "newton".
+
+One Newton-Kleinman loop in numpy (:func:`kleinman`) serves "newton" and the certification;
+the compiled kernel has its own, the one loop of the compiled code.
 """
 
 from __future__ import annotations
@@ -31,11 +33,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-# GAIN_TOL: one forward-error bound for every path, the compiled kernel's too.
-from .sdre_kernel import GAIN_TOL, HAVE_NUMBA, SdreWorkspace, newton_certified
-
 __all__ = ["solve_care", "care_residual", "lqr_gain", "is_controllable", "CareStats", "Certificate",
-           "RiccatiError", "certify_care", "GAIN_TOL", "lyapunov_small"]
+           "RiccatiError", "certify_care", "GAIN_TOL", "lyapunov_small", "kleinman", "register_structured_solver"]
+
+#: The forward-error bound of every path (the compiled kernel's too): a Newton step that
+#: changes the gain by at most this, relative (Frobenius), ends the refinement.
+GAIN_TOL = 1e-9
 
 #: Newton refinement steps tried on a solver's answer before it is refused.
 MAX_REFINE = 6
@@ -120,13 +123,42 @@ def _scipy(A, B, Q, R):
     return sla.solve_continuous_are(A, B, Q, R)
 
 
+def kleinman(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_iter: int = MAX_REFINE, stats=None):
+    """Newton-Kleinman from ``P`` (it must make A - BK stabilising): each step solves
+    (A - BK)^T P+ + P+ (A - BK) = -(Q + K^T R K) with K = R^-1 B^T P, until a step changes the
+    gain by at most ``gain_tol`` relative or ``max_iter`` steps are taken.
+
+    Returns (P, K, the last step's relative gain change, steps, max Re eig(A - BK) before the
+    last step); raises :class:`RiccatiError` when a step's A - BK is not stabilising.
+    The one numpy loop of the Newton iteration (``solve_care``'s "newton", the certification)."""
+    P = 0.5 * (np.asarray(P, float) + np.asarray(P, float).T)
+    RinvBt = np.linalg.solve(R, B.T)
+    K = RinvBt @ P
+    rel, steps, absc = np.inf, 0, np.nan
+    for steps in range(1, max_iter + 1):
+        Ak = A - B @ K
+        absc = float(np.max(np.linalg.eigvals(Ak).real))
+        if not absc < 0:
+            raise RiccatiError(f"CARE: the solution does not stabilise (max Re eig(A - BK) = {absc:.3g})")
+        Pn = lyapunov_small(Ak, -(Q + K.T @ R @ K))
+        Pn = 0.5 * (Pn + Pn.T)
+        Kn = RinvBt @ Pn
+        if stats is not None:
+            stats.newton_iterations += 1
+        nk = np.linalg.norm(Kn)
+        rel = float(np.linalg.norm(Kn - K) / nk) if nk > 0 else float(np.linalg.norm(Kn - K))
+        P, K = Pn, Kn
+        if rel <= gain_tol:
+            break
+    return P, K, rel, steps, absc
+
+
 def certify_care(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_refine: int = MAX_REFINE,
                  where: str = "") -> tuple[np.ndarray, Certificate]:
-    """Refine a CARE solution ``P`` by Newton-Kleinman steps until the gain's next correction
-    is at most ``gain_tol`` relative; return (P, certificate).
+    """Refine a CARE solution ``P`` by Newton-Kleinman steps (:func:`kleinman`) until the
+    gain's next correction is at most ``gain_tol`` relative; return (P, certificate).
 
-    Each step solves (A - BK)^T P+ + P+ (A - BK) = -(Q + K^T R K) with K = R^-1 B^T P; the
-    change of K it makes estimates K's forward error to first order. Raises
+    The change of K a step makes estimates K's forward error to first order. Raises
     :class:`RiccatiError` (naming ``where``, the estimate reached and the closed-loop
     abscissa) when P does not stabilise, is not positive definite, or no step within
     ``max_refine`` reaches the bound.
@@ -136,23 +168,10 @@ def certify_care(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_refine: int =
     label = f"{where}: " if where else ""
     if P.shape != A.shape or not np.all(np.isfinite(P)):
         raise RiccatiError(f"{label}CARE: no finite {A.shape[0]} x {A.shape[0]} solution to certify")
-    P = 0.5 * (P + P.T)
-    RinvBt = np.linalg.solve(R, B.T)
-    K = RinvBt @ P
-    rel, steps, absc = np.inf, 0, np.nan
-    for steps in range(1, max_refine + 1):
-        Ak = A - B @ K
-        absc = float(np.max(np.linalg.eigvals(Ak).real))
-        if not absc < 0:
-            raise RiccatiError(f"{label}CARE: the solution does not stabilise (max Re eig(A - BK) = {absc:.3g})")
-        Pn = lyapunov_small(Ak, -(Q + K.T @ R @ K))
-        Pn = 0.5 * (Pn + Pn.T)
-        Kn = RinvBt @ Pn
-        nk = np.linalg.norm(Kn)
-        rel = float(np.linalg.norm(Kn - K) / nk) if nk > 0 else float(np.linalg.norm(Kn - K))
-        P, K = Pn, Kn
-        if rel <= gain_tol:
-            break
+    try:
+        P, K, rel, steps, absc = kleinman(A, B, Q, R, P, gain_tol=gain_tol, max_iter=max_refine)
+    except RiccatiError as e:
+        raise RiccatiError(f"{label}{e}") from None
     if not rel <= gain_tol:
         raise RiccatiError(f"{label}CARE: no certified gain: after {steps} Newton refinements the gain still "
                            f"changes by {rel:.2e} relative (bound {gain_tol:.0e}); the closed-loop Lyapunov "
@@ -168,19 +187,19 @@ def certify_care(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_refine: int =
     return P, Certificate(rel, care_residual(A, B, Q, R, P), steps, absc)
 
 
-def _sdc_structured(A, B) -> bool:
-    """A = [[0, I], [*]] and B = [0; *] with the last 3 rows free: the SDC (n = 6) or the SDC
-    with integral states (n = 9), the two structures the compiled kernel solves."""
-    A, B = np.asarray(A), np.asarray(B)
-    n = A.shape[0]
-    if n not in (6, 9) or A.shape != (n, n) or B.shape != (n, 3):
-        return False
-    top = np.zeros((n - 3, n))
-    top[:, 3:] = np.eye(n - 3)
-    return np.array_equal(A[:n - 3], top) and not np.any(B[:n - 3])
+#: Structured solvers for ``method="fast"``: ``solver(A, B, Q, R, P0, max_iter, stats)`` -> P
+#: or None (None: not its structure, or it failed; the next one, then "newton", is tried).
+_STRUCTURED: list = []
 
 
-def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10,
+def register_structured_solver(solver) -> None:
+    """Register a structured CARE solver for ``solve_care(method="fast")`` (the SCARA's kernel
+    registers itself: :mod:`scara_mj.control.sdre_kernel`)."""
+    if solver not in _STRUCTURED:
+        _STRUCTURED.append(solver)
+
+
+def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = GAIN_TOL,
                max_iter: int = 20, stats: CareStats | None = None, where: str = "") -> np.ndarray:
     """Stabilising solution P of the CARE, shape (n, n), certified (:func:`certify_care`).
 
@@ -189,9 +208,13 @@ def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10
     A : (n, n), B : (n, m), Q : (n, n) symmetric PSD, R : (m, m) symmetric PD
     method : {"scipy", "newton", "fast"}
     P0 : (n, n), optional
-        Warm start for "newton" (must make A - B R^-1 B^T P0 Hurwitz, else scipy is used).
+        Warm start for "newton" and "fast" (must make A - B R^-1 B^T P0 Hurwitz, else scipy
+        is used).
     tol : float
-        Relative residual at which "newton" stops iterating (see :func:`care_residual`).
+        "newton": iterate until a step changes the gain by at most ``tol`` relative (the
+        certification then refines to ``GAIN_TOL`` if ``tol`` is looser).
+    max_iter : int
+        Newton steps of "newton" and "fast" before the reference is used.
     stats : CareStats, optional
         Updated with the number of calls, iterations and fallbacks.
     where : str
@@ -204,11 +227,16 @@ def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10
     """
     if method not in ("scipy", "newton", "fast"):
         raise ValueError(f"method = {method!r}: choose 'scipy', 'newton' or 'fast'")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < 1:
+        raise ValueError(f"tol = {tol!r}: must lie in (0, 1) (a relative change of the gain)")
     if stats is not None:
         stats.calls += 1
+    A, B, Q, R = (np.asarray(x, float) for x in (A, B, Q, R))
     P = None
     if method != "scipy" and P0 is not None:
-        P = _fast(A, B, Q, R, P0, max_iter, stats) if method == "fast" and _sdc_structured(A, B) else None
+        if method == "fast":
+            P = next((p for p in (solver(A, B, Q, R, P0, max_iter, stats) for solver in _STRUCTURED)
+                      if p is not None), None)
         if P is None:
             P = _newton(A, B, Q, R, P0, tol, max_iter, stats)
         if P is not None:
@@ -221,40 +249,12 @@ def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = 1e-10
     return certify_care(A, B, Q, R, _scipy(A, B, Q, R), where=where)[0]
 
 
-def _fast(A, B, Q, R, P0, max_iter, stats):
-    """The compiled certified Newton on the SDC structure; None if it fails."""
-    if not HAVE_NUMBA:
-        return None
-    w = SdreWorkspace(Q, R)
-    w.A[:] = A
-    w.B[:] = B
-    w.P[:] = P0
-    status, it, _ = newton_certified(w.buf, w.L, w.x, w.qmin, 1e-12, max_iter)
-    if stats is not None:
-        stats.newton_iterations += it
-    return w.P.copy() if status == 0 else None
-
-
 def _newton(A, B, Q, R, P0, tol, max_iter, stats):
-    """Newton-Kleinman from P0 in numpy; None if P0 does not stabilise."""
-    P = np.asarray(P0, float)
-    RinvBt = np.linalg.solve(R, B.T)
-    # Kleinman needs a stabilising start; a P0 from a nearby state nearly always is.
-    if np.max(np.linalg.eigvals(A - B @ (RinvBt @ P)).real) >= 0:
+    """:func:`kleinman` from P0; None if P0 (or a step) does not stabilise."""
+    try:
+        return kleinman(A, B, Q, R, P0, gain_tol=tol, max_iter=max_iter, stats=stats)[0]
+    except RiccatiError:          # a warm start from a state too far away: the reference then
         return None
-    for _ in range(max_iter):
-        K = RinvBt @ P
-        Ak = A - B @ K
-        # (A - BK)^T P+ + P+ (A - BK) = -(Q + K^T R K)
-        Pn = lyapunov_small(Ak, -(Q + K.T @ R @ K))
-        Pn = 0.5 * (Pn + Pn.T)
-        if stats is not None:
-            stats.newton_iterations += 1
-        done = np.linalg.norm(Pn - P) <= 1e-13 * np.linalg.norm(Pn)
-        P = Pn
-        if done:
-            break
-    return P
 
 
 def lqr_gain(A, B, Q, R, **kwargs) -> tuple[np.ndarray, np.ndarray]:

@@ -5,9 +5,10 @@ The kernel (numba, ``cache=True``) fuses what a step needs:
 1. the SDC pair at the measured state from the packed constants of
    :mod:`scara_mj.model.closed_form` (A = [[0, I], [-M^-1 K, -M^-1 (C + D)]], B = [0; M^-1]),
 2. the controllability test of the paper's step 2: for this structure the controllability
-   matrix contains [[0, M^-1], [M^-1, *]], so (A, B) is controllable exactly when M is
-   non-singular; the kernel tests det(M) against ``ctrb_tol`` times the product of its
-   diagonal (Hadamard's bound),
+   matrix contains [[0, M^-1], [M^-1, *]], so (A, B) is controllable exactly when the input
+   block B2 = M^-1 is non-singular; the test is the Hadamard ratio of B2 (|det| over the
+   product of its column norms, in [0, 1]) against ``ctrb_tol``, the same measure as the
+   numpy path (:func:`scara_mj.control.controllers.sdc.controllability_ratio`),
 3. Newton-Kleinman iterations warm-started from the previous step's P, each a symmetric
    Lyapunov solve reduced by the SDC's structure to 15 unknowns (:func:`lyap_structured`);
    iterations stop once the last one changed the gain by at most ``GAIN_TOL`` (the size of a
@@ -28,6 +29,8 @@ with ``method="newton"``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._numba import HAVE_NUMBA, flush_stale_cache
@@ -35,10 +38,12 @@ from .._numba import njit as _njit
 from .._numba import njit_inline as _inline
 from ..model import closed_form as cf
 from ..model.closed_form import coriolis_entries, mass_entries
+from .riccati import GAIN_TOL, register_structured_solver
 
 __all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdc_constants", "sdre_step", "sdre_gain_into", "GAIN_TOL", "COUNT_CALLS",
            "COUNT_NEWTON", "COUNT_CARE_FALLBACKS", "COUNT_SDRE_FALLBACKS", "COUNT_UNCONTROLLABLE", "sdre_gains_along", "newton_certified",
-           "lyap_structured", "lyap_structured_integral", "sdc_kernel", "warm_up", "SLOTS",
+           "lyap_structured", "lyap_structured_integral", "sdc_kernel", "warm_up", "SLOTS", "sdc_structured",
+           "solve_sdc_care",
            "SLOT_Q", "SLOT_R", "SLOT_RINV", "SLOT_P", "SLOT_A", "SLOT_B", "SLOT_K"]
 
 
@@ -46,7 +51,10 @@ __all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdc_constants", "sdre_step", "sdre_ga
 def sdc_kernel(k, t2, w1, w2, A, B):
     """Fill A (6, 6) and B (6, 3) of the coupled SDC in place from the packed model
     constants ``k`` (:mod:`scara_mj.model.closed_form`) at theta2 = ``t2`` and joint
-    velocities ``w1``, ``w2``; return (det of the hinge block of M, M11 M22).
+    velocities ``w1``, ``w2``; return (det of the hinge block of M, the product of its column
+    norms): their ratio is the Hadamard ratio of the input block B2 = M^-1
+    (:func:`scara_mj.control.controllers.sdc.controllability_ratio`, the measure ``ctrb_tol``
+    bounds in every path).
 
     A = [[0, I], [-M^-1 K_s, -M^-1 (C + D)]], B = [0; M^-1], with M and C from the closed
     form (K_s and D diagonal)."""
@@ -79,7 +87,7 @@ def sdc_kernel(k, t2, w1, w2, A, B):
     B[4, 0] = i12
     B[4, 1] = i22
     B[5, 2] = i33
-    return det, M11 * M22
+    return det, math.sqrt((M11 * M11 + M12 * M12) * (M12 * M12 + M22 * M22))
 
 
 @_njit
@@ -141,9 +149,8 @@ N_SLOTS = len(SLOTS)
 # Newton iterations, CARE fallbacks to scipy, SDRE fallbacks (last controllable pair
 # reused), uncontrollable steps.
 COUNT_CALLS, COUNT_NEWTON, COUNT_CARE_FALLBACKS, COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE = range(5)
-#: Relative change of the gain the last Newton step may make for a P to be accepted (the
-#: forward-error bound every CARE path applies: :func:`scara_mj.control.riccati.certify_care`).
-GAIN_TOL = 1e-9
+# GAIN_TOL: the forward-error bound every CARE path applies, defined with the generic solvers
+# (:mod:`scara_mj.control.riccati`); the kernel's Newton stops on it too.
 SLOT_Q, SLOT_R, SLOT_RINV, SLOT_P, SLOT_A, SLOT_B, SLOT_K = _Q, _R, _RINV, _P, _A, _B, _K
 # Status codes of sdre_step
 OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START, NOT_CERTIFIED = range(8)
@@ -670,6 +677,36 @@ def warm_up() -> None:
     q = np.array([0.0, 0.3, 0.0])
     sdre_gain_into(q, q, np.zeros((3, 6)), cst, w.buf, w.L, w.x, w.has_P,
                    np.array([w.qmin, 1e-9, 1e-12, 8.0]), np.zeros(5, dtype=np.int64))
+
+
+def sdc_structured(A, B) -> bool:
+    """A = [[0, I], [*]] and B = [0; *] with the last 3 rows free: the SDC (n = 6) or the SDC
+    with integral states (n = 9), the two structures the compiled kernel solves."""
+    A, B = np.asarray(A), np.asarray(B)
+    n = A.shape[0]
+    if n not in (6, 9) or A.shape != (n, n) or B.shape != (n, 3):
+        return False
+    top = np.zeros((n - 3, n))
+    top[:, 3:] = np.eye(n - 3)
+    return np.array_equal(A[:n - 3], top) and not np.any(B[:n - 3])
+
+
+def solve_sdc_care(A, B, Q, R, P0, max_iter, stats):
+    """``solve_care(method="fast")`` on the SDC structures: the compiled certified Newton
+    (:func:`newton_certified`); None if the pair is not of that structure or it fails."""
+    if not HAVE_NUMBA or not sdc_structured(A, B) or np.asarray(Q).shape != np.asarray(A).shape:
+        return None
+    w = SdreWorkspace(Q, R)
+    w.A[:] = A
+    w.B[:] = B
+    w.P[:] = P0
+    status, it, _ = newton_certified(w.buf, w.L, w.x, w.qmin, 1e-12, max_iter)
+    if stats is not None:
+        stats.newton_iterations += it
+    return w.P.copy() if status == 0 else None
+
+
+register_structured_solver(solve_sdc_care)
 
 
 # The kernels above call closed_form's: recompile them when that file changes.

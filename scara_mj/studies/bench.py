@@ -74,7 +74,7 @@ def bench_gain(n: int = 1500) -> dict:
     model = AnalyticModel(sc.params)
     ctrl = SDREController(solver="fast")
     ctrl.reset(model, 1e-3)
-    Q, R = ctrl._Q6, ctrl._R3
+    Q, R = ctrl.work.Q, ctrl.work.R
     pairs = [sdc_coupled(model, Q_[i], QD[i]) for i in range(n)]
     # Fast: the whole SDRE step (SDC, controllability, warm-started Newton, checks), in
     # trajectory order so the warm start is the previous step's P, as in the loop.
@@ -102,7 +102,7 @@ def bench_gain(n: int = 1500) -> dict:
     worst_res = 0.0
     for i in range(n):
         ctrl2.gain(Q_[i], QD[i])
-        worst_res = max(worst_res, care_residual(*pairs[i], Q, R, ctrl2._P["coupled"]))
+        worst_res = max(worst_res, care_residual(*pairs[i], Q, R, ctrl2.P))
     # The same kernel as the compiled loop calls it: the whole sequence in one compiled
     # call (no Python between steps), warm-started from scipy's P at the first state.
     w = SdreWorkspace(Q, R)

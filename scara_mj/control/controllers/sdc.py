@@ -19,7 +19,27 @@ import numpy as np
 
 from ...model.dynamics import AnalyticModel
 
-__all__ = ["sdc_coupled", "sdc_paper", "with_integral"]
+__all__ = ["sdc_coupled", "sdc_paper", "with_integral", "controllability_ratio"]
+
+
+def controllability_ratio(A, B) -> float:
+    """The controllability measure of an SDC pair, the one ``ctrb_tol`` bounds in every path.
+
+    An SDC pair has B = [0; B2] (the last m rows of B, m = its columns) under A = [[0, I], ...]:
+    its controllability matrix contains [[0, B2], [B2, *]], so it is controllable exactly when
+    B2 is non-singular. The measure is B2's Hadamard ratio, |det B2| over the product of its
+    column norms, in [0, 1] (1: orthogonal columns; 0: singular). For the SCARA's B2 = M^-1
+    it equals the Hadamard ratio of M's hinge block by columns (the compiled kernel computes
+    it from M). A pair not of that form is refused by name."""
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    n, m = B.shape
+    if A.shape != (n, n) or n < 2 * m or np.any(B[:n - m]):
+        raise ValueError(f"SDC pair: B must be [0; B2] with B2 its last {m} rows (shapes A {A.shape}, B {B.shape})")
+    B2 = B[n - m:]
+    norms = np.linalg.norm(B2, axis=0)
+    if not np.all(norms > 0):
+        return 0.0
+    return float(abs(np.linalg.det(B2)) / np.prod(norms))
 
 
 def sdc_coupled(model: AnalyticModel, q, qd) -> tuple[np.ndarray, np.ndarray]:
