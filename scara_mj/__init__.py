@@ -3,11 +3,81 @@
 Layers, imports going one way (docs/design.md): :mod:`.model` (parameters, kinematics, the
 closed form, MJCF) -> :mod:`.control` (controllers, laws, Riccati solvers, trajectories) ->
 :mod:`.sim` (plants, the step-wise core, log, worlds, scenarios, runner) -> :mod:`.outputs`
-(video, figures, reports) -> :mod:`.apps` (command line, demo, bench, sweeps).
+(video, figures, reports) -> :mod:`.studies` (benchmarks, sweeps, the standard cycle,
+identification) -> :mod:`.apps` (the command line, the demo).
+
+This module is the front door: the names a user imports (``from scara_mj import Simulation``),
+each loaded from its module when first used, so ``import scara_mj`` stays light. Importing
+the package changes nothing in the host process (environment, matplotlib's backend,
+loggers): a render chooses its headless GL context itself
+(:func:`scara_mj.outputs.render.gl_backend`).
 """
 
-# Importing the package changes nothing in the host process (environment, matplotlib's
-# backend, loggers): a render chooses its headless GL context itself
-# (scara_mj.outputs.render.gl_backend), tests/test_structure.py checks it.
+from __future__ import annotations
 
-__version__ = "0.1.0"
+import importlib
+from typing import Any
+
+from ._version import __version__
+
+#: name -> the module that defines it (loaded on first access).
+_API = {
+    # parameters and the model
+    "ScaraParams": "scara_mj.model.params",
+    "preset": "scara_mj.model.params",
+    "PRESETS": "scara_mj.model.params",
+    "load_params": "scara_mj.model.params",
+    "AnalyticModel": "scara_mj.model.dynamics",
+    "forward_kinematics": "scara_mj.model.kinematics",
+    "inverse_kinematics": "scara_mj.model.kinematics",
+    "linearize": "scara_mj.model.linearize",
+    "cross_validate": "scara_mj.model.validate",
+    # control
+    "Controller": "scara_mj.control.controllers.base",
+    "Reference": "scara_mj.control.controllers.base",
+    "ModelChange": "scara_mj.control.controllers.base",
+    "make_controller": "scara_mj.control.controllers.registry",
+    "PluginLaw": "scara_mj.control.plugin_law",
+    "plugin_kernel": "scara_mj.control.plugin_law",
+    "Trajectory": "scara_mj.control.trajectory",
+    "Segment": "scara_mj.control.trajectory",
+    "Quintic": "scara_mj.control.trajectory",
+    "Hold": "scara_mj.control.trajectory",
+    "register_trajectory_type": "scara_mj.control.trajectory_types",
+    # simulation
+    "Simulation": "scara_mj.sim.core",
+    "simulate": "scara_mj.sim.core",
+    "SimLog": "scara_mj.sim.log",
+    "compute_metrics": "scara_mj.sim.log",
+    "Plant": "scara_mj.sim.plants",
+    "make_plant": "scara_mj.sim.plants",
+    "Hook": "scara_mj.sim.hooks",
+    "World": "scara_mj.sim.worlds",
+    "register_world": "scara_mj.sim.worlds",
+    "Scenario": "scara_mj.sim.scenario",
+    "load_scenario": "scara_mj.sim.scenario",
+    "scenario_from_dict": "scara_mj.sim.scenario",
+    "run": "scara_mj.sim.runner",
+    "run_scenario": "scara_mj.sim.runner",
+    "SimulationError": "scara_mj.sim.errors",
+    "ControllerError": "scara_mj.sim.errors",
+    # outputs
+    "render_log": "scara_mj.outputs.render",
+    "VideoOptions": "scara_mj.outputs.render",
+    "scenario_path": "scara_mj.scenarios",
+}
+
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str) -> Any:
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'scara_mj' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

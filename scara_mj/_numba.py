@@ -15,15 +15,17 @@ from pathlib import Path
 
 __all__ = ["HAVE_NUMBA", "njit", "njit_inline", "flush_stale_cache", "announce_compiling", "COMPILING_NOTICE"]
 
-COMPILING_NOTICE = ("compiling the numba kernels: this happens once (after installing or upgrading); "
-                    "later runs load them from numba's cache")
+COMPILING_NOTICE = (
+    "compiling the numba kernels: this happens once (after installing or upgrading); "
+    "later runs load them from numba's cache"
+)
 
 try:
     import numba
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - numba is a core dependency
-    numba = None
+    numba = None  # type: ignore[assignment]
     HAVE_NUMBA = False
 
 
@@ -52,7 +54,7 @@ def flush_stale_cache(dispatchers, deps, tag: str) -> None:
             for d in dispatchers:
                 d._cache.flush()
             marker.write_text(stamp)
-    except (OSError, AttributeError):   # unwritable cache or another numba: compile as usual
+    except (OSError, AttributeError):  # unwritable cache or another numba: compile as usual
         pass
 
 

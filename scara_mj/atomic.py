@@ -11,7 +11,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["temporary_name", "remove_temporaries_of", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "to_json"]
+__all__ = [
+    "temporary_name",
+    "remove_temporaries_of",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "atomic_write_json",
+    "to_json",
+]
 
 
 def temporary_name(path: str | Path, *, keep_suffix: bool = False) -> Path:
@@ -51,6 +58,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_write_bytes`)."""
     return atomic_write_bytes(path, text.encode())
 
 
@@ -66,6 +74,7 @@ def to_json(obj: Any) -> str:
     """JSON text of ``obj`` (numpy scalars and arrays as numbers and lists). NaN and the
     infinities become null: strict JSON has neither, and a reader expecting a number must
     not find a string (docs/metrics.md says what null means for each field)."""
+
     def clean(v):
         if isinstance(v, (float, np.floating)) and not math.isfinite(v):
             return None
@@ -76,6 +85,7 @@ def to_json(obj: Any) -> str:
         if isinstance(v, (list, tuple)):
             return [clean(x) for x in v]
         return v
+
     return json.dumps(clean(obj), indent=2, default=_json_default)
 
 

@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import importlib
 import sys
+from collections.abc import Mapping, Sequence
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 __all__ = ["find_plugin", "entry_point_names"]
 
@@ -33,7 +34,7 @@ def _import(module: str, search: Sequence[Path]):
         return importlib.import_module(module)
     except ModuleNotFoundError as e:
         if e.name != module.split(".")[0] and e.name != module:
-            raise                     # the module was found but imports something missing
+            raise  # the module was found but imports something missing
     for folder in search:
         folder = Path(folder).resolve()
         if not (folder / f"{module.split('.')[0]}.py").exists() and not (folder / module.split(".")[0]).is_dir():
@@ -46,8 +47,9 @@ def _import(module: str, search: Sequence[Path]):
     raise ModuleNotFoundError(module)
 
 
-def find_plugin(spec: str, builtins: Mapping[str, Any], group: str, what: str,
-                search: Sequence[str | Path] = ()) -> Any:
+def find_plugin(
+    spec: str, builtins: Mapping[str, Any], group: str, what: str, search: Sequence[str | Path] = ()
+) -> Any:
     """The object ``spec`` names (see the module's docstring); ValueError naming what there
     is when nothing matches. ``search``: folders tried for ``module:attribute`` after
     ``sys.path`` (the scenario's folder; the current folder is always tried last)."""
@@ -58,24 +60,30 @@ def find_plugin(spec: str, builtins: Mapping[str, Any], group: str, what: str,
             try:
                 return ep.load()
             except Exception as e:  # noqa: BLE001 - a broken plug-in: say which, in one line
-                raise ValueError(f"{what} {spec!r}: the entry point {ep.value!r} of group {group} failed to load: "
-                                 f"{type(e).__name__}: {' '.join(str(e).split())}") from None
+                raise ValueError(
+                    f"{what} {spec!r}: the entry point {ep.value!r} of group {group} failed to load: "
+                    f"{type(e).__name__}: {' '.join(str(e).split())}"
+                ) from None
     if ":" in spec:
         mod, _, attr = spec.partition(":")
         folders = [*map(Path, search), Path.cwd()]
         try:
             obj = _import(mod, folders)
         except ModuleNotFoundError:
-            raise ValueError(f"{what} {spec!r}: no module {mod!r} on sys.path, nor in "
-                             f"{', '.join(str(f) for f in folders)}") from None
+            raise ValueError(
+                f"{what} {spec!r}: no module {mod!r} on sys.path, nor in {', '.join(str(f) for f in folders)}"
+            ) from None
         except Exception as e:  # noqa: BLE001 - the module raised while importing
-            raise ValueError(f"{what} {spec!r}: importing {mod!r} failed: {type(e).__name__}: "
-                             f"{' '.join(str(e).split())}") from None
+            raise ValueError(
+                f"{what} {spec!r}: importing {mod!r} failed: {type(e).__name__}: {' '.join(str(e).split())}"
+            ) from None
         for part in attr.split("."):
             if not hasattr(obj, part):
                 raise ValueError(f"{what} {spec!r}: module {mod!r} has no attribute {attr!r}")
             obj = getattr(obj, part)
         return obj
     installed = entry_point_names(group)
-    raise ValueError(f"{what} = {spec!r}: unknown; built-ins: {', '.join(sorted(builtins))}; installed ({group}): "
-                     f"{', '.join(installed) or 'none'}; or give 'package.module:Name'")
+    raise ValueError(
+        f"{what} = {spec!r}: unknown; built-ins: {', '.join(sorted(builtins))}; installed ({group}): "
+        f"{', '.join(installed) or 'none'}; or give 'package.module:Name'"
+    )

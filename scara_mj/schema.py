@@ -16,8 +16,9 @@ same schemas (``docs/``), so it cannot drift from what is checked.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 __all__ = ["Field", "KINDS", "check_value", "check_table", "table_doc", "SchemaError"]
 
@@ -91,8 +92,17 @@ def check_value(where: str, key: str, value: Any, field: Field | str):
     """``value`` checked against ``field`` (or a bare kind) and normalised (numbers to float,
     vectors to lists of floats); :class:`SchemaError` naming ``where`` and ``key`` else."""
     f = Field(field) if isinstance(field, str) else field
-    kind = f.kind
     label = f"{where} {key} = {value!r}"
+    if f.kind in _SCALARS:
+        return _check_scalar(label, value, f)
+    return _check_composite(where, key, label, value, f)
+
+
+_SCALARS = ("any", "table", "str", "bool", "int", "count", "pos", "nonneg", "unit", "real")
+
+
+def _check_scalar(label: str, value: Any, f: Field):
+    kind = f.kind
     if kind == "any" or kind == "table" and isinstance(value, Mapping):
         return value
     if kind == "table":
@@ -110,28 +120,33 @@ def check_value(where: str, key: str, value: Any, field: Field | str):
     if kind in ("int", "count"):
         if isinstance(value, bool) or not isinstance(value, int):
             raise SchemaError(f"{label}: expected an integer")
-        lo, hi = (1, 1000) if kind == "count" else (0, None)
-        lo = f.low if f.low is not None else lo
-        hi = f.high if f.high is not None else hi
+        low: float = 1 if kind == "count" else 0
+        high: float | None = 1000 if kind == "count" else None
+        lo = f.low if f.low is not None else low
+        hi = f.high if f.high is not None else high
         if value < lo or (hi is not None and value > hi):
-            raise SchemaError(f"{label}: must be >= {lo:g}" if hi is None else f"{label}: expected an integer in "
-                              f"[{lo:g}, {hi:g}]")
+            raise SchemaError(
+                f"{label}: must be >= {lo:g}" if hi is None else f"{label}: expected an integer in [{lo:g}, {hi:g}]"
+            )
         return value
-    if kind in ("pos", "nonneg", "unit", "real"):
-        if not _finite(value):
-            raise SchemaError(f"{label}: expected a finite number")
-        x = float(value)
-        if kind == "pos" and x <= 0:
-            raise SchemaError(f"{label}: must be > 0")
-        if kind == "nonneg" and x < 0:
-            raise SchemaError(f"{label}: must be >= 0")
-        if kind == "unit" and not 0 <= x <= 1:
-            raise SchemaError(f"{label}: must lie in [0, 1]")
-        if (f.low is not None and x < f.low) or (f.high is not None and x > f.high):
-            lo = "-inf" if f.low is None else f"{f.low:g}"
-            hi = "inf" if f.high is None else f"{f.high:g}"
-            raise SchemaError(f"{label}: must lie in [{lo}, {hi}]" + (f" {f.unit}" if f.unit else ""))
-        return x
+    if not _finite(value):
+        raise SchemaError(f"{label}: expected a finite number")
+    x = float(value)
+    if kind == "pos" and x <= 0:
+        raise SchemaError(f"{label}: must be > 0")
+    if kind == "nonneg" and x < 0:
+        raise SchemaError(f"{label}: must be >= 0")
+    if kind == "unit" and not 0 <= x <= 1:
+        raise SchemaError(f"{label}: must lie in [0, 1]")
+    if (f.low is not None and x < f.low) or (f.high is not None and x > f.high):
+        lo_text = "-inf" if f.low is None else f"{f.low:g}"
+        hi_text = "inf" if f.high is None else f"{f.high:g}"
+        raise SchemaError(f"{label}: must lie in [{lo_text}, {hi_text}]" + (f" {f.unit}" if f.unit else ""))
+    return x
+
+
+def _check_composite(where: str, key: str, label: str, value: Any, f: Field):
+    kind = f.kind
     if kind == "xy":
         return _vector(label, value, 2, "[x, y] in m")
     if kind in ("vec3", "vec3nonneg", "vec3pos"):
@@ -150,15 +165,24 @@ def check_value(where: str, key: str, value: Any, field: Field | str):
             raise SchemaError(f"{label}: expected a non-empty list of durations")
         return [check_value(where, f"{key}[{i}]", v, "pos") for i, v in enumerate(value)]
     if kind == "ints3":
-        if (not isinstance(value, list) or len(value) != 3
-                or not all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 100 for v in value)):
+        if (
+            not isinstance(value, list)
+            or len(value) != 3
+            or not all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 100 for v in value)
+        ):
             raise SchemaError(f"{label}: expected 3 integers in [1, 100]")
         return list(value)
     if kind == "rows3":
-        if (not isinstance(value, list) or len(value) != 3 or not all(isinstance(r, list) and r for r in value)
-                or len({len(r) for r in value}) != 1):
+        if (
+            not isinstance(value, list)
+            or len(value) != 3
+            or not all(isinstance(r, list) and r for r in value)
+            or len({len(r) for r in value}) != 1
+        ):
             raise SchemaError(f"{label}: expected 3 lists of the same length (one per joint)")
-        return [[check_value(where, f"{key}[{i}][{j}]", x, "real") for j, x in enumerate(r)] for i, r in enumerate(value)]
+        return [
+            [check_value(where, f"{key}[{i}][{j}]", x, "real") for j, x in enumerate(r)] for i, r in enumerate(value)
+        ]
     if kind == "tablelist":
         if not isinstance(value, list) or not value or not all(isinstance(v, Mapping) for v in value):
             raise SchemaError(f"{label}: expected an array of tables ([[...]])")
@@ -166,8 +190,9 @@ def check_value(where: str, key: str, value: Any, field: Field | str):
     raise AssertionError(kind)  # pragma: no cover - Field checks the kind
 
 
-def check_table(where: str, table: Mapping[str, Any], schema: Mapping[str, Field], *, what: str = "",
-                defaults: bool = False) -> dict:
+def check_table(
+    where: str, table: Mapping[str, Any], schema: Mapping[str, Field], *, what: str = "", defaults: bool = False
+) -> dict:
     """``table`` checked against ``schema``: an unknown key, a missing required key or a value
     of the wrong kind is a :class:`SchemaError` naming ``where`` (e.g. ``"file.toml: [sim]"``)
     and the key; ``what`` (e.g. ``"for type 'hold'"``) is added to the unknown-key message.
@@ -176,8 +201,10 @@ def check_table(where: str, table: Mapping[str, Any], schema: Mapping[str, Field
         raise SchemaError(f"{where} must be a table")
     unknown = sorted(set(table) - set(schema))
     if unknown:
-        raise SchemaError(f"{where} unknown key(s) {', '.join(map(repr, unknown))}{' ' + what if what else ''}; "
-                          f"allowed: {', '.join(schema)}")
+        raise SchemaError(
+            f"{where} unknown key(s) {', '.join(map(repr, unknown))}{' ' + what if what else ''}; "
+            f"allowed: {', '.join(schema)}"
+        )
     out = {}
     for key, f in schema.items():
         if key in table:

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
 """Run the benchmark suite (same as `scara-mj bench`)."""
+
 import sys
 
 from scara_mj.apps.cli import main

@@ -18,8 +18,7 @@ import time
 
 import numpy as np
 
-from scara_mj.control.excitation import (FourierExcitation, excitation_condition, optimize_excitation,
-                                         relative_std_bound)
+from scara_mj.control.excitation import FourierExcitation, excitation_condition, optimize_excitation, relative_std_bound
 from scara_mj.model.params import preset
 
 
@@ -31,23 +30,37 @@ def main() -> None:
     # Step 1's coefficients as they were shipped (4 decimals): step 2 starts from those, and
     # Powell's search is sensitive to its start (from the unrounded ones it ends at condition
     # 10.5 with a Cramer-Rao bound of 8.7 % on K3, against 5.6 and 4.8 % from the rounded).
-    start = FourierExcitation(first.q0, np.round(first.a, 4), np.round(first.b, 4), first.period, 1,
-                              multiples=(1, 1, 4))
-    start.a[2] *= 4          # a / (k w): the same amplitudes at 4 w
+    start = FourierExcitation(
+        first.q0, np.round(first.a, 4), np.round(first.b, 4), first.period, 1, multiples=(1, 1, 4)
+    )
+    start.a[2] *= 4  # a / (k w): the same amplitudes at 4 w
     start.b[2] *= 16
     noise = 0.002 * np.asarray(p.force_limits)
     t0 = time.perf_counter()
-    tr, c2 = optimize_excitation(p, start=start, free=(2,), multiples=(1, 1, 4), v_max=(1.5, 1.5, 0.6),
-                                 a_max=(4.0, 4.0, 6.0), force_noise=noise, cycles=2, max_iter=3000)
+    tr, c2 = optimize_excitation(
+        p,
+        start=start,
+        free=(2,),
+        multiples=(1, 1, 4),
+        v_max=(1.5, 1.5, 0.6),
+        a_max=(4.0, 4.0, 6.0),
+        force_noise=noise,
+        cycles=2,
+        max_iter=3000,
+    )
     run = FourierExcitation(tr.q0, tr.a, tr.b, tr.period, 2, multiples=(1, 1, 4))
     bound = relative_std_bound(p, run, noise)
-    print(f"# step 2: condition {c2:.3f} ({time.perf_counter() - t0:.0f} s); Cramer-Rao relative std: "
-          + ", ".join(f"{k} {v:.2%}" for k, v in bound.items()))
+    print(
+        f"# step 2: condition {c2:.3f} ({time.perf_counter() - t0:.0f} s); Cramer-Rao relative std: "
+        + ", ".join(f"{k} {v:.2%}" for k, v in bound.items())
+    )
     rows = lambda m: "[" + ", ".join("[" + ", ".join(f"{x:.4f}" for x in r) + "]" for r in m) + "]"
-    print(f"q0 = {[float(x) for x in tr.q0]}\nperiod = {tr.period}\ncycles = 2\na = {rows(tr.a)}\nb = {rows(tr.b)}\n"
-          f"multiples = [1, 1, 4]")
-    print(f"# condition with the coefficients as printed: "
-          f"{excitation_condition(p, FourierExcitation(tr.q0, np.round(tr.a, 4), np.round(tr.b, 4), tr.period, multiples=(1, 1, 4))):.3f}")
+    print(
+        f"q0 = {[float(x) for x in tr.q0]}\nperiod = {tr.period}\ncycles = 2\na = {rows(tr.a)}\nb = {rows(tr.b)}\n"
+        f"multiples = [1, 1, 4]"
+    )
+    printed = FourierExcitation(tr.q0, np.round(tr.a, 4), np.round(tr.b, 4), tr.period, multiples=(1, 1, 4))
+    print(f"# condition with the coefficients as printed: {excitation_condition(p, printed):.3f}")
 
 
 if __name__ == "__main__":

@@ -45,9 +45,13 @@ def evaluate(policy, seed: int) -> dict:
             break
     env.close()
     objs = info.get("objects", [])
-    return {"return": ret, "rms_tool_error_mm": 1e3 * float(np.sqrt(np.mean(np.square(errs)))),
-            "max_tool_error_mm": 1e3 * max(errs), "placement_error_mm": [1e3 * o["placement_error_m"] for o in objs],
-            "placed": sum(o["placed"] for o in objs)}
+    return {
+        "return": ret,
+        "rms_tool_error_mm": 1e3 * float(np.sqrt(np.mean(np.square(errs)))),
+        "max_tool_error_mm": 1e3 * max(errs),
+        "placement_error_mm": [1e3 * o["placement_error_m"] for o in objs],
+        "placed": sum(o["placed"] for o in objs),
+    }
 
 
 def main() -> int:
@@ -65,15 +69,27 @@ def main() -> int:
     env = Monitor(make_env(), str(out / "monitor"))
     # Exploration starts small (std e^-2 = 0.14 of the residual range): with SB3's default
     # std of 1 the first rollouts knock the tool off every grasp.
-    model = PPO("MlpPolicy", env, n_steps=1536, batch_size=256, seed=args.seed, verbose=0,
-                policy_kwargs={"log_std_init": args.log_std_init})
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=1536,
+        batch_size=256,
+        seed=args.seed,
+        verbose=0,
+        policy_kwargs={"log_std_init": args.log_std_init},
+    )
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.timesteps)
     train_s = time.perf_counter() - t0
     rets = env.get_episode_rewards()
     lens = np.cumsum(env.get_episode_lengths())
-    np.savetxt(out / "learning_curve.csv", np.column_stack([lens, rets]), delimiter=",",
-               header="timesteps,episode_return", comments="")
+    np.savetxt(
+        out / "learning_curve.csv",
+        np.column_stack([lens, rets]),
+        delimiter=",",
+        header="timesteps,episode_return",
+        comments="",
+    )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,15 +107,23 @@ def main() -> int:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "learning_curve.png", dpi=120)
-    res = {"timesteps": args.timesteps, "train_wall_s": train_s, "episodes": len(rets),
-           "log_std_init": args.log_std_init,
-           "plain_sdre": sdre, "learned_residual": learned}
+    res = {
+        "timesteps": args.timesteps,
+        "train_wall_s": train_s,
+        "episodes": len(rets),
+        "log_std_init": args.log_std_init,
+        "plain_sdre": sdre,
+        "learned_residual": learned,
+    }
     (out / "results.json").write_text(json.dumps(res, indent=2))
     for name, rows in (("plain SDRE", sdre), ("learned residual", learned)):
-        print(f"{name:<18} return {np.mean([r['return'] for r in rows]):8.3f}  RMS tool error "
-              f"{np.mean([r['rms_tool_error_mm'] for r in rows]):6.3f} mm  max {np.mean([r['max_tool_error_mm'] for r in rows]):6.3f} mm"
-              f"  placed {np.mean([r['placed'] for r in rows]):.1f}/3  placement error "
-              f"{np.mean([np.mean(r['placement_error_mm']) for r in rows]):.3f} mm")
+        print(
+            f"{name:<18} return {np.mean([r['return'] for r in rows]):8.3f}  RMS tool error "
+            f"{np.mean([r['rms_tool_error_mm'] for r in rows]):6.3f} mm  "
+            f"max {np.mean([r['max_tool_error_mm'] for r in rows]):6.3f} mm"
+            f"  placed {np.mean([r['placed'] for r in rows]):.1f}/3  placement error "
+            f"{np.mean([np.mean(r['placement_error_mm']) for r in rows]):.3f} mm"
+        )
     print(f"trained {args.timesteps} steps ({len(rets)} episodes) in {train_s:.0f} s; wrote {out}")
     return 0
 

@@ -9,7 +9,7 @@ def test_bench_gain_reports_certified_gains():
     assert g["max_gain_rel_error_vs_scipy"] <= 1e-8
     assert g["fallbacks_to_scipy"] == 0 and g["calls"] == 120
     seq = g["fast_in_compiled_sequence"]
-    assert seq["completed"] == seq["of"] == 120          # no state needed the reference
+    assert seq["completed"] == seq["of"] == 120  # no state needed the reference
     for key in ("fast", "scipy_solve_continuous_are"):
         assert g[key]["n"] == 120 and g[key]["median_us"] > 0 and g[key]["p99_us"] >= g[key]["median_us"]
 

@@ -6,15 +6,14 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from scara_mj.control.controllers import (SDREController, available_controllers, make_controller)
+from scara_mj.control.controllers import SDREController, available_controllers, make_controller
 from scara_mj.control.controllers.sdc import sdc_coupled
+from scara_mj.control.riccati import CareStats, care_residual, is_controllable, lqr_gain, solve_care
+from scara_mj.control.trajectory import Hold, Quintic, Trajectory
 from scara_mj.model.dynamics import AnalyticModel
 from scara_mj.model.params import preset
-from scara_mj.control.riccati import CareStats, care_residual, is_controllable, lqr_gain, solve_care
+from scara_mj.sim import ControllerError, runner, simulate
 from scara_mj.sim.scenario import load_scenario, scenario_from_dict
-from scara_mj.sim import ControllerError, simulate
-from scara_mj.control.trajectory import Hold, Quintic, Trajectory
-from scara_mj.sim import runner
 
 P = preset("paper")
 M = AnalyticModel(P)
@@ -52,7 +51,7 @@ def test_newton_care_matches_scipy_along_states():
         assert np.linalg.eigvalsh(Pn).min() > 0
         K, Kref = np.linalg.solve(R3, B.T @ Pn), np.linalg.solve(R3, B.T @ Pref)
         assert np.linalg.norm(K - Kref) <= 1e-8 * np.linalg.norm(Kref)
-        assert np.linalg.eigvals(A - B @ K).real.max() < 0          # closed loop Hurwitz
+        assert np.linalg.eigvals(A - B @ K).real.max() < 0  # closed loop Hurwitz
         P_prev = Pn
     assert stats.calls == 200
 
@@ -61,7 +60,7 @@ def test_newton_falls_back_on_a_bad_start():
     q, qd = np.array([0.3, 0.2, 0.1]), np.array([1.0, -1.0, 0.0])
     A, B = sdc_coupled(M, q, qd)
     stats = CareStats()
-    Pbad = -np.eye(6)      # not stabilising
+    Pbad = -np.eye(6)  # not stabilising
     Pn = solve_care(A, B, Q6, R3, method="newton", P0=Pbad, stats=stats)
     assert stats.fallbacks == 1
     np.testing.assert_allclose(Pn, sla.solve_continuous_are(A, B, Q6, R3), rtol=1e-9)
@@ -72,12 +71,14 @@ def test_sdre_gain_at_goal_equals_lqr_of_linearisation():
     c = SDREController(solver="scipy")
     c.reset(M, 1e-3)
     K_sdre = c.gain(goal, np.zeros(3))
+
     # Independent linearisation: Jacobian of the closed-loop error dynamics by finite
     # differences of the analytic forward dynamics at the goal (rest).
     def f(x, v):
         q, qd = goal + x[:3], x[3:]
-        tau_ff = M.G(q) - M.passive(goal, np.zeros(3))     # feedforward at rest
+        tau_ff = M.G(q) - M.passive(goal, np.zeros(3))  # feedforward at rest
         return np.concatenate([qd, M.forward(q, qd, tau_ff + v)])
+
     h = 1e-7
     A = np.column_stack([(f(h * e, np.zeros(3)) - f(-h * e, np.zeros(3))) / (2 * h) for e in np.eye(6)])
     B = np.column_stack([(f(np.zeros(6), h * e) - f(np.zeros(6), -h * e)) / (2 * h) for e in np.eye(3)])
@@ -98,6 +99,7 @@ def test_controllability_loss_falls_back_to_last_pair():
             B[3:, :] = 0.0
             B[3, 0] = 1e-30
         return A, B
+
     A_bad, B_bad = lossy_sdc(M, np.array([0.6, 0, 0]), np.zeros(3))
     assert not is_controllable(A_bad, B_bad)
     assert is_controllable(*sdc_coupled(M, np.zeros(3), np.zeros(3)))
@@ -106,9 +108,9 @@ def test_controllability_loss_falls_back_to_last_pair():
     log = simulate(P, c, traj, duration=1.5)
     fb = log.diagnostics["sdre_fallbacks"]
     crossed = log.q[:, 0] > 0.5
-    assert crossed.any() and fb[-1] == crossed.sum()          # every uncontrollable step fell back
+    assert crossed.any() and fb[-1] == crossed.sum()  # every uncontrollable step fell back
     assert np.all(np.isfinite(log.tau))
-    assert np.abs(log.q[-1] - log.q_ref[-1]).max() < 1e-3       # and the run still converged
+    assert np.abs(log.q[-1] - log.q_ref[-1]).max() < 1e-3  # and the run still converged
 
 
 def test_paper_structure_two_loops_runs():
@@ -116,7 +118,7 @@ def test_paper_structure_two_loops_runs():
     c.reset(M, 1e-3)
     K = c.gain(np.array([0.3, 0.4, 0.1]), np.array([0.5, 0.1, 0.0]))
     assert K.shape == (3, 6)
-    assert np.all(K[:2, [2, 5]] == 0) and np.all(K[2, [0, 1, 3, 4]] == 0)   # decoupled link 3
+    assert np.all(K[:2, [2, 5]] == 0) and np.all(K[2, [0, 1, 3, 4]] == 0)  # decoupled link 3
     sc = load_scenario("scenarios/paper_fixed_point.toml").with_controller("sdre", {"structure": "paper"})
     log = runner.run(sc)
     assert np.abs(log.q[-1] - log.q_ref[-1]).max() < 1e-3
@@ -125,27 +127,34 @@ def test_paper_structure_two_loops_runs():
 def test_bad_controller_outputs_stop_with_named_error_and_keep_log():
     class Bad:
         name = "bad_one"
-        def reset(self, model, dt): self.n = 0
+
+        def reset(self, model, dt):
+            self.n = 0
+
         def __call__(self, t, q, qd, ref):
             self.n += 1
             return np.zeros(3) if self.n < 50 else np.array([0.0, np.nan, 0.0])
+
     traj = Trajectory([Hold([0, 0, 0.1], 1.0)])
     with pytest.raises(ControllerError, match=r"'bad_one'.*non-finite.*t = 0\.049") as e:
         simulate(P, Bad(), traj)
     assert len(e.value.log) == 49
+
     class Shape(Bad):
-        def __call__(self, t, q, qd, ref): return np.zeros(2)
+        def __call__(self, t, q, qd, ref):
+            return np.zeros(2)
+
     with pytest.raises(ControllerError, match=r"shape \(2,\)"):
         simulate(P, Shape(), traj)
 
 
 def test_integral_action_removes_unmodelled_payload_error():
-    plant_params = P.with_payload(0.1)          # the controller thinks there is none
+    plant_params = P.with_payload(0.1)  # the controller thinks there is none
     traj = Trajectory([Hold([0.5, 0.5, 0.1], 3.0)])
     kw = dict(duration=3.0, q0=[0.5, 0.5, 0.1], controller_model=AnalyticModel(P))
     plain = simulate(plant_params, make_controller("sdre"), traj, **kw)
     integ = simulate(plant_params, make_controller("sdre", integral=True), traj, **kw)
-    assert abs(plain.q[-1, 2] - 0.1) > 5e-5       # gravity on the unknown payload sags the quill
+    assert abs(plain.q[-1, 2] - 0.1) > 5e-5  # gravity on the unknown payload sags the quill
     assert abs(integ.q[-1, 2] - 0.1) < 1e-5
     pd_i = simulate(plant_params, make_controller("pd", integral=True), traj, **kw)
     assert abs(pd_i.q[-1, 2] - 0.1) < 1e-4
@@ -175,10 +184,13 @@ def test_external_controller_via_entry_point(tmp_path, monkeypatch):
     (di / "entry_points.txt").write_text("[scara_mj.controllers]\nhold_still = my_ctrl_pkg:HoldStill\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert available_controllers()["hold_still"] == "my_ctrl_pkg:HoldStill"
-    sc = scenario_from_dict({
-        "controller": {"name": "hold_still", "settings": {"kp": 8.0}},
-        "trajectory": {"type": "quintic", "q0": [0, 0, 0.05], "qf": [0.3, 0.2, 0.08], "duration": 1.0},
-        "sim": {"duration": 2.0}})
+    sc = scenario_from_dict(
+        {
+            "controller": {"name": "hold_still", "settings": {"kp": 8.0}},
+            "trajectory": {"type": "quintic", "q0": [0, 0, 0.05], "qf": [0.3, 0.2, 0.08], "duration": 1.0},
+            "sim": {"duration": 2.0},
+        }
+    )
     log = runner.run(sc)
     assert log.meta["controller"] == "HoldStill"
     assert np.abs(log.q[-1] - [0.3, 0.2, 0.08]).max() < 5e-3
@@ -192,6 +204,7 @@ def test_readme_controller_example_runs():
     # The dozen-line controller in the README must work as printed.
     import re
     from pathlib import Path
+
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     code = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "class MyPD" in b)
     ns = {}
@@ -201,12 +214,20 @@ def test_readme_controller_example_runs():
     assert np.abs(log.q[-1] - [0.3, 0.2, 0.08]).max() < 5e-3
 
 
-@pytest.mark.parametrize("marker", ["runner.scenario_metrics", "sim = Simulation(", "statespace(preset",
-                                    "gymnasium.make(\"scara_mj/ScaraPickPlace-v0\""])
+@pytest.mark.parametrize(
+    "marker",
+    [
+        "runner.scenario_metrics",
+        "sim = Simulation(",
+        "statespace(preset",
+        'gymnasium.make("scara_mj/ScaraPickPlace-v0"',
+    ],
+)
 def test_readme_python_examples_run(marker, tmp_path, monkeypatch):
     # The README's Python examples must work as printed (run in a scratch folder).
     import re
     from pathlib import Path
+
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     code = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if marker in b)
     monkeypatch.chdir(tmp_path)

@@ -45,7 +45,7 @@ def test_forces_from_outside_follow_the_closed_form():
     k3, m3, g = P.stiffness[2], P.quill_mass, 9.81
     assert P.spring_ref[2] == 0.0 and P.damping == (0.0, 0.0, 0.0) and P.gravity == (0.0, 0.0, -g)
     # d3 is positive down, so gravity pushes it: m3 z'' = f + m3 g - k3 z.
-    f = -m3 * g + k3 * 0.1                  # a constant quill force: equilibrium at z = 0.1 m
+    f = -m3 * g + k3 * 0.1  # a constant quill force: equilibrium at z = 0.1 m
     z0, w = 0.05, math.sqrt(k3 / m3)
     sim = Simulation(P, None, q0=[0.2, 0.5, z0], duration=1.0)
     sim.reset()
@@ -97,8 +97,9 @@ def test_reset_with_a_seed_is_reproducible():
     assert not np.array_equal(a.tau_cmd, c.tau_cmd)
 
 
-@pytest.mark.parametrize("force, match", [([1.0, 2.0], "force"), ([np.nan, 0, 0], "force"),
-                                          ([np.inf, 0, 0], "force"), ("abc", "force")])
+@pytest.mark.parametrize(
+    "force, match", [([1.0, 2.0], "force"), ([np.nan, 0, 0], "force"), ([np.inf, 0, 0], "force"), ("abc", "force")]
+)
 def test_bad_forces_are_refused_by_name(force, match):
     sim = Simulation(P, None, q0=[0.0, 0.5, 0.05], duration=0.1)
     sim.reset()

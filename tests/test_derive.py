@@ -11,8 +11,9 @@ import pytest
 sp = pytest.importorskip("sympy")  # the test extra installs sympy; CI runs this file
 
 from scara_mj.apps import cli  # noqa: E402
-from scara_mj.model import dynamics as dyn, kinematics as kin  # noqa: E402
 from scara_mj.control.controllers.sdc import sdc_coupled  # noqa: E402
+from scara_mj.model import dynamics as dyn  # noqa: E402
+from scara_mj.model import kinematics as kin
 from scara_mj.model.derive import derive, lambdified, param_values  # noqa: E402
 from scara_mj.model.dynamics import AnalyticModel  # noqa: E402
 from scara_mj.model.mjcf import build_model  # noqa: E402
@@ -75,13 +76,21 @@ def test_derived_M_C_G_equal_design_formulas_term_by_term():
     w1, w2 = dv.qd[0], dv.qd[1]
     L1, L2, c1, c2 = P["L1"], P["L2"], P["c1"], P["c2"]
     m1, m2, I1, I2 = P["m1"], P["m2"], P["I1"], P["I2"]
-    m3, Iz3 = P["m3"] + P["mp"], P["Iz3"] + P["Ip"]       # payload adds to m3 and Izz3
+    m3, Iz3 = P["m3"] + P["mp"], P["Iz3"] + P["Ip"]  # payload adds to m3 and Izz3
     c = sp.cos(t2)
     design_M = {
-        (0, 0): I1 + m1 * (c1 * L1) ** 2 + I2 + m2 * (L1**2 + (c2 * L2) ** 2 + 2 * L1 * c2 * L2 * c) + Iz3 + m3 * (L1**2 + L2**2 + 2 * L1 * L2 * c),
+        (0, 0): I1
+        + m1 * (c1 * L1) ** 2
+        + I2
+        + m2 * (L1**2 + (c2 * L2) ** 2 + 2 * L1 * c2 * L2 * c)
+        + Iz3
+        + m3 * (L1**2 + L2**2 + 2 * L1 * L2 * c),
         (0, 1): I2 + m2 * ((c2 * L2) ** 2 + L1 * c2 * L2 * c) + Iz3 + m3 * (L2**2 + L1 * L2 * c),
         (1, 1): I2 + m2 * (c2 * L2) ** 2 + Iz3 + m3 * L2**2,
-        (2, 2): m3, (0, 2): 0, (1, 2): 0}
+        (2, 2): m3,
+        (0, 2): 0,
+        (1, 2): 0,
+    }
     no_motor = {P["ja1"]: 0, P["ja2"]: 0, P["ja3"]: 0}
     for (i, j), e in design_M.items():
         assert sp.simplify(dv.M[i, j].subs(no_motor) - e) == 0
@@ -114,6 +123,7 @@ def test_derive_without_sympy_names_the_extra(monkeypatch, capsys):
         if name == "sympy" or name.startswith("sympy."):
             raise ImportError("No module named 'sympy'")
         return real(name, *a, **k)
+
     monkeypatch.setattr(builtins, "__import__", fake)
     assert cli.main(["derive"]) == 2
     assert "scara-mj[derive]" in capsys.readouterr().err
@@ -123,10 +133,11 @@ def test_errata_page_is_generated_and_every_row_measured():
     from pathlib import Path
 
     from scara_mj.studies.errata import errata_markdown, measured_rows
+
     root = Path(__file__).resolve().parents[1]
     assert (root / "docs" / "errata.md").read_text() == errata_markdown()
     rows = measured_rows()
     assert {r[0] for r in rows} == {str(i) for i in range(1, 11)}
     for r in rows:
         err = r[4]
-        assert err.startswith("inf") or float(err) > 0.01, r     # a real, measured discrepancy
+        assert err.startswith("inf") or float(err) > 0.01, r  # a real, measured discrepancy

@@ -83,10 +83,11 @@ def test_forward_inverse_round_trip():
 
 def test_unforced_undamped_rollout_conserves_analytic_energy():
     # Springs on (conservative), damping off, no actuation, RK4 at 0.1 ms for 1 s.
-    p = random_params(np.random.default_rng(11)).replace(damping=(0.0, 0.0, 0.0),
-                                                         theta1_range=(-3.14, 3.14), theta2_range=(-3.14, 3.14))
+    p = random_params(np.random.default_rng(11)).replace(
+        damping=(0.0, 0.0, 0.0), theta1_range=(-3.14, 3.14), theta2_range=(-3.14, 3.14)
+    )
     m = build_model(p, timestep=1e-4, integrator="RK4")
-    m.jnt_limited[:] = 0          # no limit impulses in a free rollout
+    m.jnt_limited[:] = 0  # no limit impulses in a free rollout
     d = mujoco.MjData(m)
     d.qpos[:] = [0.2, 0.5, 0.5 * p.d3_range[1]]
     d.qvel[:] = [2.0, -3.0, 0.05]

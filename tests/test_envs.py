@@ -8,9 +8,9 @@ import pytest
 
 gymnasium = pytest.importorskip("gymnasium")
 
-import scara_mj.envs  # noqa: E402,F401  (registers the environments)
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
+import scara_mj.envs  # noqa: E402,F401  (registers the environments)
 from scara_mj.sim import simulate  # noqa: E402
 
 IDS = ["scara_mj/ScaraReach-v0", "scara_mj/ScaraPickPlace-v0"]
@@ -44,7 +44,7 @@ def test_the_same_seed_gives_the_same_episode_bit_for_bit(env_id):
     o1, _ = env.reset(seed=1)
     o2, _ = env.reset(seed=2)
     if env_id.endswith("Reach-v0"):
-        assert not np.array_equal(o1, o2)           # another random target
+        assert not np.array_equal(o1, o2)  # another random target
 
 
 def test_a_zero_residual_reproduces_the_sdre_run():
@@ -57,9 +57,17 @@ def test_a_zero_residual_reproduces_the_sdre_run():
         env.step(np.zeros(3))
         qs.append(sim.state[0])
     sc = env.scenario
-    ref = simulate(sc.params, "sdre", sim.trajectory, duration=steps / sc.sim.control_rate, q0=sim.q_init,
-                   control_rate=sc.sim.control_rate, physics_rate=sc.sim.physics_rate, seed=sim.seed,
-                   engine="compiled")
+    ref = simulate(
+        sc.params,
+        "sdre",
+        sim.trajectory,
+        duration=steps / sc.sim.control_rate,
+        q0=sim.q_init,
+        control_rate=sc.sim.control_rate,
+        physics_rate=sc.sim.physics_rate,
+        seed=sim.seed,
+        engine="compiled",
+    )
     # The env's log is the core's; after step k the plant is at the log's row k + 1.
     np.testing.assert_allclose(sim.log.q[:steps], ref.q, rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.array(qs[:-1]), ref.q[1:], rtol=0, atol=1e-9)
@@ -70,7 +78,7 @@ def test_a_zero_residual_reproduces_the_pick_and_place_run():
 
     env = gymnasium.make("scara_mj/ScaraPickPlace-v0", action_mode="residual").unwrapped
     env.reset(seed=0)
-    for _ in range(2500):                         # past the first grasp (at 1.4 s)
+    for _ in range(2500):  # past the first grasp (at 1.4 s)
         env.step(np.zeros(3))
     ref = runner.run(env.scenario, duration=2.5, seed=env.sim.seed)
     np.testing.assert_allclose(env.sim.log.q, ref.q, rtol=0, atol=1e-9)

@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scara_mj.control.excitation import (FourierExcitation, excitation_condition, optimize_excitation,
-                                         relative_std_bound)
+from scara_mj.control.excitation import FourierExcitation, excitation_condition, optimize_excitation, relative_std_bound
 from scara_mj.control.trajectory import PlanError
 from scara_mj.model.params import preset
 from scara_mj.scenarios import scenario_path
@@ -38,7 +37,7 @@ def test_every_period_starts_and_ends_at_rest_at_q0():
 
 def test_the_shipped_excitation_is_in_range_and_well_conditioned():
     sc = load_scenario(scenario_path("excitation"))
-    traj, q0 = scenario_trajectory(sc)               # checks the joint ranges
+    traj, q0 = scenario_trajectory(sc)  # checks the joint ranges
     seg = traj.segments[0]
     assert excitation_condition(sc.params, seg) < 6.0
     q, qd, qdd = seg.sample_many(np.linspace(0, seg.period, 8000))
@@ -52,17 +51,19 @@ def test_the_shipped_excitation_is_in_range_and_well_conditioned():
 
 
 def test_a_joint_at_a_frequency_multiple_still_rests_at_both_ends():
-    tr = FourierExcitation([0.1, -0.2, 0.1], RNG.normal(0, 0.2, (3, 4)), RNG.normal(0, 0.2, (3, 4)), 4.0,
-                           cycles=1, multiples=(1, 2, 5))
-    for t in (0.0, 0.8, 4.0):        # 0.8 s: a period of the 5x joint only
+    tr = FourierExcitation(
+        [0.1, -0.2, 0.1], RNG.normal(0, 0.2, (3, 4)), RNG.normal(0, 0.2, (3, 4)), 4.0, cycles=1, multiples=(1, 2, 5)
+    )
+    for t in (0.0, 0.8, 4.0):  # 0.8 s: a period of the 5x joint only
         q, qd, qdd = tr.sample(t)
         np.testing.assert_allclose(qd[2], 0.0, atol=1e-12)
         np.testing.assert_allclose(qdd[2], 0.0, atol=1e-12)
     np.testing.assert_allclose(tr.sample(4.0)[0], [0.1, -0.2, 0.1], atol=1e-12)
     h = 1e-6
     t = np.linspace(0.1, 3.9, 20)
-    np.testing.assert_allclose((tr.sample_many(t + h)[0] - tr.sample_many(t - h)[0]) / (2 * h), tr.sample_many(t)[1],
-                               atol=1e-7)
+    np.testing.assert_allclose(
+        (tr.sample_many(t + h)[0] - tr.sample_many(t - h)[0]) / (2 * h), tr.sample_many(t)[1], atol=1e-7
+    )
 
 
 def test_the_bound_matches_the_spread_of_least_squares_on_synthetic_noise():
@@ -81,8 +82,12 @@ def test_the_bound_matches_the_spread_of_least_squares_on_synthetic_noise():
     theta = T @ parameters(p)
     A = (Y / noise[None, :, None]).reshape(-1, len(idx))
     rng = np.random.default_rng(1)
-    est = [np.linalg.lstsq(A, ((Y @ theta) + rng.normal(0, 1, (n, 3)) * noise).reshape(-1) / np.tile(noise, n),
-                           rcond=None)[0] for _ in range(300)]
+    est = [
+        np.linalg.lstsq(
+            A, ((Y @ theta) + rng.normal(0, 1, (n, 3)) * noise).reshape(-1) / np.tile(noise, n), rcond=None
+        )[0]
+        for _ in range(300)
+    ]
     spread = np.std(est, axis=0) / np.abs(theta).clip(1e-300)
     for k in ("ZZ1", "M3A", "K3"):
         j = names.index(k)
@@ -96,9 +101,17 @@ def test_the_optimiser_improves_on_its_start():
     assert c < 0.5 * excitation_condition(p, start)
 
 
-@pytest.mark.parametrize("kw, match", [({"period": 0.0}, "period"), ({"cycles": 0}, "cycles"),
-                                       ({"a": np.zeros((2, 3))}, "3 rows"), ({"multiples": (1, 0, 1)}, "multiples"),
-                                       ({"multiples": (1, 2)}, "multiples"), ({"multiples": (1, 1.5, 1)}, "multiples")])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"period": 0.0}, "period"),
+        ({"cycles": 0}, "cycles"),
+        ({"a": np.zeros((2, 3))}, "3 rows"),
+        ({"multiples": (1, 0, 1)}, "multiples"),
+        ({"multiples": (1, 2)}, "multiples"),
+        ({"multiples": (1, 1.5, 1)}, "multiples"),
+    ],
+)
 def test_bad_coefficients_are_refused(kw, match):
     args = dict(q0=[0, 0, 0.1], a=np.zeros((3, 3)), b=np.zeros((3, 3)), period=5.0)
     args.update(kw)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import ast
 import json
-import math
 import subprocess
 import sys
 import textwrap
@@ -50,10 +49,16 @@ def example():
         sys.path.remove(str(EXAMPLE))
 
 
-ONE_BOX = {"name": "one_box", "world": {"type": "pick_and_place", "q0": [0.0, 1.3, 0.0], "dwell": 0.1,
-                                        "objects": [{"name": "box", "pick": [0.22, -0.05], "place": [0.15, 0.15],
-                                                     "mass": 0.08}]},
-           "sim": {"integrator": "implicitfast"}}
+ONE_BOX = {
+    "name": "one_box",
+    "world": {
+        "type": "pick_and_place",
+        "q0": [0.0, 1.3, 0.0],
+        "dwell": 0.1,
+        "objects": [{"name": "box", "pick": [0.22, -0.05], "place": [0.15, 0.15], "mass": 0.08}],
+    },
+    "sim": {"integrator": "implicitfast"},
+}
 
 
 # ---- 1. every hook, and the plug-in's compiled law ---------------------------------------------
@@ -64,22 +69,24 @@ def test_a_controller_using_every_hook_in_both_engines(example):
         c = example.FeedforwardPD()
         changes = []
         c.update_model = lambda model, change=None, c=c, changes=changes: (
-            changes.append((change, model.payload_mass, c.model is model)), type(c).update_model(c, model, change))
+            changes.append((change, model.payload_mass, c.model is model)),
+            type(c).update_model(c, model, change),
+        )
         logs[engine] = runner.run(sc, controller=c, engine=engine)
         ctrls[engine] = (c, changes)
         assert logs[engine].meta["engine"] == engine
     a, b = logs["python"], logs["compiled"]
-    assert np.abs(a.q - b.q).max() <= 1e-11                  # the kernel against its Python reference
+    assert np.abs(a.q - b.q).max() <= 1e-11  # the kernel against its Python reference
     assert np.abs(a.tau - b.tau).max() <= 1e-8
     for engine, (c, changes) in ctrls.items():
         plan = sc_plan_end(sc)
         np.testing.assert_allclose(c.goal, plan, atol=1e-12)  # set_goal: the plan's end
         kinds = [(ch.kind, ch.object, m, same) for ch, m, same in changes]
-        assert kinds == [("grasp", "box", 0.08, True), ("release", "box", 0.0, True)]   # update_model: told what
+        assert kinds == [("grasp", "box", 0.08, True), ("release", "box", 0.0, True)]  # update_model: told what
         assert all(isinstance(ch, ModelChange) for ch, *_ in changes)
         log = logs[engine]
         for name in ("steps", "model_changes", "max_error"):
-            assert name in log.diagnostics                    # diagnostics logged by both engines
+            assert name in log.diagnostics  # diagnostics logged by both engines
         assert log.diagnostics["steps"][-1] == len(log.t) and log.diagnostics["model_changes"][-1] == 2
     assert ctrls["compiled"][0].compiled_runs == 1 and ctrls["python"][0].compiled_runs == 0
     # the same diagnostic from numpy and from the kernel: equal to the last bits that matter
@@ -101,8 +108,9 @@ def test_observe_reaches_a_controller_on_a_plant_with_sensors(example):
     drives = pololu_37d_drives()
     pm = with_drives(P, drives)
     c = example.FeedforwardPD(kp=0.0, kd=0.0, feedforward=False)
-    log = Simulation(pm, c, Trajectory([Hold([0.0, 0.5, 0.05], 0.02)]), plant=MotorPlant(pm, drives),
-                     duration=0.02).run()
+    log = Simulation(
+        pm, c, Trajectory([Hold([0.0, 0.5, 0.05], 0.02)]), plant=MotorPlant(pm, drives), duration=0.02
+    ).run()
     assert c.sensors_seen == len(log.t) == 20 and log.meta["engine"] == "python"
 
 
@@ -111,13 +119,18 @@ def test_a_plugin_law_is_refused_by_field_when_it_cannot_run(example):
 
     c = example.FeedforwardPD()
     traj = Trajectory([Hold([0.0, 0.5, 0.05], 0.05)])
-    for bad, pattern in ((lambda law: PluginLaw(lambda *a: 0, law.constants, law.params, law.state), "must be a numba"),
-                         (lambda law: PluginLaw(law.kernel, law.constants, list(law.params), law.state),
-                          "PluginLaw.params must be a 1-D C-contiguous float64"),
-                         (lambda law: PluginLaw(law.kernel, law.constants[:5].copy(), law.params, law.state),
-                          r"constants has shape \(5,\)"),
-                         (lambda law: PluginLaw(law.kernel, law.constants, np.full(7, np.nan), law.state),
-                          "must write 3 finite forces")):
+    for bad, pattern in (
+        (lambda law: PluginLaw(lambda *a: 0, law.constants, law.params, law.state), "must be a numba"),
+        (
+            lambda law: PluginLaw(law.kernel, law.constants, list(law.params), law.state),
+            "PluginLaw.params must be a 1-D C-contiguous float64",
+        ),
+        (
+            lambda law: PluginLaw(law.kernel, law.constants[:5].copy(), law.params, law.state),
+            r"constants has shape \(5,\)",
+        ),
+        (lambda law: PluginLaw(law.kernel, law.constants, np.full(7, np.nan), law.state), "must write 3 finite forces"),
+    ):
         c2 = example.FeedforwardPD()
         orig = type(c2).compiled_law
         c2.compiled_law = lambda c2=c2, bad=bad, orig=orig: bad(orig(c2))
@@ -161,17 +174,25 @@ class Push(Controller):
 
 
 def test_a_plant_that_is_not_mujoco():
-    sim = Simulation(P, Push(), Trajectory([Hold([0.1, 0.2, 0.05], 0.3)]), plant=UnitMasses(P), duration=0.3,
-                     control_rate=100.0)
+    sim = Simulation(
+        P, Push(), Trajectory([Hold([0.1, 0.2, 0.05], 0.3)]), plant=UnitMasses(P), duration=0.3, control_rate=100.0
+    )
     log = sim.run()
     t = log.t[-1] + 0.01
-    np.testing.assert_allclose(sim.state[0], [0.1, 0.2, 0.05] + 0.5 * np.array([0.5, -0.25, 1.0]) * t * t, rtol=0,
-                               atol=1e-13)
+    np.testing.assert_allclose(
+        sim.state[0], [0.1, 0.2, 0.05] + 0.5 * np.array([0.5, -0.25, 1.0]) * t * t, rtol=0, atol=1e-13
+    )
     assert log.meta["plant"] == "unit_masses" and log.meta["engine"] == "python"
     np.testing.assert_allclose(log.tool[5], tool_position(P, log.q[5]), atol=1e-15)
     with pytest.raises(ValueError, match="offers the compiled engine no MuJoCo arm"):
-        Simulation(P, "pd", Trajectory([Hold([0.1, 0.2, 0.05], 0.1)]), plant=UnitMasses(P), engine="compiled",
-                   control_rate=100.0).run()
+        Simulation(
+            P,
+            "pd",
+            Trajectory([Hold([0.1, 0.2, 0.05], 0.1)]),
+            plant=UnitMasses(P),
+            engine="compiled",
+            control_rate=100.0,
+        ).run()
     with pytest.raises(ValueError, match="plant object: needs params and reset, step, state, tool"):
         Simulation(P, "pd", None, q0=[0, 0, 0], plant=object())
 
@@ -203,7 +224,7 @@ def test_the_inspection_world_runs_renders_and_is_judged(tmp_path):
     assert r.returncode == 0, r.stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["verdict"]["passed"] and len(m["probes"]) == 4 and m["max_probe_distance_m"] < 1e-3
-    for p in m["probes"]:          # independent truth: the logged tool at the probe's step
+    for p in m["probes"]:  # independent truth: the logged tool at the probe's step
         assert p["ok"] and p["distance_m"] <= 1e-3
     r = scara("render", out / "log.npz", "--out", tmp_path / "again.mp4", "--size", "160x128", "--fps", "5")
     assert r.returncode == 0, r.stderr
@@ -255,14 +276,26 @@ WORLD = textwrap.dedent('''
 def test_a_world_of_ones_own_beside_its_scenario_runs_and_renders(tmp_path):
     (tmp_path / "my_world.py").write_text(WORLD)
     (tmp_path / "marker.toml").write_text('[world]\ntype = "my_world:MarkerWorld"\nq0 = [0.3, 0.9, 0.05]\n')
-    r = scara("simulate", "marker.toml", "--out", "run", "--video", "--size", "160x128", "--fps", "5",
-              "--no-progress", cwd=tmp_path)
+    r = scara(
+        "simulate",
+        "marker.toml",
+        "--out",
+        "run",
+        "--video",
+        "--size",
+        "160x128",
+        "--fps",
+        "5",
+        "--no-progress",
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     assert "marker: PASS" in r.stdout
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    r = scara("render", tmp_path / "run" / "log.npz", "--out", "v.mp4", "--size", "160x128", "--fps", "5",
-              cwd=elsewhere)                                  # the world is found where the scenario was
+    r = scara(
+        "render", tmp_path / "run" / "log.npz", "--out", "v.mp4", "--size", "160x128", "--fps", "5", cwd=elsewhere
+    )  # the world is found where the scenario was
     assert r.returncode == 0, r.stderr
 
 
@@ -272,28 +305,50 @@ def test_a_trajectory_type_registered_from_outside(example, tmp_path):
     t = example.CIRCLE
     register_trajectory_type("my_circle", t.keys, t.build, doc=t.doc)
     try:
-        sc = scenario_from_dict({"controller": {"name": "computed_torque"},
-                                 "trajectory": {"type": "my_circle", "q0": [0.0, 1.3, 0.05], "centre": [0.13, 0.14],
-                                                "duration": 2.0}})
+        sc = scenario_from_dict(
+            {
+                "controller": {"name": "computed_torque"},
+                "trajectory": {"type": "my_circle", "q0": [0.0, 1.3, 0.05], "centre": [0.13, 0.14], "duration": 2.0},
+            }
+        )
         log = runner.run(sc)
         ref = np.array([tool_position(P, q) for q in log.q_ref])
         centre = np.array([0.13, 0.14])
         r = np.hypot(*(ref[:, :2] - centre).T)
-        assert np.ptp(r) < 1e-9 and np.ptp(ref[:, 2]) < 1e-12          # the reference is on its circle
-        assert np.ptp(np.unwrap(np.arctan2(*(ref[:, 1::-1] - centre[::-1]).T))) > 6.28   # once around
-        assert np.abs(log.tool - ref).max() < 1e-4                       # and tracked
+        assert np.ptp(r) < 1e-9 and np.ptp(ref[:, 2]) < 1e-12  # the reference is on its circle
+        assert np.ptp(np.unwrap(np.arctan2(*(ref[:, 1::-1] - centre[::-1]).T))) > 6.28  # once around
+        assert np.abs(log.tool - ref).max() < 1e-4  # and tracked
     finally:
         TRAJECTORY_TYPES.pop("my_circle")
 
 
 def test_the_out_of_tree_plugin_package_is_found_through_its_entry_points(tmp_path):
     target = tmp_path / "site"
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                        "--target", str(target), str(EXAMPLE)], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(EXAMPLE),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     env = dict(__import__("os").environ, PYTHONPATH=str(target))
     r = scara("list", env=env)
-    assert r.returncode == 0 and "pd_feedforward" in r.stdout and "scara_plugin_example.controller:FeedforwardPD" in r.stdout
+    assert (
+        r.returncode == 0
+        and "pd_feedforward" in r.stdout
+        and "scara_plugin_example.controller:FeedforwardPD" in r.stdout
+    )
     scen = EXAMPLE / "scenarios" / "feedforward_circle.toml"
     logs = {}
     for engine in ("compiled", "python"):
@@ -355,12 +410,18 @@ KWARGS_CTRL = textwrap.dedent('''
 
 def _scenario(tmp_path, controller, settings="", kind="hold"):
     (tmp_path / "my_ctrls.py").write_text(KWARGS_CTRL)
-    traj = ('[trajectory]\ntype = "hold"\ntarget = [0.2, 0.4, 0.05]\nduration = 0.05\n' if kind == "hold" else
-            '[world]\ntype = "pick_and_place"\nq0 = [0.0, 1.3, 0.0]\ndwell = 0.1\n[[world.objects]]\nname = "box"\n'
-            'pick = [0.22, -0.05]\nplace = [0.15, 0.15]\nmass = 0.1\n[sim]\nintegrator = "implicitfast"\n')
+    traj = (
+        '[trajectory]\ntype = "hold"\ntarget = [0.2, 0.4, 0.05]\nduration = 0.05\n'
+        if kind == "hold"
+        else '[world]\ntype = "pick_and_place"\nq0 = [0.0, 1.3, 0.0]\ndwell = 0.1\n[[world.objects]]\nname = "box"\n'
+        'pick = [0.22, -0.05]\nplace = [0.15, 0.15]\nmass = 0.1\n[sim]\nintegrator = "implicitfast"\n'
+    )
     f = tmp_path / "s.toml"
-    f.write_text(f'[controller]\nname = "my_ctrls:{controller}"\n' + (f"[controller.settings]\n{settings}\n" if settings
-                                                                     else "") + traj)
+    f.write_text(
+        f'[controller]\nname = "my_ctrls:{controller}"\n'
+        + (f"[controller.settings]\n{settings}\n" if settings else "")
+        + traj
+    )
     return f
 
 
@@ -378,7 +439,7 @@ def test_settings_schema_holds_with_kwargs_constructors(tmp_path):
     e = _err(scara("simulate", _scenario(tmp_path, "Kw", "kp = [1.0, 2.0]"), "--out", tmp_path / "o"))
     assert "setting kp = [1.0, 2.0]: expected a number or a list of 3 numbers, got 2 numbers" in e
     e = _err(scara("simulate", _scenario(tmp_path, "Arr", 'kp = "x"'), "--out", tmp_path / "o"))
-    assert "setting kp = 'x': expected a number or a list of numbers" in e          # an np.ndarray annotation
+    assert "setting kp = 'x': expected a number or a list of numbers" in e  # an np.ndarray annotation
     e = _err(scara("simulate", _scenario(tmp_path, "PDNotThere"), "--out", tmp_path / "o"))
     assert "has no attribute 'PDNotThere'" in e
 
@@ -387,12 +448,12 @@ def test_a_module_beside_the_scenario_or_in_the_current_folder_is_found(tmp_path
     f = _scenario(tmp_path, "NoisyPD")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    r = scara("simulate", f, "--out", tmp_path / "a", "--no-progress", cwd=elsewhere)     # beside the scenario
+    r = scara("simulate", f, "--out", tmp_path / "a", "--no-progress", cwd=elsewhere)  # beside the scenario
     assert r.returncode == 0, r.stderr
     other = tmp_path / "other"
     other.mkdir()
     (other / "s.toml").write_text(f.read_text())
-    r = scara("simulate", other / "s.toml", "--out", tmp_path / "b", "--no-progress", cwd=tmp_path)   # in the cwd
+    r = scara("simulate", other / "s.toml", "--out", tmp_path / "b", "--no-progress", cwd=tmp_path)  # in the cwd
     assert r.returncode == 0, r.stderr
     r = scara("simulate", other / "s.toml", "--out", tmp_path / "c", "--no-progress", cwd=elsewhere)  # in neither
     assert "no module 'my_ctrls' on sys.path, nor in" in _err(r)
@@ -402,7 +463,7 @@ def test_a_builtin_subclass_with_its_own_diagnostics_logs_them(tmp_path):
     out = tmp_path / "o"
     r = scara("simulate", _scenario(tmp_path, "NoisyPD"), "--out", out, "--no-progress")
     assert r.returncode == 0, r.stderr
-    assert "loop engine: python" in r.stdout                  # not dropped by the compiled loop
+    assert "loop engine: python" in r.stdout  # not dropped by the compiled loop
     log = np.load(out / "log.npz")
     assert "diag_error_norm" in log.files and np.all(np.isfinite(log["diag_error_norm"]))
     header = (out / "log.csv").read_text().splitlines()[0].split(",")
@@ -411,15 +472,19 @@ def test_a_builtin_subclass_with_its_own_diagnostics_logs_them(tmp_path):
     assert "diag_error_norm_final" in m
 
 
-@pytest.mark.parametrize("ctrl,needle", [("ArrayDiag", "diagnostic 'bad' = array"),
-                                         ("StringDiag", "diagnostic 'mode' = 'fast'"),
-                                         ("RaisingDiag", "diagnostics() failed at t = 0.0000 s: RuntimeError: "
-                                                         "sensor offline")])
+@pytest.mark.parametrize(
+    "ctrl,needle",
+    [
+        ("ArrayDiag", "diagnostic 'bad' = array"),
+        ("StringDiag", "diagnostic 'mode' = 'fast'"),
+        ("RaisingDiag", "diagnostics() failed at t = 0.0000 s: RuntimeError: sensor offline"),
+    ],
+)
 def test_bad_diagnostics_are_one_line_naming_controller_and_key(tmp_path, ctrl, needle):
     out = tmp_path / "o"
     e = _err(scara("simulate", _scenario(tmp_path, ctrl), "--out", out, "--no-progress"))
     assert f"controller {ctrl!r}" in e and needle in e
-    if ctrl == "ArrayDiag":                              # failed at step 20: the 20 steps before it are kept
+    if ctrl == "ArrayDiag":  # failed at step 20: the 20 steps before it are kept
         assert "partial log in" in e and len(np.load(out / "log.npz")["t"]) == 20
 
 
@@ -438,8 +503,10 @@ def test_an_update_model_override_without_super_keeps_the_model_current(tmp_path
         sc = load_scenario(_scenario(tmp_path, "ForgetfulSDRE", kind="pick"))
         seen = []
         orig = c.take_model
-        c.take_model = lambda model, change=None: (orig(model, change), seen.append((c.model.payload_mass,
-                                                                                    c.payload_mass, c.seen)))
+        c.take_model = lambda model, change=None: (
+            orig(model, change),
+            seen.append((c.model.payload_mass, c.payload_mass, c.seen)),
+        )
         runner.run(sc, controller=c)
         assert seen == [(0.1, 0.1, 1), (0.0, 0.0, 2)]
     finally:

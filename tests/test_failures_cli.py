@@ -6,8 +6,6 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +13,7 @@ import pytest
 from scara_mj.apps import cli
 from scara_mj.sim import runner
 
-USER_CTRLS = '''
+USER_CTRLS = """
 import numpy as np
 from scara_mj.control import Controller
 
@@ -48,7 +46,7 @@ class ReturnsNone(Controller):
 class Quiet(Controller):
     def __call__(self, t, q, qd, ref):
         return self.model.G(q) + 20.0 * (ref.q - q) + 2.0 * (ref.qd - qd)
-'''
+"""
 
 
 @pytest.fixture()
@@ -59,8 +57,11 @@ def user_ctrl(tmp_path, monkeypatch):
 
 
 def _scenario(tmp_path, controller, duration=0.05, kind="hold"):
-    traj = ('type = "hold"\ntarget = [0.2, 0.4, 0.05]\nduration = 0.04' if kind == "hold" else
-            'type = "quintic"\nq0 = [0.0, 0.3, 0.05]\nqf = [0.2, 0.5, 0.08]\nduration = 0.04')
+    traj = (
+        'type = "hold"\ntarget = [0.2, 0.4, 0.05]\nduration = 0.04'
+        if kind == "hold"
+        else 'type = "quintic"\nq0 = [0.0, 0.3, 0.05]\nqf = [0.2, 0.5, 0.08]\nduration = 0.04'
+    )
     p = tmp_path / f"s_{controller.split(':')[-1]}.toml"
     p.write_text(f'[controller]\nname = "{controller}"\n[trajectory]\n{traj}\n[sim]\nduration = {duration}\n')
     return p
@@ -72,13 +73,21 @@ def _run(argv, capsys):
     return rc, err
 
 
-@pytest.mark.parametrize("cls, rc, text, written", [
-    ("NeedsArg", 2, "controller 'user_ctrls_mod:NeedsArg': NeedsArg.__init__() missing 1 required positional", False),
-    ("BadReset", 1, "controller 'BadReset' failed in reset: RuntimeError: no calibration file", False),
-    ("BadCall", 1, "controller 'BadCall' failed at t = 0.0110 s: KeyError: 'gain table'", True),
-    ("WrongShape", 1, "returned shape (2,) at t = 0.0000 s", False),
-    ("ReturnsNone", 1, "returned None at t = 0.0000 s", False),
-])
+@pytest.mark.parametrize(
+    "cls, rc, text, written",
+    [
+        (
+            "NeedsArg",
+            2,
+            "controller 'user_ctrls_mod:NeedsArg': NeedsArg.__init__() missing 1 required positional",
+            False,
+        ),
+        ("BadReset", 1, "controller 'BadReset' failed in reset: RuntimeError: no calibration file", False),
+        ("BadCall", 1, "controller 'BadCall' failed at t = 0.0110 s: KeyError: 'gain table'", True),
+        ("WrongShape", 1, "returned shape (2,) at t = 0.0000 s", False),
+        ("ReturnsNone", 1, "returned None at t = 0.0000 s", False),
+    ],
+)
 def test_user_controller_failures_are_one_line(user_ctrl, tmp_path, capsys, cls, rc, text, written):
     out = tmp_path / f"out_{cls}"
     code, err = _run(["simulate", _scenario(tmp_path, f"user_ctrls_mod:{cls}"), "--out", out, "--no-progress"], capsys)
@@ -109,8 +118,8 @@ def test_render_refuses_a_broken_log_in_one_line(tmp_path, capsys, content):
 
 
 def test_render_refuses_non_finite_positions(tmp_path, capsys):
-    from scara_mj.sim.scenario import load_scenario
     from scara_mj.scenarios import scenario_path
+    from scara_mj.sim.scenario import load_scenario
 
     log = runner.run(load_scenario(scenario_path("pick_and_place_fast")), duration=0.05)
     log.qpos_full[10:, 0] = np.nan
@@ -145,8 +154,10 @@ def test_unwritable_outputs_are_refused_before_the_work(tmp_path, capsys, monkey
 def test_a_rejected_demo_scenario_leaves_no_folder(tmp_path, capsys):
     out = tmp_path / "demo_out"
     bad = tmp_path / "far.toml"
-    bad.write_text('[trajectory]\ntype = "pick_and_place"\n[[trajectory.objects]]\nname = "box"\n'
-                   'pick = [0.9, 0.0]\nplace = [0.15, 0.15]\n')
+    bad.write_text(
+        '[trajectory]\ntype = "pick_and_place"\n[[trajectory.objects]]\nname = "box"\n'
+        "pick = [0.9, 0.0]\nplace = [0.15, 0.15]\n"
+    )
     code, err = _run(["demo", "--scenario", bad, "--out", out, "--no-progress"], capsys)
     assert code == 2 and "out of reach" in err and not out.exists()
 
@@ -174,8 +185,10 @@ def test_simulate_by_name_and_its_verdict(tmp_path, capsys):
     assert m["verdict"]["passed"] is True
     # Too short to settle: the paper's fixed-point rule fails, and simulate says so by its exit code.
     short = tmp_path / "short.toml"
-    short.write_text('[trajectory]\ntype = "hold"\nq0 = [0.0, 0.0, 0.0]\ntarget = [1.0472, 0.5236, 0.15]\n'
-                     'duration = 0.2\n[sim]\nduration = 0.2\n')
+    short.write_text(
+        '[trajectory]\ntype = "hold"\nq0 = [0.0, 0.0, 0.0]\ntarget = [1.0472, 0.5236, 0.15]\n'
+        "duration = 0.2\n[sim]\nduration = 0.2\n"
+    )
     code, _ = _run(["simulate", short, "--out", tmp_path / "b", "--no-progress"], capsys)
     m = json.loads((tmp_path / "b" / "metrics.json").read_text())
     assert code == 1 and m["verdict"]["passed"] is False
@@ -219,8 +232,14 @@ def test_mujoco_gl_osmesa_without_the_library_refuses_only_rendering(tmp_path, p
         env["PYTHONPATH"] = str(tmp_path / "fake")
 
     def cli_run(*argv):
-        return subprocess.run([sys.executable, "-m", "scara_mj.apps.cli", *argv], env=env, capture_output=True,
-                              text=True, timeout=300, cwd=tmp_path)
+        return subprocess.run(
+            [sys.executable, "-m", "scara_mj.apps.cli", *argv],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=tmp_path,
+        )
 
     # what does not render runs: the physics needs no GL
     r = cli_run("list")
@@ -229,9 +248,11 @@ def test_mujoco_gl_osmesa_without_the_library_refuses_only_rendering(tmp_path, p
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "sim" / "log.npz").is_file() and "Traceback" not in r.stderr
     # what renders is refused in one line naming the library, before any work
-    for argv, out in ((["render", str(tmp_path / "sim" / "log.npz"), "--out", str(tmp_path / "v.mp4")], "v.mp4"),
-                      (["simulate", "paper_fixed_point", "--out", str(tmp_path / "sv"), "--video"], "sv"),
-                      (["demo", "--out", str(tmp_path / "demo")], "demo")):
+    for argv, out in (
+        (["render", str(tmp_path / "sim" / "log.npz"), "--out", str(tmp_path / "v.mp4")], "v.mp4"),
+        (["simulate", "paper_fixed_point", "--out", str(tmp_path / "sv"), "--video"], "sv"),
+        (["demo", "--out", str(tmp_path / "demo")], "demo"),
+    ):
         r = cli_run(*argv)
         assert r.returncode == 2, (argv, r.stderr)
         lines = r.stderr.strip().splitlines()
@@ -254,7 +275,7 @@ def test_a_failed_gl_context_prints_no_clean_up_traceback(monkeypatch):
             raise RuntimeError("no context")
 
         def __del__(self):
-            self._context.free()        # the attribute was never set, as in MuJoCo's
+            self._context.free()  # the attribute was never set, as in MuJoCo's
 
     class FailingRenderer:
         def __init__(self, *a, **k):
@@ -265,7 +286,7 @@ def test_a_failed_gl_context_prints_no_clean_up_traceback(monkeypatch):
 
     monkeypatch.setattr(mujoco, "Renderer", FailingRenderer)
     monkeypatch.setattr(render, "gl_backend_problem", lambda: None)
-    printed = []                        # what Python would print as "Exception ignored in ..."
+    printed = []  # what Python would print as "Exception ignored in ..."
     monkeypatch.setattr(sys, "unraisablehook", printed.append)
     with pytest.raises(render.RenderError, match="cannot start headless rendering: .*no context"):
         render._open_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), render.VideoOptions())

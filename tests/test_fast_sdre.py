@@ -10,13 +10,13 @@ import scipy.linalg as sla
 
 from scara_mj.control.controllers import SDREController
 from scara_mj.control.controllers.sdc import sdc_coupled
-from scara_mj.model.dynamics import AnalyticModel
-from scara_mj.control.sdre_kernel import sdc_kernel
-from scara_mj.model.params import preset, random_params
-from scara_mj.sim.pickplace import world_from_scenario
 from scara_mj.control.riccati import care_residual
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.control.sdre_kernel import sdc_kernel
+from scara_mj.model.dynamics import AnalyticModel
+from scara_mj.model.params import preset, random_params
 from scara_mj.sim import runner
+from scara_mj.sim.pickplace import world_from_scenario
+from scara_mj.sim.scenario import load_scenario
 
 P = preset("paper")
 
@@ -45,7 +45,7 @@ def test_kernel_matches_scipy_along_the_pick_and_place_plan():
     c.reset(model, 1e-3)
     assert c.uses_kernel
     _check_against_scipy(c, model, qs, qds)
-    assert c.stats.fallbacks == 0          # the warm start works on real paths
+    assert c.stats.fallbacks == 0  # the warm start works on real paths
 
 
 def test_kernel_sdc_equals_python_sdc():
@@ -76,7 +76,7 @@ def test_hard_cases_fall_back_or_pass_the_checks(case):
     n = 60
     qs = rng.uniform(p.lower, p.upper, (n, 3))
     qds = rng.normal(size=(n, 3)) * (100.0 if case == "large_velocity" else 2.0)
-    if case == "jumps":        # far-apart states: the warm start is poor
+    if case == "jumps":  # far-apart states: the warm start is poor
         qds *= 20
     _check_against_scipy(c, model, qs, qds)
     assert c.stats.calls == n
@@ -96,7 +96,7 @@ def test_kernel_controllability_test_falls_back_to_last_pair(integral):
     K1 = c.gain(np.array([0.2, good, 0.1]), np.zeros(3))
     K2 = c.gain(np.array([0.2, bad, 0.1]), np.zeros(3))
     assert c.fallbacks == 1 and c.uncontrollable_steps == 1
-    np.testing.assert_allclose(K2, K1, rtol=1e-9)      # the last controllable pair was reused
+    np.testing.assert_allclose(K2, K1, rtol=1e-9)  # the last controllable pair was reused
 
 
 def test_fused_model_terms_equal_closed_form():
@@ -141,7 +141,7 @@ def test_solve_care_fast_method_matches_scipy_and_falls_back():
     from scara_mj.control.controllers.sdc import with_integral
 
     A9, B9 = with_integral(A, B)
-    from scara_mj.control.sdre_kernel import sdc_structured    # the structure is the kernel's business
+    from scara_mj.control.sdre_kernel import sdc_structured  # the structure is the kernel's business
 
     assert sdc_structured(A9, B9) and sdc_structured(A, B) and not sdc_structured(A9[:6, :6] + 1.0, B)
     Q9 = np.diag([2000.0, 2000.0, 2e5, 9.0, 9.0, 1e4, 0.01, 0.01, 1.0])
@@ -153,7 +153,9 @@ def test_solve_care_fast_method_matches_scipy_and_falls_back():
     # Another structure runs the numpy Newton; the method name is checked.
     A4 = np.array([[0.0, 1.0], [-2.0, -0.3]])
     B4 = np.array([[0.0], [1.0]])
-    P4 = solve_care(A4, B4, np.eye(2), np.eye(1), method="fast", P0=sla.solve_continuous_are(A4, B4, np.eye(2), 2 * np.eye(1)))
+    P4 = solve_care(
+        A4, B4, np.eye(2), np.eye(1), method="fast", P0=sla.solve_continuous_are(A4, B4, np.eye(2), 2 * np.eye(1))
+    )
     np.testing.assert_allclose(P4, sla.solve_continuous_are(A4, B4, np.eye(2), np.eye(1)), rtol=1e-9)
     with pytest.raises(ValueError, match="method = 'kernel'"):
         solve_care(A4, B4, np.eye(2), np.eye(1), method="kernel")
@@ -176,10 +178,11 @@ def test_every_gain_along_a_closed_loop_run_is_certified():
     w.P[:] = sla.solve_continuous_are(A0, B0, Q, R)
     n = len(qs)
     K, st, it = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    done = sdre_gains_along(cst, qs[:, 1].copy(), qds[:, 0].copy(), qds[:, 1].copy(), w.buf, w.L, w.x, w.qmin,
-                            1e-9, 1e-12, 8, K, st, it)
+    done = sdre_gains_along(
+        cst, qs[:, 1].copy(), qds[:, 0].copy(), qds[:, 1].copy(), w.buf, w.L, w.x, w.qmin, 1e-9, 1e-12, 8, K, st, it
+    )
     assert done == n == 3000
-    for i in range(0, n, 3):          # every third state: 1000 scipy solves
+    for i in range(0, n, 3):  # every third state: 1000 scipy solves
         A, B = sdc_coupled(model, qs[i], qds[i])
         Pref = sla.solve_continuous_are(A, B, Q, R)
         Kref = B.T @ Pref
@@ -255,11 +258,11 @@ def test_solve_care_tol_is_the_newton_stop_and_riccati_knows_no_kernel():
     loose, tight = CareStats(), CareStats()
     P_loose = solve_care(A, B, Q, R, method="newton", P0=Pref * 1.3, tol=1e-3, stats=loose)
     P_tight = solve_care(A, B, Q, R, method="newton", P0=Pref * 1.3, tol=1e-12, stats=tight)
-    assert loose.newton_iterations < tight.newton_iterations           # tol stops the iteration
-    for P in (P_loose, P_tight):                                        # and both are certified
+    assert loose.newton_iterations < tight.newton_iterations  # tol stops the iteration
+    for P in (P_loose, P_tight):  # and both are certified
         assert certify_care(A, B, Q, R, P)[1].gain_error <= GAIN_TOL
     with pytest.raises(ValueError, match="tol = 2"):
         solve_care(A, B, Q, R, method="newton", P0=Pref, tol=2)
     tree = _ast.parse(Path(riccati.__file__).read_text())
     imported = {n.module for n in _ast.walk(tree) if isinstance(n, _ast.ImportFrom)}
-    assert not any(mod and "sdre_kernel" in mod for mod in imported)   # generic below specific
+    assert not any(mod and "sdre_kernel" in mod for mod in imported)  # generic below specific

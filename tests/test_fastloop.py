@@ -16,25 +16,31 @@ import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scara_mj.sim import compiled as fastloop
 from scara_mj.control.controllers import make_controller
-from scara_mj.model.dynamics import AnalyticModel
 from scara_mj.control.sdre_kernel import lyap_structured
-from scara_mj.model.drives import pololu_37d_drives, with_drives
-from scara_mj.sim.plants import MotorPlant
-from scara_mj.model.params import preset
-from scara_mj.sim.pickplace import world_from_scenario
-from scara_mj.sim.scenario import load_scenario, scenario_from_dict
-from scara_mj.sim import AnalyticPlant, ControllerError, MujocoPlant, simulate
-from scara_mj.sim.core import _first_step_at
 from scara_mj.control.trajectory import CartesianLine, Hold, Quintic, Trajectory
-from scara_mj.sim import runner
+from scara_mj.model.drives import pololu_37d_drives, with_drives
+from scara_mj.model.dynamics import AnalyticModel
+from scara_mj.model.params import preset
+from scara_mj.sim import AnalyticPlant, ControllerError, MujocoPlant, runner, simulate
+from scara_mj.sim import compiled as fastloop
+from scara_mj.sim.core import _first_step_at
+from scara_mj.sim.pickplace import world_from_scenario
+from scara_mj.sim.plants import MotorPlant
+from scara_mj.sim.scenario import load_scenario, scenario_from_dict
 
 P = preset("paper")
-TRAJ = Trajectory([Quintic([0.0, 0.3, 0.02], [1.2, -0.9, 0.2], 1.2), Hold([1.2, -0.9, 0.2], 0.2),
-                   Quintic([1.2, -0.9, 0.2], [0.4, 0.8, 0.05], 0.8)])
+TRAJ = Trajectory(
+    [
+        Quintic([0.0, 0.3, 0.02], [1.2, -0.9, 0.2], 1.2),
+        Hold([1.2, -0.9, 0.2], 0.2),
+        Quintic([1.2, -0.9, 0.2], [0.4, 0.8, 0.05], 0.8),
+    ]
+)
 
-pytestmark = pytest.mark.skipif(not fastloop.AVAILABLE, reason=f"compiled loop unavailable: {fastloop.unavailable_reason()}")
+pytestmark = pytest.mark.skipif(
+    not fastloop.AVAILABLE, reason=f"compiled loop unavailable: {fastloop.unavailable_reason()}"
+)
 
 
 def _pair(ctrl_factory, **kw):
@@ -49,7 +55,7 @@ def _assert_same(a, b):
     assert a.meta["engine"] == "python" and b.meta["engine"] == "compiled"
     assert len(a) == len(b)
     np.testing.assert_array_equal(a.t, b.t)
-    np.testing.assert_array_equal(a.q_ref, b.q_ref)      # same reference, bit for bit
+    np.testing.assert_array_equal(a.q_ref, b.q_ref)  # same reference, bit for bit
     np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-11)
     np.testing.assert_allclose(b.qd, a.qd, rtol=0, atol=1e-9)
     scale = np.abs(a.tau_cmd).max()
@@ -62,11 +68,21 @@ def _assert_same(a, b):
         np.testing.assert_array_equal(a.diagnostics[k], b.diagnostics[k])
 
 
-@pytest.mark.parametrize("name, kw", [
-    ("pd", {}), ("pd", {"integral": True}), ("computed_torque", {}), ("computed_torque", {"integral": True}),
-    ("lqr", {}), ("lqr", {"integral": True}), ("lqr", {"feedforward": False}),
-    ("sdre", {}), ("sdre", {"feedforward": False}), ("sdre", {"integral": True}),
-])
+@pytest.mark.parametrize(
+    "name, kw",
+    [
+        ("pd", {}),
+        ("pd", {"integral": True}),
+        ("computed_torque", {}),
+        ("computed_torque", {"integral": True}),
+        ("lqr", {}),
+        ("lqr", {"integral": True}),
+        ("lqr", {"feedforward": False}),
+        ("sdre", {}),
+        ("sdre", {"feedforward": False}),
+        ("sdre", {"integral": True}),
+    ],
+)
 def test_compiled_engine_equals_python_loop(name, kw):
     a, b = _pair(lambda: make_controller(name, **kw))
     _assert_same(a, b)
@@ -81,14 +97,32 @@ def test_engines_agree_with_noise_delay_and_saturation():
     weak = P.replace(force_limits=(0.05, 0.02, 30.0))
     runs = {}
     for engine in ("python", "compiled"):
-        runs[engine] = simulate(weak, make_controller("sdre"), TRAJ, duration=2.5, engine=engine, seed=7,
-                                noise_std=(1e-4, 1e-4, 1e-5), velocity_noise_std=(1e-3, 1e-3, 1e-4), delay_steps=2)
+        runs[engine] = simulate(
+            weak,
+            make_controller("sdre"),
+            TRAJ,
+            duration=2.5,
+            engine=engine,
+            seed=7,
+            noise_std=(1e-4, 1e-4, 1e-5),
+            velocity_noise_std=(1e-3, 1e-3, 1e-4),
+            delay_steps=2,
+        )
     a, b = runs["python"], runs["compiled"]
     assert a.saturated.any()
     _assert_same(a, b)
-    c = simulate(weak, make_controller("sdre"), TRAJ, duration=2.5, engine="compiled", seed=8,
-                 noise_std=(1e-4, 1e-4, 1e-5), velocity_noise_std=(1e-3, 1e-3, 1e-4), delay_steps=2)
-    assert np.abs(c.q - b.q).max() > 0      # another seed, another run
+    c = simulate(
+        weak,
+        make_controller("sdre"),
+        TRAJ,
+        duration=2.5,
+        engine="compiled",
+        seed=8,
+        noise_std=(1e-4, 1e-4, 1e-5),
+        velocity_noise_std=(1e-3, 1e-3, 1e-4),
+        delay_steps=2,
+    )
+    assert np.abs(c.q - b.q).max() > 0  # another seed, another run
 
 
 def test_kernel_fallbacks_hand_over_to_python_and_back():
@@ -103,7 +137,7 @@ def test_kernel_fallbacks_hand_over_to_python_and_back():
     for engine in ("python", "compiled"):
         runs[engine] = simulate(P, make_controller("sdre", ctrb_tol=tol), traj, duration=2.0, engine=engine)
     a, b = runs["python"], runs["compiled"]
-    assert a.diagnostics["sdre_uncontrollable"][-1] > 100     # the hand-over happened many times
+    assert a.diagnostics["sdre_uncontrollable"][-1] > 100  # the hand-over happened many times
     _assert_same(a, b)
 
 
@@ -174,7 +208,7 @@ def test_non_finite_command_in_the_compiled_loop_keeps_the_log():
 
     t_now = [0.0]
 
-    class Clock:                      # a hook that stops the compiled loop at 0.05 s
+    class Clock:  # a hook that stops the compiled loop at 0.05 s
         def __call__(self, t, plant, controller):
             t_now[0] = t
 
@@ -210,8 +244,7 @@ def test_sample_many_equals_sample_bit_for_bit():
     q_start = np.array([0.1, 1.3, 0.02])
     line = CartesianLine(P, q_start, (0.2, 0.1, 0.08), 0.6)
     q1 = line.sample(0.6)[0]
-    tr = Trajectory([Quintic([0.0, 1.3, 0.0], q_start, 0.7), line, Hold(q1, 0.3),
-                     Quintic(q1, [0.1, 0.2, 0.03], 0.5)])
+    tr = Trajectory([Quintic([0.0, 1.3, 0.0], q_start, 0.7), line, Hold(q1, 0.3), Quintic(q1, [0.1, 0.2, 0.03], 0.5)])
     ts = np.arange(0, int((tr.duration + 0.4) * 1000)) * 1e-3
     many = tr.sample_many(ts)
     for j, t in enumerate(ts):
@@ -231,8 +264,8 @@ def test_structured_lyapunov_equals_scipy(blocks):
     rng = np.random.default_rng(4 + blocks)
     for _ in range(50):
         Ak = np.zeros((n, n))
-        Ak[:n - 3, 3:] = np.eye(n - 3)
-        Ak[n - 3:] = rng.normal(size=(3, n)) * rng.uniform(0.1, 10)
+        Ak[: n - 3, 3:] = np.eye(n - 3)
+        Ak[n - 3 :] = rng.normal(size=(3, n)) * rng.uniform(0.1, 10)
         W = rng.normal(size=(n, n))
         W = W @ W.T + 1e-3 * np.eye(n)
         X = np.zeros((n, n))
@@ -261,7 +294,7 @@ def fast_runs():
     w = world_from_scenario(sc)
     out = {}
     for sleep in (False, True):
-        for engine in (("python", "compiled") if sleep else ("compiled",)):
+        for engine in ("python", "compiled") if sleep else ("compiled",):
             out[(sleep, engine)] = runner.run(sc, world=replace(w, sleep=sleep), engine=engine)
     return out
 
@@ -270,8 +303,9 @@ def test_pick_and_place_engines_agree_with_sleeping_and_events(fast_runs):
     a, b = fast_runs[(True, "python")], fast_runs[(True, "compiled")]
     _assert_same(a, b)
     np.testing.assert_allclose(b.qpos_full, a.qpos_full, rtol=0, atol=1e-9)
-    assert [(e["kind"], e["object"], e["t"], e["ok"]) for e in a.events] == \
-           [(e["kind"], e["object"], e["t"], e["ok"]) for e in b.events]
+    assert [(e["kind"], e["object"], e["t"], e["ok"]) for e in a.events] == [
+        (e["kind"], e["object"], e["t"], e["ok"]) for e in b.events
+    ]
     assert all(o["placed"] for o in b.meta["objects"])
 
 
@@ -293,8 +327,10 @@ def test_sleep_with_rk4_is_refused():
     with pytest.raises(ValueError, match="sleep_tolerance"):
         mjcf_text(P, integrator="implicitfast", sleep=True, sleep_tolerance=0.0)
     with pytest.raises(ValueError, match=r"\[sim\] sleep = true.*RK4"):
-        scenario_from_dict({"trajectory": {"type": "hold", "target": [0, 0, 0], "duration": 1.0},
-                            "sim": {"sleep": True}})
+        scenario_from_dict(
+            {"trajectory": {"type": "hold", "target": [0, 0, 0], "duration": 1.0}, "sim": {"sleep": True}}
+        )
     with pytest.raises(ValueError, match=r"\[sim\] engine"):
-        scenario_from_dict({"trajectory": {"type": "hold", "target": [0, 0, 0], "duration": 1.0},
-                            "sim": {"engine": "turbo"}})
+        scenario_from_dict(
+            {"trajectory": {"type": "hold", "target": [0, 0, 0], "duration": 1.0}, "sim": {"engine": "turbo"}}
+        )

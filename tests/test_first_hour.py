@@ -3,8 +3,6 @@ items run the installed console script in a subprocess, as a user runs it."""
 
 from __future__ import annotations
 
-import math
-import os
 import re
 import subprocess
 import sys
@@ -29,8 +27,7 @@ P = preset("paper")
 def scara(*argv, cwd=None, timeout=600, env=None):
     """The console script as a user runs it: stderr is a pipe, not a terminal."""
     exe = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, "-m", "scara_mj.apps.cli"]
-    return subprocess.run([*exe, *map(str, argv)], capture_output=True, text=True, timeout=timeout, cwd=cwd,
-                          env=env)
+    return subprocess.run([*exe, *map(str, argv)], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=env)
 
 
 def one_line_error(r, *words):
@@ -52,7 +49,7 @@ def sim_log(tmp_path_factory):
 
 # ---- wrong or silent results -------------------------------------------------------------------
 def test_a_duration_shorter_than_the_plan_is_refused(tmp_path):
-    text = scenario_path("standard_cycle").read_text().replace('blend = 1.0', 'blend = 1.0\ntiming = "quintic"')
+    text = scenario_path("standard_cycle").read_text().replace("blend = 1.0", 'blend = 1.0\ntiming = "quintic"')
     f = tmp_path / "cycle_quintic.toml"
     f.write_text(text)
     r = scara("simulate", f, "--out", tmp_path / "out", "--no-progress")
@@ -67,9 +64,9 @@ def test_a_duration_shorter_than_the_plan_is_refused(tmp_path):
 def test_the_final_error_is_measured_against_the_plans_end():
     q0, qf = np.array([0.0, 0.3, 0.05]), np.array([0.8, 0.9, 0.1])
     traj = Trajectory([Quintic(q0, qf, 1.0)])
-    log = Simulation(P, "computed_torque", traj, duration=0.5, engine="python").run()   # cut mid-move
+    log = Simulation(P, "computed_torque", traj, duration=0.5, engine="python").run()  # cut mid-move
     m = compute_metrics(log, P)
-    truth = np.abs(log.q[-1] - qf)                       # the closed form's end point, not q_ref at the cut
+    truth = np.abs(log.q[-1] - qf)  # the closed form's end point, not q_ref at the cut
     np.testing.assert_allclose(m["final_error_rad_rad_m"], truth, rtol=0, atol=1e-15)
     assert truth[0] > 0.1 and m["stopped_before_plan_end"] is True and m["plan_duration_s"] == 1.0
     whole = compute_metrics(Simulation(P, "computed_torque", traj, engine="python").run(), P)
@@ -82,8 +79,20 @@ def test_video_messages_report_what_was_written(sim_log, tmp_path):
     g = iio.imread(tmp_path / "v.gif")
     assert f"{len(g)} frames {g.shape[2]}x{g.shape[1]} at 5 fps" in r.stdout and g.shape[1:3] == (120, 160)
     out = tmp_path / "sim"
-    r = scara("simulate", "paper_fixed_point", "--out", out, "--video", "--size", "160x128", "--fps", "8",
-              "--camera", "top", "--no-progress")
+    r = scara(
+        "simulate",
+        "paper_fixed_point",
+        "--out",
+        out,
+        "--video",
+        "--size",
+        "160x128",
+        "--fps",
+        "8",
+        "--camera",
+        "top",
+        "--no-progress",
+    )
     assert r.returncode == 0, r.stderr
     v, g = iio.imread(out / "video.mp4"), iio.imread(out / "preview.gif")
     assert v.shape[1:3] == (128, 160) and g.shape[1:3] == (64, 80)
@@ -105,12 +114,12 @@ def test_env_render_without_render_mode_warns_and_clipping_warns_once(env_id):
     with pytest.warns(UserWarning, match="outside the action space"):
         o1, *_ = env.step(np.array([5.0, -3.0, 0.5]))
     o2, *_ = twin.step(np.array([1.0, -1.0, 0.5]))
-    np.testing.assert_array_equal(o1, o2)                # clipped to the space, exactly
+    np.testing.assert_array_equal(o1, o2)  # clipped to the space, exactly
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        env.step(np.array([5.0, 0.0, 0.0]))             # said once per environment
+        env.step(np.array([5.0, 0.0, 0.0]))  # said once per environment
     env.close()
     twin.close()
 
@@ -154,8 +163,9 @@ def excitation_log(tmp_path_factory):
 
 def test_identify_refusals_say_what_is_wrong(excitation_log, tmp_path):
     # --hold sample on a log of this package: its forces are held, and the refusal says so
-    line = one_line_error(scara("identify", excitation_log, "--out", tmp_path / "p.toml", "--hold", "sample"),
-                          "--hold zoh")
+    line = one_line_error(
+        scara("identify", excitation_log, "--out", tmp_path / "p.toml", "--hold", "sample"), "--hold zoh"
+    )
     assert "identify: error: identify:" not in line and "another robot" not in line
     # a NaN in the --check log names that log, the row and the column
     import zipfile
@@ -166,13 +176,27 @@ def test_identify_refusals_say_what_is_wrong(excitation_log, tmp_path):
     nan_log = tmp_path / "nan.npz"
     np.savez(nan_log, **z)
     assert zipfile.is_zipfile(nan_log)
-    one_line_error(scara("identify", excitation_log, "--out", tmp_path / "p.toml", "--check", nan_log),
-                   str(nan_log), "non-finite tau at row 123")
+    one_line_error(
+        scara("identify", excitation_log, "--out", tmp_path / "p.toml", "--check", nan_log),
+        str(nan_log),
+        "non-finite tau at row 123",
+    )
     # an unwritable figure folder is refused before the work, naming the folder
     blocker = tmp_path / "ro"
     blocker.write_text("a file, not a folder")
-    line = one_line_error(scara("identify", excitation_log, "--out", tmp_path / "p.toml", "--check", excitation_log,
-                                "--figure", blocker / "fig"), "not writable")
+    line = one_line_error(
+        scara(
+            "identify",
+            excitation_log,
+            "--out",
+            tmp_path / "p.toml",
+            "--check",
+            excitation_log,
+            "--figure",
+            blocker / "fig",
+        ),
+        "not writable",
+    )
     assert ".tmp" not in line and not (tmp_path / "p.toml").exists()
 
 
@@ -182,14 +206,22 @@ def test_time_optimal_points_are_named_as_the_user_wrote_them(tmp_path):
         f.write_text('[trajectory]\ntype = "time_optimal"\nq0 = [0.0, 1.0, 0.05]\n' + traj)
         return scara("simulate", f, "--out", tmp_path / "o")
 
-    line = one_line_error(run("points = [[0.5, 1.0, 0.05], [0.5, 2.7, 0.05]]\n"),
-                          "[trajectory] points[1]: theta2 = 2.7 rad lies outside its range")
+    line = one_line_error(
+        run("points = [[0.5, 1.0, 0.05], [0.5, 2.7, 0.05]]\n"),
+        "[trajectory] points[1]: theta2 = 2.7 rad lies outside its range",
+    )
     assert " s = " not in line
-    line = one_line_error(run('space = "tool"\npoints = [[0.2, 0.0, 0.05], [0.5, 0.1, 0.05]]\n'),
-                          "points[1] = [0.5, 0.1, 0.05]", "out of reach")
+    line = one_line_error(
+        run('space = "tool"\npoints = [[0.2, 0.0, 0.05], [0.5, 0.1, 0.05]]\n'),
+        "points[1] = [0.5, 0.1, 0.05]",
+        "out of reach",
+    )
     # a line between two reachable points that leaves the reach: between which points, and how far
-    one_line_error(run('space = "tool"\npoints = [[0.2, 0.05, 0.05], [-0.2, 0.05, 0.05]]\n'),
-                   "between points[0] and points[1]", "% of the way")
+    one_line_error(
+        run('space = "tool"\npoints = [[0.2, 0.05, 0.05], [-0.2, 0.05, 0.05]]\n'),
+        "between points[0] and points[1]",
+        "% of the way",
+    )
 
 
 def test_an_output_path_that_is_a_file_is_said_to_be_a_file(tmp_path):
@@ -212,13 +244,14 @@ def test_environment_errors_name_the_shipped_scenario_not_a_path():
 def test_a_dead_runs_temporaries_are_removed_when_its_folder_is_taken_over(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
-                          text=True).stdout.strip()          # a pid that has exited
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    ).stdout.strip()  # a pid that has exited
     (out / runner.LOCK_NAME).write_text(dead)
     left = [out / f".video.{dead}.tmp.mp4", out / f".log.npz.{dead}.tmp"]
     for p in left:
         p.write_bytes(b"half a file")
-    mine = out / ".keep.123456789.tmp"                  # another process's: not touched
+    mine = out / ".keep.123456789.tmp"  # another process's: not touched
     mine.write_bytes(b"")
     r = scara("simulate", "paper_fixed_point", "--out", out, "--no-progress")
     assert r.returncode == 0, r.stderr
@@ -226,13 +259,15 @@ def test_a_dead_runs_temporaries_are_removed_when_its_folder_is_taken_over(tmp_p
 
 
 def test_error_formats_are_one(tmp_path):
-    for body, where in (('[trajectory]\ntype = "hold"\ntarget = "up"\nduration = 1.0\n', "[trajectory] target"),
-                        ('[trajectory]\ntype = "hold"\ntarget = [0, 0, 0]\nduration = 1.0\n[sim]\nseed = -1\n',
-                         "[sim] seed"),
-                        ('[params]\nlink1_mass = "heavy"\n[trajectory]\ntype = "hold"\ntarget = [0, 0, 0]\n'
-                         'duration = 1.0\n', "[params]"),
-                        ('[params]\npreset = 5\n[trajectory]\ntype = "hold"\ntarget = [0, 0, 0]\nduration = 1.0\n',
-                         "[params] preset")):
+    for body, where in (
+        ('[trajectory]\ntype = "hold"\ntarget = "up"\nduration = 1.0\n', "[trajectory] target"),
+        ('[trajectory]\ntype = "hold"\ntarget = [0, 0, 0]\nduration = 1.0\n[sim]\nseed = -1\n', "[sim] seed"),
+        (
+            '[params]\nlink1_mass = "heavy"\n[trajectory]\ntype = "hold"\ntarget = [0, 0, 0]\nduration = 1.0\n',
+            "[params]",
+        ),
+        ('[params]\npreset = 5\n[trajectory]\ntype = "hold"\ntarget = [0, 0, 0]\nduration = 1.0\n', "[params] preset"),
+    ):
         f = tmp_path / "bad.toml"
         f.write_text(body)
         line = one_line_error(scara("simulate", f, "--out", tmp_path / "o"))
@@ -253,19 +288,19 @@ def test_the_first_compilation_is_announced_once(capsys):
         return f(x) * 2
 
     with announce_compiling():
-        assert g(1) == 4 and g(1.5) == 5.0            # two signatures, nested compilations
+        assert g(1) == 4 and g(1.5) == 5.0  # two signatures, nested compilations
     assert capsys.readouterr().err.count(COMPILING_NOTICE) == 1
 
     @numba.njit(cache=False)
     def h(x):
         return x - 1
 
-    assert h(2) == 1                                  # outside the block: nothing said
+    assert h(2) == 1  # outside the block: nothing said
     assert capsys.readouterr().err == ""
 
 
 def test_progress_bars_stay_out_of_logs(tmp_path):
-    r = scara("simulate", "paper_path", "--out", tmp_path / "o")     # no --no-progress; stderr is a pipe
+    r = scara("simulate", "paper_path", "--out", tmp_path / "o")  # no --no-progress; stderr is a pipe
     assert r.returncode == 0 and "\r" not in r.stderr and "step/s" not in r.stderr
 
 
@@ -273,14 +308,14 @@ def test_list_keeps_its_columns_and_shows_what_sets_presets_apart():
     r = scara("list")
     assert r.returncode == 0
     rows = [ln for ln in r.stdout.splitlines() if ln.startswith("  ") and not ln.startswith("    ")]
-    scen = rows[:len([ln for ln in rows if "pick_and_place" in ln or "_" in ln.split()[0]])]
+    scen = rows[: len([ln for ln in rows if "pick_and_place" in ln or "_" in ln.split()[0]])]
     starts = {ln.index(ln.split()[1], len(ln.split()[0]) + 2) for ln in scen if len(ln.split()) > 2}
-    assert len(starts) == 1                              # every type starts in the same column
+    assert len(starts) == 1  # every type starts in the same column
     long = next(ln for ln in rows if ln.split()[0] == "pick_and_place_unknown_payload")
     assert long.split()[1] == "pick_and_place"
     presets = {m.group(1): m.group(2) for m in re.finditer(r"^  (\w+): .*\n    (.*)$", r.stdout, re.M)}
     assert set(presets) == {"paper", "thin_rod", "realistic", "industrial"}
-    assert len(set(presets.values())) == 4               # no two presets print the same line
+    assert len(set(presets.values())) == 4  # no two presets print the same line
     assert "inertias I1 0.00187" in presets["paper"] and "I1 0.000469" in presets["thin_rod"]
     assert "damping 0.02, 0.02, 0.5" in presets["realistic"]
 
@@ -318,7 +353,7 @@ def test_figures_are_thinned_but_keep_their_peaks(tmp_path):
 
     t = np.linspace(0.0, 100.0, 1_000_001)
     y = np.sin(t) * np.exp(-t / 50)
-    y[777_777] = 9.0                                     # a one-sample spike must stay visible
+    y[777_777] = 9.0  # a one-sample spike must stay visible
     ts, ys = thin(t, y)
     assert len(ts) <= MAX_POINTS + 2 and ys.max() == 9.0 and ys.min() == y.min()
     assert ts[0] == t[0] and ts[-1] == t[-1] and np.all(np.diff(ts) > 0)
@@ -378,7 +413,7 @@ def _shaping(obs, a):
 
 
 def test_pick_place_rewards_follow_the_documented_rule(tmp_path):
-    gymnasium = pytest.importorskip("gymnasium")
+    pytest.importorskip("gymnasium")
     from scara_mj.envs.scara import GRASP_REWARD, PLACE_BONUS, ScaraPickPlaceEnv
 
     # residual 0: SDRE follows the plan, the grasp takes hold (+5 in its step), the box is placed (+10 at the end)
@@ -391,13 +426,13 @@ def test_pick_place_rewards_follow_the_documented_rule(tmp_path):
         extras.append(r - _shaping(obs, a))
         n += 1
     extras = np.array(extras)
-    assert not terminated and truncated and n == env.sim.n_steps        # truncated when the plan's time is up
+    assert not terminated and truncated and n == env.sim.n_steps  # truncated when the plan's time is up
     big = np.nonzero(np.abs(extras) > 1e-9)[0]
     assert info["objects"][0]["placed"]
     np.testing.assert_allclose(extras[big], [GRASP_REWARD, PLACE_BONUS], rtol=0, atol=1e-9)
-    assert big[-1] == n - 1                                              # the bonus comes in the last step
+    assert big[-1] == n - 1  # the bonus comes in the last step
     grasp_t = next(ev["t"] for ev in env.sim.events if ev["kind"] == "grasp")
-    assert abs(big[0] * env.sim.dt - grasp_t) <= env.sim.dt + 1e-12     # in the step of the grasp
+    assert abs(big[0] * env.sim.dt - grasp_t) <= env.sim.dt + 1e-12  # in the step of the grasp
     env.close()
 
     # torque 0: the arm never reaches the box: the grasp misses (-5) and nothing is placed (no bonus)
@@ -417,7 +452,7 @@ def test_pick_place_rewards_follow_the_documented_rule(tmp_path):
 
 
 def test_a_failed_simulation_terminates_with_the_failure_reward():
-    gymnasium = pytest.importorskip("gymnasium")
+    pytest.importorskip("gymnasium")
     from scara_mj.envs.scara import FAIL_REWARD, ScaraReachEnv
 
     env = ScaraReachEnv(action_mode="residual")
@@ -436,7 +471,7 @@ def test_a_failed_simulation_terminates_with_the_failure_reward():
 
 
 def test_reach_truncates_at_its_episode_length():
-    gymnasium = pytest.importorskip("gymnasium")
+    pytest.importorskip("gymnasium")
     from scara_mj.envs.scara import ScaraReachEnv
 
     env = ScaraReachEnv(action_mode="residual", control_rate=200.0)

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from scara_mj.apps.cli import main
-from scara_mj.studies.identification import check_prediction, identify_log, read_log
 from scara_mj.control.excitation import relative_std_bound
 from scara_mj.model.identify import consistency, emulate_sensors, identify, make_consistent, to_params
 from scara_mj.model.params import load_params
@@ -23,6 +22,7 @@ from scara_mj.scenarios import scenario_path
 from scara_mj.sim import runner
 from scara_mj.sim.pickplace import world_from_scenario
 from scara_mj.sim.scenario import load_scenario, scenario_trajectory
+from scara_mj.studies.identification import check_prediction, identify_log, read_log
 
 DRIVE, SENSOR = 0.002, 0.0002
 
@@ -99,7 +99,7 @@ def test_an_inconsistent_fit_is_refitted_under_the_conditions(excitation_run):
     sc, log = excitation_run
     r = _fit(sc, log, DRIVE, 0)
     before = consistency(r, sc.params)
-    assert min(before.values()) < 0                         # damping / friction below 0 (truth 0)
+    assert min(before.values()) < 0  # damping / friction below 0 (truth 0)
     c = make_consistent(r, sc.params)
     after = consistency(c, sc.params)
     assert min(after.values()) >= -1e-12 and c.constrained
@@ -118,7 +118,7 @@ def test_identified_model_predicts_the_pick_and_place_plan_within_2_percent(exci
     plan = world_from_scenario(load_scenario(scenario_path("pick_and_place"))).plan()
     t = np.arange(0.0, plan.duration, 1e-3)
     q, qd, qdd = plan.sample_many(t)
-    for m in (0.0, 0.08):        # the bare arm, and carrying the heaviest box
+    for m in (0.0, 0.08):  # the bare arm, and carrying the heaviest box
         true = inverse_dynamics_many(sc.params.with_payload(m), q, qd, qdd)
         pred = inverse_dynamics_many(p.with_payload(m), q, qd, qdd)
         rel = np.sqrt(np.mean((pred - true) ** 2, axis=0)) / np.sqrt(np.mean(true**2, axis=0))
@@ -131,8 +131,21 @@ def test_identify_command_writes_a_file_that_model_and_validate_accept(excitatio
     check = runner.run(load_scenario(scenario_path("paper_path")))
     check.save_npz(tmp_path / "check.npz")
     out, rep = tmp_path / "id.toml", tmp_path / "report.json"
-    code = main(["identify", str(tmp_path / "exc.npz"), "--out", str(out), "--report", str(rep),
-                 "--check", str(tmp_path / "check.npz"), "--figure", str(tmp_path / "check"), "--emulate-sensors"])
+    code = main(
+        [
+            "identify",
+            str(tmp_path / "exc.npz"),
+            "--out",
+            str(out),
+            "--report",
+            str(rep),
+            "--check",
+            str(tmp_path / "check.npz"),
+            "--figure",
+            str(tmp_path / "check"),
+            "--emulate-sensors",
+        ]
+    )
     text = capsys.readouterr().out
     assert code == 0 and "ZZ1" in text and "condition number" in text
     p = load_params(out)
@@ -196,15 +209,24 @@ def test_a_csv_log_gives_the_same_identification_as_its_npz(excitation_run, tmp_
     b = identify_log(tmp_path / "exc.npz", tmp_path / "b.toml")
     ea = np.array([x["estimate"] for x in a["base_parameters"]])
     eb = np.array([x["estimate"] for x in b["base_parameters"]])
-    np.testing.assert_allclose(ea, eb, rtol=1e-6, atol=1e-9)      # the CSV keeps 12 digits
+    np.testing.assert_allclose(ea, eb, rtol=1e-6, atol=1e-9)  # the CSV keeps 12 digits
 
 
 def test_simulate_runs_a_scenario_on_an_identified_parameter_file(excitation_run, tmp_path, capsys):
     sc, log = excitation_run
     log.save_npz(tmp_path / "exc.npz")
     identify_log(tmp_path / "exc.npz", tmp_path / "id.toml", emulate={"seed": 0})
-    code = main(["simulate", "paper_fixed_point", "--params", str(tmp_path / "id.toml"), "--out", str(tmp_path / "run"),
-                 "--no-progress"])
+    code = main(
+        [
+            "simulate",
+            "paper_fixed_point",
+            "--params",
+            str(tmp_path / "id.toml"),
+            "--out",
+            str(tmp_path / "run"),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     import json
 
@@ -215,10 +237,12 @@ def test_simulate_runs_a_scenario_on_an_identified_parameter_file(excitation_run
 def test_a_weakly_exciting_log_and_a_prior_of_another_robot_are_refused(excitation_run):
     sc, log = excitation_run
     settle = runner.run(load_scenario(scenario_path("paper_fixed_point")))
-    with pytest.raises(ValueError, match=r"not exciting enough: the regressor is ill-conditioned \(condition .*at most 1e\+04"):
+    with pytest.raises(
+        ValueError, match=r"not exciting enough: the regressor is ill-conditioned \(condition .*at most 1e\+04"
+    ):
         identify(settle.t, settle.q, settle.tau, sc.params.gravity)
     from scara_mj.model.params import preset
 
     r = _fit(sc, log, DRIVE, 0)
     with pytest.raises(ValueError, match="do not match this robot"):
-        make_consistent(r, preset("industrial"))      # its link lengths and masses: not this arm
+        make_consistent(r, preset("industrial"))  # its link lengths and masses: not this arm

@@ -3,10 +3,17 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from scara_mj.model.kinematics import (OutOfReachError, forward_kinematics, inverse_kinematics,
-                                 jacobian, tool_position, workspace)
+from scara_mj.model.kinematics import (
+    OutOfReachError,
+    forward_kinematics,
+    inverse_kinematics,
+    jacobian,
+    tool_position,
+    workspace,
+)
 from scara_mj.model.mjcf import build_model
 from scara_mj.model.params import preset, random_params
 
@@ -25,7 +32,7 @@ def test_fk_and_jacobian_match_mujoco(seed):
         T = forward_kinematics(p, q)
         np.testing.assert_allclose(T[:3, 3], d.site_xpos[0], rtol=0, atol=1e-14)
         np.testing.assert_allclose(T[:3, :3], d.site_xmat[0].reshape(3, 3), rtol=0, atol=1e-14)
-        assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0, abs=1e-14)   # a rotation (erratum 10)
+        assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0, abs=1e-14)  # a rotation (erratum 10)
         mujoco.mj_jacSite(m, d, jp, jr, 0)
         np.testing.assert_allclose(jacobian(p, q), np.vstack([jp, jr]), rtol=0, atol=1e-14)
 
@@ -35,8 +42,12 @@ WS = workspace(P)
 
 
 @settings(max_examples=300, deadline=None)
-@given(r=st.floats(WS.r_min + 1e-6, WS.r_max - 1e-6), phi=st.floats(-math.pi, math.pi),
-       d3=st.floats(*P.d3_range), elbow=st.sampled_from(["up", "down"]))
+@given(
+    r=st.floats(WS.r_min + 1e-6, WS.r_max - 1e-6),
+    phi=st.floats(-math.pi, math.pi),
+    d3=st.floats(*P.d3_range),
+    elbow=st.sampled_from(["up", "down"]),
+)
 def test_ik_fk_round_trip(r, phi, d3, elbow):
     target = np.array([r * math.cos(phi), r * math.sin(phi), P.base_height - d3])
     try:
@@ -65,12 +76,15 @@ def test_workspace_paper():
     assert (WS.z_min, WS.z_max) == pytest.approx((0.01, 0.26))
 
 
-@pytest.mark.parametrize("target,needle", [
-    ((0.5, 0.0, 0.1), "out of reach"),
-    ((0.0, 0.0, 0.1), "out of reach"),
-    ((0.2, 0.0, 0.4), "out of stroke"),
-    ((0.2, 0.0, 0.0), "out of stroke"),
-])
+@pytest.mark.parametrize(
+    "target,needle",
+    [
+        ((0.5, 0.0, 0.1), "out of reach"),
+        ((0.0, 0.0, 0.1), "out of reach"),
+        ((0.2, 0.0, 0.4), "out of stroke"),
+        ((0.2, 0.0, 0.0), "out of stroke"),
+    ],
+)
 def test_unreachable_targets_give_clear_errors(target, needle):
     with pytest.raises(OutOfReachError) as e:
         inverse_kinematics(P, target)

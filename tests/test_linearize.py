@@ -75,7 +75,7 @@ def test_lqr_on_the_statespace_is_the_projects_lqr_gain():
 def test_at_the_paper_fixed_point_it_is_the_sdc_pair():
     p = preset("paper")
     q_fp = np.array([np.pi / 3, np.pi / 6, 0.15])
-    A, B = linearize(p, q_fp)                       # at rest, holding force
+    A, B = linearize(p, q_fp)  # at rest, holding force
     As, Bs = sdc_coupled(AnalyticModel(p), q_fp, np.zeros(3))
     np.testing.assert_allclose(A, As, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(B, Bs, rtol=1e-12, atol=0)

@@ -26,8 +26,7 @@ def test_structure_and_exact_inertials(name):
     p = preset(name)
     m = build_model(p)
     assert m.nq == m.nv == 3 and m.nu == 3
-    assert list(m.jnt_type) == [mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_HINGE,
-                                mujoco.mjtJoint.mjJNT_SLIDE]
+    assert list(m.jnt_type) == [mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE]
     np.testing.assert_array_equal(m.jnt_axis, [[0, 0, 1], [0, 0, 1], [0, 0, -1]])
     b = {n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in ("link1", "link2", "quill")}
     assert m.body_mass[b["link1"]] == p.link1_mass
@@ -50,7 +49,7 @@ def test_arm_geoms_do_not_collide():
         if m.geom_bodyid[g] in arm_bodies:
             assert m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0
     d = mujoco.MjData(m)
-    d.qpos[:] = [0.3, 2.0, 0.25]    # quill fully down onto the table
+    d.qpos[:] = [0.3, 2.0, 0.25]  # quill fully down onto the table
     mujoco.mj_forward(m, d)
     assert d.ncon == 0
 

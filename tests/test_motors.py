@@ -5,14 +5,12 @@ import pytest
 
 from scara_mj.control.controllers.motor import CascadeController, VoltageSDREController
 from scara_mj.model.drives import Motor, pololu_37d_drives, with_drives
+from scara_mj.model.params import preset
+from scara_mj.model.validate import cross_validate
+from scara_mj.sim import compute_metrics, runner, simulate
 from scara_mj.sim.log import motor_metrics
 from scara_mj.sim.plants import MotorPlant
-from scara_mj.model.params import preset
-from scara_mj.sim.scenario import load_scenario
-from scara_mj.sim import compute_metrics, simulate
-from scara_mj.model.validate import cross_validate
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import scenario_trajectory
+from scara_mj.sim.scenario import load_scenario, scenario_trajectory
 
 DR = pololu_37d_drives()
 
@@ -45,7 +43,7 @@ def test_no_load_speed_of_the_quill_motor():
     plant = MotorPlant(p, DR)
     plant.reset([0.0, 0.5, 0.02])
     V = np.array([0.0, 0.0, 0.5])
-    for _ in range(600):                        # 0.6 s, ~9 mechanical time constants
+    for _ in range(600):  # 0.6 s, ~9 mechanical time constants
         plant.step(V, 1e-3)
     v_ss = 0.5 / DR.motors[2].k_emf
     assert plant.state()[1][2] == pytest.approx(v_ss, rel=1e-3)
@@ -63,7 +61,7 @@ def test_pi6_path_with_motors_within_limits(make):
     assert np.all(np.array(mm["peak_voltage_V"]) <= 12.0 + 1e-9)
     assert np.all(np.array(mm["peak_current_A"]) <= 5.5 + 1e-9)
     m = compute_metrics(log, p)
-    assert max(m["max_error_rad_rad_m"][:2]) < 3e-3          # Coulomb friction of the gears costs accuracy
+    assert max(m["max_error_rad_rad_m"][:2]) < 3e-3  # Coulomb friction of the gears costs accuracy
     np.testing.assert_allclose(log.q[-1, :2], math.pi / 6, atol=3e-3)
 
 
@@ -80,9 +78,17 @@ def test_pick_and_place_with_motors_places_every_object():
 def test_the_motor_table_formats_the_study_rows():
     from scara_mj.outputs.report import format_motor_table
 
-    rows = [{"task": "paper_path", "variant": "torque (no motors)", "max_error": [1e-5, 2e-5, 0.0]},
-            {"task": "paper_path", "variant": "motors, cascade SDRE", "max_error": [6e-4, 1e-4, 1e-6],
-             "peak_voltage_V": [0.9, 0.8, 1.3], "peak_current_A": [0.4, 0.3, 0.5],
-             "electrical_energy_J": [0.4, 0.3, 1.4], "max_placement_error_mm": 0.5}]
+    rows = [
+        {"task": "paper_path", "variant": "torque (no motors)", "max_error": [1e-5, 2e-5, 0.0]},
+        {
+            "task": "paper_path",
+            "variant": "motors, cascade SDRE",
+            "max_error": [6e-4, 1e-4, 1e-6],
+            "peak_voltage_V": [0.9, 0.8, 1.3],
+            "peak_current_A": [0.4, 0.3, 0.5],
+            "electrical_energy_J": [0.4, 0.3, 1.4],
+            "max_placement_error_mm": 0.5,
+        },
+    ]
     text = format_motor_table(rows)
     assert "1.00e-05" in text and "0.90/0.80/1.30" in text and "0.500" in text

@@ -19,25 +19,28 @@ def test_paper_preset_is_table3_as_design_reads_it():
     assert (p.link1_mass, p.link2_mass, p.quill_mass) == (0.25, 0.25, 0.15)
     assert p.link1_com == p.link2_com == 0.5
     assert p.link1_inertia == pytest.approx(0.25 * 0.15**2 / 3, rel=1e-15)
-    assert p.stiffness == (0.0, 0.0, 0.15)          # k3 as a spring (eq. 23)
+    assert p.stiffness == (0.0, 0.0, 0.15)  # k3 as a spring (eq. 23)
     assert p.gravity == (0.0, 0.0, -9.81)
     assert preset("thin_rod").link1_inertia == pytest.approx(0.25 * 0.15**2 / 12, rel=1e-15)
 
 
-@pytest.mark.parametrize("field,value,needle", [
-    ("link1_mass", 0.0, "must be > 0"),
-    ("quill_mass", -1.0, "must be > 0"),
-    ("link2_com", 1.5, "[0, 1]"),
-    ("link1_length", math.nan, "finite"),
-    ("theta1_range", (1.0, 1.0), "empty range"),
-    ("theta2_range", (-4.0, 1.0), "within"),
-    ("d3_range", (0.0, 0.5), "within"),
-    ("gravity", (0.0, 0.0), "3 numbers"),
-    ("damping", (0.0, -1.0, 0.0), "damping[1]"),
-    ("force_limits", (1.0, 0.0, 1.0), "force_limits[1]"),
-    ("payload_mass", -0.1, ">= 0"),
-    ("link1_inertia", "heavy", "expected a number, got str"),
-])
+@pytest.mark.parametrize(
+    "field,value,needle",
+    [
+        ("link1_mass", 0.0, "must be > 0"),
+        ("quill_mass", -1.0, "must be > 0"),
+        ("link2_com", 1.5, "[0, 1]"),
+        ("link1_length", math.nan, "finite"),
+        ("theta1_range", (1.0, 1.0), "empty range"),
+        ("theta2_range", (-4.0, 1.0), "within"),
+        ("d3_range", (0.0, 0.5), "within"),
+        ("gravity", (0.0, 0.0), "3 numbers"),
+        ("damping", (0.0, -1.0, 0.0), "damping[1]"),
+        ("force_limits", (1.0, 0.0, 1.0), "force_limits[1]"),
+        ("payload_mass", -0.1, ">= 0"),
+        ("link1_inertia", "heavy", "expected a number, got str"),
+    ],
+)
 def test_bad_values_name_the_field(field, value, needle):
     with pytest.raises(ValueError) as e:
         ScaraParams(**{field: value})

@@ -47,12 +47,34 @@ def test_the_regressor_is_the_symbolic_derivation_term_by_term():
     Iz3 = P["Iz3"] + P["Ip"]
     lc1, lc2 = P["c1"] * P["L1"], P["c2"] * P["L2"]
     L1, L2 = P["L1"], P["L2"]
-    theta = {"ZZ1": P["I1"] + P["m1"] * lc1**2 + P["I2"] + P["m2"] * (L1**2 + lc2**2) + Iz3 + m3 * (L1**2 + L2**2)
-             + P["ja1"], "MX2L1": (P["m2"] * lc2 + m3 * L2) * L1, "ZZ2": P["I2"] + P["m2"] * lc2**2 + Iz3 + m3 * L2**2,
-             "JA2": P["ja2"], "M3A": m3 + P["ja3"], "M3": m3, "S1": P["m1"] * lc1 + (P["m2"] + m3) * L1,
-             "S2": P["m2"] * lc2 + m3 * L2, "K1": P["k1"], "K2": P["k2"], "K3": P["k3"],
-             "KQ1": P["k1"] * P["r1"], "KQ2": P["k2"] * P["r2"], "KQ3": P["k3"] * P["r3"],
-             "D1": P["b1"], "D2": P["b2"], "D3": P["b3"], "FC1": 0, "FC2": 0, "FC3": 0}
+    theta = {
+        "ZZ1": P["I1"]
+        + P["m1"] * lc1**2
+        + P["I2"]
+        + P["m2"] * (L1**2 + lc2**2)
+        + Iz3
+        + m3 * (L1**2 + L2**2)
+        + P["ja1"],
+        "MX2L1": (P["m2"] * lc2 + m3 * L2) * L1,
+        "ZZ2": P["I2"] + P["m2"] * lc2**2 + Iz3 + m3 * L2**2,
+        "JA2": P["ja2"],
+        "M3A": m3 + P["ja3"],
+        "M3": m3,
+        "S1": P["m1"] * lc1 + (P["m2"] + m3) * L1,
+        "S2": P["m2"] * lc2 + m3 * L2,
+        "K1": P["k1"],
+        "K2": P["k2"],
+        "K3": P["k3"],
+        "KQ1": P["k1"] * P["r1"],
+        "KQ2": P["k2"] * P["r2"],
+        "KQ3": P["k3"] * P["r3"],
+        "D1": P["b1"],
+        "D2": P["b2"],
+        "D3": P["b3"],
+        "FC1": 0,
+        "FC2": 0,
+        "FC3": 0,
+    }
     cols = columns(sp, dv.q, dv.qd, a, (P["gx"], P["gy"], P["gz"]))
     for i in range(3):
         y_theta = sum(cols[name][i] * theta[name] for name in PARAMETERS)

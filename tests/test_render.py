@@ -11,11 +11,18 @@ import pytest
 
 from scara_mj.apps import cli
 from scara_mj.outputs.render import RenderError, VideoOptions, ensure_gl_backend, render_log
-from scara_mj.sim.scenario import scenario_from_dict
 from scara_mj.sim import runner
+from scara_mj.sim.scenario import scenario_from_dict
 
-TINY = {"name": "tiny", "trajectory": {"type": "pick_and_place", "q0": [0.0, 1.3, 0.0], "dwell": 0.1,
-        "objects": [{"name": "box", "pick": [0.22, -0.05], "place": [0.15, 0.15]}]}}
+TINY = {
+    "name": "tiny",
+    "trajectory": {
+        "type": "pick_and_place",
+        "q0": [0.0, 1.3, 0.0],
+        "dwell": 0.1,
+        "objects": [{"name": "box", "pick": [0.22, -0.05], "place": [0.15, 0.15]}],
+    },
+}
 
 
 @pytest.fixture(scope="module")
@@ -56,14 +63,14 @@ def test_a_video_without_MUJOCO_GL_renders_headless_and_changes_no_variable(tmp_
 def test_two_videos_in_a_row_decode_with_expected_frames(short_log, tmp_path):
     opts = VideoOptions(width=160, height=128, fps=12.0)
     infos = []
-    for name in ("a.mp4", "b.mp4"):            # the second video must not come out black
+    for name in ("a.mp4", "b.mp4"):  # the second video must not come out black
         info = render_log(short_log, tmp_path / name, gif=tmp_path / (name + ".gif"), options=opts)
         infos.append(info)
         frames = iio.imread(tmp_path / name)
         assert frames.shape == (12, 128, 160, 3)
-        assert frames.mean() > 20                      # not blank
-        assert np.abs(frames[-1].astype(float) - frames[0]).mean() > 0.5   # the arm moves
-        assert np.std(frames[0]) > 10                  # structure, not a flat colour
+        assert frames.mean() > 20  # not blank
+        assert np.abs(frames[-1].astype(float) - frames[0]).mean() > 0.5  # the arm moves
+        assert np.std(frames[0]) > 10  # structure, not a flat colour
         g = iio.imread(tmp_path / (name + ".gif"))
         assert g.shape[0] == 6 and g.shape[1:3] == (64, 80)
     assert abs(infos[0]["mean_intensity"] - infos[1]["mean_intensity"]) < 1.0
@@ -86,8 +93,22 @@ def test_mismatched_gl_variables_are_refused(monkeypatch):
 
 def test_render_command_replays_a_saved_log(short_log, tmp_path, capsys):
     short_log.save_npz(tmp_path / "log.npz")
-    assert cli.main(["render", str(tmp_path / "log.npz"), "--out", str(tmp_path / "v.mp4"),
-                     "--size", "160x128", "--fps", "10", "--no-progress"]) == 0
+    assert (
+        cli.main(
+            [
+                "render",
+                str(tmp_path / "log.npz"),
+                "--out",
+                str(tmp_path / "v.mp4"),
+                "--size",
+                "160x128",
+                "--fps",
+                "10",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert iio.imread(tmp_path / "v.mp4").shape == (10, 128, 160, 3)
     assert cli.main(["render", str(tmp_path / "missing.npz"), "--out", str(tmp_path / "w.mp4")]) == 2
     assert "does not exist" in capsys.readouterr().err
@@ -107,16 +128,32 @@ pick = [0.22, -0.05]
 place = [0.15, 0.15]
 """)
     out = tmp_path / "renders"
-    assert cli.main(["demo", "--scenario", str(sc), "--out", str(out), "--size", "160x128", "--fps", "8",
-                     "--no-figures", "--no-progress"]) == 0
+    assert (
+        cli.main(
+            [
+                "demo",
+                "--scenario",
+                str(sc),
+                "--out",
+                str(out),
+                "--size",
+                "160x128",
+                "--fps",
+                "8",
+                "--no-figures",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "placement error" in text and "real-time factor" in text
     for f in ("one.mp4", "preview.gif", "metrics.json", "log.npz", "log.csv"):
         assert (out / f).stat().st_size > 0, f
     import json
+
     m = json.loads((out / "metrics.json").read_text())
     assert m["passed"] and m["all_placed_within_5mm"] and m["objects"][0]["placement_error_m"] < 0.005
-
 
 
 # ---- in the style of MuJoCo's renderer tests -------------------------------------------------
@@ -152,8 +189,8 @@ def test_a_box_of_known_colour_appears_where_the_projection_puts_it(camera):
         uv, front = project(r.scene, data.xpos[box][None], 320, 240)
         assert front[0]
         u, v = int(round(uv[0, 0])), int(round(uv[0, 1]))
-        patch = frame[max(0, v - 2):v + 3, max(0, u - 2):u + 3].reshape(-1, 3).astype(float)
-        rgb = np.array(PALETTE[0][:3]) * 255            # the first object's colour (red-orange)
+        patch = frame[max(0, v - 2) : v + 3, max(0, u - 2) : u + 3].reshape(-1, 3).astype(float)
+        rgb = np.array(PALETTE[0][:3]) * 255  # the first object's colour (red-orange)
         # Lit and shaded, but that colour's hue: red channel dominant, far from the floor's grey.
         best = patch[np.argmax(patch[:, 0] - patch[:, 2])]
         assert best[0] > best[2] + 40 and best[0] > best[1] + 25, (camera, u, v, patch)
@@ -167,12 +204,13 @@ def test_a_box_of_known_colour_appears_where_the_projection_puts_it(camera):
 
 def test_frames_are_not_blank_and_change_in_both_profiles(short_log, tmp_path):
     for prof in ("fast", "quality"):
-        info = render_log(short_log, tmp_path / f"{prof}.mp4", options=VideoOptions(width=160, height=128, fps=10,
-                                                                                    profile=prof))
+        info = render_log(
+            short_log, tmp_path / f"{prof}.mp4", options=VideoOptions(width=160, height=128, fps=10, profile=prof)
+        )
         frames = iio.imread(tmp_path / f"{prof}.mp4").astype(float)
         assert info["profile"] == prof and frames.shape[0] == 10
-        assert all(f.std() > 10 for f in frames)                  # structure in every frame
-        assert np.abs(np.diff(frames, axis=0)).mean(axis=(1, 2, 3)).max() > 0.2    # the arm moves
+        assert all(f.std() > 10 for f in frames)  # structure in every frame
+        assert np.abs(np.diff(frames, axis=0)).mean(axis=(1, 2, 3)).max() > 0.2  # the arm moves
 
 
 def test_the_gif_plays_as_long_as_the_motion(short_log, tmp_path):
@@ -204,14 +242,16 @@ def test_any_run_renders_from_its_log_alone(tmp_path):
         log = runner.run(sc, plant=plant, duration=0.5)
         assert log.qpos_full is None
         log.save_npz(tmp_path / f"{plant}.npz")
-        info = render_log(SimLog.load_npz(tmp_path / f"{plant}.npz"), tmp_path / f"{plant}.mp4",
-                          options=VideoOptions(width=160, height=128, fps=10, profile="fast"))
+        info = render_log(
+            SimLog.load_npz(tmp_path / f"{plant}.npz"),
+            tmp_path / f"{plant}.mp4",
+            options=VideoOptions(width=160, height=128, fps=10, profile="fast"),
+        )
         frames = iio.imread(tmp_path / f"{plant}.mp4")
         assert info["frames"] == 5 and frames.std() > 10
 
 
 def test_simulate_writes_a_video_when_asked(tmp_path):
     out = tmp_path / "o"
-    assert cli.main(["simulate", "paper_path", "--out", str(out), "--video", "--profile", "fast",
-                     "--no-progress"]) == 0
+    assert cli.main(["simulate", "paper_path", "--out", str(out), "--video", "--profile", "fast", "--no-progress"]) == 0
     assert iio.imread(out / "video.mp4").shape[1:] == (480, 640, 3) and (out / "preview.gif").stat().st_size > 0

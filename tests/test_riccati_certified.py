@@ -84,15 +84,31 @@ CASES = {
     "stiff undamped springs": (STIFF, [0.3, 0.9, 0.1], [1.0, -0.5, 0.1], {}),
     "stiff undamped, integral": (STIFF, [0.3, 0.9, 0.1], [1.0, -0.5, 0.1], {"integral": True}),
     "very stiff undamped, R = 1e4 I": (VERY_STIFF, [0.3, 0.9, 0.1], [1.0, -0.5, 0.1], dict(CHEAP, rw=(1e4,) * 3)),
-    "stiff undamped, R = 1e6 I": (STIFF.replace(stiffness=(40.0, 40.0, 400.0)), [0.3, 0.9, 0.1], [1.0, -0.5, 0.1],
-                                  dict(CHEAP, rw=(1e6,) * 3)),
-    "cheap control, springs": (SPRINGS, [0.1, 1.2, 0.05], [0.3, 0.2, 0.0],
-                               dict(qw=(1e-2,) * 3, vw=(1e-4,) * 3, rw=(1e6,) * 3)),
-    "industrial Q = 1e-6 I, R = 1e8 I": (IND, [0.2, 1.0, 0.05], [0.0, 0.0, 0.0],
-                                         dict(qw=(1e-6,) * 3, vw=(1e-6,) * 3, rw=(1e8,) * 3)),
+    "stiff undamped, R = 1e6 I": (
+        STIFF.replace(stiffness=(40.0, 40.0, 400.0)),
+        [0.3, 0.9, 0.1],
+        [1.0, -0.5, 0.1],
+        dict(CHEAP, rw=(1e6,) * 3),
+    ),
+    "cheap control, springs": (
+        SPRINGS,
+        [0.1, 1.2, 0.05],
+        [0.3, 0.2, 0.0],
+        dict(qw=(1e-2,) * 3, vw=(1e-4,) * 3, rw=(1e6,) * 3),
+    ),
+    "industrial Q = 1e-6 I, R = 1e8 I": (
+        IND,
+        [0.2, 1.0, 0.05],
+        [0.0, 0.0, 0.0],
+        dict(qw=(1e-6,) * 3, vw=(1e-6,) * 3, rw=(1e8,) * 3),
+    ),
     "near the elbow singularity": (P0, [0.0, 1e-3, 0.1], [2.0, -1.0, 0.0], {}),
-    "spread of scales": (P0, [0.4, 0.7, 0.1], [0.5, 0.5, 0.0],
-                         dict(qw=(1e4, 1e-4, 1e6), vw=(1e-6, 1e2, 1e-3), rw=(1e-3, 1e3, 1.0))),
+    "spread of scales": (
+        P0,
+        [0.4, 0.7, 0.1],
+        [0.5, 0.5, 0.0],
+        dict(qw=(1e4, 1e-4, 1e6), vw=(1e-6, 1e2, 1e-3), rw=(1e-3, 1e3, 1.0)),
+    ),
 }
 HARD = {name: _sdc_case(p, q, qd, **kw) for name, (p, q, qd, kw) in CASES.items()}
 REFERENCE = {}
@@ -172,13 +188,14 @@ def test_the_sdre_kernel_is_right_or_refuses(name):
     start = _warm_start(name)
     w.P[:] = start
     w.has_P[0] = True
-    st, _, _ = sdre_step(AnalyticModel(params).constants, q[1], qd[0], qd[1], w.buf, w.L, w.x, True, w.qmin,
-                         1e-9, 1e-12, 8)
-    np.testing.assert_allclose(w.A, A, rtol=1e-13, atol=1e-13 * np.abs(A).max())   # the same problem
+    st, _, _ = sdre_step(
+        AnalyticModel(params).constants, q[1], qd[0], qd[1], w.buf, w.L, w.x, True, w.qmin, 1e-9, 1e-12, 8
+    )
+    np.testing.assert_allclose(w.A, A, rtol=1e-13, atol=1e-13 * np.abs(A).max())  # the same problem
     if st == OK:
         assert rel_gain_error(B, R, w.P, P_ref) <= BOUND
     else:
-        np.testing.assert_array_equal(w.P, start)     # refused: the warm start is kept
+        np.testing.assert_array_equal(w.P, start)  # refused: the warm start is kept
 
 
 def test_the_sdre_controller_on_stiff_springs_is_right_along_a_path():
@@ -222,8 +239,9 @@ CLOSED = {
     "double integrator, cheap control": _double_integrator(1e-4, 1e-6, 1e6),
     "double integrator, expensive state": _double_integrator(1e6, 1e3, 1e-4),
     "diagonal, spread of scales": _diagonal([-1e-3, 2.0, 1e3], [1.0, 1e-3, 1e2], [1e-6, 1.0, 1e6], [1e4, 1e-2, 1.0]),
-    "diagonal, nearly uncontrollable unstable mode": _diagonal([0.5, -1.0, 0.1], [1e-5, 1.0, 1.0], [1.0, 1.0, 1.0],
-                                                               [1.0, 1.0, 1.0]),
+    "diagonal, nearly uncontrollable unstable mode": _diagonal(
+        [0.5, -1.0, 0.1], [1e-5, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0]
+    ),
 }
 
 
@@ -263,6 +281,6 @@ def test_hurwitz_check_by_lyapunov_when_the_certificate_does_not_apply():
     n = 6
     w.buf[sk._AK][:, :] = A - B @ gain(B, R, w.P)
     assert sk._hurwitz_by_lyapunov(w.buf, w.L, w.x, n)
-    w.buf[sk._AK][:, :] = A                      # the open loop of the paper arm,
-    w.buf[sk._AK][3:, 3:] += 5.0 * np.eye(3)     # pushed unstable on purpose
+    w.buf[sk._AK][:, :] = A  # the open loop of the paper arm,
+    w.buf[sk._AK][3:, 3:] += 5.0 * np.eye(3)  # pushed unstable on purpose
     assert not sk._hurwitz_by_lyapunov(w.buf, w.L, w.x, n)

@@ -5,13 +5,11 @@ import pytest
 
 from scara_mj.apps import cli
 from scara_mj.control.controllers import make_controller
-from scara_mj.model.params import preset
-from scara_mj.sim.runner import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
-from scara_mj.sim.scenario import load_scenario, scenario_from_dict
-from scara_mj.sim import AnalyticPlant, MujocoPlant, SimLog, compute_metrics, simulate
 from scara_mj.control.trajectory import Quintic, Trajectory
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import scenario_trajectory
+from scara_mj.model.params import preset
+from scara_mj.sim import AnalyticPlant, MujocoPlant, SimLog, compute_metrics, runner, simulate
+from scara_mj.sim.runner import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
+from scara_mj.sim.scenario import load_scenario, scenario_from_dict, scenario_trajectory
 
 P = preset("paper")
 
@@ -49,7 +47,7 @@ def test_paper_path_tracked_under_sdre():
 def test_noise_delay_determinism_and_saturation():
     sc = load_scenario("scenarios/via_points.toml")
     a, b = runner.run(sc), runner.run(sc)
-    np.testing.assert_array_equal(a.q, b.q)                      # same seed, same run
+    np.testing.assert_array_equal(a.q, b.q)  # same seed, same run
     c = runner.run(sc, seed=4)
     assert np.abs(c.q - a.q).max() > 0
     assert np.array_equal(a.tau[1:], np.clip(a.tau_cmd[:-1], -np.array(P.force_limits), P.force_limits))  # 1-step delay
@@ -70,17 +68,20 @@ def test_log_round_trip_npz_csv(tmp_path):
     assert len(rows) == len(log) + 1 and rows[0].startswith("t,q1,q2,q3")
 
 
-@pytest.mark.parametrize("patch,needle", [
-    ({"sim": {"control_rate": -1.0}}, "control_rate"),
-    ({"sim": {"physics_rate": 1500.0}}, "integer multiple"),
-    ({"sim": {"speed": 1}}, "'speed'"),
-    ({"trajectory": {"type": "quintic", "q0": [0, 0, 0], "qf": [1, 1], "duration": 1.0}}, "qf"),
-    ({"trajectory": {"type": "quintic", "q0": [0, 0, 0], "qf": [0, 3.0, 0], "duration": 1.0}}, "theta2 range"),
-    ({"trajectory": {"type": "hold", "target": [0, 0, 0], "duration": "long"}}, "duration"),
-    ({"controller": {"name": "sdre", "settings": {"structure": "tripled"}}}, "structure"),
-    ({"params": {"preset": "paper", "quill_mass": 0}}, "quill_mass"),
-    ({"color": "red"}, "'color'"),
-])
+@pytest.mark.parametrize(
+    "patch,needle",
+    [
+        ({"sim": {"control_rate": -1.0}}, "control_rate"),
+        ({"sim": {"physics_rate": 1500.0}}, "integer multiple"),
+        ({"sim": {"speed": 1}}, "'speed'"),
+        ({"trajectory": {"type": "quintic", "q0": [0, 0, 0], "qf": [1, 1], "duration": 1.0}}, "qf"),
+        ({"trajectory": {"type": "quintic", "q0": [0, 0, 0], "qf": [0, 3.0, 0], "duration": 1.0}}, "theta2 range"),
+        ({"trajectory": {"type": "hold", "target": [0, 0, 0], "duration": "long"}}, "duration"),
+        ({"controller": {"name": "sdre", "settings": {"structure": "tripled"}}}, "structure"),
+        ({"params": {"preset": "paper", "quill_mass": 0}}, "quill_mass"),
+        ({"color": "red"}, "'color'"),
+    ],
+)
 def test_bad_scenarios_name_the_key(patch, needle):
     base = {"trajectory": {"type": "hold", "target": [0.1, 0.1, 0.1], "duration": 1.0}}
     base.update(patch)

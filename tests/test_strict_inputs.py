@@ -30,21 +30,24 @@ def _scenario(**tables):
     return scenario_from_dict(data, source="s.toml")
 
 
-@pytest.mark.parametrize("tables, key", [
-    ({"controller": {"name": "sdre", "settings": {"integral": "false"}}}, "integral"),
-    ({"controller": {"name": "pd", "settings": {"integral": "yes"}}}, "integral"),
-    ({"controller": {"name": "sdre", "settings": {"q_weights": "9 9 1e4"}}}, "q_weights"),
-    ({"controller": {"name": "sdre", "settings": {"ctrb_tol": True}}}, "ctrb_tol"),
-    ({"controller": {"name": "sdre", "settings": {"structure": 1}}}, "structure"),
-    ({"params": {"preset": "paper", "link1_mass": "0.25"}}, "link1_mass"),
-    ({"params": {"preset": "paper", "link1_mass": True}}, "link1_mass"),
-    ({"params": {"preset": "paper", "gravity": "0 0 -9.81"}}, "gravity"),
-    ({"params": {"preset": "paper", "damping": [0.0, "0.1", 0.0]}}, "damping[1]"),
-    ({"params": {"preset": 3}}, "preset"),
-    ({"sim": {"seed": 1.5}}, "seed"),
-    ({"sim": {"sleep": "true"}}, "sleep"),
-    ({"sim": {"control_rate": "1000"}}, "control_rate"),
-])
+@pytest.mark.parametrize(
+    "tables, key",
+    [
+        ({"controller": {"name": "sdre", "settings": {"integral": "false"}}}, "integral"),
+        ({"controller": {"name": "pd", "settings": {"integral": "yes"}}}, "integral"),
+        ({"controller": {"name": "sdre", "settings": {"q_weights": "9 9 1e4"}}}, "q_weights"),
+        ({"controller": {"name": "sdre", "settings": {"ctrb_tol": True}}}, "ctrb_tol"),
+        ({"controller": {"name": "sdre", "settings": {"structure": 1}}}, "structure"),
+        ({"params": {"preset": "paper", "link1_mass": "0.25"}}, "link1_mass"),
+        ({"params": {"preset": "paper", "link1_mass": True}}, "link1_mass"),
+        ({"params": {"preset": "paper", "gravity": "0 0 -9.81"}}, "gravity"),
+        ({"params": {"preset": "paper", "damping": [0.0, "0.1", 0.0]}}, "damping[1]"),
+        ({"params": {"preset": 3}}, "preset"),
+        ({"sim": {"seed": 1.5}}, "seed"),
+        ({"sim": {"sleep": "true"}}, "sleep"),
+        ({"sim": {"control_rate": "1000"}}, "control_rate"),
+    ],
+)
 def test_wrong_types_are_refused_by_name(tables, key):
     with pytest.raises(ScenarioError) as e:
         _scenario(**tables)
@@ -53,9 +56,10 @@ def test_wrong_types_are_refused_by_name(tables, key):
 
 
 def test_right_types_still_load():
-    sc = _scenario(controller={"name": "sdre", "settings": {"integral": False, "q_weights": [9, 9, 1e4],
-                                                            "ctrb_tol": 1e-9}},
-                   params={"preset": "paper", "link1_mass": 0.3, "gravity": [0, 0, -9.81]})
+    sc = _scenario(
+        controller={"name": "sdre", "settings": {"integral": False, "q_weights": [9, 9, 1e4], "ctrb_tol": 1e-9}},
+        params={"preset": "paper", "link1_mass": 0.3, "gravity": [0, 0, -9.81]},
+    )
     assert sc.params.link1_mass == 0.3 and sc.controller_settings["integral"] is False
 
 
@@ -77,11 +81,17 @@ class TypedBySchema(Controller):
         return np.zeros(3)
 
 
-@pytest.mark.parametrize("cls, settings, key", [
-    (TypedByAnnotation, {"gain": "2"}, "gain"), (TypedByAnnotation, {"verbose": "false"}, "verbose"),
-    (TypedByAnnotation, {"label": 3}, "label"), (TypedBySchema, {"weights": "1,2"}, "weights"),
-    (TypedBySchema, {"mode": True}, "mode"), (TypedBySchema, {"tuned": 0}, "tuned"),
-])
+@pytest.mark.parametrize(
+    "cls, settings, key",
+    [
+        (TypedByAnnotation, {"gain": "2"}, "gain"),
+        (TypedByAnnotation, {"verbose": "false"}, "verbose"),
+        (TypedByAnnotation, {"label": 3}, "label"),
+        (TypedBySchema, {"weights": "1,2"}, "weights"),
+        (TypedBySchema, {"mode": True}, "mode"),
+        (TypedBySchema, {"tuned": 0}, "tuned"),
+    ],
+)
 def test_user_controllers_are_checked_by_signature_or_schema(cls, settings, key):
     with pytest.raises(ValueError, match=f"setting {key} ="):
         make_controller(cls, **settings)
@@ -101,8 +111,25 @@ def test_params_api_refuses_strings_and_booleans():
 
 # ---- property test: mutated shipped scenarios ----------------------------------------------
 SHIPPED = {n: tomllib.loads((SCENARIO_DIR / f"{n}.toml").read_text()) for n in shipped_scenarios()}
-BAD_VALUES = ["text", "", True, False, math.nan, math.inf, -math.inf, -1.0, 0, 1e300, -1e300, [], [1.0], {},
-              [1.0, "a", 3.0], [math.nan, 0.0, 0.0], {"x": 1}]
+BAD_VALUES = [
+    "text",
+    "",
+    True,
+    False,
+    math.nan,
+    math.inf,
+    -math.inf,
+    -1.0,
+    0,
+    1e300,
+    -1e300,
+    [],
+    [1.0],
+    {},
+    [1.0, "a", 3.0],
+    [math.nan, 0.0, 0.0],
+    {"x": 1},
+]
 
 
 def _leaves(d, path=()):
@@ -136,8 +163,9 @@ def mutated(draw):
     return name, data
 
 
-@settings(max_examples=150, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=150, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+)
 @given(mutated())
 def test_mutated_scenarios_are_refused_in_one_line_or_run(case):
     name, data = case
@@ -150,20 +178,23 @@ def test_mutated_scenarios_are_refused_in_one_line_or_run(case):
         assert "\n" not in msg and msg.startswith(src), msg
         return
     try:
-        log = runner.run(sc, duration=4 / sc.sim.control_rate)      # four control periods
+        log = runner.run(sc, duration=4 / sc.sim.control_rate)  # four control periods
     except SimulationError:
-        return                      # the project's own error, with the partial log
+        return  # the project's own error, with the partial log
     assert len(log) == 4 and np.all(np.isfinite(log.q))
 
 
-@pytest.mark.parametrize("data, key", [
-    ({"parameters": {"integral": {"values": ["false", True]}}}, "integral"),
-    ({"parameters": {"payload_mass": {"values": [0.1, "0.2"]}}}, "payload_mass"),
-    ({"parameters": {"delay_steps": {"values": [1.5]}}}, "delay_steps"),
-    ({"parameters": {"controller": {"values": [3]}}}, "controller"),
-    ({"parameters": {"payload_mass": {"values": [0.1]}}, "success_error": True}, "success_error"),
-    ({"parameters": {"payload_mass": {"values": [0.1]}}, "duration": "2"}, "duration"),
-])
+@pytest.mark.parametrize(
+    "data, key",
+    [
+        ({"parameters": {"integral": {"values": ["false", True]}}}, "integral"),
+        ({"parameters": {"payload_mass": {"values": [0.1, "0.2"]}}}, "payload_mass"),
+        ({"parameters": {"delay_steps": {"values": [1.5]}}}, "delay_steps"),
+        ({"parameters": {"controller": {"values": [3]}}}, "controller"),
+        ({"parameters": {"payload_mass": {"values": [0.1]}}, "success_error": True}, "success_error"),
+        ({"parameters": {"payload_mass": {"values": [0.1]}}, "duration": "2"}, "duration"),
+    ],
+)
 def test_sweep_files_are_typed_too(data, key):
     from scara_mj.studies.sweep import sweep_from_dict
 

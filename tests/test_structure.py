@@ -8,8 +8,8 @@ from __future__ import annotations
 import ast
 import os
 import subprocess
-import textwrap
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -20,11 +20,22 @@ import scara_mj
 PKG = Path(scara_mj.__file__).resolve().parent
 
 # Lower layers first; a module may import its own layer or a lower one, never a higher one.
-LAYERS = {"scara_mj": 0, "scara_mj._numba": 0, "scara_mj._progress": 0, "scara_mj.atomic": 0, "scara_mj.scenarios": 0,
-          "scara_mj.schema": 0, "scara_mj.plugins": 0,
-          "scara_mj.model": 1, "scara_mj.control": 2, "scara_mj.sim": 3, "scara_mj.outputs": 4, "scara_mj.studies": 5,
-          "scara_mj.apps": 6,
-          "scara_mj.envs": 5}
+LAYERS = {
+    "scara_mj": 0,
+    "scara_mj._numba": 0,
+    "scara_mj._progress": 0,
+    "scara_mj.atomic": 0,
+    "scara_mj.scenarios": 0,
+    "scara_mj.schema": 0,
+    "scara_mj.plugins": 0,
+    "scara_mj.model": 1,
+    "scara_mj.control": 2,
+    "scara_mj.sim": 3,
+    "scara_mj.outputs": 4,
+    "scara_mj.studies": 5,
+    "scara_mj.apps": 6,
+    "scara_mj.envs": 5,
+}
 
 
 def _modules() -> dict[str, Path]:
@@ -52,7 +63,7 @@ def _imports(name: str, path: Path) -> set[str]:
             found.update(a.name for a in node.names if a.name.startswith("scara_mj"))
         elif isinstance(node, ast.ImportFrom):
             if node.level:
-                mod = ".".join(base[:len(base) - node.level + 1] + ([node.module] if node.module else []))
+                mod = ".".join(base[: len(base) - node.level + 1] + ([node.module] if node.module else []))
             else:
                 mod = node.module or ""
             if not mod.startswith("scara_mj"):
@@ -112,8 +123,12 @@ def test_no_import_cycle():
 
 
 def test_imports_go_down_the_layers_only():
-    bad = [(a, b) for a, deps in GRAPH.items() for b in deps
-           if _layer(b) > _layer(a) and not (a == "scara_mj" or b.startswith(a + "."))]
+    bad = [
+        (a, b)
+        for a, deps in GRAPH.items()
+        for b in deps
+        if _layer(b) > _layer(a) and not (a == "scara_mj" or b.startswith(a + "."))
+    ]
     assert bad == []
 
 
@@ -156,10 +171,15 @@ print("mujoco" in sys.modules, any(m.startswith("scara_mj.sim") for m in sys.mod
 
 
 def test_only_model_modules_import_mujoco_below_the_simulation():
-    users = {m for m, f in MODULES.items()
-             if any(isinstance(n, (ast.Import, ast.ImportFrom)) and
-                    (any(a.name == "mujoco" for a in n.names) if isinstance(n, ast.Import) else n.module == "mujoco")
-                    for n in ast.walk(ast.parse(f.read_text())))}
+    users = {
+        m
+        for m, f in MODULES.items()
+        if any(
+            isinstance(n, (ast.Import, ast.ImportFrom))
+            and (any(a.name == "mujoco" for a in n.names) if isinstance(n, ast.Import) else n.module == "mujoco")
+            for n in ast.walk(ast.parse(f.read_text()))
+        )
+    }
     assert not {m for m in users if _layer(m) == 2}, "the control layer must not import mujoco"
     assert {m for m in users if _layer(m) <= 1} <= {"scara_mj.model.mjcf", "scara_mj.model.validate"}
 
@@ -167,10 +187,17 @@ def test_only_model_modules_import_mujoco_below_the_simulation():
 # Modules allowed to evaluate sin/cos: the closed form, and geometry that is not M, C, G
 # (kinematics, the trajectory's Cartesian lines, drawing); the symbolic derivation and the
 # paper's equations as printed are the documented exceptions.
-TRIG_ALLOWED = {"scara_mj.model.closed_form", "scara_mj.model.kinematics", "scara_mj.model.derive",
-                "scara_mj.model.paper_equations", "scara_mj.control.trajectory", "scara_mj.control.excitation",
-                "scara_mj.outputs.plots",
-                "scara_mj.outputs.render", "scara_mj.studies.errata"}
+TRIG_ALLOWED = {
+    "scara_mj.model.closed_form",
+    "scara_mj.model.kinematics",
+    "scara_mj.model.derive",
+    "scara_mj.model.paper_equations",
+    "scara_mj.control.trajectory",
+    "scara_mj.control.excitation",
+    "scara_mj.outputs.plots",
+    "scara_mj.outputs.render",
+    "scara_mj.studies.errata",
+}
 
 
 def test_the_closed_form_lives_in_one_module():
@@ -220,8 +247,11 @@ def _code_lines(fn: ast.FunctionDef, src: list[str]) -> int:
     first = fn.body[0]
     if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
         doc = range(first.lineno, first.end_lineno + 1)
-    return sum(1 for i in range(fn.lineno + 1, fn.end_lineno + 1)
-               if i not in doc and src[i - 1].strip() and not src[i - 1].strip().startswith("#"))
+    return sum(
+        1
+        for i in range(fn.lineno + 1, fn.end_lineno + 1)
+        if i not in doc and src[i - 1].strip() and not src[i - 1].strip().startswith("#")
+    )
 
 
 # Data tables aside: the MJCF template is the model's XML written out, one element a line.
@@ -232,9 +262,13 @@ DATA_TABLES = {("scara_mj.model.mjcf", "mjcf_text")}
 def test_no_function_over_80_lines(name):
     text = MODULES[name].read_text()
     src = text.splitlines()
-    long = [(n.name, _code_lines(n, src)) for n in ast.walk(ast.parse(text))
-            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and _code_lines(n, src) > 80
-            and (name, n.name) not in DATA_TABLES]
+    long = [
+        (n.name, _code_lines(n, src))
+        for n in ast.walk(ast.parse(text))
+        if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
+        and _code_lines(n, src) > 80
+        and (name, n.name) not in DATA_TABLES
+    ]
     assert long == []
 
 

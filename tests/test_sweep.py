@@ -5,9 +5,20 @@ import pytest
 from scara_mj.apps import cli
 from scara_mj.studies.sweep import load_sweep, run_sweep, sample_specs, sweep_from_dict
 
-TINY = {"name": "tiny", "scenario": "paper_path", "mode": "random", "samples": 4, "seed": 5, "duration": 0.3,
-        "parameters": {"controller": {"values": ["sdre", "lqr"]}, "payload_mass": {"low": 0.0, "high": 0.2},
-                       "noise_std": {"low": 0.0, "high": 1e-4}, "delay_steps": {"values": [0, 1]}}}
+TINY = {
+    "name": "tiny",
+    "scenario": "paper_path",
+    "mode": "random",
+    "samples": 4,
+    "seed": 5,
+    "duration": 0.3,
+    "parameters": {
+        "controller": {"values": ["sdre", "lqr"]},
+        "payload_mass": {"low": 0.0, "high": 0.2},
+        "noise_std": {"low": 0.0, "high": 1e-4},
+        "delay_steps": {"values": [0, 1]},
+    },
+}
 
 
 def _table(path):
@@ -19,7 +30,9 @@ def _table(path):
 def test_samples_are_seeded_and_deterministic():
     a, b = sample_specs(sweep_from_dict(TINY)), sample_specs(sweep_from_dict(TINY))
     assert a == b and len(a) == 4 and len({s["seed"] for s in a}) == 4
-    grid = sweep_from_dict({"parameters": {"payload_mass": {"values": [0, 0.1]}, "integral": {"values": [False, True]}}})
+    grid = sweep_from_dict(
+        {"parameters": {"payload_mass": {"values": [0, 0.1]}, "integral": {"values": [False, True]}}}
+    )
     assert len(sample_specs(grid)) == 4
 
 
@@ -34,6 +47,7 @@ def test_local_cluster_gives_the_same_table_as_the_pool(tmp_path):
 
 def test_failing_sample_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
     import scara_mj.studies.sweep as sw
+
     spec = sweep_from_dict(TINY)
     real = sw.sample_specs
 
@@ -41,6 +55,7 @@ def test_failing_sample_is_recorded_and_sweep_goes_on(tmp_path, monkeypatch):
         out = real(s)
         out[2]["raise"] = "boom in worker"
         return out
+
     monkeypatch.setattr(sw, "sample_specs", with_failure)
     summary = run_sweep(spec, tmp_path / "f", workers=1, progress=False)
     rows = _table(tmp_path / "f" / "table.csv")
@@ -59,17 +74,20 @@ def test_interrupted_sweep_resumes_without_redoing(tmp_path):
     (out / "results.csv").write_text("\n".join(lines[:3]) + "\n" + lines[3][:20])
     summary = run_sweep(spec, out, workers=1, progress=False)
     assert summary["resumed"] == 2 and summary["ran_now"] == 2
-    assert _table(out / "table.csv") == full          # identical numbers after the resume
+    assert _table(out / "table.csv") == full  # identical numbers after the resume
 
 
-@pytest.mark.parametrize("patch,needle", [
-    ({"parameters": {"payload": {"values": [0]}}}, "unknown parameter 'payload'"),
-    ({"mode": "grid", "parameters": {"payload_mass": {"low": 0, "high": 1}}}, "grid needs values"),
-    ({"samples": 0}, "samples"),
-    ({"scenario": "nope"}, "scenario"),
-    ({"parameters": {"controller": {"values": ["zzz"]}}}, "zzz"),
-    ({"colour": 1}, "'colour'"),
-])
+@pytest.mark.parametrize(
+    "patch,needle",
+    [
+        ({"parameters": {"payload": {"values": [0]}}}, "unknown parameter 'payload'"),
+        ({"mode": "grid", "parameters": {"payload_mass": {"low": 0, "high": 1}}}, "grid needs values"),
+        ({"samples": 0}, "samples"),
+        ({"scenario": "nope"}, "scenario"),
+        ({"parameters": {"controller": {"values": ["zzz"]}}}, "zzz"),
+        ({"colour": 1}, "'colour'"),
+    ],
+)
 def test_bad_sweep_files(patch, needle):
     data = dict(TINY)
     data.update(patch)
@@ -79,8 +97,10 @@ def test_bad_sweep_files(patch, needle):
 
 def test_sweep_cli_writes_table_and_figures(tmp_path, capsys):
     f = tmp_path / "s.toml"
-    f.write_text('scenario = "paper_path"\nmode = "grid"\nduration = 0.3\n'
-                 '[parameters]\npayload_mass = { values = [0.0, 0.1] }\ncontroller = { values = ["pd"] }\n')
+    f.write_text(
+        'scenario = "paper_path"\nmode = "grid"\nduration = 0.3\n'
+        '[parameters]\npayload_mass = { values = [0.0, 0.1] }\ncontroller = { values = ["pd"] }\n'
+    )
     assert cli.main(["sweep", str(f), "--out", str(tmp_path / "o"), "--workers", "1", "--no-progress"]) == 0
     assert "2 samples" in capsys.readouterr().out
     assert (tmp_path / "o" / "sweep_payload_mass.png").stat().st_size > 0
@@ -90,6 +110,7 @@ def test_sweep_cli_writes_table_and_figures(tmp_path, capsys):
 
 def test_same_sweep_runs_against_a_scheduler_address(tmp_path):
     from dask.distributed import LocalCluster
+
     spec = sweep_from_dict({**TINY, "samples": 2})
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         s = run_sweep(spec, tmp_path / "addr", scheduler=cluster.scheduler_address, progress=False)

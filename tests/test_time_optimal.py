@@ -14,9 +14,13 @@ import math
 import numpy as np
 import pytest
 
-from scara_mj.studies.cycle import ACROSS, LIFT, cycle_legs, cycle_points, iso_repeatability, repeatability
-from scara_mj.control.time_optimal import (LIMIT_NAMES, BlendedPath, DriveLimits, TimeOptimal, min_path_quintic,
-                                           timed_legs)
+from scara_mj.control.time_optimal import (
+    LIMIT_NAMES,
+    BlendedPath,
+    DriveLimits,
+    TimeOptimal,
+    timed_legs,
+)
 from scara_mj.control.trajectory import PlanError, Trajectory
 from scara_mj.model import dynamics as dyn
 from scara_mj.model.kinematics import tool_position
@@ -24,6 +28,7 @@ from scara_mj.model.params import preset
 from scara_mj.scenarios import scenario_path
 from scara_mj.sim import runner
 from scara_mj.sim.scenario import ScenarioError, load_scenario, scenario_from_dict
+from scara_mj.studies.cycle import ACROSS, LIFT, cycle_legs, cycle_points, iso_repeatability, repeatability
 
 IND = preset("industrial")
 VEL = (7.5, 12.0, 1.1)
@@ -61,12 +66,14 @@ def test_force_limited_quill_move_matches_the_bang_bang_closed_form():
     h = 0.1
     path = BlendedPath([[0.3, 0.6, 0.05], [0.3, 0.6, 0.05 + h]], params=p)
     seg = TimeOptimal(p, path, DriveLimits(margin=0.2), grid=2000)
-    a1, a2 = (F + m * g) / m, (F - m * g) / m      # down: gravity helps, then brakes against it
+    a1, a2 = (F + m * g) / m, (F - m * g) / m  # down: gravity helps, then brakes against it
     v = math.sqrt(2 * h * a1 * a2 / (a1 + a2))
     T = v / a1 + v / a2
     assert seg.duration == pytest.approx(T, rel=2e-3)
-    up = TimeOptimal(p, BlendedPath([[0.3, 0.6, 0.05 + h], [0.3, 0.6, 0.05]], params=p), DriveLimits(margin=0.2), grid=2000)
-    assert up.duration == pytest.approx(T, rel=2e-3)    # the same two phases in the other order
+    up = TimeOptimal(
+        p, BlendedPath([[0.3, 0.6, 0.05 + h], [0.3, 0.6, 0.05]], params=p), DriveLimits(margin=0.2), grid=2000
+    )
+    assert up.duration == pytest.approx(T, rel=2e-3)  # the same two phases in the other order
 
 
 def test_our_force_constraint_reproduces_toppras_joint_torque_constraint():
@@ -74,20 +81,27 @@ def test_our_force_constraint_reproduces_toppras_joint_torque_constraint():
     import toppra.algorithm as algo
     import toppra.constraint as constraint
 
-    p = preset("paper").with_payload(0.1)          # spring on d3, no damping: toppra's form applies
+    p = preset("paper").with_payload(0.1)  # spring on d3, no damping: toppra's form applies
     path = BlendedPath([[0.0, 0.4, 0.02], [1.2, -0.3, 0.12], [1.5, 0.5, 0.05]], 0.6, params=p)
     ours = TimeOptimal(p, path, DriveLimits(velocity=(3.0, 3.0, 0.5), margin=0.1), grid=300)
     lim = 0.9 * np.asarray(p.force_limits)
-    tc = constraint.JointTorqueConstraint(lambda q, qd, qdd: dyn.inverse_dynamics(p, q, qd, qdd),
-                                          np.vstack([-lim, lim]).T, np.zeros(3),
-                                          discretization_scheme=constraint.DiscretizationType.Interpolation)
-    vc = constraint.JointVelocityConstraint(np.vstack([-0.9 * np.array([3.0, 3.0, 0.5]), 0.9 * np.array([3.0, 3.0, 0.5])]).T)
+    tc = constraint.JointTorqueConstraint(
+        lambda q, qd, qdd: dyn.inverse_dynamics(p, q, qd, qdd),
+        np.vstack([-lim, lim]).T,
+        np.zeros(3),
+        discretization_scheme=constraint.DiscretizationType.Interpolation,
+    )
+    vc = constraint.JointVelocityConstraint(
+        np.vstack([-0.9 * np.array([3.0, 3.0, 0.5]), 0.9 * np.array([3.0, 3.0, 0.5])]).T
+    )
     inst = algo.TOPPRA([vc, tc], path, gridpoints=ours.grid, solver_wrapper="seidel")
     _, sd, _ = inst.compute_parameterization(0.0, 0.0)
     assert ours.tightened > 0.99
     # same grid, same problem: the same velocity profile up to our final tightening
-    assert np.max(np.abs(ours.sd - sd * math.sqrt(ours.tightened))) <= 2e-3 * sd.max() or \
-        np.max(np.abs(ours.sd - sd)) <= 2e-3 * sd.max()
+    assert (
+        np.max(np.abs(ours.sd - sd * math.sqrt(ours.tightened))) <= 2e-3 * sd.max()
+        or np.max(np.abs(ours.sd - sd)) <= 2e-3 * sd.max()
+    )
     assert toppra is not None
 
 
@@ -98,9 +112,9 @@ def test_time_optimal_beats_the_limit_scaled_quintic_and_a_payload_slows_it():
         p = IND.with_payload(m)
         opt, qnt = cycle_legs(p, lim), cycle_legs(p, lim, "quintic")
         for a, b in zip(opt, qnt):
-            assert np.allclose(a.qf, b.qf)                 # the same path
+            assert np.allclose(a.qf, b.qf)  # the same path
             r = b.limit_ratios(np.linspace(0, b.duration, 2001))
-            assert r.max() <= 1.0 + 1e-9 and r.max() > 0.999   # the quintic is scaled to touch a limit
+            assert r.max() <= 1.0 + 1e-9 and r.max() > 0.999  # the quintic is scaled to touch a limit
         t_opt, t_q = sum(s.duration for s in opt), sum(s.duration for s in qnt)
         assert t_q / t_opt > 1.5
         times[m] = t_opt
@@ -113,7 +127,7 @@ def test_tracked_in_mujoco_within_the_margin(loaded_legs):
     p, legs = loaded_legs
     m, log = _tracking(p, legs)
     assert m["saturated_fraction"] == 0.0
-    assert max(m["peak_force_over_limit"]) < 1.0        # the feedback fits in the 20 % left
+    assert max(m["peak_force_over_limit"]) < 1.0  # the feedback fits in the 20 % left
     assert max(m["peak_velocity_over_limit"]) < 1.0
     assert m["max_tool_error_mm"] < 2.0 and m["final_error_mm"] < 0.01
     # the log says which limit is active along the path
@@ -179,16 +193,26 @@ def test_bad_velocity_limits_are_refused_by_name(vel):
 
 
 def test_limits_too_low_name_the_segment_and_the_limit():
-    p = IND.with_payload(1.0).replace(force_limits=(40.0, 15.0, 15.0))   # quill holds 1.5 kg: 14.7 N > 12 N
-    with pytest.raises(PlanError, match=r"segment 'cycle\[0\]': holding the path needs d3 force 14\.7.*over the 12 N that its force limit 15 N leaves with margin 0\.2"):
+    p = IND.with_payload(1.0).replace(force_limits=(40.0, 15.0, 15.0))  # quill holds 1.5 kg: 14.7 N > 12 N
+    with pytest.raises(
+        PlanError,
+        match=r"segment 'cycle\[0\]': holding the path needs d3 force 14\.7.*over the 12 N that its force limit "
+        r"15 N leaves with margin 0\.2",
+    ):
         cycle_legs(p, DriveLimits(velocity=VEL, margin=0.2))
 
 
 def test_unreachable_via_point_is_refused_naming_the_segment():
     q0 = np.array([0.0, 1.0, 0.05])
     with pytest.raises(PlanError, match=r"segment 'reach'.*out of reach"):
-        timed_legs(IND, [tool_position(IND, q0), [0.5, 0.0, 0.1]], DriveLimits(velocity=VEL), space="tool",
-                   q_start=q0, label="reach")
+        timed_legs(
+            IND,
+            [tool_position(IND, q0), [0.5, 0.0, 0.1]],
+            DriveLimits(velocity=VEL),
+            space="tool",
+            q_start=q0,
+            label="reach",
+        )
 
 
 def test_a_path_leaving_the_joint_range_is_refused():
@@ -198,10 +222,12 @@ def test_a_path_leaving_the_joint_range_is_refused():
 
 def test_scenario_refusals_name_the_key():
     sc = load_scenario(scenario_path("standard_cycle"))
-    for change, pattern in (({"margin": 1.2}, r"\[trajectory\] margin = 1\.2: must lie in \(0, 1\)"),
-                            ({"velocity_limits": [1.0, 0.0, 1.0]}, r"velocity_limits = \[1\.0, 0\.0, 1\.0\]: entries must be > 0"),
-                            ({"blend": 2.0}, r"blend = 2\.0: must lie in \[0, 1\]"),
-                            ({"timing": "slow"}, r"timing = 'slow': choose one of time_optimal, quintic")):
+    for change, pattern in (
+        ({"margin": 1.2}, r"\[trajectory\] margin = 1\.2: must lie in \(0, 1\)"),
+        ({"velocity_limits": [1.0, 0.0, 1.0]}, r"velocity_limits = \[1\.0, 0\.0, 1\.0\]: entries must be > 0"),
+        ({"blend": 2.0}, r"blend = 2\.0: must lie in \[0, 1\]"),
+        ({"timing": "slow"}, r"timing = 'slow': choose one of time_optimal, quintic"),
+    ):
         raw = dict(sc.raw)
         raw["trajectory"] = {**raw["trajectory"], **change}
         with pytest.raises(ScenarioError, match=pattern):
@@ -224,7 +250,9 @@ def test_iso_repeatability_closed_forms():
     rng = np.random.default_rng(3)
     P = rng.normal(size=(30, 3))
     l = np.linalg.norm(P - P.mean(axis=0), axis=1)
-    assert iso_repeatability(P)["RP_m"] == pytest.approx(l.mean() + 3 * math.sqrt(np.sum((l - l.mean()) ** 2) / 29), rel=1e-12)
+    assert iso_repeatability(P)["RP_m"] == pytest.approx(
+        l.mean() + 3 * math.sqrt(np.sum((l - l.mean()) ** 2) / 29), rel=1e-12
+    )
 
 
 def test_repeatability_is_deterministic_for_a_seed_and_small(loaded_legs):
@@ -234,7 +262,7 @@ def test_repeatability_is_deterministic_for_a_seed_and_small(loaded_legs):
     r3, _ = repeatability(p, legs, cycles=5, seed=5)
     assert np.array_equal(at1, at2) and r1 == r2
     assert r3["B"]["RP_m"] != r1["B"]["RP_m"]
-    assert 0 < r1["B"]["RP_m"] < 2e-5           # microns: noise of one encoder count
+    assert 0 < r1["B"]["RP_m"] < 2e-5  # microns: noise of one encoder count
     assert np.linalg.norm(np.array(r1["B"]["barycentre_m"]) - tool_position(p, legs[0].qf)) < 1e-5
     with pytest.raises(ValueError, match="cycles = 1"):
         repeatability(p, legs, cycles=1)
@@ -260,13 +288,13 @@ def test_a_tool_space_path_keeps_the_tool_on_its_straight_lines():
     a = tool_position(IND, q0)
     b, c = a + [-0.06, 0.08, 0.0], a + [-0.06, 0.08, -0.04]
     seg = timed_legs(IND, [a, b, c], DriveLimits(velocity=VEL), space="tool", q_start=q0, label="lines")
-    assert len(seg) == 2                                   # blend 0: a stop at the corner
+    assert len(seg) == 2  # blend 0: a stop at the corner
     for s, (p0, p1) in zip(seg, ((a, b), (b, c))):
         q, qd, _ = s.sample_many(np.linspace(0.0, s.duration, 400))
         pts = np.array([tool_position(IND, x) for x in q])
         u = (p1 - p0) / np.linalg.norm(p1 - p0)
         off = (pts - p0) - ((pts - p0) @ u)[:, None] * u[None, :]
-        assert np.abs(off).max() < 1e-9                     # on the line, by inverse kinematics
+        assert np.abs(off).max() < 1e-9  # on the line, by inverse kinematics
         assert np.linalg.norm(pts[-1] - p1) < 1e-9
         assert s.limit_ratios(np.linspace(0.0, s.duration, 2001)).max() <= 1 + 1e-9
 
@@ -302,7 +330,7 @@ def test_shipped_time_optimal_pick_and_place_plan_is_shorter_and_within_limits()
     assert fast.duration < 0.92 * slow.duration
     moves = [s for s in fast.segments if isinstance(s, TO)]
     assert len(moves) == 18
-    for s in moves:                       # each with the parameters it was planned for (payload on board)
+    for s in moves:  # each with the parameters it was planned for (payload on board)
         ts = np.linspace(0.0, s.duration, 400)
         q, qd, qdd = s.sample_many(ts)
         tau = np.array([dyn.inverse_dynamics(s.params, *row) for row in zip(q, qd, qdd)])
@@ -314,8 +342,12 @@ def test_lift_adds_the_vertical_retreat_and_approach_and_gives_the_cycle_path():
     sc = load_scenario(scenario_path("standard_cycle"))
     qa, qau, qbu, qb = cycle_points(sc.params)
     raw = dict(sc.raw)
-    raw["trajectory"] = {**raw["trajectory"], "q0": [float(x) for x in qa], "points": [[float(x) for x in qb]],
-                         "lift": LIFT}
+    raw["trajectory"] = {
+        **raw["trajectory"],
+        "q0": [float(x) for x in qa],
+        "points": [[float(x) for x in qb]],
+        "lift": LIFT,
+    }
     from scara_mj.sim.scenario import scenario_trajectory
 
     traj, _ = scenario_trajectory(scenario_from_dict(raw, source="lift.toml"))

@@ -3,12 +3,20 @@ import math
 import numpy as np
 import pytest
 
+from scara_mj.control.trajectory import (
+    CartesianLine,
+    Hold,
+    PlanError,
+    Quintic,
+    Trajectory,
+    min_duration,
+    quintic_coefficients,
+    via_path,
+)
 from scara_mj.model import dynamics as dyn
 from scara_mj.model.kinematics import tool_position
 from scara_mj.model.params import preset
-from scara_mj.control.trajectory import (CartesianLine, Hold, PlanError, Quintic, Trajectory, min_duration,
-                                         quintic_coefficients, via_path)
-from scara_mj.sim.pickplace import PickPlaceTask, pick_and_place_plan   # the plan belongs to its world
+from scara_mj.sim.pickplace import PickPlaceTask, pick_and_place_plan  # the plan belongs to its world
 
 P = preset("paper")
 
@@ -20,8 +28,8 @@ def test_table2_quintic_matches_closed_form():
     np.testing.assert_allclose(c, [0, 0, 0, 10 * h / T**3, -15 * h / T**4, 6 * h / T**5], rtol=1e-14, atol=1e-15)
     seg = Quintic([0, 0, 0.05], [h, h, 0.05], T)
     q, qd, qdd = seg.sample(1.0)
-    np.testing.assert_allclose(q[:2], h / 2, rtol=1e-14)                # symmetric midpoint
-    np.testing.assert_allclose(qd[:2], 15 * h / (8 * T), rtol=1e-14)    # peak velocity
+    np.testing.assert_allclose(q[:2], h / 2, rtol=1e-14)  # symmetric midpoint
+    np.testing.assert_allclose(qd[:2], 15 * h / (8 * T), rtol=1e-14)  # peak velocity
     np.testing.assert_allclose(qdd[:2], 0.0, atol=1e-14)
 
 
@@ -38,7 +46,9 @@ def test_quintic_general_boundary_conditions():
             np.testing.assert_allclose(out[2], a, atol=1e-9)
         # derivatives consistent with finite differences
         t, h = 0.37 * T, 1e-6
-        np.testing.assert_allclose((seg.sample(t + h)[0] - seg.sample(t - h)[0]) / (2 * h), seg.sample(t)[1], rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(
+            (seg.sample(t + h)[0] - seg.sample(t - h)[0]) / (2 * h), seg.sample(t)[1], rtol=1e-6, atol=1e-7
+        )
 
 
 def test_via_path_is_c2_continuous():
@@ -63,20 +73,20 @@ def test_cartesian_line_is_straight_and_consistent():
     for tau in np.linspace(0, 1, 21):
         q, qd, qdd = seg.sample(tau)
         r = tool_position(P, q) - p0
-        assert np.linalg.norm(r - (r @ d) * d) < 1e-12           # on the line
+        assert np.linalg.norm(r - (r @ d) * d) < 1e-12  # on the line
         h = 1e-6
         if 0 < tau < 1:
             np.testing.assert_allclose((seg.sample(tau + h)[0] - seg.sample(tau - h)[0]) / (2 * h), qd, atol=1e-6)
             np.testing.assert_allclose((seg.sample(tau + h)[1] - seg.sample(tau - h)[1]) / (2 * h), qdd, atol=1e-4)
     np.testing.assert_allclose(tool_position(P, seg.sample(1.0)[0]), p1, atol=1e-12)
     with pytest.raises(PlanError, match="line"):
-        CartesianLine(P, q0, [0.5, 0.0, 0.2], 1.0)     # leaves the annulus
+        CartesianLine(P, q0, [0.5, 0.0, 0.2], 1.0)  # leaves the annulus
 
 
 def test_min_duration_respects_limits():
     q0, qf = np.zeros(3), np.array([1.0, -0.5, 0.1])
     T = min_duration(P, q0, qf, v_max=(1.0, 1.0, 1.0), a_max=(100, 100, 100), torque_fraction=1.0)
-    assert T == pytest.approx(15 / 8 * 1.0, rel=1e-12)    # velocity-bound on joint 1
+    assert T == pytest.approx(15 / 8 * 1.0, rel=1e-12)  # velocity-bound on joint 1
     seg = Quintic(q0, qf, T)
     peak_v = max(np.abs(seg.sample(t)[1]).max() for t in np.linspace(0, T, 401))
     assert peak_v == pytest.approx(1.0, rel=1e-4)
@@ -84,8 +94,10 @@ def test_min_duration_respects_limits():
     T2 = min_duration(P, q0, qf, torque_fraction=0.8)
     for TT, ok in ((T2, True), (0.97 * T2, False)):
         s = Quintic(q0, qf, TT)
-        r = max(np.max(np.abs(dyn.inverse_dynamics(P, *s.sample(t))) / (0.8 * np.array(P.force_limits)))
-                for t in np.linspace(0, TT, 101))
+        r = max(
+            np.max(np.abs(dyn.inverse_dynamics(P, *s.sample(t))) / (0.8 * np.array(P.force_limits)))
+            for t in np.linspace(0, TT, 101)
+        )
         assert (r <= 1.0 + 1e-6) == ok
 
 
@@ -93,8 +105,17 @@ def test_pick_and_place_plan_structure_and_errors():
     tasks = [PickPlaceTask("a", (0.2, 0.05, 0.03), (0.05, 0.2, 0.03))]
     traj = pick_and_place_plan(P, tasks, [0.0, 0.5, 0.0])
     labels = [s.label for s in traj.segments]
-    assert labels == ["a: approach", "a: descend", "a: grasp", "a: lift", "a: move", "a: descend to place",
-                      "a: release", "a: retreat", "settle"]
+    assert labels == [
+        "a: approach",
+        "a: descend",
+        "a: grasp",
+        "a: lift",
+        "a: move",
+        "a: descend to place",
+        "a: release",
+        "a: retreat",
+        "settle",
+    ]
     assert [e.kind for e in traj.events] == ["grasp", "release"]
     tg = traj.events[0].t
     np.testing.assert_allclose(tool_position(P, traj.sample(tg + 0.1)[0]), (0.2, 0.05, 0.03), atol=1e-12)

@@ -12,13 +12,23 @@ import os
 import sys
 from pathlib import Path
 
-from .. import __version__
 from .._numba import announce_compiling
+from .._version import __version__
 from ..atomic import atomic_write_json, atomic_write_text
 from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
-from ..outputs.render import (CAMERAS, FPS_RANGE, HEIGHT_RANGE, PROFILES, WIDTH_RANGE, RenderError, VideoOptions,
-                              check_video_options, diagnose_gl, gl_backend_problem)
+from ..outputs.render import (
+    CAMERAS,
+    FPS_RANGE,
+    HEIGHT_RANGE,
+    PROFILES,
+    WIDTH_RANGE,
+    RenderError,
+    VideoOptions,
+    check_video_options,
+    diagnose_gl,
+    gl_backend_problem,
+)
 from ..scenarios import SCENARIO_DIR, resolve_scenario, shipped_scenarios
 
 NO_PROGRESS = "no progress bar (for logs and CI)"
@@ -42,7 +52,7 @@ def _writable_file(path: str | Path) -> Path:
 
 
 # ---- commands -------------------------------------------------------------------------------
-def cmd_validate(args) -> int:
+def _cmd_validate(args) -> int:
     from ..model.validate import cross_validate, random_sets_for
 
     if args.samples < 1:
@@ -63,7 +73,7 @@ def cmd_validate(args) -> int:
     return 0 if rep.ok else 1
 
 
-def cmd_model(args) -> int:
+def _cmd_model(args) -> int:
     from ..model.mjcf import write_model
 
     p = _params_from_args(args)
@@ -72,7 +82,7 @@ def cmd_model(args) -> int:
     return 0
 
 
-def cmd_list(args) -> int:
+def _cmd_list(args) -> int:
     import shutil
 
     from ..outputs.report import describe_params, format_table
@@ -80,7 +90,7 @@ def cmd_list(args) -> int:
 
     width = max(60, shutil.get_terminal_size((120, 24)).columns)
     print("scenarios (scara-mj simulate NAME, or a file):")
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for name in shipped_scenarios():
         sc = load_scenario(SCENARIO_DIR / f"{name}.toml")
         rows.append((name, sc.trajectory["type"] if sc.trajectory is not None else sc.world_type, sc.description))
@@ -95,7 +105,7 @@ def cmd_list(args) -> int:
     return 0
 
 
-def cmd_simulate(args) -> int:
+def _cmd_simulate(args) -> int:
     from ..outputs.report import format_metrics, format_objects
     from ..sim import runner
     from ..sim.scenario import load_scenario
@@ -108,7 +118,7 @@ def cmd_simulate(args) -> int:
     if args.engine:
         sc = sc.with_sim(engine=args.engine)
     runner.check_scenario(sc, plant=args.plant)
-    video_opts = _video_options(args) if args.video else None
+    video_opts = _video_options(args) if args.video else VideoOptions()
     print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {args.out}")
     log, m = runner.run_scenario(sc, Path(args.out), plant=args.plant, progress=not args.no_progress)
     out = Path(args.out)
@@ -122,13 +132,14 @@ def cmd_simulate(args) -> int:
     if args.video:
         from ..outputs.render import describe_written, render_log
 
-        info = render_log(log, out / "video.mp4", gif=out / "preview.gif", progress=not args.no_progress,
-                          options=video_opts)
+        info = render_log(
+            log, out / "video.mp4", gif=out / "preview.gif", progress=not args.no_progress, options=video_opts
+        )
         print("\n".join(describe_written(info)) + f" ({info['profile']} profile, GL renderer {info['gl_renderer']})")
     return 1 if "verdict" in m and not m["verdict"]["passed"] else 0
 
 
-def cmd_compare(args) -> int:
+def _cmd_compare(args) -> int:
     from ..outputs.report import format_comparison
     from ..sim import runner
     from ..sim.scenario import load_scenario
@@ -148,16 +159,26 @@ def cmd_compare(args) -> int:
     return 0
 
 
-def cmd_demo(args) -> int:
+def _cmd_demo(args) -> int:
     from .demo import run_demo
 
-    m = run_demo(out=args.out, scenario=args.scenario, controller=args.controller, video=not args.no_video,
-                 size=args.size, fps=args.fps, seed=args.seed, figures=not args.no_figures,
-                 progress=not args.no_progress, camera=args.camera, profile=args.profile)
+    m = run_demo(
+        out=args.out,
+        scenario=args.scenario,
+        controller=args.controller,
+        video=not args.no_video,
+        size=args.size,
+        fps=args.fps,
+        seed=args.seed,
+        figures=not args.no_figures,
+        progress=not args.no_progress,
+        camera=args.camera,
+        profile=args.profile,
+    )
     return 0 if m["passed"] else 1
 
 
-def cmd_render(args) -> int:
+def _cmd_render(args) -> int:
     from ..outputs.render import describe_written, render_log
     from ..sim.log import SimLog
 
@@ -166,13 +187,18 @@ def cmd_render(args) -> int:
     if out.suffix not in (".mp4", ".gif"):
         raise ValueError(f"--out {args.out!r}: must end in .mp4 or .gif")
     log = SimLog.load_npz(args.log)
-    info = render_log(log, out if out.suffix == ".mp4" else None, gif=out if out.suffix == ".gif" else None,
-                      options=opts, progress=not args.no_progress)
+    info = render_log(
+        log,
+        out if out.suffix == ".mp4" else None,
+        gif=out if out.suffix == ".gif" else None,
+        options=opts,
+        progress=not args.no_progress,
+    )
     print("\n".join(describe_written(info)) + f" ({info['profile']} profile, GL renderer {info['gl_renderer']})")
     return 0
 
 
-def cmd_derive(args) -> int:
+def _cmd_derive(args) -> int:
     try:
         from ..model.derive import code_report, latex_report, require_sympy
 
@@ -183,7 +209,7 @@ def cmd_derive(args) -> int:
     return 0
 
 
-def cmd_errata(args) -> int:
+def _cmd_errata(args) -> int:
     from ..studies.errata import errata_markdown, gravity_figure
 
     out = _writable_file(args.write) if args.write else None
@@ -198,7 +224,7 @@ def cmd_errata(args) -> int:
     return 0
 
 
-def cmd_bench(args) -> int:
+def _cmd_bench(args) -> int:
     from ..outputs.report import format_bench
     from ..studies.bench import run_bench
 
@@ -209,26 +235,33 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def cmd_sweep(args) -> int:
-    from ..studies.sweep import load_sweep, run_sweep, write_sweep_figures
-
+def _cmd_sweep(args) -> int:
     from ..sim.runner import output_folder
+    from ..studies.sweep import load_sweep, run_sweep, write_sweep_figures
 
     spec = load_sweep(args.sweep)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers}: must be >= 1")
     with output_folder(args.out) as out:
-        summary = run_sweep(spec, out, workers=args.workers, scheduler=args.scheduler,
-                            local_cluster=args.local_cluster, progress=not args.no_progress)
+        summary = run_sweep(
+            spec,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            local_cluster=args.local_cluster,
+            progress=not args.no_progress,
+        )
         write_sweep_figures(spec, out)
-    print(f"sweep {summary['name']}: {summary['samples']} samples ({summary['ran_now']} run now, "
-          f"{summary['resumed']} resumed), {summary['ok']} ok, {summary['failed']} failed, "
-          f"success rate {100 * summary['success_rate']:.1f} %, {summary['wall_s']:.1f} s on {summary['executor']}")
+    print(
+        f"sweep {summary['name']}: {summary['samples']} samples ({summary['ran_now']} run now, "
+        f"{summary['resumed']} resumed), {summary['ok']} ok, {summary['failed']} failed, "
+        f"success rate {100 * summary['success_rate']:.1f} %, {summary['wall_s']:.1f} s on {summary['executor']}"
+    )
     print(f"wrote {out / 'table.csv'}, {out / 'results.csv'}, {out / 'summary.json'} and the figures")
     return 0
 
 
-def cmd_motors(args) -> int:
+def _cmd_motors(args) -> int:
     from ..outputs.report import format_motor_table
     from ..sim.runner import output_folder
     from ..studies.motors import motor_study, motors_within_limits
@@ -253,7 +286,7 @@ def _numbers(text: str, name: str, n: int | None = None) -> list[float]:
     return vals
 
 
-def cmd_identify(args) -> int:
+def _cmd_identify(args) -> int:
     from ..outputs.report import format_identification as format_report
     from ..studies.identification import identify_log
 
@@ -262,25 +295,41 @@ def cmd_identify(args) -> int:
     if args.figure and not args.check:
         raise ValueError("--figure: needs --check LOG (the figure shows the check)")
     if args.figure:
-        _writable_file(f"{args.figure}.png")       # its folder, before the work
+        _writable_file(f"{args.figure}.png")  # its folder, before the work
     emulate = None
     if args.emulate_sensors:
         emulate = {"encoder_bits": args.encoder_bits, "force_noise": args.force_noise, "seed": args.seed}
-    r = identify_log(args.log, out, prior=args.prior, report=report, check=args.check, figure=args.figure,
-                     cutoff_hz=args.cutoff_hz, hold=args.hold, emulate=emulate)
+    r = identify_log(
+        args.log,
+        out,
+        prior=args.prior,
+        report=report,
+        check=args.check,
+        figure=args.figure,
+        cutoff_hz=args.cutoff_hz,
+        hold=args.hold,
+        emulate=emulate,
+    )
     print(format_report(r))
     wrote = [str(out)] + ([str(report)] if report else []) + ([f"{args.figure}.png/svg"] if args.figure else [])
     print(f"wrote {', '.join(wrote)}")
     return 0
 
 
-def cmd_cycle(args) -> int:
+def _cmd_cycle(args) -> int:
     from ..studies.cycle import standard_cycle
 
     payloads = _numbers(args.payloads, "--payloads")
     vlim = _numbers(args.velocity_limits, "--velocity-limits", 3)
-    r = standard_cycle(args.out, payloads=payloads, cycles=args.cycles, seed=args.seed, margin=args.margin,
-                       velocity_limits=vlim, progress=None if args.no_progress else print)
+    r = standard_cycle(
+        args.out,
+        payloads=payloads,
+        cycles=args.cycles,
+        seed=args.seed,
+        margin=args.margin,
+        velocity_limits=vlim,
+        progress=None if args.no_progress else print,
+    )
     print(r["verdict"]["text"])
     print(f"wrote {args.out}/cycle.json, cycle_profiles.png/svg, repeatability.png/svg")
     return 0 if r["verdict"]["passed"] else 1
@@ -295,16 +344,27 @@ def _controllers_help() -> str:
 def _add_video_options(sp):
     """--size, --fps, --camera, --profile: the same for every command that writes a video."""
     d = VideoOptions()
-    sp.add_argument("--size", default=f"{d.width}x{d.height}",
-                    help=f"video size WIDTHxHEIGHT, multiples of 16, width in [{WIDTH_RANGE[0]}, {WIDTH_RANGE[1]}], "
-                         f"height in [{HEIGHT_RANGE[0]}, {HEIGHT_RANGE[1]}] px (default {d.width}x{d.height}; a "
-                         f"GIF has one frame in {d.gif_stride} at 1/{d.gif_scale} of the size)")
-    sp.add_argument("--fps", type=float, default=d.fps,
-                    help=f"video frames per second, in [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}] (default {d.fps:g})")
+    sp.add_argument(
+        "--size",
+        default=f"{d.width}x{d.height}",
+        help=f"video size WIDTHxHEIGHT, multiples of 16, width in [{WIDTH_RANGE[0]}, {WIDTH_RANGE[1]}], "
+        f"height in [{HEIGHT_RANGE[0]}, {HEIGHT_RANGE[1]}] px (default {d.width}x{d.height}; a "
+        f"GIF has one frame in {d.gif_stride} at 1/{d.gif_scale} of the size)",
+    )
+    sp.add_argument(
+        "--fps",
+        type=float,
+        default=d.fps,
+        help=f"video frames per second, in [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}] (default {d.fps:g})",
+    )
     sp.add_argument("--camera", default=d.camera, choices=list(CAMERAS), help=f"camera (default {d.camera})")
-    sp.add_argument("--profile", default=d.profile, choices=["auto", *PROFILES],
-                    help="render profile: fast (no shadows, no multisampling), quality (shadows, 4x "
-                         "multisampling); auto (default): fast on a software GL renderer, else quality")
+    sp.add_argument(
+        "--profile",
+        default=d.profile,
+        choices=["auto", *PROFILES],
+        help="render profile: fast (no shadows, no multisampling), quality (shadows, 4x "
+        "multisampling); auto (default): fast on a software GL renderer, else quality",
+    )
 
 
 def _video_options(args):
@@ -324,152 +384,210 @@ def _add_params(sp):
 
 
 def _add_model_commands(sub):
-    sp = sub.add_parser("validate", help="cross-validate the analytic model against MuJoCo",
-                        description="M, bias, passive, inverse and forward dynamics, FK, Jacobian and energies "
-                                    "of the analytic model against MuJoCo at random states; exit 1 on FAIL.")
+    sp = sub.add_parser(
+        "validate",
+        help="cross-validate the analytic model against MuJoCo",
+        description="M, bias, passive, inverse and forward dynamics, FK, Jacobian and energies "
+        "of the analytic model against MuJoCo at random states; exit 1 on FAIL.",
+    )
     _add_params(sp)
-    sp.add_argument("--random", action="store_true",
-                    help="spread the samples over random parameter sets (one per 50 samples)")
+    sp.add_argument(
+        "--random", action="store_true", help="spread the samples over random parameter sets (one per 50 samples)"
+    )
     sp.add_argument("--samples", type=int, default=200, help="random states to compare (default 200)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the random states and parameter sets (default 0)")
     sp.add_argument("--tol", type=float, default=1e-9, help="relative tolerance of PASS (default 1e-9)")
     sp.add_argument("--json", metavar="PATH", help="also write the report as JSON")
-    sp.set_defaults(func=cmd_validate)
+    sp.set_defaults(func=_cmd_validate)
 
     sp = sub.add_parser("model", help="write the MJCF model for a preset or parameter file")
     _add_params(sp)
     sp.add_argument("--out", required=True, metavar="PATH", help="the MJCF file to write")
-    sp.set_defaults(func=cmd_model)
+    sp.set_defaults(func=_cmd_model)
 
     sp = sub.add_parser("derive", help="print the dynamics derived symbolically from the DH table (needs sympy)")
     g = sp.add_mutually_exclusive_group()
     g.add_argument("--latex", action="store_true", help="LaTeX (default)")
     g.add_argument("--code", action="store_true", help="Python expressions")
-    sp.set_defaults(func=cmd_derive)
+    sp.set_defaults(func=_cmd_derive)
 
     sp = sub.add_parser("errata", help="the paper's errata with measured discrepancies (docs/errata.md)")
     sp.add_argument("--write", metavar="PATH", help="write the page (and its figure) instead of printing it")
-    sp.set_defaults(func=cmd_errata)
+    sp.set_defaults(func=_cmd_errata)
 
     sp = sub.add_parser("list", help="the shipped scenarios, the controllers (entry points included), the presets")
-    sp.set_defaults(func=cmd_list)
+    sp.set_defaults(func=_cmd_list)
 
 
 def _add_sim_commands(sub):
-    sp = sub.add_parser("simulate", help="run a scenario and write log and metrics",
-                        description="Run one scenario; exit 1 when the scenario's own acceptance check (the "
-                                    "paper's rule for a fixed point or a path) fails or the run stops.")
+    sp = sub.add_parser(
+        "simulate",
+        help="run a scenario and write log and metrics",
+        description="Run one scenario; exit 1 when the scenario's own acceptance check (the "
+        "paper's rule for a fixed point or a path) fails or the run stops.",
+    )
     sp.add_argument("scenario", metavar="SCENARIO", help="a scenario TOML file, or a shipped name (scara-mj list)")
     sp.add_argument("--out", required=True, metavar="DIR", help="folder for log.npz, log.csv and metrics.json")
     sp.add_argument("--controller", help=f"override the scenario's ({_controllers_help()}; default settings)")
-    sp.add_argument("--params", metavar="FILE.toml",
-                    help="run with these parameters instead of the scenario's (e.g. a file from identify)")
+    sp.add_argument(
+        "--params",
+        metavar="FILE.toml",
+        help="run with these parameters instead of the scenario's (e.g. a file from identify)",
+    )
     sp.add_argument("--plant", choices=["mujoco", "analytic"], help="override the scenario's plant")
-    sp.add_argument("--engine", choices=["auto", "python", "compiled"],
-                    help="override the scenario's loop engine (default: its [sim] engine, auto)")
+    sp.add_argument(
+        "--engine",
+        choices=["auto", "python", "compiled"],
+        help="override the scenario's loop engine (default: its [sim] engine, auto)",
+    )
     sp.add_argument("--video", action="store_true", help="also write video.mp4 and preview.gif of the run")
     _add_video_options(sp)
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=cmd_simulate)
+    sp.set_defaults(func=_cmd_simulate)
 
     sp = sub.add_parser("compare", help="the paper's experiments under several controllers, one table")
-    sp.add_argument("--scenario", action="append", metavar="SCENARIO",
-                    help="scenario file or shipped name, repeatable (default: paper_fixed_point and paper_path)")
-    sp.add_argument("--controllers", default=",".join(BUILTIN_NAMES),
-                    help=f"comma-separated controller names (default: {','.join(BUILTIN_NAMES)})")
+    sp.add_argument(
+        "--scenario",
+        action="append",
+        metavar="SCENARIO",
+        help="scenario file or shipped name, repeatable (default: paper_fixed_point and paper_path)",
+    )
+    sp.add_argument(
+        "--controllers",
+        default=",".join(BUILTIN_NAMES),
+        help=f"comma-separated controller names (default: {','.join(BUILTIN_NAMES)})",
+    )
     sp.add_argument("--json", metavar="PATH", help="also write the rows as JSON")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=cmd_compare)
+    sp.set_defaults(func=_cmd_compare)
 
     sp = sub.add_parser("sweep", help="run a robustness sweep (process pool or Dask)")
     sp.add_argument("sweep", metavar="SWEEP.toml", help="the sweep file (see sweeps/)")
-    sp.add_argument("--out", required=True, metavar="DIR", help="folder for results.csv, table.csv, summary.json, "
-                                                                 "figures; an interrupted sweep resumes there")
+    sp.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="folder for results.csv, table.csv, summary.json, figures; an interrupted sweep resumes there",
+    )
     g = sp.add_mutually_exclusive_group()
     g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
     g.add_argument("--local-cluster", action="store_true", help="start a Dask LocalCluster for the run")
     sp.add_argument("--workers", type=int, help="processes (default: all cores)")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=cmd_sweep)
+    sp.set_defaults(func=_cmd_sweep)
 
     sp = sub.add_parser("motors", help="the pi/6 path and pick-and-place with and without DC motors")
     sp.add_argument("--out", default="renders", metavar="DIR", help="folder for motors.json and the figures")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=cmd_motors)
+    sp.set_defaults(func=_cmd_motors)
 
     sp = sub.add_parser("bench", help="benchmark the hot paths side by side (writes renders/bench.json)")
     sp.add_argument("--out", default="renders/bench.json", metavar="PATH", help="the JSON file to write")
     sp.add_argument("--quick", action="store_true", help="fewer samples and repeats")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=cmd_bench)
+    sp.set_defaults(func=_cmd_bench)
 
 
 def _add_study_commands(sub):
-    sp = sub.add_parser("identify", help="identify the model from a log: a parameter file and a report",
-                        description="Base parameters of the dynamics from logged positions and forces (zero-phase "
-                                    "filtered derivatives, weighted least squares, a constrained refit when the "
-                                    "plain one is not physically consistent), mapped to a parameter file that "
-                                    "validate, model and scenarios accept. LOG: a log.npz of scara-mj or a CSV "
-                                    "with columns t,q1,q2,q3,tau1,tau2,tau3.")
+    sp = sub.add_parser(
+        "identify",
+        help="identify the model from a log: a parameter file and a report",
+        description="Base parameters of the dynamics from logged positions and forces (zero-phase "
+        "filtered derivatives, weighted least squares, a constrained refit when the "
+        "plain one is not physically consistent), mapped to a parameter file that "
+        "validate, model and scenarios accept. LOG: a log.npz of scara-mj or a CSV "
+        "with columns t,q1,q2,q3,tau1,tau2,tau3.",
+    )
     sp.add_argument("log", metavar="LOG", help="the log of an exciting motion (e.g. simulate excitation)")
     sp.add_argument("--out", required=True, metavar="PARAMS.toml", help="the parameter file to write")
-    sp.add_argument("--prior", metavar="PRESET|FILE.toml",
-                    help="geometry and the splits a log cannot tell (link masses, COM of link 1, quill inertia); "
-                         "default: the paper preset")
+    sp.add_argument(
+        "--prior",
+        metavar="PRESET|FILE.toml",
+        help="geometry and the splits a log cannot tell (link masses, COM of link 1, quill inertia); "
+        "default: the paper preset",
+    )
     sp.add_argument("--report", metavar="REPORT.json", help="also write the report as JSON")
     sp.add_argument("--check", metavar="LOG", help="a second log: how well the identified model predicts its forces")
     sp.add_argument("--figure", metavar="STEM", help="with --check: the figure of logged vs predicted forces")
     sp.add_argument("--cutoff-hz", type=float, default=20.0, help="low-pass cutoff of the zero-phase filter (20 Hz)")
-    sp.add_argument("--hold", choices=["zoh", "sample"], default="zoh",
-                    help="zoh: each logged force held until the next row (a controller's output; default); "
-                         "sample: forces sampled at the row's time")
-    sp.add_argument("--emulate-sensors", action="store_true",
-                    help="for a simulated log: quantise the positions and add force noise first")
+    sp.add_argument(
+        "--hold",
+        choices=["zoh", "sample"],
+        default="zoh",
+        help="zoh: each logged force held until the next row (a controller's output; default); "
+        "sample: forces sampled at the row's time",
+    )
+    sp.add_argument(
+        "--emulate-sensors",
+        action="store_true",
+        help="for a simulated log: quantise the positions and add force noise first",
+    )
     sp.add_argument("--encoder-bits", type=int, default=18, help="with --emulate-sensors: bits a turn (18)")
-    sp.add_argument("--force-noise", type=float, default=0.002,
-                    help="with --emulate-sensors: force noise std as a fraction of the limits (0.002)")
+    sp.add_argument(
+        "--force-noise",
+        type=float,
+        default=0.002,
+        help="with --emulate-sensors: force noise std as a fraction of the limits (0.002)",
+    )
     sp.add_argument("--seed", type=int, default=0, help="with --emulate-sensors: noise seed (0)")
-    sp.set_defaults(func=cmd_identify)
+    sp.set_defaults(func=_cmd_identify)
 
-    sp = sub.add_parser("cycle", help="the industrial standard cycle: time-optimal vs quintic per payload, "
-                                      "tracking in MuJoCo, ISO 9283 repeatability",
-                        description="25 mm up, 305 mm across, 25 mm down and back on the industrial preset, for "
-                                    "each payload: time-optimal (TOPP-RA) and limit-scaled quintic cycle times on "
-                                    "the same path, SDRE tracking in MuJoCo, and the pose repeatability over "
-                                    "repeated cycles with sensor noise; exit 1 if a tracked force exceeds its limit.")
+    sp = sub.add_parser(
+        "cycle",
+        help="the industrial standard cycle: time-optimal vs quintic per payload, "
+        "tracking in MuJoCo, ISO 9283 repeatability",
+        description="25 mm up, 305 mm across, 25 mm down and back on the industrial preset, for "
+        "each payload: time-optimal (TOPP-RA) and limit-scaled quintic cycle times on "
+        "the same path, SDRE tracking in MuJoCo, and the pose repeatability over "
+        "repeated cycles with sensor noise; exit 1 if a tracked force exceeds its limit.",
+    )
     sp.add_argument("--out", default="renders/cycle", metavar="DIR", help="folder for cycle.json and the figures")
-    sp.add_argument("--payloads", default="0,0.25,0.5,0.75,1", metavar="KG,KG,...",
-                    help="payloads in kg, in [0, 3] (default 0,0.25,0.5,0.75,1; rated 1)")
-    sp.add_argument("--velocity-limits", default="7.5,12,1.1", metavar="V1,V2,V3",
-                    help="joint speed limits rad/s, rad/s, m/s (default 7.5,12,1.1: estimates)")
+    sp.add_argument(
+        "--payloads",
+        default="0,0.25,0.5,0.75,1",
+        metavar="KG,KG,...",
+        help="payloads in kg, in [0, 3] (default 0,0.25,0.5,0.75,1; rated 1)",
+    )
+    sp.add_argument(
+        "--velocity-limits",
+        default="7.5,12,1.1",
+        metavar="V1,V2,V3",
+        help="joint speed limits rad/s, rad/s, m/s (default 7.5,12,1.1: estimates)",
+    )
     sp.add_argument("--margin", type=float, default=0.2, help="fraction of each limit left for feedback, in (0, 1)")
     sp.add_argument("--cycles", type=int, default=30, help="cycles of the repeatability run (default 30, ISO 9283)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=cmd_cycle)
+    sp.set_defaults(func=_cmd_cycle)
 
 
 def _add_video_commands(sub):
-    sp = sub.add_parser("demo", help="the main job: multi-object pick-and-place (or any scenario), video, "
-                                     "figures, metrics")
-    sp.add_argument("--out", default="renders", metavar="DIR",
-                    help="folder for the video, GIF, figures, metrics.json and the log (default renders)")
-    sp.add_argument("--scenario", metavar="SCENARIO",
-                    help="any scenario file or shipped name (default: pick_and_place)")
+    sp = sub.add_parser(
+        "demo", help="the main job: multi-object pick-and-place (or any scenario), video, figures, metrics"
+    )
+    sp.add_argument(
+        "--out",
+        default="renders",
+        metavar="DIR",
+        help="folder for the video, GIF, figures, metrics.json and the log (default renders)",
+    )
+    sp.add_argument(
+        "--scenario", metavar="SCENARIO", help="any scenario file or shipped name (default: pick_and_place)"
+    )
     sp.add_argument("--controller", help=f"{_controllers_help()} (default: the scenario's, sdre)")
     sp.add_argument("--no-video", action="store_true", help="skip the video and the GIF")
     sp.add_argument("--no-figures", action="store_true", help="skip the figures and the paper experiments")
     _add_video_options(sp)
     sp.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=cmd_demo)
+    sp.set_defaults(func=_cmd_demo)
 
     sp = sub.add_parser("render", help="render a saved log (log.npz) without simulating again")
     sp.add_argument("log", metavar="LOG.npz", help="a log written by simulate or demo")
     sp.add_argument("--out", required=True, metavar="VIDEO.mp4|VIDEO.gif", help="the video to write")
     _add_video_options(sp)
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=cmd_render)
+    sp.set_defaults(func=_cmd_render)
 
 
 class _DefaultsFormatter(argparse.HelpFormatter):
@@ -478,14 +596,18 @@ class _DefaultsFormatter(argparse.HelpFormatter):
     def _get_help_string(self, action):
         text = action.help or ""
         d = action.default
-        if (action.option_strings and d not in (None, False, argparse.SUPPRESS) and "default" not in text.lower()):
+        if action.option_strings and d not in (None, False, argparse.SUPPRESS) and "default" not in text.lower():
             text += f" (default {d})"
         return text
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="scara-mj", description="A 3-DOF SCARA (hinge, hinge, slide) simulator on "
-                                 "MuJoCo: pick-and-place, SDRE/LQR/computed-torque/PD control, validated model.")
+    """The argument parser of ``scara-mj`` and its commands (the CLI reference is generated from it)."""
+    ap = argparse.ArgumentParser(
+        prog="scara-mj",
+        description="A 3-DOF SCARA (hinge, hinge, slide) simulator on "
+        "MuJoCo: pick-and-place, SDRE/LQR/computed-torque/PD control, validated model.",
+    )
     ap.add_argument("--version", action="version", version=f"scara-mj {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_video_commands(sub)
@@ -499,8 +621,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _needs_rendering(args) -> bool:
     """Whether the command draws frames (and so needs the headless GL backend)."""
-    return (args.command == "render" or (args.command == "demo" and not args.no_video)
-            or (args.command == "simulate" and args.video))
+    return (
+        args.command == "render"
+        or (args.command == "demo" and not args.no_video)
+        or (args.command == "simulate" and args.video)
+    )
 
 
 def _mujoco_starts(rendering: bool) -> str | None:
@@ -543,6 +668,8 @@ def _gl_backend_off():
 
 
 def main(argv=None) -> int:
+    """Run ``scara-mj`` with ``argv`` (default: the process's); returns the exit code (0 ok, 1 a run failed
+    its check or stopped, 2 bad input, 130 interrupted)."""
     ap = build_parser()
     args = ap.parse_args(argv)
     rendering = _needs_rendering(args)
@@ -561,14 +688,16 @@ def main(argv=None) -> int:
         # a library message may start with the name of the function that raised it, which is
         # often the command's own: "scara-mj identify: error: identify: ..." says it twice
         if msg.startswith(f"{args.command}: "):
-            msg = msg[len(args.command) + 2:]
+            msg = msg[len(args.command) + 2 :]
         print(f"scara-mj {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except SimulationError as e:
         # saved_to: set by the commands that write a partial log (a path, or None when the run
         # stopped before its first step); absent for the others.
         saved = getattr(e, "saved_to", False)
-        where = f"; partial log in {saved}" if saved else "" if saved is False else "; no step completed, nothing written"
+        where = (
+            f"; partial log in {saved}" if saved else "" if saved is False else "; no step completed, nothing written"
+        )
         if isinstance(e, SimulationInterrupted):
             print(f"scara-mj {args.command}: {e}{where}", file=sys.stderr)
             return 130

@@ -2,7 +2,43 @@
 compiled laws as data (:mod:`.laws`), Riccati solvers (:mod:`.riccati`, :mod:`.sdre_kernel`)
 and trajectories (:mod:`.trajectory`). Imports the model layer only."""
 
-from .controllers import (Controller, ControllerProtocol, Reference, available_controllers, make_controller,
-                          register)
+import importlib as _importlib
+from typing import Any as _Any
 
-__all__ = ["Controller", "ControllerProtocol", "Reference", "make_controller", "register", "available_controllers"]
+from .controllers import Controller, ControllerProtocol, Reference, available_controllers, make_controller, register
+
+#: Loaded on first access (the planners import toppra and scipy's optimisers).
+_API = {
+    "ModelChange": ".controllers.base",
+    "as_controller": ".controllers.base",
+    "PluginLaw": ".plugin_law",
+    "plugin_kernel": ".plugin_law",
+    "Trajectory": ".trajectory",
+    "Segment": ".trajectory",
+    "Quintic": ".trajectory",
+    "Hold": ".trajectory",
+    "PlanError": ".trajectory",
+    "TrajectoryType": ".trajectory_types",
+    "register_trajectory_type": ".trajectory_types",
+    "DriveLimits": ".time_optimal",
+    "solve_care": ".riccati",
+}
+
+__all__ = [
+    "Controller",
+    "ControllerProtocol",
+    "Reference",
+    "make_controller",
+    "register",
+    "available_controllers",
+    *sorted(_API),
+]
+
+
+def __getattr__(name: str) -> _Any:
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(_importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value

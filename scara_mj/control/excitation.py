@@ -37,19 +37,23 @@ class FourierExcitation(Segment):
     """``cycles`` periods of the Fourier series above. ``a``, ``b``: (3, N) coefficients in
     rad/s (m/s for the quill); their last column is recomputed (rest at both ends)."""
 
-    def __init__(self, q0, a, b, period: float, cycles: int = 1, label: str = "excitation",
-                 multiples=(1, 1, 1)):
+    def __init__(self, q0, a, b, period: float, cycles: int = 1, label: str = "excitation", multiples=(1, 1, 1)):
         self.q0 = np.asarray(q0, float)
         mult = list(multiples) if isinstance(multiples, (list, tuple, np.ndarray)) else []
-        if len(mult) != 3 or not all(isinstance(m, (int, np.integer)) and not isinstance(m, bool) and 1 <= m <= 100
-                                     for m in mult):
-            raise PlanError(f"{label}: multiples = {multiples!r}: expected 3 integers in [1, 100] (joint i uses "
-                            "harmonics k x multiples[i] of 1 / period)")
+        if len(mult) != 3 or not all(
+            isinstance(m, (int, np.integer)) and not isinstance(m, bool) and 1 <= m <= 100 for m in mult
+        ):
+            raise PlanError(
+                f"{label}: multiples = {multiples!r}: expected 3 integers in [1, 100] (joint i uses "
+                "harmonics k x multiples[i] of 1 / period)"
+            )
         self.multiples = np.array(mult, float)
         a, b = np.asarray(a, float), np.asarray(b, float)
         if self.q0.shape != (3,) or a.ndim != 2 or a.shape[0] != 3 or a.shape != b.shape or a.shape[1] < 2:
-            raise PlanError(f"{label}: q0 must have 3 entries and a, b be 3 rows of the same length >= 2, "
-                            f"got {self.q0.shape}, {a.shape}, {b.shape}")
+            raise PlanError(
+                f"{label}: q0 must have 3 entries and a, b be 3 rows of the same length >= 2, "
+                f"got {self.q0.shape}, {a.shape}, {b.shape}"
+            )
         if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(np.isfinite(self.q0))):
             raise PlanError(f"{label}: coefficients and q0 must be finite")
         if not (isinstance(period, (int, float)) and 0 < period <= 1e4):
@@ -62,10 +66,12 @@ class FourierExcitation(Segment):
         self.wf = 2 * math.pi / self.period
 
     def sample(self, tau):
+        """(q, qd, qdd) at local time ``tau``, each (3,)."""
         q, qd, qdd = self.sample_many(np.array([tau]))
         return q[0], qd[0], qdd[0]
 
     def sample_many(self, taus):
+        """``sample`` at many local times, (n, 3) each (vectorised)."""
         t = np.clip(np.asarray(taus, float), 0.0, self.duration)[:, None, None]
         k = np.arange(1, self.a.shape[1] + 1)[None, None, :]
         w = k * self.wf * self.multiples[None, :, None]
@@ -90,8 +96,9 @@ def excitation_condition(params: ScaraParams, traj: FourierExcitation, samples: 
     return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
 
 
-def relative_std_bound(params: ScaraParams, traj: FourierExcitation, force_noise, rate: float = 1000.0,
-                       samples: int = 2000) -> dict[str, float]:
+def relative_std_bound(
+    params: ScaraParams, traj: FourierExcitation, force_noise, rate: float = 1000.0, samples: int = 2000
+) -> dict[str, float]:
     """The Cramer-Rao bound on the relative standard deviation of each base parameter (with
     a non-zero value in ``params``) that a least-squares fit of the whole run ``traj`` can
     reach when the forces carry white noise of standard deviation ``force_noise`` (3,),
@@ -108,14 +115,28 @@ def relative_std_bound(params: ScaraParams, traj: FourierExcitation, force_noise
     info = A.T @ A * (rate * traj.duration / samples)
     cov = np.linalg.pinv(info)
     theta = T @ parameters(params)
-    return {n: float(math.sqrt(max(cov[j, j], 0.0)) / abs(theta[j])) for j, n in enumerate(names)
-            if abs(theta[j]) > 1e-12}
+    return {
+        n: float(math.sqrt(max(cov[j, j], 0.0)) / abs(theta[j])) for j, n in enumerate(names) if abs(theta[j]) > 1e-12
+    }
 
 
-def optimize_excitation(params: ScaraParams, *, q0=None, harmonics: int = 5, period: float = 10.0,
-                        v_max=(1.5, 1.5, 0.2), a_max=(4.0, 4.0, 1.0), margin: float = 0.05, seed: int = 0,
-                        max_iter: int = 4000, multiples=(1, 1, 1), start: FourierExcitation | None = None,
-                        free=(0, 1, 2), force_noise=None, cycles: int = 1) -> tuple[FourierExcitation, float]:
+def optimize_excitation(
+    params: ScaraParams,
+    *,
+    q0=None,
+    harmonics: int = 5,
+    period: float = 10.0,
+    v_max=(1.5, 1.5, 0.2),
+    a_max=(4.0, 4.0, 1.0),
+    margin: float = 0.05,
+    seed: int = 0,
+    max_iter: int = 4000,
+    multiples=(1, 1, 1),
+    start: FourierExcitation | None = None,
+    free=(0, 1, 2),
+    force_noise=None,
+    cycles: int = 1,
+) -> tuple[FourierExcitation, float]:
     """Coefficients minimising :func:`excitation_condition` with the joints inside their
     ranges (less ``margin`` of each range) and |qd| <= v_max, |qdd| <= a_max (penalties);
     returns (trajectory, its condition number). Deterministic for a given ``seed``.
@@ -136,8 +157,11 @@ def optimize_excitation(params: ScaraParams, *, q0=None, harmonics: int = 5, per
     rng = np.random.default_rng(seed)
     base_a = np.zeros((3, n)) if start is None else start.a.copy()
     base_b = np.zeros((3, n)) if start is None else start.b.copy()
-    x0 = (rng.normal(0.0, 0.1, 2 * len(free) * (n - 1)) * np.repeat(v_max[free], 2 * (n - 1)) if start is None
-          else np.stack([base_a[free, :-1], base_b[free, :-1]], axis=1).reshape(-1))
+    x0 = (
+        rng.normal(0.0, 0.1, 2 * len(free) * (n - 1)) * np.repeat(v_max[free], 2 * (n - 1))
+        if start is None
+        else np.stack([base_a[free, :-1], base_b[free, :-1]], axis=1).reshape(-1)
+    )
     t = np.linspace(0.0, period, 400 if max(multiples) > 1 else 200, endpoint=False)
 
     def build(x, cyc=1):
@@ -149,8 +173,11 @@ def optimize_excitation(params: ScaraParams, *, q0=None, harmonics: int = 5, per
     def cost(x):
         tr = build(x)
         q, qd, qdd = tr.sample_many(t)
-        pen = (np.sum(np.maximum(0, q - hi_m) ** 2 + np.maximum(0, lo_m - q) ** 2) / span.mean() ** 2
-               + np.sum(np.maximum(0, np.abs(qd) - v_max) ** 2) + np.sum(np.maximum(0, np.abs(qdd) - a_max) ** 2))
+        pen = (
+            np.sum(np.maximum(0, q - hi_m) ** 2 + np.maximum(0, lo_m - q) ** 2) / span.mean() ** 2
+            + np.sum(np.maximum(0, np.abs(qd) - v_max) ** 2)
+            + np.sum(np.maximum(0, np.abs(qdd) - a_max) ** 2)
+        )
         c = math.log(excitation_condition(params, tr, samples=len(t)))
         if force_noise is not None:
             c += math.log(max(relative_std_bound(params, build(x, cycles), force_noise, samples=len(t)).values()))

@@ -22,14 +22,40 @@ import numpy as np
 from .._numba import flush_stale_cache, njit
 from ..model import closed_form as cf
 from ..model.closed_form import terms_into
-from .sdre_kernel import KERNEL_FILE as _sdre_kernel_file
-# Slots of CompiledLaw.counts (the SDRE controller's counters), defined with the kernel.
-from .sdre_kernel import (COUNT_CALLS, COUNT_CARE_FALLBACKS, COUNT_NEWTON, COUNT_SDRE_FALLBACKS,  # noqa: F401
-                          COUNT_UNCONTROLLABLE, N_SLOTS, SLOT_K, sdre_step)
 
-__all__ = ["LAW_PD", "LAW_COMPUTED_TORQUE", "LAW_LQR", "LAW_SDRE", "LAW_NAMES", "COUNT_CALLS", "COUNT_NEWTON",
-           "COUNT_CARE_FALLBACKS", "COUNT_SDRE_FALLBACKS", "COUNT_UNCONTROLLABLE", "CompiledLaw", "LawArgs",
-           "law_args", "law_step", "integrate_clamped", "feedforward_into", "FRICTION_SMOOTHING"]
+# Slots of CompiledLaw.counts (the SDRE controller's counters), defined with the kernel.
+from .sdre_kernel import (
+    COUNT_CALLS,
+    COUNT_CARE_FALLBACKS,
+    COUNT_NEWTON,
+    COUNT_SDRE_FALLBACKS,  # noqa: F401
+    COUNT_UNCONTROLLABLE,
+    N_SLOTS,
+    SLOT_K,
+    SdreWorkspace,
+    sdre_step,
+)
+from .sdre_kernel import KERNEL_FILE as _sdre_kernel_file
+
+__all__ = [
+    "LAW_PD",
+    "LAW_COMPUTED_TORQUE",
+    "LAW_LQR",
+    "LAW_SDRE",
+    "LAW_NAMES",
+    "COUNT_CALLS",
+    "COUNT_NEWTON",
+    "COUNT_CARE_FALLBACKS",
+    "COUNT_SDRE_FALLBACKS",
+    "COUNT_UNCONTROLLABLE",
+    "CompiledLaw",
+    "LawArgs",
+    "law_args",
+    "law_step",
+    "integrate_clamped",
+    "feedforward_into",
+    "FRICTION_SMOOTHING",
+]
 
 LAW_PD, LAW_COMPUTED_TORQUE, LAW_LQR, LAW_SDRE = 0, 1, 2, 3
 LAW_NAMES = ("pd", "computed_torque", "lqr", "sdre")
@@ -69,7 +95,7 @@ class CompiledLaw:
     integral: bool = False
     feedforward: bool = False
     K: np.ndarray = field(default_factory=lambda: np.zeros((3, 9)))
-    sdre: object = None
+    sdre: SdreWorkspace | None = None
     counts: np.ndarray = field(default_factory=lambda: np.zeros(5, dtype=np.int64))
     ctrb_tol: float = 1e-9
     tol: float = 1e-12
@@ -85,8 +111,9 @@ class CompiledLaw:
 
 
 #: What :func:`law_step` receives: a CompiledLaw flattened into one numba-typed tuple.
-LawArgs = namedtuple("LawArgs", "kind k z kp kd ki ilim integral feedforward K buf L x has_P qmin ctrb_tol tol "
-                                "max_iter counts")
+LawArgs = namedtuple(
+    "LawArgs", "kind k z kp kd ki ilim integral feedforward K buf L x has_P qmin ctrb_tol tol max_iter counts"
+)
 
 _DUMMY_BUF = np.zeros((N_SLOTS, 6, 6))
 _DUMMY_L = np.zeros((15, 15))
@@ -97,12 +124,33 @@ def law_args(law: CompiledLaw) -> LawArgs:
     """The kernel form of ``law`` (arrays shared, not copied; dummies where a law has no
     SDRE workspace: numba compiles one signature for all laws)."""
     w = law.sdre
-    buf, L, x, has_P, qmin = ((w.buf, w.L, w.x, w.has_P, w.qmin) if w is not None
-                              else (_DUMMY_BUF, _DUMMY_L, _DUMMY_X, np.zeros(1, dtype=np.bool_), 0.0))
+    buf, L, x, has_P, qmin = (
+        (w.buf, w.L, w.x, w.has_P, w.qmin)
+        if w is not None
+        else (_DUMMY_BUF, _DUMMY_L, _DUMMY_X, np.zeros(1, dtype=np.bool_), 0.0)
+    )
     f = lambda a: np.ascontiguousarray(a, dtype=np.float64)
-    return LawArgs(int(law.kind), f(law.constants), law.z, f(law.kp), f(law.kd), f(law.ki), f(law.integral_limit),
-                   bool(law.integral), bool(law.feedforward), f(law.K), buf, L, x, has_P, float(qmin),
-                   float(law.ctrb_tol), float(law.tol), int(law.max_iter), law.counts)
+    return LawArgs(
+        int(law.kind),
+        f(law.constants),
+        law.z,
+        f(law.kp),
+        f(law.kd),
+        f(law.ki),
+        f(law.integral_limit),
+        bool(law.integral),
+        bool(law.feedforward),
+        f(law.K),
+        buf,
+        L,
+        x,
+        has_P,
+        float(qmin),
+        float(law.ctrb_tol),
+        float(law.tol),
+        int(law.max_iter),
+        law.counts,
+    )
 
 
 @njit
@@ -152,14 +200,19 @@ def law_step(law, dt, qm, qdm, rq, rqd, rqdd, T, e, ed, u, uff):
     caller then hands the step to the controller's Python path; nothing was changed)."""
     k = law.k
     z = law.z
-    if law.kind == LAW_PD:       # PD + gravity + spring, the integral updated first
+    if law.kind == LAW_PD:  # PD + gravity + spring, the integral updated first
         terms_into(k, qm, qdm, T)
         for i in range(3):
             e[i] = rq[i] - qm[i]
         integrate_clamped(z, e, dt, law.ilim)
         for i in range(3):
-            u[i] = (law.kp[i] * e[i] + law.kd[i] * (rqd[i] - qdm[i]) + law.ki[i] * z[i] + T[18 + i]
-                    + k[cf.K + i] * (qm[i] - k[cf.QREF + i]))
+            u[i] = (
+                law.kp[i] * e[i]
+                + law.kd[i] * (rqd[i] - qdm[i])
+                + law.ki[i] * z[i]
+                + T[18 + i]
+                + k[cf.K + i] * (qm[i] - k[cf.QREF + i])
+            )
         return 0
     if law.kind == LAW_COMPUTED_TORQUE:
         terms_into(k, qm, qdm, T)
@@ -168,7 +221,7 @@ def law_step(law, dt, qm, qdm, rq, rqd, rqdd, T, e, ed, u, uff):
             z[i] += ei * dt
             e[i] = rqdd[i] + law.kd[i] * (rqd[i] - qdm[i]) + law.kp[i] * ei + law.ki[i] * z[i]
         for i in range(3):
-            s = T[18 + i] - T[21 + i]                 # G - passive(q, qd)
+            s = T[18 + i] - T[21 + i]  # G - passive(q, qd)
             for j in range(3):
                 s += T[3 * i + j] * e[j] + T[9 + 3 * i + j] * qdm[j]
             u[i] = s
@@ -178,15 +231,16 @@ def law_step(law, dt, qm, qdm, rq, rqd, rqdd, T, e, ed, u, uff):
         ed[i] = qdm[i] - rqd[i]
     if law.kind == LAW_LQR:
         _riccati_feedback(law.K, z, e, ed, law.integral, u)
-    else:                        # SDRE, coupled loop
-        st, it, _ = sdre_step(k, qm[1], qdm[0], qdm[1], law.buf, law.L, law.x, law.has_P[0], law.qmin,
-                              law.ctrb_tol, law.tol, law.max_iter)
+    else:  # SDRE, coupled loop
+        st, it, _ = sdre_step(
+            k, qm[1], qdm[0], qdm[1], law.buf, law.L, law.x, law.has_P[0], law.qmin, law.ctrb_tol, law.tol, law.max_iter
+        )
         if st != 0:
             return st
         law.counts[COUNT_CALLS] += 1
         law.counts[COUNT_NEWTON] += it
         _riccati_feedback(law.buf[SLOT_K], z, e, ed, law.integral, u)
-    if law.integral:             # LQR and SDRE: the integral after the gain
+    if law.integral:  # LQR and SDRE: the integral after the gain
         integrate_clamped(z, e, dt, law.ilim)
     if law.feedforward:
         feedforward_into(k, qm, qdm, rq, rqd, rqdd, T, uff)

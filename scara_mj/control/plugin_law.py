@@ -27,6 +27,7 @@ check both engines agree (the tests do, to 1e-11 rad, for the example plug-in).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -42,8 +43,8 @@ if HAVE_NUMBA:
     #: The signature of a plug-in kernel (see the module's docstring).
     PLUGIN_SIGNATURE = _t.int64(_t.float64, _t.float64, _arr, _arr, _arr, _arr, _arr, _arr, _arr, _arr, _arr)
 else:  # pragma: no cover - numba is a core dependency
-    numba = None
-    PLUGIN_SIGNATURE = None
+    numba = None  # type: ignore[assignment]
+    PLUGIN_SIGNATURE = None  # type: ignore[assignment]
 
 
 def plugin_kernel(f):
@@ -66,7 +67,7 @@ class PluginLaw:
     diag_index : (len(diag_names),) their indices in ``state``
     """
 
-    kernel: object
+    kernel: Any
     constants: np.ndarray
     params: np.ndarray
     state: np.ndarray
@@ -76,9 +77,11 @@ class PluginLaw:
 
 def _vector(name: str, a, label: str) -> np.ndarray:
     if type(a) is not np.ndarray or a.dtype != np.float64 or a.ndim != 1 or not a.flags.c_contiguous:
-        raise ValueError(f"controller {label!r}: PluginLaw.{name} must be a 1-D C-contiguous float64 numpy array "
-                         f"(it is shared with the kernel, not copied), got {type(a).__name__}"
-                         + (f" {a.dtype} {a.shape}" if isinstance(a, np.ndarray) else ""))
+        raise ValueError(
+            f"controller {label!r}: PluginLaw.{name} must be a 1-D C-contiguous float64 numpy array "
+            f"(it is shared with the kernel, not copied), got {type(a).__name__}"
+            + (f" {a.dtype} {a.shape}" if isinstance(a, np.ndarray) else "")
+        )
     return a
 
 
@@ -87,16 +90,22 @@ def check_plugin_law(law: PluginLaw, label: str, n_constants: int) -> None:
     not a numba function, arrays of the wrong type (they are shared, not copied), diagnostics
     that do not index the state."""
     if numba is None or not isinstance(law.kernel, numba.core.registry.CPUDispatcher):
-        raise ValueError(f"controller {label!r}: PluginLaw.kernel must be a numba function of the plug-in "
-                         f"signature (decorate it with scara_mj.control.plugin_law.plugin_kernel), got "
-                         f"{type(law.kernel).__name__}")
+        raise ValueError(
+            f"controller {label!r}: PluginLaw.kernel must be a numba function of the plug-in "
+            f"signature (decorate it with scara_mj.control.plugin_law.plugin_kernel), got "
+            f"{type(law.kernel).__name__}"
+        )
     _vector("constants", law.constants, label)
     if law.constants.shape != (n_constants,):
-        raise ValueError(f"controller {label!r}: PluginLaw.constants has shape {law.constants.shape}; expected "
-                         f"({n_constants},): the model's packed constants (self.model.constants)")
+        raise ValueError(
+            f"controller {label!r}: PluginLaw.constants has shape {law.constants.shape}; expected "
+            f"({n_constants},): the model's packed constants (self.model.constants)"
+        )
     _vector("params", law.params, label)
     _vector("state", law.state, label)
     idx = np.asarray(law.diag_index)
     if len(law.diag_names) != len(idx) or (len(idx) and (idx.min() < 0 or idx.max() >= len(law.state))):
-        raise ValueError(f"controller {label!r}: PluginLaw.diag_names {tuple(law.diag_names)} and diag_index "
-                         f"{idx.tolist()}: one index into state (length {len(law.state)}) per name")
+        raise ValueError(
+            f"controller {label!r}: PluginLaw.diag_names {tuple(law.diag_names)} and diag_index "
+            f"{idx.tolist()}: one index into state (length {len(law.state)}) per name"
+        )

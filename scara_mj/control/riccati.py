@@ -33,8 +33,20 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["solve_care", "care_residual", "lqr_gain", "is_controllable", "CareStats", "Certificate",
-           "RiccatiError", "certify_care", "GAIN_TOL", "lyapunov_small", "kleinman", "register_structured_solver"]
+__all__ = [
+    "solve_care",
+    "care_residual",
+    "lqr_gain",
+    "is_controllable",
+    "CareStats",
+    "Certificate",
+    "RiccatiError",
+    "certify_care",
+    "GAIN_TOL",
+    "lyapunov_small",
+    "kleinman",
+    "register_structured_solver",
+]
 
 #: The forward-error bound of every path (the compiled kernel's too): a Newton step that
 #: changes the gain by at most this, relative (Frobenius), ends the refinement.
@@ -135,7 +147,7 @@ def kleinman(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_iter: int = MAX_R
     RinvBt = np.linalg.solve(R, B.T)
     K = RinvBt @ P
     rel, steps, absc = np.inf, 0, np.nan
-    for steps in range(1, max_iter + 1):
+    for steps in range(1, max_iter + 1):  # noqa: B007 - steps is read after the loop
         Ak = A - B @ K
         absc = float(np.max(np.linalg.eigvals(Ak).real))
         if not absc < 0:
@@ -153,8 +165,9 @@ def kleinman(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_iter: int = MAX_R
     return P, K, rel, steps, absc
 
 
-def certify_care(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_refine: int = MAX_REFINE,
-                 where: str = "") -> tuple[np.ndarray, Certificate]:
+def certify_care(
+    A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_refine: int = MAX_REFINE, where: str = ""
+) -> tuple[np.ndarray, Certificate]:
     """Refine a CARE solution ``P`` by Newton-Kleinman steps (:func:`kleinman`) until the
     gain's next correction is at most ``gain_tol`` relative; return (P, certificate).
 
@@ -173,10 +186,12 @@ def certify_care(A, B, Q, R, P, *, gain_tol: float = GAIN_TOL, max_refine: int =
     except RiccatiError as e:
         raise RiccatiError(f"{label}{e}") from None
     if not rel <= gain_tol:
-        raise RiccatiError(f"{label}CARE: no certified gain: after {steps} Newton refinements the gain still "
-                           f"changes by {rel:.2e} relative (bound {gain_tol:.0e}); the closed-loop Lyapunov "
-                           f"operator is too ill-conditioned here (max Re eig(A - BK) = {absc:.3g}, "
-                           f"||P|| = {np.linalg.norm(P):.3g})")
+        raise RiccatiError(
+            f"{label}CARE: no certified gain: after {steps} Newton refinements the gain still "
+            f"changes by {rel:.2e} relative (bound {gain_tol:.0e}); the closed-loop Lyapunov "
+            f"operator is too ill-conditioned here (max Re eig(A - BK) = {absc:.3g}, "
+            f"||P|| = {np.linalg.norm(P):.3g})"
+        )
     absc = float(np.max(np.linalg.eigvals(A - B @ K).real))
     try:
         np.linalg.cholesky(P)
@@ -199,8 +214,19 @@ def register_structured_solver(solver) -> None:
         _STRUCTURED.append(solver)
 
 
-def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = GAIN_TOL,
-               max_iter: int = 20, stats: CareStats | None = None, where: str = "") -> np.ndarray:
+def solve_care(
+    A,
+    B,
+    Q,
+    R,
+    *,
+    method: str = "scipy",
+    P0=None,
+    tol: float = GAIN_TOL,
+    max_iter: int = 20,
+    stats: CareStats | None = None,
+    where: str = "",
+) -> np.ndarray:
     """Stabilising solution P of the CARE, shape (n, n), certified (:func:`certify_care`).
 
     Parameters
@@ -235,8 +261,9 @@ def solve_care(A, B, Q, R, *, method: str = "scipy", P0=None, tol: float = GAIN_
     P = None
     if method != "scipy" and P0 is not None:
         if method == "fast":
-            P = next((p for p in (solver(A, B, Q, R, P0, max_iter, stats) for solver in _STRUCTURED)
-                      if p is not None), None)
+            P = next(
+                (p for p in (solver(A, B, Q, R, P0, max_iter, stats) for solver in _STRUCTURED) if p is not None), None
+            )
         if P is None:
             P = _newton(A, B, Q, R, P0, tol, max_iter, stats)
         if P is not None:
@@ -253,7 +280,7 @@ def _newton(A, B, Q, R, P0, tol, max_iter, stats):
     """:func:`kleinman` from P0; None if P0 (or a step) does not stabilise."""
     try:
         return kleinman(A, B, Q, R, P0, gain_tol=tol, max_iter=max_iter, stats=stats)[0]
-    except RiccatiError:          # a warm start from a state too far away: the reference then
+    except RiccatiError:  # a warm start from a state too far away: the reference then
         return None
 
 

@@ -40,11 +40,35 @@ from ..model import closed_form as cf
 from ..model.closed_form import coriolis_entries, mass_entries
 from .riccati import GAIN_TOL, register_structured_solver
 
-__all__ = ["HAVE_NUMBA", "SdreWorkspace", "sdc_constants", "sdre_step", "sdre_gain_into", "GAIN_TOL", "COUNT_CALLS",
-           "COUNT_NEWTON", "COUNT_CARE_FALLBACKS", "COUNT_SDRE_FALLBACKS", "COUNT_UNCONTROLLABLE", "sdre_gains_along", "newton_certified",
-           "lyap_structured", "lyap_structured_integral", "sdc_kernel", "warm_up", "SLOTS", "sdc_structured",
-           "solve_sdc_care",
-           "SLOT_Q", "SLOT_R", "SLOT_RINV", "SLOT_P", "SLOT_A", "SLOT_B", "SLOT_K"]
+__all__ = [
+    "HAVE_NUMBA",
+    "SdreWorkspace",
+    "sdc_constants",
+    "sdre_step",
+    "sdre_gain_into",
+    "GAIN_TOL",
+    "COUNT_CALLS",
+    "COUNT_NEWTON",
+    "COUNT_CARE_FALLBACKS",
+    "COUNT_SDRE_FALLBACKS",
+    "COUNT_UNCONTROLLABLE",
+    "sdre_gains_along",
+    "newton_certified",
+    "lyap_structured",
+    "lyap_structured_integral",
+    "sdc_kernel",
+    "warm_up",
+    "SLOTS",
+    "sdc_structured",
+    "solve_sdc_care",
+    "SLOT_Q",
+    "SLOT_R",
+    "SLOT_RINV",
+    "SLOT_P",
+    "SLOT_A",
+    "SLOT_B",
+    "SLOT_K",
+]
 
 
 @_njit
@@ -136,7 +160,6 @@ def _sym_index(n):
     return idx
 
 
-
 # Slots of SdreWorkspace.buf, a (12, n, n) array: one buffer, so a call passes few arguments.
 # _S row 0: (theta2, theta1', theta2', 1) of the last controllable state; _P0 the warm start
 # kept while Newton runs (restored into _P on failure). The public names (SLOT_*) are what
@@ -156,7 +179,7 @@ SLOT_Q, SLOT_R, SLOT_RINV, SLOT_P, SLOT_A, SLOT_B, SLOT_K = _Q, _R, _RINV, _P, _
 OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START, NOT_CERTIFIED = range(8)
 
 
-_IDX3 = _sym_index(3)     # (a, b) -> unknown of a symmetric 3 x 3 block
+_IDX3 = _sym_index(3)  # (a, b) -> unknown of a symmetric 3 x 3 block
 
 
 @_njit
@@ -242,25 +265,25 @@ def lyap_structured_integral(Ak, W, L, x, X):
     """
     L[:24, :24] = 0.0
     r = 0
-    for a in range(3):          # (0,0)
+    for a in range(3):  # (0,0)
         for b in range(a, 3):
             for k in range(3):
                 L[r, 3 * b + k] += Ak[6 + k, a]
                 L[r, 3 * a + k] += Ak[6 + k, b]
             x[r] = -W[a, b]
             r += 1
-    for a in range(3):          # (1,1), X01 and X10 substituted
+    for a in range(3):  # (1,1), X01 and X10 substituted
         for b in range(a, 3):
             for k in range(3):
-                L[r, 18 + _IDX3[k, b]] -= Ak[6 + k, a]        # G0[k, a]
+                L[r, 18 + _IDX3[k, b]] -= Ak[6 + k, a]  # G0[k, a]
                 L[r, 18 + _IDX3[k, a]] -= Ak[6 + k, b]
-                L[r, 3 * a + k] -= Ak[6 + k, 6 + b]           # G2[k, b]
+                L[r, 3 * a + k] -= Ak[6 + k, 6 + b]  # G2[k, b]
                 L[r, 3 * b + k] -= Ak[6 + k, 6 + a]
-                L[r, 9 + 3 * b + k] += Ak[6 + k, 3 + a]       # G1[k, a]
+                L[r, 9 + 3 * b + k] += Ak[6 + k, 3 + a]  # G1[k, a]
                 L[r, 9 + 3 * a + k] += Ak[6 + k, 3 + b]
             x[r] = -W[3 + a, 3 + b] + W[a, 6 + b] + W[b, 6 + a]
             r += 1
-    for a in range(3):          # (2,2)
+    for a in range(3):  # (2,2)
         for b in range(a, 3):
             L[r, 9 + 3 * a + b] += 1.0
             L[r, 9 + 3 * b + a] += 1.0
@@ -269,7 +292,7 @@ def lyap_structured_integral(Ak, W, L, x, X):
                 L[r, 18 + _IDX3[a, k]] += Ak[6 + k, 6 + b]
             x[r] = -W[6 + a, 6 + b]
             r += 1
-    for a in range(3):          # X00 symmetric
+    for a in range(3):  # X00 symmetric
         for b in range(a + 1, 3):
             for k in range(3):
                 L[r, 9 + 3 * b + k] -= Ak[6 + k, a]
@@ -278,7 +301,7 @@ def lyap_structured_integral(Ak, W, L, x, X):
                 L[r, 3 * b + k] += Ak[6 + k, 3 + a]
             x[r] = W[a, 3 + b] - W[b, 3 + a]
             r += 1
-    for a in range(3):          # X11 symmetric
+    for a in range(3):  # X11 symmetric
         for b in range(a + 1, 3):
             L[r, 3 * a + b] -= 1.0
             L[r, 3 * b + a] += 1.0
@@ -343,7 +366,7 @@ def _gain_only_n(buf, n):
     for i in range(3):
         for j in range(n):
             s = 0.0
-            for k in range(n - 3, n):       # B = [0; M^-1]: only the last 3 rows are non-zero
+            for k in range(n - 3, n):  # B = [0; M^-1]: only the last 3 rows are non-zero
                 s += B[k, i] * P[k, j]
             T[i, j] = s
     for i in range(3):
@@ -358,7 +381,7 @@ def _gain_and_residual_n(buf, n):
     :func:`scara_mj.control.riccati.care_residual`, ||Res||_F)."""
     _gain_only_n(buf, n)
     P, A, Q, K, T = buf[_P], buf[_A], buf[_Q], buf[_K], buf[_T]
-    AtP = buf[_AK]                          # scratch here
+    AtP = buf[_AK]  # scratch here
     for i in range(n):
         for j in range(n):
             s = 0.0
@@ -622,19 +645,21 @@ class SdreWorkspace:
         Q = np.asarray(Q, float)
         R = np.asarray(R, float)
         if Q.shape not in ((6, 6), (9, 9)) or R.shape != (3, 3):
-            raise ValueError(f"SdreWorkspace: Q must be 6 x 6 (or 9 x 9 with integral states) and R 3 x 3, "
-                             f"got {Q.shape} and {R.shape}")
+            raise ValueError(
+                f"SdreWorkspace: Q must be 6 x 6 (or 9 x 9 with integral states) and R 3 x 3, "
+                f"got {Q.shape} and {R.shape}"
+            )
         n = Q.shape[0]
         self.n = n
         self.buf = np.zeros((N_SLOTS, n, n))
         self.buf[_Q] = Q
         self.buf[_R, :3, :3] = R
         self.buf[_RINV, :3, :3] = np.linalg.inv(R)
-        m = 15 if n == 6 else 24          # unknowns of the structured Lyapunov solve
+        m = 15 if n == 6 else 24  # unknowns of the structured Lyapunov solve
         self.L = np.zeros((m, m))
         self.x = np.zeros(m)
         self.qmin = float(np.linalg.eigvalsh(0.5 * (Q + Q.T)).min())
-        self.has_P = np.zeros(1, dtype=np.bool_)     # array: shared with the compiled loop
+        self.has_P = np.zeros(1, dtype=np.bool_)  # array: shared with the compiled loop
 
     Q = property(lambda s: s.buf[_Q])
     R = property(lambda s: s.buf[_R, :3, :3])
@@ -675,8 +700,18 @@ def warm_up() -> None:
     cst = cf.pack(preset("paper"))
     w = SdreWorkspace(np.eye(6), np.eye(3))
     q = np.array([0.0, 0.3, 0.0])
-    sdre_gain_into(q, q, np.zeros((3, 6)), cst, w.buf, w.L, w.x, w.has_P,
-                   np.array([w.qmin, 1e-9, 1e-12, 8.0]), np.zeros(5, dtype=np.int64))
+    sdre_gain_into(
+        q,
+        q,
+        np.zeros((3, 6)),
+        cst,
+        w.buf,
+        w.L,
+        w.x,
+        w.has_P,
+        np.array([w.qmin, 1e-9, 1e-12, 8.0]),
+        np.zeros(5, dtype=np.int64),
+    )
 
 
 def sdc_structured(A, B) -> bool:
@@ -688,7 +723,7 @@ def sdc_structured(A, B) -> bool:
         return False
     top = np.zeros((n - 3, n))
     top[:, 3:] = np.eye(n - 3)
-    return np.array_equal(A[:n - 3], top) and not np.any(B[:n - 3])
+    return np.array_equal(A[: n - 3], top) and not np.any(B[: n - 3])
 
 
 def solve_sdc_care(A, B, Q, R, P0, max_iter, stats):
@@ -710,6 +745,18 @@ register_structured_solver(solve_sdc_care)
 
 
 # The kernels above call closed_form's: recompile them when that file changes.
-flush_stale_cache([sdc_kernel, sdre_step, newton_certified, sdre_gains_along, sdre_gain_into, _newton_checked,
-                   _gain_only, _gain_and_residual, _newton_step],
-                  [cf.__file__], "sdre_kernel")
+flush_stale_cache(
+    [
+        sdc_kernel,
+        sdre_step,
+        newton_certified,
+        sdre_gains_along,
+        sdre_gain_into,
+        _newton_checked,
+        _gain_only,
+        _gain_and_residual,
+        _newton_step,
+    ],
+    [cf.__file__],
+    "sdre_kernel",
+)

@@ -29,8 +29,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -40,12 +40,27 @@ from ..model.regressor import inverse_dynamics_many
 from ..schema import Field
 from .trajectory import PlanError, Quintic, Segment
 
-__all__ = ["DriveLimits", "LIMIT_FIELDS", "BlendedPath", "TimeOptimal", "PathQuintic", "min_path_quintic", "LIMIT_NAMES",
-           "ACTIVE_TOL", "limit_ratios", "JOINTS", "timed_legs", "time_optimal_move"]
+__all__ = [
+    "DriveLimits",
+    "LIMIT_FIELDS",
+    "BlendedPath",
+    "TimeOptimal",
+    "PathQuintic",
+    "min_path_quintic",
+    "LIMIT_NAMES",
+    "ACTIVE_TOL",
+    "limit_ratios",
+    "JOINTS",
+    "timed_legs",
+    "time_optimal_move",
+]
 
 JOINTS = JOINT_NAMES
-_UNITS = {"velocity": ("rad/s", "rad/s", "m/s"), "acceleration": ("rad/s^2", "rad/s^2", "m/s^2"),
-          "force": ("N m", "N m", "N")}
+_UNITS = {
+    "velocity": ("rad/s", "rad/s", "m/s"),
+    "acceleration": ("rad/s^2", "rad/s^2", "m/s^2"),
+    "force": ("N m", "N m", "N"),
+}
 #: Column names of :func:`limit_ratios` (and codes 1..9 of ``active_limit``; 0 = none).
 LIMIT_NAMES = tuple(f"{kind} {j}" for kind in ("velocity", "acceleration", "force") for j in JOINTS)
 #: A limit counts as active where its ratio to the planned limit is >= 1 - ACTIVE_TOL.
@@ -66,8 +81,9 @@ def _toppra_quiet():
     finally:
         log.setLevel(before)
 
-_GRID = 400          # grid intervals of one segment
-_CHECK = 10          # dense-check samples per grid interval
+
+_GRID = 400  # grid intervals of one segment
+_CHECK = 10  # dense-check samples per grid interval
 
 
 def _vec3_positive(name: str, value) -> tuple[float, float, float] | None:
@@ -77,9 +93,15 @@ def _vec3_positive(name: str, value) -> tuple[float, float, float] | None:
         raise PlanError(f"{name} = {value!r}: expected 3 numbers (theta1, theta2, d3)")
     out = []
     for j, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) or v <= 0:
-            raise PlanError(f"{name}[{j}] ({JOINTS[j]}) = {v!r}: must be a finite number > 0 "
-                            f"({_UNITS[name.split('_')[0]][j]})")
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float, np.integer, np.floating))
+            or not math.isfinite(v)
+            or v <= 0
+        ):
+            raise PlanError(
+                f"{name}[{j}] ({JOINTS[j]}) = {v!r}: must be a finite number > 0 ({_UNITS[name.split('_')[0]][j]})"
+            )
         out.append(float(v))
     return tuple(out)  # type: ignore[return-value]
 
@@ -114,11 +136,13 @@ class DriveLimits:
     KEYS = ("velocity_limits", "acceleration_limits", "margin")
 
     @classmethod
-    def from_table(cls, table, *, velocity=None, acceleration=None) -> "DriveLimits":
+    def from_table(cls, table, *, velocity=None, acceleration=None) -> DriveLimits:
         """The limits a scenario's ``[trajectory]`` table gives (:data:`KEYS`; ``velocity`` and
         ``acceleration`` where it gives none, the default margin where it gives none)."""
-        kw = {"velocity": table.get("velocity_limits", velocity),
-              "acceleration": table.get("acceleration_limits", acceleration)}
+        kw = {
+            "velocity": table.get("velocity_limits", velocity),
+            "acceleration": table.get("acceleration_limits", acceleration),
+        }
         if "margin" in table:
             kw["margin"] = table["margin"]
         return cls(**kw)
@@ -134,10 +158,16 @@ class DriveLimits:
 #: The drive-limit keys of a scenario table (time_optimal trajectories, the pick-and-place world).
 LIMIT_FIELDS = {
     "velocity_limits": Field("vec3pos", unit="rad/s, rad/s, m/s", doc="joint speed limits (default: none)"),
-    "acceleration_limits": Field("vec3pos", unit="rad/s^2, rad/s^2, m/s^2",
-                                 doc="joint acceleration limits (default: none: the force limits bound it)"),
-    "margin": Field("pos", default=DriveLimits.__dataclass_fields__["margin"].default,
-                    doc="fraction of every limit left for feedback, in (0, 1)"),
+    "acceleration_limits": Field(
+        "vec3pos",
+        unit="rad/s^2, rad/s^2, m/s^2",
+        doc="joint acceleration limits (default: none: the force limits bound it)",
+    ),
+    "margin": Field(
+        "pos",
+        default=DriveLimits.__dataclass_fields__["margin"].default,
+        doc="fraction of every limit left for feedback, in (0, 1)",
+    ),
 }
 assert tuple(LIMIT_FIELDS) == DriveLimits.KEYS
 
@@ -185,8 +215,18 @@ class BlendedPath:
     interface (``path(s, order)``, ``dof``, ``path_interval``).
     """
 
-    def __init__(self, points, blend: float = 0.0, *, space: str = "joint", params: ScaraParams | None = None,
-                 q_start=None, scale=None, label: str = "path", names: Sequence[str] | None = None):
+    def __init__(
+        self,
+        points,
+        blend: float = 0.0,
+        *,
+        space: str = "joint",
+        params: ScaraParams | None = None,
+        q_start=None,
+        scale=None,
+        label: str = "path",
+        names: Sequence[str] | None = None,
+    ):
         P = np.asarray(points, float)
         self.label = label
         # How errors name the points (a scenario's "q0", "points[0]", ...): the user's words, not s.
@@ -202,14 +242,18 @@ class BlendedPath:
         if space == "tool" and (params is None or q_start is None):
             raise PlanError(f"segment {label!r}: a tool-space path needs params and q_start")
         self.space, self.params, self.blend = space, params, float(blend)
-        self.scale = np.asarray(scale if scale is not None else ((1.0, 1.0, 10.0) if space == "joint" else (1.0, 1.0, 1.0)), float)
+        self.scale = np.asarray(
+            scale if scale is not None else ((1.0, 1.0, 10.0) if space == "joint" else (1.0, 1.0, 1.0)), float
+        )
         legs = np.diff(P, axis=0)
         lengths = np.linalg.norm(legs * self.scale, axis=1)
         if np.any(lengths <= 1e-12):
             i = int(np.argmin(lengths))
-            raise PlanError(f"segment {label!r}: {self.names[i]} and {self.names[i + 1]} coincide (a leg of zero length)")
+            raise PlanError(
+                f"segment {label!r}: {self.names[i]} and {self.names[i + 1]} coincide (a leg of zero length)"
+            )
         self.points, self.lengths = P, lengths
-        self.dirs = legs / lengths[:, None]          # dP/ds on each leg
+        self.dirs = legs / lengths[:, None]  # dP/ds on each leg
         self.corners = np.cumsum(lengths)[:-1]
         self.deltas = 0.5 * self.blend * np.minimum(lengths[:-1], lengths[1:])
         self.length = float(lengths.sum())
@@ -227,9 +271,11 @@ class BlendedPath:
                 k = int(bad[0])
                 j = int(np.nonzero((q[k] < lo) | (q[k] > hi))[0][0])
                 unit = JOINT_UNITS[j]
-                raise PlanError(f"segment {label!r}: the path {self._where(s[k])} leaves the {JOINTS[j]} range "
-                                f"[{params.lower[j]:.4f}, {params.upper[j]:.4f}] {unit}: {JOINTS[j]} = "
-                                f"{q[k, j]:.4f} {unit} there")
+                raise PlanError(
+                    f"segment {label!r}: the path {self._where(s[k])} leaves the {JOINTS[j]} range "
+                    f"[{params.lower[j]:.4f}, {params.upper[j]:.4f}] {unit}: {JOINTS[j]} = "
+                    f"{q[k, j]:.4f} {unit} there"
+                )
         self.q0, self.qf = q[0].copy(), q[-1].copy()
 
     def _where(self, s: float) -> str:
@@ -239,7 +285,8 @@ class BlendedPath:
         if abs(ends[near] - s) <= 1e-9 * max(self.length, 1.0):
             return f"at {self.names[near]}"
         k = int(np.clip(np.searchsorted(ends, s) - 1, 0, len(self.lengths) - 1))
-        return f"between {self.names[k]} and {self.names[k + 1]} ({100 * (s - ends[k]) / self.lengths[k]:.0f} % of the way)"
+        share = 100 * (s - ends[k]) / self.lengths[k]
+        return f"between {self.names[k]} and {self.names[k + 1]} ({share:.0f} % of the way)"
 
     # toppra's AbstractGeometricPath interface
     @property
@@ -259,12 +306,15 @@ class BlendedPath:
         return out[0] if np.ndim(s) == 0 else out
 
     def eval(self, s) -> np.ndarray:
+        """q(s), toppra's geometric-path interface."""
         return self(s, 0)
 
     def evald(self, s) -> np.ndarray:
+        """q'(s) = dq/ds, toppra's geometric-path interface."""
         return self(s, 1)
 
     def evaldd(self, s) -> np.ndarray:
+        """q''(s), toppra's geometric-path interface."""
         return self(s, 2)
 
     def _point(self, s):
@@ -291,18 +341,24 @@ class BlendedPath:
         if self.space == "joint":
             return p, d1, d2
         q, dq, ddq = np.empty_like(p), np.empty_like(p), np.empty_like(p)
+        params = self.params
+        assert params is not None  # a tool-space path is made with params (checked in __init__)
         for i in range(len(p)):
             try:
-                q[i] = inverse_kinematics(self.params, p[i], elbow=self._elbow)
+                q[i] = inverse_kinematics(params, p[i], elbow=self._elbow)
             except OutOfReachError as e:
                 si = float(np.clip(np.asarray(s, float).reshape(-1)[i], 0.0, self.length))
-                raise PlanError(f"segment {self.label!r}: the tool line {self._where(si)} leaves the reach: {e}") from None
+                raise PlanError(
+                    f"segment {self.label!r}: the tool line {self._where(si)} leaves the reach: {e}"
+                ) from None
             try:
-                dq[i], ddq[i] = joint_rates(self.params, q[i], d1[i], d2[i])
+                dq[i], ddq[i] = joint_rates(params, q[i], d1[i], d2[i])
             except np.linalg.LinAlgError:
                 si = float(np.clip(np.asarray(s, float).reshape(-1)[i], 0.0, self.length))
-                raise PlanError(f"segment {self.label!r}: the tool line {self._where(si)} passes through the elbow "
-                                f"singularity at {p[i].round(4).tolist()}") from None
+                raise PlanError(
+                    f"segment {self.label!r}: the tool line {self._where(si)} passes through the elbow "
+                    f"singularity at {p[i].round(4).tolist()}"
+                ) from None
         return q, dq, ddq
 
 
@@ -350,14 +406,23 @@ class TimeOptimal(_PathSegment):
     check's samples with a limit within :data:`ACTIVE_TOL` of its planned value).
     """
 
-    def __init__(self, params: ScaraParams, path: BlendedPath, limits: DriveLimits | None = None, *,
-                 label: str = "time_optimal", grid: int = _GRID):
+    def __init__(
+        self,
+        params: ScaraParams,
+        path: BlendedPath,
+        limits: DriveLimits | None = None,
+        *,
+        label: str = "time_optimal",
+        grid: int = _GRID,
+    ):
         super().__init__(params, path, limits or DriveLimits(), label)
         if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or not 20 <= grid <= 100_000:
             raise PlanError(f"segment {label!r}: grid = {grid!r}: must be an integer in [20, 100000] (intervals)")
         if path.blend == 0 and len(path.points) > 2:
-            raise PlanError(f"segment {label!r}: a path with sharp corners (blend = 0) cannot be timed in one piece; "
-                            "split it at the corners (rest at each) or give blend > 0")
+            raise PlanError(
+                f"segment {label!r}: a path with sharp corners (blend = 0) cannot be timed in one piece; "
+                "split it at the corners (rest at each) or give blend > 0"
+            )
         self.grid = np.linspace(0.0, path.length, grid + 1)
         self._rigid_coefficients()
         self._check_static()
@@ -370,8 +435,10 @@ class TimeOptimal(_PathSegment):
                 break
             factor /= r * (1 + 1e-4)
         else:
-            raise PlanError(f"segment {label!r}: the dense check still exceeds the limits by {r - 1:.2e} "
-                            "after 6 tightenings (path too curved for the grid: raise grid)")
+            raise PlanError(
+                f"segment {label!r}: the dense check still exceeds the limits by {r - 1:.2e} "
+                "after 6 tightenings (path too curved for the grid: raise grid)"
+            )
         self.tightened = factor
         self.active_fraction = float(np.mean(ratios >= 1.0 - ACTIVE_TOL))
 
@@ -388,7 +455,7 @@ class TimeOptimal(_PathSegment):
         self._a = inverse_dynamics_many(rigid, q, z, d1) - c0
         self._b = inverse_dynamics_many(rigid, q, d1, d2) - c0
         self._c = c0 + np.asarray(p.frictionloss)[None, :] * np.sign(d1)
-        self._damping = np.asarray(p.damping)[None, :] * d1      # times sd: the viscous force
+        self._damping = np.asarray(p.damping)[None, :] * d1  # times sd: the viscous force
 
     def _check_static(self):
         c = self._c
@@ -397,10 +464,13 @@ class TimeOptimal(_PathSegment):
         i, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
         if ratio[i, j] > 1.0:
             raise PlanError(
-                f"segment {self.label!r}: holding the path needs {JOINTS[j]} force {abs(c[i, j]):.4g} {_UNITS['force'][j]} "
+                f"segment {self.label!r}: holding the path needs {JOINTS[j]} force {abs(c[i, j]):.4g} "
+                f"{_UNITS['force'][j]} "
                 f"at s = {self.grid[i]:.4f} of {self.path.length:.4f}, over the {lim[j]:.4g} {_UNITS['force'][j]} that "
-                f"its force limit {self.params.force_limits[j]:g} {_UNITS['force'][j]} leaves with margin {self.limits.margin:g} "
-                f"(payload {self.params.payload_mass:g} kg)")
+                f"its force limit {self.params.force_limits[j]:g} {_UNITS['force'][j]} leaves with margin "
+                f"{self.limits.margin:g} "
+                f"(payload {self.params.payload_mass:g} kg)"
+            )
 
     def _plan(self, factor: float):
         import toppra.algorithm as algo
@@ -414,15 +484,21 @@ class TimeOptimal(_PathSegment):
             if np.all(np.isfinite(lim[:3])):
                 cons.append(constraint.JointVelocityConstraint(np.vstack([-lim[:3], lim[:3]]).T))
             if np.all(np.isfinite(lim[3:6])):
-                cons.append(constraint.JointAccelerationConstraint(
-                    np.vstack([-lim[3:6], lim[3:6]]).T, discretization_scheme=constraint.DiscretizationType.Interpolation))
+                cons.append(
+                    constraint.JointAccelerationConstraint(
+                        np.vstack([-lim[3:6], lim[3:6]]).T,
+                        discretization_scheme=constraint.DiscretizationType.Interpolation,
+                    )
+                )
             inst = algo.TOPPRA(cons, self.path, gridpoints=self.grid, solver_wrapper="seidel")
             with _toppra_quiet():
                 _, sd_vec, _ = inst.compute_parameterization(0.0, 0.0)
             self.solves += 1
             if sd_vec is None or np.any(~np.isfinite(sd_vec)):
-                raise PlanError(f"segment {self.label!r}: no motion along the path meets the limits "
-                                f"({self._limit_text(lim)}); raise the limits or lower the margin")
+                raise PlanError(
+                    f"segment {self.label!r}: no motion along the path meets the limits "
+                    f"({self._limit_text(lim)}); raise the limits or lower the margin"
+                )
             sd_new = np.maximum(sd_vec, 0.0)
             change = float(np.max(np.abs(sd_new - sd))) / max(float(np.max(sd_new)), 1e-12)
             sd = sd_new
@@ -439,8 +515,10 @@ class TimeOptimal(_PathSegment):
     def _limit_text(self, lim) -> str:
         parts = []
         for kind, k in (("velocity", 0), ("acceleration", 3), ("force", 6)):
-            if np.all(np.isfinite(lim[k:k + 3])):
-                parts.append(f"{kind} " + ", ".join(f"{JOINTS[j]} {lim[k + j]:.4g} {_UNITS[kind][j]}" for j in range(3)))
+            if np.all(np.isfinite(lim[k : k + 3])):
+                parts.append(
+                    f"{kind} " + ", ".join(f"{JOINTS[j]} {lim[k + j]:.4g} {_UNITS[kind][j]}" for j in range(3))
+                )
         return "; ".join(parts) + f" after margin {self.limits.margin:g}"
 
     def _s_of(self, taus):
@@ -451,6 +529,7 @@ class TimeOptimal(_PathSegment):
         return s, np.maximum(sd0 + u * dt, 0.0), u
 
     def check_samples(self) -> np.ndarray:
+        """Path parameters of the dense check: ``_CHECK`` samples per grid interval."""
         frac = np.linspace(0.0, 1.0, _CHECK, endpoint=False)
         t = (self.times[:-1, None] + np.diff(self.times)[:, None] * frac[None, :]).reshape(-1)
         return np.concatenate([t, [self.duration]])
@@ -485,8 +564,15 @@ class PathQuintic(_PathSegment):
     """``path`` timed by a rest-to-rest quintic s(t) over ``duration`` s (the paper's time law
     on the time-optimal planner's path, for comparison)."""
 
-    def __init__(self, params: ScaraParams, path: BlendedPath, duration: float, limits: DriveLimits | None = None,
-                 *, label: str = "quintic"):
+    def __init__(
+        self,
+        params: ScaraParams,
+        path: BlendedPath,
+        duration: float,
+        limits: DriveLimits | None = None,
+        *,
+        label: str = "quintic",
+    ):
         super().__init__(params, path, limits or DriveLimits(), label)
         self.law = Quintic([0.0], [path.length], duration, label=label)
         self.duration = self.law.duration
@@ -496,8 +582,14 @@ class PathQuintic(_PathSegment):
         return s[:, 0], sd[:, 0], sdd[:, 0]
 
 
-def min_path_quintic(params: ScaraParams, path: BlendedPath, limits: DriveLimits | None = None, *,
-                     label: str = "quintic", rtol: float = 1e-6) -> PathQuintic:
+def min_path_quintic(
+    params: ScaraParams,
+    path: BlendedPath,
+    limits: DriveLimits | None = None,
+    *,
+    label: str = "quintic",
+    rtol: float = 1e-6,
+) -> PathQuintic:
     """The shortest :class:`PathQuintic` on ``path`` whose velocity, acceleration and force stay
     within the planned limits at 4001 samples (bisection on the duration to ``rtol``)."""
     limits = limits or DriveLimits()
@@ -538,9 +630,18 @@ def _pieces(P: np.ndarray, blend: float, scale) -> list[tuple[int, int]]:
     return list(zip(cut[:-1], cut[1:]))
 
 
-def timed_legs(params: ScaraParams, points: Sequence, limits: DriveLimits | None = None, *, blend: float = 0.0,
-               space: str = "joint", q_start=None, timing: str = "time_optimal", label: str = "time_optimal",
-               names: Sequence[str] | None = None) -> list:
+def timed_legs(
+    params: ScaraParams,
+    points: Sequence,
+    limits: DriveLimits | None = None,
+    *,
+    blend: float = 0.0,
+    space: str = "joint",
+    q_start=None,
+    timing: str = "time_optimal",
+    label: str = "time_optimal",
+    names: Sequence[str] | None = None,
+) -> list:
     """``points`` timed fastest (``timing = "time_optimal"``) or by the limit-scaled quintic on
     the same path (``"quintic"``): one segment per piece between stops (every corner if
     blend = 0, else only where the path reverses), at rest at each stop. ``names``: how
@@ -556,10 +657,14 @@ def timed_legs(params: ScaraParams, points: Sequence, limits: DriveLimits | None
     segs, q = [], q_start
     for i, (a, b) in enumerate(pieces):
         name = label if len(pieces) == 1 else f"{label}[{i}]"
-        path = BlendedPath(P[a:b + 1], blend, space=space, params=params, q_start=q, label=name,
-                           names=names[a:b + 1])
-        segs.append(TimeOptimal(params, path, limits, label=name) if timing == "time_optimal"
-                    else min_path_quintic(params, path, limits, label=name))
+        path = BlendedPath(
+            P[a : b + 1], blend, space=space, params=params, q_start=q, label=name, names=names[a : b + 1]
+        )
+        segs.append(
+            TimeOptimal(params, path, limits, label=name)
+            if timing == "time_optimal"
+            else min_path_quintic(params, path, limits, label=name)
+        )
         q = path.qf
     return segs
 

@@ -13,8 +13,8 @@ joint ranges raises :class:`PlanError` naming the segment.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -22,14 +22,24 @@ from ..model import dynamics as dyn
 from ..model.kinematics import OutOfReachError, inverse_kinematics, joint_rates, tool_position
 from ..model.params import ScaraParams
 
-__all__ = ["PlanError", "Segment", "SampledReference", "as_trajectory", "Quintic", "Hold", "CartesianLine",
-           "Trajectory", "quintic_coefficients",
-           "via_path", "min_duration", "Event"]
+__all__ = [
+    "PlanError",
+    "Segment",
+    "SampledReference",
+    "as_trajectory",
+    "Quintic",
+    "Hold",
+    "CartesianLine",
+    "Trajectory",
+    "quintic_coefficients",
+    "via_path",
+    "min_duration",
+    "Event",
+]
 
 
 class PlanError(ValueError):
     """A trajectory that cannot be run (unreachable target, joint range, limits)."""
-
 
 
 #: Longest segment, s: beyond it T^5 overflows long before the plan is useful.
@@ -77,6 +87,7 @@ class Segment:
     limit_timed: bool = False
 
     def sample(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at local time ``tau`` in [0, duration], each (3,)."""
         raise NotImplementedError
 
     def sample_many(self, taus) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -103,11 +114,12 @@ class SampledReference(Segment):
         self.duration = float(ref.duration)
 
     def sample(self, tau):
+        """The wrapped reference's (q, qd, qdd) at ``tau``, as float arrays."""
         q, qd, qdd = self.ref.sample(tau)
         return np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)
 
 
-def as_trajectory(obj) -> "Trajectory":
+def as_trajectory(obj) -> Trajectory:
     """``obj`` as a :class:`Trajectory`: itself, a :class:`Segment` alone, or an object with
     ``sample(t)`` and ``duration``."""
     if isinstance(obj, Trajectory):
@@ -122,13 +134,14 @@ def as_trajectory(obj) -> "Trajectory":
 class Quintic(Segment):
     """A quintic joint move from (q0, v0, a0) to (qf, vf, af) in ``duration`` seconds."""
 
-    def __init__(self, q0, qf, duration: float, v0=None, vf=None, a0=None, af=None,
-                 label: str = "quintic"):
+    def __init__(self, q0, qf, duration: float, v0=None, vf=None, a0=None, af=None, label: str = "quintic"):
         self.label = label
         self.q0, self.qf = np.atleast_1d(np.asarray(q0, float)), np.atleast_1d(np.asarray(qf, float))
         if self.q0.shape != self.qf.shape or not np.all(np.isfinite(self.q0)) or not np.all(np.isfinite(self.qf)):
-            raise PlanError(f"segment {label!r}: start {self.q0.tolist()} and end {self.qf.tolist()} "
-                            f"must be finite and of the same length")
+            raise PlanError(
+                f"segment {label!r}: start {self.q0.tolist()} and end {self.qf.tolist()} "
+                f"must be finite and of the same length"
+            )
         z = np.zeros_like(self.q0)
         bc = [z if x is None else np.asarray(x, float) for x in (v0, vf, a0, af)]
         try:
@@ -139,6 +152,7 @@ class Quintic(Segment):
         self._cols = [tuple(float(x) for x in self.c[:, j]) for j in range(self.c.shape[1])]
 
     def sample(self, tau):
+        """(q, qd, qdd) of the quintic at ``tau`` (clamped to [0, duration]): Horner on plain floats."""
         tau = min(max(tau, 0.0), self.duration)
         # Horner on plain floats per joint (eqs. 41-43): it runs every control step, and for
         # three joints Python floats beat a dozen tiny numpy temporaries.
@@ -171,6 +185,7 @@ class Hold(Segment):
         self.label = label
 
     def sample(self, tau):
+        """The held point, at rest."""
         z = np.zeros(3)
         return self.q.copy(), z, z.copy()
 
@@ -183,8 +198,7 @@ class CartesianLine(Segment):
     it is reported by :func:`scara_mj.model.kinematics.tool_yaw`, not commanded.
     """
 
-    def __init__(self, params: ScaraParams, q_start, p1, duration: float, label: str = "line",
-                 min_det: float = 1e-4):
+    def __init__(self, params: ScaraParams, q_start, p1, duration: float, label: str = "line", min_det: float = 1e-4):
         self.params = params
         self.label = label
         self.duration = float(duration)
@@ -203,11 +217,15 @@ class CartesianLine(Segment):
                 raise PlanError(f"segment {label!r}: {e}") from None
             detJ = params.link1_length * params.link2_length * math.sin(q[1])
             if abs(detJ) < min_det * params.link1_length * params.link2_length:
-                raise PlanError(f"segment {label!r}: passes through the elbow singularity "
-                                f"(theta2 = {q[1]:.4f} rad at {p.round(4).tolist()})")
+                raise PlanError(
+                    f"segment {label!r}: passes through the elbow singularity "
+                    f"(theta2 = {q[1]:.4f} rad at {p.round(4).tolist()})"
+                )
         self.qf = inverse_kinematics(params, self.p1, elbow=self.elbow)
 
     def sample(self, tau):
+        """(q, qd, qdd) of the tool's straight line at ``tau``: IK of the point, joint rates from the
+        Jacobian."""
         s, sd, sdd = (float(x[0]) for x in self.law.sample(tau))
         dp = self.p1 - self.p0
         q = inverse_kinematics(self.params, self.p0 + s * dp, elbow=self.elbow)
@@ -248,6 +266,7 @@ class Trajectory:
         return float(self._starts[-1])
 
     def segment_at(self, t: float) -> tuple[int, Segment]:
+        """(index, segment) playing at time ``t`` (the last call's segment is tried first)."""
         s, i = self._starts_list, self._last
         # The loop samples forward in time: try the segment of the last call first.
         if not (s[i] <= t < s[i + 1]):
@@ -317,9 +336,11 @@ class Trajectory:
                 if bad.size:
                     j = int(bad[0])
                     name = ("theta1", "theta2", "d3")[j]
-                    raise PlanError(f"segment {seg.label!r} leaves the {name} range "
-                                    f"[{params.lower[j]:.4f}, {params.upper[j]:.4f}]: "
-                                    f"{name} = {q[j]:.4f} at t = {tau:.3f} s into the segment")
+                    raise PlanError(
+                        f"segment {seg.label!r} leaves the {name} range "
+                        f"[{params.lower[j]:.4f}, {params.upper[j]:.4f}]: "
+                        f"{name} = {q[j]:.4f} at t = {tau:.3f} s into the segment"
+                    )
 
 
 def via_path(points: Sequence[Sequence[float]], durations: Sequence[float], label: str = "via") -> list[Quintic]:
@@ -340,12 +361,12 @@ def via_path(points: Sequence[Sequence[float]], durations: Sequence[float], labe
     for i in range(1, len(P) - 1):
         a, b = slopes[i - 1], slopes[i]
         V[i] = np.where(np.sign(a) == np.sign(b), 0.5 * (a + b), 0.0)
-    return [Quintic(P[i], P[i + 1], T[i], v0=V[i], vf=V[i + 1], label=f"{label}[{i}]")
-            for i in range(len(P) - 1)]
+    return [Quintic(P[i], P[i + 1], T[i], v0=V[i], vf=V[i + 1], label=f"{label}[{i}]") for i in range(len(P) - 1)]
 
 
-def min_duration(params: ScaraParams, q0, qf, *, v_max=None, a_max=None, torque_fraction: float = 0.8,
-                 t_min: float = 0.05) -> float:
+def min_duration(
+    params: ScaraParams, q0, qf, *, v_max=None, a_max=None, torque_fraction: float = 0.8, t_min: float = 0.05
+) -> float:
     """Shortest rest-to-rest quintic duration from q0 to qf that keeps |qd_i| <= v_max_i,
     |qdd_i| <= a_max_i and the inverse-dynamics torque within ``torque_fraction`` of the
     actuator limits (checked on 101 samples; gravity and springs included).
@@ -369,9 +390,11 @@ def min_duration(params: ScaraParams, q0, qf, *, v_max=None, a_max=None, torque_
             r = max(r, float(np.max(np.abs(dyn.inverse_dynamics(params, q, qd, qdd)) / lim)))
         return r
 
-    if peak_ratio(MAX_SEGMENT) > 1.0:     # the slowest move a segment can be: at rest, nearly
-        raise PlanError(f"holding the path needs more than {torque_fraction:.0%} of the force limits "
-                        f"{list(params.force_limits)} even at rest (gravity or springs)")
+    if peak_ratio(MAX_SEGMENT) > 1.0:  # the slowest move a segment can be: at rest, nearly
+        raise PlanError(
+            f"holding the path needs more than {torque_fraction:.0%} of the force limits "
+            f"{list(params.force_limits)} even at rest (gravity or springs)"
+        )
     if peak_ratio(T) <= 1.0:
         return T
     lo, hi = T, T

@@ -11,8 +11,9 @@ and the initial joint position (3,). It raises :class:`~scara_mj.control.traject
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -24,11 +25,19 @@ from .excitation import FourierExcitation
 from .time_optimal import LIMIT_FIELDS, DriveLimits, timed_legs
 from .trajectory import CartesianLine, Hold, PlanError, Quintic, Trajectory, via_path
 
-__all__ = ["TrajectoryType", "TRAJECTORY_TYPES", "TRAJECTORY_GROUP", "register_trajectory_type", "trajectory_type", "build_trajectory",
-           "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL"]
+__all__ = [
+    "TrajectoryType",
+    "TRAJECTORY_TYPES",
+    "TRAJECTORY_GROUP",
+    "register_trajectory_type",
+    "trajectory_type",
+    "build_trajectory",
+    "PAPER_FIXED_POINT_TOL",
+    "PAPER_PATH_TOL",
+]
 
-PAPER_FIXED_POINT_TOL = 1e-3   # rad and m: the paper's fixed point must settle within this
-PAPER_PATH_TOL = 1e-3          # rad: max hinge tracking error of the paper's pi/6 path
+PAPER_FIXED_POINT_TOL = 1e-3  # rad and m: the paper's fixed point must settle within this
+PAPER_PATH_TOL = 1e-3  # rad: max hinge tracking error of the paper's pi/6 path
 
 Builder = Callable[[ScaraParams, Mapping[str, Any]], "tuple[Trajectory, np.ndarray]"]
 Verdict = Callable[[Mapping[str, Any]], "dict | None"]
@@ -58,8 +67,9 @@ TRAJECTORY_TYPES: dict[str, TrajectoryType] = {}
 TRAJECTORY_GROUP = "scara_mj.trajectory_types"
 
 
-def register_trajectory_type(name: str, keys: Mapping[str, Field], build: Builder, *, verdict: Verdict | None = None,
-                             doc: str = "") -> TrajectoryType:
+def register_trajectory_type(
+    name: str, keys: Mapping[str, Field], build: Builder, *, verdict: Verdict | None = None, doc: str = ""
+) -> TrajectoryType:
     """Register the trajectory type ``name`` (replacing one of that name); returns it."""
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"trajectory type name {name!r}: use letters, digits and _")
@@ -79,8 +89,10 @@ def trajectory_type(name: str, search=()) -> TrajectoryType:
     if name in TRAJECTORY_TYPES:
         return TRAJECTORY_TYPES[name]
     if name not in entry_point_names(TRAJECTORY_GROUP) and ":" not in name:
-        raise ValueError(f"type = {name!r}: choose one of {', '.join(TRAJECTORY_TYPES)} (or an installed type of "
-                         f"{TRAJECTORY_GROUP}, or 'package.module:NAME')")
+        raise ValueError(
+            f"type = {name!r}: choose one of {', '.join(TRAJECTORY_TYPES)} (or an installed type of "
+            f"{TRAJECTORY_GROUP}, or 'package.module:NAME')"
+        )
     t = find_plugin(name, TRAJECTORY_TYPES, TRAJECTORY_GROUP, "trajectory type", search)
     if not isinstance(t, TrajectoryType):
         raise ValueError(f"trajectory type {name!r}: {t!r} is not a scara_mj.control.trajectory_types.TrajectoryType")
@@ -94,7 +106,7 @@ def build_trajectory(params: ScaraParams, table: Mapping[str, Any]) -> tuple[Tra
     """The trajectory and q0 of a checked ``[trajectory]`` table (``type`` included), checked
     against the joint ranges of ``params``."""
     t = trajectory_type(table["type"])
-    full = {k: f.default for k, f in t.keys.items() if f.default is not None}      # the defaults: in the schema only
+    full = {k: f.default for k, f in t.keys.items() if f.default is not None}  # the defaults: in the schema only
     full.update(table)
     traj, q0 = t.build(params, full)
     traj.check_ranges(params)
@@ -114,21 +126,27 @@ def _hold_verdict(m):
     fe = max(m["final_error_rad_rad_m"])
     settled, clean = fe <= PAPER_FIXED_POINT_TOL, m["saturated_fraction"] == 0.0
     ok = settled and clean
-    return {"passed": ok, "text": f"fixed point: final error {fe:.3e} (<= {PAPER_FIXED_POINT_TOL:g}: "
-            f"{'yes' if settled else 'no'}), torque limit hit: {'no' if clean else 'yes'} -> {'PASS' if ok else 'FAIL'}"}
+    return {
+        "passed": ok,
+        "text": f"fixed point: final error {fe:.3e} (<= {PAPER_FIXED_POINT_TOL:g}: "
+        f"{'yes' if settled else 'no'}), torque limit hit: {'no' if clean else 'yes'} -> {'PASS' if ok else 'FAIL'}",
+    }
 
 
 def _quintic(p, tr):
-    seg = Quintic(tr["q0"], tr["qf"], tr["duration"], v0=tr["v0"], vf=tr["vf"], a0=tr["a0"], af=tr["af"],
-                  label="quintic")
+    seg = Quintic(
+        tr["q0"], tr["qf"], tr["duration"], v0=tr["v0"], vf=tr["vf"], a0=tr["a0"], af=tr["af"], label="quintic"
+    )
     return Trajectory([seg]), tr["q0"]
 
 
 def _quintic_verdict(m):
     mx = max(m["max_error_rad_rad_m"][:2])
     ok = mx < PAPER_PATH_TOL
-    return {"passed": ok, "text": f"path: max hinge tracking error {mx:.3e} rad (< {PAPER_PATH_TOL:g}: "
-            f"{'PASS' if ok else 'FAIL'})"}
+    return {
+        "passed": ok,
+        "text": f"path: max hinge tracking error {mx:.3e} rad (< {PAPER_PATH_TOL:g}: {'PASS' if ok else 'FAIL'})",
+    }
 
 
 def _via(p, tr):
@@ -185,50 +203,99 @@ def _time_optimal(p, tr):
         up = np.array([0.0, 0.0, lift if space == "tool" else -lift])
         pts = [pts[0], pts[0] + up, *[x + up for x in pts[1:]], pts[-1]]
         names = [names[0], f"{names[0]} + lift", *[f"{n} + lift" for n in names[1:]], names[-1]]
-    segs = timed_legs(p, pts, limits, blend=tr["blend"], space=space, q_start=q0, timing=timing,
-                      label="time_optimal" if timing == "time_optimal" else "quintic", names=names)
+    segs = timed_legs(
+        p,
+        pts,
+        limits,
+        blend=tr["blend"],
+        space=space,
+        q_start=q0,
+        timing=timing,
+        label="time_optimal" if timing == "time_optimal" else "quintic",
+        names=names,
+    )
     return Trajectory(segs), q0
 
 
-register_trajectory_type("hold", {
-    "target": Field("vec3", required=True, unit="rad, rad, m", doc="the fixed point"),
-    "q0": Field("vec3", unit="rad, rad, m", doc="initial joint position (default: the target)"),
-    "duration": Field("pos", required=True, unit="s", doc="how long the target is held")},
-    _hold, verdict=_hold_verdict, doc="a fixed point (the paper's Fig. 5): a step reference held")
-register_trajectory_type("quintic", {
-    "q0": Field("vec3", required=True, unit="rad, rad, m", doc="start"),
-    "qf": Field("vec3", required=True, unit="rad, rad, m", doc="end"),
-    "duration": Field("pos", required=True, unit="s", doc="duration of the move"),
-    "v0": Field("vec3", default=[0.0, 0.0, 0.0], unit="per s", doc="start velocity"),
-    "vf": Field("vec3", default=[0.0, 0.0, 0.0], unit="per s", doc="end velocity"),
-    "a0": Field("vec3", default=[0.0, 0.0, 0.0], unit="per s^2", doc="start acceleration"),
-    "af": Field("vec3", default=[0.0, 0.0, 0.0], unit="per s^2", doc="end acceleration")},
-    _quintic, verdict=_quintic_verdict, doc="one quintic joint move (the paper's eqs. 41-43, Table 2)")
-register_trajectory_type("via", {
-    "points": Field("vec3list", required=True, unit="rad, rad, m", doc="joint via points, the first is q0"),
-    "durations": Field("poslist", required=True, unit="s", doc="one per leg")},
-    _via, doc="quintic legs through via points with continuous velocity and acceleration")
-register_trajectory_type("cartesian", {
-    "q0": Field("vec3", required=True, unit="rad, rad, m", doc="start (its elbow branch is kept)"),
-    "points": Field("vec3list", required=True, unit="m", doc="tool points (x, y, z), straight lines between them"),
-    "durations": Field("poslist", required=True, unit="s", doc="one per line")},
-    _cartesian, doc="straight tool lines, each with a quintic time law")
-register_trajectory_type("fourier", {
-    "q0": Field("vec3", required=True, unit="rad, rad, m", doc="the centre of the motion, from and back to rest"),
-    "a": Field("rows3", required=True, doc="sine coefficients, one list per joint"),
-    "b": Field("rows3", required=True, doc="cosine coefficients, one list per joint"),
-    "period": Field("pos", required=True, unit="s", doc="the base period"),
-    "cycles": Field("count", default=1, doc="periods played"),
-    "multiples": Field("ints3", default=[1, 1, 1], doc="each joint's base frequency as a multiple of 1/period")},
-    _fourier, doc="an exciting Fourier series per joint (identification)")
-register_trajectory_type("time_optimal", {
-    "q0": Field("vec3", required=True, unit="rad, rad, m", doc="start"),
-    "points": Field("vec3list", required=True, unit="rad, rad, m or m",
-                    doc="via points: joint positions, or tool points with space = 'tool'"),
-    "space": Field("str", default="joint", choices=SPACES, doc="the space of the points"),
-    "blend": Field("unit", default=0.0, doc="corner rounding: 0 sharp corners (stops), 1 the widest blend"),
-    "timing": Field("str", default="time_optimal", choices=TIMINGS,
-                    doc="fastest under the limits (TOPP-RA), or the limit-scaled quintic on the same path"),
-    "lift": Field("nonneg", default=0.0, unit="m", doc="rise straight up first and come straight down at the end"),
-    **LIMIT_FIELDS},
-    _time_optimal, doc="a path through points timed as fast as the drives allow")
+register_trajectory_type(
+    "hold",
+    {
+        "target": Field("vec3", required=True, unit="rad, rad, m", doc="the fixed point"),
+        "q0": Field("vec3", unit="rad, rad, m", doc="initial joint position (default: the target)"),
+        "duration": Field("pos", required=True, unit="s", doc="how long the target is held"),
+    },
+    _hold,
+    verdict=_hold_verdict,
+    doc="a fixed point (the paper's Fig. 5): a step reference held",
+)
+register_trajectory_type(
+    "quintic",
+    {
+        "q0": Field("vec3", required=True, unit="rad, rad, m", doc="start"),
+        "qf": Field("vec3", required=True, unit="rad, rad, m", doc="end"),
+        "duration": Field("pos", required=True, unit="s", doc="duration of the move"),
+        "v0": Field("vec3", default=[0.0, 0.0, 0.0], unit="per s", doc="start velocity"),
+        "vf": Field("vec3", default=[0.0, 0.0, 0.0], unit="per s", doc="end velocity"),
+        "a0": Field("vec3", default=[0.0, 0.0, 0.0], unit="per s^2", doc="start acceleration"),
+        "af": Field("vec3", default=[0.0, 0.0, 0.0], unit="per s^2", doc="end acceleration"),
+    },
+    _quintic,
+    verdict=_quintic_verdict,
+    doc="one quintic joint move (the paper's eqs. 41-43, Table 2)",
+)
+register_trajectory_type(
+    "via",
+    {
+        "points": Field("vec3list", required=True, unit="rad, rad, m", doc="joint via points, the first is q0"),
+        "durations": Field("poslist", required=True, unit="s", doc="one per leg"),
+    },
+    _via,
+    doc="quintic legs through via points with continuous velocity and acceleration",
+)
+register_trajectory_type(
+    "cartesian",
+    {
+        "q0": Field("vec3", required=True, unit="rad, rad, m", doc="start (its elbow branch is kept)"),
+        "points": Field("vec3list", required=True, unit="m", doc="tool points (x, y, z), straight lines between them"),
+        "durations": Field("poslist", required=True, unit="s", doc="one per line"),
+    },
+    _cartesian,
+    doc="straight tool lines, each with a quintic time law",
+)
+register_trajectory_type(
+    "fourier",
+    {
+        "q0": Field("vec3", required=True, unit="rad, rad, m", doc="the centre of the motion, from and back to rest"),
+        "a": Field("rows3", required=True, doc="sine coefficients, one list per joint"),
+        "b": Field("rows3", required=True, doc="cosine coefficients, one list per joint"),
+        "period": Field("pos", required=True, unit="s", doc="the base period"),
+        "cycles": Field("count", default=1, doc="periods played"),
+        "multiples": Field("ints3", default=[1, 1, 1], doc="each joint's base frequency as a multiple of 1/period"),
+    },
+    _fourier,
+    doc="an exciting Fourier series per joint (identification)",
+)
+register_trajectory_type(
+    "time_optimal",
+    {
+        "q0": Field("vec3", required=True, unit="rad, rad, m", doc="start"),
+        "points": Field(
+            "vec3list",
+            required=True,
+            unit="rad, rad, m or m",
+            doc="via points: joint positions, or tool points with space = 'tool'",
+        ),
+        "space": Field("str", default="joint", choices=SPACES, doc="the space of the points"),
+        "blend": Field("unit", default=0.0, doc="corner rounding: 0 sharp corners (stops), 1 the widest blend"),
+        "timing": Field(
+            "str",
+            default="time_optimal",
+            choices=TIMINGS,
+            doc="fastest under the limits (TOPP-RA), or the limit-scaled quintic on the same path",
+        ),
+        "lift": Field("nonneg", default=0.0, unit="m", doc="rise straight up first and come straight down at the end"),
+        **LIMIT_FIELDS,
+    },
+    _time_optimal,
+    doc="a path through points timed as fast as the drives allow",
+)

@@ -39,6 +39,7 @@ the plan's duration).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -51,8 +52,8 @@ from ..scenarios import resolve_scenario
 from ..sim import runner
 from ..sim.core import Simulation
 from ..sim.errors import SimulationError
-from ..sim.scenario import load_scenario, scenario_controller, scenario_world
 from ..sim.pickplace import PickPlaceWorld
+from ..sim.scenario import load_scenario, scenario_controller, scenario_world
 
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs"]
 
@@ -79,14 +80,26 @@ class _TargetReference(Segment):
 class _ScaraEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, scenario, *, action_mode: str = "residual", residual_scale: float = 0.2,
-                 control_rate: float | None = None, render_mode: str | None = None,
-                 width: int = 320, height: int = 240):
+    def __init__(
+        self,
+        scenario,
+        *,
+        action_mode: str = "residual",
+        residual_scale: float = 0.2,
+        control_rate: float | None = None,
+        render_mode: str | None = None,
+        width: int = 320,
+        height: int = 240,
+    ):
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode = {action_mode!r}: choose one of {', '.join(ACTION_MODES)}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode = {render_mode!r}: choose None or 'rgb_array'")
-        if isinstance(residual_scale, bool) or not isinstance(residual_scale, (int, float)) or not 0 < residual_scale <= 1:
+        if (
+            isinstance(residual_scale, bool)
+            or not isinstance(residual_scale, (int, float))
+            or not 0 < residual_scale <= 1
+        ):
             raise ValueError(f"residual_scale = {residual_scale!r}: must lie in (0, 1]")
         sc = load_scenario(resolve_scenario(scenario))
         if control_rate is not None:
@@ -106,7 +119,7 @@ class _ScaraEnv(gymnasium.Env):
         self._noisy_q, self._noisy_qd = bool(np.any(self.noise[0])), bool(np.any(self.noise[1]))
         self._obs = np.zeros(n)
         self._force_scale = self.limits * (1.0 if action_mode == "torque" else self.residual_scale)
-        self.sim = None
+        self.sim: Any = None  # the Simulation of the episode (made at reset)
         self._renderer = None
         self._clip_warned = False
 
@@ -141,13 +154,15 @@ class _ScaraEnv(gymnasium.Env):
             raise ValueError(f"action = {action!r}: expected 3 finite numbers in [-1, 1] (shape (3,))")
         if not self._clip_warned and float(np.max(np.abs(a))) > 1.0:
             # Documented: the action is clipped to the action space; said once per environment.
-            gymnasium.logger.warn(f"action {a.tolist()} lies outside the action space [-1, 1]^3: clipped to it "
-                                  f"(this warning is given once per environment)")
+            gymnasium.logger.warn(
+                f"action {a.tolist()} lies outside the action space [-1, 1]^3: clipped to it "
+                f"(this warning is given once per environment)"
+            )
             self._clip_warned = True
         a = np.minimum(np.maximum(a, -1.0), 1.0)
         try:
             if self.action_mode != "target":
-                self.sim.step(1, force=a * self._force_scale)     # torque, or the residual on SDRE
+                self.sim.step(1, force=a * self._force_scale)  # torque, or the residual on SDRE
             else:
                 self._target_ref.set(self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower))
                 self.sim.step(1)
@@ -156,8 +171,8 @@ class _ScaraEnv(gymnasium.Env):
             obs = np.nan_to_num(self._observation(), nan=0.0, posinf=0.0, neginf=0.0)
             return obs, FAIL_REWARD, True, False, {**self._info(), "failed": str(e)}
         obs = self._observation()
-        e, v = obs[6:9] - obs[9:12], obs[3:6]
-        reward = -(W_POS * float(e @ e) + W_VEL * float(v @ v) + W_ACT * float(a @ a)) + self._event_reward()
+        err, v = obs[6:9] - obs[9:12], obs[3:6]
+        reward = -(W_POS * float(err @ err) + W_VEL * float(v @ v) + W_ACT * float(a @ a)) + self._event_reward()
         truncated = self.sim.done
         info = self._info()
         if truncated:
@@ -167,9 +182,11 @@ class _ScaraEnv(gymnasium.Env):
     def render(self):
         if self.render_mode is None:
             # as Gymnasium's own environments do: say why nothing is returned
-            gymnasium.logger.warn("render() called on an environment made without render_mode: nothing to "
-                                  "render; make it with render_mode='rgb_array' (gymnasium.make(id, "
-                                  "render_mode='rgb_array'))")
+            gymnasium.logger.warn(
+                "render() called on an environment made without render_mode: nothing to "
+                "render; make it with render_mode='rgb_array' (gymnasium.make(id, "
+                "render_mode='rgb_array'))"
+            )
             return None
         if self.sim is None:
             gymnasium.logger.warn("render() before reset(): nothing to render yet")
@@ -228,14 +245,27 @@ class ScaraReachEnv(_ScaraEnv):
         self.q_target = qf
         self.tool_target = forward_kinematics(p, qf)[:3, 3]
         if self.action_mode == "target":
-            traj = self._target_ref = _TargetReference(q0)
+            self._target_ref = _TargetReference(q0)
+            traj: Any = self._target_ref
         else:
-            traj = Trajectory([Quintic(q0, qf, self.MOVE_S, label="reach"),
-                               Hold(qf, self.EPISODE_S - self.MOVE_S, label="hold")])
-        return Simulation(p, self._controller(), traj, duration=self.EPISODE_S, control_rate=s.control_rate,
-                          physics_rate=s.physics_rate, integrator=s.integrator, q0=q0,
-                          noise_std=s.noise_std, velocity_noise_std=s.velocity_noise_std,
-                          delay_steps=s.delay_steps, seed=seed, engine="python")
+            traj = Trajectory(
+                [Quintic(q0, qf, self.MOVE_S, label="reach"), Hold(qf, self.EPISODE_S - self.MOVE_S, label="hold")]
+            )
+        return Simulation(
+            p,
+            self._controller(),
+            traj,
+            duration=self.EPISODE_S,
+            control_rate=s.control_rate,
+            physics_rate=s.physics_rate,
+            integrator=s.integrator,
+            q0=q0,
+            noise_std=s.noise_std,
+            velocity_noise_std=s.velocity_noise_std,
+            delay_steps=s.delay_steps,
+            seed=seed,
+            engine="python",
+        )
 
     def _target(self) -> np.ndarray:
         return self.tool_target
@@ -248,15 +278,21 @@ class ScaraPickPlaceEnv(_ScaraEnv):
     def __init__(self, scenario="pick_and_place", **kwargs):
         super().__init__(scenario, **kwargs)
         if not isinstance(self.world, PickPlaceWorld):
-            raise ValueError(f"{self.scenario.source}: ScaraPickPlace needs a pick_and_place world, "
-                             f"not {self.world.name!r}")
+            raise ValueError(
+                f"{self.scenario.source}: ScaraPickPlace needs a pick_and_place world, not {self.world.name!r}"
+            )
 
     def _make_simulation(self, seed: int) -> Simulation:
         ctrl = self._controller()
         target = self._target_ref = _TargetReference(self.world.q0) if self.action_mode == "target" else None
-        sim, self.world = runner.build_simulation(self.scenario, controller=runner.NO_CONTROLLER if ctrl is None
-                                                  else ctrl, seed=seed, engine="python", world=self.world,
-                                                  reference=target)
+        sim, self.world = runner.build_simulation(
+            self.scenario,
+            controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
+            seed=seed,
+            engine="python",
+            world=self.world,
+            reference=target,
+        )
         self._seen_events = 0
         self.plan = self.world.plan()
         return sim
@@ -268,7 +304,7 @@ class ScaraPickPlaceEnv(_ScaraEnv):
     def _event_reward(self) -> float:
         """+5 for a grasp that took hold, -5 for one that missed (the tool farther than the
         grasp tolerance from the box's top), in the step where the plan's event fell."""
-        new = self.sim.events[self._seen_events:]
+        new = self.sim.events[self._seen_events :]
         self._seen_events = len(self.sim.events)
         return sum(GRASP_REWARD if ev.get("ok") else -GRASP_REWARD for ev in new if ev.get("kind") == "grasp")
 
@@ -285,4 +321,3 @@ def register_envs() -> None:
         env_id = f"scara_mj/{name}"
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=f"scara_mj.envs.scara:{cls}")
-

@@ -54,17 +54,70 @@ import numpy as np
 from .._numba import njit
 from .params import ScaraParams
 
-__all__ = ["N_CONSTANTS", "LAYOUT", "M11C", "B", "D", "M22", "M33", "M3", "S1", "S2", "GX", "GY", "GZ",
-           "K", "QREF", "DAMP", "FRIC", "N_TERMS", "pack", "mass_entries", "coriolis_entries",
-           "gravity_entries", "passive_entry", "mass_dot_entries", "mass_matrix_into", "mass_matrix_dot_into", "coriolis_matrix_into", "gravity_into",
-           "passive_into", "terms_into", "bias_jacobians_into", "mass_derivative_t2_into",
-           "regressor_columns"]
+__all__ = [
+    "N_CONSTANTS",
+    "LAYOUT",
+    "M11C",
+    "B",
+    "D",
+    "M22",
+    "M33",
+    "M3",
+    "S1",
+    "S2",
+    "GX",
+    "GY",
+    "GZ",
+    "K",
+    "QREF",
+    "DAMP",
+    "FRIC",
+    "N_TERMS",
+    "pack",
+    "mass_entries",
+    "coriolis_entries",
+    "gravity_entries",
+    "passive_entry",
+    "mass_dot_entries",
+    "mass_matrix_into",
+    "mass_matrix_dot_into",
+    "coriolis_matrix_into",
+    "gravity_into",
+    "passive_into",
+    "terms_into",
+    "bias_jacobians_into",
+    "mass_derivative_t2_into",
+    "regressor_columns",
+]
 
 M11C, B, D, M22, M33, M3, S1, S2, GX, GY, GZ = range(11)
-K, QREF, DAMP, FRIC = 11, 14, 17, 20           # first index of each 3-vector
+K, QREF, DAMP, FRIC = 11, 14, 17, 20  # first index of each 3-vector
 N_CONSTANTS = 23
-LAYOUT = ("M11c", "b", "d", "M22", "M33", "m3", "S1", "S2", "gx", "gy", "gz",
-          "K1", "K2", "K3", "q_ref1", "q_ref2", "q_ref3", "D1", "D2", "D3", "f_c1", "f_c2", "f_c3")
+LAYOUT = (
+    "M11c",
+    "b",
+    "d",
+    "M22",
+    "M33",
+    "m3",
+    "S1",
+    "S2",
+    "gx",
+    "gy",
+    "gz",
+    "K1",
+    "K2",
+    "K3",
+    "q_ref1",
+    "q_ref2",
+    "q_ref3",
+    "D1",
+    "D2",
+    "D3",
+    "f_c1",
+    "f_c2",
+    "f_c3",
+)
 
 #: Layout of :func:`terms_into`'s output: M (9, row-major), C (9), G (3), passive (3), C qd + G (3).
 N_TERMS = 27
@@ -77,14 +130,28 @@ def _packed(p: ScaraParams) -> tuple[float, ...]:
     m3 = p.quill_mass + p.payload_mass
     Iz3 = p.quill_inertia + p.payload_inertia
     lc1, lc2 = p.link1_com * L1, p.link2_com * L2
-    a = (p.link1_inertia + m1 * lc1**2 + p.link2_inertia + m2 * (L1**2 + lc2**2)
-         + Iz3 + m3 * (L1**2 + L2**2))
+    a = p.link1_inertia + m1 * lc1**2 + p.link2_inertia + m2 * (L1**2 + lc2**2) + Iz3 + m3 * (L1**2 + L2**2)
     b = m2 * L1 * lc2 + m3 * L1 * L2
     d = p.link2_inertia + m2 * lc2**2 + Iz3 + m3 * L2**2
     arm = p.armature
-    return tuple(float(x) for x in (a + arm[0], b, d, d + arm[1], m3 + arm[2], m3,
-                                    m1 * lc1 + (m2 + m3) * L1, m2 * lc2 + m3 * L2, *p.gravity,
-                                    *p.stiffness, *p.spring_ref, *p.damping, *p.frictionloss))
+    return tuple(
+        float(x)
+        for x in (
+            a + arm[0],
+            b,
+            d,
+            d + arm[1],
+            m3 + arm[2],
+            m3,
+            m1 * lc1 + (m2 + m3) * L1,
+            m2 * lc2 + m3 * L2,
+            *p.gravity,
+            *p.stiffness,
+            *p.spring_ref,
+            *p.damping,
+            *p.frictionloss,
+        )
+    )
 
 
 def pack(p: ScaraParams) -> np.ndarray:
@@ -138,10 +205,10 @@ def bias_jacobians_into(k, q, qd, dq, dqd):
     G1 = g_x S1 s1 - g_y S1 c1 + G2; the passive forces are linear (-K, -D)."""
     t1, t2, w1, w2 = q[0], q[1], qd[0], qd[1]
     h = k[B] * np.sin(t2)
-    dh = k[B] * np.cos(t2)                     # dh / dt2
+    dh = k[B] * np.cos(t2)  # dh / dt2
     s1, c1 = np.sin(t1), np.cos(t1)
     s12, c12 = np.sin(t1 + t2), np.cos(t1 + t2)
-    dg2 = k[GX] * k[S2] * c12 + k[GY] * k[S2] * s12          # dG2/dt1 = dG2/dt2
+    dg2 = k[GX] * k[S2] * c12 + k[GY] * k[S2] * s12  # dG2/dt1 = dG2/dt2
     dg1_1 = k[GX] * k[S1] * c1 + k[GY] * k[S1] * s1 + dg2
     dq[:, :] = 0.0
     dqd[:, :] = 0.0
@@ -153,8 +220,8 @@ def bias_jacobians_into(k, q, qd, dq, dqd):
     dqd[0, 1] = -2.0 * h * (w1 + w2)
     dqd[1, 0] = 2.0 * h * w1
     for i in range(3):
-        dq[i, i] += k[K + i]                   # - d(passive)/dq = +K
-        dqd[i, i] += k[DAMP + i]               # - d(passive)/dqd = +D
+        dq[i, i] += k[K + i]  # - d(passive)/dq = +K
+        dqd[i, i] += k[DAMP + i]  # - d(passive)/dqd = +D
 
 
 @njit
@@ -181,15 +248,28 @@ def regressor_columns(xp, q, qd, qdd, g):
     s12, c12 = xp.sin(t1 + t2), xp.cos(t1 + t2)
     zero = 0 * t1
     g12 = gx * s12 - gy * c12
-    return {"ZZ1": (a1, zero, zero),
-            "MX2L1": (c2 * (2 * a1 + a2) - s2 * (2 * w1 * w2 + w2 * w2), c2 * a1 + s2 * w1 * w1, zero),
-            "ZZ2": (a2, a1 + a2, zero), "JA2": (zero, a2, zero), "M3A": (zero, zero, a3),
-            "M3": (zero, zero, gz + zero), "S1": (gx * s1 - gy * c1, zero, zero), "S2": (g12, g12, zero),
-            "K1": (t1, zero, zero), "K2": (zero, t2, zero), "K3": (zero, zero, t3),
-            "KQ1": (zero - 1, zero, zero), "KQ2": (zero, zero - 1, zero), "KQ3": (zero, zero, zero - 1),
-            "D1": (w1, zero, zero), "D2": (zero, w2, zero), "D3": (zero, zero, w3),
-            "FC1": (xp.sign(w1), zero, zero), "FC2": (zero, xp.sign(w2), zero), "FC3": (zero, zero, xp.sign(w3))}
-
+    return {
+        "ZZ1": (a1, zero, zero),
+        "MX2L1": (c2 * (2 * a1 + a2) - s2 * (2 * w1 * w2 + w2 * w2), c2 * a1 + s2 * w1 * w1, zero),
+        "ZZ2": (a2, a1 + a2, zero),
+        "JA2": (zero, a2, zero),
+        "M3A": (zero, zero, a3),
+        "M3": (zero, zero, gz + zero),
+        "S1": (gx * s1 - gy * c1, zero, zero),
+        "S2": (g12, g12, zero),
+        "K1": (t1, zero, zero),
+        "K2": (zero, t2, zero),
+        "K3": (zero, zero, t3),
+        "KQ1": (zero - 1, zero, zero),
+        "KQ2": (zero, zero - 1, zero),
+        "KQ3": (zero, zero, zero - 1),
+        "D1": (w1, zero, zero),
+        "D2": (zero, w2, zero),
+        "D3": (zero, zero, w3),
+        "FC1": (xp.sign(w1), zero, zero),
+        "FC2": (zero, xp.sign(w2), zero),
+        "FC3": (zero, zero, xp.sign(w3)),
+    }
 
 
 # ---- array forms (what the numpy API and the loops call) --------------------------------

@@ -24,12 +24,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
-__all__ = ["require_sympy", "derive", "Derivation", "lambdified", "param_values", "latex_report",
-           "code_report"]
+__all__ = ["require_sympy", "derive", "Derivation", "lambdified", "param_values", "latex_report", "code_report"]
 
 
 def require_sympy():
+    """The ``sympy`` module, or ImportError saying how to install it (the ``derive`` extra)."""
     try:
         import sympy
     except ImportError:
@@ -39,30 +40,32 @@ def require_sympy():
 
 @dataclass
 class Derivation:
+    """What :func:`derive` returns: the symbols and the sympy matrices M, C, G, passive forces, the SDC
+    pair."""
+
     q: tuple
     qd: tuple
-    params: dict           # name -> sympy Symbol
-    T_tool: object         # 4x4 tool transform
-    M: object              # 3x3
-    C: object              # 3x3
-    G: object              # 3x1
-    passive: object        # 3x1
-    lagrangian: object
-    A: object              # 6x6
-    B: object              # 6x3
-    det_M12: object        # determinant of the hinge block (the paper's gamma1)
+    params: dict  # name -> sympy Symbol
+    T_tool: Any  # 4x4 tool transform (sympy matrices: typed Any)
+    M: Any  # 3x3
+    C: Any  # 3x3
+    G: Any  # 3x1
+    passive: Any  # 3x1
+    lagrangian: Any
+    A: Any  # 6x6
+    B: Any  # 6x3
+    det_M12: Any  # determinant of the hinge block (the paper's gamma1)
 
 
 def _dh(sp, a, alpha, d, theta):
     ct, st, ca, sa = sp.cos(theta), sp.sin(theta), sp.cos(alpha), sp.sin(alpha)
-    return sp.Matrix([[ct, -st * ca, st * sa, a * ct],
-                      [st, ct * ca, -ct * sa, a * st],
-                      [0, sa, ca, d],
-                      [0, 0, 0, 1]])
+    return sp.Matrix([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]])
 
 
 @lru_cache(maxsize=1)
 def derive() -> Derivation:
+    """M(q), C(q, qd), G(q) and the passive forces derived symbolically from the DH table by Euler-Lagrange
+    (sympy), with the SDC pair."""
     sp = require_sympy()
     t1, t2, d3 = sp.symbols("theta1 theta2 d3", real=True)
     w1, w2, v3 = sp.symbols("thetadot1 thetadot2 ddot3", real=True)
@@ -83,7 +86,7 @@ def derive() -> Derivation:
     p1 = point(_dh(sp, 0, 0, d1, t1), (P["c1"] * L1, 0, 0))
     p2 = point(A1 * _dh(sp, 0, 0, 0, t2), (P["c2"] * L2, 0, 0))
     tool = point(T_tool, (0, 0, 0))
-    p3 = point(T_tool, (0, 0, -L3 / 2))          # tool z points down: -L3/2 is above
+    p3 = point(T_tool, (0, 0, -L3 / 2))  # tool z points down: -L3/2 is above
     pp = tool
     bodies = [  # (mass, COM, vertical angular velocity, vertical inertia)
         (P["m1"], p1, w1, P["I1"]),
@@ -111,9 +114,16 @@ def derive() -> Derivation:
     C = sp.zeros(n, n)
     for k in range(n):
         for j in range(n):
-            C[k, j] = sp.trigsimp(sp.expand(sum(
-                sp.Rational(1, 2) * (sp.diff(M[k, j], q[i]) + sp.diff(M[k, i], q[j]) - sp.diff(M[i, j], q[k])) * qd[i]
-                for i in range(n))))
+            C[k, j] = sp.trigsimp(
+                sp.expand(
+                    sum(
+                        sp.Rational(1, 2)
+                        * (sp.diff(M[k, j], q[i]) + sp.diff(M[k, i], q[j]) - sp.diff(M[i, j], q[k]))
+                        * qd[i]
+                        for i in range(n)
+                    )
+                )
+            )
     G = sp.Matrix([sp.trigsimp(sp.expand(sp.diff(V_grav, q[i]))) for i in range(n)])
     passive = sp.Matrix([-sp.diff(V_spring, q[i]) - sp.diff(Rayleigh, qd[i]) for i in range(n)])
 
@@ -121,7 +131,7 @@ def derive() -> Derivation:
     M12 = M[:2, :2]
     det12 = sp.factor(sp.trigsimp(sp.expand(M12.det())))
     Minv = sp.zeros(3, 3)
-    Minv[:2, :2] = (sp.Matrix([[M12[1, 1], -M12[0, 1]], [-M12[1, 0], M12[0, 0]]]) / det12)
+    Minv[:2, :2] = sp.Matrix([[M12[1, 1], -M12[0, 1]], [-M12[1, 0], M12[0, 0]]]) / det12
     Minv[2, 2] = 1 / M[2, 2]
     Ks, D = sp.diag(*K), sp.diag(*Dm)
     A = sp.zeros(6, 6)
@@ -135,14 +145,37 @@ def derive() -> Derivation:
 
 def param_values(p) -> dict:
     """Numbers for the derivation's symbols from a :class:`~scara_mj.model.params.ScaraParams`."""
-    return {"L1": p.link1_length, "L2": p.link2_length, "L3": p.quill_length, "d1": p.base_height,
-            "m1": p.link1_mass, "m2": p.link2_mass, "m3": p.quill_mass, "mp": p.payload_mass,
-            "c1": p.link1_com, "c2": p.link2_com, "I1": p.link1_inertia, "I2": p.link2_inertia,
-            "Iz3": p.quill_inertia, "Ip": p.payload_inertia, "gx": p.gravity[0], "gy": p.gravity[1],
-            "gz": p.gravity[2], "k1": p.stiffness[0], "k2": p.stiffness[1], "k3": p.stiffness[2],
-            "r1": p.spring_ref[0], "r2": p.spring_ref[1], "r3": p.spring_ref[2],
-            "b1": p.damping[0], "b2": p.damping[1], "b3": p.damping[2],
-            "ja1": p.armature[0], "ja2": p.armature[1], "ja3": p.armature[2]}
+    return {
+        "L1": p.link1_length,
+        "L2": p.link2_length,
+        "L3": p.quill_length,
+        "d1": p.base_height,
+        "m1": p.link1_mass,
+        "m2": p.link2_mass,
+        "m3": p.quill_mass,
+        "mp": p.payload_mass,
+        "c1": p.link1_com,
+        "c2": p.link2_com,
+        "I1": p.link1_inertia,
+        "I2": p.link2_inertia,
+        "Iz3": p.quill_inertia,
+        "Ip": p.payload_inertia,
+        "gx": p.gravity[0],
+        "gy": p.gravity[1],
+        "gz": p.gravity[2],
+        "k1": p.stiffness[0],
+        "k2": p.stiffness[1],
+        "k3": p.stiffness[2],
+        "r1": p.spring_ref[0],
+        "r2": p.spring_ref[1],
+        "r3": p.spring_ref[2],
+        "b1": p.damping[0],
+        "b2": p.damping[1],
+        "b3": p.damping[2],
+        "ja1": p.armature[0],
+        "ja2": p.armature[1],
+        "ja3": p.armature[2],
+    }
 
 
 @lru_cache(maxsize=1)
@@ -171,6 +204,7 @@ def _collect(sp, e, dv):
 
 
 def latex_report() -> str:
+    """The derived M, C, G as LaTeX lines (``scara-mj derive --latex``)."""
     sp = require_sympy()
     dv = derive()
     lines = ["% scara-mj derive --latex: M(q), C(q, qd), G(q) from the DH table by Euler-Lagrange (sympy)"]
@@ -182,16 +216,19 @@ def latex_report() -> str:
             if dv.C[i, j] != 0:
                 lines.append(f"C_{{{i + 1}{j + 1}}} = {sp.latex(sp.factor(dv.C[i, j]))}")
     for i in range(3):
-        lines.append(f"G_{{{i + 1}}} = {sp.latex(sp.collect(sp.expand(dv.G[i]), [dv.params['gx'], dv.params['gy'], dv.params['gz']]))}")
+        lines.append(
+            f"G_{{{i + 1}}} = "
+            f"{sp.latex(sp.collect(sp.expand(dv.G[i]), [dv.params['gx'], dv.params['gy'], dv.params['gz']]))}"
+        )
     lines.append(f"\\gamma_1 = \\det M_{{1:2,1:2}} = {sp.latex(dv.det_M12)}")
     return "\n".join(lines)
 
 
 def code_report() -> str:
+    """The derived M, C, G as Python expressions (``scara-mj derive --code``)."""
     sp = require_sympy()
     dv = derive()
-    lines = ["# scara-mj derive --code: the derived model as Python (numpy) expressions",
-             "import math", ""]
+    lines = ["# scara-mj derive --code: the derived model as Python (numpy) expressions", "import math", ""]
     for name, mat in (("M", dv.M), ("C", dv.C), ("G", dv.G), ("passive", dv.passive)):
         for idx in range(len(mat)):
             e = mat[idx]

@@ -35,17 +35,17 @@ __all__ = ["Motor", "Drives", "pololu_37d_drives", "with_drives"]
 class Motor:
     """One motor and its transmission (SI units; N in motor rad per joint rad or per m)."""
 
-    R: float            # armature resistance, ohm
-    L: float            # armature inductance, H
-    Kt: float           # torque constant, N m / A
-    Ke: float           # back-EMF constant, V s / rad
-    J: float            # rotor inertia, kg m^2
-    N: float            # transmission ratio
-    eta: float          # transmission efficiency, (0, 1]
-    b: float            # viscous friction at the motor shaft, N m s / rad
-    tau_c: float        # Coulomb friction at the motor shaft, N m
-    V_max: float        # supply voltage, V
-    I_max: float        # current limit, A
+    R: float  # armature resistance, ohm
+    L: float  # armature inductance, H
+    Kt: float  # torque constant, N m / A
+    Ke: float  # back-EMF constant, V s / rad
+    J: float  # rotor inertia, kg m^2
+    N: float  # transmission ratio
+    eta: float  # transmission efficiency, (0, 1]
+    b: float  # viscous friction at the motor shaft, N m s / rad
+    tau_c: float  # Coulomb friction at the motor shaft, N m
+    V_max: float  # supply voltage, V
+    I_max: float  # current limit, A
     name: str = ""
 
     def __post_init__(self):
@@ -77,44 +77,67 @@ class Motor:
 
 @dataclass(frozen=True)
 class Drives:
+    """Three DC motors with their gearheads and drivers, one per joint."""
+
     motors: tuple[Motor, Motor, Motor]
     source: str = ""
 
     def vec(self, attr: str) -> np.ndarray:
+        """The motors' attribute ``attr`` as a (3,) array (joint order)."""
         return np.array([getattr(m, attr) for m in self.motors], float)
 
 
-def _pololu_37d(ratio: float, no_load_rpm: float, stall_kgmm: float, name: str, *, extra_N: float = 1.0,
-                extra_eta: float = 1.0) -> Motor:
+def _pololu_37d(
+    ratio: float, no_load_rpm: float, stall_kgmm: float, name: str, *, extra_N: float = 1.0, extra_eta: float = 1.0
+) -> Motor:
     V, I_stall, I_nl = 12.0, 5.5, 0.2
     R = V / I_stall
-    w_nl = no_load_rpm * 2 * math.pi / 60.0              # output shaft, rad/s
-    Ke_out = (V - R * I_nl) / w_nl                        # V s/rad at the gearbox output
-    Ke = Ke_out / ratio                                   # motor shaft (SI: Kt = Ke)
-    tau_stall = stall_kgmm * 9.80665e-3                   # N m at the output
+    w_nl = no_load_rpm * 2 * math.pi / 60.0  # output shaft, rad/s
+    Ke_out = (V - R * I_nl) / w_nl  # V s/rad at the gearbox output
+    Ke = Ke_out / ratio  # motor shaft (SI: Kt = Ke)
+    tau_stall = stall_kgmm * 9.80665e-3  # N m at the output
     eta_gear = min(1.0, tau_stall / ((I_stall - I_nl) * Ke_out))
-    tau_c = Ke * I_nl                                     # no-load current -> friction torque
-    return Motor(R=R, L=2e-3, Kt=Ke, Ke=Ke, J=1e-6, N=ratio * extra_N, eta=eta_gear * extra_eta, b=0.0,
-                 tau_c=tau_c, V_max=V, I_max=I_stall, name=name)
+    tau_c = Ke * I_nl  # no-load current -> friction torque
+    return Motor(
+        R=R,
+        L=2e-3,
+        Kt=Ke,
+        Ke=Ke,
+        J=1e-6,
+        N=ratio * extra_N,
+        eta=eta_gear * extra_eta,
+        b=0.0,
+        tau_c=tau_c,
+        V_max=V,
+        I_max=I_stall,
+        name=name,
+    )
 
 
 def pololu_37d_drives() -> Drives:
     """Joints 1 and 2: Pololu 37D 30:1 12 V gearmotors. Quill: a 37D motor without gearbox
     on an 8 mm-lead screw (N = 2 pi / 0.008 rad/m, screw efficiency 0.4, both estimates)."""
     lead = 0.008
-    return Drives((
-        _pololu_37d(30.0, 330.0, 140.0, "Pololu 37D 30:1 (joint 1)"),
-        _pololu_37d(30.0, 330.0, 140.0, "Pololu 37D 30:1 (joint 2)"),
-        _pololu_37d(1.0, 10000.0, 5.0, "Pololu 37D 1:1 + 8 mm lead screw (quill)", extra_N=2 * math.pi / lead,
-                    extra_eta=0.4),
-    ), source="Pololu 37D Metal Gearmotors datasheet, rev 1.2 (12 V); L, J and the lead screw estimated")
+    return Drives(
+        (
+            _pololu_37d(30.0, 330.0, 140.0, "Pololu 37D 30:1 (joint 1)"),
+            _pololu_37d(30.0, 330.0, 140.0, "Pololu 37D 30:1 (joint 2)"),
+            _pololu_37d(
+                1.0, 10000.0, 5.0, "Pololu 37D 1:1 + 8 mm lead screw (quill)", extra_N=2 * math.pi / lead, extra_eta=0.4
+            ),
+        ),
+        source="Pololu 37D Metal Gearmotors datasheet, rev 1.2 (12 V); L, J and the lead screw estimated",
+    )
 
 
 def with_drives(p: ScaraParams, drives: Drives) -> ScaraParams:
     """The arm with the motors' reflected inertia, friction and force limits (k_tau I_max)."""
     N, J, b, tc = drives.vec("N"), drives.vec("J"), drives.vec("b"), drives.vec("tau_c")
-    return replace(p, armature=tuple(np.asarray(p.armature) + N**2 * J),
-                   damping=tuple(np.asarray(p.damping) + N**2 * b),
-                   frictionloss=tuple(np.asarray(p.frictionloss) + N * tc),
-                   force_limits=tuple(drives.vec("k_tau") * drives.vec("I_max")),
-                   name=f"{p.name}+motors")
+    return replace(
+        p,
+        armature=tuple(np.asarray(p.armature) + N**2 * J),
+        damping=tuple(np.asarray(p.damping) + N**2 * b),
+        frictionloss=tuple(np.asarray(p.frictionloss) + N * tc),
+        force_limits=tuple(drives.vec("k_tau") * drives.vec("I_max")),
+        name=f"{p.name}+motors",
+    )

@@ -15,9 +15,20 @@ from . import closed_form as cf
 from .kinematics import com_positions
 from .params import ScaraParams
 
-__all__ = ["constants", "mass_matrix", "coriolis_matrix", "gravity_vector",
-           "passive_force", "bias_force", "inverse_dynamics", "forward_dynamics",
-           "kinetic_energy", "potential_energy", "mass_matrix_dot", "AnalyticModel"]
+__all__ = [
+    "constants",
+    "mass_matrix",
+    "coriolis_matrix",
+    "gravity_vector",
+    "passive_force",
+    "bias_force",
+    "inverse_dynamics",
+    "forward_dynamics",
+    "kinetic_energy",
+    "potential_energy",
+    "mass_matrix_dot",
+    "AnalyticModel",
+]
 
 
 def constants(p: ScaraParams) -> np.ndarray:
@@ -133,11 +144,12 @@ class AnalyticModel:
         self.params = params
         self.constants = cf.pack(params)
         k = self.constants
-        self._Kv = np.array(k[cf.K:cf.K + 3])
-        self._Dv = np.array(k[cf.DAMP:cf.DAMP + 3])
-        self._qref = np.array(k[cf.QREF:cf.QREF + 3])
+        self._Kv = np.array(k[cf.K : cf.K + 3])
+        self._Dv = np.array(k[cf.DAMP : cf.DAMP + 3])
+        self._qref = np.array(k[cf.QREF : cf.QREF + 3])
 
-    def with_payload(self, mass: float, inertia: float = 0.0) -> "AnalyticModel":
+    def with_payload(self, mass: float, inertia: float = 0.0) -> AnalyticModel:
+        """The model with a payload of ``mass`` kg (and inertia kg m^2) at the tool."""
         return AnalyticModel(self.params.with_payload(mass, inertia))
 
     @property
@@ -145,34 +157,42 @@ class AnalyticModel:
         return self.params.payload_mass
 
     def M(self, q) -> np.ndarray:
+        """Mass matrix M(q), (3, 3)."""
         return _M(self.constants, q)
 
     def C(self, q, qd) -> np.ndarray:
+        """Coriolis matrix C(q, qd), (3, 3), with Mdot - 2C skew."""
         return _C(self.constants, q, qd)
 
     def G(self, q) -> np.ndarray:
+        """Gravity force G(q), (3,)."""
         return _G(self.constants, q)
 
     def passive(self, q, qd) -> np.ndarray:
+        """Passive forces (springs and dampers) at (q, qd), (3,), as MuJoCo's ``qfrc_passive``."""
         return _passive(self.constants, q, qd)
 
     def stiffness_matrix(self) -> np.ndarray:
+        """The joint springs, diagonal (3, 3)."""
         return np.diag(self._Kv)
 
     def damping_matrix(self) -> np.ndarray:
+        """The joint dampers, diagonal (3, 3)."""
         return np.diag(self._Dv)
 
     def spring_ref(self) -> np.ndarray:
+        """The springs' rest positions, (3,)."""
         return self._qref.copy()
 
     def bias(self, q, qd) -> np.ndarray:
+        """C(q, qd) qd + G(q), (3,), as MuJoCo's ``qfrc_bias``."""
         return _terms(self.constants, q, qd)[24:27].copy()
 
     def terms(self, q, qd):
         """(M, C, G, passive) for one state in one compiled call (the hot path of
         controllers that need all four). Views into one fresh buffer, so the results stay
         valid after the next call."""
-        out = np.empty(cf.N_TERMS)          # inlined _terms: this is the controllers' hot path
+        out = np.empty(cf.N_TERMS)  # inlined _terms: this is the controllers' hot path
         cf.terms_into(self.constants, _vec(q), _vec(qd), out)
         return out[:9].reshape(3, 3), out[9:18].reshape(3, 3), out[18:21], out[21:24]
 
@@ -183,10 +203,12 @@ class AnalyticModel:
         return out[:9].reshape(3, 3), out[24:27]
 
     def inverse(self, q, qd, qdd) -> np.ndarray:
+        """Inverse dynamics: the joint forces (3,) for (q, qd, qdd)."""
         out = _terms(self.constants, q, qd)
         return out[:9].reshape(3, 3) @ _vec(qdd) + out[24:27] - out[21:24]
 
     def forward(self, q, qd, tau) -> np.ndarray:
+        """Forward dynamics: the acceleration qdd (3,) under forces ``tau``."""
         out = _terms(self.constants, q, qd)
         return np.linalg.solve(out[:9].reshape(3, 3), _vec(tau) + out[21:24] - out[24:27])
 

@@ -36,8 +36,16 @@ import numpy as np
 from .params import ScaraParams
 from .regressor import PARAMETERS, identifiable, parameters, regressor
 
-__all__ = ["Identification", "identify", "prepare", "derivatives", "to_params", "consistency", "make_consistent",
-           "emulate_sensors"]
+__all__ = [
+    "Identification",
+    "identify",
+    "prepare",
+    "derivatives",
+    "to_params",
+    "consistency",
+    "make_consistent",
+    "emulate_sensors",
+]
 
 
 #: The largest condition number of the column-scaled regressor a log may have (the shipped
@@ -60,8 +68,8 @@ class Identification:
     condition: float
     samples: int
     gravity: tuple = (0.0, 0.0, -9.81)
-    constrained: tuple = ()          # the consistency conditions active in a constrained refit
-    system: tuple | None = field(default=None, repr=False, compare=False)   # (A, y, weights) of the fit
+    constrained: tuple = ()  # the consistency conditions active in a constrained refit
+    system: tuple | None = field(default=None, repr=False, compare=False)  # (A, y, weights) of the fit
 
     def truth(self, params) -> np.ndarray:
         """The base parameters of a known model (for a check)."""
@@ -89,8 +97,7 @@ def derivatives(t, q, cutoff_hz: float = 20.0):
     return qf, qd, qdd, (b, a)
 
 
-def prepare(t, q, tau, *, cutoff_hz: float = 20.0, decimate: int | None = None, trim_s: float = 0.2,
-            hold: str = "zoh"):
+def prepare(t, q, tau, *, cutoff_hz: float = 20.0, decimate: int | None = None, trim_s: float = 0.2, hold: str = "zoh"):
     """The rows a fit uses: (t, q, qd, qdd, tau) at every ``decimate``-th sample after the
     checks, the zero-order-hold alignment and the zero-phase filtering described above,
     ``trim_s`` dropped at both ends (filter transients)."""
@@ -109,8 +116,10 @@ def prepare(t, q, tau, *, cutoff_hz: float = 20.0, decimate: int | None = None, 
     if not (np.all(dt > 0) and np.ptp(dt) <= 1e-6 * dt.mean()):
         raise ValueError("log: the sample times must increase at a constant rate (resample the log first)")
     if hold not in ("zoh", "sample"):
-        raise ValueError(f"hold = {hold!r}: choose 'zoh' (each force held until the next row, as a controller "
-                         "applies it) or 'sample' (forces sampled at the row's time)")
+        raise ValueError(
+            f"hold = {hold!r}: choose 'zoh' (each force held until the next row, as a controller "
+            "applies it) or 'sample' (forces sampled at the row's time)"
+        )
     if hold == "zoh":
         # tau_k acts over [t_k, t_k+1): the force about t_k is the mean of the two held values
         # (without this, the half-step lag reads as viscous damping: M w^2 dt / 2 per joint).
@@ -125,8 +134,17 @@ def prepare(t, q, tau, *, cutoff_hz: float = 20.0, decimate: int | None = None, 
     return t[rows], qf[rows], qd[rows], qdd[rows], tf[rows]
 
 
-def identify(t, q, tau, gravity=(0.0, 0.0, -9.81), *, cutoff_hz: float = 20.0, decimate: int | None = None,
-             trim_s: float = 0.2, hold: str = "zoh") -> Identification:
+def identify(
+    t,
+    q,
+    tau,
+    gravity=(0.0, 0.0, -9.81),
+    *,
+    cutoff_hz: float = 20.0,
+    decimate: int | None = None,
+    trim_s: float = 0.2,
+    hold: str = "zoh",
+) -> Identification:
     """Base parameters from a log: times ``t`` (n,), positions ``q`` (n, 3), applied joint
     forces ``tau`` (n, 3) (``hold="zoh"``: each held from its row to the next, as a
     controller's output is; ``"sample"``: sampled at the row's time). ``trim_s`` seconds are
@@ -136,7 +154,7 @@ def identify(t, q, tau, gravity=(0.0, 0.0, -9.81), *, cutoff_hz: float = 20.0, d
     _, qf, qd, qdd, y = prepare(t, q, tau, cutoff_hz=cutoff_hz, decimate=decimate, trim_s=trim_s, hold=hold)
     names, T = identifiable(gravity)
     idx = [PARAMETERS.index(nm) for nm in names]
-    Y = regressor(qf, qd, qdd, gravity)[..., idx]      # (m, 3, p)
+    Y = regressor(qf, qd, qdd, gravity)[..., idx]  # (m, 3, p)
     m, p = Y.shape[0], len(idx)
     A = Y.reshape(-1, p)
     scale = np.linalg.norm(A, axis=0)
@@ -147,11 +165,13 @@ def identify(t, q, tau, gravity=(0.0, 0.0, -9.81), *, cutoff_hz: float = 20.0, d
     cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
     if not cond <= MAX_CONDITION:
         what = "ill-conditioned" if cond < 1e12 else "rank deficient"
-        raise ValueError(f"log: not exciting enough: the regressor is {what} "
-                         f"(condition {cond:.1e}, at most {MAX_CONDITION:.0e}: some base parameters would be "
-                         "guesses); record an exciting trajectory (scenario 'excitation')")
+        raise ValueError(
+            f"log: not exciting enough: the regressor is {what} "
+            f"(condition {cond:.1e}, at most {MAX_CONDITION:.0e}: some base parameters would be "
+            "guesses); record an exciting trajectory (scenario 'excitation')"
+        )
     theta = np.linalg.lstsq(A, y.reshape(-1), rcond=None)[0]
-    res = (y - Y @ theta)
+    res = y - Y @ theta
     sigma = np.maximum(res.std(axis=0), 1e-12)
     w = np.tile(1.0 / sigma, m)
     Aw, yw = A * w[:, None], y.reshape(-1) * w
@@ -159,13 +179,30 @@ def identify(t, q, tau, gravity=(0.0, 0.0, -9.81), *, cutoff_hz: float = 20.0, d
     rw = yw - Aw @ theta
     dof = max(1, Aw.shape[0] - p)
     cov = np.linalg.inv(Aw.T @ Aw) * float(rw @ rw) / dof
-    res = (y - Y @ theta)
-    return Identification(names, theta, np.sqrt(np.diag(cov)), T, np.sqrt(np.mean(res**2, axis=0)), cond, m,
-                          gravity=tuple(float(g) for g in gravity), system=(A, y.reshape(-1), w))
+    res = y - Y @ theta
+    return Identification(
+        names,
+        theta,
+        np.sqrt(np.diag(cov)),
+        T,
+        np.sqrt(np.mean(res**2, axis=0)),
+        cond,
+        m,
+        gravity=tuple(float(g) for g in gravity),
+        system=(A, y.reshape(-1), w),
+    )
 
 
-def emulate_sensors(params: ScaraParams, q, tau, *, encoder_bits: int = 18, quill_step: float = 1e-6,
-                    force_noise: float = 0.002, seed: int = 0):
+def emulate_sensors(
+    params: ScaraParams,
+    q,
+    tau,
+    *,
+    encoder_bits: int = 18,
+    quill_step: float = 1e-6,
+    force_noise: float = 0.002,
+    seed: int = 0,
+):
     """What a robot's sensors would have logged of an exact (simulated) motion: hinge angles
     quantised to ``encoder_bits`` bits a turn, the quill to ``quill_step`` m, and Gaussian
     force noise of ``force_noise`` x each force limit (standard deviation). Deterministic
@@ -193,13 +230,22 @@ def _physical(values: dict, prior: ScaraParams, beta_kq3: float) -> dict:
     izz3 = p.quill_inertia + p.payload_inertia
     m3 = values["M3"] - beta_kq3 * values["K3"] * p.spring_ref[2]
     m2lc2 = values["MX2L1"] / L1 - m3 * L2
-    out = {"m3": m3, "quill_mass": m3 - p.payload_mass, "arm3": values["M3A"] - m3, "m2lc2": m2lc2,
-           "link2_com": m2lc2 / (m2 * L2),
-           "link2_inertia": values["ZZ2"] - izz3 - m3 * L2**2 - m2lc2**2 / m2,
-           "link1_inertia": values["ZZ1"] - values["ZZ2"] - (m2 + m3) * L1**2 - p.armature[0] - m1 * lc1**2,
-           "arm2": values["JA2"]}
+    out = {
+        "m3": m3,
+        "quill_mass": m3 - p.payload_mass,
+        "arm3": values["M3A"] - m3,
+        "m2lc2": m2lc2,
+        "link2_com": m2lc2 / (m2 * L2),
+        "link2_inertia": values["ZZ2"] - izz3 - m3 * L2**2 - m2lc2**2 / m2,
+        "link1_inertia": values["ZZ1"] - values["ZZ2"] - (m2 + m3) * L1**2 - p.armature[0] - m1 * lc1**2,
+        "arm2": values["JA2"],
+    }
     for j in range(3):
-        out[f"K{j + 1}"], out[f"D{j + 1}"], out[f"FC{j + 1}"] = values[f"K{j + 1}"], values[f"D{j + 1}"], values[f"FC{j + 1}"]
+        out[f"K{j + 1}"], out[f"D{j + 1}"], out[f"FC{j + 1}"] = (
+            values[f"K{j + 1}"],
+            values[f"D{j + 1}"],
+            values[f"FC{j + 1}"],
+        )
     return out
 
 
@@ -207,16 +253,21 @@ def _conditions(values: dict, prior: ScaraParams, beta_kq3: float) -> dict[str, 
     """Each consistency condition as a number that must be >= 0."""
     ph = _physical(values, prior, beta_kq3)
     tiny_i = 1e-9 * max(values["ZZ1"], 1e-12)
-    c = {"quill mass > 0": ph["quill_mass"] - 1e-6, "armature d3 >= 0": ph["arm3"],
-         "link2 COM >= 0": ph["m2lc2"], "link2 COM <= L2": prior.link2_mass * prior.link2_length - ph["m2lc2"],
-         "link2 inertia > 0": ph["link2_inertia"] - tiny_i, "link1 inertia > 0": ph["link1_inertia"] - tiny_i,
-         "armature theta2 >= 0": ph["arm2"]}
+    c = {
+        "quill mass > 0": ph["quill_mass"] - 1e-6,
+        "armature d3 >= 0": ph["arm3"],
+        "link2 COM >= 0": ph["m2lc2"],
+        "link2 COM <= L2": prior.link2_mass * prior.link2_length - ph["m2lc2"],
+        "link2 inertia > 0": ph["link2_inertia"] - tiny_i,
+        "link1 inertia > 0": ph["link1_inertia"] - tiny_i,
+        "armature theta2 >= 0": ph["arm2"],
+    }
     reach = np.maximum(np.abs(prior.lower), np.abs(prior.upper))
     for j in range(3):
         c[f"stiffness {j + 1} >= 0"] = ph[f"K{j + 1}"]
         c[f"damping {j + 1} >= 0"] = ph[f"D{j + 1}"]
         c[f"friction {j + 1} >= 0"] = ph[f"FC{j + 1}"]
-    for j in range(2):   # the spring's rest position within the joint's reach: |KQ| <= K reach
+    for j in range(2):  # the spring's rest position within the joint's reach: |KQ| <= K reach
         kq, k = values[f"KQ{j + 1}"], values[f"K{j + 1}"]
         c[f"spring {j + 1} rest within reach (+)"] = k * reach[j] - kq
         c[f"spring {j + 1} rest within reach (-)"] = k * reach[j] + kq
@@ -230,11 +281,30 @@ def _beta(ident: Identification) -> float:
 
 
 def _check_base_set(ident: Identification) -> None:
-    need = {"ZZ1", "MX2L1", "ZZ2", "JA2", "M3A", "M3", "K1", "K2", "K3", "KQ1", "KQ2", "D1", "D2", "D3",
-            "FC1", "FC2", "FC3"}
+    need = {
+        "ZZ1",
+        "MX2L1",
+        "ZZ2",
+        "JA2",
+        "M3A",
+        "M3",
+        "K1",
+        "K2",
+        "K3",
+        "KQ1",
+        "KQ2",
+        "D1",
+        "D2",
+        "D3",
+        "FC1",
+        "FC2",
+        "FC3",
+    }
     if set(ident.names) != need:
-        raise ValueError(f"to_params: the base set {ident.names} is not the one of gravity along z "
-                         f"({sorted(need)}); a tilted base is not mapped to ScaraParams yet")
+        raise ValueError(
+            f"to_params: the base set {ident.names} is not the one of gravity along z "
+            f"({sorted(need)}); a tilted base is not mapped to ScaraParams yet"
+        )
 
 
 def consistency(ident: Identification, prior: ScaraParams) -> dict[str, float]:
@@ -271,9 +341,13 @@ def make_consistent(ident: Identification, prior: ScaraParams) -> Identification
         return float(r @ r) / scale, 2.0 * (B.T @ r) / scale
 
     names = list(cond)
-    cons = {"type": "ineq", "fun": lambda z: np.array(list(_conditions(dict(zip(ident.names, theta(z))), prior, beta).values()))}
-    res = minimize(f, np.zeros_like(x0), jac=True, constraints=[cons], method="SLSQP",
-                   options={"maxiter": 500, "ftol": 1e-12})
+    cons = {
+        "type": "ineq",
+        "fun": lambda z: np.array(list(_conditions(dict(zip(ident.names, theta(z))), prior, beta).values())),
+    }
+    res = minimize(
+        f, np.zeros_like(x0), jac=True, constraints=[cons], method="SLSQP", options={"maxiter": 500, "ftol": 1e-12}
+    )
     est = theta(res.x)
     # SLSQP meets the bounds to its tolerance; the one-parameter ones (springs, damping,
     # friction, armature >= 0) are projected exactly.
@@ -284,18 +358,22 @@ def make_consistent(ident: Identification, prior: ScaraParams) -> Identification
     # Met to the solver's tolerance: a millionth of how far the plain fit was from meeting it.
     short = {n: v for n, v in final.items() if v < -1e-6 * max(abs(cond[n]), 1e-12)}
     if short:
-        bad = min(short, key=short.get)
-        raise ValueError(f"identify: no consistent model fits this log under the prior's splits "
-                         f"({bad} violated by {final[bad]:.3g}); check the prior's masses and geometry")
+        bad = min(short, key=lambda name: short[name])
+        raise ValueError(
+            f"identify: no consistent model fits this log under the prior's splits "
+            f"({bad} violated by {final[bad]:.3g}); check the prior's masses and geometry"
+        )
     # A consistent model that fits much worse than the plain one: the prior does not describe
     # this robot. In units of the noise variance (the weights), the increase of the residual
     # is about chi^2 with one degree of freedom per active condition when the truth meets them.
     rise = float(np.sum((yw - Aw @ est) ** 2) - np.sum((yw - Aw @ x0) ** 2))
     n_active = sum(1 for n in names if final[n] <= 1e-7 * max(1.0, abs(cond[n])))
     if rise > 25.0 * max(n_active, 1):
-        raise ValueError(f"identify: the physically consistent fit explains this log far worse than the plain one "
-                         f"(residual up by {rise:.3g} noise variances over {n_active} active conditions): the "
-                         "prior's geometry or masses do not match this robot (a log of another robot?)")
+        raise ValueError(
+            f"identify: the physically consistent fit explains this log far worse than the plain one "
+            f"(residual up by {rise:.3g} noise variances over {n_active} active conditions): the "
+            "prior's geometry or masses do not match this robot (a log of another robot?)"
+        )
     active = tuple(n for n in names if abs(final[n]) <= 1e-7 * max(1.0, abs(cond[n])) or final[n] < 1e-12)
     resid = (y - A @ est).reshape(-1, 3)
     return replace(ident, estimate=est, constrained=active, residual_rms=np.sqrt(np.mean(resid**2, axis=0)))
@@ -320,9 +398,14 @@ def to_params(ident: Identification, prior: ScaraParams, name: str = "identified
         if k > 1e-9:
             ref[j] = float(v[f"KQ{j + 1}"] / k)
     return prior.replace(
-        quill_mass=float(ph["quill_mass"]), link2_com=min(max(float(ph["link2_com"]), 0.0), 1.0),
-        link2_inertia=float(max(ph["link2_inertia"], 1e-12)), link1_inertia=float(max(ph["link1_inertia"], 1e-12)),
+        quill_mass=float(ph["quill_mass"]),
+        link2_com=min(max(float(ph["link2_com"]), 0.0), 1.0),
+        link2_inertia=float(max(ph["link2_inertia"], 1e-12)),
+        link1_inertia=float(max(ph["link1_inertia"], 1e-12)),
         armature=(prior.armature[0], clip0(ph["arm2"]), clip0(ph["arm3"])),
-        stiffness=tuple(clip0(ph[f"K{j + 1}"]) for j in range(3)), spring_ref=tuple(ref),
+        stiffness=tuple(clip0(ph[f"K{j + 1}"]) for j in range(3)),
+        spring_ref=tuple(ref),
         damping=tuple(clip0(ph[f"D{j + 1}"]) for j in range(3)),
-        frictionloss=tuple(clip0(ph[f"FC{j + 1}"]) for j in range(3)), name=name)
+        frictionloss=tuple(clip0(ph[f"FC{j + 1}"]) for j in range(3)),
+        name=name,
+    )

@@ -19,9 +19,20 @@ import numpy as np
 
 from .params import ScaraParams
 
-__all__ = ["joint_rates", "ArmLayout", "layout", "forward_kinematics", "tool_position", "tool_yaw",
-           "inverse_kinematics", "jacobian", "Workspace", "workspace", "OutOfReachError",
-           "com_positions"]
+__all__ = [
+    "joint_rates",
+    "ArmLayout",
+    "layout",
+    "forward_kinematics",
+    "tool_position",
+    "tool_yaw",
+    "inverse_kinematics",
+    "jacobian",
+    "Workspace",
+    "workspace",
+    "OutOfReachError",
+    "com_positions",
+]
 
 # Vertical gap between the link-1 and link-2 planes (visual, and it sets the COM heights).
 LINK_GAP = 0.03
@@ -36,16 +47,18 @@ class ArmLayout:
     """Heights of the arm's frames, m, above the table (z = 0). Shared by the MJCF
     generator and the potential energy so that both place the bodies identically."""
 
-    link1_z: float   # link 1 plane (its COM height)
-    link2_z: float   # link 2 plane
-    tool_z0: float   # tool point at d3 = 0  (= d1)
+    link1_z: float  # link 1 plane (its COM height)
+    link2_z: float  # link 2 plane
+    tool_z0: float  # tool point at d3 = 0  (= d1)
     quill_com_offset: float  # quill COM above the tool point
 
 
 def layout(p: ScaraParams) -> ArmLayout:
-    arm_z = p.base_height + p.quill_length      # link 2 sits at the top of the retracted quill
-    return ArmLayout(link1_z=arm_z + LINK_GAP, link2_z=arm_z, tool_z0=p.base_height,
-                     quill_com_offset=0.5 * p.quill_length)
+    """The heights of the arm's parts (links, tool at d3 = 0, the quill's COM offset) for ``p``."""
+    arm_z = p.base_height + p.quill_length  # link 2 sits at the top of the retracted quill
+    return ArmLayout(
+        link1_z=arm_z + LINK_GAP, link2_z=arm_z, tool_z0=p.base_height, quill_com_offset=0.5 * p.quill_length
+    )
 
 
 def forward_kinematics(p: ScaraParams, q) -> np.ndarray:
@@ -53,12 +66,14 @@ def forward_kinematics(p: ScaraParams, q) -> np.ndarray:
     t1, t2, d3 = (float(v) for v in q)
     c1, s1 = math.cos(t1), math.sin(t1)
     c12, s12 = math.cos(t1 + t2), math.sin(t1 + t2)
-    return np.array([
-        [c12, s12, 0.0, p.link1_length * c1 + p.link2_length * c12],
-        [s12, -c12, 0.0, p.link1_length * s1 + p.link2_length * s12],
-        [0.0, 0.0, -1.0, p.base_height - d3],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+    return np.array(
+        [
+            [c12, s12, 0.0, p.link1_length * c1 + p.link2_length * c12],
+            [s12, -c12, 0.0, p.link1_length * s1 + p.link2_length * s12],
+            [0.0, 0.0, -1.0, p.base_height - d3],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def tool_position(p: ScaraParams, q) -> np.ndarray:
@@ -79,12 +94,14 @@ def com_positions(p: ScaraParams, q) -> np.ndarray:
     c12, s12 = math.cos(t1 + t2), math.sin(t1 + t2)
     L1, L2 = p.link1_length, p.link2_length
     tip_x, tip_y = L1 * c1 + L2 * c12, L1 * s1 + L2 * s12
-    return np.array([
-        [p.link1_com * L1 * c1, p.link1_com * L1 * s1, lay.link1_z],
-        [L1 * c1 + p.link2_com * L2 * c12, L1 * s1 + p.link2_com * L2 * s12, lay.link2_z],
-        [tip_x, tip_y, lay.tool_z0 - d3 + lay.quill_com_offset],
-        [tip_x, tip_y, lay.tool_z0 - d3],
-    ])
+    return np.array(
+        [
+            [p.link1_com * L1 * c1, p.link1_com * L1 * s1, lay.link1_z],
+            [L1 * c1 + p.link2_com * L2 * c12, L1 * s1 + p.link2_com * L2 * s12, lay.link2_z],
+            [tip_x, tip_y, lay.tool_z0 - d3 + lay.quill_com_offset],
+            [tip_x, tip_y, lay.tool_z0 - d3],
+        ]
+    )
 
 
 def jacobian(p: ScaraParams, q) -> np.ndarray:
@@ -93,14 +110,16 @@ def jacobian(p: ScaraParams, q) -> np.ndarray:
     L1, L2 = p.link1_length, p.link2_length
     s1, c1 = math.sin(t1), math.cos(t1)
     s12, c12 = math.sin(t1 + t2), math.cos(t1 + t2)
-    return np.array([
-        [-L1 * s1 - L2 * s12, -L2 * s12, 0.0],
-        [L1 * c1 + L2 * c12, L2 * c12, 0.0],
-        [0.0, 0.0, -1.0],
-        [0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0],
-        [1.0, 1.0, 0.0],
-    ])
+    return np.array(
+        [
+            [-L1 * s1 - L2 * s12, -L2 * s12, 0.0],
+            [L1 * c1 + L2 * c12, L2 * c12, 0.0],
+            [0.0, 0.0, -1.0],
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+        ]
+    )
 
 
 def joint_rates(p: ScaraParams, q, v, a) -> tuple[np.ndarray, np.ndarray]:
@@ -113,8 +132,13 @@ def joint_rates(p: ScaraParams, q, v, a) -> tuple[np.ndarray, np.ndarray]:
     t1, t2 = float(q[0]), float(q[1])
     L1, L2 = p.link1_length, p.link2_length
     w1, w12 = qd[0], qd[0] + qd[1]
-    jdot_qd = np.array([-L1 * math.cos(t1) * w1 * w1 - L2 * math.cos(t1 + t2) * w12 * w12,
-                        -L1 * math.sin(t1) * w1 * w1 - L2 * math.sin(t1 + t2) * w12 * w12, 0.0])
+    jdot_qd = np.array(
+        [
+            -L1 * math.cos(t1) * w1 * w1 - L2 * math.cos(t1 + t2) * w12 * w12,
+            -L1 * math.sin(t1) * w1 * w1 - L2 * math.sin(t1 + t2) * w12 * w12,
+            0.0,
+        ]
+    )
     return qd, np.linalg.solve(J, np.asarray(a, float) - jdot_qd)
 
 
@@ -132,23 +156,29 @@ class Workspace:
     z_max: float
 
     def describe(self) -> str:
-        return (f"reachable radius [{self.r_min:.4f}, {self.r_max:.4f}] m, "
-                f"z in [{self.z_min:.4f}, {self.z_max:.4f}] m (stroke)")
+        """The reachable annulus and heights in one line."""
+        return (
+            f"reachable radius [{self.r_min:.4f}, {self.r_max:.4f}] m, "
+            f"z in [{self.z_min:.4f}, {self.z_max:.4f}] m (stroke)"
+        )
 
 
 def workspace(p: ScaraParams) -> Workspace:
+    """The tool's reachable radii and heights for ``p``."""
     L1, L2 = p.link1_length, p.link2_length
     lo, hi = p.theta2_range
     # r(t2) = sqrt(L1^2 + L2^2 + 2 L1 L2 cos t2) is largest at |t2| smallest, smallest at |t2| largest.
     t2_far = max(abs(lo), abs(hi))
     t2_near = 0.0 if lo <= 0.0 <= hi else min(abs(lo), abs(hi))
     r = lambda t: math.sqrt(max(L1 * L1 + L2 * L2 + 2 * L1 * L2 * math.cos(t), 0.0))
-    return Workspace(r_min=r(t2_far), r_max=r(t2_near),
-                     z_min=p.base_height - p.d3_range[1], z_max=p.base_height - p.d3_range[0])
+    return Workspace(
+        r_min=r(t2_far), r_max=r(t2_near), z_min=p.base_height - p.d3_range[1], z_max=p.base_height - p.d3_range[0]
+    )
 
 
-def inverse_kinematics(p: ScaraParams, position, *, elbow: str | None = "up",
-                       q_near=None, tol: float = 1e-9) -> np.ndarray:
+def inverse_kinematics(
+    p: ScaraParams, position, *, elbow: str | None = "up", q_near=None, tol: float = 1e-9
+) -> np.ndarray:
     """Joint coordinates that put the tool point at ``position = (x, y, z)``.
 
     Parameters
@@ -185,8 +215,9 @@ def inverse_kinematics(p: ScaraParams, position, *, elbow: str | None = "up",
         raise OutOfReachError(f"out of reach: {where}")
     d3 = p.base_height - z
     if not p.d3_range[0] - tol <= d3 <= p.d3_range[1] + tol:
-        raise OutOfReachError(f"out of stroke: d3 = {d3:.4f} m not in "
-                              f"[{p.d3_range[0]:.4f}, {p.d3_range[1]:.4f}]; {where}")
+        raise OutOfReachError(
+            f"out of stroke: d3 = {d3:.4f} m not in [{p.d3_range[0]:.4f}, {p.d3_range[1]:.4f}]; {where}"
+        )
     d3 = min(max(d3, p.d3_range[0]), p.d3_range[1])
     c2 = (r2 - L1 * L1 - L2 * L2) / (2 * L1 * L2)
     c2 = min(1.0, max(-1.0, c2))
@@ -222,4 +253,5 @@ def inverse_kinematics(p: ScaraParams, position, *, elbow: str | None = "up",
         f"out of joint range: {where}; elbow {elbow or 'nearest'} needs "
         f"theta1 = {q[0]:.4f}, theta2 = {q[1]:.4f} rad, ranges theta1 "
         f"[{p.theta1_range[0]:.4f}, {p.theta1_range[1]:.4f}], theta2 "
-        f"[{p.theta2_range[0]:.4f}, {p.theta2_range[1]:.4f}]")
+        f"[{p.theta2_range[0]:.4f}, {p.theta2_range[1]:.4f}]"
+    )

@@ -87,7 +87,7 @@ def linearize(params: ScaraParams | str, q, qd=(0.0, 0.0, 0.0), tau=None) -> tup
     J = dynamics_jacobians(params, q, qd, tau)
     Minv = np.linalg.inv(J["M"])
     df_dq = J["df_dq"].copy()
-    df_dq[:, 1] -= J["dM_dtheta2"] @ J["qdd"]          # d(M^-1 f)/dq = M^-1 (df/dq - dM/dq qdd)
+    df_dq[:, 1] -= J["dM_dtheta2"] @ J["qdd"]  # d(M^-1 f)/dq = M^-1 (df/dq - dM/dq qdd)
     A = np.zeros((6, 6))
     A[:3, 3:] = np.eye(3)
     A[3:, :3] = Minv @ df_dq
@@ -107,5 +107,4 @@ def statespace(params: ScaraParams | str, q, qd=(0.0, 0.0, 0.0), tau=None):
         raise ImportError("statespace needs python-control: pip install 'scara-mj[control]'") from None
     A, B = linearize(params, q, qd, tau)
     names = ["theta1", "theta2", "d3", "theta1_dot", "theta2_dot", "d3_dot"]
-    return control.ss(A, B, np.eye(6), np.zeros((6, 3)), states=names, outputs=names,
-                      inputs=["tau1", "tau2", "f3"])
+    return control.ss(A, B, np.eye(6), np.zeros((6, 3)), states=names, outputs=names, inputs=["tau1", "tau2", "f3"])

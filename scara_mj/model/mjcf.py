@@ -20,8 +20,16 @@ import numpy as np
 from .kinematics import layout
 from .params import JOINT_NAMES, ScaraParams
 
-__all__ = ["mjcf_text", "build_model", "write_model", "SceneObject", "ScenePad",
-           "JOINT_NAMES", "ACTUATOR_NAMES", "lookat_xyaxes"]
+__all__ = [
+    "mjcf_text",
+    "build_model",
+    "write_model",
+    "SceneObject",
+    "ScenePad",
+    "JOINT_NAMES",
+    "ACTUATOR_NAMES",
+    "lookat_xyaxes",
+]
 
 ACTUATOR_NAMES = ("tau1", "tau2", "f3")
 
@@ -68,10 +76,18 @@ def lookat_xyaxes(pos, target, up=(0.0, 0.0, 1.0)) -> tuple[float, ...]:
     return tuple(np.round(np.concatenate([x, y]), 6))
 
 
-def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK4",
-              objects: tuple[SceneObject, ...] = (), pads: tuple[ScenePad, ...] = (),
-              weld_solref: tuple[float, float] = (0.002, 1.0), sleep: bool = False,
-              sleep_tolerance: float = 1e-4, energy: bool = True) -> str:
+def mjcf_text(
+    p: ScaraParams,
+    *,
+    timestep: float = 0.0005,
+    integrator: str = "RK4",
+    objects: tuple[SceneObject, ...] = (),
+    pads: tuple[ScenePad, ...] = (),
+    weld_solref: tuple[float, float] = (0.002, 1.0),
+    sleep: bool = False,
+    sleep_tolerance: float = 1e-4,
+    energy: bool = True,
+) -> str:
     """MJCF of the arm (and an optional pick-and-place scene) for parameters ``p``.
 
     Parameters
@@ -98,8 +114,10 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
     if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
         raise ValueError(f"integrator = {integrator!r}: choose RK4, Euler, implicit or implicitfast")
     if sleep and integrator == "RK4":
-        raise ValueError("sleep = True: MuJoCo does not put bodies to sleep under RK4 (seen with 4.0.1); "
-                         "choose integrator 'implicitfast', 'implicit' or 'Euler'")
+        raise ValueError(
+            "sleep = True: MuJoCo does not put bodies to sleep under RK4 (seen with 4.0.1); "
+            "choose integrator 'implicitfast', 'implicit' or 'Euler'"
+        )
     if not (0.0 < sleep_tolerance <= 0.1):
         raise ValueError(f"sleep_tolerance = {sleep_tolerance!r}: must lie in (0, 0.1] m/s")
     if not (1e-6 <= timestep <= 0.01):
@@ -128,18 +146,23 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
     if p.payload_mass > 0.0 or p.payload_inertia > 0.0:
         ip = p.payload_inertia
         side = max(ip, 1e-9)
-        payload = (f'\n            <body name="payload" pos="0 0 0">'
-                   f'\n              <inertial pos="0 0 0" mass="{_f(p.payload_mass)}" '
-                   f'diaginertia="{_v((side, side, ip))}"/>'
-                   f'\n              <geom type="sphere" size="0.012" rgba="0.9 0.7 0.1 1" '
-                   f'contype="0" conaffinity="0" mass="0"/>'
-                   f'\n            </body>')
+        payload = (
+            f'\n            <body name="payload" pos="0 0 0">'
+            f'\n              <inertial pos="0 0 0" mass="{_f(p.payload_mass)}" '
+            f'diaginertia="{_v((side, side, ip))}"/>'
+            f'\n              <geom type="sphere" size="0.012" rgba="0.9 0.7 0.1 1" '
+            f'contype="0" conaffinity="0" mass="0"/>'
+            f"\n            </body>"
+        )
 
     joint = lambda i, typ, axis: (
         f'<joint name="{JOINT_NAMES[i]}" type="{typ}" axis="{axis}" limited="true" '
         f'range="{_v(ranges[i])}" stiffness="{_f(k[i])}" springref="{_f(kref[i])}" '
-        f'damping="{_f(damp[i])}"' + (f' armature="{_f(arm[i])}"' if arm[i] else "")
-        + (f' frictionloss="{_f(fric[i])}"' if fric[i] else "") + '/>')
+        f'damping="{_f(damp[i])}"'
+        + (f' armature="{_f(arm[i])}"' if arm[i] else "")
+        + (f' frictionloss="{_f(fric[i])}"' if fric[i] else "")
+        + "/>"
+    )
 
     obj_xml = []
     weld_xml = []
@@ -154,23 +177,29 @@ def mjcf_text(p: ScaraParams, *, timestep: float = 0.0005, integrator: str = "RK
             f'      <geom name="{o.name}_geom" type="box" size="{_v(o.half_size)}" rgba="{_v(o.rgba)}" '
             f'friction="{_f(o.friction)} 0.005 0.0001" contype="1" conaffinity="1" condim="4"/>\n'
             f'      <site name="{o.name}_top" pos="0 0 {_f(o.half_size[2])}" size="0.002"/>\n'
-            f'    </body>')
+            f"    </body>"
+        )
         weld_xml.append(
             f'    <weld name="grasp_{o.name}" body1="quill" body2="{o.name}" active="false" '
-            f'solref="{_v(weld_solref)}" solimp="0.99 0.999 0.001 0.5 2"/>')
+            f'solref="{_v(weld_solref)}" solimp="0.99 0.999 0.001 0.5 2"/>'
+        )
     pad_xml = [
         f'    <geom name="{pd.name}" type="cylinder" size="{_f(pd.radius)} 0.0005" '
         f'pos="{_f(pd.pos[0])} {_f(pd.pos[1])} 0.0005" rgba="{_v(pd.rgba)}" contype="0" conaffinity="0"/>'
-        for pd in pads]
-    motors = [f'    <motor name="{ACTUATOR_NAMES[i]}" joint="{JOINT_NAMES[i]}" gear="1" '
-              f'ctrlrange="{_f(-lim[i])} {_f(lim[i])}" forcerange="{_f(-lim[i])} {_f(lim[i])}"/>' for i in range(3)]
+        for pd in pads
+    ]
+    motors = [
+        f'    <motor name="{ACTUATOR_NAMES[i]}" joint="{JOINT_NAMES[i]}" gear="1" '
+        f'ctrlrange="{_f(-lim[i])} {_f(lim[i])}" forcerange="{_f(-lim[i])} {_f(lim[i])}"/>'
+        for i in range(3)
+    ]
     equality = ("  <equality>\n" + "\n".join(weld_xml) + "\n  </equality>\n") if weld_xml else ""
 
     return f"""<mujoco model="scara_{p.name}">
   <!-- Generated by scara_mj.model.mjcf from ScaraParams (preset "{p.name}"). Do not edit by hand. -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <option timestep="{_f(timestep)}" integrator="{integrator}" gravity="{_v(p.gravity)}"{sleep_opt}>
-    <flag energy="{'enable' if energy else 'disable'}"{sleep_flag}/>
+    <flag energy="{"enable" if energy else "disable"}"{sleep_flag}/>
   </option>
   <visual>
     <global offwidth="1280" offheight="960"/>

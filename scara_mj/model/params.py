@@ -20,14 +20,24 @@ import dataclasses
 import math
 import numbers
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-__all__ = ["ScaraParams", "PRESETS", "JOINT_NAMES", "JOINT_UNITS", "preset", "as_params", "joint_position",
-           "load_params", "params_toml"]
+__all__ = [
+    "ScaraParams",
+    "PRESETS",
+    "JOINT_NAMES",
+    "JOINT_UNITS",
+    "preset",
+    "as_params",
+    "joint_position",
+    "load_params",
+    "params_toml",
+]
 
 #: The joints in the order of every (3,) array: hinge, hinge, the quill's extension (positive down).
 JOINT_NAMES = ("theta1", "theta2", "d3")
@@ -75,7 +85,7 @@ def _vec3(name: str, value: Any, check=_finite) -> Vec3:
     items = _items(name, value, "a list of 3 numbers")
     if len(items) != 3:
         raise ValueError(f"{name} = {value!r}: expected 3 numbers, got {len(items)}")
-    return tuple(check(f"{name}[{i}]", v) for i, v in enumerate(items))  # type: ignore[return-value]
+    return tuple(check(f"{name}[{i}]", v) for i, v in enumerate(items))
 
 
 def _range(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf) -> Range:
@@ -165,8 +175,18 @@ class ScaraParams:
 
     def __post_init__(self) -> None:
         s = object.__setattr__
-        for f in ("link1_length", "link2_length", "quill_length", "link1_mass", "link2_mass",
-                  "quill_mass", "link1_inertia", "link2_inertia", "quill_inertia", "base_height"):
+        for f in (
+            "link1_length",
+            "link2_length",
+            "quill_length",
+            "link1_mass",
+            "link2_mass",
+            "quill_mass",
+            "link1_inertia",
+            "link2_inertia",
+            "quill_inertia",
+            "base_height",
+        ):
             s(self, f, _positive(f, getattr(self, f)))
         for f in ("link1_com", "link2_com"):
             x = _finite(f, getattr(self, f))
@@ -199,24 +219,25 @@ class ScaraParams:
         """Upper joint limits, shape (3,)."""
         return np.array([self.theta1_range[1], self.theta2_range[1], self.d3_range[1]])
 
-    def replace(self, **changes: Any) -> "ScaraParams":
+    def replace(self, **changes: Any) -> ScaraParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
-    def with_payload(self, mass: float, inertia: float = 0.0) -> "ScaraParams":
+    def with_payload(self, mass: float, inertia: float = 0.0) -> ScaraParams:
         """A copy carrying a payload of ``mass`` kg at the tool point."""
         return dataclasses.replace(self, payload_mass=mass, payload_inertia=inertia)
 
     def to_dict(self) -> dict[str, Any]:
+        """The parameters as a dict of plain values (tuples as lists), the form parameter files hold."""
         d = dataclasses.asdict(self)
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], *, source: str = "parameters") -> "ScaraParams":
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "parameters") -> ScaraParams:
         """Build from a mapping. Key ``preset`` (optional) names the base preset; other
         keys override its fields. An unknown key is an error that names it."""
         data = dict(data)
-        at = f"{source} " if source.endswith("]") else f"{source}: "     # "file.toml: [params] key"
+        at = f"{source} " if source.endswith("]") else f"{source}: "  # "file.toml: [params] key"
         base_name = data.pop("preset", None)
         if base_name is not None and not isinstance(base_name, str):
             raise ValueError(f"{at}preset = {base_name!r}: expected a string, one of {', '.join(sorted(PRESETS))}")
@@ -225,8 +246,8 @@ class ScaraParams:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(
-                f"{at}unknown key(s) {', '.join(map(repr, unknown))}; "
-                f"allowed: preset, {', '.join(sorted(known))}")
+                f"{at}unknown key(s) {', '.join(map(repr, unknown))}; allowed: preset, {', '.join(sorted(known))}"
+            )
         return dataclasses.replace(base, **data)
 
 
@@ -236,15 +257,15 @@ def paper() -> ScaraParams:
     k3 = 0.15 enters as a *spring* on d3 (eq. 23), not as friction (erratum 5);
     Lc = 0.5 is the COM fraction (erratum 6); I = (1/3) m L^2 about the COM (erratum 7).
     The paper gives no stroke, base height or actuator limits: 0.25 m stroke (the quill
-    length), tool at 0.26 m above the table (1 cm above it at full stroke), limits 5 N m, 3 N m, 30 N are this project's.
+    length), tool at 0.26 m above the table (1 cm above it at full stroke), limits 5 N m, 3 N m,
+    30 N are this project's.
     """
     return ScaraParams(name="paper")
 
 
 def thin_rod() -> ScaraParams:
     """As ``paper()`` but with thin-rod link inertias (1/12) m L^2 about the COM."""
-    return ScaraParams(link1_inertia=0.25 * 0.15**2 / 12.0, link2_inertia=0.25 * 0.15**2 / 12.0,
-                       name="thin_rod")
+    return ScaraParams(link1_inertia=0.25 * 0.15**2 / 12.0, link2_inertia=0.25 * 0.15**2 / 12.0, name="thin_rod")
 
 
 def realistic() -> ScaraParams:
@@ -261,21 +282,27 @@ def industrial() -> ScaraParams:
     project (the manuals give only the total arm weight), as are the actuator limits and
     the damping.
     """
-    m1, m2, m3 = 2.0, 1.5, 0.5          # estimate: aluminium castings with J2/J3/J4 motors
+    m1, m2, m3 = 2.0, 1.5, 0.5  # estimate: aluminium castings with J2/J3/J4 motors
     L1, L2 = 0.120, 0.130
     return ScaraParams(
-        link1_length=L1, link2_length=L2, quill_length=0.25,
-        link1_mass=m1, link2_mass=m2, quill_mass=m3,
-        link1_com=0.5, link2_com=0.4,    # estimate: J3/J4 drive sits near joint 2
+        link1_length=L1,
+        link2_length=L2,
+        quill_length=0.25,
+        link1_mass=m1,
+        link2_mass=m2,
+        quill_mass=m3,
+        link1_com=0.5,
+        link2_com=0.4,  # estimate: J3/J4 drive sits near joint 2
         link1_inertia=m1 * (L1**2 + 0.08**2) / 12.0,  # estimate: 80 mm wide box
         link2_inertia=m2 * (L2**2 + 0.07**2) / 12.0,
-        quill_inertia=0.5 * m3 * 0.008**2,            # 16 mm ball-screw spline shaft
+        quill_inertia=0.5 * m3 * 0.008**2,  # 16 mm ball-screw spline shaft
         base_height=0.20,
-        stiffness=(0.0, 0.0, 0.0), damping=(0.5, 0.2, 5.0),   # estimate
+        stiffness=(0.0, 0.0, 0.0),
+        damping=(0.5, 0.2, 5.0),  # estimate
         theta1_range=(-math.radians(140.0), math.radians(140.0)),
         theta2_range=(-math.radians(141.0), math.radians(141.0)),
         d3_range=(0.0, 0.150),
-        force_limits=(40.0, 15.0, 150.0),                       # estimate
+        force_limits=(40.0, 15.0, 150.0),  # estimate
         name="industrial",
     )
 
@@ -301,8 +328,9 @@ def as_params(params, where: str = "params") -> ScaraParams:
             return preset(params)
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
-    raise ValueError(f"{where}: expected ScaraParams or a preset name ({', '.join(PRESETS)}), "
-                     f"got {type(params).__name__}")
+    raise ValueError(
+        f"{where}: expected ScaraParams or a preset name ({', '.join(PRESETS)}), got {type(params).__name__}"
+    )
 
 
 def joint_position(params: ScaraParams, q, name: str = "q") -> np.ndarray:
@@ -315,8 +343,10 @@ def joint_position(params: ScaraParams, q, name: str = "q") -> np.ndarray:
     for j, joint in enumerate(JOINT_NAMES):
         if not lo[j] - 1e-12 <= v[j] <= hi[j] + 1e-12:
             unit = JOINT_UNITS[j]
-            raise ValueError(f"{name}: {joint} = {v[j]:g} {unit} lies outside its range [{lo[j]:g}, {hi[j]:g}] {unit} "
-                             f"(preset {params.name!r})")
+            raise ValueError(
+                f"{name}: {joint} = {v[j]:g} {unit} lies outside its range [{lo[j]:g}, {hi[j]:g}] {unit} "
+                f"(preset {params.name!r})"
+            )
     return v
 
 
@@ -351,18 +381,25 @@ def random_params(rng: np.random.Generator, *, random_gravity: bool = True) -> S
     g = 9.81 * g / np.linalg.norm(g)
     payload = float(rng.choice([0.0, rng.uniform(0.01, 3.0)]))
     return ScaraParams(
-        link1_length=L1, link2_length=L2, quill_length=L3,
-        link1_mass=m[0], link2_mass=m[1], quill_mass=m[2],
-        link1_com=rng.uniform(0, 1), link2_com=rng.uniform(0, 1),
+        link1_length=L1,
+        link2_length=L2,
+        quill_length=L3,
+        link1_mass=m[0],
+        link2_mass=m[1],
+        quill_mass=m[2],
+        link1_com=rng.uniform(0, 1),
+        link2_com=rng.uniform(0, 1),
         link1_inertia=m[0] * L1**2 * rng.uniform(0.01, 0.4),
         link2_inertia=m[1] * L2**2 * rng.uniform(0.01, 0.4),
         quill_inertia=m[2] * rng.uniform(1e-5, 1e-3),
         base_height=rng.uniform(0.1, 1.0),
-        stiffness=tuple(rng.uniform(0, 5.0, 3)), spring_ref=tuple(rng.uniform(-0.5, 0.5, 2)) + (rng.uniform(0, 0.1),),
+        stiffness=tuple(rng.uniform(0, 5.0, 3)),
+        spring_ref=tuple(rng.uniform(-0.5, 0.5, 2)) + (rng.uniform(0, 0.1),),
         damping=tuple(rng.uniform(0, 2.0, 3)),
         d3_range=(0.0, 0.9 * L3),
         gravity=tuple(g),
-        payload_mass=payload, payload_inertia=payload * rng.uniform(0, 1e-3),
+        payload_mass=payload,
+        payload_inertia=payload * rng.uniform(0, 1e-3),
         armature=tuple(rng.choice([0.0, 1.0]) * rng.uniform(0, 0.05, 3)),
         name="random",
     )

@@ -41,8 +41,28 @@ __all__ = ["PARAMETERS", "regressor", "parameters", "inverse_dynamics_many", "id
 
 columns = cf.regressor_columns
 
-PARAMETERS = ("ZZ1", "MX2L1", "ZZ2", "JA2", "M3A", "M3", "S1", "S2", "K1", "K2", "K3", "KQ1", "KQ2", "KQ3",
-              "D1", "D2", "D3", "FC1", "FC2", "FC3")
+PARAMETERS = (
+    "ZZ1",
+    "MX2L1",
+    "ZZ2",
+    "JA2",
+    "M3A",
+    "M3",
+    "S1",
+    "S2",
+    "K1",
+    "K2",
+    "K3",
+    "KQ1",
+    "KQ2",
+    "KQ3",
+    "D1",
+    "D2",
+    "D3",
+    "FC1",
+    "FC2",
+    "FC3",
+)
 
 
 def regressor(q, qd, qdd, gravity=(0.0, 0.0, -9.81)) -> np.ndarray:
@@ -63,9 +83,22 @@ def regressor(q, qd, qdd, gravity=(0.0, 0.0, -9.81)) -> np.ndarray:
 def parameters(p: ScaraParams) -> np.ndarray:
     """theta of ``p`` in the order of ``PARAMETERS`` (from the closed form's packed constants)."""
     k = cf.pack(p)
-    return np.array([k[cf.M11C], k[cf.B], k[cf.D], k[cf.M22] - k[cf.D], k[cf.M33], k[cf.M3], k[cf.S1], k[cf.S2],
-                     *k[cf.K:cf.K + 3], *(k[cf.K:cf.K + 3] * k[cf.QREF:cf.QREF + 3]), *k[cf.DAMP:cf.DAMP + 3],
-                     *k[cf.FRIC:cf.FRIC + 3]])
+    return np.array(
+        [
+            k[cf.M11C],
+            k[cf.B],
+            k[cf.D],
+            k[cf.M22] - k[cf.D],
+            k[cf.M33],
+            k[cf.M3],
+            k[cf.S1],
+            k[cf.S2],
+            *k[cf.K : cf.K + 3],
+            *(k[cf.K : cf.K + 3] * k[cf.QREF : cf.QREF + 3]),
+            *k[cf.DAMP : cf.DAMP + 3],
+            *k[cf.FRIC : cf.FRIC + 3],
+        ]
+    )
 
 
 def inverse_dynamics_many(p: ScaraParams, q, qd, qdd) -> np.ndarray:

@@ -44,6 +44,9 @@ QUANTITIES = ("M", "bias", "passive", "inverse", "forward", "FK", "Jacobian", "e
 
 @dataclass
 class ValidationReport:
+    """The cross-validation of the analytic model against MuJoCo: worst relative error per quantity and the
+    verdict."""
+
     tol: float
     samples: int = 0
     param_sets: int = 0
@@ -60,20 +63,30 @@ class ValidationReport:
         return all(self.passed.values())
 
     def table(self) -> str:
-        lines = [f"{'quantity':<10} {'max abs err':>12} {'max rel err':>12}  result (tol {self.tol:.0e})",
-                 "-" * 52]
+        """The report as the table ``scara-mj validate`` prints."""
+        lines = [f"{'quantity':<10} {'max abs err':>12} {'max rel err':>12}  result (tol {self.tol:.0e})", "-" * 52]
         for q in QUANTITIES:
-            lines.append(f"{q:<10} {self.max_abs[q]:12.3e} {self.max_rel[q]:12.3e}  "
-                         f"{'PASS' if self.passed[q] else 'FAIL'}")
-        lines.append(f"{self.samples} states over {self.param_sets} parameter set(s) in "
-                     f"{self.seconds:.2f} s: {'PASS' if self.ok else 'FAIL'}")
+            lines.append(
+                f"{q:<10} {self.max_abs[q]:12.3e} {self.max_rel[q]:12.3e}  {'PASS' if self.passed[q] else 'FAIL'}"
+            )
+        lines.append(
+            f"{self.samples} states over {self.param_sets} parameter set(s) in "
+            f"{self.seconds:.2f} s: {'PASS' if self.ok else 'FAIL'}"
+        )
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return {"tol": self.tol, "samples": self.samples, "param_sets": self.param_sets,
-                "seconds": self.seconds, "ok": self.ok,
-                "quantities": {q: {"max_abs": self.max_abs[q], "max_rel": self.max_rel[q],
-                                   "pass": self.passed[q]} for q in QUANTITIES}}
+        """The report as JSON-ready data."""
+        return {
+            "tol": self.tol,
+            "samples": self.samples,
+            "param_sets": self.param_sets,
+            "seconds": self.seconds,
+            "ok": self.ok,
+            "quantities": {
+                q: {"max_abs": self.max_abs[q], "max_rel": self.max_rel[q], "pass": self.passed[q]} for q in QUANTITIES
+            },
+        }
 
 
 def sample_state(p: ScaraParams, rng: np.random.Generator, margin: float = 1e-3):
@@ -108,8 +121,11 @@ def _check_params(p: ScaraParams, n: int, rng: np.random.Generator, rep: Validat
     site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tool")
     Mmj = np.zeros((3, 3))
     jp, jr = np.zeros((3, 3)), np.zeros((3, 3))
-    E0 = np.linalg.norm(p.gravity) * (p.link1_mass + p.link2_mass + p.quill_mass + p.payload_mass) * (
-        p.link1_length + p.link2_length + p.base_height + p.quill_length)
+    E0: float = float(
+        np.linalg.norm(p.gravity)
+        * (p.link1_mass + p.link2_mass + p.quill_mass + p.payload_mass)
+        * (p.link1_length + p.link2_length + p.base_height + p.quill_length)
+    )
     E0 = max(E0, 1e-12)
     for _ in range(n):
         q, qd, qdd, tau = sample_state(p, rng)
@@ -152,8 +168,9 @@ def random_sets_for(samples: int) -> int:
     return max(1, -(-int(samples) // SAMPLES_PER_RANDOM_SET))
 
 
-def cross_validate(params: ScaraParams | None = None, *, samples: int = 200, seed: int = 0,
-                   random_sets: int = 0, tol: float = 1e-9) -> ValidationReport:
+def cross_validate(
+    params: ScaraParams | None = None, *, samples: int = 200, seed: int = 0, random_sets: int = 0, tol: float = 1e-9
+) -> ValidationReport:
     """Compare the closed form with MuJoCo.
 
     Parameters

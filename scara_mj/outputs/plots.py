@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import io
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -20,10 +20,23 @@ from ..atomic import atomic_write_bytes
 from ..control.time_optimal import ACTIVE_TOL
 from ..model.kinematics import forward_kinematics, workspace
 
-__all__ = ["fig4_workspace", "fig5_fixed_point", "fig6_path_tracking", "fig_controller_comparison",
-           "fig_limit_profiles", "fig_repeatability", "fig_identification", "fig_sweep_metrics", "fig_sweep_success",
-           "fig_motor_run", "fig_paper_gravity", "save_figure", "subplots", "thin",
-           "MAX_POINTS"]
+__all__ = [
+    "fig4_workspace",
+    "fig5_fixed_point",
+    "fig6_path_tracking",
+    "fig_controller_comparison",
+    "fig_limit_profiles",
+    "fig_repeatability",
+    "fig_identification",
+    "fig_sweep_metrics",
+    "fig_sweep_success",
+    "fig_motor_run",
+    "fig_paper_gravity",
+    "save_figure",
+    "subplots",
+    "thin",
+    "MAX_POINTS",
+]
 
 JOINTS = (r"$\theta_1$", r"$\theta_2$", r"$d_3$")
 UNITS = ("rad", "rad", "m")
@@ -58,8 +71,8 @@ def thin(x, *ys, max_points: int = MAX_POINTS):
         if b > a:
             seg = lead[a:b]
             keep += sorted({a + int(np.argmin(seg)), a + int(np.argmax(seg))})
-    keep = np.unique(np.concatenate([[0], keep, [n - 1]]))
-    return (x[keep], *(np.asarray(y)[keep] for y in ys))
+    rows = np.unique(np.concatenate([[0], keep, [n - 1]]))
+    return (x[rows], *(np.asarray(y)[rows] for y in ys))
 
 
 def save_figure(fig, stem: str | Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
@@ -168,8 +181,16 @@ def _bar_labels(ax, bars, vals, fmt="{:.2g}"):
     for b, v in zip(bars, vals):
         if v is None or not math.isfinite(v):
             continue
-        ax.annotate("0" if v == 0 else fmt.format(v), (b.get_x() + b.get_width() / 2, b.get_height()),
-                    ha="center", va="bottom", fontsize=6, rotation=90, xytext=(0, 2), textcoords="offset points")
+        ax.annotate(
+            "0" if v == 0 else fmt.format(v),
+            (b.get_x() + b.get_width() / 2, b.get_height()),
+            ha="center",
+            va="bottom",
+            fontsize=6,
+            rotation=90,
+            xytext=(0, 2),
+            textcoords="offset points",
+        )
 
 
 def fig_controller_comparison(rows: Sequence[dict], stem, title: str | None = None):
@@ -178,18 +199,20 @@ def fig_controller_comparison(rows: Sequence[dict], stem, title: str | None = No
     axis are drawn at the axis floor and labelled 0."""
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     ctrls = list(dict.fromkeys(r["controller"] for r in rows))
-    metrics = [("max hinge tracking error [rad]", lambda r: max(r["max_error_rad_rad_m"][:2]), "log"),
-               ("final hinge error [rad]", lambda r: max(r["final_error_rad_rad_m"][:2]), "log"),
-               ("final quill error [m]", lambda r: r["final_error_rad_rad_m"][2], "log"),
-               ("settling time (1e-3 band) [s]", lambda r: max(r["settling_time_s"]), "linear"),
-               ("peak |tau1| [N m]", lambda r: r["peak_force_Nm_Nm_N"][0], "log")]
+    metrics = [
+        ("max hinge tracking error [rad]", lambda r: max(r["max_error_rad_rad_m"][:2]), "log"),
+        ("final hinge error [rad]", lambda r: max(r["final_error_rad_rad_m"][:2]), "log"),
+        ("final quill error [m]", lambda r: r["final_error_rad_rad_m"][2], "log"),
+        ("settling time (1e-3 band) [s]", lambda r: max(r["settling_time_s"]), "linear"),
+        ("peak |tau1| [N m]", lambda r: r["peak_force_Nm_Nm_N"][0], "log"),
+    ]
     fig, axes = subplots(1, len(metrics), figsize=(3.6 * len(metrics), 4.2))
     w = 0.8 / max(1, len(scen))
     x = np.arange(len(ctrls))
-    handles = []
+    handles: list = []
     for ax, (label, fn, scale) in zip(axes, metrics):
         vals_all = []
-        for i, s in enumerate(scen):
+        for s in scen:
             vals = [next((fn(r) for r in rows if r["scenario"] == s and r["controller"] == c), np.nan) for c in ctrls]
             vals = [v if v is not None and math.isfinite(v) else np.nan for v in vals]
             vals_all.append(vals)
@@ -229,8 +252,7 @@ def fig_limit_profiles(log, params, stem, velocity_limits, margin: float, title:
     if names is None or code is None:
         raise ValueError("fig_limit_profiles: the log has no limit activity (not a limit-timed plan)")
     t = log.t
-    fig, axes = subplots(3, 3, figsize=(12, 7.5), sharex=True,
-                             gridspec_kw={"height_ratios": [3, 3, 1]})
+    fig, axes = subplots(3, 3, figsize=(12, 7.5), sharex=True, gridspec_kw={"height_ratios": [3, 3, 1]})
     flim = np.asarray(params.force_limits)
     vlim = np.asarray(velocity_limits, float)
     for j in range(3):
@@ -282,8 +304,9 @@ def fig_repeatability(points, stats: dict, stem, title: str | None = None):
         ax.set_ylim(-lim, lim)
         ax.set_xlabel(f"{la} - barycentre [um]")
         ax.set_ylabel(f"{lb} - barycentre [um]")
-    axes[0].set_title(f"RP = {rp:.2f} um (l_mean {stats['l_mean_m'] * 1e6:.2f} + 3 S_l {3 * stats['S_l_m'] * 1e6:.2f})",
-                      fontsize=9)
+    axes[0].set_title(
+        f"RP = {rp:.2f} um (l_mean {stats['l_mean_m'] * 1e6:.2f} + 3 S_l {3 * stats['S_l_m'] * 1e6:.2f})", fontsize=9
+    )
     fig.suptitle(title or "pose repeatability (ISO 9283)")
     fig.tight_layout()
     return save_figure(fig, stem)
@@ -311,11 +334,21 @@ def fig_identification(t, measured, predicted, stem, title: str | None = None):
     return save_figure(fig, stem)
 
 
-def fig_sweep_metrics(rows: Sequence[dict], out_stem, x: str, group_by: tuple[str, ...] = ("controller", "integral"),
-                    ys=(("max hinge error [rad]", lambda r: max(float(r["max_err_theta1"]), float(r["max_err_theta2"]))),
-                        ("max quill error [m]", lambda r: float(r["max_err_d3"])),
-                        ("final error, largest joint [rad | m]", lambda r: float(r["final_err_max"])),
-                        ("peak |f3| [N]", lambda r: float(r["peak_f3"]))), logy=True, xlabel=None, title=None):
+def fig_sweep_metrics(
+    rows: Sequence[dict],
+    out_stem,
+    x: str,
+    group_by: tuple[str, ...] = ("controller", "integral"),
+    ys=(
+        ("max hinge error [rad]", lambda r: max(float(r["max_err_theta1"]), float(r["max_err_theta2"]))),
+        ("max quill error [m]", lambda r: float(r["max_err_d3"])),
+        ("final error, largest joint [rad | m]", lambda r: float(r["final_err_max"])),
+        ("peak |f3| [N]", lambda r: float(r["peak_f3"])),
+    ),
+    logy=True,
+    xlabel=None,
+    title=None,
+):
     """A sweep's metrics (``rows`` of its table.csv) against one swept parameter, one line per
     group (e.g. controller x integral)."""
     rows = [r for r in rows if r["status"] == "ok"]
@@ -334,10 +367,19 @@ def fig_sweep_metrics(rows: Sequence[dict], out_stem, x: str, group_by: tuple[st
         for ax, (lab, fn) in zip(axes, ys):
             v = np.array([fn(r) for r in rs], float)
             if logy and "peak" not in lab:
-                v = np.where(v > 0, v, np.nan)          # a zero has no place on a log axis: not drawn
+                v = np.where(v > 0, v, np.nan)  # a zero has no place on a log axis: not drawn
             n = len(groups)
-            ax.plot(xs, v, linestyle=ls, marker=mk, ms=9 - 6 * gi / max(1, n - 1), mfc="none",
-                    lw=4.0 - 3.0 * gi / max(1, n - 1), zorder=2 + gi, label=label)
+            ax.plot(
+                xs,
+                v,
+                linestyle=ls,
+                marker=mk,
+                ms=9 - 6 * gi / max(1, n - 1),
+                mfc="none",
+                lw=4.0 - 3.0 * gi / max(1, n - 1),
+                zorder=2 + gi,
+                label=label,
+            )
     for ax, (lab, _) in zip(axes, ys):
         ax.set_xlabel(xlabel or x)
         ax.set_ylabel(lab)
@@ -383,8 +425,12 @@ def fig_motor_run(t, history: dict, V_max, I_max, stem, title: str):
     t = np.asarray(t)[: len(H["current"])]
     fig, axes = subplots(4, 3, figsize=(12, 9), sharex=True)
     # Short labels, units per column where they differ (the quill's force is in N).
-    labels = (("voltage", "V", "voltage [V]"), ("current", "A", "current [A]"),
-              ("torque", "", "joint force"), ("power", "W", "power [W]"))
+    labels = (
+        ("voltage", "V", "voltage [V]"),
+        ("current", "A", "current [A]"),
+        ("torque", "", "joint force"),
+        ("power", "W", "power [W]"),
+    )
     for r, (key, _, ylabel) in enumerate(labels):
         for j in range(3):
             ax = axes[r, j]

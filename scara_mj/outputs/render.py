@@ -13,7 +13,8 @@ process (ffmpeg), overlapping the rendering.
 The GL backend is the user's ``MUJOCO_GL``, or EGL when none is set (:func:`gl_backend`):
 importing the package changes nothing in the process; a render makes MuJoCo's EGL context
 itself when the user chose none (MuJoCo picked GLFW at its import then, which needs a
-display), and ``PYOPENGL_PLATFORM`` must agree with the backend when it is set. Frames are taken from the log at the video rate (not
+display), and ``PYOPENGL_PLATFORM`` must agree with the backend when it is set. Frames are
+taken from the log at the video rate (not
 every physics step) by replaying the recorded ``qpos``; one ``mujoco.Renderer`` per video,
 closed at the end (a reused renderer is a known cause of black videos after the first).
 """
@@ -34,9 +35,27 @@ import numpy as np
 from .._progress import progress_bar
 from ..atomic import temporary_name
 
-__all__ = ["gl_backend", "ensure_gl_backend", "gl_backend_problem", "diagnose_gl", "RenderError", "VideoOptions", "RenderProfile", "PROFILES",
-           "choose_profile", "gl_renderer_name", "project", "render_log", "framing_camera", "task_points", "describe_written", "model_for_log", "check_video_options",
-           "gif_durations_ms", "LiveRenderer"]
+__all__ = [
+    "gl_backend",
+    "ensure_gl_backend",
+    "gl_backend_problem",
+    "diagnose_gl",
+    "RenderError",
+    "VideoOptions",
+    "RenderProfile",
+    "PROFILES",
+    "choose_profile",
+    "gl_renderer_name",
+    "project",
+    "render_log",
+    "framing_camera",
+    "task_points",
+    "describe_written",
+    "model_for_log",
+    "check_video_options",
+    "gif_durations_ms",
+    "LiveRenderer",
+]
 
 
 class RenderError(RuntimeError):
@@ -51,8 +70,10 @@ def gl_backend() -> str:
     gl = user or "egl"
     pyo = os.environ.get("PYOPENGL_PLATFORM", "").strip().lower()
     if gl in ("egl", "osmesa") and pyo and pyo != gl:
-        raise RenderError(f"MUJOCO_GL={user or '(unset: egl)'} but PYOPENGL_PLATFORM={pyo!r}: set both to the same "
-                          f"value (e.g. both 'egl') or unset PYOPENGL_PLATFORM")
+        raise RenderError(
+            f"MUJOCO_GL={user or '(unset: egl)'} but PYOPENGL_PLATFORM={pyo!r}: set both to the same "
+            f"value (e.g. both 'egl') or unset PYOPENGL_PLATFORM"
+        )
     return gl
 
 
@@ -119,8 +140,10 @@ def gl_backend_problem() -> str | None:
     gl = os.environ.get("MUJOCO_GL", "").strip().lower() or "egl"
     if gl == "egl":
         if ctypes.util.find_library("EGL") is None:
-            return ("the EGL library libEGL.so.1 was not found; install Mesa's software EGL: "
-                    "apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri")
+            return (
+                "the EGL library libEGL.so.1 was not found; install Mesa's software EGL: "
+                "apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri"
+            )
         if ctypes.util.find_library("OpenGL") is None and ctypes.util.find_library("GL") is None:
             return "libOpenGL.so.0 was not found; install it: apt-get install libopengl0 libgl1"
     if gl == "osmesa" and ctypes.util.find_library("OSMesa") is None:
@@ -136,8 +159,10 @@ def diagnose_gl(exc: BaseException) -> str:
     gl = os.environ.get("MUJOCO_GL", "") or "egl"
     msg = " ".join(str(exc).split()) or type(exc).__name__
     if gl == "egl":
-        return (f"EGL found but no context could be created ({msg}); Mesa's drivers are needed "
-                f"for software rendering: apt-get install libegl-mesa0 libgl1-mesa-dri")
+        return (
+            f"EGL found but no context could be created ({msg}); Mesa's drivers are needed "
+            f"for software rendering: apt-get install libegl-mesa0 libgl1-mesa-dri"
+        )
     return f"MUJOCO_GL={gl!r}: {type(exc).__name__}: {msg} (MUJOCO_GL=egl works with Mesa's software EGL)"
 
 
@@ -158,26 +183,31 @@ class RenderProfile:
     x264_preset: str
 
 
-PROFILES = {"fast": RenderProfile("fast", shadows=False, msaa=0, shadowsize=1024, x264_preset="veryfast"),
-            "quality": RenderProfile("quality", shadows=True, msaa=4, shadowsize=2048, x264_preset="medium")}
+PROFILES = {
+    "fast": RenderProfile("fast", shadows=False, msaa=0, shadowsize=1024, x264_preset="veryfast"),
+    "quality": RenderProfile("quality", shadows=True, msaa=4, shadowsize=2048, x264_preset="medium"),
+}
 SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast", "software", "lavapipe")
 
 
 @dataclass(frozen=True)
 class VideoOptions:
+    """How a video is made: size (px), frame rate, camera, overlays, render profile, and the GIF's stride
+    and scale."""
+
     width: int = 640
     height: int = 480
     fps: float = 30.0
-    camera: str = "overview"        # "overview", "top" or "tracking"
+    camera: str = "overview"  # "overview", "top" or "tracking"
     draw_path: bool = True
     draw_trace: bool = True
     caption: bool = True
-    profile: str = "auto"           # "auto", "fast" or "quality"
-    gif_stride: int = 2             # GIF: every n-th video frame, downscaled by gif_scale
+    profile: str = "auto"  # "auto", "fast" or "quality"
+    gif_stride: int = 2  # GIF: every n-th video frame, downscaled by gif_scale
     gif_scale: int = 2
 
 
-WIDTH_RANGE = (64, 1280)     # px; MuJoCo's offscreen buffer of the scene is 1280 x 960
+WIDTH_RANGE = (64, 1280)  # px; MuJoCo's offscreen buffer of the scene is 1280 x 960
 HEIGHT_RANGE = (48, 960)
 FPS_RANGE = (1.0, 120.0)
 CAMERAS = ("overview", "top", "tracking")
@@ -368,13 +398,13 @@ def framing_camera(model, points, aspect: float, fill: float = 0.9, elevation: f
     cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "overview")
     R = np.empty(9)
     mujoco.mju_quat2Mat(R, model.cam_quat[cam_id])
-    f0 = -R.reshape(3, 3)[:, 2]                  # a camera looks along its -z
+    f0 = -R.reshape(3, 3)[:, 2]  # a camera looks along its -z
     az, el = math.atan2(f0[1], f0[0]), math.radians(elevation)
     f = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     right = np.cross(f, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)
     up = np.cross(right, f)
-    ty = math.tan(math.radians(0.5 * float(model.vis.global_.fovy)))   # free cameras use this fovy
+    ty = math.tan(math.radians(0.5 * float(model.vis.global_.fovy)))  # free cameras use this fovy
     tx = ty * aspect
     look = 0.5 * (P.min(axis=0) + P.max(axis=0))
     D = P - look
@@ -382,7 +412,7 @@ def framing_camera(model, points, aspect: float, fill: float = 0.9, elevation: f
     for _ in range(8):
         c = look - dist * f
         depth = np.maximum((P - c) @ f, 1e-6)
-        x, y = ((P - c) @ right) / depth / tx, ((P - c) @ up) / depth / ty       # in [-1, 1] when in view
+        x, y = ((P - c) @ right) / depth / tx, ((P - c) @ up) / depth / ty  # in [-1, 1] when in view
         xm, ym = 0.5 * (x.max() + x.min()), 0.5 * (y.max() + y.min())
         half = max(0.5 * (x.max() - x.min()), 0.5 * (y.max() - y.min()))
         look = look + dist * (xm * tx * right + ym * ty * up)
@@ -402,11 +432,12 @@ def task_points(log, params) -> np.ndarray:
     from ..model.kinematics import forward_kinematics, layout
 
     lay = layout(params)
-    top = lay.link1_z + 0.03                  # the joint housings stand a little above link 1
+    top = lay.link1_z + 0.03  # the joint housings stand a little above link 1
     q = np.asarray(log.q)[:: max(1, len(log.t) // 400)]
     q_ref = np.asarray(log.q_ref)[:: max(1, len(log.t) // 400)]
-    elbow = np.column_stack([params.link1_length * np.cos(q[:, 0]), params.link1_length * np.sin(q[:, 0]),
-                             np.full(len(q), top)])
+    elbow = np.column_stack(
+        [params.link1_length * np.cos(q[:, 0]), params.link1_length * np.sin(q[:, 0]), np.full(len(q), top)]
+    )
     tool = np.array([forward_kinematics(params, x)[:3, 3] for x in q])
     wrist = np.column_stack([tool[:, :2], np.full(len(q), lay.link2_z + 0.03)])
     ref = np.array([forward_kinematics(params, x)[:3, 3] for x in q_ref])
@@ -433,8 +464,16 @@ def _camera(model, name: str, frame=None, aspect: float = 4 / 3):
 def _mp4_writer(path: Path, fps: float, preset: str):
     import imageio.v2 as iio2
 
-    return iio2.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=16, pixelformat="yuv420p",
-                           ffmpeg_log_level="error", output_params=["-preset", preset])
+    return iio2.get_writer(
+        path,
+        fps=fps,
+        codec="libx264",
+        quality=7,
+        macro_block_size=16,
+        pixelformat="yuv420p",
+        ffmpeg_log_level="error",
+        output_params=["-preset", preset],
+    )
 
 
 def _gif_frame(rgb: np.ndarray):
@@ -450,8 +489,16 @@ def _write_gif(gif: Path, ims, durations_ms) -> Path:
     """The palette frames of :func:`_gif_frame` as one GIF, written atomically."""
     tmp = temporary_name(gif, keep_suffix=True)
     try:
-        ims[0].save(tmp, format="GIF", save_all=True, append_images=ims[1:], duration=durations_ms, loop=0,
-                    optimize=False, disposal=1)
+        ims[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=ims[1:],
+            duration=durations_ms,
+            loop=0,
+            optimize=False,
+            disposal=1,
+        )
         os.replace(tmp, gif)
     finally:
         tmp.unlink(missing_ok=True)
@@ -487,11 +534,13 @@ def _open_renderer(model, options: VideoOptions):
                 return mujoco.Renderer(model, options.height, options.width, max_geom=1000)
         except Exception as e:  # noqa: BLE001 - any GL failure: say which library is missing
             why = diagnose_gl(e)
-            e.__traceback__ = None      # free the half-built GL context now, inside the guard
+            e.__traceback__ = None  # free the half-built GL context now, inside the guard
             del e
             gc.collect()
-    raise RenderError(f"cannot start headless rendering: {why}" + (
-        f" ({len(swallowed)} clean-up error(s) of the half-built GL context suppressed)" if swallowed else ""))
+    raise RenderError(
+        f"cannot start headless rendering: {why}"
+        + (f" ({len(swallowed)} clean-up error(s) of the half-built GL context suppressed)" if swallowed else "")
+    )
 
 
 @contextlib.contextmanager
@@ -513,7 +562,7 @@ def _unraisable_swallowed():
 class _Frames:
     """Draws frame k of a log: scene, overlay, caption (video size) and the GIF frame."""
 
-    def __init__(self, log, model, params, options: VideoOptions, live: "LiveRenderer"):
+    def __init__(self, log, model, params, options: VideoOptions, live: LiveRenderer):
         import mujoco
 
         from ..model.kinematics import forward_kinematics
@@ -537,7 +586,7 @@ class _Frames:
             uv, _ = project(self.live.scene, self.ref_tool, o.width, o.height)
             _draw_polyline(frame, uv, (40, 190, 60), width=2)
         if o.draw_trace and k > 0:
-            pts = np.vstack([self.tool[:k + 1:max(1, k // 300)], self.tool[k]])
+            pts = np.vstack([self.tool[: k + 1 : max(1, k // 300)], self.tool[k]])
             uv, _ = project(self.live.scene, pts, o.width, o.height)
             _draw_polyline(frame, uv, (235, 40, 40), width=2)
         return frame
@@ -552,8 +601,9 @@ class LiveRenderer:
     given): the frames of a video (:func:`render_log`) and of a live simulation (an
     environment's ``render()``, with an optional marker drawn from the camera's projection)."""
 
-    def __init__(self, model, width: int = 320, height: int = 240, camera: str = "overview", profile: str = "auto",
-                 frame=None):
+    def __init__(
+        self, model, width: int = 320, height: int = 240, camera: str = "overview", profile: str = "auto", frame=None
+    ):
         """``frame``: points (n, 3) the ``overview`` camera frames (:func:`task_points`);
         None: the model's own overview camera."""
         import mujoco
@@ -593,50 +643,105 @@ class LiveRenderer:
         return img
 
     def close(self) -> None:
+        """Free the GL context."""
         self.r.close()
 
 
-def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
-               options: VideoOptions = VideoOptions(), progress: bool = False, model=None,
-               params=None) -> dict:
+def _open_mp4(mp4: Path, fps: float, preset: str):
+    """The temporary file the video is written to, and its writer (renamed when complete)."""
+    mp4.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_name(mp4, keep_suffix=True)
+    return tmp, _mp4_writer(tmp, fps, preset)
+
+
+def _refuse_non_finite(log) -> None:
+    bad = ~np.all(np.isfinite(log.q), axis=1)
+    if log.qpos_full is not None and len(log.qpos_full):
+        bad |= ~np.all(np.isfinite(log.qpos_full), axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ValueError(
+            f"log has non-finite joint positions from t = {float(log.t[k]):.4f} s (row {k}); "
+            "a video of them would show nothing true"
+        )
+
+
+def _frame_rows(log, fps: float) -> tuple[np.ndarray, float]:
+    """The log row of each video frame (frames at ``fps`` over the run), and the run's duration, s."""
+    t = np.asarray(log.t)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    duration = float(t[-1] + dt)
+    n_frames = max(1, int(math.floor(duration * fps)))
+    return np.minimum(np.round(np.arange(n_frames) / fps / dt).astype(int), len(t) - 1), duration
+
+
+def _written(paths: dict, n_video: int, gif_frames: list, options: VideoOptions) -> dict:
+    """Per file written, its own path, frame count, size and rate."""
+    out = {}
+    if "mp4" in paths:
+        out["mp4"] = {
+            "path": str(paths["mp4"]),
+            "frames": n_video,
+            "width": options.width,
+            "height": options.height,
+            "fps": float(options.fps),
+        }
+    if "gif" in paths:
+        gw, gh = gif_frames[0].size  # PIL images: (width, height)
+        out["gif"] = {
+            "path": str(paths["gif"]),
+            "frames": len(gif_frames),
+            "width": int(gw),
+            "height": int(gh),
+            "fps": float(options.fps) / options.gif_stride,
+        }
+    return out
+
+
+def render_log(
+    log,
+    mp4: str | Path | None,
+    *,
+    gif: str | Path | None = None,
+    options: VideoOptions = VideoOptions(),
+    progress: bool = False,
+    model=None,
+    params=None,
+) -> dict:
     """Render ``log`` (a :class:`~scara_mj.sim.log.SimLog` of any run: the recorded qpos of a
     pick-and-place scene, else the arm's q) to MP4 and/or GIF.
 
     Returns a dict with the frame count, size, fps, the profile and GL renderer used, the
     paths written, and ``written``: for each file ("mp4", "gif") its own path, frame count,
-    size and frame rate (:func:`describe_written` prints them). Outputs are written under temporary names and renamed when complete:
+    size and frame rate (:func:`describe_written` prints them). Outputs are written under
+    temporary names and renamed when complete:
     an interrupted render leaves no half-written video. The GIF's frame delays sum to the
     motion's duration (whole centiseconds, :func:`gif_durations_ms`) and its caption is
     drawn at the GIF's own size.
     """
     check_video_options(options)
     gl_backend()
-    bad = ~np.all(np.isfinite(log.q), axis=1)
-    if log.qpos_full is not None and len(log.qpos_full):
-        bad |= ~np.all(np.isfinite(log.qpos_full), axis=1)
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise ValueError(f"log has non-finite joint positions from t = {float(log.t[k]):.4f} s (row {k}); "
-                         "a video of them would show nothing true")
+    _refuse_non_finite(log)
     if model is None:
         model, params = model_for_log(log)
-    t = np.asarray(log.t)
-    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    duration = float(t[-1] + dt)
-    n_frames = max(1, int(math.floor(duration * options.fps)))
-    idx = np.minimum(np.round(np.arange(n_frames) / options.fps / dt).astype(int), len(t) - 1)
-    _log_qpos(log, model.nq)                      # refuse a log that cannot be replayed, before GL starts
-    live = LiveRenderer(model, options.width, options.height, options.camera, options.profile,
-                        frame=task_points(log, params) if params is not None else None)
+    idx, duration = _frame_rows(log, options.fps)
+    n_frames = len(idx)
+    _log_qpos(log, model.nq)  # refuse a log that cannot be replayed, before GL starts
+    live = LiveRenderer(
+        model,
+        options.width,
+        options.height,
+        options.camera,
+        options.profile,
+        frame=task_points(log, params) if params is not None else None,
+    )
     gl, prof = live.gl_renderer, live.prof
     frames = _Frames(log, model, params, options, live)
     paths: dict[str, Path] = {}
     writer = tmp_mp4 = None
     if mp4 is not None:
         mp4 = Path(mp4)
-        mp4.parent.mkdir(parents=True, exist_ok=True)
-        tmp_mp4 = temporary_name(mp4, keep_suffix=True)
-        writer = _mp4_writer(tmp_mp4, options.fps, prof.x264_preset)
+        tmp_mp4, writer = _open_mp4(mp4, options.fps, prof.x264_preset)
     gif_frames, intensity = [], []
     s = options.gif_scale
     gif_font = max(12, options.height // s // 20)
@@ -646,18 +751,20 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
             raw = frames.raw(k)
             if gif is not None and f % options.gif_stride == 0:
                 small = np.ascontiguousarray(raw[::s, ::s])
-                gif_frames.append(_gif_frame(_caption(small, frames.caption(k), gif_font) if options.caption else small))
+                gif_frames.append(
+                    _gif_frame(_caption(small, frames.caption(k), gif_font) if options.caption else small)
+                )
             frame = _caption(raw, frames.caption(k)) if options.caption else raw
             intensity.append(float(frame[::8, ::8].mean()))
             if writer is not None:
                 writer.append_data(frame)
             if bar is not None:
                 bar.update(1)
-        if writer is not None:
+        if writer is not None and tmp_mp4 is not None and mp4 is not None:
             writer.close()
             writer = None
             os.replace(tmp_mp4, mp4)
-            paths["mp4"] = mp4
+            paths["mp4"] = Path(mp4)
         if gif is not None:
             starts = np.arange(len(gif_frames)) * options.gif_stride / options.fps
             paths["gif"] = _write_gif(Path(gif), gif_frames, gif_durations_ms(starts, n_frames / options.fps))
@@ -669,22 +776,25 @@ def render_log(log, mp4: str | Path | None, *, gif: str | Path | None = None,
             writer.close()
         if tmp_mp4 is not None and tmp_mp4.exists():
             tmp_mp4.unlink()
-    written = {}
-    if "mp4" in paths:
-        written["mp4"] = {"path": str(paths["mp4"]), "frames": len(idx), "width": options.width,
-                          "height": options.height, "fps": float(options.fps)}
-    if "gif" in paths:
-        gw, gh = gif_frames[0].size            # PIL images: (width, height)
-        written["gif"] = {"path": str(paths["gif"]), "frames": len(gif_frames), "width": int(gw), "height": int(gh),
-                          "fps": float(options.fps) / options.gif_stride}
-    return {"frames": len(idx), "width": options.width, "height": options.height, "fps": options.fps,
-            "duration_s": duration, "profile": prof.name, "gl_renderer": gl,
-            "paths": {k: str(v) for k, v in paths.items()}, "written": written,
-            "mean_intensity": float(np.mean(intensity))}
+    written = _written(paths, len(idx), gif_frames, options)
+    return {
+        "frames": len(idx),
+        "width": options.width,
+        "height": options.height,
+        "fps": options.fps,
+        "duration_s": duration,
+        "profile": prof.name,
+        "gl_renderer": gl,
+        "paths": {k: str(v) for k, v in paths.items()},
+        "written": written,
+        "mean_intensity": float(np.mean(intensity)),
+    }
 
 
 def describe_written(info: dict) -> list[str]:
     """One line per file :func:`render_log` wrote, with that file's own frames, size and rate
     (a GIF has every ``gif_stride``-th frame at 1/``gif_scale`` of the video's size)."""
-    return [f"wrote {w['path']}: {w['frames']} frames {w['width']}x{w['height']} at {w['fps']:g} fps"
-            for w in info["written"].values()]
+    return [
+        f"wrote {w['path']}: {w['frames']} frames {w['width']}x{w['height']} at {w['fps']:g} fps"
+        for w in info["written"].values()
+    ]

@@ -38,5 +38,7 @@ def resolve_scenario(spec) -> Path:
         return p
     if text in shipped_scenarios():
         return SCENARIO_DIR / f"{text}.toml"
-    raise ValueError(f"scenario {text!r}: no such file and no shipped scenario of that name; shipped: "
-                     f"{', '.join(shipped_scenarios())} (scara-mj list)")
+    raise ValueError(
+        f"scenario {text!r}: no such file and no shipped scenario of that name; shipped: "
+        f"{', '.join(shipped_scenarios())} (scara-mj list)"
+    )

@@ -3,13 +3,29 @@ with its two engines (:mod:`.core`, :mod:`.compiled`), the log and metrics (:mod
 the worlds (:mod:`.worlds`: the bare arm; :mod:`.pickplace`, :mod:`.inspection`), scenarios
 as data (:mod:`.scenario`) and the runner that wires a scenario to the core (:mod:`.runner`)."""
 
+from . import inspection, pickplace  # noqa: F401,E402  (the shipped worlds register themselves)
 from .core import ENGINES, Simulation, simulate
 from .errors import ControllerError, SimulationError, SimulationInterrupted
+from .hooks import Hook
 from .log import SimLog, compute_metrics
 from .plants import AnalyticPlant, MotorPlant, MujocoPlant, Plant, make_plant
 from .worlds import World, register_world
-from . import inspection, pickplace  # noqa: F401,E402  (the shipped worlds register themselves)
 
-__all__ = ["Simulation", "simulate", "ENGINES", "SimLog", "compute_metrics", "SimulationError",
-           "SimulationInterrupted", "ControllerError", "Plant", "MujocoPlant", "AnalyticPlant", "MotorPlant",
-           "make_plant", "World", "register_world"]
+__all__ = [
+    "Simulation",
+    "simulate",
+    "ENGINES",
+    "SimLog",
+    "compute_metrics",
+    "SimulationError",
+    "SimulationInterrupted",
+    "ControllerError",
+    "Plant",
+    "MujocoPlant",
+    "AnalyticPlant",
+    "MotorPlant",
+    "make_plant",
+    "World",
+    "register_world",
+    "Hook",
+]

@@ -40,16 +40,27 @@ import numpy as np
 
 from .._numba import flush_stale_cache
 from ..control.laws import LAW_PD, CompiledLaw, law_args, law_step
+from ..control.laws import __file__ as _laws_file
 from ..control.plugin_law import PLUGIN_SIGNATURE, PluginLaw, check_plugin_law
 from ..control.plugin_law import __file__ as _plugin_file
-from ..model.closed_form import N_CONSTANTS
 from ..control.sdre_kernel import KERNEL_FILE
+from ..model.closed_form import N_CONSTANTS
 from ..model.closed_form import __file__ as _closed_form_file
-from ..control.laws import __file__ as _laws_file
 
-__all__ = ["AVAILABLE", "unavailable_reason", "PlantArgs", "InputArgs", "LogArgs", "PluginArgs", "run_chunk",
-           "CompiledEngine",
-           "DONE", "NEED_PYTHON", "BAD_COMMAND", "BAD_STATE"]
+__all__ = [
+    "AVAILABLE",
+    "unavailable_reason",
+    "PlantArgs",
+    "InputArgs",
+    "LogArgs",
+    "PluginArgs",
+    "run_chunk",
+    "CompiledEngine",
+    "DONE",
+    "NEED_PYTHON",
+    "BAD_COMMAND",
+    "BAD_STATE",
+]
 
 # Why run_chunk stopped
 DONE, NEED_PYTHON, BAD_COMMAND, BAD_STATE = 0, 1, 2, 3
@@ -86,6 +97,7 @@ except Exception as e:  # pragma: no cover - numba and mujoco are core dependenc
 
 
 def unavailable_reason() -> str:
+    """Why the compiled loop is unavailable ('' when it is)."""
     return _REASON
 
 
@@ -111,7 +123,7 @@ if AVAILABLE:
         """Log the state and command of step k, delay, saturate and step MuJoCo; returns
         False if the state became non-finite."""
         sat = False
-        _mj_kinematics(plant.mptr, plant.dptr)      # site_xpos of this state (as MujocoPlant.tool)
+        _mj_kinematics(plant.mptr, plant.dptr)  # site_xpos of this state (as MujocoPlant.tool)
         lim = plant.lim
         for i in range(3):
             log.q[k, i] = q[i]
@@ -181,8 +193,19 @@ if AVAILABLE:
                     qdm[i] += noise[k - k0, 3 + i]
             ref = inputs.ref
             if plug.use:
-                st = kernel(k * dt, dt, qm, qdm, ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], plug.constants, plug.params,
-                            plug.state, u)
+                st = kernel(
+                    k * dt,
+                    dt,
+                    qm,
+                    qdm,
+                    ref[k, 0:3],
+                    ref[k, 3:6],
+                    ref[k, 6:9],
+                    plug.constants,
+                    plug.params,
+                    plug.state,
+                    u,
+                )
             else:
                 st = law_step(law, dt, qm, qdm, ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], T, e, ed, u, uff)
             if st != 0:
@@ -227,8 +250,17 @@ class CompiledEngine:
     def __init__(self, handles, dt: float, ref: np.ndarray, lim: np.ndarray, delay, head, rec):
         m, d = handles.model, handles.data
         self.dt = float(dt)
-        self.plant = PlantArgs(m._address, d._address, d.qpos, d.qvel, d.ctrl, d.site_xpos, int(handles.tool_site),
-                               int(round(dt * handles.physics_rate)), np.ascontiguousarray(lim, dtype=np.float64))
+        self.plant = PlantArgs(
+            m._address,
+            d._address,
+            d.qpos,
+            d.qvel,
+            d.ctrl,
+            d.site_xpos,
+            int(handles.tool_site),
+            int(round(dt * handles.physics_rate)),
+            np.ascontiguousarray(lim, dtype=np.float64),
+        )
         self.ref = np.ascontiguousarray(ref)
         self.delay, self.head = delay, head
         self.rec = rec
@@ -243,14 +275,32 @@ class CompiledEngine:
             global _DUMMY_LAW
             if _DUMMY_LAW is None:
                 _DUMMY_LAW = law_args(CompiledLaw(LAW_PD, np.zeros(N_CONSTANTS), np.zeros(3)))
-            log = LogArgs(rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, self._qpos,
-                          rec.use_diag_block(law.diag_names), self._none,
-                          np.ascontiguousarray(law.diag_index, dtype=np.int64))
+            log = LogArgs(
+                rec.q,
+                rec.qd,
+                rec.tau_cmd,
+                rec.tau,
+                rec.tool,
+                rec.saturated,
+                self._qpos,
+                rec.use_diag_block(law.diag_names),
+                self._none,
+                np.ascontiguousarray(law.diag_index, dtype=np.int64),
+            )
             plug = PluginArgs(True, law.constants, law.params, law.state)
             return _DUMMY_LAW, plug, _plugin_cfunc(law.kernel), log
-        log = LogArgs(rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, self._qpos,
-                      rec.use_diag_block(law.diag_names), np.ascontiguousarray(law.diag_index, dtype=np.int64),
-                      self._none)
+        log = LogArgs(
+            rec.q,
+            rec.qd,
+            rec.tau_cmd,
+            rec.tau,
+            rec.tool,
+            rec.saturated,
+            self._qpos,
+            rec.use_diag_block(law.diag_names),
+            np.ascontiguousarray(law.diag_index, dtype=np.int64),
+            self._none,
+        )
         return law_args(law), _NO_PLUGIN_ARGS, _no_plugin, log
 
     def compile(self, law, label: str = "controller") -> float:
@@ -262,14 +312,29 @@ class CompiledEngine:
             check_plugin_law(law, label, N_CONSTANTS)
             r = self.ref[0]
             u = np.full(3, np.nan)
-            st = law.kernel(0.0, self.dt, r[:3].copy(), r[3:6].copy(), r[:3].copy(), r[3:6].copy(), r[6:].copy(),
-                            law.constants, law.params, law.state.copy(), u)
+            st = law.kernel(
+                0.0,
+                self.dt,
+                r[:3].copy(),
+                r[3:6].copy(),
+                r[:3].copy(),
+                r[3:6].copy(),
+                r[6:].copy(),
+                law.constants,
+                law.params,
+                law.state.copy(),
+                u,
+            )
             if st == 0 and not np.all(np.isfinite(u)):
-                raise ValueError(f"controller {label!r}: its PluginLaw kernel left u = {u.tolist()} at the first "
-                                 "reference: it must write 3 finite forces into u (or return a non-zero status)")
+                raise ValueError(
+                    f"controller {label!r}: its PluginLaw kernel left u = {u.tolist()} at the first "
+                    "reference: it must write 3 finite forces into u (or return a non-zero status)"
+                )
         elif not isinstance(law, CompiledLaw):
-            raise ValueError(f"controller {label!r}: compiled_law() returned {type(law).__name__}; expected a "
-                             "PluginLaw (a plug-in) or a CompiledLaw (the built-ins) or None")
+            raise ValueError(
+                f"controller {label!r}: compiled_law() returned {type(law).__name__}; expected a "
+                "PluginLaw (a plug-in) or a CompiledLaw (the built-ins) or None"
+            )
         self.run(0, 0, law, None)
         return time.perf_counter() - t0
 

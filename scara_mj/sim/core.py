@@ -34,7 +34,7 @@ from __future__ import annotations
 import inspect
 import math
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -50,27 +50,21 @@ from .hooks import as_hook
 from .inputs import InputPipeline, vector3
 from .log import Recorder, SimLog
 from .plants import as_plant, make_plant
+from .rates import DEFAULT_CONTROL_RATE, DEFAULT_PHYSICS_RATE, check_rates
 from .stepping import PythonStep, describe_exception
 
-__all__ = ["Simulation", "simulate", "ENGINES", "compiled_engine_blockers", "check_rates", "DEFAULT_CONTROL_RATE",
-           "DEFAULT_PHYSICS_RATE"]
+__all__ = [
+    "Simulation",
+    "simulate",
+    "ENGINES",
+    "compiled_engine_blockers",
+    "check_rates",
+    "DEFAULT_CONTROL_RATE",
+    "DEFAULT_PHYSICS_RATE",
+]
 
 ENGINES = ("auto", "python", "compiled")
-#: Hz: the defaults of every run (a scenario's [sim] and the Python API alike).
-DEFAULT_CONTROL_RATE, DEFAULT_PHYSICS_RATE = 1000.0, 2000.0
-_first_step_at = first_step_at       # the name the tests of the hand-over use
-
-
-def check_rates(control_rate: float, physics_rate: float, where: str = "") -> int:
-    """Substeps per control step; ``ValueError`` unless ``physics_rate`` is a positive
-    integer multiple of ``control_rate`` (both in Hz). The one place this is checked."""
-    if not (isinstance(control_rate, (int, float)) and control_rate > 0 and math.isfinite(control_rate)):
-        raise ValueError(f"{where}control_rate = {control_rate!r}: must be > 0 Hz")
-    ratio = physics_rate / control_rate
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ValueError(f"{where}physics_rate = {physics_rate} Hz must be an integer multiple of "
-                         f"control_rate = {control_rate} Hz")
-    return int(round(ratio))
+_first_step_at = first_step_at  # the name the tests of the hand-over use
 
 
 def check_seed(seed, name: str = "seed") -> int:
@@ -116,14 +110,31 @@ class Simulation:
         "compiled" refuses with the reasons when it cannot run; "auto" picks it where it can.
     """
 
-    def __init__(self, params: ScaraParams, controller=None, trajectory=None, *, duration: float | None = None,
-                 plant=None, control_rate: float = DEFAULT_CONTROL_RATE, physics_rate: float = DEFAULT_PHYSICS_RATE,
-                 integrator: str = "RK4", q0=None, qd0=(0.0, 0.0, 0.0), noise_std=(0.0, 0.0, 0.0),
-                 velocity_noise_std=(0.0, 0.0, 0.0), delay_steps: int = 0, seed: int = 0,
-                 controller_model: AnalyticModel | None = None, hooks: Sequence[Callable] = (),
-                 keep_qpos: bool = False, meta: dict | None = None, engine: str = "auto"):
+    def __init__(
+        self,
+        params: ScaraParams,
+        controller=None,
+        trajectory=None,
+        *,
+        duration: float | None = None,
+        plant=None,
+        control_rate: float = DEFAULT_CONTROL_RATE,
+        physics_rate: float = DEFAULT_PHYSICS_RATE,
+        integrator: str = "RK4",
+        q0=None,
+        qd0=(0.0, 0.0, 0.0),
+        noise_std=(0.0, 0.0, 0.0),
+        velocity_noise_std=(0.0, 0.0, 0.0),
+        delay_steps: int = 0,
+        seed: int = 0,
+        controller_model: AnalyticModel | None = None,
+        hooks: Sequence[Callable] = (),
+        keep_qpos: bool = False,
+        meta: dict | None = None,
+        engine: str = "auto",
+    ):
         if isinstance(controller, str) or inspect.isclass(controller):
-            controller = make_controller(controller)          # a name or a class: default settings
+            controller = make_controller(controller)  # a name or a class: default settings
         if engine not in ENGINES:
             raise ValueError(f"engine = {engine!r}: choose one of {', '.join(ENGINES)}")
         check_rates(control_rate, physics_rate) if plant is None else check_rates(control_rate, control_rate)
@@ -139,8 +150,11 @@ class Simulation:
             raise ValueError(f"duration = {duration!r}: must be > 0 s")
         self.params, self.trajectory = params, trajectory
         self.controller = as_controller(controller) if controller is not None else None
-        self.plant = as_plant(plant) if plant is not None else make_plant(
-            "mujoco", params, physics_rate=physics_rate, integrator=integrator)
+        self.plant = (
+            as_plant(plant)
+            if plant is not None
+            else make_plant("mujoco", params, physics_rate=physics_rate, integrator=integrator)
+        )
         self.dt = 1.0 / control_rate
         self.control_rate, self.physics_rate, self.integrator = control_rate, physics_rate, integrator
         self.duration = float(duration)
@@ -184,8 +198,7 @@ class Simulation:
         self.events: list[dict] = []
         self.wall_time = 0.0
         self.info = self._run_info()
-        self._step = PythonStep(c, self.info["controller"], self.plant, self.inputs, self.rec, self.trajectory,
-                                self.dt)
+        self._step = PythonStep(c, self.info["controller"], self.plant, self.inputs, self.rec, self.trajectory, self.dt)
         self._compiled = None
         if engine == "compiled":
             self._compiled = CompiledRun(self)
@@ -196,11 +209,19 @@ class Simulation:
     def _run_info(self) -> dict:
         info = dict(self._meta)
         kind = self.plant.kind
-        info.update(controller=controller_label(self.controller) if self.controller is not None else "external",
-                    plant=kind, control_rate=self.control_rate, physics_rate=self.physics_rate,
-                    integrator=self.integrator if kind == "mujoco" else "DOP853",
-                    delay_steps=self.delay_steps, seed=self.seed, params=self.params.name, duration=self.duration,
-                    params_values=self.params.to_dict(), engine=self.engine)
+        info.update(
+            controller=controller_label(self.controller) if self.controller is not None else "external",
+            plant=kind,
+            control_rate=self.control_rate,
+            physics_rate=self.physics_rate,
+            integrator=self.integrator if kind == "mujoco" else "DOP853",
+            delay_steps=self.delay_steps,
+            seed=self.seed,
+            params=self.params.name,
+            duration=self.duration,
+            params_values=self.params.to_dict(),
+            engine=self.engine,
+        )
         # Where the plan ends: the final error is measured against this, not against the
         # reference at the last step (which is still moving when a run stops before the end).
         end = float(self.trajectory.duration)
@@ -255,8 +276,12 @@ class Simulation:
         if not self._ready:
             self.reset()
         if force is not None:
-            if not (type(force) is np.ndarray and force.dtype == np.float64 and force.shape == (3,)
-                    and math.isfinite(float(force.sum()))):
+            if not (
+                type(force) is np.ndarray
+                and force.dtype == np.float64
+                and force.shape == (3,)
+                and math.isfinite(float(force.sum()))
+            ):
                 force = vector3("force", force)
         elif self.controller is None:
             raise ValueError("force: required at every step of a simulation without a controller")
@@ -266,7 +291,9 @@ class Simulation:
     def run(self, progress: bool = False) -> SimLog:
         """Reset, simulate ``duration`` and return the log."""
         self.reset()
-        bar = progress_bar(self.n_steps, unit="step", desc=f"simulate ({self.info['controller']})") if progress else None
+        bar = (
+            progress_bar(self.n_steps, unit="step", desc=f"simulate ({self.info['controller']})") if progress else None
+        )
         try:
             self._guarded(self._advance, self.n_steps, None, bar)
         finally:
@@ -319,22 +346,14 @@ class Simulation:
         self.wall_time += time.perf_counter() - t0
 
 
-def simulate(params: ScaraParams, controller, trajectory, *, duration: float | None = None, plant=None,
-             control_rate: float = DEFAULT_CONTROL_RATE, physics_rate: float = DEFAULT_PHYSICS_RATE, integrator: str = "RK4", q0=None,
-             qd0=(0.0, 0.0, 0.0), noise_std=(0.0, 0.0, 0.0), velocity_noise_std=(0.0, 0.0, 0.0),
-             delay_steps: int = 0, seed: int = 0, controller_model: AnalyticModel | None = None,
-             hooks: Sequence[Callable] = (), progress: bool = False, keep_qpos: bool = False,
-             meta: dict | None = None, engine: str = "auto") -> SimLog:
-    """Run ``controller`` on ``plant`` along ``trajectory`` and return the log: a
-    :class:`Simulation` with these arguments, run once (see there for each).
+def simulate(params: ScaraParams, controller, trajectory, *, progress: bool = False, **options) -> SimLog:
+    """Run ``controller`` on the plant along ``trajectory`` and return the log: a
+    :class:`Simulation` with ``options`` (any of its keywords: ``duration``, ``plant``,
+    ``control_rate``, ``q0``, ``noise_std``, ``seed``, ``engine``, ...), run once.
 
     Raises
     ------
     ControllerError / SimulationError
         With ``.log`` holding the run up to the failure.
     """
-    sim = Simulation(params, controller, trajectory, duration=duration, plant=plant, control_rate=control_rate,
-                     physics_rate=physics_rate, integrator=integrator, q0=q0, qd0=qd0, noise_std=noise_std,
-                     velocity_noise_std=velocity_noise_std, delay_steps=delay_steps, seed=seed,
-                     controller_model=controller_model, hooks=hooks, keep_qpos=keep_qpos, meta=meta, engine=engine)
-    return sim.run(progress=progress)
+    return Simulation(params, controller, trajectory, **options).run(progress=progress)

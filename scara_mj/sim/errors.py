@@ -6,9 +6,14 @@ __all__ = ["SimulationError", "SimulationInterrupted", "ControllerError"]
 
 
 class SimulationError(RuntimeError):
-    """A run that stopped early; ``.log`` holds everything up to the failure."""
+    """A run that stopped early; ``.log`` holds everything up to the failure; ``saved_to``:
+    where a command saved that partial log (a path; None: no step completed; False: not
+    saved by the command)."""
 
-    def __init__(self, msg: str, log: "SimLog | None" = None):
+    saved_to: object = False
+
+    def __init__(self, msg: str, log=None):
+        """``log``: the :class:`~scara_mj.sim.log.SimLog` up to the failure, or None."""
         super().__init__(msg)
         self.log = log
 

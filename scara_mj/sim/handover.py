@@ -22,7 +22,7 @@ from .stepping import t_after
 
 __all__ = ["compiled_engine_blockers", "CompiledRun", "first_step_at", "CHUNK"]
 
-CHUNK = 4096      # compiled steps between returns to Python (Ctrl-C, progress bar)
+CHUNK = 4096  # compiled steps between returns to Python (Ctrl-C, progress bar)
 
 
 def first_step_at(tn: float, k_min: int, dt: float) -> int:
@@ -43,8 +43,10 @@ def compiled_engine_blockers(plant, controller: Controller | None, hooks) -> lis
     if not COMPILED_AVAILABLE:
         why.append(f"the compiled loop is unavailable ({unavailable_reason()})")
     if plant.compiled_handles() is None:
-        why.append(f"plant {plant.kind} ({type(plant).__name__}) offers the compiled engine no MuJoCo arm "
-                   "(compiled_handles() is None: only MujocoPlant has one; a motor or analytic plant runs in Python)")
+        why.append(
+            f"plant {plant.kind} ({type(plant).__name__}) offers the compiled engine no MuJoCo arm "
+            "(compiled_handles() is None: only MujocoPlant has one; a motor or analytic plant runs in Python)"
+        )
     if controller is None:
         why.append("no controller (forces come from outside, one step at a time)")
     else:
@@ -52,12 +54,16 @@ def compiled_engine_blockers(plant, controller: Controller | None, hooks) -> lis
             why.append("the controller observes extra sensors")
         law = controller.compiled_law()
         if law is None:
-            why.append(f"controller {controller_label(controller)!r} offers no compiled law "
-                       "(built-ins: pd, computed_torque, lqr, sdre with the coupled structure and solver fast; "
-                       "a plug-in: compiled_law() returning a PluginLaw)")
+            why.append(
+                f"controller {controller_label(controller)!r} offers no compiled law "
+                "(built-ins: pd, computed_torque, lqr, sdre with the coupled structure and solver fast; "
+                "a plug-in: compiled_law() returning a PluginLaw)"
+            )
         elif not _diagnostics_compiled(controller, law):
-            why.append(f"controller {controller_label(controller)!r} has its own diagnostics() (Python: logged by "
-                       "the Python step; a PluginLaw logs its state through diag_names)")
+            why.append(
+                f"controller {controller_label(controller)!r} has its own diagnostics() (Python: logged by "
+                "the Python step; a PluginLaw logs its state through diag_names)"
+            )
     for h in hooks:
         if h.runs_every_step:
             why.append(f"hook {h!r} has no next_time(t) (it would have to run every step)")
@@ -79,14 +85,15 @@ class CompiledRun:
 
     def __init__(self, sim):
         self.sim = sim
-        tr, ts = sim.trajectory, sim.rec.t[:sim.n_steps]
+        tr, ts = sim.trajectory, sim.rec.t[: sim.n_steps]
         rq, rqd, rqdd = tr.sample_many(ts)
         ref = np.ascontiguousarray(np.hstack([rq, rqd, rqdd]))
         rec = sim.rec
         rec.q_ref[:], rec.qd_ref[:], rec.qdd_ref[:] = ref[:, :3], ref[:, 3:6], ref[:, 6:]
         inp = sim.inputs
-        self.engine = CompiledEngine(sim.plant.compiled_handles(), sim.dt, ref, inp.limits, inp.delay_buf, inp.head,
-                                     rec)
+        self.engine = CompiledEngine(
+            sim.plant.compiled_handles(), sim.dt, ref, inp.limits, inp.delay_buf, inp.head, rec
+        )
         # Compiling (or loading from numba's cache) is kept out of the wall time: the first
         # run after installing takes a few seconds for it.
         self.compile_time = self.engine.compile(sim.controller.compiled_law(), sim.info["controller"])
@@ -109,18 +116,21 @@ class CompiledRun:
         noise = sim.inputs.noise_rows(k_end - k)
         ks = k
         while ks < k_end:
-            stop, why, _ = self.engine.run(ks, k_end, law, noise[ks - k:] if noise is not None else None)
+            stop, why, _ = self.engine.run(ks, k_end, law, noise[ks - k :] if noise is not None else None)
             sim.rec.n = stop
             if why == DONE:
                 break
-            if why == NEED_PYTHON:    # e.g. an SDRE solve the kernel could not certify
+            if why == NEED_PYTHON:  # e.g. an SDRE solve the kernel could not certify
                 row = noise[stop - k] if noise is not None else None
-                sim.python_step(stop, noise=InputPipeline.split_row(row, sim.inputs.noisy),
-                                ref_row=self.engine.ref[stop])
+                sim.python_step(
+                    stop, noise=InputPipeline.split_row(row, sim.inputs.noisy), ref_row=self.engine.ref[stop]
+                )
                 ks = stop + 1
             elif why == BAD_COMMAND:
-                raise ControllerError(f"controller {label!r} returned a non-finite force "
-                                      f"{sim.rec.tau_cmd[stop].tolist()} at t = {stop * dt:.4f} s")
+                raise ControllerError(
+                    f"controller {label!r} returned a non-finite force "
+                    f"{sim.rec.tau_cmd[stop].tolist()} at t = {stop * dt:.4f} s"
+                )
             else:
                 sim.rec.n = stop + 1
                 sim.k = stop + 1

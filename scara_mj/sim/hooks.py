@@ -23,6 +23,7 @@ class Hook:
         return None
 
     def next_time(self, t: float) -> float:
+        """The earliest time >= ``t`` (s) at which the hook acts; default ``t``: every step."""
         return t
 
     @property

@@ -53,16 +53,19 @@ class InputPipeline:
         self.reset(0)
 
     def reset(self, seed: int) -> None:
+        """Seed the noise generator and empty the delay line."""
         self.rng = np.random.default_rng(seed)
-        self.delay_buf = np.zeros((self.delay_steps, 3))     # ring buffer of commands, oldest at head
+        self.delay_buf = np.zeros((self.delay_steps, 3))  # ring buffer of commands, oldest at head
         self.head = np.zeros(1, dtype=np.int64)
 
     # ---- sensors ------------------------------------------------------------------------------
     def noise_row(self):
         """(noise on q or None, noise on qd or None) for one step."""
         nq, nqd = self.noisy
-        return (self.rng.normal(0.0, self.noise_std) if nq else None,
-                self.rng.normal(0.0, self.velocity_noise_std) if nqd else None)
+        return (
+            self.rng.normal(0.0, self.noise_std) if nq else None,
+            self.rng.normal(0.0, self.velocity_noise_std) if nqd else None,
+        )
 
     def noise_rows(self, m: int):
         """(m, 6) noise rows in the order :meth:`noise_row` draws them, or None (no noise)."""

@@ -18,11 +18,10 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
-import mujoco
-
-from ..control.trajectory import Event, Hold, PlanError, Quintic, Trajectory, min_duration
+from ..control.trajectory import Event, Hold, PlanError, Quintic, Segment, Trajectory, min_duration
 from ..model.kinematics import OutOfReachError, inverse_kinematics
 from ..model.mjcf import ScenePad, build_model
 from ..model.params import ScaraParams, joint_position
@@ -51,26 +50,36 @@ class InspectionWorld(World):
     needs_scene = True
     doc = "the tool touches marked points in turn; each touch is measured"
 
-    def __init__(self, params: ScaraParams, q0, points, clearance: float = KEYS["clearance"].default,
-                 dwell: float = KEYS["dwell"].default, tolerance: float = KEYS["tolerance"].default):
+    def __init__(
+        self,
+        params: ScaraParams,
+        q0,
+        points,
+        clearance: float = KEYS["clearance"].default,
+        dwell: float = KEYS["dwell"].default,
+        tolerance: float = KEYS["tolerance"].default,
+    ):
         self.params, self.q_start = params, np.asarray(q0, float)
         self.points = [np.asarray(p, float) for p in points]
         self.clearance, self.dwell, self.tolerance = float(clearance), float(dwell), float(tolerance)
-        self._plan = None
+        self._plan: Trajectory | None = None
 
     @classmethod
-    def from_scenario(cls, sc) -> "InspectionWorld":
+    def from_scenario(cls, sc) -> InspectionWorld:
+        """The world of a scenario's ``[world]`` table, every point checked for reach."""
         w = sc.world
         kw = {k: w[k] for k in ("clearance", "dwell", "tolerance") if k in w}
         world = cls(sc.params, joint_position(sc.params, w["q0"], name="[world] q0"), w["points"], **kw)
-        world.plan()                    # every point checked for reach now, named
+        world.plan()  # every point checked for reach now, named
         return world
 
     @classmethod
-    def from_meta(cls, meta, params) -> "InspectionWorld":
+    def from_meta(cls, meta, params) -> InspectionWorld:
+        """The world again from a log's meta (to render it)."""
         return cls(params, np.zeros(3), meta["points"])
 
     def with_params(self, params):
+        """The same points on other parameters."""
         return InspectionWorld(params, self.q_start, self.points, self.clearance, self.dwell, self.tolerance)
 
     @property
@@ -83,7 +92,8 @@ class InspectionWorld(World):
         if self._plan is not None:
             return self._plan
         p, q, t = self.params, self.q_start, 0.0
-        segs, events = [], []
+        segs: list[Segment] = []
+        events: list[Event] = []
 
         def ik(x, near, name):
             try:
@@ -107,38 +117,51 @@ class InspectionWorld(World):
             t += T
             q = q_up
         segs.append(Hold(q, 0.3, label="settle"))
-        self._plan = Trajectory(segs, events=events)
-        self._plan.check_ranges(p)
-        return self._plan
+        plan = Trajectory(segs, events=events)
+        plan.check_ranges(p)
+        self._plan = plan
+        return plan
 
     def scene(self, physics_rate, integrator):
-        pads = tuple(ScenePad(f"marker_{i}", (float(x[0]), float(x[1])), radius=0.008, rgba=(0.9, 0.2, 0.6, 0.6))
-                     for i, x in enumerate(self.points))
+        """The arm with a marker on the table under each point."""
+        pads = tuple(
+            ScenePad(f"marker_{i}", (float(x[0]), float(x[1])), radius=0.008, rgba=(0.9, 0.2, 0.6, 0.6))
+            for i, x in enumerate(self.points)
+        )
         return build_model(self.params, timestep=1.0 / physics_rate, integrator=integrator, pads=pads)
 
     def hooks(self, plant) -> list:
+        """The probe hook, measuring each touch."""
         return [ProbeHook(self, self.plan(), plant)]
 
     def meta(self, plan) -> dict:
+        """The points and the tolerance (the scene can be rebuilt from them)."""
         return {"world": self.name, "points": [x.tolist() for x in self.points], "tolerance": self.tolerance}
 
     def results(self, plant, events) -> dict:
+        """The probe events of the run."""
         probes = [ev for ev in events if ev.get("kind") == "probe"]
         return {"probes": probes}
 
     def metrics(self, log) -> dict:
+        """``probes`` and ``max_probe_distance_m``."""
         probes = log.meta.get("probes", [])
         d = [p["distance_m"] for p in probes]
         return {"probes": probes, "max_probe_distance_m": max(d) if d else math.nan}
 
     def verdict(self, metrics):
+        """Passed when every point was touched within the tolerance."""
         probes = metrics.get("probes", [])
         ok = len(probes) == len(self.points) and all(p["ok"] for p in probes)
         worst = max((p["distance_m"] for p in probes), default=math.nan)
-        return {"passed": ok, "text": f"inspection: {sum(p['ok'] for p in probes)} of {len(self.points)} points "
-                f"touched within {1e3 * self.tolerance:g} mm (worst {1e3 * worst:.3f} mm) -> {'PASS' if ok else 'FAIL'}"}
+        return {
+            "passed": ok,
+            "text": f"inspection: {sum(p['ok'] for p in probes)} of {len(self.points)} points "
+            f"touched within {1e3 * self.tolerance:g} mm (worst {1e3 * worst:.3f} mm) -> {'PASS' if ok else 'FAIL'}",
+        }
 
     def describe(self):
+        """How many points."""
         return f"{len(self.points)} points to touch"
 
 
@@ -158,9 +181,18 @@ class ProbeHook(Hook):
             self.next += 1
             tool = plant.tool()
             d = float(np.linalg.norm(tool - self.world.points[i]))
-            out.append({"t": t, "kind": "probe", "point": i, "tool": tool.tolist(), "distance_m": d,
-                        "ok": d <= self.world.tolerance})
+            out.append(
+                {
+                    "t": t,
+                    "kind": "probe",
+                    "point": i,
+                    "tool": tool.tolist(),
+                    "distance_m": d,
+                    "ok": d <= self.world.tolerance,
+                }
+            )
         return out
 
     def next_time(self, t):
+        """The time of the next probe (inf when none is left)."""
         return self.events[self.next].t if self.next < len(self.events) else math.inf

@@ -9,9 +9,10 @@ import json
 import math
 import zipfile
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -74,6 +75,8 @@ class SimLog:
     qpos_full: np.ndarray | None = None
     events: list[dict] = field(default_factory=list)
     meta: dict[str, Any] = field(default_factory=dict)
+    #: The motor plant of a run with DC motors (its history; in memory only, not saved).
+    motor_plant: Any = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -85,6 +88,7 @@ class SimLog:
         return np.remainder(self.q[:, 0] + self.q[:, 1] + np.pi, 2 * np.pi) - np.pi
 
     def save_npz(self, path) -> Path:
+        """Save the log as a compressed NumPy archive (atomically); :meth:`load_npz` reads it."""
         arrays = {k: getattr(self, k) for k in LOG_ARRAYS}
         for k, v in self.diagnostics.items():
             arrays[f"diag_{k}"] = v
@@ -96,19 +100,25 @@ class SimLog:
         return atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
-    def load_npz(cls, path) -> "SimLog":
+    def load_npz(cls, path) -> SimLog:
         """The log saved at ``path`` by :meth:`save_npz`; a file that is not one is a one-line
         ValueError naming it and what is wrong (missing, a folder, truncated, not an .npz
         archive, arrays missing or of different lengths)."""
         z = read_npz(path, required=(*LOG_ARRAYS, "meta_json"), what="a scara-mj log (saved by SimLog.save_npz)")
         try:
             extra = json.loads(str(z["meta_json"]))
-            log = cls(**{k: z[k] for k in LOG_ARRAYS},
-                      diagnostics={k[5:]: z[k] for k in z if k.startswith("diag_")},
-                      qpos_full=z.get("qpos_full"), events=extra["events"], meta=extra["meta"])
+            log = cls(
+                **{k: z[k] for k in LOG_ARRAYS},
+                diagnostics={k[5:]: z[k] for k in z if k.startswith("diag_")},
+                qpos_full=z.get("qpos_full"),
+                events=extra["events"],
+                meta=extra["meta"],
+            )
         except (KeyError, TypeError, json.JSONDecodeError) as e:
-            raise ValueError(f"log {str(path)!r} is not a scara-mj log (saved by SimLog.save_npz): its meta_json "
-                             f"is not the one save_npz writes ({type(e).__name__}: {e})") from None
+            raise ValueError(
+                f"log {str(path)!r} is not a scara-mj log (saved by SimLog.save_npz): its meta_json "
+                f"is not the one save_npz writes ({type(e).__name__}: {e})"
+            ) from None
         n = len(log.t)
         bad = [k for k in LOG_ARRAYS if len(getattr(log, k)) != n]
         if bad:
@@ -116,6 +126,8 @@ class SimLog:
         return log
 
     def save_csv(self, path) -> Path:
+        """Save the log as CSV, one row per step (atomically): t, q, qd, references, forces, tool,
+        saturated, diagnostics."""
         buf = io.StringIO()
         w = csv.writer(buf)
         cols = ["t"]
@@ -128,7 +140,9 @@ class SimLog:
             row = [self.t[k]]
             for name in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau"):
                 row += list(getattr(self, name)[k])
-            row += list(self.tool[k]) + [float(yaw[k]), int(self.saturated[k])] + [v[k] for v in self.diagnostics.values()]
+            row += (
+                list(self.tool[k]) + [float(yaw[k]), int(self.saturated[k])] + [v[k] for v in self.diagnostics.values()]
+            )
             w.writerow([f"{x:.12g}" if isinstance(x, float) else x for x in row])
         return atomic_write_bytes(path, buf.getvalue().encode())
 
@@ -179,28 +193,38 @@ class Recorder:
         try:
             values = controller.diagnostics()
         except Exception as e:  # noqa: BLE001 - a user's controller: one line, the log kept
-            raise ControllerError(f"controller {label!r}: diagnostics() failed at t = {t:.4f} s: "
-                                  f"{type(e).__name__}: {' '.join(str(e).split())}") from e
+            raise ControllerError(
+                f"controller {label!r}: diagnostics() failed at t = {t:.4f} s: "
+                f"{type(e).__name__}: {' '.join(str(e).split())}"
+            ) from e
         if not values:
             return
         if not isinstance(values, Mapping):
-            raise ControllerError(f"controller {label!r}: diagnostics() returned {type(values).__name__} at "
-                                  f"t = {t:.4f} s; expected a dict of name: number")
+            raise ControllerError(
+                f"controller {label!r}: diagnostics() returned {type(values).__name__} at "
+                f"t = {t:.4f} s; expected a dict of name: number"
+            )
         for name, v in values.items():
             if not isinstance(name, str) or not name.isidentifier():
-                raise ControllerError(f"controller {label!r}: diagnostic name {name!r}: use letters, digits and _ "
-                                      "(it becomes a column of log.csv and an array diag_NAME of log.npz)")
+                raise ControllerError(
+                    f"controller {label!r}: diagnostic name {name!r}: use letters, digits and _ "
+                    "(it becomes a column of log.csv and an array diag_NAME of log.npz)"
+                )
             if isinstance(v, (str, bytes)) or np.ndim(v) != 0:
-                raise ControllerError(f"controller {label!r}: diagnostic {name!r} = {v!r} at t = {t:.4f} s: "
-                                      f"expected one number per step (log an array as several names)")
+                raise ControllerError(
+                    f"controller {label!r}: diagnostic {name!r} = {v!r} at t = {t:.4f} s: "
+                    f"expected one number per step (log an array as several names)"
+                )
             try:
                 x = float(v)
             except (TypeError, ValueError):
-                raise ControllerError(f"controller {label!r}: diagnostic {name!r} = {v!r} at t = {t:.4f} s: "
-                                      "expected a number") from None
+                raise ControllerError(
+                    f"controller {label!r}: diagnostic {name!r} = {v!r} at t = {t:.4f} s: expected a number"
+                ) from None
             self.diag_column(name)[k] = x
 
     def diag_column(self, name: str) -> np.ndarray:
+        """The column of diagnostic ``name`` (made, NaN-filled, on first use)."""
         if name not in self.diag:
             self.diag[name] = np.full(len(self.t), math.nan)
         return self.diag[name]
@@ -221,6 +245,7 @@ class Recorder:
         return self.diag_block
 
     def finish(self, meta, events) -> SimLog:
+        """The rows filled so far as a :class:`SimLog` with ``meta`` and ``events``."""
         n = self.n
         arr = {k: getattr(self, k)[:n] for k in LOG_ARRAYS}
         diag = {k: np.ascontiguousarray(v[:n]) for k, v in self.diag.items()}
@@ -286,13 +311,17 @@ def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -
     return out
 
 
-def motor_metrics(plant: MotorPlant, dt: float) -> dict:
-    """Peak |V|, |i|, |tau|, electrical power and energy per joint along the run."""
+def motor_metrics(plant, dt: float) -> dict:
+    """Peak |V|, |i|, |tau|, electrical power and energy per joint along the run of a
+    :class:`~scara_mj.sim.plants.MotorPlant` (its ``history``), control period ``dt`` s."""
     H = {k: np.array(v) for k, v in plant.history.items()}
-    return {"peak_voltage_V": np.abs(H["voltage"]).max(axis=0).tolist(),
-            "peak_current_A": np.abs(H["current"]).max(axis=0).tolist(),
-            "rms_current_A": np.sqrt(np.mean(H["current"] ** 2, axis=0)).tolist(),
-            "peak_motor_force": np.abs(H["torque"]).max(axis=0).tolist(),
-            "peak_power_W": np.abs(H["power"]).max(axis=0).tolist(),
-            "electrical_energy_J": (np.sum(np.abs(H["power"]), axis=0) * dt).tolist(),
-            "voltage_limit_V": plant.V_max.tolist(), "current_limit_A": plant.I_max.tolist()}
+    return {
+        "peak_voltage_V": np.abs(H["voltage"]).max(axis=0).tolist(),
+        "peak_current_A": np.abs(H["current"]).max(axis=0).tolist(),
+        "rms_current_A": np.sqrt(np.mean(H["current"] ** 2, axis=0)).tolist(),
+        "peak_motor_force": np.abs(H["torque"]).max(axis=0).tolist(),
+        "peak_power_W": np.abs(H["power"]).max(axis=0).tolist(),
+        "electrical_energy_J": (np.sum(np.abs(H["power"]), axis=0) * dt).tolist(),
+        "voltage_limit_V": plant.V_max.tolist(),
+        "current_limit_A": plant.I_max.tolist(),
+    }

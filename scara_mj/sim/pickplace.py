@@ -18,12 +18,11 @@ Scenario: ``[world] type = "pick_and_place"`` with the keys of :data:`KEYS` and 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Sequence
-
-import numpy as np
 
 import mujoco
+import numpy as np
 
 from ..control.controllers.base import ModelChange
 from ..control.time_optimal import LIMIT_FIELDS, DriveLimits, time_optimal_move
@@ -34,19 +33,38 @@ from ..model.mjcf import SceneObject, ScenePad, build_model
 from ..model.params import ScaraParams
 from ..schema import Field, check_table
 from .hooks import Hook
+from .rates import DEFAULT_PHYSICS_RATE
 from .worlds import World, register_world
 
-__all__ = ["PickPlaceObject", "PickPlaceWorld", "GraspManager", "object_results", "world_from_scenario",
-           "PickPlaceTask", "pick_and_place_plan", "PICK_PLACE_VELOCITY", "PICK_PLACE_ACCELERATION", "KEYS",
-           "OBJECT_KEYS", "PALETTE", "PLACEMENT_TOL"]
+__all__ = [
+    "PickPlaceObject",
+    "PickPlaceWorld",
+    "GraspManager",
+    "object_results",
+    "world_from_scenario",
+    "PickPlaceTask",
+    "pick_and_place_plan",
+    "PICK_PLACE_VELOCITY",
+    "PICK_PLACE_ACCELERATION",
+    "KEYS",
+    "OBJECT_KEYS",
+    "PALETTE",
+    "PLACEMENT_TOL",
+]
 
-PALETTE = [(0.85, 0.33, 0.20, 1), (0.20, 0.45, 0.85, 1), (0.95, 0.75, 0.15, 1), (0.55, 0.30, 0.75, 1),
-           (0.20, 0.70, 0.50, 1), (0.90, 0.45, 0.65, 1)]
+PALETTE = [
+    (0.85, 0.33, 0.20, 1),
+    (0.20, 0.45, 0.85, 1),
+    (0.95, 0.75, 0.15, 1),
+    (0.55, 0.30, 0.75, 1),
+    (0.20, 0.70, 0.50, 1),
+    (0.90, 0.45, 0.65, 1),
+]
 #: Joint velocity and acceleration limits of pick-and-place plans unless given (rad/s,
 #: rad/s, m/s and rad/s^2, rad/s^2, m/s^2).
 PICK_PLACE_VELOCITY = (2.0, 2.0, 0.5)
 PICK_PLACE_ACCELERATION = (8.0, 8.0, 2.0)
-PLACEMENT_TOL = 0.005          # m: an object counts as placed within this of its target
+PLACEMENT_TOL = 0.005  # m: an object counts as placed within this of its target
 
 #: The keys of a ``[[world.objects]]`` table (mass and half_size default to the world's).
 OBJECT_KEYS = {
@@ -59,10 +77,15 @@ OBJECT_KEYS = {
 #: The keys of a ``[world]`` table of type ``pick_and_place``.
 KEYS = {
     "q0": Field("vec3", unit="rad, rad, m", doc="initial joint position (default: theta2 at half its upper limit)"),
-    "objects": Field("tablelist", required=True, doc="the boxes, [[world.objects]] (keys: name, pick, place, mass, "
-                                                     "half_size)"),
-    "timing": Field("str", default="quintic", choices=("quintic", "time_optimal"),
-                    doc="each move a limit-timed quintic, or time-optimal (TOPP-RA) under the drive limits"),
+    "objects": Field(
+        "tablelist", required=True, doc="the boxes, [[world.objects]] (keys: name, pick, place, mass, half_size)"
+    ),
+    "timing": Field(
+        "str",
+        default="quintic",
+        choices=("quintic", "time_optimal"),
+        doc="each move a limit-timed quintic, or time-optimal (TOPP-RA) under the drive limits",
+    ),
     **LIMIT_FIELDS,
     "clearance": Field("pos", default=0.05, unit="m", doc="height of the approach above a box's top"),
     "dwell": Field("nonneg", default=0.25, unit="s", doc="time at rest at each grasp and release"),
@@ -120,11 +143,22 @@ def _ik(params, p, q_near, label):
         raise PlanError(f"segment {label!r}: {e}") from None
 
 
-def pick_and_place_plan(params: ScaraParams, tasks: Sequence[PickPlaceTask], q_start, *,
-                        clearance: float = 0.05, transit_time: float | None = None,
-                        vertical_time: float | None = None, dwell: float = 0.3,
-                        v_max=PICK_PLACE_VELOCITY, a_max=PICK_PLACE_ACCELERATION, torque_fraction: float = 0.5,
-                        payload_mass: float = 0.0, settle: float = 0.5, timing=None) -> Trajectory:
+def pick_and_place_plan(
+    params: ScaraParams,
+    tasks: Sequence[PickPlaceTask],
+    q_start,
+    *,
+    clearance: float = 0.05,
+    transit_time: float | None = None,
+    vertical_time: float | None = None,
+    dwell: float = 0.3,
+    v_max=PICK_PLACE_VELOCITY,
+    a_max=PICK_PLACE_ACCELERATION,
+    torque_fraction: float = 0.5,
+    payload_mass: float = 0.0,
+    settle: float = 0.5,
+    timing=None,
+) -> Trajectory:
     """Plan approach, descend, grasp, lift, move, descend, release, retreat for each task.
 
     Transit moves are joint-space straight lines; descents and lifts are vertical straight
@@ -149,8 +183,11 @@ def pick_and_place_plan(params: ScaraParams, tasks: Sequence[PickPlaceTask], q_s
     def move(qa, qb, label, fixed, prm):
         if timing is not None and fixed is None:
             return timing(prm, qa, qb, label)
-        T = fixed if fixed is not None else min_duration(prm, qa, qb, v_max=v_max, a_max=a_max,
-                                                         torque_fraction=torque_fraction)
+        T = (
+            fixed
+            if fixed is not None
+            else min_duration(prm, qa, qb, v_max=v_max, a_max=a_max, torque_fraction=torque_fraction)
+        )
         return Quintic(qa, qb, T, label=label)
 
     for task in tasks:
@@ -161,7 +198,7 @@ def pick_and_place_plan(params: ScaraParams, tasks: Sequence[PickPlaceTask], q_s
         q_pk = _ik(params, pick, q_ap, f"{task.name}: descend")
         q_aq = _ik(params, above_place, q_ap, f"{task.name}: move")
         q_pl = _ik(params, place, q_aq, f"{task.name}: descend to place")
-        plan = [
+        plan: list = [
             (q, q_ap, "approach", transit_time, params),
             (q_ap, q_pk, "descend", vertical_time, params),
             None,  # grasp
@@ -202,8 +239,8 @@ class PickPlaceWorld(World):
     keys = KEYS
     needs_scene = True
     keeps_qpos = True
-    observation_size = 1          # 1 while a box is held, else 0
-    settle_time = 0.0             # the plan ends with its own settling hold
+    observation_size = 1  # 1 while a box is held, else 0
+    settle_time = 0.0  # the plan ends with its own settling hold
     doc = "boxes picked and placed by a weld grasp in MuJoCo"
 
     params: ScaraParams
@@ -213,11 +250,11 @@ class PickPlaceWorld(World):
     dwell: float = _default("dwell")
     payload_known: bool = _default("payload_known")
     grasp_tolerance: float = _default("grasp_tolerance")
-    place_gap: float = 0.001     # release this far above the table: the box drops onto it
+    place_gap: float = 0.001  # release this far above the table: the box drops onto it
     sleep: bool = False
-    timing: str = _default("timing")          # or "time_optimal" (under drive_limits)
+    timing: str = _default("timing")  # or "time_optimal" (under drive_limits)
     drive_limits: DriveLimits | None = None
-    grasp: "GraspManager | None" = field(default=None, compare=False, repr=False)
+    grasp: GraspManager | None = field(default=None, compare=False, repr=False)
     _plan: Trajectory | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -225,52 +262,79 @@ class PickPlaceWorld(World):
         return self.q_start
 
     @classmethod
-    def from_scenario(cls, sc) -> "PickPlaceWorld":
+    def from_scenario(cls, sc) -> PickPlaceWorld:
+        """The world of a scenario's ``[world]`` table (:func:`world_from_scenario`)."""
         return world_from_scenario(sc)
 
     @classmethod
-    def from_meta(cls, meta, params) -> "PickPlaceWorld":
-        objs = [PickPlaceObject(s["name"], tuple(s["pick"]), tuple(s["place"]), s["mass"], tuple(s["half_size"]))
-                for s in meta["objects_spec"]]
+    def from_meta(cls, meta, params) -> PickPlaceWorld:
+        """The boxes again from a log's meta (to render the scene)."""
+        objs = [
+            PickPlaceObject(s["name"], tuple(s["pick"]), tuple(s["place"]), s["mass"], tuple(s["half_size"]))
+            for s in meta["objects_spec"]
+        ]
         return cls(params, objs, np.zeros(3))
 
-    def with_params(self, params: ScaraParams) -> "PickPlaceWorld":
+    def with_params(self, params: ScaraParams) -> PickPlaceWorld:
+        """The same boxes on other parameters."""
         return replace(self, params=params, grasp=None, _plan=None)
 
     def scene(self, physics_rate: float, integrator: str):
+        """The arm, the boxes at their pick stations and the pads."""
         return self.build_model(physics_rate, integrator)
 
     def hooks(self, plant) -> list:
         # Kept on the world: the environments read what is held (observation) from it.
+        """The grasp manager (welds switched at the plan's events)."""
         self.grasp = GraspManager(self, self.plan(), plant)
         return [self.grasp]
 
     def meta(self, plan) -> dict:
         """Enough to render the scene again from the log alone."""
-        return {"world": self.name, "task": "pick_and_place", "payload_known": self.payload_known,
-                "plan": [{"label": seg.label, "duration": seg.duration} for seg in plan.segments],
-                "objects_spec": [{"name": o.name, "pick": list(o.pick), "place": list(o.place),
-                                  "mass": o.mass, "half_size": list(o.half_size)} for o in self.objects]}
+        return {
+            "world": self.name,
+            "task": "pick_and_place",
+            "payload_known": self.payload_known,
+            "plan": [{"label": seg.label, "duration": seg.duration} for seg in plan.segments],
+            "objects_spec": [
+                {
+                    "name": o.name,
+                    "pick": list(o.pick),
+                    "place": list(o.place),
+                    "mass": o.mass,
+                    "half_size": list(o.half_size),
+                }
+                for o in self.objects
+            ],
+        }
 
     def results(self, plant, events) -> dict:
+        """``objects``: per box, where it ended and whether it was placed."""
         return {"objects": object_results(self, plant, events, tol=PLACEMENT_TOL)}
 
     def metrics(self, log) -> dict:
+        """``objects`` from the log."""
         return {"objects": log.meta["objects"]} if "objects" in log.meta else {}
 
     def verdict(self, metrics) -> dict | None:
+        """Passed when every box was placed within 5 mm, upright."""
         objs = metrics.get("objects")
         if not objs:
             return None
         placed = sum(o["placed"] for o in objs)
         ok = placed == len(objs)
-        return {"passed": ok, "text": f"pick-and-place: {placed} of {len(objs)} objects placed within "
-                f"{1e3 * PLACEMENT_TOL:g} mm, upright -> {'PASS' if ok else 'FAIL'}"}
+        return {
+            "passed": ok,
+            "text": f"pick-and-place: {placed} of {len(objs)} objects placed within "
+            f"{1e3 * PLACEMENT_TOL:g} mm, upright -> {'PASS' if ok else 'FAIL'}",
+        }
 
     def observation(self, plant) -> np.ndarray:
+        """1 while a box is held, else 0."""
         return np.array([1.0 if self.grasp is not None and self.grasp.held is not None else 0.0])
 
     def describe(self) -> str:
+        """How many objects."""
         return f"{len(self.objects)} objects"
 
     def validate(self) -> None:
@@ -296,8 +360,10 @@ class PickPlaceWorld(World):
                     try:
                         inverse_kinematics(p, (xy[0], xy[1], z), elbow=None, q_near=self.q_start)
                     except OutOfReachError as e:
-                        raise ValueError(f"object {o.name!r}: {what} station ({xy[0]:.4f}, {xy[1]:.4f}) "
-                                         f"m is out of reach at z = {z:.4f} m ({e})") from None
+                        raise ValueError(
+                            f"object {o.name!r}: {what} station ({xy[0]:.4f}, {xy[1]:.4f}) "
+                            f"m is out of reach at z = {z:.4f} m ({e})"
+                        ) from None
                 if r < ws.r_min + o.footprint:
                     raise ValueError(f"object {o.name!r}: {what} station too close to the base")
         # Pairwise: no two stations (picks, and places) may overlap.
@@ -307,10 +373,12 @@ class PickPlaceWorld(World):
             for j in range(i + 1, len(stations)):
                 (na, pa, ra), (nb, pb, rb) = stations[i], stations[j]
                 if na.split()[0] == nb.split()[0]:
-                    continue   # an object's own pick and place may be anywhere
+                    continue  # an object's own pick and place may be anywhere
                 if np.linalg.norm(pa - pb) < ra + rb + 0.005:
-                    raise ValueError(f"objects overlap: {na} at {pa.round(4).tolist()} and {nb} at "
-                                     f"{pb.round(4).tolist()} are closer than their sizes allow")
+                    raise ValueError(
+                        f"objects overlap: {na} at {pa.round(4).tolist()} and {nb} at "
+                        f"{pb.round(4).tolist()} are closer than their sizes allow"
+                    )
         column = 0.028
         for o in self.objects:
             for xy in (o.pick, o.place):
@@ -318,18 +386,31 @@ class PickPlaceWorld(World):
                     raise ValueError(f"object {o.name!r}: station {list(xy)} overlaps the robot's column")
 
     def scene_objects(self) -> tuple[SceneObject, ...]:
-        return tuple(SceneObject(o.name, (o.pick[0], o.pick[1], o.half_size[2]), o.half_size, o.mass,
-                                 rgba=PALETTE[i % len(PALETTE)]) for i, o in enumerate(self.objects))
+        """The boxes as MJCF scene objects, at their pick stations."""
+        return tuple(
+            SceneObject(
+                o.name, (o.pick[0], o.pick[1], o.half_size[2]), o.half_size, o.mass, rgba=PALETTE[i % len(PALETTE)]
+            )
+            for i, o in enumerate(self.objects)
+        )
 
     def scene_pads(self) -> tuple[ScenePad, ...]:
-        return tuple(ScenePad(f"pad_{o.name}", o.place, radius=o.footprint + 0.008,
-                              rgba=PALETTE[i % len(PALETTE)][:3] + (0.35,))
-                     for i, o in enumerate(self.objects))
+        """A pad under each place station."""
+        return tuple(
+            ScenePad(f"pad_{o.name}", o.place, radius=o.footprint + 0.008, rgba=PALETTE[i % len(PALETTE)][:3] + (0.35,))
+            for i, o in enumerate(self.objects)
+        )
 
-    def build_model(self, physics_rate: float = 2000.0, integrator: str = "RK4"):
+    def build_model(self, physics_rate: float = DEFAULT_PHYSICS_RATE, integrator: str = "RK4"):
         """The MuJoCo scene: the arm, the boxes at their pick stations, the pads."""
-        return build_model(self.params, timestep=1.0 / physics_rate, integrator=integrator,
-                           objects=self.scene_objects(), pads=self.scene_pads(), sleep=self.sleep)
+        return build_model(
+            self.params,
+            timestep=1.0 / physics_rate,
+            integrator=integrator,
+            objects=self.scene_objects(),
+            pads=self.scene_pads(),
+            sleep=self.sleep,
+        )
 
     def plan(self) -> Trajectory:
         """The plan (made once): approach, descend, grasp, lift, move, descend, release,
@@ -339,16 +420,26 @@ class PickPlaceWorld(World):
         return self._plan
 
     def _make_plan(self) -> Trajectory:
-        tasks = [PickPlaceTask(o.name, (o.pick[0], o.pick[1], o.height),
-                               (o.place[0], o.place[1], o.height + self.place_gap)) for o in self.objects]
+        tasks = [
+            PickPlaceTask(o.name, (o.pick[0], o.pick[1], o.height), (o.place[0], o.place[1], o.height + self.place_gap))
+            for o in self.objects
+        ]
         max_mass = max(o.mass for o in self.objects)
         try:
             timing = None
             if self.timing == "time_optimal":
-                timing = time_optimal_move(self.drive_limits or DriveLimits(
-                    velocity=PICK_PLACE_VELOCITY, acceleration=PICK_PLACE_ACCELERATION))
-            return pick_and_place_plan(self.params, tasks, self.q_start, clearance=self.clearance,
-                                       dwell=self.dwell, payload_mass=max_mass, timing=timing)
+                timing = time_optimal_move(
+                    self.drive_limits or DriveLimits(velocity=PICK_PLACE_VELOCITY, acceleration=PICK_PLACE_ACCELERATION)
+                )
+            return pick_and_place_plan(
+                self.params,
+                tasks,
+                self.q_start,
+                clearance=self.clearance,
+                dwell=self.dwell,
+                payload_mass=max_mass,
+                timing=timing,
+            )
         except PlanError as e:
             raise ValueError(f"pick-and-place plan: {e}") from None
 
@@ -377,8 +468,9 @@ class GraspManager(Hook):
         while self.next < len(self.events) and t >= self.events[self.next].t - 1e-12:
             ev = self.events[self.next]
             self.next += 1
-            out.append(self._grasp(t, ev.target, controller) if ev.kind == "grasp"
-                       else self._release(t, ev.target, controller))
+            out.append(
+                self._grasp(t, ev.target, controller) if ev.kind == "grasp" else self._release(t, ev.target, controller)
+            )
         return out
 
     def next_time(self, t: float) -> float:
@@ -412,8 +504,10 @@ class GraspManager(Hook):
         self.grasp_offset[name] = float(relpos[2])
         o = self.by_name[name]
         if self.world.payload_known and controller is not None:
-            controller.take_model(AnalyticModel(self.world.params.with_payload(o.mass, o.inertia_about_vertical)),
-                                  ModelChange("grasp", name, o.mass, t))
+            controller.take_model(
+                AnalyticModel(self.world.params.with_payload(o.mass, o.inertia_about_vertical)),
+                ModelChange("grasp", name, o.mass, t),
+            )
         ev["ok"] = True
         return ev
 
@@ -446,9 +540,19 @@ def object_results(world: PickPlaceWorld, plant, events: Sequence[dict], tol: fl
         err = float(np.hypot(pos[0] - o.place[0], pos[1] - o.place[1]))
         grasped = any(e["kind"] == "grasp" and e["object"] == o.name and e.get("ok") for e in events)
         on_table = abs(pos[2] - o.half_size[2]) < 0.002 and zaxis[2] > 0.99
-        out.append({"object": o.name, "pick": list(o.pick), "final_position": pos.tolist(), "target": list(o.place),
-                    "placement_error_m": err, "grasped": grasped, "dropped": bool(grasped and not on_table),
-                    "upright_on_table": bool(on_table), "placed": bool(err <= tol and on_table)})
+        out.append(
+            {
+                "object": o.name,
+                "pick": list(o.pick),
+                "final_position": pos.tolist(),
+                "target": list(o.place),
+                "placement_error_m": err,
+                "grasped": grasped,
+                "dropped": bool(grasped and not on_table),
+                "upright_on_table": bool(on_table),
+                "placed": bool(err <= tol and on_table),
+            }
+        )
     return out
 
 
@@ -462,8 +566,15 @@ def world_from_scenario(sc) -> PickPlaceWorld:
     for i, spec in enumerate(tr["objects"]):
         where = f"{sc.source}: [[world.objects]] #{i + 1}"
         spec = check_table(where, spec, OBJECT_KEYS)
-        objs.append(PickPlaceObject(str(spec.get("name", f"box{i}")), tuple(spec["pick"]), tuple(spec["place"]),
-                                    float(spec.get("mass", default_mass)), tuple(spec.get("half_size", default_half))))
+        objs.append(
+            PickPlaceObject(
+                str(spec.get("name", f"box{i}")),
+                tuple(spec["pick"]),
+                tuple(spec["place"]),
+                float(spec.get("mass", default_mass)),
+                tuple(spec.get("half_size", default_half)),
+            )
+        )
     p = sc.params
     q0 = np.asarray(tr.get("q0", [0.0, 0.5 * (p.theta2_range[1]), 0.0]), float)
     kw = {k: tr[k] for k in ("clearance", "dwell", "payload_known", "grasp_tolerance", "timing") if k in tr}

@@ -22,9 +22,19 @@ from ..model.kinematics import tool_position
 from ..model.mjcf import build_model
 from ..model.params import ScaraParams
 from .errors import SimulationError
+from .rates import DEFAULT_PHYSICS_RATE
 
-__all__ = ["Plant", "MujocoHandles", "as_plant", "PLANT_REQUIRED", "MujocoPlant", "AnalyticPlant", "MotorPlant",
-           "PLANTS", "make_plant"]
+__all__ = [
+    "Plant",
+    "MujocoHandles",
+    "as_plant",
+    "PLANT_REQUIRED",
+    "MujocoPlant",
+    "AnalyticPlant",
+    "MotorPlant",
+    "PLANTS",
+    "make_plant",
+]
 
 PLANTS = ("mujoco", "analytic")
 
@@ -73,9 +83,11 @@ class Plant:
         return np.asarray(self.params.force_limits, float)
 
     def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
+        """Start from joint position ``q0`` and velocity ``qd0`` (3,) each."""
         raise NotImplementedError
 
     def step(self, u, dt: float) -> None:
+        """Hold the input ``u`` (3,) for ``dt`` s."""
         raise NotImplementedError
 
     @property
@@ -83,25 +95,32 @@ class Plant:
         raise NotImplementedError
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd), the true joint state, (3,) each (copies)."""
         raise NotImplementedError
 
     def tool(self) -> np.ndarray:
+        """The tool point (3,) of the current state, m."""
         raise NotImplementedError
 
     def full_qpos(self) -> np.ndarray:
+        """Every position of the scene (default: the joints'), what a video replays."""
         return self.state()[0]
 
     def tool_into(self, out: np.ndarray) -> None:
+        """The tool point written into ``out`` (3,)."""
         out[:] = self.tool()
 
     def state_is_finite(self) -> bool:
+        """Whether the state is finite (checked after every step)."""
         q, qd = self.state()
         return math.isfinite(float(q.sum() + qd.sum()))
 
     def sensors(self) -> dict | None:
+        """Extra measurements for a controller's ``observe``, or None (default: none)."""
         return None
 
     def compiled_handles(self) -> MujocoHandles | None:
+        """MuJoCo's model and data for the compiled engine, or None (default): the Python step."""
         return None
 
 
@@ -126,8 +145,13 @@ class _AdaptedPlant(Plant):
         return getattr(self, f"_own_{name}", False)
 
     kind = property(lambda self: self.wrapped.kind if self._own("kind") else type(self.wrapped).__name__)
-    input_limits = property(lambda self: np.asarray(self.wrapped.input_limits, float) if self._own("input_limits")
-                            else np.asarray(self.params.force_limits, float))
+    input_limits = property(
+        lambda self: (
+            np.asarray(self.wrapped.input_limits, float)
+            if self._own("input_limits")
+            else np.asarray(self.params.force_limits, float)
+        )
+    )
     time = property(lambda self: self.wrapped.time)
 
     def reset(self, q0, qd0=(0.0, 0.0, 0.0)):
@@ -170,9 +194,11 @@ def as_plant(obj) -> Plant:
         return obj
     missing = [m for m in PLANT_REQUIRED if not callable(getattr(obj, m, None))]
     if missing or not hasattr(obj, "params"):
-        raise ValueError(f"plant {type(obj).__name__}: needs params and {', '.join(PLANT_REQUIRED)}() "
-                         f"(missing: {', '.join(missing + ([] if hasattr(obj, 'params') else ['params']))}); "
-                         "subclass scara_mj.sim.plants.Plant")
+        raise ValueError(
+            f"plant {type(obj).__name__}: needs params and {', '.join(PLANT_REQUIRED)}() "
+            f"(missing: {', '.join(missing + ([] if hasattr(obj, 'params') else ['params']))}); "
+            "subclass scara_mj.sim.plants.Plant"
+        )
     return _AdaptedPlant(obj)
 
 
@@ -192,12 +218,12 @@ class MujocoPlant(Plant):
 
     kind = "mujoco"
 
-    def __init__(self, params: ScaraParams, physics_rate: float = 2000.0, integrator: str = "RK4",
-                 model=None):
+    def __init__(
+        self, params: ScaraParams, physics_rate: float = DEFAULT_PHYSICS_RATE, integrator: str = "RK4", model=None
+    ):
         self._mj = mujoco
         self.params = params
-        self.m = model if model is not None else build_model(params, timestep=1.0 / physics_rate,
-                                                            integrator=integrator)
+        self.m = model if model is not None else build_model(params, timestep=1.0 / physics_rate, integrator=integrator)
         if model is not None:
             self.m.opt.timestep = 1.0 / physics_rate
         self.d = mujoco.MjData(self.m)
@@ -206,12 +232,14 @@ class MujocoPlant(Plant):
         self.site = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SITE, "tool")
 
     def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
+        """mj_resetData, then the arm's joints at (q0, qd0) and mj_forward."""
         self._mj.mj_resetData(self.m, self.d)
         self.d.qpos[:3] = q0
         self.d.qvel[:3] = qd0
         self._mj.mj_forward(self.m, self.d)
 
     def step(self, tau, dt: float) -> None:
+        """The force ``tau`` into ctrl, then physics_rate x dt MuJoCo steps."""
         n = int(round(dt * self.physics_rate))
         self.d.ctrl[:3] = tau
         self._mj.mj_step(self.m, self.d, n)
@@ -221,6 +249,7 @@ class MujocoPlant(Plant):
         return float(self.d.time)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arm's (qpos[:3], qvel[:3]), copies."""
         return self.d.qpos[:3].copy(), self.d.qvel[:3].copy()
 
     def state_is_finite(self) -> bool:
@@ -237,6 +266,7 @@ class MujocoPlant(Plant):
         return out
 
     def full_qpos(self) -> np.ndarray:
+        """All of qpos (boxes included), a copy."""
         return self.d.qpos.copy()
 
     def tool_into(self, out: np.ndarray) -> None:
@@ -245,6 +275,7 @@ class MujocoPlant(Plant):
         out[:] = self.d.site_xpos[self.site]
 
     def compiled_handles(self) -> MujocoHandles:
+        """The model, data, tool site and physics rate."""
         return MujocoHandles(self.m, self.d, int(self.site), float(self.physics_rate))
 
 
@@ -259,10 +290,12 @@ class AnalyticPlant(Plant):
         self.t = 0.0
 
     def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
+        """Start at (q0, qd0), time 0."""
         self.y = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float)])
         self.t = 0.0
 
     def step(self, tau, dt: float) -> None:
+        """Integrate the closed form for ``dt`` s under ``tau`` (DOP853)."""
         tau = np.asarray(tau, float)
         p = self.params
         f = lambda _t, y: np.concatenate([y[3:], forward_dynamics(p, y[:3], y[3:], tau)])
@@ -277,12 +310,15 @@ class AnalyticPlant(Plant):
         return self.t
 
     def state(self):
+        """(q, qd), copies."""
         return self.y[:3].copy(), self.y[3:].copy()
 
     def tool(self):
+        """The tool point by forward kinematics."""
         return tool_position(self.params, self.y[:3])
 
     def full_qpos(self):
+        """The joints' positions."""
         return self.y[:3].copy()
 
 
@@ -297,8 +333,14 @@ class MotorPlant(Plant):
 
     kind = "mujoco+motors"
 
-    def __init__(self, params: ScaraParams, drives: Drives, physics_rate: float = 2000.0, integrator: str = "RK4",
-                 model=None):
+    def __init__(
+        self,
+        params: ScaraParams,
+        drives: Drives,
+        physics_rate: float = DEFAULT_PHYSICS_RATE,
+        integrator: str = "RK4",
+        model=None,
+    ):
         self.drives = drives
         self.params = params
         self.inner = MujocoPlant(params, physics_rate=physics_rate, integrator=integrator, model=model)
@@ -311,6 +353,7 @@ class MotorPlant(Plant):
         self.history: dict[str, list] = {"current": [], "voltage": [], "torque": [], "power": []}
 
     def reset(self, q0, qd0=(0.0, 0.0, 0.0)):
+        """Reset the arm and the motors' currents and history."""
         self.inner.reset(q0, qd0)
         self.i = np.zeros(3)
         for v in self.history.values():
@@ -322,15 +365,20 @@ class MotorPlant(Plant):
         return self.V_max
 
     def sensors(self) -> dict:
+        """``{"current": (3,) A}``, the armature currents."""
         return {"current": self.i.copy()}
 
     def state_is_finite(self) -> bool:
+        """The arm's state is finite."""
         return self.inner.state_is_finite()
 
     def tool_into(self, out: np.ndarray) -> None:
+        """The arm's tool point into ``out``."""
         self.inner.tool_into(out)
 
     def step(self, V, dt):
+        """Hold the voltages ``V`` (3,) for ``dt`` s: the current integrated exactly per substep, the mean
+        motor force applied."""
         n = int(round(dt * self.physics_rate))
         h = 1.0 / self.physics_rate
         V = np.clip(np.asarray(V, float), -self.V_max, self.V_max)
@@ -360,17 +408,27 @@ class MotorPlant(Plant):
         return self.inner.time
 
     def state(self):
+        """The arm's (q, qd)."""
         return self.inner.state()
 
     def tool(self):
+        """The arm's tool point."""
         return self.inner.tool()
 
     def full_qpos(self):
+        """The arm's qpos."""
         return self.inner.full_qpos()
 
 
-def make_plant(kind: str, params: ScaraParams, *, physics_rate: float = 2000.0, integrator: str = "RK4",
-               model=None, drives: Drives | None = None):
+def make_plant(
+    kind: str,
+    params: ScaraParams,
+    *,
+    physics_rate: float = DEFAULT_PHYSICS_RATE,
+    integrator: str = "RK4",
+    model=None,
+    drives: Drives | None = None,
+):
     """The plant ``kind`` ("mujoco" or "analytic") for ``params``; with ``drives``, the MuJoCo
     arm driven by those DC motors (``params`` should then carry them:
     :func:`scara_mj.model.drives.with_drives`). ``model``: a prebuilt MuJoCo scene."""

@@ -10,30 +10,51 @@ the Python API judge a run the same way.
 
 from __future__ import annotations
 
-import os
-from contextlib import contextmanager
 import inspect
+import os
+from collections.abc import Sequence
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Sequence
+from typing import Any
 
 import numpy as np
 
 from ..atomic import atomic_write_json, remove_temporaries_of
+from ..control.controllers.registry import BUILTIN_NAMES, make_controller
 from ..control.time_optimal import ACTIVE_TOL, LIMIT_NAMES
+from ..control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
 from ..model.drives import Drives, with_drives
 from ..model.params import ScaraParams
+from ..scenarios import PAPER_SCENARIOS, scenario_path
 from .core import Simulation
 from .errors import SimulationError
 from .log import SimLog, compute_metrics
 from .plants import make_plant
-from ..control.controllers.registry import BUILTIN_NAMES, make_controller
-from ..control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
-from ..scenarios import PAPER_SCENARIOS, scenario_path
 from .scenario import Scenario, ScenarioError, load_scenario, scenario_controller, scenario_world
 from .worlds import World
 
-__all__ = ["NO_CONTROLLER", "check_duration", "output_folder", "save_partial", "scenario_metrics", "PAPER_SCENARIOS", "COMPARED_CONTROLLERS", "paper_scenarios", "build_simulation", "run", "write_run", "run_scenario", "compare_controllers", "check_out_dir",
-           "check_scenario", "paper_verdict", "record_limit_activity", "plan_limit_metrics", "PAPER_FIXED_POINT_TOL", "PAPER_PATH_TOL"]
+__all__ = [
+    "NO_CONTROLLER",
+    "check_duration",
+    "output_folder",
+    "save_partial",
+    "scenario_metrics",
+    "PAPER_SCENARIOS",
+    "COMPARED_CONTROLLERS",
+    "paper_scenarios",
+    "build_simulation",
+    "run",
+    "write_run",
+    "run_scenario",
+    "compare_controllers",
+    "check_out_dir",
+    "check_scenario",
+    "paper_verdict",
+    "record_limit_activity",
+    "plan_limit_metrics",
+    "PAPER_FIXED_POINT_TOL",
+    "PAPER_PATH_TOL",
+]
 
 #: The built-in controllers the paper's experiments are compared under (``scara-mj
 #: compare``, the demo).
@@ -78,8 +99,10 @@ def output_folder(out: str | Path):
             except (OSError, ValueError):
                 pid = 0
             if pid and pid != os.getpid() and _pid_alive(pid):
-                raise ValueError(f"output folder {str(out)!r} is in use by another scara-mj run (pid {pid}); "
-                                 "wait for it to finish or choose another --out") from None
+                raise ValueError(
+                    f"output folder {str(out)!r} is in use by another scara-mj run (pid {pid}); "
+                    "wait for it to finish or choose another --out"
+                ) from None
             # stale: its run is gone; so are the files it was writing (a video killed half way)
             if pid and pid != os.getpid():
                 remove_temporaries_of(out, pid)
@@ -113,8 +136,10 @@ def check_out_dir(out: str | Path) -> Path:
     """Create ``out`` if needed and check it is writable, before any simulation runs."""
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise ValueError(f"output folder {str(out)!r} is not writable: it is a file, not a folder (give a folder; "
-                         f"it is made if missing)")
+        raise ValueError(
+            f"output folder {str(out)!r} is not writable: it is a file, not a folder (give a folder; "
+            f"it is made if missing)"
+        )
     for parent in out.parents:
         if parent.exists() and not parent.is_dir():
             raise ValueError(f"output folder {str(out)!r} is not writable: {str(parent)!r} is a file, not a folder")
@@ -145,8 +170,9 @@ def check_scenario(sc: Scenario, plant: str | None = None) -> None:
 
 def _check_plant(world: World, plant: str) -> None:
     if world.needs_scene and plant == "analytic":
-        raise ValueError(f"plant 'analytic': the {world.name} world needs the MuJoCo plant (its scene: contacts, "
-                         "sites, the grasp)")
+        raise ValueError(
+            f"plant 'analytic': the {world.name} world needs the MuJoCo plant (its scene: contacts, sites, the grasp)"
+        )
 
 
 #: ``build_simulation(controller=NO_CONTROLLER)``: no controller at all (None means the scenario's).
@@ -159,14 +185,24 @@ def check_duration(sc: Scenario, plan) -> None:
     d, end = sc.sim.duration, float(plan.duration)
     if d is not None and d < end - 1e-9:
         kind = sc.trajectory["type"] if sc.trajectory is not None else sc.world_type
-        raise ValueError(f"[sim] duration = {d:g} s is shorter than the {kind} plan ({end:.4g} s): "
-                         f"the run would stop mid-move; give at least {end:.4g} s, or leave duration out "
-                         f"(the plan's end + 0.5 s)")
+        raise ValueError(
+            f"[sim] duration = {d:g} s is shorter than the {kind} plan ({end:.4g} s): "
+            f"the run would stop mid-move; give at least {end:.4g} s, or leave duration out "
+            f"(the plan's end + 0.5 s)"
+        )
 
 
-def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
-                     plant_params: ScaraParams | None = None, drives: Drives | None = None,
-                     world: World | None = None, reference=None, **overrides) -> tuple[Simulation, World]:
+def build_simulation(
+    sc: Scenario,
+    *,
+    controller=None,
+    plant: str | None = None,
+    plant_params: ScaraParams | None = None,
+    drives: Drives | None = None,
+    world: World | None = None,
+    reference=None,
+    **overrides,
+) -> tuple[Simulation, World]:
     """The :class:`Simulation` of scenario ``sc`` and its :class:`~scara_mj.sim.worlds.World`.
 
     ``controller``: an object (or a class) instead of the scenario's, or :data:`NO_CONTROLLER`
@@ -196,12 +232,26 @@ def build_simulation(sc: Scenario, *, controller=None, plant: str | None = None,
     check_duration(sc, plan)
     scene = world.scene(s.physics_rate, s.integrator)
     pl = make_plant(kind, params, physics_rate=s.physics_rate, integrator=s.integrator, model=scene, drives=drives)
-    kw = dict(duration=s.duration or plan.duration + world.settle_time, control_rate=s.control_rate,
-              physics_rate=s.physics_rate, integrator=s.integrator, noise_std=s.noise_std,
-              velocity_noise_std=s.velocity_noise_std, delay_steps=s.delay_steps, seed=s.seed, engine=s.engine,
-              q0=world.q0, hooks=world.hooks(pl), keep_qpos=world.keeps_qpos,
-              meta={"scenario": sc.name, **world.meta(plan), "world_spec": sc.world.get("spec", sc.world_type),
-                    "world_path": str(sc.folder.resolve()) if sc.folder else None})
+    kw: dict[str, Any] = dict(
+        duration=s.duration or plan.duration + world.settle_time,
+        control_rate=s.control_rate,
+        physics_rate=s.physics_rate,
+        integrator=s.integrator,
+        noise_std=s.noise_std,
+        velocity_noise_std=s.velocity_noise_std,
+        delay_steps=s.delay_steps,
+        seed=s.seed,
+        engine=s.engine,
+        q0=world.q0,
+        hooks=world.hooks(pl),
+        keep_qpos=world.keeps_qpos,
+        meta={
+            "scenario": sc.name,
+            **world.meta(plan),
+            "world_spec": sc.world.get("spec", sc.world_type),
+            "world_path": str(sc.folder.resolve()) if sc.folder else None,
+        },
+    )
     kw.update(overrides)
     return Simulation(params, ctrl, plan if reference is None else reference, plant=pl, **kw), world
 
@@ -252,8 +302,9 @@ def paper_verdict(sc: Scenario, metrics: dict) -> dict | None:
     return scenario_world(sc).verdict(metrics)
 
 
-def run_scenario(sc: Scenario, out: Path | None = None, *, plant: str | None = None,
-                 progress: bool = False) -> tuple[SimLog, dict]:
+def run_scenario(
+    sc: Scenario, out: Path | None = None, *, plant: str | None = None, progress: bool = False
+) -> tuple[SimLog, dict]:
     """Run and (if ``out``) write; a failed run still writes the partial log, then raises.
     The metrics carry the scenario's name, its objects (pick-and-place) and the paper's
     verdict where one applies (``metrics["verdict"]``)."""
@@ -295,12 +346,17 @@ def plan_limit_metrics(log: SimLog) -> dict:
     n = max(int(moving.sum()), 1)
     active = moving & (ratio >= 1.0 - ACTIVE_TOL)
     share = {name: float(np.sum(active & (code == k + 1)) / n) for k, name in enumerate(LIMIT_NAMES)}
-    return {"active_fraction": float(active.sum() / n), "active_share": {k: v for k, v in share.items() if v > 0},
-            "peak_plan_ratio": float(ratio.max()) if len(ratio) else 0.0, "active_tol": ACTIVE_TOL}
+    return {
+        "active_fraction": float(active.sum() / n),
+        "active_share": {k: v for k, v in share.items() if v > 0},
+        "peak_plan_ratio": float(ratio.max()) if len(ratio) else 0.0,
+        "active_tol": ACTIVE_TOL,
+    }
 
 
-def compare_controllers(scenarios: Sequence[Scenario], controllers: Sequence[str],
-                        progress: bool = False, logs: dict | None = None) -> list[dict]:
+def compare_controllers(
+    scenarios: Sequence[Scenario], controllers: Sequence[str], progress: bool = False, logs: dict | None = None
+) -> list[dict]:
     """Run every scenario under every controller (default settings) and collect metrics.
     If ``logs`` is a dict, the logs are stored in it under ``(scenario, controller)``."""
     rows = []

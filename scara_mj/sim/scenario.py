@@ -34,9 +34,10 @@ earlier versions) is read as ``[world] type = "pick_and_place"``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -50,8 +51,20 @@ from .core import DEFAULT_CONTROL_RATE, DEFAULT_PHYSICS_RATE, ENGINES, check_rat
 from .plants import PLANTS
 from .worlds import BareArm, world_class
 
-__all__ = ["Scenario", "ScenarioError", "SimSettings", "load_scenario", "scenario_from_dict", "scenario_controller",
-           "scenario_trajectory", "scenario_world", "SIM_FIELDS", "TOP_FIELDS", "CONTROLLER_FIELDS", "INTEGRATORS"]
+__all__ = [
+    "Scenario",
+    "ScenarioError",
+    "SimSettings",
+    "load_scenario",
+    "scenario_from_dict",
+    "scenario_controller",
+    "scenario_trajectory",
+    "scenario_world",
+    "SIM_FIELDS",
+    "TOP_FIELDS",
+    "CONTROLLER_FIELDS",
+    "INTEGRATORS",
+]
 
 INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
 
@@ -80,31 +93,51 @@ class SimSettings:
         # The same checks whether the settings come from a file or from with_sim().
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "seed":            # one rule for seeds everywhere (numpy integers too)
+            if f.name == "seed":  # one rule for seeds everywhere (numpy integers too)
                 object.__setattr__(self, "seed", check_seed(v, "[sim] seed"))
             elif v is not None or f.name != "duration":
                 v = check_value("[sim]", f.name, list(v) if isinstance(v, tuple) else v, SIM_FIELDS[f.name])
                 object.__setattr__(self, f.name, tuple(v) if isinstance(v, list) else v)
         if self.sleep and self.integrator == "RK4":
-            raise ValueError("[sim] sleep = true: MuJoCo does not put bodies to sleep under RK4 "
-                             "(seen with 4.0.1); choose integrator = 'implicitfast', 'implicit' or 'Euler'")
+            raise ValueError(
+                "[sim] sleep = true: MuJoCo does not put bodies to sleep under RK4 "
+                "(seen with 4.0.1); choose integrator = 'implicitfast', 'implicit' or 'Euler'"
+            )
         check_rates(self.control_rate, self.physics_rate, where="[sim] ")
 
 
-_D = {f.name: f.default for f in fields(SimSettings)}
+_D: dict[str, Any] = {f.name: f.default for f in fields(SimSettings)}
 #: The ``[sim]`` table: each key, its kind, range, unit and meaning (defaults: :class:`SimSettings`).
 SIM_FIELDS = {
-    "duration": Field("pos", high=3600.0, unit="s",
-                      doc="length of the run (default: the plan's end + 0.5 s; shorter than the plan is refused)"),
+    "duration": Field(
+        "pos",
+        high=3600.0,
+        unit="s",
+        doc="length of the run (default: the plan's end + 0.5 s; shorter than the plan is refused)",
+    ),
     "control_rate": Field("pos", default=_D["control_rate"], low=1.0, high=1e5, unit="Hz", doc="controller rate"),
-    "physics_rate": Field("pos", default=_D["physics_rate"], low=100.0, high=1e6, unit="Hz",
-                          doc="integrator rate, an integer multiple of control_rate"),
+    "physics_rate": Field(
+        "pos",
+        default=_D["physics_rate"],
+        low=100.0,
+        high=1e6,
+        unit="Hz",
+        doc="integrator rate, an integer multiple of control_rate",
+    ),
     "integrator": Field("str", default=_D["integrator"], choices=INTEGRATORS, doc="MuJoCo's integrator"),
     "plant": Field("str", default=_D["plant"], choices=PLANTS, doc="MuJoCo, or the closed form integrated by DOP853"),
-    "noise_std": Field("vec3nonneg", default=list(_D["noise_std"]), unit="rad, rad, m",
-                       doc="standard deviation of the noise on the measured positions"),
-    "velocity_noise_std": Field("vec3nonneg", default=list(_D["velocity_noise_std"]), unit="rad/s, rad/s, m/s",
-                                doc="standard deviation of the noise on the measured velocities"),
+    "noise_std": Field(
+        "vec3nonneg",
+        default=list(_D["noise_std"]),
+        unit="rad, rad, m",
+        doc="standard deviation of the noise on the measured positions",
+    ),
+    "velocity_noise_std": Field(
+        "vec3nonneg",
+        default=list(_D["velocity_noise_std"]),
+        unit="rad/s, rad/s, m/s",
+        doc="standard deviation of the noise on the measured velocities",
+    ),
     "delay_steps": Field("int", default=_D["delay_steps"], doc="control steps between a command and its application"),
     "seed": Field("int", default=_D["seed"], doc="seed of the sensor noise"),
     "sleep": Field("bool", default=_D["sleep"], doc="MuJoCo sleeping: resting bodies leave the solver (not with RK4)"),
@@ -153,20 +186,20 @@ class Scenario:
         p = Path(self.source)
         return p.parent if p.suffix == ".toml" and p.parent.exists() else None
 
-    def with_controller(self, name: str, settings: Mapping[str, Any] | None = None) -> "Scenario":
+    def with_controller(self, name: str, settings: Mapping[str, Any] | None = None) -> Scenario:
         """The scenario under another controller (default settings unless given), checked."""
         sc = replace(self, controller=name, controller_settings=dict(settings or {}))
         scenario_controller(sc)
         return sc
 
-    def with_params(self, params: ScaraParams) -> "Scenario":
+    def with_params(self, params: ScaraParams) -> Scenario:
         """The scenario on other parameters (``runner.check_scenario`` checks its plan against
         them before a run)."""
         if not isinstance(params, ScaraParams):
             raise ValueError(f"{self.source}: params: expected ScaraParams, got {type(params).__name__}")
         return replace(self, params=params)
 
-    def with_sim(self, **changes) -> "Scenario":
+    def with_sim(self, **changes) -> Scenario:
         """The scenario with ``[sim]`` settings changed (checked as when loading)."""
         try:
             return replace(self, sim=replace(self.sim, **changes))
@@ -178,7 +211,9 @@ def scenario_controller(sc: Scenario):
     """A new controller as the scenario's ``[controller]`` table asks for (a plug-in named
     ``module:Class`` is also looked for beside the scenario's file)."""
     try:
-        return make_controller(sc.controller, search_paths=[sc.folder] if sc.folder else (), **dict(sc.controller_settings))
+        return make_controller(
+            sc.controller, search_paths=[sc.folder] if sc.folder else (), **dict(sc.controller_settings)
+        )
     except ValueError as e:
         raise ValueError(f"{sc.source}: [controller] {e}") from None
 
@@ -193,12 +228,14 @@ def scenario_trajectory(sc: Scenario) -> tuple[Trajectory, np.ndarray]:
     """(trajectory, q0) of a bare-arm scenario (another world plans its own:
     :func:`scenario_world`); raises before anything runs, naming the file and the key."""
     if sc.trajectory is None:
-        raise ValueError(f"{sc.source}: world {sc.world_type!r} plans its own motion (no [trajectory]): "
-                         "scara_mj.sim.scenario.scenario_world(sc).plan()")
+        raise ValueError(
+            f"{sc.source}: world {sc.world_type!r} plans its own motion (no [trajectory]): "
+            "scara_mj.sim.scenario.scenario_world(sc).plan()"
+        )
     world = BareArm(sc.params, sc.trajectory)
     try:
         return world.plan(), world.q0
-    except ValueError as e:             # PlanError, or a point refused by joint_position
+    except ValueError as e:  # PlanError, or a point refused by joint_position
         raise ValueError(f"{sc.source}: {' '.join(str(e).split())}") from None
 
 
@@ -234,34 +271,50 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str 
 
     world, trajectory = _table(data, "world"), _table(data, "trajectory") if "trajectory" in data else None
     if trajectory is not None and trajectory.get("type") == "pick_and_place" and not world:
-        world, trajectory = trajectory, None          # the spelling of earlier versions
+        world, trajectory = trajectory, None  # the spelling of earlier versions
     wtype = world.pop("type", BareArm.name)
-    cls = world_class(check_value(f"{source}: [world]", "type", wtype, "str"),
-                      [Path(source).parent] if source.endswith(".toml") else ())
-    world = {"type": cls.name or wtype, **check_table(f"{source}: [world]", world, cls.keys,
-                                                      what=f"for world {cls.name or wtype!r}")}
+    cls = world_class(
+        check_value(f"{source}: [world]", "type", wtype, "str"),
+        [Path(source).parent] if source.endswith(".toml") else (),
+    )
+    world = {
+        "type": cls.name or wtype,
+        **check_table(f"{source}: [world]", world, cls.keys, what=f"for world {cls.name or wtype!r}"),
+    }
     if wtype != world["type"]:
-        world["spec"] = wtype           # how the file named it ("package.module:Class"): logs record it
+        world["spec"] = wtype  # how the file named it ("package.module:Class"): logs record it
     if cls.uses_trajectory:
         if trajectory is None:
             raise ValueError(f"{source}: missing [trajectory] table (types: {', '.join(TRAJECTORY_TYPES)})")
         kind = trajectory.pop("type", None)
         ttype = trajectory_type(kind, [Path(source).parent] if source.endswith(".toml") else ())
-        trajectory = {"type": ttype.name, **check_table(f"{source}: [trajectory]", trajectory, ttype.keys,
-                                                        what=f"for type {ttype.name!r}")}
+        trajectory = {
+            "type": ttype.name,
+            **check_table(f"{source}: [trajectory]", trajectory, ttype.keys, what=f"for type {ttype.name!r}"),
+        }
     elif trajectory is not None:
         raise ValueError(f"{source}: [trajectory]: world {cls.name!r} plans its own motion; remove the table")
 
     sim = check_table(f"{source}: [sim]", _table(data, "sim"), SIM_FIELDS)
+    sim_kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in sim.items()}
     try:
-        sim_settings = SimSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in sim.items()})
+        sim_settings = SimSettings(**sim_kw)
     except ValueError as e:
         msg = " ".join(str(e).split())
         raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
-    sc = Scenario(name=name, params=params, controller=ctrl.get("name", CONTROLLER_FIELDS["name"].default),
-                  controller_settings=dict(ctrl.get("settings", {})), trajectory=trajectory, sim=sim_settings,
-                  description=top.get("description", ""), source=source, raw=dict(data), world=world)
-    scenario_controller(sc)     # settings checked now, not when the run starts
+    sc = Scenario(
+        name=name,
+        params=params,
+        controller=ctrl.get("name", CONTROLLER_FIELDS["name"].default),
+        controller_settings=dict(ctrl.get("settings", {})),
+        trajectory=trajectory,
+        sim=sim_settings,
+        description=top.get("description", ""),
+        source=source,
+        raw=dict(data),
+        world=world,
+    )
+    scenario_controller(sc)  # settings checked now, not when the run starts
     return sc
 
 
@@ -274,5 +327,6 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     # A shipped scenario is named by its name, not by a path inside site-packages.
     shipped = path.resolve().parent == SCENARIO_DIR and path.suffix == ".toml"
-    return scenario_from_dict(data, source=f"shipped scenario {path.stem!r}" if shipped else str(path),
-                              default_name=path.stem)
+    return scenario_from_dict(
+        data, source=f"shipped scenario {path.stem!r}" if shipped else str(path), default_name=path.stem
+    )

@@ -29,8 +29,11 @@ def t_after(k: int, dt: float) -> float:
 
 def _as_reference(rq, rqd, rqdd) -> Reference:
     arr = np.ndarray
-    return Reference(rq if type(rq) is arr else np.asarray(rq, float), rqd if type(rqd) is arr else
-                     np.asarray(rqd, float), rqdd if type(rqdd) is arr else np.asarray(rqdd, float))
+    return Reference(
+        rq if type(rq) is arr else np.asarray(rq, float),
+        rqd if type(rqd) is arr else np.asarray(rqd, float),
+        rqdd if type(rqdd) is arr else np.asarray(rqdd, float),
+    )
 
 
 class PythonStep:
@@ -80,11 +83,12 @@ class PythonStep:
             try:
                 tau = np.asarray(out, dtype=float)
             except (TypeError, ValueError):
-                raise ControllerError(f"controller {label!r} returned {out!r} at t = {t:.4f} s; "
-                                      "expected 3 numbers") from None
+                raise ControllerError(
+                    f"controller {label!r} returned {out!r} at t = {t:.4f} s; expected 3 numbers"
+                ) from None
         if tau.shape != (3,):
             raise ControllerError(f"controller {label!r} returned shape {tau.shape} at t = {t:.4f} s; expected (3,)")
-        if not math.isfinite(float(tau.sum())):   # NaN or +-inf anywhere
+        if not math.isfinite(float(tau.sum())):  # NaN or +-inf anywhere
             raise ControllerError(f"controller {label!r} returned a non-finite force {tau.tolist()} at t = {t:.4f} s")
         return tau + force if force is not None else tau
 

@@ -15,7 +15,8 @@ of one's own). A new world is one module with a :class:`World` subclass and a
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Mapping
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -60,12 +61,12 @@ class World:
 
     # ---- construction ----------------------------------------------------------------------
     @classmethod
-    def from_scenario(cls, sc) -> "World":
+    def from_scenario(cls, sc) -> World:
         """The world of scenario ``sc`` (its ``world`` table checked against :attr:`keys`,
         ``sc.params``, ``sc.sim``); ValueError naming the key when it cannot be."""
         raise NotImplementedError(f"world {cls.name!r}: from_scenario")
 
-    def with_params(self, params: ScaraParams) -> "World":
+    def with_params(self, params: ScaraParams) -> World:
         """The same world on other parameters (the plant's, when they differ from the
         scenario's). Default: a shallow copy with ``params`` replaced."""
         import copy
@@ -75,7 +76,7 @@ class World:
         return w
 
     @classmethod
-    def from_meta(cls, meta: Mapping[str, Any], params: ScaraParams) -> "World":
+    def from_meta(cls, meta: Mapping[str, Any], params: ScaraParams) -> World:
         """The world again from what :meth:`meta` wrote into a log (to render it)."""
         raise NotImplementedError(f"world {cls.name!r}: from_meta (its logs cannot be rendered)")
 
@@ -139,21 +140,24 @@ class BareArm(World):
         self._plan = None
 
     @classmethod
-    def from_scenario(cls, sc) -> "BareArm":
+    def from_scenario(cls, sc) -> BareArm:
+        """The arm along the scenario's ``[trajectory]``."""
         return cls(sc.params, sc.trajectory)
 
     @classmethod
-    def from_meta(cls, meta, params) -> "BareArm":
+    def from_meta(cls, meta, params) -> BareArm:
+        """The bare arm (its scene is the arm alone)."""
         return cls(params, {"type": "hold", "target": [0.0, 0.0, 0.0], "duration": 0.0})
 
     def with_params(self, params):
+        """The same trajectory table on other parameters."""
         return BareArm(params, self.trajectory)
 
     def _planned(self):
         if self._plan is None:
             try:
                 self._plan = build_trajectory(self.params, self.trajectory)
-            except ValueError as e:     # PlanError, or a point refused: name the table
+            except ValueError as e:  # PlanError, or a point refused: name the table
                 raise ValueError(f"[trajectory] {' '.join(str(e).split())}") from None
         return self._plan
 
@@ -162,13 +166,16 @@ class BareArm(World):
         return self._planned()[1]
 
     def plan(self):
+        """The trajectory of the ``[trajectory]`` table (planned once)."""
         return self._planned()[0]
 
     def verdict(self, metrics):
+        """The trajectory type's own check (the paper's rules for hold and quintic), or None."""
         check = trajectory_type(self.trajectory["type"]).verdict
         return check(metrics) if check is not None else None
 
     def describe(self):
+        """The trajectory type."""
         return f"{self.trajectory['type']} trajectory"
 
 

@@ -4,3 +4,29 @@ robustness sweeps on a pool or Dask (:mod:`.sweep`), the industrial standard cyc
 (:mod:`.cycle`), identification from logs (:mod:`.identification`), the DC-motor study
 (:mod:`.motors`) and the paper's errata measured (:mod:`.errata`). Their figures are drawn by
 :mod:`scara_mj.outputs.plots`, their tables by :mod:`scara_mj.outputs.report`."""
+
+import importlib as _importlib
+from typing import Any as _Any
+
+#: name -> its module (loaded on first access: importing the package stays light).
+_API = {
+    "run_bench": ".bench",
+    "load_sweep": ".sweep",
+    "run_sweep": ".sweep",
+    "standard_cycle": ".cycle",
+    "identify_log": ".identification",
+    "read_log": ".identification",
+    "motor_study": ".motors",
+    "errata_markdown": ".errata",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str) -> _Any:
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError("module {__name__!r} has no attribute {name!r}")
+    value = getattr(_importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value

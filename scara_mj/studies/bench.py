@@ -16,30 +16,39 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
+from typing import Any
 
 import mujoco
+import numpy as np
 
 from .._progress import progress_bar
 from ..atomic import atomic_write_bytes
 from ..control.controllers import Controller, SDREController, make_controller
-from ..control.plugin_law import PluginLaw, plugin_kernel
-from ..model import closed_form as cf
-from ..model.closed_form import N_TERMS, terms_into
 from ..control.controllers.sdc import sdc_coupled
+from ..control.plugin_law import PluginLaw, plugin_kernel
 from ..control.riccati import care_residual
 from ..control.sdre_kernel import SdreWorkspace, sdc_constants, sdre_gains_along, warm_up
+from ..model import closed_form as cf
+from ..model.closed_form import N_TERMS, terms_into
 from ..model.dynamics import AnalyticModel
 from ..model.mjcf import build_model
 from ..model.params import preset
 from ..outputs.render import VideoOptions, render_log
 from ..scenarios import scenario_path
 from ..sim import runner
-from ..sim.scenario import load_scenario, scenario_from_dict, scenario_world
+from ..sim.scenario import load_scenario, scenario_world
 
-__all__ = ["run_bench", "bench_gain", "bench_model", "bench_loop", "bench_render", "bench_env", "bench_planning",
-           "bench_memory", "bench_plugin_law"]
+__all__ = [
+    "run_bench",
+    "bench_gain",
+    "bench_model",
+    "bench_loop",
+    "bench_render",
+    "bench_env",
+    "bench_planning",
+    "bench_memory",
+    "bench_plugin_law",
+]
 
 
 def _timeit(f, n: int, repeat: int = 1) -> np.ndarray:
@@ -67,6 +76,9 @@ def _states_along_path(n: int):
 
 
 def bench_gain(n: int = 1500) -> dict:
+    """The SDRE gain: the compiled kernel per Python call and in one compiled sequence against scipy's
+    solve_continuous_are (and python-control's lqr), along the pick-and-place plan's states; residuals and
+    gain errors."""
     import scipy.linalg as sla
 
     warm_up()
@@ -114,21 +126,30 @@ def bench_gain(n: int = 1500) -> dict:
         w.P[:] = Ps[0]
         return sdre_gains_along(cst, t2, w1, w2, w.buf, w.L, w.x, w.qmin, 1e-9, 1e-12, 8, Kseq, sts, its)
 
-    seq_once()                                   # compile / load from the cache
+    seq_once()  # compile / load from the cache
     seq_times = []
     for _ in range(5):
         t0 = time.perf_counter()
         stopped = seq_once()
         seq_times.append((time.perf_counter() - t0) / n * 1e6)
-    out_seq = {"mean_us_per_gain": float(statistics.median(seq_times)), "repeats": 5,
-               "completed": int(stopped), "of": n, "mean_newton_iterations": float(its[:stopped].mean())}
-    out = {"fast": _stats(t_fast), "fast_in_compiled_sequence": out_seq,
-           "scipy_solve_continuous_are": _stats(t_scipy),
-           "ratio_median": float(np.median(t_scipy) / np.median(t_fast)),
-           "ratio_median_compiled_sequence": float(np.median(t_scipy) / out_seq["mean_us_per_gain"]),
-           "max_relative_residual_fast": float(worst_res),
-           "max_gain_rel_error_vs_scipy": float(max(gain_err)),
-           "fallbacks_to_scipy": int(ctrl2.stats.fallbacks), "calls": int(ctrl2.stats.calls)}
+    out_seq = {
+        "mean_us_per_gain": float(statistics.median(seq_times)),
+        "repeats": 5,
+        "completed": int(stopped),
+        "of": n,
+        "mean_newton_iterations": float(its[:stopped].mean()),
+    }
+    out = {
+        "fast": _stats(t_fast),
+        "fast_in_compiled_sequence": out_seq,
+        "scipy_solve_continuous_are": _stats(t_scipy),
+        "ratio_median": float(np.median(t_scipy) / np.median(t_fast)),
+        "ratio_median_compiled_sequence": float(np.median(t_scipy) / out_seq["mean_us_per_gain"]),
+        "max_relative_residual_fast": float(worst_res),
+        "max_gain_rel_error_vs_scipy": float(max(gain_err)),
+        "fallbacks_to_scipy": int(ctrl2.stats.fallbacks),
+        "calls": int(ctrl2.stats.calls),
+    }
     try:
         import control  # noqa: F401
 
@@ -142,6 +163,8 @@ def bench_gain(n: int = 1500) -> dict:
 
 
 def bench_model(n: int = 3000) -> dict:
+    """The analytic M and bias (per function and fused kernel) against MuJoCo's fwdPosition + fullM + rne
+    from Python."""
     p = preset("paper")
     model = AnalyticModel(p)
     m = build_model(p)
@@ -166,12 +189,15 @@ def bench_model(n: int = 3000) -> dict:
     def fused(i):
         model.mass_and_bias(qs[i], qds[i])
 
-    model.mass_and_bias(qs[0], qds[0])     # compile / load from cache outside the timing
+    model.mass_and_bias(qs[0], qds[0])  # compile / load from cache outside the timing
     ta, tf, tm = _timeit(analytic, n), _timeit(fused, n), _timeit(mj, n)
-    return {"analytic_M_plus_bias": _stats(ta), "analytic_fused_terms": _stats(tf),
-            "mujoco_fwdPosition_fullM_rne": _stats(tm),
-            "ratio_mujoco_over_analytic": float(np.median(tm) / np.median(ta)),
-            "ratio_mujoco_over_fused": float(np.median(tm) / np.median(tf))}
+    return {
+        "analytic_M_plus_bias": _stats(ta),
+        "analytic_fused_terms": _stats(tf),
+        "mujoco_fwdPosition_fullM_rne": _stats(tm),
+        "ratio_mujoco_over_analytic": float(np.median(tm) / np.median(ta)),
+        "ratio_mujoco_over_fused": float(np.median(tm) / np.median(tf)),
+    }
 
 
 def bench_loop(repeat: int = 3) -> dict:
@@ -191,16 +217,23 @@ def bench_loop(repeat: int = 3) -> dict:
             log = runner.run(sc, controller=ctrl_factory(), engine=engine)
             vals.append(log.meta["real_time_factor"])
             ok = ok and all(o["placed"] for o in log.meta["objects"])
-        return {"real_time_factor_median": float(statistics.median(vals)), "runs": vals, "engine": log.meta["engine"],
-                "all_objects_placed": ok, "simulated_s": float(log.t[-1] + 1e-3),
-                "placement_error_mm": [1e3 * o["placement_error_m"] for o in log.meta["objects"]]}, log
+        return {
+            "real_time_factor_median": float(statistics.median(vals)),
+            "runs": vals,
+            "engine": log.meta["engine"],
+            "all_objects_placed": ok,
+            "simulated_s": float(log.t[-1] + 1e-3),
+            "placement_error_mm": [1e3 * o["placement_error_m"] for o in log.meta["objects"]],
+        }, log
 
-    out = {"control_rate_hz": 1000.0}
+    out: dict[str, Any] = {"control_rate_hz": 1000.0}
     logs = {}
     for key, fname in (("shipped", "pick_and_place.toml"), ("fast_physics", "pick_and_place_fast.toml")):
         sc = load_scenario(scenario_path(fname))
-        r = {"scenario": fname, "physics": f"{sc.sim.integrator} at {sc.sim.physics_rate:.0f} Hz, "
-                                           f"sleep {'on' if sc.sim.sleep else 'off'}"}
+        r: dict[str, Any] = {
+            "scenario": fname,
+            "physics": f"{sc.sim.integrator} at {sc.sim.physics_rate:.0f} Hz, sleep {'on' if sc.sim.sleep else 'off'}",
+        }
         r["sdre_compiled"], logs[key] = rtf(sc, lambda: make_controller("sdre", solver="fast"), repeat, "compiled")
         r["pd_compiled"], _ = rtf(sc, lambda: make_controller("pd"), repeat, "compiled")
         r["sdre_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", solver="fast"), 1, "python")
@@ -208,12 +241,15 @@ def bench_loop(repeat: int = 3) -> dict:
             r["sdre_integral_compiled"], _ = rtf(sc, lambda: make_controller("sdre", integral=True), repeat, "compiled")
             r["sdre_integral_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", integral=True), 1, "python")
             r["sdre_scipy_python_loop"], _ = rtf(sc, lambda: make_controller("sdre", solver="scipy"), 1, "python")
-            r["sdre_compiled_over_scipy"] = (r["sdre_compiled"]["real_time_factor_median"]
-                                             / r["sdre_scipy_python_loop"]["real_time_factor_median"])
-        r["pd_over_sdre_compiled"] = (r["pd_compiled"]["real_time_factor_median"]
-                                      / r["sdre_compiled"]["real_time_factor_median"])
-        r["compiled_over_python_loop"] = (r["sdre_compiled"]["real_time_factor_median"]
-                                          / r["sdre_python_loop"]["real_time_factor_median"])
+            r["sdre_compiled_over_scipy"] = (
+                r["sdre_compiled"]["real_time_factor_median"] / r["sdre_scipy_python_loop"]["real_time_factor_median"]
+            )
+        r["pd_over_sdre_compiled"] = (
+            r["pd_compiled"]["real_time_factor_median"] / r["sdre_compiled"]["real_time_factor_median"]
+        )
+        r["compiled_over_python_loop"] = (
+            r["sdre_compiled"]["real_time_factor_median"] / r["sdre_python_loop"]["real_time_factor_median"]
+        )
         out[key] = r
     a, b = logs["shipped"], logs["fast_physics"]
     n = min(len(a), len(b))
@@ -236,18 +272,23 @@ def bench_plugin_law(repeat: int = 3, seconds: float = 4.0) -> dict:
     def run(ctrl):
         return Simulation(params, ctrl, plan, duration=seconds, engine="compiled").run()
 
-    run(_PluginPD()), run(make_controller("pd"))          # compile / load outside the timings
-    rtf = {"plugin": [], "builtin": []}
+    run(_PluginPD()), run(make_controller("pd"))  # compile / load outside the timings
+    rtf: dict[str, list[float]] = {"plugin": [], "builtin": []}
     logs = {}
     for _ in range(repeat):
         for key, factory in (("plugin", _PluginPD), ("builtin", lambda: make_controller("pd"))):
             logs[key] = run(factory())
             rtf[key].append(logs[key].meta["real_time_factor"])
     med = {k: float(statistics.median(v)) for k, v in rtf.items()}
-    return {"seconds_simulated": seconds, "plugin_real_time_factor_median": med["plugin"],
-            "builtin_pd_real_time_factor_median": med["builtin"], "builtin_over_plugin": med["builtin"] / med["plugin"],
-            "runs": rtf, "engines": [logs["plugin"].meta["engine"], logs["builtin"].meta["engine"]],
-            "max_joint_difference": float(np.abs(logs["plugin"].q - logs["builtin"].q).max())}
+    return {
+        "seconds_simulated": seconds,
+        "plugin_real_time_factor_median": med["plugin"],
+        "builtin_pd_real_time_factor_median": med["builtin"],
+        "builtin_over_plugin": med["builtin"] / med["plugin"],
+        "runs": rtf,
+        "engines": [logs["plugin"].meta["engine"], logs["builtin"].meta["engine"]],
+        "max_joint_difference": float(np.abs(logs["plugin"].q - logs["builtin"].q).max()),
+    }
 
 
 @plugin_kernel
@@ -256,8 +297,12 @@ def _pd_gravity_kernel(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u)
     T = np.empty(N_TERMS)
     terms_into(constants, q, qd, T)
     for i in range(3):
-        u[i] = (params[i] * (rq[i] - q[i]) + params[3 + i] * (rqd[i] - qd[i]) + T[18 + i]
-                + constants[cf.K + i] * (q[i] - constants[cf.QREF + i]))
+        u[i] = (
+            params[i] * (rq[i] - q[i])
+            + params[3 + i] * (rqd[i] - qd[i])
+            + T[18 + i]
+            + constants[cf.K + i] * (q[i] - constants[cf.QREF + i])
+        )
     return 0
 
 
@@ -273,8 +318,12 @@ class _PluginPD(Controller):
 
     def __call__(self, t, q, qd, ref):
         m = self.model
-        return (self.gains[:3] * (ref.q - q) + self.gains[3:] * (ref.qd - qd) + m.G(q)
-                + m.stiffness_matrix() @ (q - m.spring_ref()))
+        return (
+            self.gains[:3] * (ref.q - q)
+            + self.gains[3:] * (ref.qd - qd)
+            + m.G(q)
+            + m.stiffness_matrix() @ (q - m.spring_ref())
+        )
 
     def compiled_law(self):
         return PluginLaw(_pd_gravity_kernel, self.model.constants, self.gains, self.state)
@@ -290,7 +339,8 @@ def bench_render(frames: int | None = None) -> dict:
     from ..outputs.render import model_for_log
 
     sc = load_scenario(scenario_path("pick_and_place_fast"))
-    log = runner.run(sc, **({"duration": frames / 30.0} if frames else {}))
+    log = runner.run(sc, duration=frames / 30.0) if frames else runner.run(sc)
+    assert log.qpos_full is not None  # a pick-and-place scene records every qpos
     frames = int(np.floor((log.t[-1] + 1e-3) * 30.0))
     model, _ = model_for_log(log)
     data = mujoco.MjData(model)
@@ -304,12 +354,13 @@ def bench_render(frames: int | None = None) -> dict:
         r.render()
     base = frames / (time.perf_counter() - t0)
     r.close()
-    out = {"size": "640x480", "frames": frames, "mujoco_renderer_alone_fps": base}
+    out: dict[str, Any] = {"size": "640x480", "frames": frames, "mujoco_renderer_alone_fps": base}
     with tempfile.TemporaryDirectory() as tmp:
         for prof in ("fast", "quality"):
             t0 = time.perf_counter()
-            info = render_log(log, Path(tmp) / f"{prof}.mp4", gif=Path(tmp) / f"{prof}.gif",
-                              options=VideoOptions(profile=prof))
+            info = render_log(
+                log, Path(tmp) / f"{prof}.mp4", gif=Path(tmp) / f"{prof}.gif", options=VideoOptions(profile=prof)
+            )
             fps = info["frames"] / (time.perf_counter() - t0)
             out[prof] = {"whole_video_path_fps": fps, "over_renderer_alone": fps / base}
         out["gl_renderer"] = info["gl_renderer"]
@@ -358,22 +409,27 @@ def bench_env(steps: int = 3000) -> dict:
     def median3(f):
         return float(statistics.median(f() for _ in range(3)))
 
-    out = {}
+    out: dict[str, Any] = {}
     for mode in ("torque", "residual"):
         env = gymnasium.make("scara_mj/ScaraReach-v0", action_mode=mode)
-        wrapped = median3(lambda: per_step(env, np.zeros(3), steps))
-        raw = median3(lambda: per_step(env.unwrapped, np.zeros(3), steps))
-        fl = median3(lambda: replay_floor(env.unwrapped.sim, steps))
-        out[f"scara_reach_{mode}"] = {"step_us": raw, "step_us_make": wrapped, "physics_floor_us": fl,
-                                      "over_floor": raw / fl, "over_floor_make": wrapped / fl}
+        wrapped = median3(lambda env=env: per_step(env, np.zeros(3), steps))
+        raw = median3(lambda env=env: per_step(env.unwrapped, np.zeros(3), steps))
+        fl = median3(lambda env=env: replay_floor(env.unwrapped.sim, steps))
+        out[f"scara_reach_{mode}"] = {
+            "step_us": raw,
+            "step_us_make": wrapped,
+            "physics_floor_us": fl,
+            "over_floor": raw / fl,
+            "over_floor_make": wrapped / fl,
+        }
         env.close()
     try:
         env = gymnasium.make("Reacher-v5")
         wrapped = median3(lambda: per_step(env, np.zeros(2), steps))
-        u = env.unwrapped
+        u: Any = env.unwrapped
         u.reset(seed=0)
         d0 = mujoco.MjData(u.model)
-        d0.qpos[:], d0.qvel[:] = u.data.qpos, u.data.qvel     # the same start as the timed episode
+        d0.qpos[:], d0.qvel[:] = u.data.qpos, u.data.qvel  # the same start as the timed episode
         raw = median3(lambda: per_step(u, np.zeros(2), steps))
 
         def reacher_floor():
@@ -382,8 +438,13 @@ def bench_env(steps: int = 3000) -> dict:
             return floor(u.model, d, u.frame_skip, steps)
 
         fl = median3(reacher_floor)
-        out["gymnasium_reacher_v5"] = {"step_us": raw, "step_us_make": wrapped, "physics_floor_us": fl,
-                                       "over_floor": raw / fl, "over_floor_make": wrapped / fl}
+        out["gymnasium_reacher_v5"] = {
+            "step_us": raw,
+            "step_us_make": wrapped,
+            "physics_floor_us": fl,
+            "over_floor": raw / fl,
+            "over_floor_make": wrapped / fl,
+        }
         env.close()
     except Exception as e:  # noqa: BLE001 - gymnasium without its MuJoCo extra
         out["gymnasium_reacher_v5"] = f"not available ({type(e).__name__}: {e})"
@@ -419,9 +480,12 @@ def bench_planning(repeat: int = 3) -> dict:
     v = 0.8 * np.asarray(INDUSTRIAL_VELOCITY)
 
     def toppra_own():
-        tc = constraint.JointTorqueConstraint(lambda q, qd, qdd: dyn.inverse_dynamics(rigid, q, qd, qdd),
-                                              np.vstack([-f, f]).T, np.zeros(3),
-                                              discretization_scheme=constraint.DiscretizationType.Interpolation)
+        tc = constraint.JointTorqueConstraint(
+            lambda q, qd, qdd: dyn.inverse_dynamics(rigid, q, qd, qdd),
+            np.vstack([-f, f]).T,
+            np.zeros(3),
+            discretization_scheme=constraint.DiscretizationType.Interpolation,
+        )
         vc = constraint.JointVelocityConstraint(np.vstack([-v, v]).T)
         return algo.TOPPRA([vc, tc], path, gridpoints=leg.grid, solver_wrapper="seidel").compute_parameterization(0, 0)
 
@@ -436,11 +500,16 @@ def bench_planning(repeat: int = 3) -> dict:
         times[name] = statistics.median(ts) * 1e3
         if name == "ours":
             solves = out.solves
-    return {"plan_ms": times["ours"], "solves": solves, "ms_per_solve": times["ours"] / solves,
-            "toppra_joint_torque_one_solve_ms": times["toppra_joint_torque_one_solve"],
-            "quintic_bisection_ms": times["quintic_bisection"],
-            "toppra_own_over_our_solve": times["toppra_joint_torque_one_solve"] / (times["ours"] / solves),
-            "grid_points": int(len(leg.grid)), "leg_duration_s": leg.duration}
+    return {
+        "plan_ms": times["ours"],
+        "solves": solves,
+        "ms_per_solve": times["ours"] / solves,
+        "toppra_joint_torque_one_solve_ms": times["toppra_joint_torque_one_solve"],
+        "quintic_bisection_ms": times["quintic_bisection"],
+        "toppra_own_over_our_solve": times["toppra_joint_torque_one_solve"] / (times["ours"] / solves),
+        "grid_points": int(len(leg.grid)),
+        "leg_duration_s": leg.duration,
+    }
 
 
 def bench_memory() -> dict:
@@ -448,8 +517,11 @@ def bench_memory() -> dict:
     the paper's experiments) in a child process: wall time and peak RSS."""
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "scara_mj.apps.cli", "demo", "--no-progress", "--out", tmp],
-                           capture_output=True, text=True)
+        r = subprocess.run(
+            [sys.executable, "-m", "scara_mj.apps.cli", "demo", "--no-progress", "--out", tmp],
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     return {"command": "scara-mj demo", "exit_code": r.returncode, "peak_rss_MB": peak, "wall_s": wall}
@@ -459,8 +531,14 @@ def _versions() -> dict:
     import numpy
     import scipy
 
-    v = {"python": platform.python_version(), "numpy": numpy.__version__, "scipy": scipy.__version__,
-         "mujoco": mujoco.__version__, "cpu_count": os.cpu_count(), "machine": platform.machine()}
+    v = {
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "mujoco": mujoco.__version__,
+        "cpu_count": os.cpu_count(),
+        "machine": platform.machine(),
+    }
     try:
         import numba
 
@@ -471,16 +549,20 @@ def _versions() -> dict:
 
 
 def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progress: bool = False) -> dict:
+    """Run every benchmark of this module in one process and write the JSON ``out``; ``quick``: fewer
+    repeats."""
     t0 = time.perf_counter()
-    res = {"versions": _versions()}
-    steps = [("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
-             ("model_eval", lambda: bench_model(1000 if quick else 3000)),
-             ("closed_loop", lambda: bench_loop(1 if quick else 3)),
-             ("plugin_law", lambda: bench_plugin_law(1 if quick else 5)),
-             ("render", lambda: bench_render(120 if quick else None)),
-             ("env", lambda: bench_env(1000 if quick else 3000)),
-             ("planning", lambda: bench_planning(1 if quick else 3)),
-             ("memory", bench_memory)]
+    res: dict[str, Any] = {"versions": _versions()}
+    steps = [
+        ("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
+        ("model_eval", lambda: bench_model(1000 if quick else 3000)),
+        ("closed_loop", lambda: bench_loop(1 if quick else 3)),
+        ("plugin_law", lambda: bench_plugin_law(1 if quick else 5)),
+        ("render", lambda: bench_render(120 if quick else None)),
+        ("env", lambda: bench_env(1000 if quick else 3000)),
+        ("planning", lambda: bench_planning(1 if quick else 3)),
+        ("memory", bench_memory),
+    ]
     bar = None
     if progress:
         bar = progress_bar(len(steps), unit="part", desc="bench", leave=True)

@@ -35,8 +35,10 @@ def read_log(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _read_log(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """(t, q, tau, written_by_scara_mj)."""
     path = Path(path)
-    what = ("identify reads logs of the 3-joint SCARA: t, q (theta1, theta2 rad, d3 m) and tau (N m, N m, N); "
-            "a log of another robot?")
+    what = (
+        "identify reads logs of the 3-joint SCARA: t, q (theta1, theta2 rad, d3 m) and tau (N m, N m, N); "
+        "a log of another robot?"
+    )
     ours = False
     if path.suffix == ".npz":
         z = read_npz(path, what="a log with arrays t, q and tau")
@@ -53,15 +55,25 @@ def _read_log(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, boo
     else:
         t, q, tau = _read_csv(path, what)
     if q.ndim != 2 or q.shape[1] != 3 or tau.shape != q.shape or t.shape != (len(q),):
-        raise ValueError(f"log {str(path)!r}: t {t.shape}, q {q.shape} and tau {tau.shape} are not (n,), (n, 3), "
-                         f"(n, 3): {what}")
+        raise ValueError(
+            f"log {str(path)!r}: t {t.shape}, q {q.shape} and tau {tau.shape} are not (n,), (n, 3), (n, 3): {what}"
+        )
     finite = np.isfinite(t) & np.isfinite(q).all(1) & np.isfinite(tau).all(1)
     if not finite.all():
         k = int(np.argmax(~finite))
-        cols = [name for name, ok in (("t", np.isfinite(t[k])), ("q", np.isfinite(q[k]).all()),
-                                      ("tau", np.isfinite(tau[k]).all())) if not ok]
-        raise ValueError(f"log {str(path)!r}: non-finite {' and '.join(cols)} at row {k} (t = {t[k]:g} s) and "
-                         f"{int((~finite).sum()) - 1} more row(s); remove or fill them first")
+        cols = [
+            name
+            for name, ok in (
+                ("t", np.isfinite(t[k])),
+                ("q", np.isfinite(q[k]).all()),
+                ("tau", np.isfinite(tau[k]).all()),
+            )
+            if not ok
+        ]
+        raise ValueError(
+            f"log {str(path)!r}: non-finite {' and '.join(cols)} at row {k} (t = {t[k]:g} s) and "
+            f"{int((~finite).sum()) - 1} more row(s); remove or fill them first"
+        )
     return t, q, tau, ours
 
 
@@ -92,9 +104,11 @@ def _read_csv(path: Path, what: str) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 def _check_hold(path, ours: bool, hold: str) -> None:
     if ours and hold == "sample":
-        raise ValueError(f"--hold sample: log {str(path)!r} was written by scara-mj, whose forces are held over each "
-                         f"control period (as a drive applies them): identify it with --hold zoh (the default); "
-                         f"'sample' is for logs whose forces were sampled, not held")
+        raise ValueError(
+            f"--hold sample: log {str(path)!r} was written by scara-mj, whose forces are held over each "
+            f"control period (as a drive applies them): identify it with --hold zoh (the default); "
+            f"'sample' is for logs whose forces were sampled, not held"
+        )
 
 
 def _prior(spec: str | None) -> tuple[ScaraParams, str]:
@@ -114,14 +128,28 @@ def check_prediction(params: ScaraParams, t, q, tau, *, cutoff_hz: float = 20.0,
     predicted = inverse_dynamics_many(params, qf, qd, qdd)
     err = np.sqrt(np.mean((predicted - measured) ** 2, axis=0))
     rms = np.sqrt(np.mean(measured**2, axis=0))
-    return {"rms_error_Nm_Nm_N": err.tolist(), "rms_force_Nm_Nm_N": rms.tolist(),
-            "relative_rms_error": (err / np.maximum(rms, 1e-300)).tolist(), "t": ts, "measured": measured,
-            "predicted": predicted}
+    return {
+        "rms_error_Nm_Nm_N": err.tolist(),
+        "rms_force_Nm_Nm_N": rms.tolist(),
+        "relative_rms_error": (err / np.maximum(rms, 1e-300)).tolist(),
+        "t": ts,
+        "measured": measured,
+        "predicted": predicted,
+    }
 
 
-def identify_log(log: str | Path, out: str | Path, *, prior: str | None = None, report: str | Path | None = None,
-                 check: str | Path | None = None, figure: str | Path | None = None, cutoff_hz: float = 20.0,
-                 hold: str = "zoh", emulate: dict | None = None) -> dict:
+def identify_log(
+    log: str | Path,
+    out: str | Path,
+    *,
+    prior: str | None = None,
+    report: str | Path | None = None,
+    check: str | Path | None = None,
+    figure: str | Path | None = None,
+    cutoff_hz: float = 20.0,
+    hold: str = "zoh",
+    emulate: dict | None = None,
+) -> dict:
     """Identify the model from ``log`` and write the parameter file ``out`` (and the JSON
     ``report``; with ``check``, a second log the model predicts, and the ``figure`` of it).
     ``emulate``: keywords of :func:`scara_mj.model.identify.emulate_sensors` applied to the
@@ -131,32 +159,52 @@ def identify_log(log: str | Path, out: str | Path, *, prior: str | None = None, 
     _check_hold(log, ours, hold)
     checked = None
     if check is not None:
-        checked = _read_log(check)             # refused before the work, not after it
+        checked = _read_log(check)  # refused before the work, not after it
         _check_hold(check, checked[3], hold)
     if emulate is not None:
         q, tau = emulate_sensors(p0, q, tau, **emulate)
     plain = identify(t, q, tau, p0.gravity, cutoff_hz=cutoff_hz, hold=hold)
     ident = make_consistent(plain, p0)
     params = to_params(ident, p0, name="identified")
-    result = {"log": str(log), "prior": prior_label,
-              "samples_per_joint": ident.samples, "condition": ident.condition, "cutoff_hz": cutoff_hz, "hold": hold,
-              "emulated_sensors": emulate, "residual_rms_Nm_Nm_N": ident.residual_rms.tolist(),
-              "constrained": list(ident.constrained),
-              "base_parameters": [{"name": n, "estimate": float(e), "std": float(s), "plain_estimate": float(e0)}
-                                  for n, e, s, e0 in zip(ident.names, ident.estimate, ident.std, plain.estimate)],
-              "params_file": str(out), "params": params.to_dict()}
-    if check is not None:
+    result = {
+        "log": str(log),
+        "prior": prior_label,
+        "samples_per_joint": ident.samples,
+        "condition": ident.condition,
+        "cutoff_hz": cutoff_hz,
+        "hold": hold,
+        "emulated_sensors": emulate,
+        "residual_rms_Nm_Nm_N": ident.residual_rms.tolist(),
+        "constrained": list(ident.constrained),
+        "base_parameters": [
+            {"name": n, "estimate": float(e), "std": float(s), "plain_estimate": float(e0)}
+            for n, e, s, e0 in zip(ident.names, ident.estimate, ident.std, plain.estimate)
+        ],
+        "params_file": str(out),
+        "params": params.to_dict(),
+    }
+    if check is not None and checked is not None:
         tc, qc, tauc, _ = checked
         if emulate is not None:
             qc, tauc = emulate_sensors(p0, qc, tauc, **{**emulate, "seed": emulate.get("seed", 0) + 1})
         c = check_prediction(params, tc, qc, tauc, cutoff_hz=cutoff_hz, hold=hold)
-        result["check"] = {"log": str(check), **{k: c[k] for k in ("rms_error_Nm_Nm_N", "rms_force_Nm_Nm_N",
-                                                                    "relative_rms_error")}}
+        result["check"] = {
+            "log": str(check),
+            **{k: c[k] for k in ("rms_error_Nm_Nm_N", "rms_force_Nm_Nm_N", "relative_rms_error")},
+        }
         if figure is not None:
-            fig_identification(c["t"], c["measured"], c["predicted"], figure,
-                               title=f"forces of {Path(check).parent.name}/{Path(check).name}: logged vs predicted by the identified model")
-    header = (f"identified by scara-mj identify from {log} (prior: {result['prior']})\n"
-              f"condition {ident.condition:.3g}, residual RMS {', '.join(f'{x:.3g}' for x in ident.residual_rms)}")
+            fig_identification(
+                c["t"],
+                c["measured"],
+                c["predicted"],
+                figure,
+                title=f"forces of {Path(check).parent.name}/{Path(check).name}: logged vs predicted by the "
+                "identified model",
+            )
+    header = (
+        f"identified by scara-mj identify from {log} (prior: {result['prior']})\n"
+        f"condition {ident.condition:.3g}, residual RMS {', '.join(f'{x:.3g}' for x in ident.residual_rms)}"
+    )
     atomic_write_text(out, params_toml(params, header))
     if report is not None:
         atomic_write_json(report, result)

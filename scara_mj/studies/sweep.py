@@ -55,29 +55,65 @@ import numpy as np
 
 from .._progress import progress_bar
 from ..atomic import atomic_write_bytes, to_json
-from ..outputs import plots
 from ..control.controllers import make_controller
 from ..model.dynamics import AnalyticModel
 from ..model.params import read_toml
+from ..outputs import plots
 from ..scenarios import scenario_path, shipped_scenarios
+from ..schema import Field, check_table
 from ..sim import runner
+from ..sim.core import check_seed
 from ..sim.log import compute_metrics
 from ..sim.scenario import load_scenario
 
-__all__ = ["SweepSpec", "load_sweep", "sweep_from_dict", "sample_specs", "run_sample", "run_sweep",
-           "SAMPLE_PARAMETERS", "write_sweep_figures", "read_table"]
+__all__ = [
+    "SWEEP_FIELDS",
+    "SweepSpec",
+    "load_sweep",
+    "sweep_from_dict",
+    "sample_specs",
+    "run_sample",
+    "run_sweep",
+    "SAMPLE_PARAMETERS",
+    "write_sweep_figures",
+    "read_table",
+]
 
-SAMPLE_PARAMETERS = {"payload_mass": "float", "mass_error": "float", "inertia_error": "float",
-                     "friction": "float", "noise_std": "float", "delay_steps": "int",
-                     "q_weight_scale": "float", "r_weight_scale": "float", "controller": "str",
-                     "integral": "bool"}
-METRIC_COLUMNS = ["max_err_theta1", "max_err_theta2", "max_err_d3", "rms_err_theta1", "rms_err_theta2",
-                  "rms_err_d3", "final_err_max", "peak_tau1", "peak_tau2", "peak_f3", "energy_J",
-                  "saturated_fraction", "success", "wall_s"]
+SAMPLE_PARAMETERS = {
+    "payload_mass": "float",
+    "mass_error": "float",
+    "inertia_error": "float",
+    "friction": "float",
+    "noise_std": "float",
+    "delay_steps": "int",
+    "q_weight_scale": "float",
+    "r_weight_scale": "float",
+    "controller": "str",
+    "integral": "bool",
+}
+METRIC_COLUMNS = [
+    "max_err_theta1",
+    "max_err_theta2",
+    "max_err_d3",
+    "rms_err_theta1",
+    "rms_err_theta2",
+    "rms_err_d3",
+    "final_err_max",
+    "peak_tau1",
+    "peak_tau2",
+    "peak_f3",
+    "energy_J",
+    "saturated_fraction",
+    "success",
+    "wall_s",
+]
 
 
 @dataclass(frozen=True)
 class SweepSpec:
+    """A checked sweep file: the scenario, the mode (grid or random), the samples, the seed and the swept
+    parameters."""
+
     name: str
     scenario: str
     mode: str
@@ -114,29 +150,27 @@ def _value_matches(kind: str, x) -> bool:
     return isinstance(x, int) if kind == "int" else isinstance(x, (int, float)) and math.isfinite(x)
 
 
+#: The top level of a sweep file (the ``[parameters]`` table: :data:`SAMPLE_PARAMETERS`).
+SWEEP_FIELDS = {
+    "name": Field("str", doc="the sweep's name (default: the file's stem)"),
+    "scenario": Field("str", default="paper_path", doc="a shipped scenario or a file (relative to the sweep file)"),
+    "mode": Field("str", default="grid", choices=("grid", "random"), doc="every combination, or random draws"),
+    "samples": Field("count", default=100, high=1_000_000, doc="draws of a random sweep"),
+    "seed": Field("int", default=0, doc="seed of the draws and of each sample's noise"),
+    "parameters": Field("table", required=True, doc="the swept parameters: {values = [...]} or {low = a, high = b}"),
+    "duration": Field("pos", high=600.0, unit="s", doc="simulated time of each sample (default: the scenario's)"),
+    "success_error": Field("pos", default=1e-3, unit="rad or m", doc="a sample succeeds below this max error"),
+}
+
+
 def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None) -> SweepSpec:
-    allowed = {"name", "scenario", "mode", "samples", "seed", "parameters", "duration", "success_error"}
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise ValueError(f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(sorted(allowed))}")
-    mode = data.get("mode", "grid")
-    if mode not in ("grid", "random"):
-        raise ValueError(f"{source}: mode = {mode!r}: choose 'grid' or 'random'")
-    samples = data.get("samples", 100)
-    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= 1_000_000:
-        raise ValueError(f"{source}: samples = {samples!r}: must be an integer in [1, 1000000]")
-    seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"{source}: seed = {seed!r}: must be an integer >= 0")
-    duration = data.get("duration")
-    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, (int, float))
-                                 or not 0 < duration <= 600):
-        raise ValueError(f"{source}: duration = {duration!r}: must lie in (0, 600] s")
-    se = data.get("success_error", 1e-3)
-    if isinstance(se, bool) or not isinstance(se, (int, float)) or not se > 0:
-        raise ValueError(f"{source}: success_error = {se!r}: must be > 0")
-    params = data.get("parameters", {})
-    if not isinstance(params, dict) or not params:
+    """A checked :class:`SweepSpec` from a parsed sweep file; one-line errors naming the key
+    (the file's keys: :data:`SWEEP_FIELDS`)."""
+    top = check_table(f"{source}:", data, SWEEP_FIELDS, defaults=True)
+    mode, samples, seed, se = top["mode"], top["samples"], check_seed(top["seed"]), top["success_error"]
+    duration = top.get("duration")
+    params = dict(top["parameters"])
+    if not params:
         raise ValueError(f"{source}: [parameters] must be a table with at least one parameter")
     for k, v in params.items():
         if k not in SAMPLE_PARAMETERS:
@@ -148,23 +182,36 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
                 raise ValueError(f"{source}: [parameters] {k}.values must be a non-empty list")
             for x in v["values"]:
                 if not _value_matches(SAMPLE_PARAMETERS[k], x):
-                    raise ValueError(f"{source}: [parameters] {k}.values: {x!r} is not {_KIND_TEXT[SAMPLE_PARAMETERS[k]]}")
+                    raise ValueError(
+                        f"{source}: [parameters] {k}.values: {x!r} is not {_KIND_TEXT[SAMPLE_PARAMETERS[k]]}"
+                    )
         else:
             if mode == "grid":
                 raise ValueError(f"{source}: [parameters] {k}: a grid needs values = [...], not low/high")
             lo, hi = v.get("low"), v.get("high")
-            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (lo, hi)) or not lo <= hi:
+            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (lo, hi)) or not lo <= hi:  # type: ignore[operator]  # numbers: checked just before
                 raise ValueError(f"{source}: [parameters] {k}: need numbers low <= high, got {lo!r}, {hi!r}")
         if k == "controller":
             for c in v.get("values", []):
                 make_controller(c)
-    name = data.get("name", Path(source).stem)
-    scen = _resolve_scenario(data.get("scenario", "paper_path"), base)
-    return SweepSpec(str(name), scen, mode, samples, seed, params, None if duration is None else float(duration),
-                     float(se), source, data)
+    name = top.get("name", Path(source).stem)
+    scen = _resolve_scenario(top["scenario"], base)
+    return SweepSpec(
+        str(name),
+        scen,
+        mode,
+        samples,
+        seed,
+        params,
+        None if duration is None else float(duration),
+        float(se),
+        source,
+        data,
+    )
 
 
 def load_sweep(path) -> SweepSpec:
+    """Load and check a sweep file."""
     path = Path(path)
     return sweep_from_dict(read_toml(path, "sweep file"), source=str(path), base=path.parent)
 
@@ -179,26 +226,25 @@ def sample_specs(spec: SweepSpec) -> list[dict]:
         return out
     rng = np.random.default_rng(spec.seed)
     for i in range(spec.samples):
-        s = {"index": i, "seed": spec.seed * 1_000_003 + i}
+        s: dict[str, Any] = {"index": i, "seed": spec.seed * 1_000_003 + i}
         for n in names:
             v = spec.parameters[n]
             if "values" in v:
                 s[n] = v["values"][int(rng.integers(len(v["values"])))]
             else:
                 x = float(rng.uniform(v["low"], v["high"]))
-                s[n] = int(round(x)) if SAMPLE_PARAMETERS[n] == "int" else x
+                s[n] = round(x) if SAMPLE_PARAMETERS[n] == "int" else x
         out.append(s)
     return out
 
 
-def run_sample(scenario_path: str, sample: dict, duration: float | None = None,
-               success_error: float = 1e-3) -> dict:
+def run_sample(scenario_path: str, sample: dict, duration: float | None = None, success_error: float = 1e-3) -> dict:
     """Run one sample; never raises: a failure is a row with status "failed"."""
     t0 = time.perf_counter()
     row: dict[str, Any] = {k: sample[k] for k in sample}
     try:
         sc = load_scenario(scenario_path)
-        if sample.get("raise"):   # test hook: a worker that fails
+        if sample.get("raise"):  # test hook: a worker that fails
             raise RuntimeError(str(sample["raise"]))
         plant_p = sc.params
         if "payload_mass" in sample:
@@ -208,8 +254,9 @@ def run_sample(scenario_path: str, sample: dict, duration: float | None = None,
         ctrl_p = sc.params
         if "mass_error" in sample:
             f = 1.0 + float(sample["mass_error"])
-            ctrl_p = ctrl_p.replace(link1_mass=ctrl_p.link1_mass * f, link2_mass=ctrl_p.link2_mass * f,
-                                    quill_mass=ctrl_p.quill_mass * f)
+            ctrl_p = ctrl_p.replace(
+                link1_mass=ctrl_p.link1_mass * f, link2_mass=ctrl_p.link2_mass * f, quill_mass=ctrl_p.quill_mass * f
+            )
         if "inertia_error" in sample:
             f = 1.0 + float(sample["inertia_error"])
             ctrl_p = ctrl_p.replace(link1_inertia=ctrl_p.link1_inertia * f, link2_inertia=ctrl_p.link2_inertia * f)
@@ -224,18 +271,36 @@ def run_sample(scenario_path: str, sample: dict, duration: float | None = None,
         ctrl = make_controller(name, **settings)
         s = sc.sim
         noise = float(sample.get("noise_std", 0.0))
-        log = runner.run(sc, controller=ctrl, plant_params=plant_p, duration=duration or s.duration,
-                         noise_std=(noise, noise, noise) if noise else s.noise_std,
-                         delay_steps=int(sample.get("delay_steps", s.delay_steps)), seed=int(sample["seed"]),
-                         controller_model=AnalyticModel(ctrl_p), engine=s.engine)
+        log = runner.run(
+            sc,
+            controller=ctrl,
+            plant_params=plant_p,
+            duration=duration or s.duration,
+            noise_std=(noise, noise, noise) if noise else s.noise_std,
+            delay_steps=int(sample.get("delay_steps", s.delay_steps)),
+            seed=int(sample["seed"]),
+            controller_model=AnalyticModel(ctrl_p),
+            engine=s.engine,
+        )
         m = compute_metrics(log, plant_p)
         mx = m["max_error_rad_rad_m"]
-        row.update(status="ok", error="",
-                   max_err_theta1=mx[0], max_err_theta2=mx[1], max_err_d3=mx[2],
-                   rms_err_theta1=m["rms_error_rad_rad_m"][0], rms_err_theta2=m["rms_error_rad_rad_m"][1], rms_err_d3=m["rms_error_rad_rad_m"][2],
-                   final_err_max=max(m["final_error_rad_rad_m"]), peak_tau1=m["peak_force_Nm_Nm_N"][0], peak_tau2=m["peak_force_Nm_Nm_N"][1],
-                   peak_f3=m["peak_force_Nm_Nm_N"][2], energy_J=m["energy_used_J"],
-                   saturated_fraction=m["saturated_fraction"], success=bool(max(mx) < success_error))
+        row.update(
+            status="ok",
+            error="",
+            max_err_theta1=mx[0],
+            max_err_theta2=mx[1],
+            max_err_d3=mx[2],
+            rms_err_theta1=m["rms_error_rad_rad_m"][0],
+            rms_err_theta2=m["rms_error_rad_rad_m"][1],
+            rms_err_d3=m["rms_error_rad_rad_m"][2],
+            final_err_max=max(m["final_error_rad_rad_m"]),
+            peak_tau1=m["peak_force_Nm_Nm_N"][0],
+            peak_tau2=m["peak_force_Nm_Nm_N"][1],
+            peak_f3=m["peak_force_Nm_Nm_N"][2],
+            energy_J=m["energy_used_J"],
+            saturated_fraction=m["saturated_fraction"],
+            success=bool(max(mx) < success_error),
+        )
     except Exception as e:  # noqa: BLE001 - a failing sample is data, not a crash
         row.update(status="failed", error=f"{type(e).__name__}: {e}".replace("\n", " ")[:500])
         for c in METRIC_COLUMNS:
@@ -280,8 +345,60 @@ def _write_rows(path: Path, cols: list[str], rows: dict[int, dict]) -> None:
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
-def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, scheduler: str | None = None,
-              local_cluster: bool = False, progress: bool = True) -> dict:
+def _run_on_pool(spec: SweepSpec, todo: list[dict], record, workers: int | None) -> str:
+    """Run the samples ``todo`` on a local process pool, ``record`` each result as it comes."""
+    n = workers or os.cpu_count() or 1
+    with ProcessPoolExecutor(max_workers=n) as ex:
+        futs = [ex.submit(run_sample, spec.scenario, s, spec.duration, spec.success_error) for s in todo]
+        for fut in as_completed(futs):
+            record(fut.result())
+    return f"process pool ({n} workers)"
+
+
+def _run_on_dask(spec: SweepSpec, todo: list[dict], record, scheduler: str | None, workers: int | None) -> str:
+    """Run the samples ``todo`` on a Dask scheduler (or a LocalCluster started for the run)."""
+    try:
+        from dask.distributed import Client, LocalCluster
+        from dask.distributed import as_completed as dask_completed
+    except ImportError:
+        raise ValueError("Dask is not installed: pip install 'scara-mj[sweep]'") from None
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+        name = f"dask scheduler {scheduler}"
+    else:
+        n = workers or os.cpu_count() or 1
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+        name = f"dask LocalCluster ({n} workers)"
+    try:
+        n_todo = len(todo)
+        futs = client.map(
+            run_sample,
+            [spec.scenario] * n_todo,
+            todo,
+            [spec.duration] * n_todo,
+            [spec.success_error] * n_todo,
+            pure=False,
+        )
+        for fut in dask_completed(futs):
+            record(fut.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return name
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    local_cluster: bool = False,
+    progress: bool = True,
+) -> dict:
     """Run (or resume) the sweep; returns a summary and writes ``out/results.csv``,
     ``out/table.csv`` (all samples, by index) and ``out/summary.json``.
 
@@ -307,12 +424,13 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, scheduler: st
         f.flush()
     bar = None
     if progress:
-        bar = progress_bar(len(specs), initial=len(specs) - len(todo), unit="sample", desc=f"sweep {spec.name}",
-                           leave=True)
+        bar = progress_bar(
+            len(specs), initial=len(specs) - len(todo), unit="sample", desc=f"sweep {spec.name}", leave=True
+        )
     t0 = time.perf_counter()
     executor_name = ""
-    client = cluster = None
     try:
+
         def record(row):
             writer.writerow({k: _fmt(v) for k, v in row.items()})
             f.flush()
@@ -321,51 +439,34 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, scheduler: st
                 bar.update(1)
 
         if scheduler or local_cluster:
-            try:
-                from dask.distributed import Client, LocalCluster, as_completed as dask_completed
-            except ImportError:
-                raise ValueError("Dask is not installed: pip install 'scara-mj[sweep]'") from None
-
-            if scheduler:
-                client = Client(scheduler)
-                executor_name = f"dask scheduler {scheduler}"
-            else:
-                n = workers or os.cpu_count() or 1
-                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
-                client = Client(cluster)
-                executor_name = f"dask LocalCluster ({n} workers)"
-            futs = client.map(run_sample, [spec.scenario] * len(todo), todo, [spec.duration] * len(todo),
-                              [spec.success_error] * len(todo), pure=False)
-            for fut in dask_completed(futs):
-                record(fut.result())
+            executor_name = _run_on_dask(spec, todo, record, scheduler, workers)
         else:
-            n = workers or os.cpu_count() or 1
-            executor_name = f"process pool ({n} workers)"
-            with ProcessPoolExecutor(max_workers=n) as ex:
-                futs = [ex.submit(run_sample, spec.scenario, s, spec.duration, spec.success_error) for s in todo]
-                for fut in as_completed(futs):
-                    record(fut.result())
+            executor_name = _run_on_pool(spec, todo, record, workers)
     finally:
         f.close()
         if bar is not None:
             bar.close()
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
     wall = time.perf_counter() - t0
     rows = _read_done(results_path)
     _write_rows(out / "table.csv", cols, rows)
     ok = [r for r in rows.values() if r["status"] == "ok"]
-    summary = {"name": spec.name, "samples": len(specs), "ran_now": len(todo), "resumed": len(specs) - len(todo),
-               "ok": len(ok), "failed": len(rows) - len(ok),
-               "success_rate": (sum(r["success"] == "True" for r in ok) / len(ok)) if ok else 0.0,
-               "executor": executor_name, "wall_s": wall}
+    summary = {
+        "name": spec.name,
+        "samples": len(specs),
+        "ran_now": len(todo),
+        "resumed": len(specs) - len(todo),
+        "ok": len(ok),
+        "failed": len(rows) - len(ok),
+        "success_rate": (sum(r["success"] == "True" for r in ok) / len(ok)) if ok else 0.0,
+        "executor": executor_name,
+        "wall_s": wall,
+    }
     atomic_write_bytes(out / "summary.json", to_json(summary).encode())
     return summary
 
 
 def read_table(path) -> list[dict]:
+    """The rows of a sweep's CSV table, as dicts of strings."""
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
 
@@ -378,9 +479,14 @@ def write_sweep_figures(spec: SweepSpec, out) -> list[Path]:
     cats = tuple(k for k in ("controller", "integral") if k in spec.parameters)
     paths = []
     for p in spec.parameters:
-        if SAMPLE_PARAMETERS[p] in ("float", "int") and (spec.mode == "random"
-                                                         or len(spec.parameters[p].get("values", [])) > 1):
+        if SAMPLE_PARAMETERS[p] in ("float", "int") and (
+            spec.mode == "random" or len(spec.parameters[p].get("values", [])) > 1
+        ):
             paths += plots.fig_sweep_metrics(rows, out / f"sweep_{p}", x=p, group_by=cats or ("status",))
-    paths += plots.fig_sweep_success(rows, out / "sweep_success", group_by=cats or ("status",),
-                                     title=f"{spec.name}: success = max error < {spec.success_error:g}")
+    paths += plots.fig_sweep_success(
+        rows,
+        out / "sweep_success",
+        group_by=cats or ("status",),
+        title=f"{spec.name}: success = max error < {spec.success_error:g}",
+    )
     return paths

@@ -24,12 +24,14 @@ class CircleSegment(Segment):
         self.z = float(p0[2])
         self.phi0 = math.atan2(p0[1] - self.centre[1], p0[0] - self.centre[0])
         self.elbow = "up" if q_start[1] >= 0 else "down"
-        for phi in np.linspace(0.0, 2 * math.pi, 73):         # reach checked now, not at run time
+        for phi in np.linspace(0.0, 2 * math.pi, 73):  # reach checked now, not at run time
             inverse_kinematics(params, self._point(phi), elbow=self.elbow)
 
     def _point(self, phi):
         a = self.phi0 + phi
-        return np.array([self.centre[0] + self.radius * math.cos(a), self.centre[1] + self.radius * math.sin(a), self.z])
+        return np.array(
+            [self.centre[0] + self.radius * math.cos(a), self.centre[1] + self.radius * math.sin(a), self.z]
+        )
 
     def sample(self, tau):
         s = min(max(tau / self.duration, 0.0), 1.0)
@@ -62,9 +64,13 @@ def _build(params, tr):
 
 CIRCLE = TrajectoryType(
     "circle",
-    {"q0": Field("vec3", required=True, unit="rad, rad, m", doc="start: its tool point is on the circle"),
-     "centre": Field("xy", required=True, unit="m", doc="the circle's centre (x, y)"),
-     "duration": Field("pos", required=True, unit="s", doc="once around")},
-    _build, doc="the tool once around a horizontal circle")
+    {
+        "q0": Field("vec3", required=True, unit="rad, rad, m", doc="start: its tool point is on the circle"),
+        "centre": Field("xy", required=True, unit="m", doc="the circle's centre (x, y)"),
+        "duration": Field("pos", required=True, unit="s", doc="once around"),
+    },
+    _build,
+    doc="the tool once around a horizontal circle",
+)
 
 __all__ = ["CIRCLE", "CircleSegment"]

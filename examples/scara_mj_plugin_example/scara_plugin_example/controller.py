@@ -71,20 +71,28 @@ class FeedforwardPD(Controller):
         self.goal = np.asarray(q_goal, float)
 
     def observe(self, sensors):
-        self.sensors_seen += 1            # a motor plant's currents; this law does not use them
+        self.sensors_seen += 1  # a motor plant's currents; this law does not use them
 
     def diagnostics(self):
-        return {"steps": float(self.state[STEPS]), "model_changes": float(self.state[CHANGES]),
-                "max_error": float(self.state[EMAX])}
+        return {
+            "steps": float(self.state[STEPS]),
+            "model_changes": float(self.state[CHANGES]),
+            "max_error": float(self.state[EMAX]),
+        }
 
     def update_model(self, model, change=None):
         # self.model is already the new one (the payload on the tool after a grasp)
         self.state[CHANGES] += 1.0
 
     def compiled_law(self):
-        return PluginLaw(feedforward_pd_kernel, self.model.constants, self.params, self.state,
-                         diag_names=("steps", "model_changes", "max_error"),
-                         diag_index=np.array([STEPS, CHANGES, EMAX], dtype=np.int64))
+        return PluginLaw(
+            feedforward_pd_kernel,
+            self.model.constants,
+            self.params,
+            self.state,
+            diag_names=("steps", "model_changes", "max_error"),
+            diag_index=np.array([STEPS, CHANGES, EMAX], dtype=np.int64),
+        )
 
     def after_compiled_run(self):
         self.compiled_runs += 1

@@ -8,6 +8,16 @@ from .pd import PDGravityController
 from .registry import ENTRY_POINT_GROUP, available_controllers, make_controller, register
 from .sdre import SDREController
 
-__all__ = ["Controller", "ControllerProtocol", "Reference", "make_controller", "register",
-           "available_controllers", "ENTRY_POINT_GROUP", "SDREController", "LQRController",
-           "ComputedTorqueController", "PDGravityController"]
+__all__ = [
+    "Controller",
+    "ControllerProtocol",
+    "Reference",
+    "make_controller",
+    "register",
+    "available_controllers",
+    "ENTRY_POINT_GROUP",
+    "SDREController",
+    "LQRController",
+    "ComputedTorqueController",
+    "PDGravityController",
+]

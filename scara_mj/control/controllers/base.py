@@ -25,15 +25,24 @@ and the core calls them without asking whether they exist. An object that is not
 from __future__ import annotations
 
 import inspect
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from ...model.dynamics import AnalyticModel
 
-__all__ = ["Reference", "Controller", "ControllerProtocol", "ModelChange", "as_controller", "as_vector",
-           "controller_label", "HOOKS"]
+__all__ = [
+    "Reference",
+    "Controller",
+    "ControllerProtocol",
+    "ModelChange",
+    "as_controller",
+    "as_vector",
+    "controller_label",
+    "HOOKS",
+]
 
 #: The optional hooks of :class:`Controller` (each with a documented no-op default).
 HOOKS = ("set_goal", "observe", "diagnostics", "update_model", "compiled_law", "after_compiled_run")
@@ -238,19 +247,24 @@ def as_controller(obj) -> Controller:
     if isinstance(obj, Controller):
         return obj
     if inspect.isclass(obj):
-        raise ValueError(f"controller = {obj.__name__} is a class: pass an instance ({obj.__name__}()) or its "
-                         f"name, or make_controller({obj.__name__}, **settings)")
+        raise ValueError(
+            f"controller = {obj.__name__} is a class: pass an instance ({obj.__name__}()) or its "
+            f"name, or make_controller({obj.__name__}, **settings)"
+        )
     for attr in ("reset", "__call__"):
         if not callable(getattr(obj, attr, None)):
-            raise ValueError(f"controller {obj!r}: object has no {attr}() (subclass "
-                             "scara_mj.control.Controller: it declares every hook)")
+            raise ValueError(
+                f"controller {obj!r}: object has no {attr}() (subclass "
+                "scara_mj.control.Controller: it declares every hook)"
+            )
     return _Adapted(obj)
 
 
 def as_vector(name: str, value: Any, n: int, *, positive: bool = False, nonneg: bool = False) -> np.ndarray:
     """A setting as a float vector of length n (a scalar is broadcast), validated."""
     if isinstance(value, (str, bytes, bool, np.bool_)) or (
-            isinstance(value, (list, tuple)) and any(isinstance(v, (str, bytes, bool, np.bool_)) for v in value)):
+        isinstance(value, (list, tuple)) and any(isinstance(v, (str, bytes, bool, np.bool_)) for v in value)
+    ):
         raise ValueError(f"{name} = {value!r}: expected a number or {n} numbers")
     try:
         v = np.asarray(value, dtype=float)

@@ -16,10 +16,18 @@ __all__ = ["ComputedTorqueController"]
 
 
 class ComputedTorqueController(Controller):
+    """Computed torque (inverse dynamics): tau = M(q) (qdd_r + Kd e' + Kp e + Ki z) + C(q, qd) qd + G(q) -
+    passive, with Kp = wn^2, Kd = 2 zeta wn per joint."""
+
     name = "computed_torque"
 
-    def __init__(self, natural_frequency=(10.0, 10.0, 20.0), damping_ratio=(1.0, 1.0, 1.0),
-                 integral_gain=(0.0, 0.0, 0.0), integral: bool = False):
+    def __init__(
+        self,
+        natural_frequency=(10.0, 10.0, 20.0),
+        damping_ratio=(1.0, 1.0, 1.0),
+        integral_gain=(0.0, 0.0, 0.0),
+        integral: bool = False,
+    ):
         wn = as_vector("natural_frequency", natural_frequency, 3, positive=True)
         zeta = as_vector("damping_ratio", damping_ratio, 3, positive=True)
         self.Kp, self.Kd = wn**2, 2 * zeta * wn
@@ -30,6 +38,7 @@ class ComputedTorqueController(Controller):
             self.Ki = 0.2 * self.Kd * self.Kp
 
     def reset(self, model, dt):
+        """Store the model and dt; the integral state starts at zero."""
         super().reset(model, dt)
         self.z = np.zeros(3)
 

@@ -23,9 +23,17 @@ class LQRController(Controller):
 
     name = "lqr"
 
-    def __init__(self, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
-                 r_weights=(1.0, 1.0, 1.0), i_weights=(2000.0, 2000.0, 2.0e5), feedforward: bool = True,
-                 integral: bool = False, integral_limit=(0.5, 0.5, 0.05), goal=None):
+    def __init__(
+        self,
+        q_weights=(9.0, 9.0, 1.0e4),
+        v_weights=(0.01, 0.01, 1.0),
+        r_weights=(1.0, 1.0, 1.0),
+        i_weights=(2000.0, 2000.0, 2.0e5),
+        feedforward: bool = True,
+        integral: bool = False,
+        integral_limit=(0.5, 0.5, 0.05),
+        goal=None,
+    ):
         qw = as_vector("q_weights", q_weights, 3, nonneg=True)
         vw = as_vector("v_weights", v_weights, 3, nonneg=True)
         iw = as_vector("i_weights", i_weights, 3, nonneg=True)
@@ -37,6 +45,7 @@ class LQRController(Controller):
         self.goal = None if goal is None else as_vector("goal", goal, 3)
 
     def reset(self, model, dt):
+        """Store the model and dt; the gain is computed now if ``goal`` was given, else at ``set_goal``."""
         super().reset(model, dt)
         self.K = None
         self.z = np.zeros(3)
@@ -44,6 +53,7 @@ class LQRController(Controller):
             self._compute(self.goal)
 
     def set_goal(self, q_goal):
+        """The trajectory's end: the linearisation point of the gain (unless ``goal`` was given)."""
         super().set_goal(q_goal)
         if self.goal is None:
             self._compute(np.asarray(q_goal, float))
@@ -66,7 +76,7 @@ class LQRController(Controller):
         e = q - ref.q
         if self.integral:
             x = np.concatenate([self.z, e, qd - ref.qd])
-            integrate_clamped(self.z, e, self.dt, self.ilim)   # in place: shared with compiled_law
+            integrate_clamped(self.z, e, self.dt, self.ilim)  # in place: shared with compiled_law
         else:
             x = np.concatenate([e, qd - ref.qd])
         u = -self.K @ x
@@ -80,6 +90,13 @@ class LQRController(Controller):
         if self.K is None or not self._law_is_unchanged(LQRController, "__call__", "_compute"):
             return None
         K = np.zeros((3, 9))
-        K[:, :self.K.shape[1]] = self.K
-        return CompiledLaw(LAW_LQR, self.model.constants, self.z, integral_limit=self.ilim, integral=self.integral,
-                           feedforward=self.feedforward, K=K)
+        K[:, : self.K.shape[1]] = self.K
+        return CompiledLaw(
+            LAW_LQR,
+            self.model.constants,
+            self.z,
+            integral_limit=self.ilim,
+            integral=self.integral,
+            feedforward=self.feedforward,
+            K=K,
+        )

@@ -31,6 +31,7 @@ class CascadeController(Controller):
         self.k_tau, self.k_emf, self.I_max = drives.vec("k_tau"), drives.vec("k_emf"), drives.vec("I_max")
 
     def reset(self, model, dt):
+        """Reset the torque controller and the current loop."""
         super().reset(model, dt)
         self.inner.reset(model, dt)
         self.i_meas = np.zeros(3)
@@ -40,13 +41,16 @@ class CascadeController(Controller):
         self.inner.take_model(model, change)
 
     def set_goal(self, q):
+        """Passed on to the torque controller."""
         super().set_goal(q)
         self.inner.set_goal(q)
 
-    def observe(self, sensors: dict):
+    def observe(self, sensors):
+        """The measured armature currents (A), used by the current loop."""
         self.i_meas = np.asarray(sensors["current"], float)
 
     def diagnostics(self):
+        """The torque controller's diagnostics."""
         return self.inner.diagnostics()
 
     def __call__(self, t, q, qd, ref):
@@ -69,8 +73,14 @@ class VoltageSDREController(Controller):
 
     name = "sdre_voltage"
 
-    def __init__(self, drives: Drives, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
-                 i_weights=(0.01, 0.01, 0.01), r_weights=(0.01, 0.01, 0.01)):
+    def __init__(
+        self,
+        drives: Drives,
+        q_weights=(9.0, 9.0, 1.0e4),
+        v_weights=(0.01, 0.01, 1.0),
+        i_weights=(0.01, 0.01, 0.01),
+        r_weights=(0.01, 0.01, 0.01),
+    ):
         self.drives = drives
         self.Q = np.diag(np.concatenate([q_weights, v_weights, i_weights]).astype(float))
         self.Rw = np.diag(np.asarray(r_weights, float))
@@ -78,15 +88,18 @@ class VoltageSDREController(Controller):
         self.k_tau, self.k_emf, self.I_max = drives.vec("k_tau"), drives.vec("k_emf"), drives.vec("I_max")
 
     def reset(self, model, dt):
+        """Store the model and dt; no warm start yet."""
         super().reset(model, dt)
         self.P = None
         self.stats = CareStats()
         self.i_meas = np.zeros(3)
 
     def observe(self, sensors):
+        """The measured armature currents (A), part of the state."""
         self.i_meas = np.asarray(sensors["current"], float)
 
     def diagnostics(self):
+        """``care_fallbacks``: CARE solves that fell back to scipy."""
         return {"care_fallbacks": float(self.stats.fallbacks)}
 
     def __call__(self, t, q, qd, ref):

@@ -7,8 +7,9 @@ from __future__ import annotations
 import inspect
 import numbers
 import re
+from collections.abc import Callable
 from importlib.metadata import entry_points
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -18,17 +19,30 @@ from .lqr import LQRController
 from .pd import PDGravityController
 from .sdre import SDREController
 
-__all__ = ["BUILTIN_NAMES", "register", "make_controller", "available_controllers", "ENTRY_POINT_GROUP", "check_settings",
-           "setting_kind"]
+__all__ = [
+    "BUILTIN_NAMES",
+    "register",
+    "make_controller",
+    "available_controllers",
+    "ENTRY_POINT_GROUP",
+    "check_settings",
+    "setting_kind",
+]
 
 #: The kinds a setting can be declared as (``settings_schema = {"name": kind}`` on a
 #: controller class, or read from its constructor's annotations and defaults).
-SETTING_KINDS = {"bool": "true or false (a TOML boolean)", "str": "a string", "number": "a number",
-                 "numbers": "a number or a list of numbers", "numbers3": "a number or a list of 3 numbers",
-                 "any": "anything"}
+SETTING_KINDS = {
+    "bool": "true or false (a TOML boolean)",
+    "str": "a string",
+    "number": "a number",
+    "numbers": "a number or a list of numbers",
+    "numbers3": "a number or a list of 3 numbers",
+    "any": "anything",
+}
 
 
 def one_line(e: BaseException) -> str:
+    """An exception's message on one line (its type name when it has none)."""
     return " ".join(str(e).split()) or type(e).__name__
 
 
@@ -49,8 +63,11 @@ def setting_kind(param: inspect.Parameter, schema: dict | None = None) -> str:
         return "str"
     if ann in ("int", "float") or (isinstance(default, numbers.Real) and not isinstance(default, bool)):
         return "number"
-    if isinstance(default, (tuple, list, np.ndarray)) and len(default) and all(
-            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in np.ravel(np.asarray(default, object))):
+    if (
+        isinstance(default, (tuple, list, np.ndarray))
+        and len(default)
+        and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in np.ravel(np.asarray(default, object)))
+    ):
         return "numbers3" if len(default) == 3 else "numbers"
     if ann in ("ndarray", "list", "tuple", "Sequence"):
         return "numbers"
@@ -98,8 +115,10 @@ def check_settings(cls, params, settings: dict, label: str) -> None:
     known = set(schema or {}) | {n for n, p in params.items() if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
     unknown = sorted(set(settings) - known)
     if unknown and (schema is not None or not takes_any):
-        raise ValueError(f"controller {label!r}: unknown setting(s) {', '.join(map(repr, unknown))}; "
-                         f"allowed: {', '.join(sorted(known)) or 'none'}")
+        raise ValueError(
+            f"controller {label!r}: unknown setting(s) {', '.join(map(repr, unknown))}; "
+            f"allowed: {', '.join(sorted(known)) or 'none'}"
+        )
     for name, value in settings.items():
         if schema and name in schema:
             kind = _schema_kind(name, schema)
@@ -108,15 +127,21 @@ def check_settings(cls, params, settings: dict, label: str) -> None:
         else:
             continue
         if not _matches(kind, value):
-            got = (f"{len(np.ravel(np.asarray(value, object)))} numbers" if kind == "numbers3"
-                   and isinstance(value, (list, tuple, np.ndarray)) else type(value).__name__)
-            raise ValueError(f"controller {label!r}: setting {name} = {value!r}: expected {SETTING_KINDS[kind]}, "
-                             f"got {got}")
+            got = (
+                f"{len(np.ravel(np.asarray(value, object)))} numbers"
+                if kind == "numbers3" and isinstance(value, (list, tuple, np.ndarray))
+                else type(value).__name__
+            )
+            raise ValueError(
+                f"controller {label!r}: setting {name} = {value!r}: expected {SETTING_KINDS[kind]}, got {got}"
+            )
+
 
 ENTRY_POINT_GROUP = "scara_mj.controllers"
 
-_BUILTINS: dict[str, Callable[..., Any]] = {c.name: c for c in (SDREController, LQRController,
-                                                                  ComputedTorqueController, PDGravityController)}
+_BUILTINS: dict[str, Callable[..., Any]] = {
+    c.name: c for c in (SDREController, LQRController, ComputedTorqueController, PDGravityController)
+}
 #: The built-in controllers' names, in the order tables list them.
 BUILTIN_NAMES = tuple(_BUILTINS)
 
@@ -166,7 +191,7 @@ def make_controller(spec, *, search_paths=(), **settings):
             raise ValueError(f"controller {label!r}: {cls!r} is neither a class nor a factory")
         try:
             params = inspect.signature(cls).parameters
-        except (TypeError, ValueError):     # no signature to read (a builtin or C type)
+        except (TypeError, ValueError):  # no signature to read (a builtin or C type)
             params = {}
         check_settings(cls, params, settings, label)
         try:
@@ -174,8 +199,9 @@ def make_controller(spec, *, search_paths=(), **settings):
         except TypeError as e:
             m = re.search(r"unexpected keyword argument '(\w+)'", str(e))
             if m:
-                raise ValueError(f"controller {label!r}: unknown setting {m.group(1)!r} (its constructor does not "
-                                 f"take it)") from None
+                raise ValueError(
+                    f"controller {label!r}: unknown setting {m.group(1)!r} (its constructor does not take it)"
+                ) from None
             raise ValueError(f"controller {label!r}: {one_line(e)}") from None
         except ValueError as e:
             raise ValueError(f"controller {label!r}: {one_line(e)}") from None

@@ -33,9 +33,9 @@ def controllability_ratio(A, B) -> float:
     it from M). A pair not of that form is refused by name."""
     A, B = np.asarray(A, float), np.asarray(B, float)
     n, m = B.shape
-    if A.shape != (n, n) or n < 2 * m or np.any(B[:n - m]):
+    if A.shape != (n, n) or n < 2 * m or np.any(B[: n - m]):
         raise ValueError(f"SDC pair: B must be [0; B2] with B2 its last {m} rows (shapes A {A.shape}, B {B.shape})")
-    B2 = B[n - m:]
+    B2 = B[n - m :]
     norms = np.linalg.norm(B2, axis=0)
     if not np.all(norms > 0):
         return 0.0
@@ -80,7 +80,7 @@ def with_integral(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     n = A.shape[0]
     k = n // 2
     Aa = np.zeros((n + k, n + k))
-    Aa[:k, k:2 * k] = np.eye(k)
+    Aa[:k, k : 2 * k] = np.eye(k)
     Aa[k:, k:] = A
     Ba = np.vstack([np.zeros((k, B.shape[1])), B])
     return Aa, Ba

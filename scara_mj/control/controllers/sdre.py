@@ -17,9 +17,17 @@ from __future__ import annotations
 
 import numpy as np
 
-
-from ..laws import (COUNT_CALLS, COUNT_CARE_FALLBACKS, COUNT_NEWTON, COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE,
-                    LAW_SDRE, CompiledLaw, feedforward_into, integrate_clamped)
+from ..laws import (
+    COUNT_CALLS,
+    COUNT_CARE_FALLBACKS,
+    COUNT_NEWTON,
+    COUNT_SDRE_FALLBACKS,
+    COUNT_UNCONTROLLABLE,
+    LAW_SDRE,
+    CompiledLaw,
+    feedforward_into,
+    integrate_clamped,
+)
 from ..riccati import CareStats, certify_care, solve_care
 from ..sdre_kernel import HAVE_NUMBA, SdreWorkspace, sdc_constants, sdre_gain_into, warm_up
 from .base import Controller, as_vector
@@ -73,11 +81,20 @@ class SDREController(Controller):
 
     name = "sdre"
 
-    def __init__(self, q_weights=(9.0, 9.0, 1.0e4), v_weights=(0.01, 0.01, 1.0),
-                 r_weights=(1.0, 1.0, 1.0), i_weights=(2000.0, 2000.0, 2.0e5),
-                 structure: str = "coupled", feedforward: bool = True, integral: bool = False,
-                 solver: str = "fast", ctrb_tol: float = 1e-9, integral_limit=(0.5, 0.5, 0.05),
-                 sdc=None):
+    def __init__(
+        self,
+        q_weights=(9.0, 9.0, 1.0e4),
+        v_weights=(0.01, 0.01, 1.0),
+        r_weights=(1.0, 1.0, 1.0),
+        i_weights=(2000.0, 2000.0, 2.0e5),
+        structure: str = "coupled",
+        feedforward: bool = True,
+        integral: bool = False,
+        solver: str = "fast",
+        ctrb_tol: float = 1e-9,
+        integral_limit=(0.5, 0.5, 0.05),
+        sdc=None,
+    ):
         self.qw = as_vector("q_weights", q_weights, 3, nonneg=True)
         self.vw = as_vector("v_weights", v_weights, 3, nonneg=True)
         self.rw = as_vector("r_weights", r_weights, 3, positive=True)
@@ -96,6 +113,8 @@ class SDREController(Controller):
 
     # -- set-up ------------------------------------------------------------------------
     def reset(self, model, dt):
+        """Store the model and dt, clear the counters and choose the gain path (the compiled kernel where
+        it applies, else numpy)."""
         super().reset(model, dt)
         self.z = np.zeros(3)
         # calls, Newton iterations, CARE fallbacks to scipy, SDRE fallbacks (last pair
@@ -114,8 +133,9 @@ class SDREController(Controller):
     def stats(self) -> CareStats:
         """Calls, Newton iterations and CARE fallbacks to scipy so far."""
         c = self.counts
-        return CareStats(calls=int(c[COUNT_CALLS]), newton_iterations=int(c[COUNT_NEWTON]),
-                         fallbacks=int(c[COUNT_CARE_FALLBACKS]))
+        return CareStats(
+            calls=int(c[COUNT_CALLS]), newton_iterations=int(c[COUNT_NEWTON]), fallbacks=int(c[COUNT_CARE_FALLBACKS])
+        )
 
     @property
     def uses_kernel(self) -> bool:
@@ -166,7 +186,7 @@ class SDREController(Controller):
         self.last_K = K
         if self.integral:
             x = np.concatenate([self.z, e, ed])
-            integrate_clamped(self.z, e, self.dt, self.ilim)   # in place: shared with compiled_law
+            integrate_clamped(self.z, e, self.dt, self.ilim)  # in place: shared with compiled_law
         else:
             x = np.concatenate([e, ed])
         u = -K @ x
@@ -178,25 +198,38 @@ class SDREController(Controller):
         """The law for the compiled loop (:mod:`scara_mj.sim.compiled`), sharing this
         controller's workspace and counters; None unless the kernel path is in use
         (``solver="fast"``, coupled, no custom SDC; with or without integral)."""
-        if not self._use_kernel or not self._law_is_unchanged(
-                SDREController, "__call__", "gain", "solve_reference"):
+        if not self._use_kernel or not self._law_is_unchanged(SDREController, "__call__", "gain", "solve_reference"):
             return None
         w = self.path.work
-        return CompiledLaw(LAW_SDRE, self.path.cst, self.z, integral_limit=self.ilim, integral=self.integral,
-                           feedforward=self.feedforward, sdre=w, counts=self.counts,
-                           ctrb_tol=self.ctrb_tol, tol=self.KERNEL_TOL, max_iter=self.KERNEL_MAX_ITER,
-                           diag_names=("sdre_fallbacks", "sdre_uncontrollable", "care_fallbacks"),
-                           diag_index=np.array([COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE,
-                                                COUNT_CARE_FALLBACKS], dtype=np.int64))
+        return CompiledLaw(
+            LAW_SDRE,
+            self.path.cst,
+            self.z,
+            integral_limit=self.ilim,
+            integral=self.integral,
+            feedforward=self.feedforward,
+            sdre=w,
+            counts=self.counts,
+            ctrb_tol=self.ctrb_tol,
+            tol=self.KERNEL_TOL,
+            max_iter=self.KERNEL_MAX_ITER,
+            diag_names=("sdre_fallbacks", "sdre_uncontrollable", "care_fallbacks"),
+            diag_index=np.array([COUNT_SDRE_FALLBACKS, COUNT_UNCONTROLLABLE, COUNT_CARE_FALLBACKS], dtype=np.int64),
+        )
 
     def after_compiled_run(self):
+        """Bring ``last_K`` up to date with the kernel's last gain."""
         if self._use_kernel:
             self.last_K = self.path.work.K.copy()
 
     def diagnostics(self):
-        return {"sdre_fallbacks": float(self.fallbacks),
-                "sdre_uncontrollable": float(self.uncontrollable_steps),
-                "care_fallbacks": float(self.counts[COUNT_CARE_FALLBACKS])}
+        """Counters logged every step: SDRE fallbacks (last controllable pair reused), uncontrollable
+        steps, CARE fallbacks to scipy."""
+        return {
+            "sdre_fallbacks": float(self.fallbacks),
+            "sdre_uncontrollable": float(self.uncontrollable_steps),
+            "care_fallbacks": float(self.counts[COUNT_CARE_FALLBACKS]),
+        }
 
 
 class _KernelGain:
@@ -224,8 +257,11 @@ class _KernelGain:
         K = np.empty((3, self.work.n))
         status = sdre_gain_into(q, qd, K, *self._args)
         if status != 0:
-            self.ctrl.solve_reference(status, where=f"SDRE at theta2 = {float(q[1]):.6g} rad, "
-                                                    f"theta1' = {float(qd[0]):.6g}, theta2' = {float(qd[1]):.6g} rad/s")
+            self.ctrl.solve_reference(
+                status,
+                where=f"SDRE at theta2 = {float(q[1]):.6g} rad, "
+                f"theta1' = {float(qd[0]):.6g}, theta2' = {float(qd[1]):.6g} rad/s",
+            )
             K[:] = self.work.K
         return K
 
@@ -240,8 +276,10 @@ class _KernelGain:
             counts[COUNT_UNCONTROLLABLE] += 1
             last = w.last_controllable
             if last is None:
-                raise ValueError("SDRE: the SDC pair is not controllable at the first step (loop coupled) "
-                                 "and no earlier controllable pair exists")
+                raise ValueError(
+                    "SDRE: the SDC pair is not controllable at the first step (loop coupled) "
+                    "and no earlier controllable pair exists"
+                )
             counts[COUNT_SDRE_FALLBACKS] += 1
             A, B = w.pair_at(self.cst, last)
             if self.ctrl.integral:
@@ -262,15 +300,15 @@ class _NumpyGain:
 
     def __init__(self, ctrl: SDREController):
         self.ctrl = ctrl
-        self._last: dict = {}        # loop -> last controllable (A, B)
-        self._P: dict = {}           # loop -> last P (warm start)
+        self._last: dict = {}  # loop -> last controllable (A, B)
+        self._P: dict = {}  # loop -> last P (warm start)
         self._stats = CareStats()
 
     P = property(lambda self: self._P.get("coupled"))
     work = None
 
     def rebind(self, model):
-        pass                         # the pair is built from ctrl.model at every step
+        pass  # the pair is built from ctrl.model at every step
 
     def _gain(self, loop, A, B, idx, q, qd):
         c = self.ctrl
@@ -281,15 +319,25 @@ class _NumpyGain:
         else:
             c.counts[COUNT_UNCONTROLLABLE] += 1
             if loop not in self._last:
-                raise ValueError(f"SDRE: the SDC pair is not controllable at the first step "
-                                 f"(loop {loop}) and no earlier controllable pair exists")
+                raise ValueError(
+                    f"SDRE: the SDC pair is not controllable at the first step "
+                    f"(loop {loop}) and no earlier controllable pair exists"
+                )
             c.counts[COUNT_SDRE_FALLBACKS] += 1
             A, B = self._last[loop]
         Q, R = c._weights(idx)
         method = "newton" if c.solver == "fast" else c.solver
         before = (self._stats.calls, self._stats.newton_iterations, self._stats.fallbacks)
-        P = solve_care(A, B, Q, R, method=method, P0=self._P.get(loop), stats=self._stats,
-                       where=f"SDRE loop {loop} at q = {np.round(q, 6).tolist()}, qd = {np.round(qd, 6).tolist()}")
+        P = solve_care(
+            A,
+            B,
+            Q,
+            R,
+            method=method,
+            P0=self._P.get(loop),
+            stats=self._stats,
+            where=f"SDRE loop {loop} at q = {np.round(q, 6).tolist()}, qd = {np.round(qd, 6).tolist()}",
+        )
         c.counts[COUNT_CALLS] += self._stats.calls - before[0]
         c.counts[COUNT_NEWTON] += self._stats.newton_iterations - before[1]
         c.counts[COUNT_CARE_FALLBACKS] += self._stats.fallbacks - before[2]
