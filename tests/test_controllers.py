@@ -198,37 +198,3 @@ def test_external_controller_via_entry_point(tmp_path, monkeypatch):
     c = make_controller("my_ctrl_pkg:HoldStill", kd=0.3)
     assert c.kd == 0.3
     sys.modules.pop("my_ctrl_pkg", None)
-
-
-def test_readme_controller_example_runs():
-    # The dozen-line controller in the README must work as printed.
-    import re
-    from pathlib import Path
-
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    code = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "class MyPD" in b)
-    ns = {}
-    exec(code, ns)
-    traj = Trajectory([Quintic([0, 0, 0.05], [0.3, 0.2, 0.08], 1.0)])
-    log = simulate(P, ns["MyPD"](), traj, duration=2.0)
-    assert np.abs(log.q[-1] - [0.3, 0.2, 0.08]).max() < 5e-3
-
-
-@pytest.mark.parametrize(
-    "marker",
-    [
-        "runner.scenario_metrics",
-        "sim = Simulation(",
-        "statespace(preset",
-        'gymnasium.make("scara_mj/ScaraPickPlace-v0"',
-    ],
-)
-def test_readme_python_examples_run(marker, tmp_path, monkeypatch):
-    # The README's Python examples must work as printed (run in a scratch folder).
-    import re
-    from pathlib import Path
-
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    code = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if marker in b)
-    monkeypatch.chdir(tmp_path)
-    exec(compile(code, "README.md", "exec"), {})

@@ -532,3 +532,24 @@ def test_the_compiled_engine_is_the_reference_law_to_1e11_rad_for_every_builtin(
         b = runner.run(sc.with_controller(name), engine="compiled", duration=0.5)
         assert b.meta["engine"] == "compiled"
         assert np.abs(a.q - b.q).max() <= 1e-11, name
+
+
+def test_a_plugin_kernel_defined_without_a_file_compiles():
+    # exec'd code (or any source numba finds no cache locator for) cannot be cached: the
+    # kernel must still compile, uncached, instead of failing at decoration.
+    src = (
+        "from scara_mj import plugin_kernel\n"
+        "@plugin_kernel\n"
+        "def k(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u):\n"
+        "    for i in range(3):\n"
+        "        u[i] = params[i] * (rq[i] - q[i])\n"
+        "    return 0\n"
+    )
+    ns: dict = {}
+    exec(compile(src, "<no file>", "exec"), ns)
+    u = np.zeros(3)
+    z3 = np.zeros(3)
+    rc = ns["k"](
+        0.0, 1e-3, z3, z3, np.array([1.0, 2.0, 3.0]), z3, z3, np.zeros(1), np.array([2.0, 2.0, 2.0]), np.zeros(1), u
+    )
+    assert rc == 0 and np.allclose(u, [2.0, 4.0, 6.0], rtol=0, atol=0)

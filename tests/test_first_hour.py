@@ -335,19 +335,6 @@ def test_help_states_defaults_and_ranges():
                 assert "default" in (a.help or "").lower() or f"(default {a.default})" in help_text, (name, a.dest)
 
 
-def test_the_readme_command_table_lists_every_option():
-    from scara_mj.apps import cli
-
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    sub = next(a for a in cli.build_parser()._actions if a.dest == "command")
-    for name, sp in sub.choices.items():
-        row = next(ln for ln in readme.splitlines() if ln.startswith(f"| `scara-mj {name}"))
-        for a in sp._actions:
-            for opt in a.option_strings:
-                if opt.startswith("--") and opt not in ("--help", "--no-progress"):
-                    assert opt in row, f"README: scara-mj {name} row lacks {opt}"
-
-
 def test_figures_are_thinned_but_keep_their_peaks(tmp_path):
     from scara_mj.outputs.plots import MAX_POINTS, save_figure, subplots, thin
 

@@ -102,7 +102,7 @@ def relative_std_bound(
     """The Cramer-Rao bound on the relative standard deviation of each base parameter (with
     a non-zero value in ``params``) that a least-squares fit of the whole run ``traj`` can
     reach when the forces carry white noise of standard deviation ``force_noise`` (3,),
-    sampled at ``rate`` Hz: sqrt(diag((Y^T S^-1 Y)^-1)) / |theta| with Y stacked over the run.
+    sampled at ``rate`` Hz: sqrt(diag((Y^T S^-1 Y)^-1)) / ``|theta|`` with Y stacked over the run.
     (``samples`` instants stand for the run's rate x duration: the information scales with
     their number.)"""
     t = np.linspace(0.0, traj.duration, samples, endpoint=False)
@@ -138,7 +138,7 @@ def optimize_excitation(
     cycles: int = 1,
 ) -> tuple[FourierExcitation, float]:
     """Coefficients minimising :func:`excitation_condition` with the joints inside their
-    ranges (less ``margin`` of each range) and |qd| <= v_max, |qdd| <= a_max (penalties);
+    ranges (less ``margin`` of each range) and ``|qd|`` <= v_max, ``|qdd|`` <= a_max (penalties);
     returns (trajectory, its condition number). Deterministic for a given ``seed``.
 
     ``start``: coefficients to begin from (its joints not in ``free`` stay as they are);

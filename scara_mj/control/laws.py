@@ -69,20 +69,32 @@ _Z3 = lambda: np.zeros(3)
 class CompiledLaw:
     """A controller's law in the form the compiled engine evaluates.
 
-    kind : one of ``LAW_PD``, ``LAW_COMPUTED_TORQUE``, ``LAW_LQR``, ``LAW_SDRE``
-    constants : (N_CONSTANTS,) the controller model's packed constants
-        (:mod:`scara_mj.model.closed_form`)
-    z : (3,) the integral state (updated in place; shared with the controller)
-    kp, kd, ki : (3,) PD gains, or computed torque's Kp = wn^2, Kd = 2 zeta wn, Ki
-    integral_limit : (3,) clamp of the integral state (PD, LQR, SDRE)
-    integral, feedforward : LQR and SDRE: integral states (z, e, e'), feedforward u_ff
-    K : (3, 9) LQR gain (columns z, e, e' with the integral, else e, e' in the first 6)
-    sdre : :class:`scara_mj.control.sdre_kernel.SdreWorkspace` or None (SDRE only)
-    counts : (5,) int64, slots ``COUNT_*`` (shared with the controller)
-    ctrb_tol, tol, max_iter : the SDRE kernel's controllability threshold, residual bound
-        and Newton iterations
-    diag_names, diag_index : counters logged every step as diagnostics (the names the
-        controller's ``diagnostics()`` uses, their slots in ``counts``)
+    Attributes
+    ----------
+    kind : int
+        One of ``LAW_PD``, ``LAW_COMPUTED_TORQUE``, ``LAW_LQR``, ``LAW_SDRE``.
+    constants : (N_CONSTANTS,) float
+        The controller model's packed constants (:mod:`scara_mj.model.closed_form`).
+    z : (3,) float
+        The integral state (updated in place; shared with the controller).
+    kp, kd, ki : (3,) float
+        PD gains, or computed torque's Kp = wn^2, Kd = 2 zeta wn, Ki.
+    integral_limit : (3,) float
+        Clamp of the integral state (PD, LQR, SDRE).
+    integral, feedforward : bool
+        LQR and SDRE: integral states (z, e, e'), feedforward u_ff.
+    K : (3, 9) float
+        LQR gain (columns z, e, e' with the integral, else e, e' in the first 6).
+    sdre : SdreWorkspace or None
+        The SDRE kernel's workspace (:class:`scara_mj.control.sdre_kernel.SdreWorkspace`;
+        SDRE only).
+    counts : (5,) int64
+        Slots ``COUNT_*`` (shared with the controller).
+    ctrb_tol, tol, max_iter : float, float, int
+        The SDRE kernel's controllability threshold, residual bound and Newton iterations.
+    diag_names, diag_index : tuple
+        Counters logged every step as diagnostics (the names the controller's
+        ``diagnostics()`` uses, their slots in ``counts``).
     """
 
     kind: int

@@ -49,10 +49,19 @@ else:  # pragma: no cover - numba is a core dependency
 
 def plugin_kernel(f):
     """``numba.njit`` with :data:`PLUGIN_SIGNATURE` and ``cache=True``: a plug-in's kernel.
-    The result is callable from Python too (with float64 arrays), e.g. from ``__call__``."""
+    The result is callable from Python too (with float64 arrays), e.g. from ``__call__``.
+
+    A kernel defined in a file (a module, a script, a notebook cell) is compiled once and
+    loaded from numba's cache afterwards; one defined in code that has no file (``exec`` of
+    a string) cannot be cached and is compiled in every process that defines it."""
     if not HAVE_NUMBA:  # pragma: no cover
         raise ImportError("plugin_kernel needs numba (a core dependency of scara-mj)")
-    return numba.njit(PLUGIN_SIGNATURE, cache=True)(f)
+    try:
+        return numba.njit(PLUGIN_SIGNATURE, cache=True)(f)
+    except RuntimeError as e:  # numba finds no cache locator for source without a file
+        if "cannot cache function" not in str(e):
+            raise
+        return numba.njit(PLUGIN_SIGNATURE)(f)
 
 
 @dataclass

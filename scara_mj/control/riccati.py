@@ -87,7 +87,8 @@ class CareStats:
 
 
 def care_residual(A, B, Q, R, P) -> float:
-    """Relative residual ||A^T P + P A - P B R^-1 B^T P + Q||_F / (||A^T P||_F + ||P B R^-1 B^T P||_F + ||Q||_F)."""
+    """Relative residual of a CARE solution P: ``||A^T P + P A - P B R^-1 B^T P + Q||_F`` over
+    ``||A^T P||_F + ||P B R^-1 B^T P||_F + ||Q||_F``."""
     BRB = B @ np.linalg.solve(R, B.T)
     AtP = A.T @ P
     PBRBP = P @ BRB @ P

@@ -5,8 +5,8 @@ The kernel (numba, ``cache=True``) fuses what a step needs:
 1. the SDC pair at the measured state from the packed constants of
    :mod:`scara_mj.model.closed_form` (A = [[0, I], [-M^-1 K, -M^-1 (C + D)]], B = [0; M^-1]),
 2. the controllability test of the paper's step 2: for this structure the controllability
-   matrix contains [[0, M^-1], [M^-1, *]], so (A, B) is controllable exactly when the input
-   block B2 = M^-1 is non-singular; the test is the Hadamard ratio of B2 (|det| over the
+   matrix contains ``[[0, M^-1], [M^-1, *]]``, so (A, B) is controllable exactly when the input
+   block B2 = M^-1 is non-singular; the test is the Hadamard ratio of B2 (``|det|`` over the
    product of its column norms, in [0, 1]) against ``ctrb_tol``, the same measure as the
    numpy path (:func:`scara_mj.control.controllers.sdc.controllability_ratio`),
 3. Newton-Kleinman iterations warm-started from the previous step's P, each a symmetric
@@ -378,7 +378,7 @@ def _gain_only_n(buf, n):
 def _gain_and_residual_n(buf, n):
     """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
     Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
-    :func:`scara_mj.control.riccati.care_residual`, ||Res||_F)."""
+    :func:`scara_mj.control.riccati.care_residual`, ``||Res||_F``)."""
     _gain_only_n(buf, n)
     P, A, Q, K, T = buf[_P], buf[_A], buf[_Q], buf[_K], buf[_T]
     AtP = buf[_AK]  # scratch here
@@ -487,7 +487,7 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
     forward-error estimate) and the relative residual is <= ``tol``; P positive definite
     (Cholesky, which also needs symmetry: the solve returns a symmetric P by construction);
     A - BK Hurwitz. For the last, with Res the Riccati residual,
-    (A - BK)^T P + P (A - BK) = -(Q + K^T R K - Res), so P > 0 and ||Res||_F < min eig(Q)
+    (A - BK)^T P + P (A - BK) = -(Q + K^T R K - Res), so P > 0 and ``||Res||_F`` < min eig(Q)
     prove it (Lyapunov); when that certificate fails, the Lyapunov equation of A - BK with
     -I is solved and its solution must be positive definite.
     At least one Newton step is taken from the warm start, so that the gain's change can be
@@ -518,7 +518,7 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
 @_njit
 def newton_certified(buf, L, x, qmin, tol, max_iter):
     """Newton-Kleinman from the P in ``buf`` on the pair (A, B) in ``buf`` (the SDC
-    structure: A = [[0, I], [*, *]], B = [0; *]), then the checks; (status, iterations,
+    structure: ``A = [[0, I], [*, *]]``, ``B = [0; *]``), then the checks; (status, iterations,
     relative residual) as :func:`sdre_step`. On failure the warm start is put back into P,
     so a second attempt (the Python path after the compiled loop) sees the same start."""
     buf[_P0][:, :] = buf[_P]
@@ -530,7 +530,7 @@ def newton_certified(buf, L, x, qmin, tol, max_iter):
 
 @_njit
 def _gain_change(K, K0, n):
-    """||K - K0||_F / ||K||_F over the 3 x n gain."""
+    """``||K - K0||_F`` / ``||K||_F`` over the 3 x n gain."""
     num = 0.0
     den = 0.0
     for i in range(3):
@@ -715,7 +715,7 @@ def warm_up() -> None:
 
 
 def sdc_structured(A, B) -> bool:
-    """A = [[0, I], [*]] and B = [0; *] with the last 3 rows free: the SDC (n = 6) or the SDC
+    """``A = [[0, I], [*]]`` and ``B = [0; *]`` with the last 3 rows free: the SDC (n = 6) or the SDC
     with integral states (n = 9), the two structures the compiled kernel solves."""
     A, B = np.asarray(A), np.asarray(B)
     n = A.shape[0]

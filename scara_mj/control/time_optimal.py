@@ -5,7 +5,7 @@ path to compare it with.
 A *geometric path* is q(s), s in [0, length], with its derivatives q'(s), q''(s): a
 polyline through joint via points, or through tool points (straight tool lines mapped by
 inverse kinematics), its corners rounded by a C2 blend (:class:`BlendedPath`). Timing it
-means choosing s(t). Along the path
+means choosing s(t). Along the path::
 
     qd  = q'(s) sd,        qdd = q'(s) sdd + q''(s) sd^2,
     tau = M(q) qdd + C(q, qd) qd + G(q) + K (q - q_ref) + D qd + Fc sign(qd)
@@ -113,9 +113,9 @@ class DriveLimits:
     Attributes
     ----------
     velocity : (3,) float or None
-        |qd_i| limits (rad/s, rad/s, m/s); None: no velocity limit.
+        ``|qd_i|`` limits (rad/s, rad/s, m/s); None: no velocity limit.
     acceleration : (3,) float or None
-        |qdd_i| limits (rad/s^2, rad/s^2, m/s^2); None: none (the force limits bound it).
+        ``|qdd_i|`` limits (rad/s^2, rad/s^2, m/s^2); None: none (the force limits bound it).
     margin : float
         Fraction of every limit left for feedback, in (0, 1): the plan uses (1 - margin).
     """
@@ -173,7 +173,7 @@ assert tuple(LIMIT_FIELDS) == DriveLimits.KEYS
 
 
 def limit_ratios(params: ScaraParams, q, qd, qdd, planned) -> np.ndarray:
-    """|qd|, |qdd| and |tau| (inverse dynamics of ``params``) over the ``planned`` limits (9,),
+    """``|qd|``, ``|qdd|`` and ``|tau|`` (inverse dynamics of ``params``) over the ``planned`` limits (9,),
     shape (n, 9) for n samples (columns :data:`LIMIT_NAMES`; 0 where a limit is absent)."""
     q, qd, qdd = (np.atleast_2d(np.asarray(x, float)) for x in (q, qd, qdd))
     tau = inverse_dynamics_many(params, q, qd, qdd)
@@ -196,6 +196,9 @@ def _blend(sigma, delta):
 class BlendedPath:
     """A polyline through ``points`` with its inner corners rounded, as a geometric path q(s).
 
+    The parameter s runs over [0, length]; :meth:`__call__` follows toppra's geometric-path
+    interface (``path(s, order)``, ``dof``, ``path_interval``).
+
     Parameters
     ----------
     points : (n, 3) array_like, n >= 2
@@ -206,13 +209,13 @@ class BlendedPath:
         Rounding at each inner corner: the blend spans ``blend`` x half the shorter adjacent
         leg on each side of the corner (0: sharp corners; :class:`TimeOptimal` then stops at
         each, as a path cannot turn a sharp corner at speed).
-    params : ScaraParams, required for ``space="tool"`` (and checks the joint ranges).
-    q_start : (3,), for ``space="tool"``: the inverse-kinematics branch.
-    scale : (3,), metric of the path parameter: s is the length of diag(scale) (point
-        differences); joint space default (1, 1, 10) (1 cm of quill ~ 0.1 rad).
-
-    The parameter s runs over [0, length]; :meth:`__call__` follows toppra's geometric-path
-    interface (``path(s, order)``, ``dof``, ``path_interval``).
+    params : ScaraParams
+        Required for ``space="tool"`` (and checks the joint ranges).
+    q_start : (3,)
+        For ``space="tool"``: the inverse-kinematics branch.
+    scale : (3,)
+        Metric of the path parameter: s is the length of diag(scale) (point differences);
+        joint space default (1, 1, 10) (1 cm of quill ~ 0.1 rad).
     """
 
     def __init__(
@@ -536,7 +539,7 @@ class TimeOptimal(_PathSegment):
 
 
 def _force_constraint(a, b, c, lim):
-    """|a u + b x + c| <= lim per joint at every grid point: toppra's canonical linear
+    """``|a u + b x + c|`` <= lim per joint at every grid point: toppra's canonical linear
     constraint with our own coefficients (the inverse dynamics with damping folded into c).
     toppra is imported here, when a plan is made, not when this module is."""
     from toppra.constraint import DiscretizationType, LinearConstraint

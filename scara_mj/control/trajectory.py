@@ -367,11 +367,11 @@ def via_path(points: Sequence[Sequence[float]], durations: Sequence[float], labe
 def min_duration(
     params: ScaraParams, q0, qf, *, v_max=None, a_max=None, torque_fraction: float = 0.8, t_min: float = 0.05
 ) -> float:
-    """Shortest rest-to-rest quintic duration from q0 to qf that keeps |qd_i| <= v_max_i,
-    |qdd_i| <= a_max_i and the inverse-dynamics torque within ``torque_fraction`` of the
+    """Shortest rest-to-rest quintic duration from q0 to qf that keeps ``|qd_i|`` <= v_max_i,
+    ``|qdd_i|`` <= a_max_i and the inverse-dynamics torque within ``torque_fraction`` of the
     actuator limits (checked on 101 samples; gravity and springs included).
 
-    A rest-to-rest quintic peaks at |qd| = 15 h / (8 T) and |qdd| = 10 h / (sqrt(3) T^2).
+    A rest-to-rest quintic peaks at ``|qd|`` = 15 h / (8 T) and ``|qdd|`` = 10 h / (sqrt(3) T^2).
     """
     q0, qf = np.asarray(q0, float), np.asarray(qf, float)
     h = np.abs(qf - q0)

@@ -47,12 +47,19 @@ Verdict = Callable[[Mapping[str, Any]], "dict | None"]
 class TrajectoryType:
     """A ``[trajectory] type``: its keys, how it is planned, how its runs are judged.
 
-    name : the ``type`` string
-    keys : schema of the table's other keys (``key -> Field``)
-    build : ``build(params, table) -> (Trajectory, q0)``
-    verdict : ``verdict(metrics) -> {"passed": bool, "text": str}`` or None: the acceptance
-        check of a run of this type (``simulate`` exits 1 when it fails); None: no check
-    doc : one line for the documentation
+    Attributes
+    ----------
+    name : str
+        The ``type`` string.
+    keys : Mapping[str, Field]
+        Schema of the table's other keys (``key -> Field``).
+    build : callable
+        ``build(params, table) -> (Trajectory, q0)``.
+    verdict : callable or None
+        ``verdict(metrics) -> {"passed": bool, "text": str}``: the acceptance check of a run
+        of this type (``simulate`` exits 1 when it fails); None: no check.
+    doc : str
+        One line for the documentation.
     """
 
     name: str

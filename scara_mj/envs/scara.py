@@ -28,7 +28,7 @@ from the environment's seeded generator), the tool position (3, exact), the tool
 (3: ScaraReach's target; pick-and-place: the plan's reference tool position now) and, for
 pick-and-place, 1 while a box is held, else 0.
 
-Reward per step: -(100 ||tool - target||^2 [m^2] + 0.01 ||qd||^2 + 0.001 ||a||^2); for
+Reward per step: -(100 ``||tool - target||^2`` [m^2] + 0.01 ``||qd||^2`` + 0.001 ``||a||^2``); for
 pick-and-place, +5 in the step of a grasp that took hold and -5 for one that missed, and at
 the end of the episode +10 for every box placed within 5 mm (upright).
 Termination (Gymnasium's meaning, a terminal state): the simulation failed (a non-finite

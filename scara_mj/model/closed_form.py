@@ -1,15 +1,15 @@
-"""The closed-form Euler-Lagrange model of the RRP SCARA: the one place its formulas live.
+"""The closed-form Euler-Lagrange model of the RRP SCARA: the one place its formulas live::
 
     tau = M(q) qdd + C(q, qd) qd + G(q) - tau_passive(q, qd)
 
-With the lumped constants (m3 and Izz3 include the payload, lc_i = c_i L_i the COM distance)
+With the lumped constants (m3 and Izz3 include the payload, lc_i = c_i L_i the COM distance)::
 
     a  = I1 + m1 lc1^2 + I2 + m2 (L1^2 + lc2^2) + Izz3 + m3 (L1^2 + L2^2)
     b  = m2 L1 lc2 + m3 L1 L2
     d  = I2 + m2 lc2^2 + Izz3 + m3 L2^2
     S1 = m1 lc1 + (m2 + m3) L1,     S2 = m2 lc2 + m3 L2      (first moments about joints 1, 2)
 
-the model is (arm_i: the reflected rotor inertia, ``ScaraParams.armature``)
+the model is (arm_i: the reflected rotor inertia, ``ScaraParams.armature``)::
 
     M11 = a + arm1 + 2 b cos t2,  M12 = d + b cos t2,  M22 = d + arm2,  M33 = m3 + arm3
     h = b sin t2,   C = [[-h qd2, -h (qd1 + qd2), 0], [h qd1, 0, 0], [0, 0, 0]]

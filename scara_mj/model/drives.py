@@ -9,7 +9,7 @@ of lead ``lead`` m/rev, so N counts motor radians per metre):
     viscous friction N^2 b   -> joint ``damping``  (and the analytic passive forces)
     Coulomb friction N tau_c -> joint ``frictionloss`` (MuJoCo only)
 
-Limits: |V| <= V_max (the driver's supply) and |i| <= I_max (the driver limits the voltage
+Limits: ``|V|`` <= V_max (the driver's supply) and ``|i|`` <= I_max (the driver limits the voltage
 so that the current cannot exceed it).
 
 The preset :func:`pololu_37d_drives` uses the Pololu 37D Metal Gearmotors datasheet (rev 1.2,

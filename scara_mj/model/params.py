@@ -131,7 +131,7 @@ class ScaraParams:
     d3_range : (2,) float
         Quill stroke, m, d3 >= 0 (positive downwards).
     force_limits : (3,) float
-        Actuator limits |tau_i| (N m, N m, N).
+        Actuator limits ``|tau_i|`` (N m, N m, N).
     gravity : (3,) float
         Gravity vector in the base frame, m/s^2.
     payload_mass : float

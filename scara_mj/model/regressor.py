@@ -2,7 +2,7 @@
 dynamic parameters theta (the first step of identifying a robot's model from its logs).
 
 The parameters (``PARAMETERS``; lc_i = c_i L_i, m3 the quill plus any payload, arm_i the
-reflected rotor inertias):
+reflected rotor inertias)::
 
     ZZ1   = I1 + m1 lc1^2 + I2 + m2 (L1^2 + lc2^2) + Izz3 + m3 (L1^2 + L2^2) + arm1   [kg m^2]
     MX2L1 = (m2 lc2 + m3 L2) L1                                                      [kg m^2]
@@ -14,7 +14,7 @@ reflected rotor inertias):
     K1..K3 (spring stiffness), KQ1..KQ3 = K_i q_ref_i, D1..D3 (viscous damping),
     FC1..FC3 (Coulomb friction, the sign(qd) model of MuJoCo's frictionloss)
 
-and the equations, with g the (known) gravity vector, s12 = sin(t1 + t2) and so on:
+and the equations, with g the (known) gravity vector, s12 = sin(t1 + t2) and so on::
 
     tau1 = ZZ1 qdd1 + MX2L1 (c2 (2 qdd1 + qdd2) - s2 (2 qd1 qd2 + qd2^2)) + ZZ2 qdd2
            + S1 (gx s1 - gy c1) + S2 (gx s12 - gy c12) + K1 q1 - KQ1 + D1 qd1 + FC1 sign(qd1)

@@ -28,6 +28,9 @@ def vector3(name: str, value, *, nonneg: bool = False) -> np.ndarray:
 class InputPipeline:
     """Noise, delay and saturation.
 
+    :meth:`reset` seeds the generator; noise is drawn q first, then qd, step by step
+    (:meth:`noise_row`) or for a block of steps in the same order (:meth:`noise_rows`).
+
     Parameters
     ----------
     limits : (3,)
@@ -36,9 +39,6 @@ class InputPipeline:
         Standard deviations of the Gaussian noise on the measured q and qd.
     delay_steps : int
         The command of step k is applied at step k + delay_steps.
-
-    :meth:`reset` seeds the generator; noise is drawn q first, then qd, step by step
-    (:meth:`noise_row`) or for a block of steps in the same order (:meth:`noise_rows`).
     """
 
     def __init__(self, limits, noise_std=(0.0, 0.0, 0.0), velocity_noise_std=(0.0, 0.0, 0.0), delay_steps: int = 0):

@@ -256,10 +256,10 @@ class Recorder:
 def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -> dict[str, Any]:
     """Tracking and effort metrics of a run.
 
-    Per joint: RMS and max |q - q_ref|, final error, settling time (first time after which
-    |q - q_ref| stays within ``band``), overshoot (% of the step beyond the final
+    Per joint: RMS and max ``|q - q_ref|``, final error, settling time (first time after which
+    ``|q - q_ref|`` stays within ``band``), overshoot (% of the step beyond the final
     reference, for a net move), peak and RMS force; and in all: energy used (integral of
-    sum |tau_i qd_i| dt, J), the fraction of steps with a saturated command.
+    sum ``|tau_i qd_i|`` dt, J), the fraction of steps with a saturated command.
     """
     band = np.asarray(band, float)
     e = log.q - log.q_ref
@@ -312,7 +312,7 @@ def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -
 
 
 def motor_metrics(plant, dt: float) -> dict:
-    """Peak |V|, |i|, |tau|, electrical power and energy per joint along the run of a
+    """Peak ``|V|``, ``|i|``, ``|tau|``, electrical power and energy per joint along the run of a
     :class:`~scara_mj.sim.plants.MotorPlant` (its ``history``), control period ``dt`` s."""
     H = {k: np.array(v) for k, v in plant.history.items()}
     return {

@@ -327,7 +327,7 @@ class MotorPlant(Plant):
 
     Each physics substep h integrates the armature current exactly for the voltage and the
     joint velocity held over h (i -> i_ss + (i - i_ss) exp(-h R / L)), and applies the
-    mean motor force over h through the actuators. The driver saturates |V| at V_max and
+    mean motor force over h through the actuators. The driver saturates ``|V|`` at V_max and
     limits the voltage so that the steady current stays within I_max.
     """
 

@@ -35,17 +35,25 @@ class World:
     """Base class of worlds. A subclass sets ``name`` and ``keys`` and implements
     :meth:`from_scenario`, :meth:`plan` and :attr:`q0`; every other member has a default.
 
-    Class attributes
-    ----------------
-    name : the ``[world] type`` string
-    keys : the schema (``key -> Field``) of the ``[world]`` table (``type`` aside)
-    uses_trajectory : the scenario has a ``[trajectory]`` table the world plans with (the bare arm)
-    needs_scene : the world needs the MuJoCo plant (a scene with contacts or sites); the
-        analytic plant is refused
-    keeps_qpos : the log records the whole ``qpos`` (free bodies: videos replay them)
-    observation_size : entries the world adds to an environment's observation
-    settle_time : s the run goes on after the plan's end unless ``[sim] duration`` says
-    doc : one line for the documentation
+    Attributes
+    ----------
+    name : str
+        The ``[world] type`` string (class attribute, like all below).
+    keys : Mapping[str, Field]
+        The schema (``key -> Field``) of the ``[world]`` table (``type`` aside).
+    uses_trajectory : bool
+        The scenario has a ``[trajectory]`` table the world plans with (the bare arm).
+    needs_scene : bool
+        The world needs the MuJoCo plant (a scene with contacts or sites); the analytic plant
+        is refused.
+    keeps_qpos : bool
+        The log records the whole ``qpos`` (free bodies: videos replay them).
+    observation_size : int
+        Entries the world adds to an environment's observation.
+    settle_time : float
+        Seconds the run goes on after the plan's end unless ``[sim] duration`` says.
+    doc : str
+        One line for the documentation.
     """
 
     name: ClassVar[str] = ""

@@ -26,8 +26,8 @@ def controllability_ratio(A, B) -> float:
     """The controllability measure of an SDC pair, the one ``ctrb_tol`` bounds in every path.
 
     An SDC pair has B = [0; B2] (the last m rows of B, m = its columns) under A = [[0, I], ...]:
-    its controllability matrix contains [[0, B2], [B2, *]], so it is controllable exactly when
-    B2 is non-singular. The measure is B2's Hadamard ratio, |det B2| over the product of its
+    its controllability matrix contains ``[[0, B2], [B2, *]]``, so it is controllable exactly when
+    B2 is non-singular. The measure is B2's Hadamard ratio, ``|det B2|`` over the product of its
     column norms, in [0, 1] (1: orthogonal columns; 0: singular). For the SCARA's B2 = M^-1
     it equals the Hadamard ratio of M's hinge block by columns (the compiled kernel computes
     it from M). A pair not of that form is refused by name."""

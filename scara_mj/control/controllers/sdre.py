@@ -70,7 +70,7 @@ class SDREController(Controller):
     ctrb_tol : float
         Threshold of the controllability test of every path (kernel and numpy): a step's SDC
         pair counts as uncontrollable when the Hadamard ratio of its input block B2 = M^-1
-        (|det| over the product of column norms, in [0, 1]:
+        (``|det|`` over the product of column norms, in [0, 1]:
         :func:`~scara_mj.control.controllers.sdc.controllability_ratio`) is at most this; the
         last controllable pair is used then (counted).
     integral_limit : (3,) float
