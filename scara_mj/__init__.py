@@ -15,9 +15,7 @@ loggers): a render chooses its headless GL context itself
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from ._lazy import lazy_getattr as _lazy_getattr
 from ._version import __version__
 
 #: name -> the module that defines it (loaded on first access).
@@ -70,13 +68,7 @@ _API = {
 __all__ = ["__version__", *_API]
 
 
-def __getattr__(name: str) -> Any:
-    module = _API.get(name)
-    if module is None:
-        raise AttributeError(f"module 'scara_mj' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = _lazy_getattr(__name__, _API, globals())
 
 
 def __dir__() -> list[str]:

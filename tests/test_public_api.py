@@ -35,3 +35,16 @@ def test_import_scara_mj_is_light():
     code = "import sys, scara_mj; print('mujoco' in sys.modules, 'matplotlib' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.stdout.split() == ["False", "False"], r.stderr
+
+
+PACKAGES = ["scara_mj", "scara_mj.model", "scara_mj.control", "scara_mj.outputs", "scara_mj.studies", "scara_mj.apps"]
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_an_unknown_name_is_refused_naming_the_package(package):
+    import importlib
+    import re
+
+    mod = importlib.import_module(package)
+    with pytest.raises(AttributeError, match=rf"^module {re.escape(repr(package))} has no attribute 'no_such_name'$"):
+        _ = mod.no_such_name

@@ -22,6 +22,7 @@ PKG = Path(scara_mj.__file__).resolve().parent
 # Lower layers first; a module may import its own layer or a lower one, never a higher one.
 LAYERS = {
     "scara_mj": 0,
+    "scara_mj._lazy": 0,
     "scara_mj._numba": 0,
     "scara_mj._progress": 0,
     "scara_mj.atomic": 0,

@@ -2,8 +2,7 @@
 compiled laws as data (:mod:`.laws`), Riccati solvers (:mod:`.riccati`, :mod:`.sdre_kernel`)
 and trajectories (:mod:`.trajectory`). Imports the model layer only."""
 
-import importlib as _importlib
-from typing import Any as _Any
+from scara_mj._lazy import lazy_getattr as _lazy_getattr
 
 from .controllers import Controller, ControllerProtocol, Reference, available_controllers, make_controller, register
 
@@ -35,10 +34,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> _Any:
-    module = _API.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(_importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = _lazy_getattr(__name__, _API, globals())

@@ -2,8 +2,7 @@
 source: :mod:`.closed_form`), the MJCF, the symbolic derivation, the cross-validation
 against MuJoCo and the DC drives. Imports nothing of the layers above."""
 
-import importlib as _importlib
-from typing import Any as _Any
+from scara_mj._lazy import lazy_getattr as _lazy_getattr
 
 #: name -> its module (loaded on first access: importing the package stays light).
 _API = {
@@ -25,10 +24,4 @@ _API = {
 __all__ = sorted(_API)
 
 
-def __getattr__(name: str) -> _Any:
-    module = _API.get(name)
-    if module is None:
-        raise AttributeError("module {__name__!r} has no attribute {name!r}")
-    value = getattr(_importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = _lazy_getattr(__name__, _API, globals())

@@ -5,8 +5,7 @@ robustness sweeps on a pool or Dask (:mod:`.sweep`), the industrial standard cyc
 (:mod:`.motors`) and the paper's errata measured (:mod:`.errata`). Their figures are drawn by
 :mod:`scara_mj.outputs.plots`, their tables by :mod:`scara_mj.outputs.report`."""
 
-import importlib as _importlib
-from typing import Any as _Any
+from scara_mj._lazy import lazy_getattr as _lazy_getattr
 
 #: name -> its module (loaded on first access: importing the package stays light).
 _API = {
@@ -23,10 +22,4 @@ _API = {
 __all__ = sorted(_API)
 
 
-def __getattr__(name: str) -> _Any:
-    module = _API.get(name)
-    if module is None:
-        raise AttributeError("module {__name__!r} has no attribute {name!r}")
-    value = getattr(_importlib.import_module(module, __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = _lazy_getattr(__name__, _API, globals())
