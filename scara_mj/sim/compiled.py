@@ -270,25 +270,12 @@ class CompiledEngine:
 
     def _bind(self, law):
         """(LawArgs, PluginArgs, kernel, LogArgs) of ``law``, built-in or plug-in."""
+        global _DUMMY_LAW
         rec = self.rec
-        if isinstance(law, PluginLaw):
-            global _DUMMY_LAW
-            if _DUMMY_LAW is None:
-                _DUMMY_LAW = law_args(CompiledLaw(LAW_PD, np.zeros(N_CONSTANTS), np.zeros(3)))
-            log = LogArgs(
-                rec.q,
-                rec.qd,
-                rec.tau_cmd,
-                rec.tau,
-                rec.tool,
-                rec.saturated,
-                self._qpos,
-                rec.use_diag_block(law.diag_names),
-                self._none,
-                np.ascontiguousarray(law.diag_index, dtype=np.int64),
-            )
-            plug = PluginArgs(True, law.constants, law.params, law.state)
-            return _DUMMY_LAW, plug, _plugin_cfunc(law.kernel), log
+        plugin = isinstance(law, PluginLaw)
+        index = np.ascontiguousarray(law.diag_index, dtype=np.int64)
+        # the diagnostics' slots: in the built-in law's counters, or in the plug-in's state
+        law_index, state_index = (self._none, index) if plugin else (index, self._none)
         log = LogArgs(
             rec.q,
             rec.qd,
@@ -298,10 +285,15 @@ class CompiledEngine:
             rec.saturated,
             self._qpos,
             rec.use_diag_block(law.diag_names),
-            np.ascontiguousarray(law.diag_index, dtype=np.int64),
-            self._none,
+            law_index,
+            state_index,
         )
-        return law_args(law), _NO_PLUGIN_ARGS, _no_plugin, log
+        if not plugin:
+            return law_args(law), _NO_PLUGIN_ARGS, _no_plugin, log
+        if _DUMMY_LAW is None:
+            _DUMMY_LAW = law_args(CompiledLaw(LAW_PD, np.zeros(N_CONSTANTS), np.zeros(3)))
+        plug = PluginArgs(True, law.constants, law.params, law.state)
+        return _DUMMY_LAW, plug, _plugin_cfunc(law.kernel), log
 
     def compile(self, law, label: str = "controller") -> float:
         """Check ``law``, then compile (or load from numba's cache) by a call of zero steps;
