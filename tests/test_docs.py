@@ -151,3 +151,37 @@ def test_the_scenario_reference_lists_every_key():
         assert f'type = "{name}"' in text, name
     sweep = "\n".join(_docs_ext().schema_rst("sweep"))
     assert all(f"``{k}``" in sweep for k in SWEEP_FIELDS)
+
+
+@pytest.mark.parametrize("which", ["cli", "scenario", "sweep"])
+def test_the_generated_references_are_valid_rst_tables(which):
+    # The directives' lines are parsed as reStructuredText: each list-table must come out a
+    # table, with no problem reported (a Markdown parse would have shown them as plain text).
+    from docutils import nodes
+    from docutils.core import publish_doctree
+
+    ext = _docs_ext()
+    lines = ext.cli_rst() if which == "cli" else ext.schema_rst(which)
+    tree = publish_doctree("\n".join(lines), settings_overrides={"report_level": 5, "halt_level": 5})
+    problems = [m.astext() for m in tree.findall(nodes.system_message) if m["level"] >= 2]
+    assert not problems, problems[:3]
+    assert len(list(tree.findall(nodes.table))) == sum(ln.startswith(".. list-table::") for ln in lines) > 0
+
+
+def test_the_directives_make_tables_in_a_markdown_page(tmp_path):
+    # The guide's pages are MyST Markdown: the directives must still produce real tables there
+    # (a nested parse in Markdown would show the RST as text, and Sphinx -W would not notice).
+    pytest.importorskip("sphinx")
+    pytest.importorskip("myst_parser")
+    from sphinx.cmd.build import build_main
+
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "conf.py").write_text(
+        f"import sys\nsys.path.insert(0, {str(ROOT / 'docs' / '_ext')!r})\nextensions = ['myst_parser', 'scara_docs']\n"
+    )
+    (src / "index.md").write_text("# page\n\n```{scara-cli}\n```\n\n```{scara-schema} sweep\n```\n")
+    out = tmp_path / "html"
+    assert build_main(["-W", "-q", "-b", "html", str(src), str(out)]) == 0
+    page = (out / "index.html").read_text()
+    assert page.count("<table") >= 10 and ".. list-table::" not in page

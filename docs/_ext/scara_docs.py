@@ -15,9 +15,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from docutils import nodes
 from docutils.parsers.rst import Directive
-from docutils.statemachine import StringList
 
 #: Where a tutorial writes a GIF to have it shown inline (the scraper moves it into the gallery).
 MEDIA = Path(tempfile.gettempdir()) / "scara_mj_docs_media"
@@ -112,6 +110,9 @@ def cli_rst() -> list[str]:
             text = formatter._get_help_string(a) % {"default": a.default} if a.help else ""
             choices = f" (one of {', '.join(map(str, a.choices))})" if a.choices else ""
             rows.append((opt, (text or "") + choices))
+        if not rows:
+            out += ["No options.", ""]
+            continue
         out += [".. list-table::", "   :header-rows: 1", "   :widths: 30 70", "", "   * - option", "     - meaning"]
         for opt, text in rows:
             out += [f"   * - ``{opt}``", f"     - {text.replace('|', '/') or ' '}"]
@@ -153,9 +154,15 @@ class _Generated(Directive):
         raise NotImplementedError
 
     def run(self):
-        node = nodes.container()
-        self.state.nested_parse(StringList(self.lines(), source="scara_docs"), self.content_offset, node)
-        return node.children
+        # Parsed as reStructuredText whatever the page's own markup (the pages are MyST
+        # Markdown, whose nested parse would read these lines as Markdown).
+        from docutils.parsers.rst import Parser
+        from docutils.utils import new_document
+
+        doc = new_document(self.state.document["source"], self.state.document.settings)
+        doc.reporter = self.state.document.reporter  # its problems are Sphinx warnings (-W)
+        Parser().parse("\n".join(self.lines()), doc)
+        return list(doc.children)
 
 
 class SchemaDirective(_Generated):
