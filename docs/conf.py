@@ -75,7 +75,7 @@ sphinx_gallery_conf = {
     "show_memory": False,
     "min_reported_time": 0,
     "matplotlib_animations": False,
-    "reset_modules": ("matplotlib", "scara_docs.reset_headless"),
+    "reset_modules": ("matplotlib", "scara_docs.clear_media"),
 }
 
 os.environ.setdefault("MPLBACKEND", "Agg")

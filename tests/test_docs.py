@@ -149,6 +149,15 @@ def test_the_scenario_reference_lists_every_key():
     assert not missing, f"scenario keys missing from the generated page: {missing}"
     for name in [*WORLDS, *TRAJECTORY_TYPES]:
         assert f'type = "{name}"' in text, name
+    # every parameter with its meaning and unit, from ScaraParams' docstring
+    import dataclasses
+
+    from scara_mj.model.params import ScaraParams
+
+    meaning = _docs_ext()._attribute_docs(ScaraParams)
+    for f in dataclasses.fields(ScaraParams):
+        if f.name != "name":
+            assert f"``{f.name}``" in text and meaning.get(f.name), f"[params] {f.name}: no meaning in the page"
     sweep = "\n".join(_docs_ext().schema_rst("sweep"))
     assert all(f"``{k}``" in sweep for k in SWEEP_FIELDS)
 
@@ -159,7 +168,10 @@ def test_the_generated_references_are_valid_rst_tables(which):
     # table, with no problem reported (a Markdown parse would have shown them as plain text).
     from docutils import nodes
     from docutils.core import publish_doctree
+    from docutils.parsers.rst import roles
 
+    for role in ("mod", "class", "func", "meth", "attr", "data", "doc", "ref"):  # Sphinx's, resolved there
+        roles.register_generic_role(role, nodes.literal)
     ext = _docs_ext()
     lines = ext.cli_rst() if which == "cli" else ext.schema_rst(which)
     tree = publish_doctree("\n".join(lines), settings_overrides={"report_level": 5, "halt_level": 5})

@@ -11,6 +11,9 @@ And the pieces of the tutorials' build: a scraper that embeds the GIFs a tutoria
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import inspect
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -21,9 +24,16 @@ from docutils.parsers.rst import Directive
 MEDIA = Path(tempfile.gettempdir()) / "scara_mj_docs_media"
 
 
+def _bars(text: str) -> str:
+    """``text`` with every ``|`` outside an inline literal escaped (RST would read ``|x|`` as a
+    substitution); inside double backquotes it stays as written."""
+    parts = re.split(r"(``.*?``)", text)
+    return "".join(p if p.startswith("``") else p.replace("|", "\\|") for p in parts)
+
+
 def _table(title: str, rows, header=("key", "kind", "required / default", "unit", "meaning")) -> list[str]:
     def cell(x):
-        text = str(x).replace("\n", " ").replace("|", "/")
+        text = _bars(str(x).replace("\n", " "))
         return text if text else " "
 
     out = [f".. list-table:: {title}", "   :header-rows: 1", "   :widths: 18 26 16 12 40", ""]
@@ -34,11 +44,38 @@ def _table(title: str, rows, header=("key", "kind", "required / default", "unit"
     return out
 
 
+def _attribute_docs(cls) -> dict[str, str]:
+    """Field -> its text in the ``Attributes`` section of ``cls``'s NumPy-style docstring
+    (the one place the parameters' meanings and units are written)."""
+    doc = inspect.getdoc(cls) or ""
+    section = doc.split("Attributes\n----------\n", 1)[1] if "Attributes\n----------\n" in doc else ""
+    out: dict[str, str] = {}
+    names: list[str] = []
+    for line in section.splitlines():
+        if line and not line.startswith(" "):
+            if " : " not in line:
+                break  # the next section
+            names = [n.strip() for n in line.split(" : ", 1)[0].split(",")]
+            out.update({n: "" for n in names})
+        elif line.strip():
+            for n in names:
+                out[n] = (out[n] + " " + line.strip()).strip()
+    return out
+
+
+def _short(value) -> str:
+    """A default as a reader wants it: 0.001875, not 0.0018750000000000001."""
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_short(v) for v in value) + "]"
+    return f"{value:.6g}" if isinstance(value, float) else repr(value)
+
+
 def schema_rst(which: str) -> list[str]:
     """The RST of the schema tables of ``which`` ("scenario" or "sweep")."""
     from scara_mj.control.trajectory_types import TRAJECTORY_TYPES
-    from scara_mj.model.params import ScaraParams
+    from scara_mj.model.params import PRESETS, ScaraParams
     from scara_mj.schema import table_doc
+    from scara_mj.sim.pickplace import OBJECT_KEYS
     from scara_mj.sim.scenario import CONTROLLER_FIELDS, SIM_FIELDS, TOP_FIELDS
     from scara_mj.sim.worlds import WORLDS
 
@@ -54,23 +91,22 @@ def schema_rst(which: str) -> list[str]:
         )
         return lines
     lines += _table("the top level", table_doc(TOP_FIELDS))
-    import dataclasses
-
+    meaning = _attribute_docs(ScaraParams)
     rows = [
         (
             f.name,
-            type(f.default).__name__ if not isinstance(f.default, tuple) else "list",
-            f"default {f.default!r}",
+            "list" if isinstance(f.default, tuple) else type(f.default).__name__,
+            f"default {_short(f.default)}",
             "",
-            "",
+            meaning[f.name],
         )
         for f in dataclasses.fields(ScaraParams)
         if f.name != "name"
     ]
+    names = ", ".join(f'"{n}"' for n in PRESETS)
     lines += _table(
-        '[params]: a preset (preset = "paper", "thin_rod", "realistic", "industrial") and any '
-        "of these fields (the paper preset's values shown)",
-        [("preset", "str", "default 'paper'", "", ""), *rows],
+        f"[params]: a preset (one of {names}) and any of these fields (the paper preset's values shown)",
+        [("preset", "str", "default 'paper'", "", "the preset the other keys change"), *rows],
     )
     lines += _table("[controller]", table_doc(CONTROLLER_FIELDS))
     lines += _table("[sim]", table_doc(SIM_FIELDS))
@@ -79,8 +115,7 @@ def schema_rst(which: str) -> list[str]:
             lines += _table(f'[world] type = "{name}": {cls.doc}', table_doc(cls.keys))
         else:
             lines += [f'``[world] type = "{name}"``: {cls.doc} It has no keys of its own.', ""]
-    objs = __import__("scara_mj.sim.pickplace", fromlist=["OBJECT_KEYS"]).OBJECT_KEYS
-    lines += _table("[[world.objects]] of pick_and_place", table_doc(objs))
+    lines += _table("[[world.objects]] of pick_and_place", table_doc(OBJECT_KEYS))
     for name, t in TRAJECTORY_TYPES.items():
         lines += _table(f'[trajectory] type = "{name}": {t.doc}', table_doc(t.keys))
     return lines
@@ -115,15 +150,13 @@ def cli_rst() -> list[str]:
             continue
         out += [".. list-table::", "   :header-rows: 1", "   :widths: 30 70", "", "   * - option", "     - meaning"]
         for opt, text in rows:
-            out += [f"   * - ``{opt}``", f"     - {text.replace('|', '/') or ' '}"]
+            out += [f"   * - ``{opt}``", f"     - {_bars(text) or ' '}"]
         out.append("")
     return out
 
 
 def api_rst() -> list[str]:
     """The top-level names of ``scara_mj``, grouped by the module that defines each, linked."""
-    import inspect
-
     import scara_mj
 
     by_module: dict[str, list[str]] = {}
@@ -141,7 +174,7 @@ def api_rst() -> list[str]:
             first = (doc or "").strip().split("\n\n")[0].replace("\n", " ")
             if not first:
                 first = f"defined in :mod:`{module}`"
-            out += [f"   * - :py:{role}:`~{module}.{name}`", f"     - {first.replace('|', '/')}"]
+            out += [f"   * - :py:{role}:`~{module}.{name}`", f"     - {_bars(first)}"]
     out.append("")
     return out
 
@@ -195,7 +228,7 @@ def gif_scraper(block, block_vars, gallery_conf):
     return figure_rst(names, gallery_conf["src_dir"]) if names else ""
 
 
-def reset_headless(gallery_conf, fname):
+def clear_media(gallery_conf, fname):
     """Before each tutorial: an empty media folder."""
     shutil.rmtree(MEDIA, ignore_errors=True)
     MEDIA.mkdir(parents=True, exist_ok=True)
