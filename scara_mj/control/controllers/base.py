@@ -87,9 +87,11 @@ class ModelChange:
 class ControllerProtocol(Protocol):
     """The least an object must have to be used as a controller (see :func:`as_controller`)."""
 
-    def reset(self, model: AnalyticModel, dt: float) -> None: ...
+    def reset(self, model: AnalyticModel, dt: float) -> None:
+        """Before the first step: the analytic model and the control period ``dt`` (s)."""
 
-    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Reference) -> np.ndarray: ...
+    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Reference) -> np.ndarray:
+        """The joint forces (3,) (N m, N m, N) at time ``t`` for measured ``q``, ``qd`` (3,)."""
 
 
 class Controller:
