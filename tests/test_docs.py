@@ -197,3 +197,8 @@ def test_the_directives_make_tables_in_a_markdown_page(tmp_path):
     assert build_main(["-W", "-q", "-b", "html", str(src), str(out)]) == 0
     page = (out / "index.html").read_text()
     assert page.count("<table") >= 10 and ".. list-table::" not in page
+
+
+def test_an_unknown_schema_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"which = 'senario'; choose 'scenario' or 'sweep'"):
+        _docs_ext().schema_rst("senario")

@@ -72,6 +72,8 @@ def _short(value) -> str:
 
 def schema_rst(which: str) -> list[str]:
     """The RST of the schema tables of ``which`` ("scenario" or "sweep")."""
+    if which not in ("scenario", "sweep"):
+        raise ValueError(f"schema_rst: which = {which!r}; choose 'scenario' or 'sweep'")
     from scara_mj.control.trajectory_types import TRAJECTORY_TYPES
     from scara_mj.model.params import PRESETS, ScaraParams
     from scara_mj.schema import table_doc
@@ -200,7 +202,10 @@ class _Generated(Directive):
 
 class SchemaDirective(_Generated):
     def lines(self):
-        return schema_rst(self.arguments[0] if self.arguments else "scenario")
+        which = self.arguments[0] if self.arguments else "scenario"
+        if which not in ("scenario", "sweep"):
+            raise self.error(f"scara-schema {which!r}: the argument is 'scenario' (the default) or 'sweep'")
+        return schema_rst(which)
 
 
 class ApiDirective(_Generated):
