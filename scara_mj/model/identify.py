@@ -70,6 +70,8 @@ class Identification:
     gravity: tuple = (0.0, 0.0, -9.81)
     constrained: tuple = ()  # the consistency conditions active in a constrained refit
     system: tuple | None = field(default=None, repr=False, compare=False)  # (A, y, weights) of the fit
+    std_classical: np.ndarray | None = None  # sigma^2 (AᵀA)^-1: valid only when the residual is white noise
+    diagnostics: FitDiagnostics | None = field(default=None, compare=False)
 
     def truth(self, params) -> np.ndarray:
         """The base parameters of a known model (for a check)."""
@@ -97,12 +99,8 @@ def derivatives(t, q, cutoff_hz: float = 20.0):
     return qf, qd, qdd, (b, a)
 
 
-def prepare(t, q, tau, *, cutoff_hz: float = 20.0, decimate: int | None = None, trim_s: float = 0.2, hold: str = "zoh"):
-    """The rows a fit uses: (t, q, qd, qdd, tau) at every ``decimate``-th sample after the
-    checks, the zero-order-hold alignment and the zero-phase filtering described above,
-    ``trim_s`` dropped at both ends (filter transients)."""
-    from scipy.signal import filtfilt
-
+def _aligned(t, q, tau, hold: str):
+    """Checked arrays, the forces aligned with the rows they act about (``hold``)."""
     t, q, tau = (np.asarray(x, float) for x in (t, q, tau))
     n = len(t)
     if t.ndim != 1 or q.shape != (n, 3) or tau.shape != (n, 3):
@@ -124,14 +122,194 @@ def prepare(t, q, tau, *, cutoff_hz: float = 20.0, decimate: int | None = None, 
         # tau_k acts over [t_k, t_k+1): the force about t_k is the mean of the two held values
         # (without this, the half-step lag reads as viscous damping: M w^2 dt / 2 per joint).
         tau = np.vstack([tau[:1], 0.5 * (tau[1:] + tau[:-1])])
-    qf, qd, qdd, (b, a) = derivatives(t, q, cutoff_hz)
-    tf = filtfilt(b, a, tau, axis=0)
+    return t, q, tau
+
+
+def _rows(t, n: int, trim_s: float, cutoff_hz: float, decimate: int | None) -> slice:
     dt = float(t[1] - t[0])
     k0 = int(round(trim_s / dt))
     if decimate is None:
         decimate = int(round(1.0 / (dt * 2.0 * cutoff_hz)))
-    rows = slice(k0, n - k0, max(1, int(decimate)))
+    return slice(k0, n - k0, max(1, int(decimate)))
+
+
+def prepare(t, q, tau, *, cutoff_hz: float = 20.0, decimate: int | None = None, trim_s: float = 0.2, hold: str = "zoh"):
+    """The rows a fit uses: (t, q, qd, qdd, tau) at every ``decimate``-th sample after the
+    checks, the zero-order-hold alignment and the zero-phase filtering described above,
+    ``trim_s`` dropped at both ends (filter transients)."""
+    from scipy.signal import filtfilt
+
+    t, q, tau = _aligned(t, q, tau, hold)
+    qf, qd, qdd, (b, a) = derivatives(t, q, cutoff_hz)
+    tf = filtfilt(b, a, tau, axis=0)
+    rows = _rows(t, len(t), trim_s, cutoff_hz, decimate)
     return t[rows], qf[rows], qd[rows], qdd[rows], tf[rows]
+
+
+def slow_rows(qd, dt: float, slow_fraction: float, window_s: float) -> np.ndarray:
+    """(n, 3) bool: the samples of each joint within ``window_s`` of a moment its speed is
+    below ``slow_fraction`` x its RMS speed (velocity reversals and rests), for velocities
+    ``qd`` (n, 3) sampled every ``dt`` s. There the sign(qd) law of dry friction is not what
+    acts (stiction, MuJoCo's soft friction constraint, Stribeck), and the zero-phase filter
+    spreads that difference over about 2 / cutoff_hz either side."""
+    from scipy.ndimage import binary_dilation
+
+    qd = np.asarray(qd, float)
+    slow = np.abs(qd) < slow_fraction * np.sqrt(np.mean(qd**2, axis=0))
+    k = int(round(window_s / dt))
+    if k == 0:
+        return slow
+    grow = np.ones(2 * k + 1, bool)
+    return np.stack([binary_dilation(slow[:, j], grow) for j in range(qd.shape[1])], axis=1)
+
+
+@dataclass(frozen=True)
+class FitDiagnostics:
+    """What the residual of a fit says about the model (per joint, arrays of shape (3,)).
+
+    normalised residuals e = r / sigma_j over the rows used, sigma_j the joint's residual
+    standard deviation:
+
+    autocorrelation: e's lag-1 autocorrelation (rows one filter half-period apart);
+    ljung_box_p: the Ljung-Box test's p-value over ``lags`` lags (small: the residual is
+    not white; also the case for sensor noise that the filter colours, e.g. encoder
+    quantisation differentiated twice, which alternates in sign from row to row);
+    variance_ratio: Var(sum of ``block`` consecutive e) / (``block`` Var(e)): 1 for white
+    noise, below 1 for noise the filter colours, above 1 when the residual drifts slowly
+    with the motion, which is what a missing or misshapen model term does (a finding above
+    :data:`VARIANCE_RATIO`; under white noise its standard deviation is about
+    sqrt(2 (2k - 1)(k - 1) / (3 k m)), 0.08 for k = 8 and m = 1500 rows);
+    speed_bins: (3, 4) RMS of e in the quartiles of |qd| (slowest first): 1 everywhere when
+    the residual does not depend on speed;
+    reversal_ratio: the fit on every row's residual RMS near velocity reversal (the rows of
+    :func:`slow_rows`) over its RMS elsewhere: about 1 when sign(qd) friction (or none)
+    describes the plant there;
+    excluded_share: the share of each joint's rows left out near velocity reversal;
+    excluded_rms: RMS of the final fit's residual on the rows near reversal, over sigma_j
+    (how far the model is from the plant there, whether the rows were used or not);
+    findings: one sentence per problem found, naming the joint and the region;
+    calibrated: no finding: the standard deviations can be read as such."""
+
+    autocorrelation: np.ndarray
+    ljung_box_p: np.ndarray
+    variance_ratio: np.ndarray
+    speed_bins: np.ndarray
+    reversal_ratio: np.ndarray
+    excluded_share: np.ndarray
+    excluded_rms: np.ndarray
+    lags: int
+    findings: tuple[str, ...]
+    block: int = 8
+
+    @property
+    def calibrated(self) -> bool:
+        return not self.findings
+
+    def to_dict(self) -> dict:
+        """Plain values (for a JSON report)."""
+        return {
+            "calibrated": self.calibrated,
+            "findings": list(self.findings),
+            "lag1_autocorrelation": self.autocorrelation.tolist(),
+            "ljung_box_p": self.ljung_box_p.tolist(),
+            "ljung_box_lags": self.lags,
+            "variance_ratio": self.variance_ratio.tolist(),
+            "variance_ratio_block_rows": self.block,
+            "residual_rms_by_speed_quartile": self.speed_bins.tolist(),
+            "reversal_ratio": self.reversal_ratio.tolist(),
+            "excluded_share": self.excluded_share.tolist(),
+            "near_reversal_residual_rms_over_sigma": [
+                None if not np.isfinite(x) else float(x) for x in self.excluded_rms
+            ],
+        }
+
+
+#: A residual whose variance ratio (see :class:`FitDiagnostics`) exceeds this drifts with the motion.
+VARIANCE_RATIO = 1.5
+#: A residual whose RMS in one quartile of speed exceeds another's by this factor depends on speed.
+SPEED_RATIO = 1.5
+#: Rows left out whose residual exceeds this many sigma (RMS) are named as a mismatch there.
+EXCLUDED_SIGMA = 3.0
+
+
+def _diagnose(res, use, qd, sigma, near, ratio, dropped, lags: int) -> FitDiagnostics:
+    """The :class:`FitDiagnostics` of a fit's residual ``res`` (m, 3) on the rows ``use``."""
+    from scipy.stats import chi2
+
+    joint = ("theta1", "theta2", "d3")
+    ac, pv, vr = np.zeros(3), np.ones(3), np.ones(3)
+    k = 8
+    bins = np.full((3, 4), np.nan)
+    exc_share, exc_rms = np.zeros(3), np.full(3, np.nan)
+    findings = []
+    for j in range(3):
+        e = res[use[:, j], j] / sigma[j]
+        n = len(e)
+        e0 = e - e.mean()
+        den = float(e0 @ e0) or 1.0
+        rho = np.array([float(e0[k:] @ e0[:-k]) / den for k in range(1, lags + 1)])
+        ac[j] = rho[0]
+        q_lb = n * (n + 2) * float(np.sum(rho**2 / (n - np.arange(1, lags + 1))))
+        pv[j] = float(chi2.sf(q_lb, lags))
+        nb = len(e0) // k
+        vr[j] = float(np.var(e0[: nb * k].reshape(nb, k).sum(axis=1)) / (k * np.var(e0))) if nb > 1 else 1.0
+        speed = np.abs(qd[use[:, j], j])
+        edges = np.quantile(speed, [0.25, 0.5, 0.75])
+        which = np.searchsorted(edges, speed)
+        bins[j] = [np.sqrt(np.mean(e[which == b] ** 2)) if np.any(which == b) else np.nan for b in range(4)]
+        exc_share[j] = 1.0 - use[:, j].mean()
+        if near[:, j].any():
+            exc_rms[j] = float(np.sqrt(np.mean(res[near[:, j], j] ** 2)) / sigma[j])
+        if vr[j] > VARIANCE_RATIO:
+            findings.append(
+                f"joint {j + 1} ({joint[j]}): the residual is not noise: it drifts with the motion (variance "
+                f"ratio {vr[j]:.2f} over {k} rows, lag-1 autocorrelation {rho[0]:.2f}): a force the model lacks"
+            )
+        lo, hi = int(np.nanargmin(bins[j])), int(np.nanargmax(bins[j]))
+        if bins[j, hi] > SPEED_RATIO * bins[j, lo]:
+            span = [0.0, *edges, float(speed.max())]
+            findings.append(
+                f"joint {j + 1} ({joint[j]}): the residual depends on speed: {bins[j, hi]:.2f} sigma at "
+                f"|qd| in [{span[hi]:.3g}, {span[hi + 1]:.3g}] against {bins[j, lo]:.2f} at "
+                f"[{span[lo]:.3g}, {span[lo + 1]:.3g}] (friction or damping of another shape?)"
+            )
+    return FitDiagnostics(ac, pv, vr, bins, np.asarray(ratio, float), exc_share, exc_rms, lags, tuple(findings), k)
+
+
+def _robust_cov(Aw, rw, m: int, p: int, lags: int) -> np.ndarray:
+    """Newey-West covariance of the weighted least squares: (AᵀA)^-1 S (AᵀA)^-1 with S the
+    Bartlett-weighted sum of the scores' autocovariances up to ``lags`` rows. Unlike
+    sigma^2 (AᵀA)^-1 it holds when the residual's spread varies along the run
+    (heteroscedastic) and when it is correlated in time (a model mismatch is both)."""
+    g = (Aw * rw[:, None]).reshape(m, 3, p).sum(axis=1)  # (m, p): each row's score
+    S = g.T @ g
+    for k in range(1, lags + 1):
+        G = g[k:].T @ g[:-k]
+        S += (1.0 - k / (lags + 1.0)) * (G + G.T)
+    Binv = np.linalg.inv(Aw.T @ Aw)
+    n_used = int(np.count_nonzero(np.any(Aw != 0, axis=1)))
+    return Binv @ S @ Binv * n_used / max(1, n_used - p)
+
+
+#: ``reversals="auto"`` leaves a joint's rows near velocity reversal out when the plain fit's
+#: residual there is this many times its RMS elsewhere (measured: 1.02-1.22 on logs of arms
+#: without dry friction, 5-11 with MuJoCo's ``frictionloss``).
+REVERSAL_RATIO = 1.3
+REVERSALS = ("auto", "exclude", "keep")
+
+
+def _weighted_fit(A, Y, y, use):
+    """Ordinary, then per-joint weighted least squares on the rows ``use`` (m, 3):
+    (theta, weights (3 m,), weighted residual (3 m,))."""
+    m = Y.shape[0]
+    mask = use.reshape(-1).astype(float)
+    theta = np.linalg.lstsq(A * mask[:, None], y.reshape(-1) * mask, rcond=None)[0]
+    res = y - Y @ theta
+    sigma = np.array([max(float(res[use[:, j], j].std()), 1e-12) for j in range(3)])
+    w = np.tile(1.0 / sigma, m) * mask
+    Aw, yw = A * w[:, None], y.reshape(-1) * w
+    theta = np.linalg.lstsq(Aw, yw, rcond=None)[0]
+    return theta, w, yw - Aw @ theta
 
 
 def identify(
@@ -144,24 +322,89 @@ def identify(
     decimate: int | None = None,
     trim_s: float = 0.2,
     hold: str = "zoh",
+    reversals: str = "auto",
+    slow_fraction: float = 0.1,
+    slow_window_s: float | None = None,
+    lags: int | None = None,
 ) -> Identification:
     """Base parameters from a log: times ``t`` (n,), positions ``q`` (n, 3), applied joint
     forces ``tau`` (n, 3) (``hold="zoh"``: each held from its row to the next, as a
     controller's output is; ``"sample"``: sampled at the row's time). ``trim_s`` seconds are
     dropped at both ends (filter transients). ``decimate`` defaults to one row per half period
-    of the cutoff (fs / (2 cutoff)): the filtered noise is correlated over that time, and rows
-    closer together would make the standard deviations too small."""
-    _, qf, qd, qdd, y = prepare(t, q, tau, cutoff_hz=cutoff_hz, decimate=decimate, trim_s=trim_s, hold=hold)
+    of the cutoff (fs / (2 cutoff)): the filtered noise is correlated over that time.
+
+    Dry friction. The Coulomb columns are sign(qd) filtered as the forces are (parallel
+    filtering). Near a velocity reversal no sign(qd) law is what acts (stiction; MuJoCo's
+    ``frictionloss`` is a soft constraint whose force passes through zero over a speed range
+    that grows with the acceleration; a drive's Stribeck curve): a joint's rows within
+    ``slow_window_s`` (default 2 / cutoff_hz, the filter's reach) of a moment its speed is
+    below ``slow_fraction`` x its RMS speed (:func:`slow_rows`) are left out of that joint's
+    equations under ``reversals="exclude"``, never under ``"keep"``, and under ``"auto"``
+    when the plain fit's residual there exceeds :data:`REVERSAL_RATIO` x its RMS elsewhere.
+
+    Uncertainty. ``std`` are the Newey-West (robust) standard deviations, ``lags`` rows wide
+    (default 4 (m / 100)^(2/9)); ``std_classical`` the textbook sigma^2 (AᵀA)^-1;
+    ``diagnostics`` (:class:`FitDiagnostics`) says whether the residual is noise and, when it
+    is not, which joint and which region: then the standard deviations are not calibrated."""
+    from scipy.signal import filtfilt
+
+    if reversals not in REVERSALS:
+        raise ValueError(f"reversals = {reversals!r}: choose one of {', '.join(REVERSALS)}")
+    if not (isinstance(slow_fraction, (int, float)) and 0.0 < slow_fraction < 1.0):
+        raise ValueError(f"slow_fraction = {slow_fraction!r}: must lie in (0, 1) (a fraction of the RMS speed)")
+    window = 2.0 / cutoff_hz if slow_window_s is None else slow_window_s
+    if not (isinstance(window, (int, float)) and 0.0 <= window <= 2.0):
+        raise ValueError(f"slow_window_s = {slow_window_s!r}: must lie in [0, 2] s")
+    if lags is not None and (isinstance(lags, bool) or not isinstance(lags, int) or not 1 <= lags <= 200):
+        raise ValueError(f"lags = {lags!r}: must be an integer in [1, 200]")
+    t, q, tau = _aligned(t, q, tau, hold)
+    qf_all, qd_all, qdd_all, (b, a) = derivatives(t, q, cutoff_hz)
+    # The Coulomb columns filtered like the forces (parallel filtering): the filtered force
+    # of a sign(qd) friction is a smoothed step, which an unfiltered sign column would miss.
+    coulomb = filtfilt(b, a, np.sign(qd_all), axis=0)
+    rows = _rows(t, len(t), trim_s, cutoff_hz, decimate)
+    near = slow_rows(qd_all, float(t[1] - t[0]), float(slow_fraction), float(window))[rows]
+    qf, qd, qdd = qf_all[rows], qd_all[rows], qdd_all[rows]
+    y = filtfilt(b, a, tau, axis=0)[rows]
     names, T = identifiable(gravity)
     idx = [PARAMETERS.index(nm) for nm in names]
     Y = regressor(qf, qd, qdd, gravity)[..., idx]  # (m, 3, p)
+    for j in range(3):
+        if f"FC{j + 1}" in names:
+            Y[:, j, names.index(f"FC{j + 1}")] = coulomb[rows][:, j]
     m, p = Y.shape[0], len(idx)
     A = Y.reshape(-1, p)
     scale = np.linalg.norm(A, axis=0)
     if np.any(scale == 0):
         missing = [names[j] for j in np.nonzero(scale == 0)[0]]
         raise ValueError(f"log: the motion does not excite {', '.join(missing)} (their regressor columns are 0)")
-    s = np.linalg.svd(A / scale, compute_uv=False)
+    every = np.ones(near.shape, bool)
+    # The residual near reversal against elsewhere, from the fit on every row.
+    theta0, _, _ = _weighted_fit(A, Y, y, every)
+    r0 = y - Y @ theta0
+    ratio = np.array(
+        [
+            np.sqrt(np.mean(r0[near[:, j], j] ** 2) / max(np.mean(r0[~near[:, j], j] ** 2), 1e-300))
+            if near[:, j].any() and (~near[:, j]).any()
+            else 1.0
+            for j in range(3)
+        ]
+    )
+    if reversals == "exclude":
+        drop = np.ones(3, bool)
+    elif reversals == "keep":
+        drop = np.zeros(3, bool)
+    else:
+        drop = ratio > REVERSAL_RATIO
+    use = ~(near & drop[None, :])
+    few = [j + 1 for j in range(3) if use[:, j].sum() < 2 * p]
+    if few:
+        raise ValueError(
+            f"log: joint(s) {', '.join(map(str, few))} keep too few rows away from velocity reversal "
+            f"(slow_fraction = {slow_fraction}, slow_window_s = {window:g}); lower them or log more motion"
+        )
+    mask = use.reshape(-1)
+    s = np.linalg.svd(A[mask] / np.linalg.norm(A[mask], axis=0), compute_uv=False)
     cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
     if not cond <= MAX_CONDITION:
         what = "ill-conditioned" if cond < 1e12 else "rank deficient"
@@ -170,26 +413,27 @@ def identify(
             f"(condition {cond:.1e}, at most {MAX_CONDITION:.0e}: some base parameters would be "
             "guesses); record an exciting trajectory (scenario 'excitation')"
         )
-    theta = np.linalg.lstsq(A, y.reshape(-1), rcond=None)[0]
+    theta, w, rw = _weighted_fit(A, Y, y, use)
+    Aw = A * w[:, None]
+    n_used = int(mask.sum())
+    cov = np.linalg.inv(Aw.T @ Aw) * float(rw @ rw) / max(1, n_used - p)
+    nw_lags = lags if lags is not None else max(1, int(4 * (m / 100.0) ** (2.0 / 9.0)))
+    robust = _robust_cov(Aw, rw, m, p, nw_lags)
     res = y - Y @ theta
-    sigma = np.maximum(res.std(axis=0), 1e-12)
-    w = np.tile(1.0 / sigma, m)
-    Aw, yw = A * w[:, None], y.reshape(-1) * w
-    theta = np.linalg.lstsq(Aw, yw, rcond=None)[0]
-    rw = yw - Aw @ theta
-    dof = max(1, Aw.shape[0] - p)
-    cov = np.linalg.inv(Aw.T @ Aw) * float(rw @ rw) / dof
-    res = y - Y @ theta
+    sigma = np.array([float(res[use[:, j], j].std()) or 1e-12 for j in range(3)])
+    diag = _diagnose(res, use, qd, sigma, near, ratio, drop, lags if lags is not None else max(10, nw_lags))
     return Identification(
         names,
         theta,
-        np.sqrt(np.diag(cov)),
+        np.sqrt(np.diag(robust)),
         T,
-        np.sqrt(np.mean(res**2, axis=0)),
+        np.array([np.sqrt(np.mean(res[use[:, j], j] ** 2)) for j in range(3)]),
         cond,
         m,
         gravity=tuple(float(g) for g in gravity),
         system=(A, y.reshape(-1), w),
+        std_classical=np.sqrt(np.diag(cov)),
+        diagnostics=diag,
     )
 
 
@@ -376,7 +620,9 @@ def make_consistent(ident: Identification, prior: ScaraParams) -> Identification
         )
     active = tuple(n for n in names if abs(final[n]) <= 1e-7 * max(1.0, abs(cond[n])) or final[n] < 1e-12)
     resid = (y - A @ est).reshape(-1, 3)
-    return replace(ident, estimate=est, constrained=active, residual_rms=np.sqrt(np.mean(resid**2, axis=0)))
+    used = (w > 0).reshape(-1, 3)
+    rms = np.array([np.sqrt(np.mean(resid[used[:, j], j] ** 2)) for j in range(3)])
+    return replace(ident, estimate=est, constrained=active, residual_rms=rms)
 
 
 def to_params(ident: Identification, prior: ScaraParams, name: str = "identified") -> ScaraParams:
