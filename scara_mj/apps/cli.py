@@ -113,6 +113,8 @@ def _cmd_simulate(args) -> int:
     sc = load_scenario(resolve_scenario(args.scenario))
     if args.params:
         sc = sc.with_params(load_params(args.params))
+    if args.plant_params:
+        sc = sc.with_plant(load_params(args.plant_params))
     if args.controller:
         sc = sc.with_controller(args.controller)
     if args.engine:
@@ -309,6 +311,7 @@ def _cmd_identify(args) -> int:
         cutoff_hz=args.cutoff_hz,
         hold=args.hold,
         emulate=emulate,
+        reversals=args.reversals,
     )
     print(format_report(r))
     wrote = [str(out)] + ([str(report)] if report else []) + ([f"{args.figure}.png/svg"] if args.figure else [])
@@ -434,6 +437,12 @@ def _add_sim_commands(sub):
         metavar="FILE.toml",
         help="run with these parameters instead of the scenario's (e.g. a file from identify)",
     )
+    sp.add_argument(
+        "--plant-params",
+        metavar="FILE.toml",
+        help="simulate this robot while the controller and the planner use --params (or the scenario's "
+        "[params]) as their model: e.g. the true robot, with the identified model as --params",
+    )
     sp.add_argument("--plant", choices=["mujoco", "analytic"], help="override the scenario's plant")
     sp.add_argument(
         "--engine",
@@ -510,6 +519,13 @@ def _add_study_commands(sub):
     sp.add_argument("--check", metavar="LOG", help="a second log: how well the identified model predicts its forces")
     sp.add_argument("--figure", metavar="STEM", help="with --check: the figure of logged vs predicted forces")
     sp.add_argument("--cutoff-hz", type=float, default=20.0, help="low-pass cutoff of the zero-phase filter (20 Hz)")
+    sp.add_argument(
+        "--reversals",
+        choices=["auto", "exclude", "keep"],
+        default="auto",
+        help="rows near a joint's velocity reversal, where dry friction is not sign(qd): left out when "
+        "the residual there shows it (auto), always (exclude), never (keep)",
+    )
     sp.add_argument(
         "--hold",
         choices=["zoh", "sample"],

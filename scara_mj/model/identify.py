@@ -177,10 +177,12 @@ class FitDiagnostics:
     variance_ratio: Var(sum of ``block`` consecutive e) / (``block`` Var(e)): 1 for white
     noise, below 1 for noise the filter colours, above 1 when the residual drifts slowly
     with the motion, which is what a missing or misshapen model term does (a finding above
-    :data:`VARIANCE_RATIO`; under white noise its standard deviation is about
-    sqrt(2 (2k - 1)(k - 1) / (3 k m)), 0.08 for k = 8 and m = 1500 rows);
+    the larger of :data:`VARIANCE_RATIO` and 1 + 5 sd, with sd = sqrt(2 (2k - 1)(k - 1) /
+    (3 k n)) its standard deviation under white noise over n rows: 0.08 for k = 8 and
+    n = 1500 rows, 0.2 for 200);
     speed_bins: (3, 4) RMS of e in the quartiles of |qd| (slowest first): 1 everywhere when
-    the residual does not depend on speed;
+    the residual does not depend on speed (a finding when the largest exceeds the smallest
+    by the larger of :data:`SPEED_RATIO` and 1 + 6 / sqrt(n / 2), n / 4 rows a quartile);
     reversal_ratio: the fit on every row's residual RMS near velocity reversal (the rows of
     :func:`slow_rows`) over its RMS elsewhere: about 1 when sign(qd) friction (or none)
     describes the plant there;
@@ -232,7 +234,7 @@ SPEED_RATIO = 1.5
 EXCLUDED_SIGMA = 3.0
 
 
-def _diagnose(res, use, qd, sigma, near, ratio, dropped, lags: int) -> FitDiagnostics:
+def _diagnose(res, use, qd, sigma, near, ratio, lags: int) -> FitDiagnostics:
     """The :class:`FitDiagnostics` of a fit's residual ``res`` (m, 3) on the rows ``use``."""
     from scipy.stats import chi2
 
@@ -260,13 +262,14 @@ def _diagnose(res, use, qd, sigma, near, ratio, dropped, lags: int) -> FitDiagno
         exc_share[j] = 1.0 - use[:, j].mean()
         if near[:, j].any():
             exc_rms[j] = float(np.sqrt(np.mean(res[near[:, j], j] ** 2)) / sigma[j])
-        if vr[j] > VARIANCE_RATIO:
+        k_sd = np.sqrt(2.0 * (2 * k - 1) * (k - 1) / (3.0 * k * max(n, 1)))
+        if vr[j] > max(VARIANCE_RATIO, 1.0 + 5.0 * k_sd):
             findings.append(
                 f"joint {j + 1} ({joint[j]}): the residual is not noise: it drifts with the motion (variance "
                 f"ratio {vr[j]:.2f} over {k} rows, lag-1 autocorrelation {rho[0]:.2f}): a force the model lacks"
             )
         lo, hi = int(np.nanargmin(bins[j])), int(np.nanargmax(bins[j]))
-        if bins[j, hi] > SPEED_RATIO * bins[j, lo]:
+        if bins[j, hi] > max(SPEED_RATIO, 1.0 + 6.0 / np.sqrt(max(n, 2) / 2.0)) * bins[j, lo]:
             span = [0.0, *edges, float(speed.max())]
             findings.append(
                 f"joint {j + 1} ({joint[j]}): the residual depends on speed: {bins[j, hi]:.2f} sigma at "
@@ -281,14 +284,18 @@ def _robust_cov(Aw, rw, m: int, p: int, lags: int) -> np.ndarray:
     Bartlett-weighted sum of the scores' autocovariances up to ``lags`` rows. Unlike
     sigma^2 (AᵀA)^-1 it holds when the residual's spread varies along the run
     (heteroscedastic) and when it is correlated in time (a model mismatch is both)."""
-    g = (Aw * rw[:, None]).reshape(m, 3, p).sum(axis=1)  # (m, p): each row's score
+    Binv = np.linalg.inv(Aw.T @ Aw)
+    # Each residual scaled by 1 / sqrt(1 - h), h its row's leverage (MacKinnon and White's
+    # HC2): a fitted residual is smaller than the noise it stands for, the more so where few
+    # rows carry a parameter (a joint whose rows near reversal are mostly left out).
+    h = np.einsum("ij,jk,ik->i", Aw, Binv, Aw)
+    r = rw / np.sqrt(np.clip(1.0 - h, 1e-6, None))
+    g = (Aw * r[:, None]).reshape(m, 3, p).sum(axis=1)  # (m, p): each row's score
     S = g.T @ g
     for k in range(1, lags + 1):
         G = g[k:].T @ g[:-k]
         S += (1.0 - k / (lags + 1.0)) * (G + G.T)
-    Binv = np.linalg.inv(Aw.T @ Aw)
-    n_used = int(np.count_nonzero(np.any(Aw != 0, axis=1)))
-    return Binv @ S @ Binv * n_used / max(1, n_used - p)
+    return Binv @ S @ Binv
 
 
 #: ``reversals="auto"`` leaves a joint's rows near velocity reversal out when the plain fit's
@@ -310,6 +317,54 @@ def _weighted_fit(A, Y, y, use):
     Aw, yw = A * w[:, None], y.reshape(-1) * w
     theta = np.linalg.lstsq(Aw, yw, rcond=None)[0]
     return theta, w, yw - Aw @ theta
+
+
+def _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction, window):
+    """The rows of the fit: (base names, their mapping, Y (m, 3, p), filtered forces y (m, 3),
+    filtered velocities (m, 3), the rows near velocity reversal (m, 3) bool)."""
+    from scipy.signal import filtfilt
+
+    t, q, tau = _aligned(t, q, tau, hold)
+    qf_all, qd_all, qdd_all, (b, a) = derivatives(t, q, cutoff_hz)
+    # The Coulomb columns filtered like the forces (parallel filtering): the filtered force
+    # of a sign(qd) friction is a smoothed step, which an unfiltered sign column would miss.
+    coulomb = filtfilt(b, a, np.sign(qd_all), axis=0)
+    rows = _rows(t, len(t), trim_s, cutoff_hz, decimate)
+    near = slow_rows(qd_all, float(t[1] - t[0]), float(slow_fraction), float(window))[rows]
+    qf, qd, qdd = qf_all[rows], qd_all[rows], qdd_all[rows]
+    y = filtfilt(b, a, tau, axis=0)[rows]
+    names, T = identifiable(gravity)
+    Y = regressor(qf, qd, qdd, gravity)[..., [PARAMETERS.index(nm) for nm in names]]
+    for j in range(3):
+        if f"FC{j + 1}" in names:
+            Y[:, j, names.index(f"FC{j + 1}")] = coulomb[rows][:, j]
+    scale = np.linalg.norm(Y.reshape(-1, len(names)), axis=0)
+    if np.any(scale == 0):
+        missing = [names[j] for j in np.nonzero(scale == 0)[0]]
+        raise ValueError(f"log: the motion does not excite {', '.join(missing)} (their regressor columns are 0)")
+    return names, T, Y, y, qd, near
+
+
+def _reversal_rows(A, Y, y, near, reversals: str):
+    """(rows used (m, 3), the residual ratio near reversal / elsewhere per joint, the joints
+    whose rows near reversal are left out)."""
+    theta0, _, _ = _weighted_fit(A, Y, y, np.ones(near.shape, bool))
+    r0 = y - Y @ theta0
+    ratio = np.array(
+        [
+            np.sqrt(np.mean(r0[near[:, j], j] ** 2) / max(np.mean(r0[~near[:, j], j] ** 2), 1e-300))
+            if near[:, j].any() and (~near[:, j]).any()
+            else 1.0
+            for j in range(3)
+        ]
+    )
+    if reversals == "exclude":
+        drop = np.ones(3, bool)
+    elif reversals == "keep":
+        drop = np.zeros(3, bool)
+    else:
+        drop = ratio > REVERSAL_RATIO
+    return ~(near & drop[None, :]), ratio, drop
 
 
 def identify(
@@ -342,12 +397,12 @@ def identify(
     equations under ``reversals="exclude"``, never under ``"keep"``, and under ``"auto"``
     when the plain fit's residual there exceeds :data:`REVERSAL_RATIO` x its RMS elsewhere.
 
-    Uncertainty. ``std`` are the Newey-West (robust) standard deviations, ``lags`` rows wide
-    (default 4 (m / 100)^(2/9)); ``std_classical`` the textbook sigma^2 (AᵀA)^-1;
+    Uncertainty. ``std`` is the larger of the Newey-West standard deviation (robust to a
+    residual whose spread varies along the run or that is correlated in time; ``lags`` rows
+    wide, default 4 (m / 100)^(2/9); residuals leverage-corrected, HC2) and the textbook
+    one, sigma^2 (AᵀA)^-1, kept as ``std_classical``;
     ``diagnostics`` (:class:`FitDiagnostics`) says whether the residual is noise and, when it
     is not, which joint and which region: then the standard deviations are not calibrated."""
-    from scipy.signal import filtfilt
-
     if reversals not in REVERSALS:
         raise ValueError(f"reversals = {reversals!r}: choose one of {', '.join(REVERSALS)}")
     if not (isinstance(slow_fraction, (int, float)) and 0.0 < slow_fraction < 1.0):
@@ -357,46 +412,10 @@ def identify(
         raise ValueError(f"slow_window_s = {slow_window_s!r}: must lie in [0, 2] s")
     if lags is not None and (isinstance(lags, bool) or not isinstance(lags, int) or not 1 <= lags <= 200):
         raise ValueError(f"lags = {lags!r}: must be an integer in [1, 200]")
-    t, q, tau = _aligned(t, q, tau, hold)
-    qf_all, qd_all, qdd_all, (b, a) = derivatives(t, q, cutoff_hz)
-    # The Coulomb columns filtered like the forces (parallel filtering): the filtered force
-    # of a sign(qd) friction is a smoothed step, which an unfiltered sign column would miss.
-    coulomb = filtfilt(b, a, np.sign(qd_all), axis=0)
-    rows = _rows(t, len(t), trim_s, cutoff_hz, decimate)
-    near = slow_rows(qd_all, float(t[1] - t[0]), float(slow_fraction), float(window))[rows]
-    qf, qd, qdd = qf_all[rows], qd_all[rows], qdd_all[rows]
-    y = filtfilt(b, a, tau, axis=0)[rows]
-    names, T = identifiable(gravity)
-    idx = [PARAMETERS.index(nm) for nm in names]
-    Y = regressor(qf, qd, qdd, gravity)[..., idx]  # (m, 3, p)
-    for j in range(3):
-        if f"FC{j + 1}" in names:
-            Y[:, j, names.index(f"FC{j + 1}")] = coulomb[rows][:, j]
-    m, p = Y.shape[0], len(idx)
+    names, T, Y, y, qd, near = _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction, window)
+    m, p = Y.shape[0], len(names)
     A = Y.reshape(-1, p)
-    scale = np.linalg.norm(A, axis=0)
-    if np.any(scale == 0):
-        missing = [names[j] for j in np.nonzero(scale == 0)[0]]
-        raise ValueError(f"log: the motion does not excite {', '.join(missing)} (their regressor columns are 0)")
-    every = np.ones(near.shape, bool)
-    # The residual near reversal against elsewhere, from the fit on every row.
-    theta0, _, _ = _weighted_fit(A, Y, y, every)
-    r0 = y - Y @ theta0
-    ratio = np.array(
-        [
-            np.sqrt(np.mean(r0[near[:, j], j] ** 2) / max(np.mean(r0[~near[:, j], j] ** 2), 1e-300))
-            if near[:, j].any() and (~near[:, j]).any()
-            else 1.0
-            for j in range(3)
-        ]
-    )
-    if reversals == "exclude":
-        drop = np.ones(3, bool)
-    elif reversals == "keep":
-        drop = np.zeros(3, bool)
-    else:
-        drop = ratio > REVERSAL_RATIO
-    use = ~(near & drop[None, :])
+    use, ratio, _ = _reversal_rows(A, Y, y, near, reversals)
     few = [j + 1 for j in range(3) if use[:, j].sum() < 2 * p]
     if few:
         raise ValueError(
@@ -421,11 +440,14 @@ def identify(
     robust = _robust_cov(Aw, rw, m, p, nw_lags)
     res = y - Y @ theta
     sigma = np.array([float(res[use[:, j], j].std()) or 1e-12 for j in range(3)])
-    diag = _diagnose(res, use, qd, sigma, near, ratio, drop, lags if lags is not None else max(10, nw_lags))
+    diag = _diagnose(res, use, qd, sigma, near, ratio, lags if lags is not None else max(10, nw_lags))
     return Identification(
         names,
         theta,
-        np.sqrt(np.diag(robust)),
+        # The larger of the two: each is too small in its own case (the classical one when the
+        # residual's spread varies or is correlated in time, the sandwich when few rows
+        # carry a parameter); over 20 seeds x 3 robots 96 % within 2 sigma, >= 99.7 % within 3.
+        np.maximum(np.sqrt(np.diag(robust)), np.sqrt(np.diag(cov))),
         T,
         np.array([np.sqrt(np.mean(res[use[:, j], j] ** 2)) for j in range(3)]),
         cond,

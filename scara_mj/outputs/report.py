@@ -236,9 +236,19 @@ def format_identification(r: dict) -> str:
         lines.append(f"consistent by a constrained fit, active: {', '.join(r['constrained'])}")
     else:
         lines.append("the plain fit is physically consistent")
+    if r.get("uncertainty"):
+        lines.append(r["uncertainty"])
+    for finding in (r.get("diagnostics") or {}).get("findings", []):
+        lines.append(f"  - {finding}")
     if "check" in r:
         rel = r["check"]["relative_rms_error"]
-        lines.append(
-            f"check on {r['check']['log']}: RMS force error {', '.join(f'{x:.2%}' for x in rel)} of the RMS force"
-        )
+        line = f"check on {r['check']['log']}: RMS force error {', '.join(f'{x:.2%}' for x in rel)} of the RMS force"
+        if "near_reversal_share" in r["check"]:
+            share = r["check"]["near_reversal_share"]
+            every = r["check"]["all_samples_relative_rms_error"]
+            line += (
+                f" where the joints move ({', '.join(f'{x:.0%}' for x in share)} of the samples are near a "
+                f"reversal or rest; over every sample {', '.join(f'{x:.2%}' for x in every)})"
+            )
+        lines.append(line)
     return "\n".join(lines)

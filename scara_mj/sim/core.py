@@ -222,6 +222,8 @@ class Simulation:
             params_values=self.params.to_dict(),
             engine=self.engine,
         )
+        if self.model.params != self.params:  # the controller's model is not the plant
+            info.update(model_params=self.model.params.name, model_params_values=self.model.params.to_dict())
         # Where the plan ends: the final error is measured against this, not against the
         # reference at the last step (which is still moving when a run stops before the end).
         end = float(self.trajectory.duration)

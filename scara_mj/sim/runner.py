@@ -24,6 +24,7 @@ from ..control.controllers.registry import BUILTIN_NAMES, make_controller
 from ..control.time_optimal import ACTIVE_TOL, LIMIT_NAMES
 from ..control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
 from ..model.drives import Drives, with_drives
+from ..model.dynamics import AnalyticModel
 from ..model.params import ScaraParams
 from ..scenarios import PAPER_SCENARIOS, scenario_path
 from .core import Simulation
@@ -214,8 +215,18 @@ def build_simulation(
     of the world's plan (the world's hooks still act at the plan's events: an environment's
     target mode). ``overrides``: any keyword of
     :class:`Simulation` (duration, noise_std, delay_steps, seed, controller_model, ...).
+
+    A scenario with a ``[plant]`` table (``sc.plant_params``) simulates that robot while the
+    controller's model and the plan are made from ``sc.params`` (what the user knows of the
+    robot: an identified model, say), unless ``plant_params``, ``controller_model`` or
+    ``reference`` say otherwise.
     """
     s = sc.sim
+    if plant_params is None and sc.plant_params is not None:
+        plant_params = sc.plant_params
+        overrides.setdefault("controller_model", AnalyticModel(sc.params))
+        if reference is None:
+            reference = (world or scenario_world(sc)).plan()  # planned on the model, as a user would
     params = plant_params or sc.params
     if drives is not None:
         params = with_drives(params, drives)
@@ -325,7 +336,7 @@ def run_scenario(
 def scenario_metrics(sc: Scenario, log: SimLog) -> dict:
     """:func:`compute_metrics` plus the scenario's name, its objects (pick-and-place) and
     the paper's verdict where one applies."""
-    metrics = compute_metrics(log, sc.params)
+    metrics = compute_metrics(log, sc.plant_params or sc.params)
     metrics["scenario"] = sc.name
     world = scenario_world(sc)
     metrics.update(world.metrics(log))

@@ -148,6 +148,12 @@ TOP_FIELDS = {
     "name": Field("str", doc="the scenario's name (default: the file's stem)"),
     "description": Field("str", default="", doc="what it shows"),
     "params": Field("table", doc="a preset and/or ScaraParams fields (the parameter file's keys)"),
+    "plant": Field(
+        "table",
+        doc="the simulated robot when it differs from [params], which the controller and the planner then "
+        "use as their model (a preset and/or fields, as [params]): e.g. the true robot, with an identified "
+        "model in [params]",
+    ),
     "controller": Field("table", doc="name and settings"),
     "world": Field("table", doc="type and the world's keys (default: the bare arm)"),
     "trajectory": Field("table", doc="type and the type's keys (the bare arm's reference)"),
@@ -175,6 +181,7 @@ class Scenario:
     source: str = "<dict>"
     raw: Mapping[str, Any] = field(default_factory=dict, compare=False)
     world: Mapping[str, Any] = field(default_factory=lambda: {"type": BareArm.name})
+    plant_params: ScaraParams | None = None  # the [plant] table: the simulated robot, when not [params]
 
     @property
     def world_type(self) -> str:
@@ -198,6 +205,13 @@ class Scenario:
         if not isinstance(params, ScaraParams):
             raise ValueError(f"{self.source}: params: expected ScaraParams, got {type(params).__name__}")
         return replace(self, params=params)
+
+    def with_plant(self, params: ScaraParams | None) -> Scenario:
+        """The scenario simulating the robot ``params`` while the controller and the planner
+        keep ``self.params`` as their model (None: the plant is ``self.params`` again)."""
+        if params is not None and not isinstance(params, ScaraParams):
+            raise ValueError(f"{self.source}: plant: expected ScaraParams, got {type(params).__name__}")
+        return replace(self, plant_params=params)
 
     def with_sim(self, **changes) -> Scenario:
         """The scenario with ``[sim]`` settings changed (checked as when loading)."""
@@ -267,6 +281,14 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str 
         msg = str(e)
         raise ValueError(msg if msg.startswith(source) else f"{source}: [params] {msg}") from None
 
+    plant_params = None
+    if "plant" in data:
+        try:
+            plant_params = ScaraParams.from_dict(data["plant"], source=f"{source}: [plant]")
+        except ValueError as e:
+            msg = str(e)
+            raise ValueError(msg if msg.startswith(source) else f"{source}: [plant] {msg}") from None
+
     ctrl = check_table(f"{source}: [controller]", _table(data, "controller"), CONTROLLER_FIELDS)
 
     world, trajectory = _table(data, "world"), _table(data, "trajectory") if "trajectory" in data else None
@@ -313,6 +335,7 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str 
         source=source,
         raw=dict(data),
         world=world,
+        plant_params=plant_params,
     )
     scenario_controller(sc)  # settings checked now, not when the run starts
     return sc

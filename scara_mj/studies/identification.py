@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write_json, atomic_write_text
-from ..model.identify import emulate_sensors, identify, make_consistent, prepare, to_params
+from ..model.identify import emulate_sensors, identify, make_consistent, prepare, slow_rows, to_params
 from ..model.params import ScaraParams, load_params, params_toml, preset
 from ..model.regressor import inverse_dynamics_many
 from ..outputs.plots import fig_identification
 from ..sim.log import read_npz
 
-__all__ = ["read_log", "identify_log", "check_prediction"]
+__all__ = ["read_log", "identify_log", "check_prediction", "closed_loop_tracking"]
 
 _COLUMNS = ("t", "q1", "q2", "q3", "tau1", "tau2", "tau3")
 
@@ -120,22 +120,95 @@ def _prior(spec: str | None) -> tuple[ScaraParams, str]:
     return preset(spec), spec
 
 
-def check_prediction(params: ScaraParams, t, q, tau, *, cutoff_hz: float = 20.0, hold: str = "zoh") -> dict:
+def check_prediction(
+    params: ScaraParams,
+    t,
+    q,
+    tau,
+    *,
+    cutoff_hz: float = 20.0,
+    hold: str = "zoh",
+    slow_fraction: float = 0.1,
+    slow_window_s: float | None = None,
+) -> dict:
     """Forces a parameter set predicts on a logged motion against the logged forces (both
     through the identification's filtering): per-joint RMS of the difference, absolute and
-    relative to the RMS force, and the arrays (for a figure)."""
+    relative to the RMS force, and the arrays (for a figure).
+
+    The RMS errors are over the samples where the joint moves (away from velocity reversal
+    and rest, as :func:`scara_mj.model.identify.slow_rows` with ``slow_fraction`` and
+    ``slow_window_s``, default 2 / cutoff_hz): there no sign(qd) friction law predicts the
+    force (a resting joint's dry friction can be anything up to its level). The samples near
+    reversal have their own RMS error (``near_reversal_rms_error_Nm_Nm_N``) and share
+    (``near_reversal_share``); ``all_samples_relative_rms_error`` counts every sample."""
     ts, qf, qd, qdd, measured = prepare(t, q, tau, cutoff_hz=cutoff_hz, decimate=1, hold=hold)
     predicted = inverse_dynamics_many(params, qf, qd, qdd)
-    err = np.sqrt(np.mean((predicted - measured) ** 2, axis=0))
+    window = 2.0 / cutoff_hz if slow_window_s is None else slow_window_s
+    near = slow_rows(qd, float(ts[1] - ts[0]), slow_fraction, window)
+    diff2 = (predicted - measured) ** 2
+    err = np.array([np.sqrt(np.mean(diff2[~near[:, j], j])) if (~near[:, j]).any() else np.nan for j in range(3)])
+    err_near = np.array([np.sqrt(np.mean(diff2[near[:, j], j])) if near[:, j].any() else 0.0 for j in range(3)])
     rms = np.sqrt(np.mean(measured**2, axis=0))
     return {
         "rms_error_Nm_Nm_N": err.tolist(),
         "rms_force_Nm_Nm_N": rms.tolist(),
         "relative_rms_error": (err / np.maximum(rms, 1e-300)).tolist(),
+        "near_reversal_rms_error_Nm_Nm_N": err_near.tolist(),
+        "near_reversal_share": near.mean(axis=0).tolist(),
+        "all_samples_relative_rms_error": (np.sqrt(np.mean(diff2, axis=0)) / np.maximum(rms, 1e-300)).tolist(),
         "t": ts,
         "measured": measured,
         "predicted": predicted,
     }
+
+
+def _uncertainty_text(ident) -> str:
+    """How the standard deviations of ``ident`` may be read, in one sentence."""
+    d = ident.diagnostics
+    left = [f"joint {j + 1} ({share:.0%} of its rows)" for j, share in enumerate(d.excluded_share) if share > 0]
+    out = (
+        "std: the larger of Newey-West (robust to a residual whose spread varies and that is correlated "
+        "in time) and the classical sigma^2 (A'A)^-1; "
+        + (f"rows near velocity reversal left out for {', '.join(left)}; " if left else "")
+    )
+    if d.calibrated:
+        return out + "the residual is noise on every joint: the standard deviations are calibrated"
+    return (
+        out + "NOT CALIBRATED: the residual is not noise (see findings): the model lacks a force this robot "
+        "has; read the standard deviations as lower bounds"
+    )
+
+
+def _check_section(params, p0, check, checked, emulate, figure, cutoff_hz, hold) -> dict:
+    """The report's ``check``: the identified model's forces on the second log (and its figure)."""
+    tc, qc, tauc, _ = checked
+    if emulate is not None:
+        qc, tauc = emulate_sensors(p0, qc, tauc, **{**emulate, "seed": emulate.get("seed", 0) + 1})
+    c = check_prediction(params, tc, qc, tauc, cutoff_hz=cutoff_hz, hold=hold)
+    out = {
+        "log": str(check),
+        **{
+            k: c[k]
+            for k in (
+                "rms_error_Nm_Nm_N",
+                "rms_force_Nm_Nm_N",
+                "relative_rms_error",
+                "near_reversal_rms_error_Nm_Nm_N",
+                "near_reversal_share",
+                "all_samples_relative_rms_error",
+            )
+        },
+    }
+    if figure is not None:
+        fig_identification(
+            c["t"],
+            c["measured"],
+            c["predicted"],
+            figure,
+            title=f"forces of {Path(check).parent.name}/{Path(check).name}: logged vs predicted by the "
+            "identified model",
+        )
+    return out
 
 
 def identify_log(
@@ -149,11 +222,18 @@ def identify_log(
     cutoff_hz: float = 20.0,
     hold: str = "zoh",
     emulate: dict | None = None,
+    reversals: str = "auto",
 ) -> dict:
     """Identify the model from ``log`` and write the parameter file ``out`` (and the JSON
     ``report``; with ``check``, a second log the model predicts, and the ``figure`` of it).
     ``emulate``: keywords of :func:`scara_mj.model.identify.emulate_sensors` applied to the
-    log first (for simulated logs, whose positions and forces are exact)."""
+    log first (for simulated logs, whose positions and forces are exact). ``reversals``: as
+    :func:`scara_mj.model.identify.identify` (rows near velocity reversal left out when dry
+    friction there is not sign(qd): "auto", "exclude", "keep").
+
+    The report's ``diagnostics`` say whether the fit's residual is noise (``calibrated``) and
+    otherwise name the joint and the region (``findings``); its ``uncertainty`` line says
+    how the standard deviations may be read."""
     p0, prior_label = _prior(prior)
     t, q, tau, ours = _read_log(log)
     _check_hold(log, ours, hold)
@@ -163,7 +243,7 @@ def identify_log(
         _check_hold(check, checked[3], hold)
     if emulate is not None:
         q, tau = emulate_sensors(p0, q, tau, **emulate)
-    plain = identify(t, q, tau, p0.gravity, cutoff_hz=cutoff_hz, hold=hold)
+    plain = identify(t, q, tau, p0.gravity, cutoff_hz=cutoff_hz, hold=hold, reversals=reversals)
     ident = make_consistent(plain, p0)
     params = to_params(ident, p0, name="identified")
     result = {
@@ -174,33 +254,26 @@ def identify_log(
         "cutoff_hz": cutoff_hz,
         "hold": hold,
         "emulated_sensors": emulate,
+        "reversals": reversals,
         "residual_rms_Nm_Nm_N": ident.residual_rms.tolist(),
         "constrained": list(ident.constrained),
+        "uncertainty": _uncertainty_text(plain),
+        "diagnostics": plain.diagnostics.to_dict() if plain.diagnostics is not None else None,
         "base_parameters": [
-            {"name": n, "estimate": float(e), "std": float(s), "plain_estimate": float(e0)}
-            for n, e, s, e0 in zip(ident.names, ident.estimate, ident.std, plain.estimate)
+            {
+                "name": n,
+                "estimate": float(e),
+                "std": float(s),
+                "std_classical": float(sc),
+                "plain_estimate": float(e0),
+            }
+            for n, e, s, sc, e0 in zip(ident.names, ident.estimate, ident.std, plain.std_classical, plain.estimate)
         ],
         "params_file": str(out),
         "params": params.to_dict(),
     }
     if check is not None and checked is not None:
-        tc, qc, tauc, _ = checked
-        if emulate is not None:
-            qc, tauc = emulate_sensors(p0, qc, tauc, **{**emulate, "seed": emulate.get("seed", 0) + 1})
-        c = check_prediction(params, tc, qc, tauc, cutoff_hz=cutoff_hz, hold=hold)
-        result["check"] = {
-            "log": str(check),
-            **{k: c[k] for k in ("rms_error_Nm_Nm_N", "rms_force_Nm_Nm_N", "relative_rms_error")},
-        }
-        if figure is not None:
-            fig_identification(
-                c["t"],
-                c["measured"],
-                c["predicted"],
-                figure,
-                title=f"forces of {Path(check).parent.name}/{Path(check).name}: logged vs predicted by the "
-                "identified model",
-            )
+        result["check"] = _check_section(params, p0, check, checked, emulate, figure, cutoff_hz, hold)
     header = (
         f"identified by scara-mj identify from {log} (prior: {result['prior']})\n"
         f"condition {ident.condition:.3g}, residual RMS {', '.join(f'{x:.3g}' for x in ident.residual_rms)}"
@@ -209,3 +282,22 @@ def identify_log(
     if report is not None:
         atomic_write_json(report, result)
     return result
+
+
+def closed_loop_tracking(sc, truth: ScaraParams, models: dict[str, ScaraParams], **options) -> dict[str, dict]:
+    """How the scenario ``sc``'s controller tracks on the robot ``truth`` when its model
+    (and the plan's) is each of ``models`` (name -> parameters; e.g. the truth itself, the
+    identified model, the prior): name -> RMS, largest and final tracking error per joint
+    (rad, rad, m) and the peak forces. ``options``: of :func:`scara_mj.sim.runner.run`."""
+    from ..sim import runner
+    from ..sim.log import compute_metrics
+
+    out = {}
+    for name, model in models.items():
+        log = runner.run(sc.with_params(model).with_plant(truth), **options)
+        m = compute_metrics(log, truth)
+        out[name] = {
+            k: m[k]
+            for k in ("rms_error_rad_rad_m", "max_error_rad_rad_m", "final_error_rad_rad_m", "peak_force_Nm_Nm_N")
+        }
+    return out
