@@ -150,6 +150,17 @@ def _planning_lines(pl: dict | None) -> list[str]:
     ]
 
 
+def _identification_lines(ident: dict | None) -> list[str]:
+    if not ident:
+        return ["identification: not measured"]
+    return [
+        f"identification of the {ident['log_s']:.0f} s excitation log (robot with Coulomb friction, 0.2 % force "
+        f"noise): {ident['identify_wall_s']:.2f} s, {ident['identify_over_simulate']:.2f}x the time to simulate "
+        f"that log ({'calibrated' if ident['calibrated'] else 'NOT calibrated'}); against mujoco.sysid: "
+        f"{ident['sysid_comparison']}"
+    ]
+
+
 def _plugin_lines(pl: dict | None) -> list[str]:
     if not pl:
         return ["plug-in law: not measured"]
@@ -216,6 +227,7 @@ def format_bench(r: dict) -> str:
         f"{rd['fast']['over_renderer_alone']:.2f})",
         *_env_lines(ev),
         *_planning_lines(r.get("planning")),
+        *_identification_lines(r.get("identification")),
         f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
         f"bench wall time {r['bench_wall_s']:.1f} s",
     ]

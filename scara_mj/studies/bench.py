@@ -46,6 +46,7 @@ __all__ = [
     "bench_render",
     "bench_env",
     "bench_planning",
+    "bench_identification",
     "bench_memory",
     "bench_plugin_law",
 ]
@@ -512,6 +513,42 @@ def bench_planning(repeat: int = 3) -> dict:
     }
 
 
+def bench_identification(repeat: int = 3) -> dict:
+    """Identification of the shipped excitation log (20 s at 1 kHz, a robot with MuJoCo
+    Coulomb friction, sensors emulated at 0.2 % force noise): the best of ``repeat`` wall
+    times of ``identify`` + ``make_consistent`` + ``to_params``, against simulating that log
+    (the same run, same process). The comparison with ``mujoco.sysid`` on the same log takes
+    minutes and an extra: ``python scripts/sysid_comparison.py`` (``pip install ".[sysid]"``)."""
+    from ..model.identify import emulate_sensors, identify, make_consistent, to_params
+    from ..sim import runner
+    from ..sim.scenario import load_scenario
+
+    sc = load_scenario(scenario_path("excitation"))
+    p = sc.params
+    truth = p.replace(
+        quill_mass=0.21, link2_mass=0.31, link2_com=0.42, damping=(0.02, 0.015, 0.4), frictionloss=(0.08, 0.05, 0.6)
+    )
+    t0 = time.perf_counter()
+    log = runner.run(sc.with_plant(truth))
+    sim_s = time.perf_counter() - t0
+    q, tau = emulate_sensors(p, log.q, log.tau, force_noise=0.002, seed=0)
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        ident = identify(log.t, q, tau, p.gravity)
+        to_params(make_consistent(ident, p), p)
+        best = min(best, time.perf_counter() - t0)
+    return {
+        "log_s": float(log.t[-1]),
+        "identify_wall_s": best,
+        "simulate_log_wall_s": sim_s,
+        "identify_over_simulate": best / sim_s,
+        "rows_left_out_near_reversal": ident.diagnostics.excluded_share.tolist(),
+        "calibrated": ident.diagnostics.calibrated,
+        "sysid_comparison": "python scripts/sysid_comparison.py",
+    }
+
+
 def bench_memory() -> dict:
     """The main job as a user runs it (``scara-mj demo``: simulation, video, GIF, figures,
     the paper's experiments) in a child process: wall time and peak RSS."""
@@ -561,6 +598,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
         ("render", lambda: bench_render(120 if quick else None)),
         ("env", lambda: bench_env(1000 if quick else 3000)),
         ("planning", lambda: bench_planning(1 if quick else 3)),
+        ("identification", lambda: bench_identification(1 if quick else 3)),
         ("memory", bench_memory),
     ]
     bar = None
