@@ -21,7 +21,6 @@ Prints wall time and per-joint prediction error side by side, and writes JSON wi
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import numpy as np
@@ -79,7 +78,8 @@ def run_sysid(prior, t, q, tau, qd, windows: int, window_s: float):
         spec = mujoco.MjSpec.from_string(mjcf_text(p))
         for jn in JOINT_NAMES:
             s = spec.add_sensor()
-            s.name, s.type, s.objtype, s.objname = f"{jn}_pos", mujoco.mjtSensor.mjSENS_JOINTPOS, mujoco.mjtObj.mjOBJ_JOINT, jn
+            s.name, s.objname = f"{jn}_pos", jn
+            s.type, s.objtype = mujoco.mjtSensor.mjSENS_JOINTPOS, mujoco.mjtObj.mjOBJ_JOINT
         return spec
 
     dt_ctrl = float(t[1] - t[0])
@@ -192,7 +192,10 @@ def main(argv=None) -> int:
         ev = " ".join(f"{x:6.2%}" for x in r["relative_rms_error_every_sample"])
         print(f"{name:18s} {w:>8s}  {mv:>26s}  {ev:>22s}")
     for name, r in rows.items():
-        print(f"{name:18s} damping {np.round(r['damping'], 4)}  friction {np.round(r['frictionloss'], 4)}  quill {r['quill_mass']:.4f} kg")
+        print(
+            f"{name:18s} damping {np.round(r['damping'], 4)}  friction {np.round(r['frictionloss'], 4)}  "
+            f"quill {r['quill_mass']:.4f} kg"
+        )
     if args.out:
         atomic_write_json(args.out, {"windows": args.windows, "window_s": args.window_s, "rows": rows})
     return 0
