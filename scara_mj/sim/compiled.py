@@ -55,6 +55,7 @@ __all__ = [
     "LogArgs",
     "PluginArgs",
     "run_chunk",
+    "run_chunks",
     "CompiledEngine",
     "DONE",
     "NEED_PYTHON",
@@ -218,13 +219,29 @@ if AVAILABLE:
                 return k, BAD_STATE, 0
         return k1, DONE, 0
 
+    @numba.njit(cache=True, parallel=True)
+    def run_chunks(k0, k1, dt, plants, laws, plug, kernel, inputs, logs, out):
+        """:func:`run_chunk` for each simulation i of a batch (typed lists ``plants``,
+        ``laws``, ``inputs``, ``logs``; steps ``k0[i]`` .. ``k1[i] - 1``; one plug-in argument
+        for all), on numba's threads: ``out[i]`` = (stop, why, status). The GIL is released
+        for the whole call; each simulation touches only its own MuJoCo data and arrays."""
+        n = np.int64(len(plants))
+        for j in numba.prange(n):
+            i = np.int64(j)  # prange's index is unsigned; the typed lists take a signed one
+            stop, why, status = run_chunk(k0[i], k1[i], dt, plants[i], laws[i], plug, kernel, inputs[i], logs[i])
+            out[i, 0] = stop
+            out[i, 1] = why
+            out[i, 2] = status
+
     @numba.cfunc(PLUGIN_SIGNATURE, cache=True)
     def _no_plugin(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u):
         """The kernel argument when a built-in law runs (never called then)."""
         return 1
 
     # run_chunk calls the law kernels: recompile it when their files change.
-    flush_stale_cache([run_chunk, _apply], [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file], "compiled")
+    flush_stale_cache(
+        [run_chunk, _apply, run_chunks], [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file], "compiled"
+    )
 
     _NO_PLUGIN_ARGS = PluginArgs(False, np.zeros(1), np.zeros(1), np.zeros(1))
     _DUMMY_LAW = None
@@ -329,6 +346,13 @@ class CompiledEngine:
             )
         self.run(0, 0, law, None)
         return time.perf_counter() - t0
+
+    def chunk_args(self, law, noise):
+        """(LawArgs, PluginArgs, kernel, InputArgs, LogArgs) of a chunk with ``law`` and
+        ``noise`` rows (or None): what :func:`run_chunk` takes beside the plant."""
+        inputs = InputArgs(self.ref, noise if noise is not None else self._empty_noise, self.delay, self.head)
+        law_a, plug, kernel, log = self._bind(law)
+        return law_a, plug, kernel, inputs, log
 
     def run(self, k0: int, k1: int, law, noise) -> tuple[int, int, int]:
         """Steps k0 .. k1-1 with ``noise`` rows (k1 - k0, 6) or None; returns what

@@ -100,6 +100,16 @@ class CompiledRun:
 
     def advance(self, k: int, k_target: int) -> int:
         """From step k up to (at most) ``k_target``; returns the next step."""
+        law, k_end, noise = self.prepare(k, k_target)
+        ks = k
+        while ks < k_end:
+            stop, why, _ = self.engine.run(ks, k_end, law, noise[ks - k :] if noise is not None else None)
+            ks = self.handle(k, k_end, noise, stop, why)
+        return k_end
+
+    def prepare(self, k: int, k_target: int):
+        """The hooks at step k, then (the law, the chunk's end, its noise rows or None): the
+        chunk runs to the first step at which a hook has something to do."""
         sim = self.sim
         dt, label = sim.dt, sim.info["controller"]
         t = k * dt
@@ -107,34 +117,36 @@ class CompiledRun:
         law = sim.controller.compiled_law()
         if law is None:
             raise SimulationError(f"controller {label!r} stopped offering a compiled law at t = {t:.4f} s")
-        # Run until the first step at which a hook has something to do.
         k_end = min(k_target, k + CHUNK)
         for h in sim.hooks:
             tn = h.next_time(t)
             if math.isfinite(tn):
                 k_end = min(k_end, first_step_at(tn, k + 1, dt))
-        noise = sim.inputs.noise_rows(k_end - k)
-        ks = k
-        while ks < k_end:
-            stop, why, _ = self.engine.run(ks, k_end, law, noise[ks - k :] if noise is not None else None)
-            sim.rec.n = stop
-            if why == DONE:
-                break
-            if why == NEED_PYTHON:  # e.g. an SDRE solve the kernel could not certify
-                row = noise[stop - k] if noise is not None else None
-                sim.python_step(
-                    stop, noise=InputPipeline.split_row(row, sim.inputs.noisy), ref_row=self.engine.ref[stop]
-                )
-                ks = stop + 1
-            elif why == BAD_COMMAND:
-                raise ControllerError(
-                    f"controller {label!r} returned a non-finite force "
-                    f"{sim.rec.tau_cmd[stop].tolist()} at t = {stop * dt:.4f} s"
-                )
-            else:
-                sim.rec.n = stop + 1
-                sim.k = stop + 1
-                raise SimulationError(f"plant state became non-finite at t = {t_after(stop, dt):.4f} s")
-        if k_end >= sim.n_steps:
-            sim.controller.after_compiled_run()
-        return k_end
+        return law, k_end, sim.inputs.noise_rows(k_end - k)
+
+    def handle(self, k: int, k_end: int, noise, stop: int, why: int) -> int:
+        """What the compiled code of the chunk [k, k_end) (its ``noise`` rows, or None) said
+        when it stopped at ``stop`` for ``why``: DONE; NEED_PYTHON, that step in Python; a
+        non-finite force or state, raised as the run must. Returns the next step (the chunk
+        goes on, compiled, from there while it is below ``k_end``)."""
+        sim = self.sim
+        dt, label = sim.dt, sim.info["controller"]
+        sim.rec.n = stop
+        if why == DONE:
+            if k_end >= sim.n_steps:
+                sim.controller.after_compiled_run()
+            return k_end
+        if why == NEED_PYTHON:  # e.g. an SDRE solve the kernel could not certify
+            row = noise[stop - k] if noise is not None else None
+            sim.python_step(stop, noise=InputPipeline.split_row(row, sim.inputs.noisy), ref_row=self.engine.ref[stop])
+            if stop + 1 >= sim.n_steps:
+                sim.controller.after_compiled_run()
+            return stop + 1
+        if why == BAD_COMMAND:
+            raise ControllerError(
+                f"controller {label!r} returned a non-finite force "
+                f"{sim.rec.tau_cmd[stop].tolist()} at t = {stop * dt:.4f} s"
+            )
+        sim.rec.n = stop + 1
+        sim.k = stop + 1
+        raise SimulationError(f"plant state became non-finite at t = {t_after(stop, dt):.4f} s")
