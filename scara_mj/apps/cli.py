@@ -252,6 +252,8 @@ def _cmd_sweep(args) -> int:
             scheduler=args.scheduler,
             local_cluster=args.local_cluster,
             progress=not args.no_progress,
+            batch=args.batch,
+            threads=args.threads,
         )
         write_sweep_figures(spec, out)
     print(
@@ -482,6 +484,13 @@ def _add_sim_commands(sub):
     g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
     g.add_argument("--local-cluster", action="store_true", help="start a Dask LocalCluster for the run")
     sp.add_argument("--workers", type=int, help="processes (default: all cores)")
+    sp.add_argument(
+        "--batch",
+        type=int,
+        default=8,
+        help="samples a worker runs together, their compiled loops in one parallel call",
+    )
+    sp.add_argument("--threads", type=int, default=1, help="threads of each worker's batch")
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=_cmd_sweep)
 

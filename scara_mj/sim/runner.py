@@ -275,14 +275,24 @@ def run(sc: Scenario, *, progress: bool = False, **options) -> SimLog:
     try:
         log = sim.run(progress=progress)
     except SimulationError as e:
-        if e.log is not None:
-            e.log.meta.update(world.results(sim.plant, e.log.events))
+        finish_run(sim, world, e)
         raise
-    log.meta.update(world.results(sim.plant, log.events))
-    record_limit_activity(log, sim.trajectory)
+    finish_run(sim, world, log)
     if options.get("drives") is not None:
         log.motor_plant = sim.plant
     return log
+
+
+def finish_run(sim: Simulation, world: World, outcome) -> None:
+    """What :func:`run` adds to a run's log (``outcome``: the log, or the SimulationError
+    with its partial log): the world's results, and for a limit-timed plan the limit
+    activity. For runs made by :func:`build_simulation` and run elsewhere (a batch)."""
+    if isinstance(outcome, SimulationError):
+        if outcome.log is not None:
+            outcome.log.meta.update(world.results(sim.plant, outcome.log.events))
+        return
+    outcome.meta.update(world.results(sim.plant, outcome.events))
+    record_limit_activity(outcome, sim.trajectory)
 
 
 def record_limit_activity(log: SimLog, trajectory) -> None:

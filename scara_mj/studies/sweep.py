@@ -63,6 +63,7 @@ from ..scenarios import scenario_path, shipped_scenarios
 from ..schema import Field, check_table
 from ..sim import runner
 from ..sim.core import check_seed
+from ..sim.errors import SimulationError
 from ..sim.log import compute_metrics
 from ..sim.scenario import load_scenario
 
@@ -73,7 +74,9 @@ __all__ = [
     "sweep_from_dict",
     "sample_specs",
     "run_sample",
+    "run_samples",
     "run_sweep",
+    "DEFAULT_BATCH",
     "SAMPLE_PARAMETERS",
     "write_sweep_figures",
     "read_table",
@@ -238,75 +241,140 @@ def sample_specs(spec: SweepSpec) -> list[dict]:
     return out
 
 
+def _sample_simulation(scenario_path: str, sample: dict, duration: float | None):
+    """(Simulation, its world, the plant's parameters) of one sample, built, not run."""
+    sc = load_scenario(scenario_path)
+    if sample.get("raise"):  # test hook: a worker that fails
+        raise RuntimeError(str(sample["raise"]))
+    plant_p = sc.params
+    if "payload_mass" in sample:
+        plant_p = plant_p.with_payload(plant_p.payload_mass + float(sample["payload_mass"]))
+    if "friction" in sample:
+        plant_p = plant_p.replace(damping=tuple(np.asarray(plant_p.damping) + float(sample["friction"])))
+    ctrl_p = sc.params
+    if "mass_error" in sample:
+        f = 1.0 + float(sample["mass_error"])
+        ctrl_p = ctrl_p.replace(
+            link1_mass=ctrl_p.link1_mass * f, link2_mass=ctrl_p.link2_mass * f, quill_mass=ctrl_p.quill_mass * f
+        )
+    if "inertia_error" in sample:
+        f = 1.0 + float(sample["inertia_error"])
+        ctrl_p = ctrl_p.replace(link1_inertia=ctrl_p.link1_inertia * f, link2_inertia=ctrl_p.link2_inertia * f)
+    name = sample.get("controller", sc.controller)
+    settings = dict(sc.controller_settings) if name == sc.controller else {}
+    if "integral" in sample:
+        settings["integral"] = bool(sample["integral"])
+    for key, scale in (("q_weight_scale", "q_weights"), ("r_weight_scale", "r_weights")):
+        if key in sample and name in ("sdre", "lqr"):
+            default = inspect.signature(type(make_controller(name))).parameters[scale].default
+            settings[scale] = list(np.asarray(settings.get(scale, default), float) * float(sample[key]))
+    ctrl = make_controller(name, **settings)
+    s = sc.sim
+    noise = float(sample.get("noise_std", 0.0))
+    sim, world = runner.build_simulation(
+        sc,
+        controller=ctrl,
+        plant_params=plant_p,
+        duration=duration or s.duration,
+        noise_std=(noise, noise, noise) if noise else s.noise_std,
+        delay_steps=int(sample.get("delay_steps", s.delay_steps)),
+        seed=int(sample["seed"]),
+        controller_model=AnalyticModel(ctrl_p),
+        engine=s.engine,
+    )
+    return sim, world, plant_p
+
+
+def _sample_row(row: dict, log, plant_p, success_error: float) -> dict:
+    """The sample's row with the metrics of its log."""
+    m = compute_metrics(log, plant_p)
+    mx = m["max_error_rad_rad_m"]
+    row.update(
+        status="ok",
+        error="",
+        max_err_theta1=mx[0],
+        max_err_theta2=mx[1],
+        max_err_d3=mx[2],
+        rms_err_theta1=m["rms_error_rad_rad_m"][0],
+        rms_err_theta2=m["rms_error_rad_rad_m"][1],
+        rms_err_d3=m["rms_error_rad_rad_m"][2],
+        final_err_max=max(m["final_error_rad_rad_m"]),
+        peak_tau1=m["peak_force_Nm_Nm_N"][0],
+        peak_tau2=m["peak_force_Nm_Nm_N"][1],
+        peak_f3=m["peak_force_Nm_Nm_N"][2],
+        energy_J=m["energy_used_J"],
+        saturated_fraction=m["saturated_fraction"],
+        success=bool(max(mx) < success_error),
+    )
+    return row
+
+
+def _failed_row(row: dict, e: BaseException) -> dict:
+    row.update(status="failed", error=f"{type(e).__name__}: {e}".replace("\n", " ")[:500])
+    for c in METRIC_COLUMNS:
+        row.setdefault(c, "")
+    return row
+
+
 def run_sample(scenario_path: str, sample: dict, duration: float | None = None, success_error: float = 1e-3) -> dict:
     """Run one sample; never raises: a failure is a row with status "failed"."""
     t0 = time.perf_counter()
     row: dict[str, Any] = {k: sample[k] for k in sample}
     try:
-        sc = load_scenario(scenario_path)
-        if sample.get("raise"):  # test hook: a worker that fails
-            raise RuntimeError(str(sample["raise"]))
-        plant_p = sc.params
-        if "payload_mass" in sample:
-            plant_p = plant_p.with_payload(plant_p.payload_mass + float(sample["payload_mass"]))
-        if "friction" in sample:
-            plant_p = plant_p.replace(damping=tuple(np.asarray(plant_p.damping) + float(sample["friction"])))
-        ctrl_p = sc.params
-        if "mass_error" in sample:
-            f = 1.0 + float(sample["mass_error"])
-            ctrl_p = ctrl_p.replace(
-                link1_mass=ctrl_p.link1_mass * f, link2_mass=ctrl_p.link2_mass * f, quill_mass=ctrl_p.quill_mass * f
-            )
-        if "inertia_error" in sample:
-            f = 1.0 + float(sample["inertia_error"])
-            ctrl_p = ctrl_p.replace(link1_inertia=ctrl_p.link1_inertia * f, link2_inertia=ctrl_p.link2_inertia * f)
-        name = sample.get("controller", sc.controller)
-        settings = dict(sc.controller_settings) if name == sc.controller else {}
-        if "integral" in sample:
-            settings["integral"] = bool(sample["integral"])
-        for key, scale in (("q_weight_scale", "q_weights"), ("r_weight_scale", "r_weights")):
-            if key in sample and name in ("sdre", "lqr"):
-                default = inspect.signature(type(make_controller(name))).parameters[scale].default
-                settings[scale] = list(np.asarray(settings.get(scale, default), float) * float(sample[key]))
-        ctrl = make_controller(name, **settings)
-        s = sc.sim
-        noise = float(sample.get("noise_std", 0.0))
-        log = runner.run(
-            sc,
-            controller=ctrl,
-            plant_params=plant_p,
-            duration=duration or s.duration,
-            noise_std=(noise, noise, noise) if noise else s.noise_std,
-            delay_steps=int(sample.get("delay_steps", s.delay_steps)),
-            seed=int(sample["seed"]),
-            controller_model=AnalyticModel(ctrl_p),
-            engine=s.engine,
-        )
-        m = compute_metrics(log, plant_p)
-        mx = m["max_error_rad_rad_m"]
-        row.update(
-            status="ok",
-            error="",
-            max_err_theta1=mx[0],
-            max_err_theta2=mx[1],
-            max_err_d3=mx[2],
-            rms_err_theta1=m["rms_error_rad_rad_m"][0],
-            rms_err_theta2=m["rms_error_rad_rad_m"][1],
-            rms_err_d3=m["rms_error_rad_rad_m"][2],
-            final_err_max=max(m["final_error_rad_rad_m"]),
-            peak_tau1=m["peak_force_Nm_Nm_N"][0],
-            peak_tau2=m["peak_force_Nm_Nm_N"][1],
-            peak_f3=m["peak_force_Nm_Nm_N"][2],
-            energy_J=m["energy_used_J"],
-            saturated_fraction=m["saturated_fraction"],
-            success=bool(max(mx) < success_error),
-        )
+        sim, world, plant_p = _sample_simulation(scenario_path, sample, duration)
+        try:
+            log = sim.run()
+        except SimulationError as e:
+            runner.finish_run(sim, world, e)
+            raise
+        runner.finish_run(sim, world, log)
+        _sample_row(row, log, plant_p, success_error)
     except Exception as e:  # noqa: BLE001 - a failing sample is data, not a crash
-        row.update(status="failed", error=f"{type(e).__name__}: {e}".replace("\n", " ")[:500])
-        for c in METRIC_COLUMNS:
-            row.setdefault(c, "")
+        _failed_row(row, e)
     row["wall_s"] = time.perf_counter() - t0
     return row
+
+
+def run_samples(
+    scenario_path: str,
+    samples: list[dict],
+    duration: float | None = None,
+    success_error: float = 1e-3,
+    threads: int | None = 1,
+) -> list[dict]:
+    """Run ``samples`` as one :class:`~scara_mj.sim.batch.SimulationBatch` on ``threads``
+    threads (None: every core); the rows are those :func:`run_sample` gives, to the last bit
+    (each log is the one it has alone), ``wall_s`` the batch's time shared out. Never raises."""
+    from ..sim.batch import SimulationBatch
+
+    t0 = time.perf_counter()
+    rows = [{k: s[k] for k in s} for s in samples]
+    built, where = [], []
+    for j, s in enumerate(samples):
+        try:
+            built.append(_sample_simulation(scenario_path, s, duration))
+            where.append(j)
+        except Exception as e:  # noqa: BLE001 - a failing sample is data, not a crash
+            _failed_row(rows[j], e)
+    if built:
+        try:
+            outcomes = SimulationBatch([b[0] for b in built], threads=threads).run()
+        except Exception as e:  # noqa: BLE001 - the batch itself: every sample fails, named
+            outcomes = [e] * len(built)
+        for (sim, world, plant_p), j, out in zip(built, where, outcomes):
+            try:
+                if isinstance(out, BaseException):
+                    if isinstance(out, SimulationError):
+                        runner.finish_run(sim, world, out)
+                    raise out
+                runner.finish_run(sim, world, out)
+                _sample_row(rows[j], out, plant_p, success_error)
+            except Exception as e:  # noqa: BLE001
+                _failed_row(rows[j], e)
+    wall = (time.perf_counter() - t0) / max(1, len(samples))
+    for r in rows:
+        r["wall_s"] = wall
+    return rows
 
 
 def _columns(spec: SweepSpec) -> list[str]:
@@ -345,17 +413,32 @@ def _write_rows(path: Path, cols: list[str], rows: dict[int, dict]) -> None:
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
-def _run_on_pool(spec: SweepSpec, todo: list[dict], record, workers: int | None) -> str:
-    """Run the samples ``todo`` on a local process pool, ``record`` each result as it comes."""
+#: Samples a worker runs as one batch (:func:`run_samples`) unless told otherwise.
+DEFAULT_BATCH = 8
+
+
+def _batches(todo: list[dict], size: int) -> list[list[dict]]:
+    return [todo[i : i + size] for i in range(0, len(todo), size)]
+
+
+def _run_on_pool(spec: SweepSpec, todo: list[dict], record, workers: int | None, batch: int, threads: int) -> str:
+    """Run the samples ``todo`` on a local process pool, in batches of ``batch`` samples on
+    ``threads`` threads each, ``record`` each row as its batch ends."""
     n = workers or os.cpu_count() or 1
     with ProcessPoolExecutor(max_workers=n) as ex:
-        futs = [ex.submit(run_sample, spec.scenario, s, spec.duration, spec.success_error) for s in todo]
+        futs = [
+            ex.submit(run_samples, spec.scenario, b, spec.duration, spec.success_error, threads)
+            for b in _batches(todo, batch)
+        ]
         for fut in as_completed(futs):
-            record(fut.result())
-    return f"process pool ({n} workers)"
+            for row in fut.result():
+                record(row)
+    return f"process pool ({n} workers, batches of {batch} samples on {threads} thread(s))"
 
 
-def _run_on_dask(spec: SweepSpec, todo: list[dict], record, scheduler: str | None, workers: int | None) -> str:
+def _run_on_dask(
+    spec: SweepSpec, todo: list[dict], record, scheduler: str | None, workers: int | None, batch: int, threads: int
+) -> str:
     """Run the samples ``todo`` on a Dask scheduler (or a LocalCluster started for the run)."""
     try:
         from dask.distributed import Client, LocalCluster
@@ -372,17 +455,20 @@ def _run_on_dask(spec: SweepSpec, todo: list[dict], record, scheduler: str | Non
         client = Client(cluster)
         name = f"dask LocalCluster ({n} workers)"
     try:
-        n_todo = len(todo)
+        groups = _batches(todo, batch)
+        n_todo = len(groups)
         futs = client.map(
-            run_sample,
+            run_samples,
             [spec.scenario] * n_todo,
-            todo,
+            groups,
             [spec.duration] * n_todo,
             [spec.success_error] * n_todo,
+            [threads] * n_todo,
             pure=False,
         )
         for fut in dask_completed(futs):
-            record(fut.result())
+            for row in fut.result():
+                record(row)
     finally:
         client.close()
         if cluster is not None:
@@ -398,14 +484,21 @@ def run_sweep(
     scheduler: str | None = None,
     local_cluster: bool = False,
     progress: bool = True,
+    batch: int = DEFAULT_BATCH,
+    threads: int = 1,
 ) -> dict:
     """Run (or resume) the sweep; returns a summary and writes ``out/results.csv``,
     ``out/table.csv`` (all samples, by index) and ``out/summary.json``.
 
     ``workers``: local process pool size (default: all cores). ``scheduler``: the address of
     a Dask scheduler; ``local_cluster=True`` starts a ``dask.distributed.LocalCluster`` with
-    ``workers`` processes for the run.
+    ``workers`` processes for the run. Each worker runs ``batch`` samples at a time as one
+    :class:`~scara_mj.sim.batch.SimulationBatch` on ``threads`` threads (rows identical to
+    samples run one by one: each log is the one it has alone).
     """
+    for name, v, hi in (("batch", batch, 4096), ("threads", threads, 1024)):
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+            raise ValueError(f"{name} = {v!r}: an integer in [1, {hi}]")
     out = runner.check_out_dir(out)
     specs = sample_specs(spec)
     results_path = out / "results.csv"
@@ -439,9 +532,9 @@ def run_sweep(
                 bar.update(1)
 
         if scheduler or local_cluster:
-            executor_name = _run_on_dask(spec, todo, record, scheduler, workers)
+            executor_name = _run_on_dask(spec, todo, record, scheduler, workers, batch, threads)
         else:
-            executor_name = _run_on_pool(spec, todo, record, workers)
+            executor_name = _run_on_pool(spec, todo, record, workers, batch, threads)
     finally:
         f.close()
         if bar is not None:

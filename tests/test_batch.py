@@ -1,0 +1,111 @@
+"""Many simulations in one batch: every log bit-identical to the same simulation run alone.
+
+Truth: the serial engine (``Simulation.run``) on the same simulations; the batch runs their
+compiled chunks in one parallel call and hands what needs Python to each one alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scara_mj.control import Controller
+from scara_mj.control.trajectory import Hold, Trajectory
+from scara_mj.model.params import preset
+from scara_mj.scenarios import scenario_path
+from scara_mj.sim import runner
+from scara_mj.sim.batch import SimulationBatch, run_batch, thread_count
+from scara_mj.sim.core import Simulation
+from scara_mj.sim.errors import SimulationError
+from scara_mj.sim.scenario import load_scenario
+
+FIELDS = ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool", "saturated")
+
+
+def _same(a, b):
+    for f in FIELDS:
+        x, y = getattr(a, f), getattr(b, f)
+        assert x.shape == y.shape and np.array_equal(x, y), (f, np.max(np.abs(x.astype(float) - y.astype(float))))
+    assert a.diagnostics.keys() == b.diagnostics.keys()
+    for k in a.diagnostics:
+        assert np.array_equal(a.diagnostics[k], b.diagnostics[k]), k
+    assert a.events == b.events
+
+
+class PythonPD(Controller):
+    """A controller with no compiled law: the batch runs it alone."""
+
+    def __call__(self, t, q, qd, ref):
+        return 20.0 * (ref.q - q) + 1.0 * (ref.qd - qd) + np.array([0.0, 0.0, -1.47])
+
+
+def _sims(seed0: int = 0):
+    sc = load_scenario(scenario_path("paper_path"))
+    out = []
+    for i, c in enumerate(["sdre", "lqr", "pd", "computed_torque", "sdre", "pd"]):
+        settings = {"integral": True} if i >= 4 else {}
+        s, _ = runner.build_simulation(
+            sc.with_controller(c, settings),
+            plant_params=sc.params.with_payload(0.02 * i),
+            seed=seed0 + i,
+            noise_std=(1e-4, 1e-4, 1e-5) if i % 2 else (0.0, 0.0, 0.0),
+            delay_steps=i % 3,
+        )
+        out.append(s)
+    pp = load_scenario(scenario_path("pick_and_place"))  # hooks: grasp and release events
+    out.append(runner.build_simulation(pp, seed=seed0)[0])
+    out.append(Simulation(preset("paper"), PythonPD(), Trajectory([Hold([0.2, 0.3, 0.1], 0.3)]), seed=seed0))
+    return out
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_batch_gives_every_simulation_the_log_it_has_alone(threads):
+    alone = [s.run() for s in _sims()]
+    batch = SimulationBatch(_sims(), threads=threads)
+    together = batch.run()
+    assert len(together) == len(alone)
+    for a, b in zip(alone, together):
+        _same(a, b)
+        assert b.meta["engine"] == a.meta["engine"]
+    assert batch.parallel_wall_s > 0
+    assert together[-1].meta["engine"] == "python" and together[0].meta["engine"] == "compiled"
+
+
+def test_a_failing_simulation_stops_alone_with_its_partial_log():
+    sims = _sims()[:3]
+    # the second one's arm is far too heavy for its force limits: it cannot follow, but a
+    # non-finite state is what stops a run: a NaN in the reference does that
+    bad = sims[1]
+    bad.trajectory = Trajectory([Hold([0.0, 0.0, 0.1], 0.5)])
+    bad.q_init = np.array([np.nan, 0.0, 0.1])
+    res = run_batch(sims, threads=2)
+    assert isinstance(res[1], SimulationError) and res[1].log is not None
+    alone = [s.run() for s in _sims()[:3:2]]
+    _same(alone[0], res[0])
+    _same(alone[1], res[2])
+
+
+def test_bad_batches_are_refused():
+    sims = _sims()[:2]
+    with pytest.raises(ValueError, match="share a plant"):
+        SimulationBatch([sims[0], sims[0]])
+    with pytest.raises(ValueError, match="at least one"):
+        SimulationBatch([])
+    with pytest.raises(ValueError, match=r"threads = 0: an integer in \[1, 1024\]"):
+        SimulationBatch(sims, threads=0)
+    assert thread_count(None) >= 1
+
+
+def test_sweep_rows_in_batches_equal_the_rows_of_samples_run_one_by_one():
+    from scara_mj.studies.sweep import METRIC_COLUMNS, load_sweep, run_sample, run_samples, sample_specs
+
+    spec = load_sweep("sweeps/robustness_random.toml")
+    samples = sample_specs(spec)[:6] + [{**sample_specs(spec)[6], "raise": "a worker that fails"}]
+    one = [run_sample(spec.scenario, s, 0.6, spec.success_error) for s in samples]
+    many = run_samples(spec.scenario, samples, 0.6, spec.success_error, threads=2)
+    for a, b in zip(one, many):
+        assert a["status"] == b["status"] and a.get("error") == b.get("error")
+        for c in METRIC_COLUMNS:
+            if c != "wall_s":
+                assert a.get(c) == b.get(c), (c, a.get(c), b.get(c))
+    assert [r["status"] for r in many] == ["ok"] * 6 + ["failed"]
