@@ -55,7 +55,15 @@ def test_forces_from_outside_follow_the_closed_form():
     z_exact = 0.1 + (z0 - 0.1) * np.cos(w * log.t)
     np.testing.assert_allclose(log.q[:, 2], z_exact, atol=1e-9)
     np.testing.assert_allclose(log.q[:, :2], [[0.2, 0.5]] * len(log.t), atol=1e-12)
-    assert log.meta["controller"] == "external" and log.meta["engine"] == "python"
+    # forces from outside run compiled too, and give the Python step's log bit for bit
+    assert log.meta["controller"] == "external" and log.meta["engine"] == "compiled"
+    py = Simulation(P, None, q0=[0.2, 0.5, z0], duration=1.0, engine="python")
+    py.reset()
+    for _ in range(1000):
+        py.step(1, force=[0.0, 0.0, f])
+    assert py.log.meta["engine"] == "python"
+    for name in ("q", "qd", "tau", "tau_cmd", "tool"):
+        np.testing.assert_array_equal(getattr(py.log, name), getattr(log, name), err_msg=name)
 
 
 def test_a_zero_residual_reproduces_the_controller():
@@ -116,8 +124,10 @@ def test_without_a_controller_every_step_needs_a_force():
         Simulation(P, None)
     with pytest.raises(ValueError, match="n = -1"):
         sim.step(-1, force=[0, 0, 0])
+    # the compiled engine takes forces from outside; a plant without MuJoCo handles it cannot
+    assert Simulation(P, None, q0=[0.0, 0.5, 0.05], engine="compiled").reset() is not None
     with pytest.raises(ValueError, match="engine = 'compiled' cannot run"):
-        Simulation(P, None, q0=[0.0, 0.5, 0.05], engine="compiled").reset()
+        Simulation(P, None, q0=[0.0, 0.5, 0.05], engine="compiled", plant=AnalyticPlant(P)).reset()
 
 
 def test_a_failing_step_keeps_the_log_so_far():

@@ -85,6 +85,10 @@ class Segment:
     duration: float = 0.0
     #: True for a segment timed against drive limits (it then implements :meth:`limit_ratios`).
     limit_timed: bool = False
+    #: True for a segment whose samples can change while a run goes on (an environment's
+    #: target, set by each action): the compiled engine then samples it at each chunk's
+    #: start instead of once for the whole run.
+    live: bool = False
 
     def sample(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at local time ``tau`` in [0, duration], each (3,)."""
@@ -264,6 +268,11 @@ class Trajectory:
     @property
     def t_end(self) -> float:
         return float(self._starts[-1])
+
+    @property
+    def live(self) -> bool:
+        """True when a segment's samples can change during a run (:attr:`Segment.live`)."""
+        return any(seg.live for seg in self.segments)
 
     def segment_at(self, t: float) -> tuple[int, Segment]:
         """(index, segment) playing at time ``t`` (the last call's segment is tried first)."""

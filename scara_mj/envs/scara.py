@@ -65,7 +65,7 @@ class _TargetReference(Segment):
     """The reference of ``target`` mode: a hold at the joint target the last action set
     (:meth:`set`)."""
 
-    label, duration = "target", 0.0
+    label, duration, live = "target", 0.0, True
 
     def __init__(self, q):
         self.q = np.asarray(q, float).copy()
@@ -87,6 +87,7 @@ class _ScaraEnv(gymnasium.Env):
         action_mode: str = "residual",
         residual_scale: float = 0.2,
         control_rate: float | None = None,
+        engine: str = "python",
         render_mode: str | None = None,
         width: int = 320,
         height: int = 240,
@@ -108,6 +109,9 @@ class _ScaraEnv(gymnasium.Env):
         scenario_controller(sc)
         self.world = scenario_world(sc)
         self.scenario, self.action_mode, self.residual_scale = sc, action_mode, float(residual_scale)
+        if engine not in ("auto", "python", "compiled"):
+            raise ValueError(f"engine = {engine!r}: choose one of auto, python, compiled")
+        self.engine = engine
         self.render_mode, self.width, self.height = render_mode, int(width), int(height)
         p = sc.params
         self.limits = np.asarray(p.force_limits, float)
@@ -230,7 +234,9 @@ class ScaraReachEnv(_ScaraEnv):
 
     Keywords: ``scenario`` (the arm, controller and rates; default the shipped
     ``paper_path``), ``action_mode``, ``residual_scale``, ``control_rate``, ``render_mode``,
-    ``width``, ``height`` (of the rgb_array frames)."""
+    ``width``, ``height`` (of the rgb_array frames), ``engine`` (the simulation core's loop,
+    "python" by default: one control step per call, where the compiled loop's call costs more
+    than it saves; "auto" or "compiled" take it; the vector environments batch it instead)."""
 
     EPISODE_S, MOVE_S = 2.0, 1.0
 
@@ -264,7 +270,7 @@ class ScaraReachEnv(_ScaraEnv):
             velocity_noise_std=s.velocity_noise_std,
             delay_steps=s.delay_steps,
             seed=seed,
-            engine="python",
+            engine=self.engine,
         )
 
     def _target(self) -> np.ndarray:
@@ -289,7 +295,7 @@ class ScaraPickPlaceEnv(_ScaraEnv):
             self.scenario,
             controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
             seed=seed,
-            engine="python",
+            engine=self.engine,
             world=self.world,
             reference=target,
         )

@@ -106,8 +106,10 @@ def unavailable_reason() -> str:
 #: while the plant's MjData lives), the tool site, substeps per control step, input limits.
 PlantArgs = namedtuple("PlantArgs", "mptr dptr qpos qvel ctrl site_xpos site nsub lim")
 #: Per-step inputs: the reference rows (n, 9) = q, qd, qdd; the noise rows of this chunk
-#: (k1 - k0, 6) or (0, 6); the delay ring buffer (d, 3) and its head (1,) int64.
-InputArgs = namedtuple("InputArgs", "ref noise delay head")
+#: (k1 - k0, 6) or (0, 6); the delay ring buffer (d, 3) and its head (1,) int64; forces from
+#: outside added to the law's, rows of this chunk (k1 - k0, 3) or (0, 3); whether a law
+#: runs (False: the force from outside is the command, as with no controller).
+InputArgs = namedtuple("InputArgs", "ref noise delay head force use_law")
 #: The log arrays the loop writes (rows k), the counter slots (built-in laws) and the state
 #: entries (a plug-in) logged as diagnostics, in that order in ``diag``.
 LogArgs = namedtuple("LogArgs", "q qd cmd tau tool saturated qpos diag diag_index state_index")
@@ -182,6 +184,8 @@ if AVAILABLE:
         T = np.empty(27)
         noise = inputs.noise
         has_noise = noise.shape[0] > 0
+        force = inputs.force
+        has_force = force.shape[0] > 0
         for k in range(k0, k1):
             for i in range(3):
                 q[i] = plant.qpos[i]
@@ -193,7 +197,11 @@ if AVAILABLE:
                     qm[i] += noise[k - k0, i]
                     qdm[i] += noise[k - k0, 3 + i]
             ref = inputs.ref
-            if plug.use:
+            st = 0
+            if not inputs.use_law:
+                for i in range(3):
+                    u[i] = 0.0
+            elif plug.use:
                 st = kernel(
                     k * dt,
                     dt,
@@ -211,6 +219,9 @@ if AVAILABLE:
                 st = law_step(law, dt, qm, qdm, ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], T, e, ed, u, uff)
             if st != 0:
                 return k, NEED_PYTHON, st
+            if has_force:  # the controller's force plus the one from outside, as the Python step
+                for i in range(3):
+                    u[i] += force[k - k0, i]
             if not np.isfinite(u[0] + u[1] + u[2]):
                 for i in range(3):
                     log.cmd[k, i] = u[i]
@@ -282,13 +293,23 @@ class CompiledEngine:
         self.delay, self.head = delay, head
         self.rec = rec
         self._empty_noise = np.zeros((0, 6))
+        self._empty_force = np.zeros((0, 3))
         self._qpos = rec.qpos if rec.qpos is not None else np.zeros((0, 0))
         self._none = np.zeros(0, dtype=np.int64)
 
     def _bind(self, law):
-        """(LawArgs, PluginArgs, kernel, LogArgs) of ``law``, built-in or plug-in."""
+        """(LawArgs, PluginArgs, kernel, LogArgs) of ``law``, built-in or plug-in, or None
+        (no controller: a dummy law, not run)."""
         global _DUMMY_LAW
         rec = self.rec
+        if _DUMMY_LAW is None:
+            _DUMMY_LAW = law_args(CompiledLaw(LAW_PD, np.zeros(N_CONSTANTS), np.zeros(3)))
+        if law is None:
+            log = LogArgs(
+                rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, self._qpos,
+                rec.use_diag_block(()), self._none, self._none,
+            )  # fmt: skip
+            return _DUMMY_LAW, _NO_PLUGIN_ARGS, _no_plugin, log
         plugin = isinstance(law, PluginLaw)
         index = np.ascontiguousarray(law.diag_index, dtype=np.int64)
         # the diagnostics' slots: in the built-in law's counters, or in the plug-in's state
@@ -307,8 +328,6 @@ class CompiledEngine:
         )
         if not plugin:
             return law_args(law), _NO_PLUGIN_ARGS, _no_plugin, log
-        if _DUMMY_LAW is None:
-            _DUMMY_LAW = law_args(CompiledLaw(LAW_PD, np.zeros(N_CONSTANTS), np.zeros(3)))
         plug = PluginArgs(True, law.constants, law.params, law.state)
         return _DUMMY_LAW, plug, _plugin_cfunc(law.kernel), log
 
@@ -339,7 +358,7 @@ class CompiledEngine:
                     f"controller {label!r}: its PluginLaw kernel left u = {u.tolist()} at the first "
                     "reference: it must write 3 finite forces into u (or return a non-zero status)"
                 )
-        elif not isinstance(law, CompiledLaw):
+        elif law is not None and not isinstance(law, CompiledLaw):
             raise ValueError(
                 f"controller {label!r}: compiled_law() returned {type(law).__name__}; expected a "
                 "PluginLaw (a plug-in) or a CompiledLaw (the built-ins) or None"
@@ -347,17 +366,24 @@ class CompiledEngine:
         self.run(0, 0, law, None)
         return time.perf_counter() - t0
 
-    def chunk_args(self, law, noise):
-        """(LawArgs, PluginArgs, kernel, InputArgs, LogArgs) of a chunk with ``law`` and
-        ``noise`` rows (or None): what :func:`run_chunk` takes beside the plant."""
-        inputs = InputArgs(self.ref, noise if noise is not None else self._empty_noise, self.delay, self.head)
+    def chunk_args(self, law, noise, force=None):
+        """(LawArgs, PluginArgs, kernel, InputArgs, LogArgs) of a chunk with ``law`` (or
+        None: no controller), ``noise`` rows and ``force`` rows (or None): what
+        :func:`run_chunk` takes beside the plant."""
+        inputs = InputArgs(
+            self.ref,
+            noise if noise is not None else self._empty_noise,
+            self.delay,
+            self.head,
+            force if force is not None else self._empty_force,
+            law is not None,
+        )
         law_a, plug, kernel, log = self._bind(law)
         return law_a, plug, kernel, inputs, log
 
-    def run(self, k0: int, k1: int, law, noise) -> tuple[int, int, int]:
-        """Steps k0 .. k1-1 with ``noise`` rows (k1 - k0, 6) or None; returns what
-        :func:`run_chunk` returns."""
-        inputs = InputArgs(self.ref, noise if noise is not None else self._empty_noise, self.delay, self.head)
-        law_a, plug, kernel, log = self._bind(law)
+    def run(self, k0: int, k1: int, law, noise, force=None) -> tuple[int, int, int]:
+        """Steps k0 .. k1-1 with ``noise`` rows (k1 - k0, 6) or None and ``force`` rows
+        (k1 - k0, 3) or None; returns what :func:`run_chunk` returns."""
+        law_a, plug, kernel, inputs, log = self.chunk_args(law, noise, force)
         stop, why, status = run_chunk(k0, k1, self.dt, self.plant, law_a, plug, kernel, inputs, log)
         return int(stop), int(why), int(status)

@@ -271,8 +271,9 @@ class Simulation:
 
         ``force`` (3,) is added to the controller's force at each of these steps (with no
         controller it is the force): forces supplied from outside, e.g. an agent's action
-        or a residual on a built-in controller. Steps with a force run in the Python step.
-        Errors raise :class:`SimulationError` with ``.log`` (the run up to the failure)."""
+        or a residual on a built-in controller.
+        Errors raise :class:`SimulationError` with ``.log`` (the run up to the failure).
+        The compiled engine takes these steps too (a force is added to its law's)."""
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise ValueError(f"n = {n!r}: must be an integer >= 0")
         if not self._ready:
@@ -318,8 +319,8 @@ class Simulation:
     def _advance(self, k_target: int, force, bar=None) -> None:
         while self.k < k_target:
             k0 = self.k
-            if self._compiled is not None and force is None and self.k < self.n_steps:
-                self.k = self._compiled.advance(self.k, min(k_target, self.n_steps))
+            if self._compiled is not None and self.k < self.n_steps:
+                self.k = self._compiled.advance(self.k, min(k_target, self.n_steps), force)
             else:
                 self.before_step(self.k * self.dt)
                 self.python_step(self.k, force)

@@ -47,9 +47,7 @@ def compiled_engine_blockers(plant, controller: Controller | None, hooks) -> lis
             f"plant {plant.kind} ({type(plant).__name__}) offers the compiled engine no MuJoCo arm "
             "(compiled_handles() is None: only MujocoPlant has one; a motor or analytic plant runs in Python)"
         )
-    if controller is None:
-        why.append("no controller (forces come from outside, one step at a time)")
-    else:
+    if controller is not None:
         if plant.sensors() is not None:
             why.append("the controller observes extra sensors")
         law = controller.compiled_law()
@@ -96,15 +94,25 @@ class CompiledRun:
         )
         # Compiling (or loading from numba's cache) is kept out of the wall time: the first
         # run after installing takes a few seconds for it.
-        self.compile_time = self.engine.compile(sim.controller.compiled_law(), sim.info["controller"])
+        self.live = bool(tr.live)
+        law = sim.controller.compiled_law() if sim.controller is not None else None
+        self.compile_time = self.engine.compile(law, sim.info["controller"])
 
-    def advance(self, k: int, k_target: int) -> int:
-        """From step k up to (at most) ``k_target``; returns the next step."""
+    def advance(self, k: int, k_target: int, force=None) -> int:
+        """From step k up to (at most) ``k_target`` (``force`` (3,): added at every step, as
+        ``Simulation.step(force=...)`` asks); returns the next step."""
         law, k_end, noise = self.prepare(k, k_target)
+        rows = None if force is None else np.ascontiguousarray(np.broadcast_to(force, (k_end - k, 3)))
         ks = k
         while ks < k_end:
-            stop, why, _ = self.engine.run(ks, k_end, law, noise[ks - k :] if noise is not None else None)
-            ks = self.handle(k, k_end, noise, stop, why)
+            stop, why, _ = self.engine.run(
+                ks,
+                k_end,
+                law,
+                noise[ks - k :] if noise is not None else None,
+                rows[ks - k :] if rows is not None else None,
+            )
+            ks = self.handle(k, k_end, noise, stop, why, force)
         return k_end
 
     def prepare(self, k: int, k_target: int):
@@ -114,32 +122,43 @@ class CompiledRun:
         dt, label = sim.dt, sim.info["controller"]
         t = k * dt
         sim.before_step(t)
-        law = sim.controller.compiled_law()
-        if law is None:
+        if sim.controller is None:  # forces from outside only
+            law = None
+        elif (law := sim.controller.compiled_law()) is None:
             raise SimulationError(f"controller {label!r} stopped offering a compiled law at t = {t:.4f} s")
         k_end = min(k_target, k + CHUNK)
         for h in sim.hooks:
             tn = h.next_time(t)
             if math.isfinite(tn):
                 k_end = min(k_end, first_step_at(tn, k + 1, dt))
+        if self.live:  # a reference that changes during the run: sampled now, for this chunk
+            ts = sim.rec.t[k:k_end]
+            rq, rqd, rqdd = sim.trajectory.sample_many(ts)
+            ref = self.engine.ref
+            ref[k:k_end, :3], ref[k:k_end, 3:6], ref[k:k_end, 6:] = rq, rqd, rqdd
+            rec = sim.rec
+            rec.q_ref[k:k_end], rec.qd_ref[k:k_end], rec.qdd_ref[k:k_end] = rq, rqd, rqdd
         return law, k_end, sim.inputs.noise_rows(k_end - k)
 
-    def handle(self, k: int, k_end: int, noise, stop: int, why: int) -> int:
+    def handle(self, k: int, k_end: int, noise, stop: int, why: int, force=None) -> int:
         """What the compiled code of the chunk [k, k_end) (its ``noise`` rows, or None) said
         when it stopped at ``stop`` for ``why``: DONE; NEED_PYTHON, that step in Python; a
         non-finite force or state, raised as the run must. Returns the next step (the chunk
-        goes on, compiled, from there while it is below ``k_end``)."""
+        goes on, compiled, from there while it is below ``k_end``). ``force``: the force from
+        outside of these steps, or None."""
         sim = self.sim
         dt, label = sim.dt, sim.info["controller"]
         sim.rec.n = stop
         if why == DONE:
-            if k_end >= sim.n_steps:
+            if k_end >= sim.n_steps and sim.controller is not None:
                 sim.controller.after_compiled_run()
             return k_end
         if why == NEED_PYTHON:  # e.g. an SDRE solve the kernel could not certify
             row = noise[stop - k] if noise is not None else None
-            sim.python_step(stop, noise=InputPipeline.split_row(row, sim.inputs.noisy), ref_row=self.engine.ref[stop])
-            if stop + 1 >= sim.n_steps:
+            sim.python_step(
+                stop, force, noise=InputPipeline.split_row(row, sim.inputs.noisy), ref_row=self.engine.ref[stop]
+            )
+            if stop + 1 >= sim.n_steps and sim.controller is not None:
                 sim.controller.after_compiled_run()
             return stop + 1
         if why == BAD_COMMAND:

@@ -47,6 +47,7 @@ __all__ = [
     "bench_env",
     "bench_planning",
     "bench_identification",
+    "bench_sweep",
     "bench_memory",
     "bench_plugin_law",
 ]
@@ -513,6 +514,59 @@ def bench_planning(repeat: int = 3) -> dict:
     }
 
 
+def bench_sweep(samples: int = 48) -> dict:
+    """The first ``samples`` of ``sweeps/robustness_random.toml`` (three controllers, model
+    errors, friction, noise, delay; the pi/6 path): one by one (:func:`run_sample`), and as
+    batches (:func:`run_samples`) on 1 thread and on every core; against the bare physics
+    floor, MuJoCo's own ``mj_step(nstep=)`` for the same number of RK4 steps of the arm, in
+    this process. Per-sample costs in ms, ratios to the floor."""
+    from ..sim.batch import thread_count
+    from .sweep import load_sweep, run_sample, run_samples, sample_specs
+
+    spec = load_sweep(Path(__file__).resolve().parents[2] / "sweeps" / "robustness_random.toml")
+    todo = sample_specs(spec)[:samples]
+    run_samples(spec.scenario, todo[:2], spec.duration, spec.success_error, threads=1)  # warm: compile
+    run_sample(spec.scenario, todo[0], spec.duration, spec.success_error)
+    sc = load_scenario(spec.scenario)
+    plan = scenario_world(sc).plan()
+    duration = spec.duration or plan.duration + 0.5
+    nsub = int(round(sc.sim.physics_rate / sc.sim.control_rate))
+    steps = int(round(duration * sc.sim.control_rate)) * nsub
+    m = build_model(sc.params)
+    m.opt.timestep = 1.0 / sc.sim.physics_rate
+    d = mujoco.MjData(m)
+    t0 = time.perf_counter()
+    for _ in range(samples):
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_step(m, d, nstep=steps)
+    floor = (time.perf_counter() - t0) / samples
+    t0 = time.perf_counter()
+    one = [run_sample(spec.scenario, x, spec.duration, spec.success_error) for x in todo]
+    serial = (time.perf_counter() - t0) / samples
+    t0 = time.perf_counter()
+    run_samples(spec.scenario, todo, spec.duration, spec.success_error, threads=1)
+    batch1 = (time.perf_counter() - t0) / samples
+    n = thread_count(None)
+    t0 = time.perf_counter()
+    rows = run_samples(spec.scenario, todo, spec.duration, spec.success_error, threads=n)
+    batchn = (time.perf_counter() - t0) / samples
+    same = all(a.get("max_err_theta1") == b.get("max_err_theta1") for a, b in zip(one, rows))
+    return {
+        "samples": samples,
+        "physics_steps_per_sample": steps,
+        "floor_ms_per_sample": 1e3 * floor,
+        "one_by_one_ms_per_sample": 1e3 * serial,
+        "batch_1_thread_ms_per_sample": 1e3 * batch1,
+        "threads": n,
+        "batch_all_threads_ms_per_sample": 1e3 * batchn,
+        "one_by_one_over_floor": serial / floor,
+        "batch_1_thread_over_floor": batch1 / floor,
+        "batch_all_threads_over_floor_per_core": batchn * n / floor,
+        "speedup_1_to_all_threads": batch1 / batchn,
+        "rows_identical": bool(same),
+    }
+
+
 def bench_identification(repeat: int = 3) -> dict:
     """Identification of the shipped excitation log (20 s at 1 kHz, a robot with MuJoCo
     Coulomb friction, sensors emulated at 0.2 % force noise): the best of ``repeat`` wall
@@ -599,6 +653,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
         ("env", lambda: bench_env(1000 if quick else 3000)),
         ("planning", lambda: bench_planning(1 if quick else 3)),
         ("identification", lambda: bench_identification(1 if quick else 3)),
+        ("sweep", lambda: bench_sweep(12 if quick else 48)),
         ("memory", bench_memory),
     ]
     bar = None
