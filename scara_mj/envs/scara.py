@@ -322,8 +322,14 @@ class ScaraPickPlaceEnv(_ScaraEnv):
 
 def register_envs() -> None:
     """Register ``scara_mj/ScaraReach-v0`` and ``scara_mj/ScaraPickPlace-v0`` (namespaced ids,
-    ``module:Class`` entry points), once."""
-    for name, cls in (("ScaraReach-v0", "ScaraReachEnv"), ("ScaraPickPlace-v0", "ScaraPickPlaceEnv")):
+    ``module:Class`` entry points; ``gymnasium.make_vec(..., vectorization_mode=
+    "vector_entry_point")`` makes the native vector environments of :mod:`scara_mj.envs.vector`),
+    once."""
+    for name, cls in (("ScaraReach-v0", "ScaraReach"), ("ScaraPickPlace-v0", "ScaraPickPlace")):
         env_id = f"scara_mj/{name}"
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=f"scara_mj.envs.scara:{cls}")
+            gymnasium.register(
+                id=env_id,
+                entry_point=f"scara_mj.envs.scara:{cls}Env",
+                vector_entry_point=f"scara_mj.envs.vector:{cls}VectorEnv",
+            )

@@ -25,6 +25,7 @@ __all__ = [
     "layout",
     "forward_kinematics",
     "tool_position",
+    "tool_positions",
     "tool_yaw",
     "inverse_kinematics",
     "jacobian",
@@ -79,6 +80,21 @@ def forward_kinematics(p: ScaraParams, q) -> np.ndarray:
 def tool_position(p: ScaraParams, q) -> np.ndarray:
     """Tool point (x, y, z), shape (3,), m."""
     return forward_kinematics(p, q)[:3, 3]
+
+
+def tool_positions(p: ScaraParams, q) -> np.ndarray:
+    """Tool points (n, 3) of n joint positions ``q`` (n, 3), m: the translation of
+    :func:`forward_kinematics`, vectorised (numpy's cos and sin: within an ulp or two of it)."""
+    q = np.asarray(q, float)
+    t1, t12 = q[:, 0], q[:, 0] + q[:, 1]
+    return np.stack(
+        [
+            p.link1_length * np.cos(t1) + p.link2_length * np.cos(t12),
+            p.link1_length * np.sin(t1) + p.link2_length * np.sin(t12),
+            p.base_height - q[:, 2],
+        ],
+        axis=1,
+    )
 
 
 def tool_yaw(q) -> float:

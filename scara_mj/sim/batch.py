@@ -29,13 +29,14 @@ import time
 from collections.abc import Sequence
 from contextlib import contextmanager
 
+import mujoco
 import numpy as np
 
 from ..control.plugin_law import PluginLaw
 from .errors import SimulationError
 from .log import SimLog
 
-__all__ = ["SimulationBatch", "run_batch", "thread_count"]
+__all__ = ["SimulationBatch", "StepBatch", "run_batch", "thread_count"]
 
 
 def thread_count(threads: int | None) -> int:
@@ -55,6 +56,9 @@ def _numba_threads(n: int):
     import numba
 
     before = numba.get_num_threads()
+    if before == n:
+        yield
+        return
     numba.set_num_threads(n)
     try:
         yield
@@ -194,3 +198,274 @@ def run_batch(sims: Sequence, threads: int | None = None) -> list:
     """Run ``sims`` (:class:`~scara_mj.sim.core.Simulation`) as one :class:`SimulationBatch`;
     returns each one's log or the error it stopped with."""
     return SimulationBatch(sims, threads).run()
+
+
+class StepBatch:
+    """N simulations advanced one control period at a time, together: the core of a vector
+    environment. Slot i holds a reset :class:`~scara_mj.sim.core.Simulation` (:meth:`set`);
+    :meth:`step` takes one step of every active slot with its force from outside (:attr:`force`,
+    added to its controller's, or alone without one) in one parallel compiled call, and leaves
+    every slot's joint state and tool point in :attr:`q`, :attr:`qd`, :attr:`tool`. Python runs
+    per slot only where it must: a hook's event, an SDRE step the kernel could not certify, a
+    simulation the compiled engine cannot run. Each slot's log is what ``sim.step(1,
+    force=f)`` writes with the compiled engine (``Simulation(..., engine="auto")``), bit for bit.
+
+    Two backends. When every slot runs one model (the same parameters, rates and scene, no
+    hooks: the reaching task), the slots' states are rows of one array, loaded into one MjData
+    per thread for their step and saved back, as ``mujoco.batch`` does (one MjData a thread
+    stays in cache; measured 1.5x less per step than as many MjData of their own), with the
+    laws in the same call (:func:`scara_mj.sim.compiled.run_rows`): :attr:`backend` is then
+    "state rows". Otherwise each slot steps its own MjData (:func:`run_chunks`), "own MjData".
+    With state rows, a slot's plant (its MjData) is brought up to date by :meth:`sync`."""
+
+    def __init__(self, n: int, threads: int | None = None):
+        from numba.typed import List
+
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"n = {n!r}: the number of simulations, an integer >= 1")
+        self.n, self.threads = n, thread_count(threads)
+        self.sims: list = [None] * n
+        self.force = np.zeros((n, 3))
+        self._noise = np.zeros((n, 6))
+        self._plants, self._laws, self._inputs, self._logs = List(), List(), List(), List()
+        self._plug = self._kernel = None
+        self._next_event = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+        self._k = np.zeros(n, dtype=np.int64)
+        self._compiled = np.zeros(n, dtype=bool)
+        self._live = np.zeros(n, dtype=bool)
+        self._noisy = np.zeros(n, dtype=bool)
+        self._n_steps = np.zeros(n, dtype=np.int64)
+        self._out = np.zeros((n, 3), dtype=np.int64)
+        self.q, self.qd, self.tool = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+        self._rows = None  # (n, nstate) states, once every slot shares one model
+        self._decided = False
+        self.backend = "own MjData"
+
+    @property
+    def k(self) -> np.ndarray:
+        """(n,) the next step of each slot."""
+        return self._k
+
+    @property
+    def n_steps(self) -> np.ndarray:
+        """(n,) the steps of each slot's run."""
+        return self._n_steps
+
+    # ---- slots ------------------------------------------------------------------------------------
+    def set(self, i: int, sim) -> None:
+        """Slot i now runs ``sim`` (reset, not yet stepped)."""
+        if not 0 <= i < self.n:
+            raise ValueError(f"slot {i}: must lie in [0, {self.n})")
+        self.sims[i] = sim
+        self._k[i] = sim.k
+        comp = sim._compiled
+        law = sim.controller.compiled_law() if (comp is not None and sim.controller is not None) else None
+        self._compiled[i] = comp is not None and not isinstance(law, PluginLaw)  # a plug-in: alone
+        self._next_event[i] = sim.k  # the hooks run at the first step, as a chunk starts
+        self._n_steps[i] = sim.n_steps
+        self._noisy[i] = noisy = any(sim.inputs.noisy)
+        self._live[i] = comp is not None and comp.live
+        if self._rows is not None and not (self._compiled[i] and self._fits(sim)):
+            raise ValueError(f"slot {i}: its simulation does not run the batch's one model")
+        if self._compiled[i]:
+            eng = comp.engine
+            law_a, plug, kernel, inp, log = eng.chunk_args(
+                law, self._noise[i : i + 1] if noisy else None, self.force[i : i + 1]
+            )
+            self._plug, self._kernel = plug, kernel
+            for lst, x in zip((self._plants, self._laws, self._inputs, self._logs), (eng.plant, law_a, inp, log)):
+                while len(lst) < self.n:
+                    lst.append(x)  # every slot filled (a slot not stepped is never read)
+                lst[i] = x
+        if self._rows is not None:
+            self._from_plant(i)
+        else:
+            self.q[i], self.qd[i] = sim.plant.state()
+            self.tool[i] = sim.plant.tool()
+
+    @staticmethod
+    def _event_step(sim, k_min: int) -> int:
+        """The first step from ``k_min`` at which one of ``sim``'s hooks acts (int64 max:
+        none), as the serial engine ends a chunk there."""
+        from .handover import first_step_at
+
+        t = sim.k * sim.dt
+        k = np.iinfo(np.int64).max
+        for h in sim.hooks:
+            tn = h.next_time(t)
+            if np.isfinite(tn):
+                k = min(k, first_step_at(tn, k_min, sim.dt))
+        return k
+
+    # ---- stepping --------------------------------------------------------------------------------
+    def step(self, active) -> list:
+        """One control step of each slot where ``active`` (n,) is True, with the forces in
+        :attr:`force` (n, 3); returns per slot None, or the SimulationError it stopped with
+        (its ``.log`` the run so far)."""
+        from .compiled import DONE, run_chunks, run_rows
+
+        if not self._decided:
+            self._choose_backend()
+        errors: list = [None] * self.n
+        active = np.asarray(active, bool)
+        k0 = self._k.copy()
+        go = active & self._compiled
+        for i in np.flatnonzero(active & ~self._compiled):  # stepped alone, as Simulation.step does
+            s = self.sims[i]
+            try:
+                s.step(1, force=self.force[i].copy())
+            except SimulationError as e:
+                errors[i] = e
+            self._k[i] = s.k
+            self.q[i], self.qd[i] = s.plant.state()
+            self.tool[i] = s.plant.tool()
+        # Python before the call only where a slot needs it: a hook's event due, a live
+        # reference, sensor noise to draw.
+        for i in np.flatnonzero(go & ((k0 >= self._next_event) | self._live | self._noisy)):
+            s = self.sims[i]
+            try:
+                self._prepare(i, s)
+            except SimulationError as e:
+                errors[i] = _failed(s, e)
+                go[i] = False
+        if not go.any():
+            return errors
+        k1 = np.where(go, k0 + 1, k0)
+        dt = self.sims[int(np.flatnonzero(go)[0])].dt
+        with _numba_threads(self.threads):
+            if self._rows is not None:
+                run_rows(k0, k1, dt, self._threads, self._spec, self._rows, self._laws, self._plug, self._kernel,
+                         self._inputs, self._logs, self.q, self.qd, self.tool, self._out)  # fmt: skip
+            else:
+                run_chunks(k0, k1, dt, self._plants, self._laws, self._plug, self._kernel,
+                           self._inputs, self._logs, self._out)  # fmt: skip
+        done = go & (self._out[:, 1] == DONE)
+        self._k[done] += 1
+        for i in np.flatnonzero(done):
+            s = self.sims[i]
+            s.k = s.rec.n = int(self._k[i])
+        for i in np.flatnonzero(done & (self._k >= self._n_steps)):
+            c = self.sims[i].controller
+            if c is not None:
+                c.after_compiled_run()
+        for i in np.flatnonzero(go & ~done):  # a step in Python, or a failure
+            errors[i] = self._hand_over(i, int(k0[i]))
+        if self._rows is None and go.any():
+            self._observe(go & done)
+        return errors
+
+    def _hand_over(self, i: int, k: int):
+        """Slot i's step that the compiled code gave back (see ``CompiledRun.handle``)."""
+        s = self.sims[i]
+        stop, why = int(self._out[i, 0]), int(self._out[i, 1])
+        noise = self._noise[i : i + 1] if self._noisy[i] else None
+        if self._rows is not None:
+            self._to_plant(i)  # the Python step works on the plant's own MjData
+        err = None
+        try:
+            s.k = s._compiled.handle(k, k + 1, noise, stop, why, self.force[i].copy())
+        except SimulationError as e:
+            err = _failed(s, e)
+        if self._rows is not None:
+            self._from_plant(i)
+        else:
+            self.q[i], self.qd[i] = s.plant.state()
+            self.tool[i] = s.plant.tool()
+        self._k[i] = s.k
+        s.rec.n = max(s.rec.n, s.k)
+        return err
+
+    def _prepare(self, i: int, s) -> None:
+        """What slot i's step needs before the compiled call: a hook's event, a live
+        reference sampled, the noise drawn (as the serial engine's chunk of one step)."""
+        k = s.k
+        if k >= self._next_event[i]:
+            s.before_step(k * s.dt)
+            self._next_event[i] = self._event_step(s, k + 1)
+            law = s.controller.compiled_law() if s.controller is not None else None
+            if law is not None:
+                from ..control.laws import law_args
+
+                self._laws[i] = law_args(law)
+        comp = s._compiled
+        if comp.live:
+            rq, rqd, rqdd = s.trajectory.sample(k * s.dt)
+            ref = comp.engine.ref
+            ref[k, :3], ref[k, 3:6], ref[k, 6:] = rq, rqd, rqdd
+            s.rec.q_ref[k], s.rec.qd_ref[k], s.rec.qdd_ref[k] = rq, rqd, rqdd
+        if self._noisy[i]:
+            self._noise[i] = s.inputs.noise_rows(1)[0]
+
+    def _observe(self, which) -> None:
+        from .compiled import observe_many
+
+        if which.all():
+            with _numba_threads(self.threads):
+                observe_many(self._plants, self.q, self.qd, self.tool)
+            return
+        for i in np.flatnonzero(which):
+            p = self.sims[i].plant
+            self.q[i], self.qd[i] = p.state()
+            self.tool[i] = p.tool()
+
+    # ---- one model, the states as rows -------------------------------------------------------------
+    def _fits(self, sim) -> bool:
+        """Whether ``sim`` can run as a row of slot 0's model: a compiled MuJoCo plant of the
+        same parameters, rates, integrator and scene size, no hooks (a hook may change its own
+        model: a grasp writes the weld's pose)."""
+        s0 = self.sims[0]
+        m, m0 = sim.plant.m, s0.plant.m
+        return (
+            sim._compiled is not None
+            and not sim.hooks
+            and sim.plant.kind == "mujoco"
+            and sim.params == s0.params
+            and sim.physics_rate == s0.physics_rate
+            and sim.integrator == s0.integrator
+            and (m.nq, m.nv, m.nbody, m.neq, m.nu) == (m0.nq, m0.nv, m0.nbody, m0.neq, m0.nu)
+        )
+
+    def _choose_backend(self) -> None:
+        """State rows when every slot fits (:meth:`_fits`), else their own MjData."""
+        from numba.typed import List
+
+        from .compiled import PlantArgs
+
+        self._decided = True
+        if any(s is None for s in self.sims) or not all(self._compiled) or not all(map(self._fits, self.sims)):
+            return
+        m = self.sims[0].plant.m
+        self._spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+        self._rows = np.zeros((self.n, mujoco.mj_stateSize(m, self._spec)))
+        import numba
+
+        p0 = self._plants[0]
+        self._thread_data = [mujoco.MjData(m) for _ in range(int(numba.config.NUMBA_NUM_THREADS))]
+        self._threads = List()
+        for d in self._thread_data:
+            self._threads.append(
+                PlantArgs(m._address, d._address, d.qpos, d.qvel, d.ctrl, d.site_xpos, p0.site, p0.nsub, p0.lim)
+            )
+        self._model = m
+        for i in range(self.n):
+            self._from_plant(i)
+        self.backend = "state rows"
+
+    def _from_plant(self, i: int) -> None:
+        """Slot i's row from its plant's MjData (a new episode, a step taken in Python)."""
+        p = self.sims[i].plant
+        mujoco.mj_getState(p.m, p.d, self._rows[i], self._spec)
+        self.q[i], self.qd[i] = p.state()
+        self.tool[i] = p.tool()
+
+    def _to_plant(self, i: int) -> None:
+        """Slot i's plant MjData from its row."""
+        p = self.sims[i].plant
+        mujoco.mj_setState(p.m, p.d, self._rows[i], self._spec)
+        mujoco.mj_kinematics(p.m, p.d)
+
+    def sync(self, i: int) -> None:
+        """Bring slot i's plant (its MjData) up to date, before reading or rendering it (with
+        the state rows only; a no-op otherwise)."""
+        if self._rows is not None:
+            self._to_plant(i)

@@ -56,6 +56,8 @@ __all__ = [
     "PluginArgs",
     "run_chunk",
     "run_chunks",
+    "observe_many",
+    "run_rows",
     "CompiledEngine",
     "DONE",
     "NEED_PYTHON",
@@ -92,6 +94,10 @@ try:
     # platform numba targets); resolved by name, so the compiled loop can be cached.
     _mj_step = _t.ExternalFunction("mj_step", _t.void(_t.intp, _t.intp))
     _mj_kinematics = _t.ExternalFunction("mj_kinematics", _t.void(_t.intp, _t.intp))
+    # mj_getState / mj_setState(m, d, mjtNum* state, int sig): a simulation's state row in and
+    # out of a thread's MjData (what mujoco.batch does, with the laws in the same call)
+    _mj_getState = _t.ExternalFunction("mj_getState", _t.void(_t.intp, _t.intp, _t.intp, _t.int32))
+    _mj_setState = _t.ExternalFunction("mj_setState", _t.void(_t.intp, _t.intp, _t.intp, _t.int32))
     AVAILABLE = True
 except Exception as e:  # pragma: no cover - numba and mujoco are core dependencies
     _REASON = f"{type(e).__name__}: {e}"
@@ -244,6 +250,47 @@ if AVAILABLE:
             out[i, 1] = why
             out[i, 2] = status
 
+    @numba.njit(cache=True, parallel=True)
+    def run_rows(k0, k1, dt, threads, spec, states, laws, plug, kernel, inputs, logs, q, qd, tool, out):
+        """:func:`run_chunk` for each simulation i of a batch that shares one model, its state
+        a row of ``states`` (n, nstate) (``spec``: mjSTATE_INTEGRATION): loaded into the
+        MjData of the thread that runs it (``threads``: one PlantArgs per numba thread), run,
+        saved back; then the new state's q, qd and tool point into q, qd, tool (n, 3). One
+        MjData a thread stays in cache, where n MjData of their own would not (as
+        ``mujoco.batch``); the result is the same to the last bit (a test compares)."""
+        n = np.int64(len(laws))
+        for j in numba.prange(n):
+            i = np.int64(j)
+            if k1[i] <= k0[i]:
+                continue
+            pl = threads[numba.get_thread_id()]
+            row = states[i]
+            _mj_setState(pl.mptr, pl.dptr, row.ctypes.data, spec)
+            stop, why, status = run_chunk(k0[i], k1[i], dt, pl, laws[i], plug, kernel, inputs[i], logs[i])
+            _mj_getState(pl.mptr, pl.dptr, row.ctypes.data, spec)
+            _mj_kinematics(pl.mptr, pl.dptr)
+            for c in range(3):
+                q[i, c] = pl.qpos[c]
+                qd[i, c] = pl.qvel[c]
+                tool[i, c] = pl.site_xpos[pl.site, c]
+            out[i, 0] = stop
+            out[i, 1] = why
+            out[i, 2] = status
+
+    @numba.njit(cache=True, parallel=True)
+    def observe_many(plants, q, qd, tool):
+        """The joint state and the tool point now of each plant of a batch, into q, qd,
+        tool (n, 3): ``mj_kinematics`` first (as ``MujocoPlant.tool``), on numba's threads."""
+        n = np.int64(len(plants))
+        for j in numba.prange(n):
+            i = np.int64(j)
+            pl = plants[i]
+            _mj_kinematics(pl.mptr, pl.dptr)
+            for c in range(3):
+                q[i, c] = pl.qpos[c]
+                qd[i, c] = pl.qvel[c]
+                tool[i, c] = pl.site_xpos[pl.site, c]
+
     @numba.cfunc(PLUGIN_SIGNATURE, cache=True)
     def _no_plugin(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u):
         """The kernel argument when a built-in law runs (never called then)."""
@@ -251,7 +298,9 @@ if AVAILABLE:
 
     # run_chunk calls the law kernels: recompile it when their files change.
     flush_stale_cache(
-        [run_chunk, _apply, run_chunks], [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file], "compiled"
+        [run_chunk, _apply, run_chunks, run_rows, observe_many],
+        [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file],
+        "compiled",
     )
 
     _NO_PLUGIN_ARGS = PluginArgs(False, np.zeros(1), np.zeros(1), np.zeros(1))
