@@ -202,11 +202,12 @@ class ScaraPickPlaceVectorEnv(_ScaraVectorEnv):
     def _update_targets(self, rows) -> None:
         if len(rows) == 0:
             return
-        q_ref = np.array([self.envs[i].plan.sample(self.envs[i].sim.time)[0] for i in rows])
+        t = self.batch.k[rows] * self._dt
+        q_ref = np.array([self.envs[i].plan.sample(float(ti))[0] for i, ti in zip(rows, t)])
         self._targets[rows] = tool_positions(self.envs[0].scenario.params, q_ref)
 
     def _world_observation(self, rows, obs) -> None:
-        for i in rows:
+        for i in rows:  # a box held: the world's grasp state (hooks ran with the simulation told)
             env = self.envs[i]
             obs[i, 12:] = env.world.observation(env.sim.plant)
 

@@ -161,6 +161,33 @@ def _identification_lines(ident: dict | None) -> list[str]:
     ]
 
 
+def _sweep_lines(sw: dict | None) -> list[str]:
+    if not sw:
+        return ["sweep: not measured"]
+    return [
+        f"sweep, {sw['samples']} samples of robustness_random ({sw['physics_steps_per_sample']} RK4 steps each): "
+        f"physics floor {sw['floor_ms_per_sample']:.1f} ms a sample; one by one "
+        f"{sw['one_by_one_over_floor']:.2f}x, batched on 1 thread {sw['batch_1_thread_over_floor']:.2f}x, on "
+        f"{sw['threads']} threads {sw['batch_all_threads_over_floor_per_core']:.2f}x per core "
+        f"(speed-up {sw['speedup_1_to_all_threads']:.2f}x; rows identical: {sw['rows_identical']})"
+    ]
+
+
+def _vector_lines(ve: dict | None) -> list[str]:
+    if not ve or "skipped" in ve:
+        return ["vector environment: not measured"]
+    out = []
+    for mode in ("torque", "residual"):
+        r = ve[mode]
+        out.append(
+            f"vector ScaraReach, {ve['num_envs']} envs, {mode}: {r['vector_us_per_step']:.0f} us a step "
+            f"({r['backend']}, {r['threads']} threads), {r['vector_over_sync_speedup']:.1f}x SyncVectorEnv "
+            f"({r['sync_vector_env_us_per_step']:.0f} us), {r['vector_over_floor']:.2f}x mujoco.batch replaying "
+            f"its forces ({r['batch_physics_floor_us_per_step']:.0f} us)"
+        )
+    return out
+
+
 def _plugin_lines(pl: dict | None) -> list[str]:
     if not pl:
         return ["plug-in law: not measured"]
@@ -228,6 +255,8 @@ def format_bench(r: dict) -> str:
         *_env_lines(ev),
         *_planning_lines(r.get("planning")),
         *_identification_lines(r.get("identification")),
+        *_sweep_lines(r.get("sweep")),
+        *_vector_lines(r.get("vector_env")),
         f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
         f"bench wall time {r['bench_wall_s']:.1f} s",
     ]

@@ -235,9 +235,11 @@ class StepBatch:
         self._live = np.zeros(n, dtype=bool)
         self._noisy = np.zeros(n, dtype=bool)
         self._n_steps = np.zeros(n, dtype=np.int64)
+        self._stale = np.zeros(n, dtype=bool)
         self._out = np.zeros((n, 3), dtype=np.int64)
         self.q, self.qd, self.tool = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
         self._rows = None  # (n, nstate) states, once every slot shares one model
+        self._dt: float | None = None
         self._decided = False
         self.backend = "own MjData"
 
@@ -258,11 +260,16 @@ class StepBatch:
             raise ValueError(f"slot {i}: must lie in [0, {self.n})")
         self.sims[i] = sim
         self._k[i] = sim.k
+        self._stale[i] = False
         comp = sim._compiled
         law = sim.controller.compiled_law() if (comp is not None and sim.controller is not None) else None
         self._compiled[i] = comp is not None and not isinstance(law, PluginLaw)  # a plug-in: alone
         self._next_event[i] = sim.k  # the hooks run at the first step, as a chunk starts
         self._n_steps[i] = sim.n_steps
+        if i == 0 or self._dt is None:
+            self._dt = float(sim.dt)
+        elif float(sim.dt) != self._dt:
+            raise ValueError(f"slot {i}: control period {sim.dt} s, not the batch's {self._dt} s")
         self._noisy[i] = noisy = any(sim.inputs.noisy)
         self._live[i] = comp is not None and comp.live
         if self._rows is not None and not (self._compiled[i] and self._fits(sim)):
@@ -309,19 +316,29 @@ class StepBatch:
         errors: list = [None] * self.n
         active = np.asarray(active, bool)
         k0 = self._k.copy()
-        go = active & self._compiled
-        for i in np.flatnonzero(active & ~self._compiled):  # stepped alone, as Simulation.step does
+        # The compiled code writes the log's preallocated rows: a slot past its run's end (or
+        # one the compiled engine cannot run) steps alone, as Simulation.step does (growing it).
+        inside = self._compiled & (k0 < self._n_steps)
+        go = active & inside
+        for i in np.flatnonzero(active & ~inside):
+            self._flush(i)
             s = self.sims[i]
+            if self._rows is not None:
+                self._to_plant(i)
             try:
                 s.step(1, force=self.force[i].copy())
             except SimulationError as e:
                 errors[i] = e
             self._k[i] = s.k
-            self.q[i], self.qd[i] = s.plant.state()
-            self.tool[i] = s.plant.tool()
+            if self._rows is not None:
+                self._from_plant(i)
+            else:
+                self.q[i], self.qd[i] = s.plant.state()
+                self.tool[i] = s.plant.tool()
         # Python before the call only where a slot needs it: a hook's event due, a live
         # reference, sensor noise to draw.
         for i in np.flatnonzero(go & ((k0 >= self._next_event) | self._live | self._noisy)):
+            self._flush(i)
             s = self.sims[i]
             try:
                 self._prepare(i, s)
@@ -331,7 +348,7 @@ class StepBatch:
         if not go.any():
             return errors
         k1 = np.where(go, k0 + 1, k0)
-        dt = self.sims[int(np.flatnonzero(go)[0])].dt
+        dt = self._dt
         with _numba_threads(self.threads):
             if self._rows is not None:
                 run_rows(k0, k1, dt, self._threads, self._spec, self._rows, self._laws, self._plug, self._kernel,
@@ -341,10 +358,9 @@ class StepBatch:
                            self._inputs, self._logs, self._out)  # fmt: skip
         done = go & (self._out[:, 1] == DONE)
         self._k[done] += 1
-        for i in np.flatnonzero(done):
-            s = self.sims[i]
-            s.k = s.rec.n = int(self._k[i])
+        self._stale |= done  # the simulations' own step counters follow lazily (_flush)
         for i in np.flatnonzero(done & (self._k >= self._n_steps)):
+            self._flush(i)
             c = self.sims[i].controller
             if c is not None:
                 c.after_compiled_run()
@@ -354,8 +370,16 @@ class StepBatch:
             self._observe(go & done)
         return errors
 
+    def _flush(self, i: int) -> None:
+        """Slot i's simulation told how far it is (its ``k`` and log length)."""
+        if self._stale[i]:
+            s = self.sims[i]
+            s.k = s.rec.n = int(self._k[i])
+            self._stale[i] = False
+
     def _hand_over(self, i: int, k: int):
         """Slot i's step that the compiled code gave back (see ``CompiledRun.handle``)."""
+        self._flush(i)
         s = self.sims[i]
         stop, why = int(self._out[i, 0]), int(self._out[i, 1])
         noise = self._noise[i : i + 1] if self._noisy[i] else None
@@ -465,7 +489,14 @@ class StepBatch:
         mujoco.mj_kinematics(p.m, p.d)
 
     def sync(self, i: int) -> None:
-        """Bring slot i's plant (its MjData) up to date, before reading or rendering it (with
-        the state rows only; a no-op otherwise)."""
+        """Bring slot i's simulation up to date (its step counter and log length, and with
+        the state rows its plant's MjData) before reading, logging or rendering it."""
+        self._flush(i)
         if self._rows is not None:
             self._to_plant(i)
+
+    def sync_all(self) -> None:
+        """:meth:`sync` of every slot."""
+        for i in range(self.n):
+            if self.sims[i] is not None:
+                self.sync(i)

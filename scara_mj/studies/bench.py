@@ -48,6 +48,7 @@ __all__ = [
     "bench_planning",
     "bench_identification",
     "bench_sweep",
+    "bench_vector_env",
     "bench_memory",
     "bench_plugin_law",
 ]
@@ -514,6 +515,71 @@ def bench_planning(repeat: int = 3) -> dict:
     }
 
 
+def bench_vector_env(num_envs: int = 64, steps: int = 400) -> dict:
+    """``num_envs`` ScaraReach episodes a step: the native vector environment
+    (``vector_entry_point``) against Gymnasium's ``SyncVectorEnv`` over the single
+    environment, and against the batched physics floor, ``mujoco.batch.Batch.step`` alone
+    replaying the episodes' own forces from their initial states on as many threads; torque
+    and residual modes, microseconds per vector step (medians of 3)."""
+    try:
+        import gymnasium
+
+        from .. import envs  # noqa: F401  (registers the environments)
+    except ImportError:
+        return {"skipped": "gymnasium not installed (pip install 'scara-mj[rl]')"}
+    from mujoco import batch as mjb
+
+    def per_step(env, n):
+        a = np.zeros((num_envs, 3))
+        env.step(a)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            env.step(a)
+        return (time.perf_counter() - t0) / n * 1e6
+
+    out: dict[str, Any] = {"num_envs": num_envs}
+    for mode in ("torque", "residual"):
+        ve = gymnasium.make_vec(
+            "scara_mj/ScaraReach-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", action_mode=mode
+        )
+        ve.reset(seed=0)
+        vec = float(statistics.median(per_step(ve, steps) for _ in range(3)))
+        u: Any = ve.unwrapped
+        sims = [e.sim for e in u.envs]
+        taus = np.stack([s.log.tau[: steps + 1] for s in sims], axis=1)
+        nsub = int(round(sims[0].dt * sims[0].physics_rate))
+
+        def floor():
+            b = mjb.Batch(sims[0].plant.m, nsim=num_envs, nthread=u.batch.threads)
+            qpos, ctrl = b.bind("qpos"), b.bind("ctrl")
+            for i, s in enumerate(sims):
+                qpos[i, :3] = s.q_init
+            t0 = time.perf_counter()
+            for k in range(steps):
+                ctrl[:, :3] = taus[k]
+                b.step(nstep=nsub)
+            return (time.perf_counter() - t0) / steps * 1e6
+
+        fl = float(statistics.median(floor() for _ in range(3)))
+        sv = gymnasium.make_vec(
+            "scara_mj/ScaraReach-v0", num_envs=num_envs, vectorization_mode="sync", action_mode=mode
+        )
+        sv.reset(seed=0)
+        sync = float(statistics.median(per_step(sv, max(20, steps // 4)) for _ in range(3)))
+        out[mode] = {
+            "vector_us_per_step": vec,
+            "sync_vector_env_us_per_step": sync,
+            "batch_physics_floor_us_per_step": fl,
+            "vector_over_sync_speedup": sync / vec,
+            "vector_over_floor": vec / fl,
+            "backend": u.batch.backend,
+            "threads": u.batch.threads,
+        }
+        ve.close()
+        sv.close()
+    return out
+
+
 def bench_sweep(samples: int = 48) -> dict:
     """The first ``samples`` of ``sweeps/robustness_random.toml`` (three controllers, model
     errors, friction, noise, delay; the pi/6 path): one by one (:func:`run_sample`), and as
@@ -654,6 +720,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
         ("planning", lambda: bench_planning(1 if quick else 3)),
         ("identification", lambda: bench_identification(1 if quick else 3)),
         ("sweep", lambda: bench_sweep(12 if quick else 48)),
+        ("vector_env", lambda: bench_vector_env(64, 100 if quick else 400)),
         ("memory", bench_memory),
     ]
     bar = None
