@@ -549,8 +549,8 @@ def bench_vector_env(num_envs: int = 64, steps: int = 400) -> dict:
         taus = np.stack([s.log.tau[: steps + 1] for s in sims], axis=1)
         nsub = int(round(sims[0].dt * sims[0].physics_rate))
 
-        def floor():
-            b = mjb.Batch(sims[0].plant.m, nsim=num_envs, nthread=u.batch.threads)
+        def floor(sims=sims, taus=taus, nsub=nsub, threads=u.batch.threads):
+            b = mjb.Batch(sims[0].plant.m, nsim=num_envs, nthread=threads)
             qpos, ctrl = b.bind("qpos"), b.bind("ctrl")
             for i, s in enumerate(sims):
                 qpos[i, :3] = s.q_init
