@@ -25,24 +25,6 @@ import time
 
 import numpy as np
 
-
-def robot():
-    from scara_mj.model.params import preset
-
-    p = preset("paper")
-    return p.replace(
-        quill_mass=0.21,
-        link2_mass=0.31,
-        link2_com=0.42,
-        link2_inertia=p.link2_inertia * 1.3,
-        link1_inertia=p.link1_inertia * 0.8,
-        damping=(0.02, 0.015, 0.4),
-        armature=(0.002, 0.001, 0.05),
-        frictionloss=(0.08, 0.05, 0.6),
-        name="paper-class robot with friction",
-    )
-
-
 # (name, ScaraParams field, index or None, lower, upper)
 FIELDS = [
     ("link1_inertia", "link1_inertia", None, 1e-5, 0.05),
@@ -149,9 +131,9 @@ def main(argv=None) -> int:
     from scara_mj.scenarios import scenario_path
     from scara_mj.sim import runner
     from scara_mj.sim.scenario import load_scenario
-    from scara_mj.studies.identification import check_prediction
+    from scara_mj.studies.identification import check_prediction, robot_with_friction
 
-    truth = robot()
+    truth = robot_with_friction("paper")
     exc = load_scenario(scenario_path("excitation"))
     prior = exc.params
     log = runner.run(exc.with_plant(truth))

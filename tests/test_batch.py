@@ -109,3 +109,16 @@ def test_sweep_rows_in_batches_equal_the_rows_of_samples_run_one_by_one():
             if c != "wall_s":
                 assert a.get(c) == b.get(c), (c, a.get(c), b.get(c))
     assert [r["status"] for r in many] == ["ok"] * 6 + ["failed"]
+
+
+def test_a_sweep_on_the_pool_after_a_threaded_batch_in_the_same_process(tmp_path):
+    """numba's OpenMP pool does not survive a fork: workers forked after a threaded batch
+    must not start one (threads=1 runs the serial kernel), and do not crash."""
+    import dataclasses
+
+    from scara_mj.studies.sweep import load_sweep, run_sweep
+
+    run_batch(_sims()[:2], threads=2)  # this process now has a thread pool
+    spec = dataclasses.replace(load_sweep("sweeps/robustness_random.toml"), samples=4)
+    summary = run_sweep(spec, tmp_path / "s", workers=2, progress=False, batch=2)
+    assert summary["ok"] == 4 and summary["failed"] == 0

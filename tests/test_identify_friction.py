@@ -26,40 +26,18 @@ from scara_mj.model.params import params_toml, preset
 from scara_mj.scenarios import scenario_path
 from scara_mj.sim import runner
 from scara_mj.sim.scenario import load_scenario, scenario_from_dict
-from scara_mj.studies.identification import check_prediction, closed_loop_tracking, identify_log
+from scara_mj.studies.identification import check_prediction, closed_loop_tracking, identify_log, robot_with_friction
 
 NOISE = 0.002
 PHYSICAL = ("D1", "D2", "D3", "FC1", "FC2", "FC3", "M3", "M3A")
 
 
 def _paper_class():
-    p = preset("paper")
-    return p.replace(
-        quill_mass=0.21,
-        link2_mass=0.31,
-        link2_com=0.42,
-        link2_inertia=p.link2_inertia * 1.3,
-        link1_inertia=p.link1_inertia * 0.8,
-        damping=(0.02, 0.015, 0.4),
-        armature=(0.002, 0.001, 0.05),
-        frictionloss=(0.08, 0.05, 0.6),
-        name="paper-class robot with friction",
-    )
+    return robot_with_friction("paper")
 
 
 def _industrial_class():
-    p = preset("industrial")
-    return p.replace(
-        quill_mass=0.62,
-        link2_mass=1.8,
-        link2_com=0.33,
-        link2_inertia=p.link2_inertia * 1.25,
-        link1_inertia=p.link1_inertia * 1.2,
-        damping=(0.35, 0.28, 3.5),
-        armature=(0.01, 0.004, 0.3),
-        frictionloss=(0.6, 0.3, 4.0),
-        name="industrial-class robot with friction",
-    )
+    return robot_with_friction("industrial")
 
 
 ROBOTS = {

@@ -39,15 +39,20 @@ from .log import SimLog
 __all__ = ["SimulationBatch", "StepBatch", "run_batch", "thread_count"]
 
 
-def thread_count(threads: int | None) -> int:
-    """The threads a batch uses: ``threads``, or every core numba sees (None)."""
+def _max_threads() -> int:
+    """The most threads numba may run (its NUMBA_NUM_THREADS: the cores, unless set)."""
     import numba
 
+    return int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]  # set at numba's import
+
+
+def thread_count(threads: int | None) -> int:
+    """The threads a batch uses: ``threads``, or every core numba sees (None)."""
     if threads is None:
-        return int(numba.config.NUMBA_NUM_THREADS)
+        return _max_threads()
     if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= 1024:
         raise ValueError(f"threads = {threads!r}: an integer in [1, 1024], or None for every core")
-    return min(int(threads), int(numba.config.NUMBA_NUM_THREADS))
+    return min(int(threads), _max_threads())
 
 
 @contextmanager
@@ -124,7 +129,7 @@ class SimulationBatch:
         serial engine prepares it, and kept across rounds until its end."""
         from numba.typed import List
 
-        from .compiled import run_chunks
+        from .compiled import run_chunks, run_chunks_serial
 
         go, plants, laws, inputs, logs = [], List(), List(), List(), List()
         plug = kernel = None
@@ -151,8 +156,11 @@ class SimulationBatch:
         out = np.zeros((len(go), 3), dtype=np.int64)
         dt = float(self.sims[go[0]].dt)
         t0 = time.perf_counter()
-        with _numba_threads(self.threads):
-            run_chunks(k0, k1, dt, plants, laws, plug, kernel, inputs, logs, out)
+        if self.threads == 1:  # no thread pool at all (see run_chunks_serial)
+            run_chunks_serial(k0, k1, dt, plants, laws, plug, kernel, inputs, logs, out)
+        else:
+            with _numba_threads(self.threads):
+                run_chunks(k0, k1, dt, plants, laws, plug, kernel, inputs, logs, out)
         wall = time.perf_counter() - t0
         self.parallel_wall_s += wall
         still = []
@@ -238,7 +246,7 @@ class StepBatch:
         self._stale = np.zeros(n, dtype=bool)
         self._out = np.zeros((n, 3), dtype=np.int64)
         self.q, self.qd, self.tool = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
-        self._rows = None  # (n, nstate) states, once every slot shares one model
+        self._rows: np.ndarray | None = None  # (n, nstate) states, once every slot shares one model
         self._dt: float | None = None
         self._decided = False
         self.backend = "own MjData"
@@ -370,14 +378,14 @@ class StepBatch:
             self._observe(go & done)
         return errors
 
-    def _flush(self, i: int) -> None:
+    def _flush(self, i) -> None:
         """Slot i's simulation told how far it is (its ``k`` and log length)."""
         if self._stale[i]:
             s = self.sims[i]
             s.k = s.rec.n = int(self._k[i])
             self._stale[i] = False
 
-    def _hand_over(self, i: int, k: int):
+    def _hand_over(self, i, k: int):
         """Slot i's step that the compiled code gave back (see ``CompiledRun.handle``)."""
         self._flush(i)
         s = self.sims[i]
@@ -399,7 +407,7 @@ class StepBatch:
         s.rec.n = max(s.rec.n, s.k)
         return err
 
-    def _prepare(self, i: int, s) -> None:
+    def _prepare(self, i, s) -> None:
         """What slot i's step needs before the compiled call: a hook's event, a live
         reference sampled, the noise drawn (as the serial engine's chunk of one step)."""
         k = s.k
@@ -461,10 +469,8 @@ class StepBatch:
         m = self.sims[0].plant.m
         self._spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
         self._rows = np.zeros((self.n, mujoco.mj_stateSize(m, self._spec)))
-        import numba
-
         p0 = self._plants[0]
-        self._thread_data = [mujoco.MjData(m) for _ in range(int(numba.config.NUMBA_NUM_THREADS))]
+        self._thread_data = [mujoco.MjData(m) for _ in range(_max_threads())]
         self._threads = List()
         for d in self._thread_data:
             self._threads.append(
@@ -475,16 +481,18 @@ class StepBatch:
             self._from_plant(i)
         self.backend = "state rows"
 
-    def _from_plant(self, i: int) -> None:
+    def _from_plant(self, i) -> None:
         """Slot i's row from its plant's MjData (a new episode, a step taken in Python)."""
         p = self.sims[i].plant
+        assert self._rows is not None
         mujoco.mj_getState(p.m, p.d, self._rows[i], self._spec)
         self.q[i], self.qd[i] = p.state()
         self.tool[i] = p.tool()
 
-    def _to_plant(self, i: int) -> None:
+    def _to_plant(self, i) -> None:
         """Slot i's plant MjData from its row."""
         p = self.sims[i].plant
+        assert self._rows is not None
         mujoco.mj_setState(p.m, p.d, self._rows[i], self._spec)
         mujoco.mj_kinematics(p.m, p.d)
 

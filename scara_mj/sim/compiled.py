@@ -56,6 +56,7 @@ __all__ = [
     "PluginArgs",
     "run_chunk",
     "run_chunks",
+    "run_chunks_serial",
     "observe_many",
     "run_rows",
     "CompiledEngine",
@@ -250,6 +251,17 @@ if AVAILABLE:
             out[i, 1] = why
             out[i, 2] = status
 
+    @_njit
+    def run_chunks_serial(k0, k1, dt, plants, laws, plug, kernel, inputs, logs, out):
+        """:func:`run_chunks` on the calling thread alone (one thread asked for): no thread
+        pool is started, so a process forked later (a sweep's worker) does not inherit one,
+        which OpenMP does not survive."""
+        for i in range(len(plants)):
+            stop, why, status = run_chunk(k0[i], k1[i], dt, plants[i], laws[i], plug, kernel, inputs[i], logs[i])
+            out[i, 0] = stop
+            out[i, 1] = why
+            out[i, 2] = status
+
     @numba.njit(cache=True, parallel=True)
     def run_rows(k0, k1, dt, threads, spec, states, laws, plug, kernel, inputs, logs, q, qd, tool, out):
         """:func:`run_chunk` for each simulation i of a batch that shares one model, its state
@@ -298,7 +310,7 @@ if AVAILABLE:
 
     # run_chunk calls the law kernels: recompile it when their files change.
     flush_stale_cache(
-        [run_chunk, _apply, run_chunks, run_rows, observe_many],
+        [run_chunk, _apply, run_chunks, run_chunks_serial, run_rows, observe_many],
         [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file],
         "compiled",
     )

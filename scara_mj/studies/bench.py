@@ -642,12 +642,11 @@ def bench_identification(repeat: int = 3) -> dict:
     from ..model.identify import emulate_sensors, identify, make_consistent, to_params
     from ..sim import runner
     from ..sim.scenario import load_scenario
+    from .identification import robot_with_friction
 
     sc = load_scenario(scenario_path("excitation"))
     p = sc.params
-    truth = p.replace(
-        quill_mass=0.21, link2_mass=0.31, link2_com=0.42, damping=(0.02, 0.015, 0.4), frictionloss=(0.08, 0.05, 0.6)
-    )
+    truth = robot_with_friction("paper")
     t0 = time.perf_counter()
     log = runner.run(sc.with_plant(truth))
     sim_s = time.perf_counter() - t0
@@ -658,13 +657,15 @@ def bench_identification(repeat: int = 3) -> dict:
         ident = identify(log.t, q, tau, p.gravity)
         to_params(make_consistent(ident, p), p)
         best = min(best, time.perf_counter() - t0)
+    diag = ident.diagnostics
+    assert diag is not None  # identify always diagnoses its fit
     return {
         "log_s": float(log.t[-1]),
         "identify_wall_s": best,
         "simulate_log_wall_s": sim_s,
         "identify_over_simulate": best / sim_s,
-        "rows_left_out_near_reversal": ident.diagnostics.excluded_share.tolist(),
-        "calibrated": ident.diagnostics.calibrated,
+        "rows_left_out_near_reversal": diag.excluded_share.tolist(),
+        "calibrated": diag.calibrated,
         "sysid_comparison": "python scripts/sysid_comparison.py",
     }
 

@@ -20,7 +20,7 @@ from ..model.regressor import inverse_dynamics_many
 from ..outputs.plots import fig_identification
 from ..sim.log import read_npz
 
-__all__ = ["read_log", "identify_log", "check_prediction", "closed_loop_tracking"]
+__all__ = ["read_log", "identify_log", "check_prediction", "closed_loop_tracking", "robot_with_friction"]
 
 _COLUMNS = ("t", "q1", "q2", "q3", "tau1", "tau2", "tau3")
 
@@ -246,6 +246,7 @@ def identify_log(
     plain = identify(t, q, tau, p0.gravity, cutoff_hz=cutoff_hz, hold=hold, reversals=reversals)
     ident = make_consistent(plain, p0)
     params = to_params(ident, p0, name="identified")
+    classical = plain.std_classical if plain.std_classical is not None else plain.std
     result = {
         "log": str(log),
         "prior": prior_label,
@@ -267,7 +268,7 @@ def identify_log(
                 "std_classical": float(sc),
                 "plain_estimate": float(e0),
             }
-            for n, e, s, sc, e0 in zip(ident.names, ident.estimate, ident.std, plain.std_classical, plain.estimate)
+            for n, e, s, sc, e0 in zip(ident.names, ident.estimate, ident.std, classical, plain.estimate)
         ],
         "params_file": str(out),
         "params": params.to_dict(),
@@ -301,3 +302,37 @@ def closed_loop_tracking(sc, truth: ScaraParams, models: dict[str, ScaraParams],
             for k in ("rms_error_rad_rad_m", "max_error_rad_rad_m", "final_error_rad_rad_m", "peak_force_Nm_Nm_N")
         }
     return out
+
+
+def robot_with_friction(kind: str = "paper") -> ScaraParams:
+    """A robot unlike any preset, to identify from a simulated log: the ``kind`` preset
+    ("paper" or "industrial") with a heavier quill, link 2 heavier with its COM moved, other
+    link inertias, viscous damping, armature and Coulomb friction (MuJoCo ``frictionloss``) on
+    every joint. Its excitation scenario: ``excitation`` (paper) or ``excitation_industrial``."""
+    if kind == "paper":
+        p = preset("paper")
+        return p.replace(
+            quill_mass=0.21,
+            link2_mass=0.31,
+            link2_com=0.42,
+            link2_inertia=p.link2_inertia * 1.3,
+            link1_inertia=p.link1_inertia * 0.8,
+            damping=(0.02, 0.015, 0.4),
+            armature=(0.002, 0.001, 0.05),
+            frictionloss=(0.08, 0.05, 0.6),
+            name="paper-class robot with friction",
+        )
+    if kind == "industrial":
+        p = preset("industrial")
+        return p.replace(
+            quill_mass=0.62,
+            link2_mass=1.8,
+            link2_com=0.33,
+            link2_inertia=p.link2_inertia * 1.25,
+            link1_inertia=p.link1_inertia * 1.2,
+            damping=(0.35, 0.28, 3.5),
+            armature=(0.01, 0.004, 0.3),
+            frictionloss=(0.6, 0.3, 4.0),
+            name="industrial-class robot with friction",
+        )
+    raise ValueError(f"kind = {kind!r}: choose 'paper' or 'industrial'")

@@ -424,8 +424,13 @@ def _batches(todo: list[dict], size: int) -> list[list[dict]]:
 def _run_on_pool(spec: SweepSpec, todo: list[dict], record, workers: int | None, batch: int, threads: int) -> str:
     """Run the samples ``todo`` on a local process pool, in batches of ``batch`` samples on
     ``threads`` threads each, ``record`` each row as its batch ends."""
+    import multiprocessing
+
     n = workers or os.cpu_count() or 1
-    with ProcessPoolExecutor(max_workers=n) as ex:
+    # Workers that start numba's thread pool must not be forked from a process that has one
+    # (OpenMP does not survive a fork): they are started clean then (forkserver).
+    ctx = multiprocessing.get_context("fork" if threads == 1 else "forkserver")
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
         futs = [
             ex.submit(run_samples, spec.scenario, b, spec.duration, spec.success_error, threads)
             for b in _batches(todo, batch)
@@ -494,7 +499,9 @@ def run_sweep(
     a Dask scheduler; ``local_cluster=True`` starts a ``dask.distributed.LocalCluster`` with
     ``workers`` processes for the run. Each worker runs ``batch`` samples at a time as one
     :class:`~scara_mj.sim.batch.SimulationBatch` on ``threads`` threads (rows identical to
-    samples run one by one: each log is the one it has alone).
+    samples run one by one: each log is the one it has alone). With ``threads`` > 1 the
+    pool's workers start clean (``forkserver``: numba's OpenMP thread pool does not survive
+    a fork), so a script that calls this needs the ``if __name__ == "__main__":`` guard.
     """
     for name, v, hi in (("batch", batch, 4096), ("threads", threads, 1024)):
         if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
