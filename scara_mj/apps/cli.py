@@ -75,10 +75,14 @@ def _cmd_validate(args) -> int:
 
 def _cmd_model(args) -> int:
     from ..model.mjcf import write_model
+    from ..model.urdf import write_urdf
 
     p = _params_from_args(args)
-    path = write_model(p, _writable_file(args.out))
-    print(f"wrote {path} (preset {p.name})")
+    out = _writable_file(args.out)
+    path = write_urdf(p, out) if args.format == "urdf" else write_model(p, out)
+    print(f"wrote {path} ({args.format.upper()}, preset {p.name})")
+    if args.format == "urdf" and (any(p.stiffness) or any(p.armature)):
+        print("  URDF has no joint springs and no armature: left out (the file says so in a comment)")
     return 0
 
 
@@ -405,9 +409,15 @@ def _add_model_commands(sub):
     sp.add_argument("--json", metavar="PATH", help="also write the report as JSON")
     sp.set_defaults(func=_cmd_validate)
 
-    sp = sub.add_parser("model", help="write the MJCF model for a preset or parameter file")
+    sp = sub.add_parser("model", help="write the MJCF (or URDF) model for a preset or parameter file")
     _add_params(sp)
-    sp.add_argument("--out", required=True, metavar="PATH", help="the MJCF file to write")
+    sp.add_argument("--out", required=True, metavar="PATH", help="the model file to write")
+    sp.add_argument(
+        "--format",
+        choices=["mjcf", "urdf"],
+        default="mjcf",
+        help="MuJoCo's MJCF, or URDF for ROS (RViz, MoveIt), PyBullet, Pinocchio, Drake",
+    )
     sp.set_defaults(func=_cmd_model)
 
     sp = sub.add_parser("derive", help="print the dynamics derived symbolically from the DH table (needs sympy)")

@@ -21,6 +21,8 @@ from .kinematics import layout
 from .params import JOINT_NAMES, ScaraParams
 
 __all__ = [
+    "BodyFrame",
+    "body_frames",
     "mjcf_text",
     "build_model",
     "write_model",
@@ -76,6 +78,45 @@ def lookat_xyaxes(pos, target, up=(0.0, 0.0, 1.0)) -> tuple[float, ...]:
     return tuple(np.round(np.concatenate([x, y]), 6))
 
 
+@dataclass(frozen=True)
+class BodyFrame:
+    """One body of the arm: its frame's position in its parent's (m), its joint's axis
+    there, and its inertial: COM in its own frame (m), mass (kg), principal inertias about
+    the COM along the frame's axes (kg m^2). The one convention the MJCF and the URDF share."""
+
+    parent: str
+    pos: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    com: tuple[float, float, float]
+    mass: float
+    diaginertia: tuple[float, float, float]
+
+
+def body_frames(p: ScaraParams) -> dict[str, BodyFrame]:
+    """The arm's bodies (link1, link2, quill; the payload, if any, is fixed at the tool point)
+    as :class:`BodyFrame`: link frames at their joint axes, x along the link, z up; the quill's
+    frame at the tool point, its slide axis down (d3 > 0 lowers the tool)."""
+    lay = layout(p)
+    L1, L2, L3 = p.link1_length, p.link2_length, p.quill_length
+    I1, I2 = p.link1_inertia, p.link2_inertia
+    # Rod-like links: small inertia about their own long axis, zz about the vertical.
+    iq_side = p.quill_mass * L3 * L3 / 12.0 + 0.5 * p.quill_inertia
+    return {
+        "link1": BodyFrame(
+            "base", (0.0, 0.0, lay.link1_z), (0.0, 0.0, 1.0), (p.link1_com * L1, 0.0, 0.0), p.link1_mass,
+            (0.05 * I1, I1, I1),
+        ),
+        "link2": BodyFrame(
+            "link1", (L1, 0.0, lay.link2_z - lay.link1_z), (0.0, 0.0, 1.0), (p.link2_com * L2, 0.0, 0.0), p.link2_mass,
+            (0.05 * I2, I2, I2),
+        ),
+        "quill": BodyFrame(
+            "link2", (L2, 0.0, lay.tool_z0 - lay.link2_z), (0.0, 0.0, -1.0), (0.0, 0.0, lay.quill_com_offset),
+            p.quill_mass, (iq_side, iq_side, p.quill_inertia),
+        ),
+    }  # fmt: skip
+
+
 def mjcf_text(
     p: ScaraParams,
     *,
@@ -127,12 +168,8 @@ def mjcf_text(
     lay = layout(p)
     L1, L2, L3 = p.link1_length, p.link2_length, p.quill_length
     reach = L1 + L2
-    I1, I2 = p.link1_inertia, p.link2_inertia
-    # Rod-like links: small inertia about their own long axis, zz about the vertical.
-    in1 = (0.05 * I1, I1, I1)
-    in2 = (0.05 * I2, I2, I2)
-    iq_side = p.quill_mass * L3 * L3 / 12.0 + 0.5 * p.quill_inertia
-    inq = (iq_side, iq_side, p.quill_inertia)
+    bodies = body_frames(p)
+    in1, in2, inq = (bodies[b].diaginertia for b in ("link1", "link2", "quill"))
     k, kref, damp, lim = p.stiffness, p.spring_ref, p.damping, p.force_limits
     arm, fric = p.armature, p.frictionloss
     ranges = (p.theta1_range, p.theta2_range, p.d3_range)
@@ -221,21 +258,21 @@ def mjcf_text(
     <geom name="table" type="box" size="{_v((1.6 * reach + 0.1, 1.6 * reach + 0.1, 0.02))}" pos="0 0 -0.02" material="table" contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
     <geom name="column" type="cylinder" size="0.028 {_f(0.5 * lay.link1_z)}" pos="0 0 {_f(0.5 * lay.link1_z)}" material="joint" contype="0" conaffinity="0" mass="0"/>
 {chr(10).join(pad_xml)}
-    <body name="link1" pos="0 0 {_f(lay.link1_z)}">
+    <body name="link1" pos="{_v(bodies["link1"].pos)}">
       {joint(0, "hinge", "0 0 1")}
-      <inertial pos="{_f(p.link1_com * L1)} 0 0" mass="{_f(p.link1_mass)}" diaginertia="{_v(in1)}"/>
+      <inertial pos="{_v(bodies["link1"].com)}" mass="{_f(bodies["link1"].mass)}" diaginertia="{_v(in1)}"/>
       <geom name="link1_geom" type="capsule" fromto="0 0 0 {_f(L1)} 0 0" size="0.018" material="link" contype="0" conaffinity="0" mass="0"/>
-      <body name="link2" pos="{_f(L1)} 0 {_f(lay.link2_z - lay.link1_z)}">
+      <body name="link2" pos="{_v(bodies["link2"].pos)}">
         {joint(1, "hinge", "0 0 1")}
-        <inertial pos="{_f(p.link2_com * L2)} 0 0" mass="{_f(p.link2_mass)}" diaginertia="{_v(in2)}"/>
+        <inertial pos="{_v(bodies["link2"].com)}" mass="{_f(bodies["link2"].mass)}" diaginertia="{_v(in2)}"/>
         <geom name="elbow_geom" type="cylinder" fromto="0 0 -0.012 0 0 {_f(lay.link1_z - lay.link2_z + 0.012)}" size="0.022" material="joint" contype="0" conaffinity="0" mass="0"/>
         <geom name="link2_geom" type="capsule" fromto="0 0 0 {_f(L2)} 0 0" size="0.016" material="link" contype="0" conaffinity="0" mass="0"/>
         <geom name="wrist_geom" type="cylinder" fromto="{_f(L2)} 0 -0.02 {_f(L2)} 0 0.02" size="0.02" material="joint" contype="0" conaffinity="0" mass="0"/>
         <!-- Visual guide sleeve of the quill (massless): the shaft slides out of it. -->
         <geom name="sleeve_geom" type="cylinder" fromto="{_f(L2)} 0 {_f(-p.d3_range[1] + 0.005)} {_f(L2)} 0 0" size="0.011" material="joint" contype="0" conaffinity="0" mass="0"/>
-        <body name="quill" pos="{_f(L2)} 0 {_f(lay.tool_z0 - lay.link2_z)}">
+        <body name="quill" pos="{_v(bodies["quill"].pos)}">
           {joint(2, "slide", "0 0 -1")}
-          <inertial pos="0 0 {_f(lay.quill_com_offset)}" mass="{_f(p.quill_mass)}" diaginertia="{_v(inq)}"/>
+          <inertial pos="{_v(bodies["quill"].com)}" mass="{_f(bodies["quill"].mass)}" diaginertia="{_v(inq)}"/>
           <geom name="quill_geom" type="cylinder" fromto="0 0 0.004 0 0 {_f(L3)}" size="0.008" material="quill" contype="0" conaffinity="0" mass="0"/>
           <geom name="gripper_geom" type="box" size="0.014 0.014 0.004" pos="0 0 0.004" material="joint" contype="0" conaffinity="0" mass="0"/>
           <site name="tool" pos="0 0 0" quat="0 1 0 0" size="0.004" rgba="1 0.2 0.2 1"/>{payload}
