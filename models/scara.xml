@@ -24,21 +24,21 @@
     <geom name="table" type="box" size="0.58 0.58 0.02" pos="0 0 -0.02" material="table" contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
     <geom name="column" type="cylinder" size="0.028 0.27" pos="0 0 0.27" material="joint" contype="0" conaffinity="0" mass="0"/>
 
-    <body name="link1" pos="0 0 0.54">
+    <body name="link1" pos="0.0 0.0 0.54">
       <joint name="theta1" type="hinge" axis="0 0 1" limited="true" range="-2.9670597283903604 2.9670597283903604" stiffness="0.0" springref="0.0" damping="0.0"/>
-      <inertial pos="0.075 0 0" mass="0.25" diaginertia="9.375e-05 0.001875 0.001875"/>
+      <inertial pos="0.075 0.0 0.0" mass="0.25" diaginertia="9.375e-05 0.001875 0.001875"/>
       <geom name="link1_geom" type="capsule" fromto="0 0 0 0.15 0 0" size="0.018" material="link" contype="0" conaffinity="0" mass="0"/>
-      <body name="link2" pos="0.15 0 -0.030000000000000027">
+      <body name="link2" pos="0.15 0.0 -0.030000000000000027">
         <joint name="theta2" type="hinge" axis="0 0 1" limited="true" range="-2.6179938779914944 2.6179938779914944" stiffness="0.0" springref="0.0" damping="0.0"/>
-        <inertial pos="0.075 0 0" mass="0.25" diaginertia="9.375e-05 0.001875 0.001875"/>
+        <inertial pos="0.075 0.0 0.0" mass="0.25" diaginertia="9.375e-05 0.001875 0.001875"/>
         <geom name="elbow_geom" type="cylinder" fromto="0 0 -0.012 0 0 0.04200000000000002" size="0.022" material="joint" contype="0" conaffinity="0" mass="0"/>
         <geom name="link2_geom" type="capsule" fromto="0 0 0 0.15 0 0" size="0.016" material="link" contype="0" conaffinity="0" mass="0"/>
         <geom name="wrist_geom" type="cylinder" fromto="0.15 0 -0.02 0.15 0 0.02" size="0.02" material="joint" contype="0" conaffinity="0" mass="0"/>
         <!-- Visual guide sleeve of the quill (massless): the shaft slides out of it. -->
         <geom name="sleeve_geom" type="cylinder" fromto="0.15 0 -0.245 0.15 0 0" size="0.011" material="joint" contype="0" conaffinity="0" mass="0"/>
-        <body name="quill" pos="0.15 0 -0.25">
+        <body name="quill" pos="0.15 0.0 -0.25">
           <joint name="d3" type="slide" axis="0 0 -1" limited="true" range="0.0 0.25" stiffness="0.15" springref="0.0" damping="0.0"/>
-          <inertial pos="0 0 0.125" mass="0.15" diaginertia="0.0007849999999999999 0.0007849999999999999 7.5e-06"/>
+          <inertial pos="0.0 0.0 0.125" mass="0.15" diaginertia="0.0007849999999999999 0.0007849999999999999 7.5e-06"/>
           <geom name="quill_geom" type="cylinder" fromto="0 0 0.004 0 0 0.25" size="0.008" material="quill" contype="0" conaffinity="0" mass="0"/>
           <geom name="gripper_geom" type="box" size="0.014 0.014 0.004" pos="0 0 0.004" material="joint" contype="0" conaffinity="0" mass="0"/>
           <site name="tool" pos="0 0 0" quat="0 1 0 0" size="0.004" rgba="1 0.2 0.2 1"/>
