@@ -197,6 +197,7 @@ TRIG_ALLOWED = {
     "scara_mj.control.excitation",
     "scara_mj.outputs.plots",
     "scara_mj.outputs.render",
+    "scara_mj.outputs.viewer",  # circles of the drawn cylinders and spheres
     "scara_mj.studies.errata",
 }
 

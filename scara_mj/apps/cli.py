@@ -135,6 +135,8 @@ def _cmd_simulate(args) -> int:
     if "verdict" in m:
         print(m["verdict"]["text"])
     print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}")
+    if args.view:
+        _view(log, args)
     if args.video:
         from ..outputs.render import describe_written, render_log
 
@@ -143,6 +145,41 @@ def _cmd_simulate(args) -> int:
         )
         print("\n".join(describe_written(info)) + f" ({info['profile']} profile, GL renderer {info['gl_renderer']})")
     return 1 if "verdict" in m and not m["verdict"]["passed"] else 0
+
+
+def serve_until_interrupted(server) -> None:
+    """Keep the viewer's server up until Ctrl-C, then stop it cleanly."""
+    import time
+
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.stop()
+
+
+def _view(log, args) -> int:
+    """Serve (or export) the browser replay of ``log`` as ``view`` / ``simulate --view`` ask."""
+    from ..outputs.viewer import ViewerServer, export_html, viewer_html
+
+    kw = {"fps": args.view_fps, "max_frames": args.max_frames}
+    if getattr(args, "export", None):
+        path = export_html(log, _writable_file(args.export), **kw)
+        print(f"wrote {path} (one self-contained page: open it in a browser, no server, no network)")
+        return 0
+    server = ViewerServer(viewer_html(log, **kw), host=args.host, port=args.port)
+    where = "loopback only" if server.host in ("127.0.0.1", "::1", "localhost") else "ANY HOST THAT CAN REACH IT"
+    print(f"scara-mj view: {server.url} ({where}; Ctrl-C stops it)", flush=True)
+    serve_until_interrupted(server)
+    return 0
+
+
+def _cmd_view(args) -> int:
+    from ..sim.log import SimLog
+
+    return _view(SimLog.load_npz(args.log), args)
 
 
 def _cmd_compare(args) -> int:
@@ -350,6 +387,32 @@ def _controllers_help() -> str:
     return f"controller: {', '.join(names)}, or package.module:Class"
 
 
+def _add_view_command(sub) -> None:
+    """The ``view`` command."""
+    sp = sub.add_parser(
+        "view",
+        help="replay a log in the browser: 3D scene, timeline, plots (needs the viewer extra)",
+        description="Serve an interactive replay of LOG on this machine (loopback only unless --host), "
+        "or --export it as one self-contained HTML page.",
+    )
+    sp.add_argument("log", metavar="LOG.npz", help="a log of this package (simulate, demo, a failed run's partial log)")
+    sp.add_argument("--export", metavar="PAGE.html", help="write one self-contained page instead of serving")
+    _add_view_options(sp)
+    sp.set_defaults(func=_cmd_view)
+
+
+def _add_view_options(sp):
+    """--host, --port, --view-fps, --max-frames: the browser replay's options."""
+    sp.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to serve on: loopback by default; another one lets that network in, with no password",
+    )
+    sp.add_argument("--port", type=int, default=8765, help="port to serve on (0: any free one)")
+    sp.add_argument("--view-fps", type=float, default=25.0, help="replay frames a second of the run")
+    sp.add_argument("--max-frames", type=int, default=400, help="at most this many frames (evenly spread)")
+
+
 def _add_video_options(sp):
     """--size, --fps, --camera, --profile: the same for every command that writes a video."""
     d = VideoOptions()
@@ -463,8 +526,12 @@ def _add_sim_commands(sub):
     )
     sp.add_argument("--video", action="store_true", help="also write video.mp4 and preview.gif of the run")
     _add_video_options(sp)
+    sp.add_argument("--view", action="store_true", help="then serve the run's browser replay (as scara-mj view)")
+    _add_view_options(sp)
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=_cmd_simulate)
+
+    _add_view_command(sub)
 
     sp = sub.add_parser("compare", help="the paper's experiments under several controllers, one table")
     sp.add_argument(
