@@ -195,11 +195,7 @@ def _run_alone(sim) -> SimLog | SimulationError:
 
 def _failed(sim, e: SimulationError) -> SimulationError:
     """``e`` with the run's partial log attached, as :meth:`Simulation.run` raises it."""
-    sim.k = max(sim.k, sim.rec.n)
-    info = sim._final_info()
-    info["failed"] = str(e)
-    e.log = sim.rec.finish(info, sim.events)
-    return e
+    return sim.attach_partial_log(e)
 
 
 def run_batch(sims: Sequence, threads: int | None = None) -> list:
@@ -237,7 +233,7 @@ class StepBatch:
         self._noise = np.zeros((n, 6))
         self._plants, self._laws, self._inputs, self._logs = List(), List(), List(), List()
         self._plug = self._kernel = None
-        self._next_event = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+        self._next_event = np.zeros(n, dtype=np.int64)
         self._k = np.zeros(n, dtype=np.int64)
         self._compiled = np.zeros(n, dtype=bool)
         self._live = np.zeros(n, dtype=bool)
@@ -297,20 +293,6 @@ class StepBatch:
         else:
             self.q[i], self.qd[i] = sim.plant.state()
             self.tool[i] = sim.plant.tool()
-
-    @staticmethod
-    def _event_step(sim, k_min: int) -> int:
-        """The first step from ``k_min`` at which one of ``sim``'s hooks acts (int64 max:
-        none), as the serial engine ends a chunk there."""
-        from .handover import first_step_at
-
-        t = sim.k * sim.dt
-        k = np.iinfo(np.int64).max
-        for h in sim.hooks:
-            tn = h.next_time(t)
-            if np.isfinite(tn):
-                k = min(k, first_step_at(tn, k_min, sim.dt))
-        return k
 
     # ---- stepping --------------------------------------------------------------------------------
     def step(self, active) -> list:
@@ -411,20 +393,17 @@ class StepBatch:
         """What slot i's step needs before the compiled call: a hook's event, a live
         reference sampled, the noise drawn (as the serial engine's chunk of one step)."""
         k = s.k
+        comp = s._compiled
         if k >= self._next_event[i]:
             s.before_step(k * s.dt)
-            self._next_event[i] = self._event_step(s, k + 1)
+            self._next_event[i] = comp.next_hook_step(k * s.dt, k + 1)
             law = s.controller.compiled_law() if s.controller is not None else None
             if law is not None:
                 from ..control.laws import law_args
 
                 self._laws[i] = law_args(law)
-        comp = s._compiled
         if comp.live:
-            rq, rqd, rqdd = s.trajectory.sample(k * s.dt)
-            ref = comp.engine.ref
-            ref[k, :3], ref[k, 3:6], ref[k, 6:] = rq, rqd, rqdd
-            s.rec.q_ref[k], s.rec.qd_ref[k], s.rec.qdd_ref[k] = rq, rqd, rqdd
+            comp.sample_reference(k, k + 1)
         if self._noisy[i]:
             self._noise[i] = s.inputs.noise_rows(1)[0]
 

@@ -328,16 +328,21 @@ class Simulation:
             if bar is not None:
                 bar.update(self.k - k0)
 
+    def attach_partial_log(self, e: SimulationError) -> SimulationError:
+        """``e`` with the run so far as its ``.log`` (``meta["failed"]`` its message)."""
+        self.k = max(self.k, self.rec.n)
+        info = self._final_info()
+        info["failed"] = str(e)
+        e.log = self.rec.finish(info, self.events)
+        return e
+
     def _guarded(self, advance, *args) -> None:
         t0 = time.perf_counter()
         try:
             advance(*args)
         except SimulationError as e:
             self.wall_time += time.perf_counter() - t0
-            self.k = max(self.k, self.rec.n)
-            info = self._final_info()
-            info["failed"] = str(e)
-            e.log = self.rec.finish(info, self.events)
+            self.attach_partial_log(e)
             raise
         except KeyboardInterrupt:
             # Keep what the run has: the caller saves the partial log.

@@ -23,6 +23,7 @@ from .stepping import t_after
 __all__ = ["compiled_engine_blockers", "CompiledRun", "first_step_at", "CHUNK"]
 
 CHUNK = 4096  # compiled steps between returns to Python (Ctrl-C, progress bar)
+NO_EVENT = 2**62  # the step of "no hook event ahead"
 
 
 def first_step_at(tn: float, k_min: int, dt: float) -> int:
@@ -126,19 +127,30 @@ class CompiledRun:
             law = None
         elif (law := sim.controller.compiled_law()) is None:
             raise SimulationError(f"controller {label!r} stopped offering a compiled law at t = {t:.4f} s")
-        k_end = min(k_target, k + CHUNK)
+        k_end = min(k_target, k + CHUNK, self.next_hook_step(t, k + 1))
+        if self.live:  # a reference that changes during the run: sampled now, for this chunk
+            self.sample_reference(k, k_end)
+        return law, k_end, sim.inputs.noise_rows(k_end - k)
+
+    def next_hook_step(self, t: float, k_min: int) -> int:
+        """The first step from ``k_min`` at which one of the hooks has something to do after
+        time ``t`` (a large number when none has)."""
+        sim = self.sim
+        k = NO_EVENT
         for h in sim.hooks:
             tn = h.next_time(t)
             if math.isfinite(tn):
-                k_end = min(k_end, first_step_at(tn, k + 1, dt))
-        if self.live:  # a reference that changes during the run: sampled now, for this chunk
-            ts = sim.rec.t[k:k_end]
-            rq, rqd, rqdd = sim.trajectory.sample_many(ts)
-            ref = self.engine.ref
-            ref[k:k_end, :3], ref[k:k_end, 3:6], ref[k:k_end, 6:] = rq, rqd, rqdd
-            rec = sim.rec
-            rec.q_ref[k:k_end], rec.qd_ref[k:k_end], rec.qdd_ref[k:k_end] = rq, rqd, rqdd
-        return law, k_end, sim.inputs.noise_rows(k_end - k)
+                k = min(k, first_step_at(tn, k_min, sim.dt))
+        return k
+
+    def sample_reference(self, k: int, k_end: int) -> None:
+        """Steps k .. k_end-1 of a live reference sampled now into the engine's rows and the log."""
+        sim = self.sim
+        rq, rqd, rqdd = sim.trajectory.sample_many(sim.rec.t[k:k_end])
+        ref = self.engine.ref
+        ref[k:k_end, :3], ref[k:k_end, 3:6], ref[k:k_end, 6:] = rq, rqd, rqdd
+        rec = sim.rec
+        rec.q_ref[k:k_end], rec.qd_ref[k:k_end], rec.qdd_ref[k:k_end] = rq, rqd, rqdd
 
     def handle(self, k: int, k_end: int, noise, stop: int, why: int, force=None) -> int:
         """What the compiled code of the chunk [k, k_end) (its ``noise`` rows, or None) said
