@@ -291,8 +291,7 @@ class StepBatch:
         if self._rows is not None:
             self._from_plant(i)
         else:
-            self.q[i], self.qd[i] = sim.plant.state()
-            self.tool[i] = sim.plant.tool()
+            self._read_plant(i)
 
     # ---- stepping --------------------------------------------------------------------------------
     def step(self, active) -> list:
@@ -323,8 +322,7 @@ class StepBatch:
             if self._rows is not None:
                 self._from_plant(i)
             else:
-                self.q[i], self.qd[i] = s.plant.state()
-                self.tool[i] = s.plant.tool()
+                self._read_plant(i)
         # Python before the call only where a slot needs it: a hook's event due, a live
         # reference, sensor noise to draw.
         for i in np.flatnonzero(go & ((k0 >= self._next_event) | self._live | self._noisy)):
@@ -383,8 +381,7 @@ class StepBatch:
         if self._rows is not None:
             self._from_plant(i)
         else:
-            self.q[i], self.qd[i] = s.plant.state()
-            self.tool[i] = s.plant.tool()
+            self._read_plant(i)
         self._k[i] = s.k
         s.rec.n = max(s.rec.n, s.k)
         return err
@@ -407,6 +404,12 @@ class StepBatch:
         if self._noisy[i]:
             self._noise[i] = s.inputs.noise_rows(1)[0]
 
+    def _read_plant(self, i) -> None:
+        """Slot i's joint state and tool point from its plant into q, qd, tool."""
+        p = self.sims[i].plant
+        self.q[i], self.qd[i] = p.state()
+        self.tool[i] = p.tool()
+
     def _observe(self, which) -> None:
         from .compiled import observe_many
 
@@ -415,9 +418,7 @@ class StepBatch:
                 observe_many(self._plants, self.q, self.qd, self.tool)
             return
         for i in np.flatnonzero(which):
-            p = self.sims[i].plant
-            self.q[i], self.qd[i] = p.state()
-            self.tool[i] = p.tool()
+            self._read_plant(i)
 
     # ---- one model, the states as rows -------------------------------------------------------------
     def _fits(self, sim) -> bool:
@@ -465,8 +466,7 @@ class StepBatch:
         p = self.sims[i].plant
         assert self._rows is not None
         mujoco.mj_getState(p.m, p.d, self._rows[i], self._spec)
-        self.q[i], self.qd[i] = p.state()
-        self.tool[i] = p.tool()
+        self._read_plant(i)
 
     def _to_plant(self, i) -> None:
         """Slot i's plant MjData from its row."""

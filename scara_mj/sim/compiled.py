@@ -365,16 +365,13 @@ class CompiledEngine:
         rec = self.rec
         if _DUMMY_LAW is None:
             _DUMMY_LAW = law_args(CompiledLaw(LAW_PD, np.zeros(N_CONSTANTS), np.zeros(3)))
-        if law is None:
-            log = LogArgs(
-                rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated, self._qpos,
-                rec.use_diag_block(()), self._none, self._none,
-            )  # fmt: skip
-            return _DUMMY_LAW, _NO_PLUGIN_ARGS, _no_plugin, log
         plugin = isinstance(law, PluginLaw)
-        index = np.ascontiguousarray(law.diag_index, dtype=np.int64)
-        # the diagnostics' slots: in the built-in law's counters, or in the plug-in's state
-        law_index, state_index = (self._none, index) if plugin else (index, self._none)
+        if law is None:  # nothing to log as diagnostics
+            names, law_index, state_index = (), self._none, self._none
+        else:
+            names, index = law.diag_names, np.ascontiguousarray(law.diag_index, dtype=np.int64)
+            # the diagnostics' slots: in the built-in law's counters, or in the plug-in's state
+            law_index, state_index = (self._none, index) if plugin else (index, self._none)
         log = LogArgs(
             rec.q,
             rec.qd,
@@ -383,10 +380,12 @@ class CompiledEngine:
             rec.tool,
             rec.saturated,
             self._qpos,
-            rec.use_diag_block(law.diag_names),
+            rec.use_diag_block(names),
             law_index,
             state_index,
         )
+        if law is None:
+            return _DUMMY_LAW, _NO_PLUGIN_ARGS, _no_plugin, log
         if not plugin:
             return law_args(law), _NO_PLUGIN_ARGS, _no_plugin, log
         plug = PluginArgs(True, law.constants, law.params, law.state)
