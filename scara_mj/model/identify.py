@@ -347,8 +347,9 @@ def _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction
 
 def _reversal_rows(A, Y, y, near, reversals: str):
     """(rows used (m, 3), the residual ratio near reversal / elsewhere per joint, the joints
-    whose rows near reversal are left out)."""
-    theta0, _, _ = _weighted_fit(A, Y, y, np.ones(near.shape, bool))
+    whose rows near reversal are left out, the fit on every row)."""
+    every = _weighted_fit(A, Y, y, np.ones(near.shape, bool))
+    theta0 = every[0]
     r0 = y - Y @ theta0
     ratio = np.array(
         [
@@ -364,7 +365,7 @@ def _reversal_rows(A, Y, y, near, reversals: str):
         drop = np.zeros(3, bool)
     else:
         drop = ratio > REVERSAL_RATIO
-    return ~(near & drop[None, :]), ratio, drop
+    return ~(near & drop[None, :]), ratio, drop, every
 
 
 def identify(
@@ -415,7 +416,7 @@ def identify(
     names, T, Y, y, qd, near = _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction, window)
     m, p = Y.shape[0], len(names)
     A = Y.reshape(-1, p)
-    use, ratio, _ = _reversal_rows(A, Y, y, near, reversals)
+    use, ratio, drop, every = _reversal_rows(A, Y, y, near, reversals)
     few = [j + 1 for j in range(3) if use[:, j].sum() < 2 * p]
     if few:
         raise ValueError(
@@ -432,7 +433,7 @@ def identify(
             f"(condition {cond:.1e}, at most {MAX_CONDITION:.0e}: some base parameters would be "
             "guesses); record an exciting trajectory (scenario 'excitation')"
         )
-    theta, w, rw = _weighted_fit(A, Y, y, use)
+    theta, w, rw = _weighted_fit(A, Y, y, use) if drop.any() else every  # every row: that fit is done
     Aw = A * w[:, None]
     n_used = int(mask.sum())
     cov = np.linalg.inv(Aw.T @ Aw) * float(rw @ rw) / max(1, n_used - p)
