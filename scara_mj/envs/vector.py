@@ -39,7 +39,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..model.kinematics import tool_positions
 from ..sim.batch import StepBatch
-from .scara import FAIL_REWARD, GRASP_REWARD, W_ACT, W_POS, W_VEL, ScaraPickPlaceEnv, ScaraReachEnv
+from .scara import FAIL_REWARD, W_ACT, W_POS, W_VEL, ScaraPickPlaceEnv, ScaraReachEnv
 
 __all__ = ["ScaraReachVectorEnv", "ScaraPickPlaceVectorEnv"]
 
@@ -212,11 +212,5 @@ class ScaraPickPlaceVectorEnv(_ScaraVectorEnv):
             obs[i, 12:] = env.world.observation(env.sim.plant)
 
     def _event_rewards(self, rows) -> np.ndarray:
-        out = np.zeros(len(rows))
-        for j, i in enumerate(rows):
-            env = self.envs[i]
-            new = env.sim.events[env._seen_events :]
-            if new:
-                env._seen_events = len(env.sim.events)
-                out[j] = sum(GRASP_REWARD if ev.get("ok") else -GRASP_REWARD for ev in new if ev.get("kind") == "grasp")
-        return out
+        # the single environment's own count of this step's grasps (it remembers what it saw)
+        return np.array([float(self.envs[i]._event_reward()) for i in rows])
