@@ -137,6 +137,10 @@ def test_the_server_listens_on_loopback_only_and_stops_cleanly(logs, browser):
     with pytest.raises(OSError):
         socket.create_connection(("127.0.0.1", server.port), timeout=2).close()
     assert not server._thread.is_alive()
+    with pytest.raises(ValueError, match=r"port = 99999: an integer in \[0, 65535\]"):
+        ViewerServer("<html></html>", port=99999)
+    with ViewerServer("<html></html>", port=0) as busy, pytest.raises(ValueError, match="cannot serve on host"):
+        ViewerServer("<html></html>", port=busy.port)
 
 
 def test_a_failed_runs_partial_log_replays_up_to_where_it_stopped(logs, tmp_path):

@@ -311,7 +311,15 @@ class ViewerServer:
             def log_message(self, *args):  # quiet: the command prints the URL once
                 pass
 
-        self._httpd = http.server.ThreadingHTTPServer((host, port), Handler)
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ValueError(f"port = {port!r}: an integer in [0, 65535] (0: any free port)")
+        try:
+            self._httpd = http.server.ThreadingHTTPServer((host, port), Handler)
+        except OSError as e:  # in use, or an address this machine does not have
+            raise ValueError(
+                f"cannot serve on host {host!r}, port {port}: {e.strerror or e}; choose another --host or --port "
+                "(--port 0: any free one)"
+            ) from None
         addr = self._httpd.server_address
         self.host, self.port = str(addr[0]), int(addr[1])
         self._thread = threading.Thread(target=self._httpd.serve_forever, name="scara-mj view", daemon=True)
