@@ -59,3 +59,66 @@ def test_bad_model_options():
         mjcf_text(preset("paper"), integrator="leapfrog")
     with pytest.raises(ValueError, match="timestep"):
         mjcf_text(preset("paper"), timestep=1.0)
+
+
+def _model_fields(m) -> dict:
+    """Every array of an MjModel and every number of its opt / stat / vis structs."""
+    out = {k: v for k in dir(m) if not k.startswith("_") and isinstance(v := getattr(m, k), np.ndarray)}
+
+    def numbers(prefix, obj, depth):
+        for k in dir(obj):
+            if k.startswith("_"):
+                continue
+            try:
+                v = getattr(obj, k)
+            except Exception:  # noqa: BLE001 - a property that needs more than the struct
+                continue
+            if isinstance(v, (np.ndarray, float, int)):
+                out[f"{prefix}.{k}"] = np.asarray(v)
+            elif depth and not callable(v):
+                numbers(f"{prefix}.{k}", v, depth - 1)
+
+    for sub in ("opt", "stat", "vis"):
+        numbers(sub, getattr(m, sub), 1)
+    return out
+
+
+def _scene_kwargs():
+    from scara_mj.scenarios import scenario_path
+    from scara_mj.sim.scenario import load_scenario, scenario_world
+
+    w = scenario_world(load_scenario(scenario_path("pick_and_place")))
+    return {"objects": w.scene_objects(), "pads": w.scene_pads(), "timestep": 0.0005}
+
+
+@pytest.mark.parametrize("scene", [False, True], ids=["arm", "pick_and_place_scene"])
+def test_models_written_in_place_equal_the_compiled_ones_field_for_field(scene):
+    """build_model compiles once per structure and writes damping, Coulomb friction, armature
+    and payload mass into a copy: every field (about 600 arrays and numbers) must equal
+    MuJoCo's compiler on the MJCF of the same parameters, bit for bit."""
+    kw = _scene_kwargs() if scene else {"timestep": 0.0005}
+    rng = np.random.default_rng(3)
+    for i in range(12):
+        p = preset(("paper", "industrial", "thin_rod")[i % 3])
+        p = p.replace(
+            damping=tuple(rng.uniform(0.0, 0.5, 3)),
+            frictionloss=tuple(rng.uniform(0.0, 0.2, 3)) if i % 3 else (0.0, 0.0, 0.0),
+            armature=tuple(rng.uniform(0.0, 0.01, 3)) if i % 4 else (0.0, 0.0, 0.0),
+        )
+        if i % 5:
+            p = p.with_payload(float(rng.uniform(0.01, 1.0)))
+        got = _model_fields(build_model(p, **kw))
+        want = _model_fields(mujoco.MjModel.from_xml_string(mjcf_text(p, **kw)))
+        assert got.keys() == want.keys() and len(want) > 500
+        differ = [k for k in want if got[k].shape != want[k].shape or not np.array_equal(got[k], want[k], equal_nan=True)]
+        assert differ == [], f"sample {i}: {differ}"
+
+
+def test_models_written_in_place_are_copies():
+    """A caller that changes its model does not change the next one built."""
+    p = preset("paper").replace(damping=(0.1, 0.1, 0.1))
+    a = build_model(p)
+    a.opt.timestep = 0.01
+    a.dof_damping[:] = 7.0
+    b = build_model(p)
+    assert b.opt.timestep == 0.0005 and list(b.dof_damping) == [0.1, 0.1, 0.1]

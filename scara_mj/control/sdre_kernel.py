@@ -692,8 +692,9 @@ def sdc_constants(model) -> np.ndarray:
 def warm_up() -> None:
     """Compile (or load from the cache) the kernel a controller calls, once, outside any
     timed region: :func:`sdre_gain_into` (one signature serves 6 and 9 states; the compiled
-    simulation loop compiles its own copy of :func:`sdre_step`)."""
-    if not HAVE_NUMBA:
+    simulation loop compiles its own copy of :func:`sdre_step`); later calls return at once."""
+    global _WARM
+    if not HAVE_NUMBA or _WARM:
         return
     from ..model.params import preset
 
@@ -712,6 +713,10 @@ def warm_up() -> None:
         np.array([w.qmin, 1e-9, 1e-12, 8.0]),
         np.zeros(5, dtype=np.int64),
     )
+    _WARM = True
+
+
+_WARM = False
 
 
 def sdc_structured(A, B) -> bool:

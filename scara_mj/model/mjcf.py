@@ -12,6 +12,7 @@ the other two principal moments are chosen so that MuJoCo's triangle inequality 
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -288,11 +289,69 @@ def mjcf_text(
 """
 
 
+#: Parameter fields that enter the compiled model only as these arrays, written by
+#: :func:`build_model` into a copy of a model compiled once for the other fields
+#: (``payload_mass`` only while it stays positive: zero removes the payload body).
+IN_PLACE_FIELDS = ("damping", "frictionloss", "armature", "payload_mass")
+_TEMPLATES: dict[str, tuple] = {}  # MJCF text of the canonical parameters -> (MjModel, MjData)
+_TEMPLATE_CAPACITY = 16
+_TEMPLATE_LOCK = threading.Lock()
+
+
+def _canonical(p: ScaraParams) -> ScaraParams:
+    """``p`` with the fields of :data:`IN_PLACE_FIELDS` at fixed values of the same structure."""
+    zero = (0.0, 0.0, 0.0)
+    return p.replace(
+        damping=zero, frictionloss=zero, armature=zero, payload_mass=1.0 if p.payload_mass > 0.0 else 0.0
+    )
+
+
 def build_model(p: ScaraParams, **kwargs):
-    """``mujoco.MjModel`` for parameters ``p`` (keyword arguments as :func:`mjcf_text`)."""
+    """``mujoco.MjModel`` for parameters ``p`` (keyword arguments as :func:`mjcf_text`).
+
+    MuJoCo's compiler runs once per structure (the MJCF of ``p`` with the fields of
+    :data:`IN_PLACE_FIELDS` at fixed values, kept for the last 16 structures of the
+    process); each call returns a copy of that model with ``p``'s damping, Coulomb friction,
+    armature and payload mass written into ``dof_damping``, ``dof_frictionloss``,
+    ``dof_armature`` and ``body_mass`` and the derived constants recomputed
+    (``mj_setConst``): the same model, array for array, as compiling ``p``'s own MJCF
+    (tests compare every field), in about a tenth of the time. A sweep over those fields or
+    a reset of an environment no longer pays for a compile."""
+    import copy
+
     import mujoco
 
-    return mujoco.MjModel.from_xml_string(mjcf_text(p, **kwargs))
+    base = _canonical(p)
+    text = mjcf_text(base, **kwargs)
+    with _TEMPLATE_LOCK:
+        entry = _TEMPLATES.pop(text, None)
+        if entry is None:
+            tm = mujoco.MjModel.from_xml_string(text)
+            entry = (tm, mujoco.MjData(tm))
+        _TEMPLATES[text] = entry  # most recent last
+        while len(_TEMPLATES) > _TEMPLATE_CAPACITY:
+            del _TEMPLATES[next(iter(_TEMPLATES))]
+        tm, td = entry
+        m = copy.copy(tm)
+        m.dof_damping[:3] = p.damping
+        m.dof_frictionloss[:3] = p.frictionloss
+        m.dof_armature[:3] = p.armature
+        if p.payload_mass > 0.0:
+            m.body_mass[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")] = p.payload_mass
+        # the template's MjData is scratch of the right sizes (mj_setConst runs the model at
+        # qpos0 in it); the lock keeps two threads from sharing it
+        mujoco.mj_setConst(m, td)
+    # the compiler's two statistics of the masses (the solver scales its tolerance by the
+    # first), summed in its order: mean diagonal of M at qpos0, mean body mass
+    total = 0.0
+    for x in m.dof_M0:
+        total += float(x)
+    m.stat.meaninertia = total / m.nv
+    total = 0.0
+    for x in m.body_mass[1:]:
+        total += float(x)
+    m.stat.meanmass = total / (m.nbody - 1)
+    return m
 
 
 def write_model(p: ScaraParams, path: str | Path, **kwargs) -> Path:

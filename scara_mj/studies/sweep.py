@@ -40,6 +40,7 @@ A sample that raises is recorded with status "failed" and its error text; the sw
 from __future__ import annotations
 
 import csv
+import functools
 import inspect
 import io
 import itertools
@@ -241,9 +242,11 @@ def sample_specs(spec: SweepSpec) -> list[dict]:
     return out
 
 
-def _sample_simulation(scenario_path: str, sample: dict, duration: float | None):
-    """(Simulation, its world, the plant's parameters) of one sample, built, not run."""
-    sc = load_scenario(scenario_path)
+def _sample_simulation(scenario, sample: dict, duration: float | None):
+    """(Simulation, its world, the plant's parameters) of one sample, built, not run;
+    ``scenario`` a path or a loaded :class:`~scara_mj.sim.scenario.Scenario` (a batch loads
+    its file once)."""
+    sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     if sample.get("raise"):  # test hook: a worker that fails
         raise RuntimeError(str(sample["raise"]))
     plant_p = sc.params
@@ -266,7 +269,7 @@ def _sample_simulation(scenario_path: str, sample: dict, duration: float | None)
         settings["integral"] = bool(sample["integral"])
     for key, scale in (("q_weight_scale", "q_weights"), ("r_weight_scale", "r_weights")):
         if key in sample and name in ("sdre", "lqr"):
-            default = inspect.signature(type(make_controller(name))).parameters[scale].default
+            default = _weight_default(name, scale)
             settings[scale] = list(np.asarray(settings.get(scale, default), float) * float(sample[key]))
     ctrl = make_controller(name, **settings)
     s = sc.sim
@@ -316,6 +319,12 @@ def _failed_row(row: dict, e: BaseException) -> dict:
     return row
 
 
+@functools.lru_cache(maxsize=None)
+def _weight_default(controller: str, keyword: str):
+    """The default of a weight keyword of a built-in controller (its class's signature)."""
+    return inspect.signature(type(make_controller(controller))).parameters[keyword].default
+
+
 def run_sample(scenario_path: str, sample: dict, duration: float | None = None, success_error: float = 1e-3) -> dict:
     """Run one sample; never raises: a failure is a row with status "failed"."""
     t0 = time.perf_counter()
@@ -350,9 +359,15 @@ def run_samples(
     t0 = time.perf_counter()
     rows = [{k: s[k] for k in s} for s in samples]
     built, where = [], []
+    try:
+        scenario: Any = load_scenario(scenario_path)
+    except Exception as e:  # noqa: BLE001 - every sample fails, as each would alone
+        scenario = e
     for j, s in enumerate(samples):
         try:
-            built.append(_sample_simulation(scenario_path, s, duration))
+            if isinstance(scenario, BaseException):
+                raise scenario
+            built.append(_sample_simulation(scenario, s, duration))
             where.append(j)
         except Exception as e:  # noqa: BLE001 - a failing sample is data, not a crash
             _failed_row(rows[j], e)
