@@ -117,7 +117,13 @@ def sdc_kernel(k, t2, w1, w2, A, B):
 @_njit
 def _solve_inplace(L, x):
     """Gaussian elimination with partial pivoting, small dense systems; x overwritten."""
-    m = L.shape[0]
+    return _solve_n(L, x, L.shape[0])
+
+
+@_inline
+def _solve_n(L, x, m):
+    """:func:`_solve_inplace` on the leading m x m block of ``L`` (m a constant where it is
+    inlined, so LLVM knows the trip counts: the structured Lyapunov solves' 15 and 24)."""
     for c in range(m):
         p = c
         big = abs(L[c, c])
@@ -230,7 +236,7 @@ def lyap_structured(Ak, W, L, x, X):
                 L[r, 3 * b + k] += Ak[3 + k, 3 + a]
             x[r] = W[a, 3 + b] - W[b, 3 + a]
             r += 1
-    if not _solve_inplace(L[:15, :15], x[:15]):
+    if not _solve_n(L, x, 15):
         return False
     for a in range(3):
         for b in range(3):
@@ -312,7 +318,7 @@ def lyap_structured_integral(Ak, W, L, x, X):
                 L[r, 9 + 3 * b + k] += Ak[6 + k, 6 + a]
             x[r] = W[3 + a, 6 + b] - W[3 + b, 6 + a]
             r += 1
-    if not _solve_inplace(L[:24, :24], x[:24]):
+    if not _solve_n(L, x, 24):
         return False
     for a in range(3):
         for b in range(3):

@@ -193,6 +193,12 @@ class Hold(Segment):
         z = np.zeros(3)
         return self.q.copy(), z, z.copy()
 
+    def sample_many(self, taus):
+        """The held point at every time (n, 3), zero rates (an environment's reset samples
+        a 1 s hold 1000 times)."""
+        n = np.asarray(taus, float).reshape(-1).shape[0]
+        return np.tile(self.q, (n, 1)), np.zeros((n, 3)), np.zeros((n, 3))
+
 
 class CartesianLine(Segment):
     """A straight move of the tool point from p0 to p1 with a quintic time law (rest to

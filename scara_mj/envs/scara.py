@@ -53,6 +53,7 @@ from ..sim import runner
 from ..sim.core import Simulation
 from ..sim.errors import SimulationError
 from ..sim.pickplace import PickPlaceWorld
+from ..sim.plants import make_plant
 from ..sim.scenario import load_scenario, scenario_controller, scenario_world
 
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs"]
@@ -236,12 +237,16 @@ class ScaraReachEnv(_ScaraEnv):
     ``paper_path``), ``action_mode``, ``residual_scale``, ``control_rate``, ``render_mode``,
     ``width``, ``height`` (of the rgb_array frames), ``engine`` (the simulation core's loop,
     "python" by default: one control step per call, where the compiled loop's call costs more
-    than it saves; "auto" or "compiled" take it; the vector environments batch it instead)."""
+    than it saves; "auto" or "compiled" take it; the vector environments batch it instead).
+
+    The episodes share one MuJoCo arm (``env.sim.plant``): a reset clears its state, so the
+    ``Simulation`` of an earlier episode keeps its log but no longer its final state."""
 
     EPISODE_S, MOVE_S = 2.0, 1.0
 
     def __init__(self, scenario="paper_path", **kwargs):
         super().__init__(scenario, **kwargs)
+        self._plant = None
 
     def _make_simulation(self, seed: int) -> Simulation:
         s, p = self.scenario.sim, self.scenario.params
@@ -257,11 +262,16 @@ class ScaraReachEnv(_ScaraEnv):
             traj = Trajectory(
                 [Quintic(q0, qf, self.MOVE_S, label="reach"), Hold(qf, self.EPISODE_S - self.MOVE_S, label="hold")]
             )
+        if self._plant is None:
+            # one MuJoCo arm for every episode (the reset clears its MjData as a new one
+            # starts): about 1 ms of a reset's 2.5 went to building it again
+            self._plant = make_plant("mujoco", p, physics_rate=s.physics_rate, integrator=s.integrator)
         return Simulation(
             p,
             self._controller(),
             traj,
             duration=self.EPISODE_S,
+            plant=self._plant,
             control_rate=s.control_rate,
             physics_rate=s.physics_rate,
             integrator=s.integrator,

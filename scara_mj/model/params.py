@@ -229,8 +229,13 @@ class ScaraParams:
 
     def to_dict(self) -> dict[str, Any]:
         """The parameters as a dict of plain values (tuples as lists), the form parameter files hold."""
-        d = dataclasses.asdict(self)
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+        # the fields are numbers, tuples of numbers and a name: no deep copy needed (asdict's
+        # recursion cost more than the rest of a sweep sample's set-up)
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "parameters") -> ScaraParams:

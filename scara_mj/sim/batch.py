@@ -246,6 +246,7 @@ class StepBatch:
         self._dt: float | None = None
         self._decided = False
         self.backend = "own MjData"
+        self._calls: dict = {}  # DirectCall of each kernel, forgotten when a slot is rebound
 
     @property
     def k(self) -> np.ndarray:
@@ -263,6 +264,8 @@ class StepBatch:
         if not 0 <= i < self.n:
             raise ValueError(f"slot {i}: must lie in [0, {self.n})")
         self.sims[i] = sim
+        for call in self._calls.values():
+            call.forget()  # new arguments: the kernels dispatch again at the next step
         self._k[i] = sim.k
         self._stale[i] = False
         comp = sim._compiled
@@ -339,11 +342,11 @@ class StepBatch:
         dt = self._dt
         with _numba_threads(self.threads):
             if self._rows is not None:
-                run_rows(k0, k1, dt, self._threads, self._spec, self._rows, self._laws, self._plug, self._kernel,
-                         self._inputs, self._logs, self.q, self.qd, self.tool, self._out)  # fmt: skip
+                self._call(run_rows)(k0, k1, dt, self._threads, self._spec, self._rows, self._laws, self._plug,
+                                     self._kernel, self._inputs, self._logs, self.q, self.qd, self.tool, self._out)  # fmt: skip
             else:
-                run_chunks(k0, k1, dt, self._plants, self._laws, self._plug, self._kernel,
-                           self._inputs, self._logs, self._out)  # fmt: skip
+                self._call(run_chunks)(k0, k1, dt, self._plants, self._laws, self._plug, self._kernel,
+                                       self._inputs, self._logs, self._out)  # fmt: skip
         done = go & (self._out[:, 1] == DONE)
         self._k[done] += 1
         self._stale |= done  # the simulations' own step counters follow lazily (_flush)
@@ -357,6 +360,15 @@ class StepBatch:
         if self._rows is None and go.any():
             self._observe(go & done)
         return errors
+
+    def _call(self, kernel):
+        """``kernel`` called past numba's per-call dispatch (:class:`~scara_mj.sim.compiled.DirectCall`)."""
+        from .compiled import DirectCall
+
+        call = self._calls.get(kernel)
+        if call is None:
+            call = self._calls[kernel] = DirectCall(kernel)
+        return call
 
     def _flush(self, i) -> None:
         """Slot i's simulation told how far it is (its ``k`` and log length)."""

@@ -60,6 +60,7 @@ __all__ = [
     "observe_many",
     "run_rows",
     "CompiledEngine",
+    "DirectCall",
     "DONE",
     "NEED_PYTHON",
     "BAD_COMMAND",
@@ -327,6 +328,35 @@ if AVAILABLE:
         if cf is None:
             cf = _PLUGIN_CFUNCS[kernel] = numba.cfunc(PLUGIN_SIGNATURE)(kernel.py_func)
         return cf
+
+
+class DirectCall:
+    """A numba function called many times with arguments of unchanging types (the per-step
+    call of a vector environment): the first call goes through numba's dispatcher, which
+    finds (or compiles) the overload; later calls go straight to that overload's entry point,
+    skipping the type dispatch (measured 21 -> 8 us for :func:`run_rows`' 15 arguments, most
+    of it numba's pure-Python ``typeof`` of the namedtuple and the C-function arguments).
+
+    The caller promises the types stay those of the first call until it calls
+    :meth:`forget` (which it does whenever it rebinds an argument). If the overload cannot
+    be found by the arguments' types, every call goes through the dispatcher."""
+
+    def __init__(self, dispatcher):
+        self.dispatcher = dispatcher
+        self._entry = None
+
+    def forget(self) -> None:
+        """The argument types may change: the next call dispatches again."""
+        self._entry = None
+
+    def __call__(self, *args):
+        if self._entry is not None:
+            return self._entry(*args)
+        out = self.dispatcher(*args)
+        overloads = getattr(self.dispatcher, "overloads", None)  # None: not a numba dispatcher
+        cres = overloads.get(tuple(numba.typeof(a) for a in args)) if overloads is not None else None
+        self._entry = cres.entry_point if cres is not None else None
+        return out
 
 
 class CompiledEngine:
