@@ -146,7 +146,7 @@ class _ScaraVectorEnv(VectorEnv):
         r = -(W_POS * ee + W_VEL * vv + W_ACT * aa)  # the single environment's sum, term by term
         extra = self._event_rewards(idx)
         rewards[rows] = r[rows] if extra is None else r[rows] + extra
-        failed = [i for i, e in enumerate(errors) if e is not None]
+        failed = [i for i, e in enumerate(errors) if e is not None] if errors.count(None) != n else []
         for i in failed:
             self.envs[i]._failed = True
             obs[i] = np.nan_to_num(obs[i], nan=0.0, posinf=0.0, neginf=0.0)

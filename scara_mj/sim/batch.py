@@ -247,6 +247,11 @@ class StepBatch:
         self._decided = False
         self.backend = "own MjData"
         self._calls: dict = {}  # DirectCall of each kernel, forgotten when a slot is rebound
+        import numba
+
+        from . import compiled
+
+        self._numba, self._kernels = numba, compiled
 
     @property
     def k(self) -> np.ndarray:
@@ -301,8 +306,6 @@ class StepBatch:
         """One control step of each slot where ``active`` (n,) is True, with the forces in
         :attr:`force` (n, 3); returns per slot None, or the SimulationError it stopped with
         (its ``.log`` the run so far)."""
-        from .compiled import DONE, run_chunks, run_rows
-
         if not self._decided:
             self._choose_backend()
         errors: list = [None] * self.n
@@ -310,54 +313,72 @@ class StepBatch:
         k0 = self._k.copy()
         # The compiled code writes the log's preallocated rows: a slot past its run's end (or
         # one the compiled engine cannot run) steps alone, as Simulation.step does (growing it).
+        # (Each loop over slots below is entered only when some slot needs it: a vector step
+        # with none costs a few array operations, not 64 Python iterations.)
         inside = self._compiled & (k0 < self._n_steps)
         go = active & inside
-        for i in np.flatnonzero(active & ~inside):
-            self._flush(i)
-            s = self.sims[i]
-            if self._rows is not None:
-                self._to_plant(i)
-            try:
-                s.step(1, force=self.force[i].copy())
-            except SimulationError as e:
-                errors[i] = e
-            self._k[i] = s.k
-            if self._rows is not None:
-                self._from_plant(i)
-            else:
-                self._read_plant(i)
+        if not inside.all():
+            for i in np.flatnonzero(active & ~inside):
+                self._flush(i)
+                s = self.sims[i]
+                if self._rows is not None:
+                    self._to_plant(i)
+                try:
+                    s.step(1, force=self.force[i].copy())
+                except SimulationError as e:
+                    errors[i] = e
+                self._k[i] = s.k
+                if self._rows is not None:
+                    self._from_plant(i)
+                else:
+                    self._read_plant(i)
         # Python before the call only where a slot needs it: a hook's event due, a live
         # reference, sensor noise to draw.
-        for i in np.flatnonzero(go & ((k0 >= self._next_event) | self._live | self._noisy)):
-            self._flush(i)
-            s = self.sims[i]
-            try:
-                self._prepare(i, s)
-            except SimulationError as e:
-                errors[i] = _failed(s, e)
-                go[i] = False
+        before = go & ((k0 >= self._next_event) | self._live | self._noisy)
+        if before.any():
+            for i in np.flatnonzero(before):
+                self._flush(i)
+                s = self.sims[i]
+                try:
+                    self._prepare(i, s)
+                except SimulationError as e:
+                    errors[i] = _failed(s, e)
+                    go[i] = False
         if not go.any():
             return errors
-        k1 = np.where(go, k0 + 1, k0)
+        k1 = k0 + go  # one more step where go
         dt = self._dt
-        with _numba_threads(self.threads):
+        numba, threads = self._numba, self.threads
+        was = numba.get_num_threads()
+        if was != threads:
+            numba.set_num_threads(threads)
+        try:
             if self._rows is not None:
-                self._call(run_rows)(k0, k1, dt, self._threads, self._spec, self._rows, self._laws, self._plug,
-                                     self._kernel, self._inputs, self._logs, self.q, self.qd, self.tool, self._out)  # fmt: skip
+                self._call(self._kernels.run_rows)(
+                    k0, k1, dt, self._threads, self._spec, self._rows, self._laws, self._plug,
+                    self._kernel, self._inputs, self._logs, self.q, self.qd, self.tool, self._out)  # fmt: skip
             else:
-                self._call(run_chunks)(k0, k1, dt, self._plants, self._laws, self._plug, self._kernel,
-                                       self._inputs, self._logs, self._out)  # fmt: skip
-        done = go & (self._out[:, 1] == DONE)
-        self._k[done] += 1
+                self._call(self._kernels.run_chunks)(
+                    k0, k1, dt, self._plants, self._laws, self._plug, self._kernel,
+                    self._inputs, self._logs, self._out)  # fmt: skip
+        finally:
+            if was != threads:
+                numba.set_num_threads(was)
+        done = go & (self._out[:, 1] == self._kernels.DONE)
+        np.add(self._k, done, out=self._k)
         self._stale |= done  # the simulations' own step counters follow lazily (_flush)
-        for i in np.flatnonzero(done & (self._k >= self._n_steps)):
-            self._flush(i)
-            c = self.sims[i].controller
-            if c is not None:
-                c.after_compiled_run()
-        for i in np.flatnonzero(go & ~done):  # a step in Python, or a failure
-            errors[i] = self._hand_over(i, int(k0[i]))
-        if self._rows is None and go.any():
+        finished = done & (self._k >= self._n_steps)
+        if finished.any():
+            for i in np.flatnonzero(finished):
+                self._flush(i)
+                c = self.sims[i].controller
+                if c is not None:
+                    c.after_compiled_run()
+        back = go & ~done
+        if back.any():
+            for i in np.flatnonzero(back):  # a step in Python, or a failure
+                errors[i] = self._hand_over(i, int(k0[i]))
+        if self._rows is None:
             self._observe(go & done)
         return errors
 

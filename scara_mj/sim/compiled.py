@@ -130,11 +130,14 @@ if AVAILABLE:
     _njit = numba.njit(cache=True, fastmath=False)
 
     @_njit
-    def _apply(k, plant, inputs, log, q, qd, u, counts, state):
+    def _apply(k, plant, inputs, log, q, qd, u, counts, state, tool_known):
         """Log the state and command of step k, delay, saturate and step MuJoCo; returns
-        False if the state became non-finite."""
+        False if the state became non-finite. ``tool_known``: the caller has put this
+        state's tool point into site_xpos (mj_kinematics of the same qpos), else it is
+        computed here."""
         sat = False
-        _mj_kinematics(plant.mptr, plant.dptr)  # site_xpos of this state (as MujocoPlant.tool)
+        if not tool_known:
+            _mj_kinematics(plant.mptr, plant.dptr)  # site_xpos of this state (as MujocoPlant.tool)
         lim = plant.lim
         for i in range(3):
             log.q[k, i] = q[i]
@@ -172,6 +175,11 @@ if AVAILABLE:
 
     @_njit
     def run_chunk(k0, k1, dt, plant, law, plug, kernel, inputs, log):
+        """Steps k0 .. k1-1 of the closed loop (:func:`run_chunk_from`, the tool point computed)."""
+        return run_chunk_from(k0, k1, dt, plant, law, plug, kernel, inputs, log, False)
+
+    @_njit
+    def run_chunk_from(k0, k1, dt, plant, law, plug, kernel, inputs, log, tool_known):
         """Steps k0 .. k1-1 of the closed loop: measure (plus noise), the law (a built-in's,
         :func:`scara_mj.control.laws.law_step`, or a plug-in's ``kernel`` when ``plug.use``),
         then log, delay, saturate, ``mj_step``.
@@ -179,8 +187,9 @@ if AVAILABLE:
         Parameters: ``plant`` :data:`PlantArgs`, ``law`` :class:`scara_mj.control.laws.LawArgs`,
         ``plug`` :data:`PluginArgs`, ``kernel`` a first-class function of
         :data:`scara_mj.control.plugin_law.PLUGIN_SIGNATURE`, ``inputs`` :data:`InputArgs`,
-        ``log`` :data:`LogArgs`. Returns (the step where it stopped, why: DONE, NEED_PYTHON,
-        BAD_COMMAND or BAD_STATE, the law's status at a NEED_PYTHON)."""
+        ``log`` :data:`LogArgs`; ``tool_known``: site_xpos already holds the tool point of
+        the state at k0 (see :func:`run_rows`). Returns (the step where it stopped, why: DONE,
+        NEED_PYTHON, BAD_COMMAND or BAD_STATE, the law's status at a NEED_PYTHON)."""
         q = np.empty(3)
         qd = np.empty(3)
         qm = np.empty(3)
@@ -234,7 +243,7 @@ if AVAILABLE:
                 for i in range(3):
                     log.cmd[k, i] = u[i]
                 return k, BAD_COMMAND, 0
-            if not _apply(k, plant, inputs, log, q, qd, u, law.counts, plug.state):
+            if not _apply(k, plant, inputs, log, q, qd, u, law.counts, plug.state, tool_known and k == k0):
                 return k, BAD_STATE, 0
         return k1, DONE, 0
 
@@ -279,7 +288,12 @@ if AVAILABLE:
             pl = threads[numba.get_thread_id()]
             row = states[i]
             _mj_setState(pl.mptr, pl.dptr, row.ctypes.data, spec)
-            stop, why, status = run_chunk(k0[i], k1[i], dt, pl, laws[i], plug, kernel, inputs[i], logs[i])
+            # tool[i] is mj_kinematics of this very state (computed where it was saved, or
+            # by the plant when the row was loaded): the first step logs it without a second
+            # call (the thread's site_xpos belonged to another row)
+            for c in range(3):
+                pl.site_xpos[pl.site, c] = tool[i, c]
+            stop, why, status = run_chunk_from(k0[i], k1[i], dt, pl, laws[i], plug, kernel, inputs[i], logs[i], True)
             _mj_getState(pl.mptr, pl.dptr, row.ctypes.data, spec)
             _mj_kinematics(pl.mptr, pl.dptr)
             for c in range(3):
@@ -311,7 +325,7 @@ if AVAILABLE:
 
     # run_chunk calls the law kernels: recompile it when their files change.
     flush_stale_cache(
-        [run_chunk, _apply, run_chunks, run_chunks_serial, run_rows, observe_many],
+        [run_chunk, run_chunk_from, _apply, run_chunks, run_chunks_serial, run_rows, observe_many],
         [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file],
         "compiled",
     )
