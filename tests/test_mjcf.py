@@ -110,7 +110,9 @@ def test_models_written_in_place_equal_the_compiled_ones_field_for_field(scene):
         got = _model_fields(build_model(p, **kw))
         want = _model_fields(mujoco.MjModel.from_xml_string(mjcf_text(p, **kw)))
         assert got.keys() == want.keys() and len(want) > 500
-        differ = [k for k in want if got[k].shape != want[k].shape or not np.array_equal(got[k], want[k], equal_nan=True)]
+        differ = [
+            k for k in want if got[k].shape != want[k].shape or not np.array_equal(got[k], want[k], equal_nan=True)
+        ]
         assert differ == [], f"sample {i}: {differ}"
 
 

@@ -301,9 +301,7 @@ _TEMPLATE_LOCK = threading.Lock()
 def _canonical(p: ScaraParams) -> ScaraParams:
     """``p`` with the fields of :data:`IN_PLACE_FIELDS` at fixed values of the same structure."""
     zero = (0.0, 0.0, 0.0)
-    return p.replace(
-        damping=zero, frictionloss=zero, armature=zero, payload_mass=1.0 if p.payload_mass > 0.0 else 0.0
-    )
+    return p.replace(damping=zero, frictionloss=zero, armature=zero, payload_mass=1.0 if p.payload_mass > 0.0 else 0.0)
 
 
 def build_model(p: ScaraParams, **kwargs):

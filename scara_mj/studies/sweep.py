@@ -319,7 +319,7 @@ def _failed_row(row: dict, e: BaseException) -> dict:
     return row
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _weight_default(controller: str, keyword: str):
     """The default of a weight keyword of a built-in controller (its class's signature)."""
     return inspect.signature(type(make_controller(controller))).parameters[keyword].default
