@@ -27,3 +27,24 @@ def test_bench_planning_times_the_leg_it_plans():
     assert r["solves"] >= 2 and r["grid_points"] == 401
     assert 0.2 < r["leg_duration_s"] < 0.5
     assert r["plan_ms"] > 0 and r["toppra_joint_torque_one_solve_ms"] > 0 and r["quintic_bisection_ms"] > 0
+
+
+def test_bench_vector_env_replays_the_episodes_it_timed():
+    """The vector-environment part runs end to end (the sub-environments' logs are read after
+    a sync: they are kept lazily) and reports every figure, for both action modes."""
+    from scara_mj.studies.bench import bench_vector_env
+
+    r = bench_vector_env(num_envs=4, steps=20)
+    for mode in ("torque", "residual"):
+        m = r[mode]
+        assert m["backend"] == "state rows"
+        for key in ("vector_us_per_step", "sync_vector_env_us_per_step", "batch_physics_floor_us_per_step",
+                    "vector_reset_all_ms", "with_resets_over_floor"):  # fmt: skip
+            assert m[key] > 0.0, key
+
+
+def test_bench_sweep_batches_give_the_rows_of_single_samples():
+    from scara_mj.studies.bench import bench_sweep
+
+    r = bench_sweep(samples=3)
+    assert r["rows_identical"] is True and r["physics_steps_per_sample"] == 5000

@@ -9,8 +9,10 @@ The kernel (numba, ``cache=True``) fuses what a step needs:
    block B2 = M^-1 is non-singular; the test is the Hadamard ratio of B2 (``|det|`` over the
    product of its column norms, in [0, 1]) against ``ctrb_tol``, the same measure as the
    numpy path (:func:`scara_mj.control.controllers.sdc.controllability_ratio`),
-3. Newton-Kleinman iterations warm-started from the previous step's P, each a symmetric
-   Lyapunov solve reduced by the SDC's structure to 15 unknowns (:func:`lyap_structured`);
+3. Newton-Kleinman iterations warm-started from the line through the last two steps' P
+   (their linear extrapolation: along a smooth motion one Newton step then lands within the
+   gain tolerance; the last P alone when that start fails or has no predecessor), each a
+   symmetric Lyapunov solve reduced by the SDC's structure to 15 unknowns (:func:`lyap_structured`);
    iterations stop once the last one changed the gain by at most ``GAIN_TOL`` (the size of a
    further Newton correction: the forward-error estimate) and the relative residual is
    below ``tol``,
@@ -167,12 +169,13 @@ def _sym_index(n):
 
 
 # Slots of SdreWorkspace.buf, a (12, n, n) array: one buffer, so a call passes few arguments.
-# _S row 0: (theta2, theta1', theta2', 1) of the last controllable state; _P0 the warm start
-# kept while Newton runs (restored into _P on failure). The public names (SLOT_*) are what
+# _S row 0: (theta2, theta1', theta2', 1) of the last controllable state; _S[1, 0] = 1 when
+# _PP holds the P accepted at the call before the warm start's (the extrapolation below);
+# _P0 the warm start kept while Newton runs (restored into _P on failure). The public names (SLOT_*) are what
 # other modules read, e.g. the compiled loop reads the gain at buf[SLOT_K].
 KERNEL_FILE = __file__
-SLOTS = ("Q", "R", "Rinv", "P", "A", "B", "K", "T", "AK", "W", "S", "P0", "K0")
-_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S, _P0, _K0 = range(13)
+SLOTS = ("Q", "R", "Rinv", "P", "A", "B", "K", "T", "AK", "W", "S", "P0", "K0", "PP")
+_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S, _P0, _K0, _PP = range(14)
 N_SLOTS = len(SLOTS)
 # Slots of an SDRE controller's counters (int64, shared with the compiled engine): calls,
 # Newton iterations, CARE fallbacks to scipy, SDRE fallbacks (last controllable pair
@@ -527,11 +530,33 @@ def newton_certified(buf, L, x, qmin, tol, max_iter):
     structure: ``A = [[0, I], [*, *]]``, ``B = [0; *]``), then the checks; (status, iterations,
     relative residual) as :func:`sdre_step`. On failure the warm start is put back into P,
     so a second attempt (the Python path after the compiled loop) sees the same start."""
-    buf[_P0][:, :] = buf[_P]
+    P, P0, PP, S = buf[_P], buf[_P0], buf[_PP], buf[_S]
+    n = P.shape[0]
+    P0[:, :] = P
+    used = 0
+    if S[1, 0] == 1.0:
+        # Start from the line through the last two accepted solutions (control steps are
+        # evenly spaced): along a smooth motion its error is second order in the step, so
+        # the first Newton step lands within the gain tolerance and the second certifies;
+        # from the last solution alone a fast move needed a third. The checks are those of
+        # any start; if this one fails, the last solution is tried as before.
+        for i in range(n):
+            for j in range(n):
+                P[i, j] = 2.0 * P0[i, j] - PP[i, j]
+        status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter)
+        if status == OK:
+            PP[:, :] = P0
+            return status, it, rel
+        used = it
+        P[:, :] = P0
     status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter)
     if status != OK:
-        buf[_P][:, :] = buf[_P0]
-    return status, it, rel
+        P[:, :] = P0
+        S[1, 0] = 0.0
+    else:
+        PP[:, :] = P0
+        S[1, 0] = 1.0
+    return status, used + it, rel
 
 
 @_njit
@@ -667,6 +692,13 @@ class SdreWorkspace:
         self.qmin = float(np.linalg.eigvalsh(0.5 * (Q + Q.T)).min())
         self.has_P = np.zeros(1, dtype=np.bool_)  # array: shared with the compiled loop
 
+    def set_P(self, P) -> None:
+        """A warm start from outside (a reference solve): P written, the extrapolation's
+        history cleared (its last solution was not this one's predecessor)."""
+        self.buf[_P] = P
+        self.buf[_S, 1, 0] = 0.0
+        self.has_P[0] = True
+
     Q = property(lambda s: s.buf[_Q])
     R = property(lambda s: s.buf[_R, :3, :3])
     Rinv = property(lambda s: s.buf[_RINV, :3, :3])
@@ -745,7 +777,7 @@ def solve_sdc_care(A, B, Q, R, P0, max_iter, stats):
     w = SdreWorkspace(Q, R)
     w.A[:] = A
     w.B[:] = B
-    w.P[:] = P0
+    w.set_P(P0)
     status, it, _ = newton_certified(w.buf, w.L, w.x, w.qmin, 1e-12, max_iter)
     if stats is not None:
         stats.newton_iterations += it

@@ -126,7 +126,7 @@ def bench_gain(n: int = 1500) -> dict:
     Kseq, sts, its = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
 
     def seq_once():
-        w.P[:] = Ps[0]
+        w.set_P(Ps[0])
         return sdre_gains_along(cst, t2, w1, w2, w.buf, w.L, w.x, w.qmin, 1e-9, 1e-12, 8, Kseq, sts, its)
 
     seq_once()  # compile / load from the cache
@@ -520,7 +520,9 @@ def bench_vector_env(num_envs: int = 64, steps: int = 400) -> dict:
     (``vector_entry_point``) against Gymnasium's ``SyncVectorEnv`` over the single
     environment, and against the batched physics floor, ``mujoco.batch.Batch.step`` alone
     replaying the episodes' own forces from their initial states on as many threads; torque
-    and residual modes, microseconds per vector step (medians of 3)."""
+    and residual modes, microseconds per vector step over the same ``steps`` steps of the same
+    episodes (seed 0, medians of 3). Resets apart: the time of a reset of every
+    sub-environment, and the step with it shared over an episode (2000 steps)."""
     try:
         import gymnasium
 
@@ -529,51 +531,73 @@ def bench_vector_env(num_envs: int = 64, steps: int = 400) -> dict:
         return {"skipped": "gymnasium not installed (pip install 'scara-mj[rl]')"}
     from mujoco import batch as mjb
 
-    def per_step(env, n):
-        a = np.zeros((num_envs, 3))
+    from ..envs.scara import ScaraReachEnv
+
+    episode = int(round(ScaraReachEnv.EPISODE_S * 1000.0))  # control steps (1 kHz, paper_path)
+    a = np.zeros((num_envs, 3))
+
+    def per_step(env):
+        """us a step over steps 2 .. steps + 1 of the seed-0 episodes."""
+        env.reset(seed=0)
         env.step(a)
         t0 = time.perf_counter()
-        for _ in range(n):
+        for _ in range(steps):
             env.step(a)
-        return (time.perf_counter() - t0) / n * 1e6
+        return (time.perf_counter() - t0) / steps * 1e6
 
-    out: dict[str, Any] = {"num_envs": num_envs}
+    def reset_ms(env):
+        t0 = time.perf_counter()
+        env.reset(seed=1)
+        return (time.perf_counter() - t0) * 1e3
+
+    out: dict[str, Any] = {"num_envs": num_envs, "episode_steps": episode}
     for mode in ("torque", "residual"):
         ve = gymnasium.make_vec(
             "scara_mj/ScaraReach-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", action_mode=mode
         )
-        ve.reset(seed=0)
-        vec = float(statistics.median(per_step(ve, steps) for _ in range(3)))
+        vec = float(statistics.median(per_step(ve) for _ in range(3)))
         u: Any = ve.unwrapped
+        u.batch.sync_all()  # the sub-environments' logs as far as they ran (kept lazily)
         sims = [e.sim for e in u.envs]
         taus = np.stack([s.log.tau[: steps + 1] for s in sims], axis=1)
+        q_init = [s.q_init.copy() for s in sims]
         nsub = int(round(sims[0].dt * sims[0].physics_rate))
+        model, threads = sims[0].plant.m, u.batch.threads
+        vec_reset = float(statistics.median(reset_ms(ve) for _ in range(3)))
 
-        def floor(sims=sims, taus=taus, nsub=nsub, threads=u.batch.threads):
-            b = mjb.Batch(sims[0].plant.m, nsim=num_envs, nthread=threads)
+        def floor():
+            b = mjb.Batch(model, nsim=num_envs, nthread=threads)
             qpos, ctrl = b.bind("qpos"), b.bind("ctrl")
-            for i, s in enumerate(sims):
-                qpos[i, :3] = s.q_init
+            for i, q in enumerate(q_init):
+                qpos[i, :3] = q
             t0 = time.perf_counter()
-            for k in range(steps):
+            for k in range(steps + 1):
                 ctrl[:, :3] = taus[k]
                 b.step(nstep=nsub)
-            return (time.perf_counter() - t0) / steps * 1e6
+            return (time.perf_counter() - t0) / (steps + 1) * 1e6
 
         fl = float(statistics.median(floor() for _ in range(3)))
         sv = gymnasium.make_vec(
             "scara_mj/ScaraReach-v0", num_envs=num_envs, vectorization_mode="sync", action_mode=mode
         )
-        sv.reset(seed=0)
-        sync = float(statistics.median(per_step(sv, max(20, steps // 4)) for _ in range(3)))
+        sync = float(statistics.median(per_step(sv) for _ in range(3)))
+        sync_reset = float(statistics.median(reset_ms(sv) for _ in range(3)))
+        vec_all = vec + 1e3 * vec_reset / episode
+        sync_all = sync + 1e3 * sync_reset / episode
         out[mode] = {
             "vector_us_per_step": vec,
             "sync_vector_env_us_per_step": sync,
             "batch_physics_floor_us_per_step": fl,
             "vector_over_sync_speedup": sync / vec,
             "vector_over_floor": vec / fl,
+            "vector_reset_all_ms": vec_reset,
+            "sync_reset_all_ms": sync_reset,
+            "vector_us_per_step_with_resets": vec_all,
+            "sync_us_per_step_with_resets": sync_all,
+            "with_resets_speedup": sync_all / vec_all,
+            "with_resets_over_floor": vec_all / fl,
             "backend": u.batch.backend,
-            "threads": u.batch.threads,
+            "threads": threads,
         }
         ve.close()
         sv.close()
@@ -591,7 +615,9 @@ def bench_sweep(samples: int = 48) -> dict:
 
     spec = load_sweep(Path(__file__).resolve().parents[2] / "sweeps" / "robustness_random.toml")
     todo = sample_specs(spec)[:samples]
-    run_samples(spec.scenario, todo[:2], spec.duration, spec.success_error, threads=1)  # warm: compile
+    n = thread_count(None)
+    for threads in sorted({1, n}):  # warm: compile (or load) the serial and the threaded kernels
+        run_samples(spec.scenario, todo[:2], spec.duration, spec.success_error, threads=threads)
     run_sample(spec.scenario, todo[0], spec.duration, spec.success_error)
     sc = load_scenario(spec.scenario)
     plan = scenario_world(sc).plan()
@@ -612,7 +638,6 @@ def bench_sweep(samples: int = 48) -> dict:
     t0 = time.perf_counter()
     run_samples(spec.scenario, todo, spec.duration, spec.success_error, threads=1)
     batch1 = (time.perf_counter() - t0) / samples
-    n = thread_count(None)
     t0 = time.perf_counter()
     rows = run_samples(spec.scenario, todo, spec.duration, spec.success_error, threads=n)
     batchn = (time.perf_counter() - t0) / samples

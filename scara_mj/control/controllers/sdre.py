@@ -289,9 +289,8 @@ class _KernelGain:
             if status != 6:
                 counts[COUNT_CARE_FALLBACKS] += 1
         P, _ = certify_care(A, B, w.Q, w.R, solve_care(A, B, w.Q, w.R, method="scipy"), where=where)
-        w.P[:] = P
+        w.set_P(P)
         w.K[:] = w.Rinv @ B.T @ P
-        w.has_P[0] = True
 
 
 class _NumpyGain:
