@@ -37,6 +37,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .._blas import single_threaded_blas
 from ..model.kinematics import tool_positions
 from ..sim.batch import StepBatch
 from .scara import FAIL_REWARD, W_ACT, W_POS, W_VEL, ScaraPickPlaceEnv, ScaraReachEnv
@@ -83,8 +84,9 @@ class _ScaraVectorEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed: {len(seeds)} seeds for {self.num_envs} environments")
         infos: dict = {}
-        for i, s in enumerate(seeds):
-            self._reset_one(i, s, options)
+        with single_threaded_blas():  # see scara_mj._blas: resets solve small CAREs
+            for i, s in enumerate(seeds):
+                self._reset_one(i, s, options)
         self._needs_reset[:] = False
         infos = {"t": np.zeros(self.num_envs), "_t": np.ones(self.num_envs, bool)}
         return self._obs.copy(), infos
@@ -114,8 +116,9 @@ class _ScaraVectorEnv(VectorEnv):
         terminated, truncated = np.zeros(n, bool), np.zeros(n, bool)
         restart = self._needs_reset
         if restart.any():
-            for i in np.flatnonzero(restart):
-                self._reset_one(i, None)
+            with single_threaded_blas():
+                for i in np.flatnonzero(restart):
+                    self._reset_one(i, None)
         go = ~restart
         b = self.batch
         if self._mode == "target":

@@ -32,6 +32,7 @@ from contextlib import contextmanager
 import mujoco
 import numpy as np
 
+from .._blas import single_threaded_blas
 from ..control.plugin_law import PluginLaw
 from .errors import SimulationError
 from .log import SimLog
@@ -98,6 +99,12 @@ class SimulationBatch:
         :class:`~scara_mj.sim.log.SimLog`, or the :class:`~scara_mj.sim.errors.SimulationError`
         it stopped with (its ``.log`` the run up to there). ``progress``: called with the
         number of simulations done after each round, or None."""
+        if self.threads > 1:  # BLAS threads spinning after the resets would take cores away
+            with single_threaded_blas():
+                return self._run(progress)
+        return self._run(progress)
+
+    def _run(self, progress) -> list:
         from .compiled import AVAILABLE
 
         results: list = [None] * len(self.sims)
@@ -318,7 +325,7 @@ class StepBatch:
         inside = self._compiled & (k0 < self._n_steps)
         go = active & inside
         if not inside.all():
-            for i in np.flatnonzero(active & ~inside):
+            for i in np.flatnonzero(active & ~inside):  # (BLAS limited by the caller's reset)
                 self._flush(i)
                 s = self.sims[i]
                 if self._rows is not None:
@@ -336,14 +343,15 @@ class StepBatch:
         # reference, sensor noise to draw.
         before = go & ((k0 >= self._next_event) | self._live | self._noisy)
         if before.any():
-            for i in np.flatnonzero(before):
-                self._flush(i)
-                s = self.sims[i]
-                try:
-                    self._prepare(i, s)
-                except SimulationError as e:
-                    errors[i] = _failed(s, e)
-                    go[i] = False
+            with single_threaded_blas():
+                for i in np.flatnonzero(before):
+                    self._flush(i)
+                    s = self.sims[i]
+                    try:
+                        self._prepare(i, s)
+                    except SimulationError as e:
+                        errors[i] = _failed(s, e)
+                        go[i] = False
         if not go.any():
             return errors
         k1 = k0 + go  # one more step where go
@@ -376,8 +384,9 @@ class StepBatch:
                     c.after_compiled_run()
         back = go & ~done
         if back.any():
-            for i in np.flatnonzero(back):  # a step in Python, or a failure
-                errors[i] = self._hand_over(i, int(k0[i]))
+            with single_threaded_blas():  # a reference solve here: no BLAS threads left spinning
+                for i in np.flatnonzero(back):  # a step in Python, or a failure
+                    errors[i] = self._hand_over(i, int(k0[i]))
         if self._rows is None:
             self._observe(go & done)
         return errors
