@@ -565,7 +565,7 @@ def bench_vector_env(num_envs: int = 64, steps: int = 400) -> dict:
         model, threads = sims[0].plant.m, u.batch.threads
         vec_reset = float(statistics.median(reset_ms(ve) for _ in range(3)))
 
-        def floor():
+        def floor(model=model, threads=threads, q_init=q_init, taus=taus, nsub=nsub):
             b = mjb.Batch(model, nsim=num_envs, nthread=threads)
             qpos, ctrl = b.bind("qpos"), b.bind("ctrl")
             for i, q in enumerate(q_init):
