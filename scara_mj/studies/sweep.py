@@ -54,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from .._blas import single_threaded_blas
 from .._progress import progress_bar
 from ..atomic import atomic_write_bytes, to_json
 from ..control.controllers import make_controller
@@ -326,7 +327,14 @@ def _weight_default(controller: str, keyword: str):
 
 
 def run_sample(scenario_path: str, sample: dict, duration: float | None = None, success_error: float = 1e-3) -> dict:
-    """Run one sample; never raises: a failure is a row with status "failed"."""
+    """Run one sample; never raises: a failure is a row with status "failed". BLAS runs on
+    one thread meanwhile (:func:`scara_mj._blas.single_threaded_blas`: its workers would
+    spin on the cores the other samples of a sweep use)."""
+    with single_threaded_blas():
+        return _run_sample(scenario_path, sample, duration, success_error)
+
+
+def _run_sample(scenario_path: str, sample: dict, duration: float | None, success_error: float) -> dict:
     t0 = time.perf_counter()
     row: dict[str, Any] = {k: sample[k] for k in sample}
     try:
@@ -353,7 +361,13 @@ def run_samples(
 ) -> list[dict]:
     """Run ``samples`` as one :class:`~scara_mj.sim.batch.SimulationBatch` on ``threads``
     threads (None: every core); the rows are those :func:`run_sample` gives, to the last bit
-    (each log is the one it has alone), ``wall_s`` the batch's time shared out. Never raises."""
+    (each log is the one it has alone), ``wall_s`` the batch's time shared out. Never raises.
+    BLAS on one thread meanwhile, as :func:`run_sample`."""
+    with single_threaded_blas():
+        return _run_samples(scenario_path, samples, duration, success_error, threads)
+
+
+def _run_samples(scenario_path, samples, duration, success_error, threads) -> list[dict]:
     from ..sim.batch import SimulationBatch
 
     t0 = time.perf_counter()
