@@ -83,8 +83,8 @@ class CompiledLaw:
         Clamp of the integral state (PD, LQR, SDRE).
     integral, feedforward : bool
         LQR and SDRE: integral states (z, e, e'), feedforward u_ff.
-    K : (3, 9) float
-        LQR gain (columns z, e, e' with the integral, else e, e' in the first 6).
+    K : (3, 9) or (3, 6) float
+        LQR gain (columns z, e, e' with the integral, else e, e': the first 6 are read).
     sdre : SdreWorkspace or None
         The SDRE kernel's workspace (:class:`scara_mj.control.sdre_kernel.SdreWorkspace`;
         SDRE only).

@@ -56,10 +56,17 @@ from ..sim.pickplace import PickPlaceWorld
 from ..sim.plants import make_plant
 from ..sim.scenario import load_scenario, scenario_controller, scenario_world
 
-__all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs"]
+__all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs", "step_reward"]
 
 ACTION_MODES = ("torque", "residual", "target")
 W_POS, W_VEL, W_ACT, PLACE_BONUS, GRASP_REWARD, FAIL_REWARD = 100.0, 0.01, 0.001, 10.0, 5.0, -100.0
+
+
+def step_reward(pos_sq, vel_sq, act_sq):
+    """The step's reward from the squared norms of the tool's error (m^2), the joint
+    velocities and the action: -(100 pos_sq + 0.01 vel_sq + 0.001 act_sq) (floats or arrays:
+    the single and the vector environments both sum it here)."""
+    return -(W_POS * pos_sq + W_VEL * vel_sq + W_ACT * act_sq)
 
 
 class _TargetReference(Segment):
@@ -88,7 +95,7 @@ class _ScaraEnv(gymnasium.Env):
         action_mode: str = "residual",
         residual_scale: float = 0.2,
         control_rate: float | None = None,
-        engine: str = "python",
+        engine: str = "auto",
         render_mode: str | None = None,
         width: int = 320,
         height: int = 240,
@@ -124,6 +131,8 @@ class _ScaraEnv(gymnasium.Env):
         self._noisy_q, self._noisy_qd = bool(np.any(self.noise[0])), bool(np.any(self.noise[1]))
         self._obs = np.zeros(n)
         self._force_scale = self.limits * (1.0 if action_mode == "torque" else self.residual_scale)
+        self._force_scale_list = self._force_scale.tolist()
+        self._world_obs = self.world.observation_size > 0
         self.sim: Any = None  # the Simulation of the episode (made at reset)
         self._renderer = None
         self._clip_warned = False
@@ -150,25 +159,30 @@ class _ScaraEnv(gymnasium.Env):
     def step(self, action):
         if self.sim is None:
             raise RuntimeError("step() before reset()")
+        # The action as three Python floats: the checks, the clip and the reward's sum of
+        # squares cost less so than as numpy operations on three numbers (each ~1 us).
         try:
             a = action if type(action) is np.ndarray and action.dtype == np.float64 else np.asarray(action, np.float64)
+            x = a.tolist() if a.shape == (3,) else None
         except (TypeError, ValueError):
-            a = None
-        # sum: NaN or +-inf anywhere makes it non-finite (cheaper than isfinite().all() per step)
-        if a is None or a.shape != (3,) or not math.isfinite(float(a.sum())):
+            x = None
+        # the sum: NaN or +-inf anywhere makes it non-finite
+        if x is None or not math.isfinite(x[0] + x[1] + x[2]):
             raise ValueError(f"action = {action!r}: expected 3 finite numbers in [-1, 1] (shape (3,))")
-        if not self._clip_warned and float(np.max(np.abs(a))) > 1.0:
+        if not self._clip_warned and max(abs(x[0]), abs(x[1]), abs(x[2])) > 1.0:
             # Documented: the action is clipped to the action space; said once per environment.
             gymnasium.logger.warn(
-                f"action {a.tolist()} lies outside the action space [-1, 1]^3: clipped to it "
+                f"action {x} lies outside the action space [-1, 1]^3: clipped to it "
                 f"(this warning is given once per environment)"
             )
             self._clip_warned = True
-        a = np.minimum(np.maximum(a, -1.0), 1.0)
+        c = [min(max(v, -1.0), 1.0) for v in x]
         try:
             if self.action_mode != "target":
-                self.sim.step(1, force=a * self._force_scale)  # torque, or the residual on SDRE
+                s = self._force_scale_list  # torque, or the residual on SDRE
+                self.sim.step(1, force=np.array([c[0] * s[0], c[1] * s[1], c[2] * s[2]]))
             else:
+                a = np.array(c)
                 self._target_ref.set(self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower))
                 self.sim.step(1)
         except SimulationError as e:
@@ -176,8 +190,11 @@ class _ScaraEnv(gymnasium.Env):
             obs = np.nan_to_num(self._observation(), nan=0.0, posinf=0.0, neginf=0.0)
             return obs, FAIL_REWARD, True, False, {**self._info(), "failed": str(e)}
         obs = self._observation()
-        err, v = obs[6:9] - obs[9:12], obs[3:6]
-        reward = -(W_POS * float(err @ err) + W_VEL * float(v @ v) + W_ACT * float(a @ a)) + self._event_reward()
+        o = obs.tolist()
+        e0, e1, e2 = o[6] - o[9], o[7] - o[10], o[8] - o[11]
+        vel_sq = o[3] * o[3] + o[4] * o[4] + o[5] * o[5]
+        reward = step_reward(e0 * e0 + e1 * e1 + e2 * e2, vel_sq, c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+        reward += self._event_reward()
         truncated = self.sim.done
         info = self._info()
         if truncated:
@@ -207,7 +224,8 @@ class _ScaraEnv(gymnasium.Env):
 
     # ---- pieces ----------------------------------------------------------------------------------
     def _observation(self) -> np.ndarray:
-        q, qd = self.sim.state
+        plant = self.sim.plant
+        q, qd = plant.state()
         obs = self._obs
         obs[0:3] = q
         obs[3:6] = qd
@@ -215,9 +233,10 @@ class _ScaraEnv(gymnasium.Env):
             obs[0:3] += self.np_random.normal(0.0, self.noise[0])
         if self._noisy_qd:
             obs[3:6] += self.np_random.normal(0.0, self.noise[1])
-        obs[6:9] = self.sim.plant.tool()
+        plant.tool_into(obs[6:9])
         obs[9:12] = self._target()
-        obs[12:] = self.world.observation(self.sim.plant)
+        if self._world_obs:
+            obs[12:] = self.world.observation(plant)
         return obs.copy()
 
     def _info(self) -> dict:
@@ -235,9 +254,11 @@ class ScaraReachEnv(_ScaraEnv):
 
     Keywords: ``scenario`` (the arm, controller and rates; default the shipped
     ``paper_path``), ``action_mode``, ``residual_scale``, ``control_rate``, ``render_mode``,
-    ``width``, ``height`` (of the rgb_array frames), ``engine`` (the simulation core's loop,
-    "python" by default: one control step per call, where the compiled loop's call costs more
-    than it saves; "auto" or "compiled" take it; the vector environments batch it instead).
+    ``width``, ``height`` (of the rgb_array frames), ``engine`` (the simulation core's loop:
+    "auto" by default, each step one packed compiled call where the run allows it (no
+    sensor noise, no hooks, a built-in law or none), else the Python step; "python" the
+    Python step always, whose SDRE differs from the compiled one by rounding (below 1e-9 in
+    the states over an episode); the vector environments batch the compiled one).
 
     The episodes share one MuJoCo arm (``env.sim.plant``): a reset clears its state, so the
     ``Simulation`` of an earlier episode keeps its log but no longer its final state."""

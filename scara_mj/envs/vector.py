@@ -40,7 +40,7 @@ from gymnasium.vector.utils import batch_space
 from .._blas import single_threaded_blas
 from ..model.kinematics import tool_positions
 from ..sim.batch import StepBatch
-from .scara import FAIL_REWARD, W_ACT, W_POS, W_VEL, ScaraPickPlaceEnv, ScaraReachEnv
+from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, step_reward
 
 __all__ = ["ScaraReachVectorEnv", "ScaraPickPlaceVectorEnv"]
 
@@ -146,7 +146,7 @@ class _ScaraVectorEnv(VectorEnv):
         self._world_observation(idx, obs)
         err, v = obs[:, 6:9] - obs[:, 9:12], obs[:, 3:6]
         ee, vv, aa = (np.einsum("ij,ij->i", x, x) for x in (err, v, a))
-        r = -(W_POS * ee + W_VEL * vv + W_ACT * aa)  # the single environment's sum, term by term
+        r = step_reward(ee, vv, aa)  # the single environment's sum
         extra = self._event_rewards(idx)
         rewards[rows] = r[rows] if extra is None else r[rows] + extra
         failed = [i for i, e in enumerate(errors) if e is not None] if errors.count(None) != n else []

@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 
 from .._numba import flush_stale_cache
-from ..control.laws import LAW_PD, CompiledLaw, law_args, law_step
+from ..control.laws import LAW_PD, CompiledLaw, LawArgs, law_args, law_step
 from ..control.laws import __file__ as _laws_file
 from ..control.plugin_law import PLUGIN_SIGNATURE, PluginLaw, check_plugin_law
 from ..control.plugin_law import __file__ as _plugin_file
@@ -61,6 +61,8 @@ __all__ = [
     "run_rows",
     "CompiledEngine",
     "DirectCall",
+    "PackedStep",
+    "run_packed",
     "DONE",
     "NEED_PYTHON",
     "BAD_COMMAND",
@@ -218,7 +220,7 @@ if AVAILABLE:
             if not inputs.use_law:
                 for i in range(3):
                     u[i] = 0.0
-            elif plug.use:
+            elif kernel is not None and plug.use:  # (None: numba prunes the branch, see run_packed)
                 st = kernel(
                     k * dt,
                     dt,
@@ -323,9 +325,81 @@ if AVAILABLE:
         """The kernel argument when a built-in law runs (never called then)."""
         return 1
 
+    # ---- one control step through three small arrays (a single environment's step) ----------
+    from numba.extending import intrinsic as _intrinsic
+
+    def _pointer_intrinsic(dtype):
+        """An intrinsic: an integer address as a typed pointer (what numba.carray takes)."""
+
+        @_intrinsic
+        def as_pointer(typingctx, addr):
+            sig = _t.CPointer(dtype)(_t.intp)
+
+            def codegen(context, builder, signature, args):
+                return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+            return sig, codegen
+
+        return as_pointer
+
+    _f64_at, _i64_at, _bool_at = (_pointer_intrinsic(x) for x in (_t.float64, _t.int64, _t.boolean))
+
+    @_njit
+    def _f1(a, d, i):
+        return numba.carray(_f64_at(a[i]), (d[i, 0],))
+
+    @_njit
+    def _f2(a, d, i):
+        return numba.carray(_f64_at(a[i]), (d[i, 0], d[i, 1]))
+
+    @_njit
+    def _f3(a, d, i):
+        return numba.carray(_f64_at(a[i]), (d[i, 0], d[i, 1], d[i, 2]))
+
+    @_njit
+    def _i1(a, d, i):
+        return numba.carray(_i64_at(a[i]), (d[i, 0],))
+
+    @_njit
+    def _b1(a, d, i):
+        return numba.carray(_bool_at(a[i]), (d[i, 0],))
+
+    @_njit
+    def run_packed(k, dt, a, d, si, sf, tool_known, out):
+        """Control step k of :func:`run_chunk_from` with its arguments rebuilt from the
+        addresses ``a`` and shapes ``d`` of the arrays of :class:`PackedStep` (in its order)
+        and the scalars ``si`` / ``sf``: a call of 9 arguments instead of 9 namedtuples of
+        32 arrays (numba's unboxing of those cost more than the step's physics). When the
+        step is done, the new state's q, qd and tool point (``mj_kinematics``) go to
+        ``out`` (9,). Returns (stop, why, status) as :func:`run_chunk`."""
+        plant = PlantArgs(
+            si[0], si[1], _f1(a, d, 0), _f1(a, d, 1), _f1(a, d, 2), _f2(a, d, 3), si[2], si[3], _f1(a, d, 4)
+        )  # fmt: skip
+        law = LawArgs(
+            si[4], _f1(a, d, 5), _f1(a, d, 6), _f1(a, d, 7), _f1(a, d, 8), _f1(a, d, 9), _f1(a, d, 10),
+            si[5] != 0, si[6] != 0, _f2(a, d, 11), _f3(a, d, 12), _f2(a, d, 13), _f1(a, d, 14), _b1(a, d, 15),
+            sf[0], sf[1], sf[2], si[7], _i1(a, d, 16),
+        )  # fmt: skip
+        inputs = InputArgs(_f2(a, d, 17), _f2(a, d, 18), _f2(a, d, 19), _i1(a, d, 20), _f2(a, d, 21), si[8] != 0)
+        log = LogArgs(
+            _f2(a, d, 22), _f2(a, d, 23), _f2(a, d, 24), _f2(a, d, 25), _f2(a, d, 26), _b1(a, d, 27),
+            _f2(a, d, 28), _f2(a, d, 29), _i1(a, d, 30), _i1(a, d, 31),
+        )  # fmt: skip
+        plug = PluginArgs(False, plant.lim, plant.lim, plant.lim)
+        # the built-in laws only: no plug-in kernel (None: its branch is pruned at compile time;
+        # a first-class function argument cost ~10 us a call to unbox)
+        stop, why, status = run_chunk_from(k, k + 1, dt, plant, law, plug, None, inputs, log, tool_known)
+        if why == DONE:
+            _mj_kinematics(plant.mptr, plant.dptr)
+            for c in range(3):
+                out[c] = plant.qpos[c]
+                out[3 + c] = plant.qvel[c]
+                out[6 + c] = plant.site_xpos[plant.site, c]
+        return stop, why, status
+
     # run_chunk calls the law kernels: recompile it when their files change.
     flush_stale_cache(
-        [run_chunk, run_chunk_from, _apply, run_chunks, run_chunks_serial, run_rows, observe_many],
+        [run_chunk, run_chunk_from, _apply, run_chunks, run_chunks_serial, run_rows, observe_many, run_packed],
         [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file],
         "compiled",
     )
@@ -371,6 +445,50 @@ class DirectCall:
         cres = overloads.get(tuple(numba.typeof(a) for a in args)) if overloads is not None else None
         self._entry = cres.entry_point if cres is not None else None
         return out
+
+
+class PackedStep:
+    """One control step of a built-in law (or none) through :func:`run_packed`: the arrays of
+    the chunk's arguments (plant, law, inputs, log: 32 of them, kept alive here) as their
+    addresses and shapes, packed once; each call passes three small arrays and the step.
+    Built for steps k of one stretch of a run whose force from outside is written into
+    :attr:`force` (1, 3) before the call; refused (ValueError) for a plug-in law or an
+    array of another layout (the caller then steps as before)."""
+
+    _KINDS = "f1 f1 f1 f2 f1 f1 f1 f1 f1 f1 f1 f2 f3 f2 f1 b1 i1 f2 f2 f2 i1 f2 f2 f2 f2 f2 f2 b1 f2 f2 i1 i1".split()
+    _DTYPES = {"f": np.float64, "i": np.int64, "b": np.bool_}
+
+    def __init__(self, plant, law_a, plug, inputs, log, force):
+        if plug.use:
+            raise ValueError("a plug-in law steps through run_chunk")
+        arrays = (
+            plant.qpos, plant.qvel, plant.ctrl, plant.site_xpos, plant.lim,
+            law_a.k, law_a.z, law_a.kp, law_a.kd, law_a.ki, law_a.ilim, law_a.K, law_a.buf, law_a.L, law_a.x,
+            law_a.has_P, law_a.counts,
+            inputs.ref, inputs.noise, inputs.delay, inputs.head, inputs.force,
+            log.q, log.qd, log.cmd, log.tau, log.tool, log.saturated, log.qpos, log.diag, log.diag_index,
+            log.state_index,
+        )  # fmt: skip
+        if inputs.force is not force:
+            raise ValueError("the force rows must be the packed step's own")
+        for x, kind in zip(arrays, self._KINDS):
+            if x.dtype != self._DTYPES[kind[0]] or x.ndim != int(kind[1]) or not x.flags.c_contiguous:
+                raise ValueError(f"array {x.dtype} {x.shape}: not the {kind} layout run_packed reads")
+        self._keep = (arrays, law_a, plug, inputs, log)
+        self.force = force
+        self.a = np.array([x.ctypes.data for x in arrays], dtype=np.int64)
+        self.d = np.array([tuple(x.shape) + (0,) * (3 - x.ndim) for x in arrays], dtype=np.int64)
+        self.si = np.array(
+            [plant.mptr, plant.dptr, plant.site, plant.nsub, law_a.kind, law_a.integral, law_a.feedforward,
+             law_a.max_iter, inputs.use_law], dtype=np.int64,
+        )  # fmt: skip
+        self.sf = np.array([law_a.qmin, law_a.ctrb_tol, law_a.tol])
+        self.out = np.zeros(9)
+        self._call = DirectCall(run_packed)
+
+    def __call__(self, k: int, dt: float, tool_known: bool) -> tuple[int, int, int]:
+        """Step k (``tool_known``: the plant's site_xpos is this state's, from the last call)."""
+        return self._call(k, dt, self.a, self.d, self.si, self.sf, tool_known, self.out)
 
 
 class CompiledEngine:
@@ -484,6 +602,12 @@ class CompiledEngine:
         )
         law_a, plug, kernel, log = self._bind(law)
         return law_a, plug, kernel, inputs, log
+
+    def packed(self, law, force) -> PackedStep:
+        """A :class:`PackedStep` of ``law`` (or None: no controller) with the force rows
+        ``force`` (1, 3), no noise."""
+        law_a, plug, _kernel, inputs, log = self.chunk_args(law, None, force)
+        return PackedStep(self.plant, law_a, plug, inputs, log, force)
 
     def run(self, k0: int, k1: int, law, noise, force=None) -> tuple[int, int, int]:
         """Steps k0 .. k1-1 with ``noise`` rows (k1 - k0, 6) or None and ``force`` rows

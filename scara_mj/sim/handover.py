@@ -98,10 +98,66 @@ class CompiledRun:
         self.live = bool(tr.live)
         law = sim.controller.compiled_law() if sim.controller is not None else None
         self.compile_time = self.engine.compile(law, sim.info["controller"])
+        # Single steps with a force from outside (an environment's step) go through one
+        # packed compiled call when Python has nothing to do before them: no hooks, no live
+        # reference, no sensor noise to draw. The pack holds the law read at the stretch's
+        # first step, until the next chunk boundary (a run reads it once a chunk too).
+        # The pack holds the law as the controller gave it; a controller whose class or
+        # attributes changed since (Controller.law_generation) gives it again first.
+        self._pack = None
+        self._pack_end = 0
+        self._pack_law_key: tuple = ()
+        self._tool_fresh = False  # the plant's site_xpos is its state's (the last packed step)
+
+    def _law_key(self) -> tuple:
+        c = self.sim.controller
+        return (type(c), getattr(c, "law_generation", None)) if c is not None else ()
 
     def advance(self, k: int, k_target: int, force=None) -> int:
         """From step k up to (at most) ``k_target`` (``force`` (3,): added at every step, as
         ``Simulation.step(force=...)`` asks); returns the next step."""
+        sim = self.sim
+        if force is not None and k_target == k + 1 and not sim.hooks and not self.live and not any(sim.inputs.noisy):
+            return self._advance_one(k, force)
+        self._pack = None
+        return self._advance(k, k_target, force)
+
+    def _advance_one(self, k: int, force) -> int:
+        """Step k with ``force`` through the packed call (made at the stretch's first step,
+        after that step ran as a chunk of one)."""
+        pack = self._pack
+        if pack is None or k >= self._pack_end or self._law_key() != self._pack_law_key:
+            k_next = self._advance(k, k + 1, force)
+            self._make_pack(k_next)
+            return k_next
+        pack.force[0] = force
+        stop, why, _ = pack(k, self.sim.dt, self._tool_fresh)
+        self._tool_fresh = why == DONE
+        if why != DONE:
+            self._pack = None
+        return self.handle(k, k + 1, None, stop, why, force)
+
+    def _make_pack(self, k: int) -> None:
+        """The packed step for steps k .. the next chunk boundary (or none: a plug-in law)."""
+        sim = self.sim
+        self._pack, self._tool_fresh = None, False
+        if k >= sim.n_steps:
+            return
+        law = sim.controller.compiled_law() if sim.controller is not None else None
+        if isinstance(law, PluginLaw) or (sim.controller is not None and law is None):
+            return
+        key = self._law_key()
+        if key and key[1] is None:  # a controller without the count: each step reads its law
+            return
+        force = np.zeros((1, 3))
+        try:
+            self._pack = self.engine.packed(law, force)
+        except ValueError:  # an array of another layout: chunks of one, as before
+            return
+        self._pack_end = min(sim.n_steps, (k // CHUNK + 1) * CHUNK)
+        self._pack_law_key = key
+
+    def _advance(self, k: int, k_target: int, force=None) -> int:
         law, k_end, noise = self.prepare(k, k_target)
         rows = None if force is None else np.ascontiguousarray(np.broadcast_to(force, (k_end - k, 3)))
         ks = k

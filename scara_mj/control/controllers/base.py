@@ -111,6 +111,19 @@ class Controller:
     model: AnalyticModel
     dt: float
 
+    def __setattr__(self, name: str, value) -> None:
+        # Every assignment of an attribute counts (``law_generation``): the compiled engine
+        # keeps a controller's law between single steps while the count and the class stay
+        # the same, and reads it again when either changed (new gains, a new model).
+        object.__setattr__(self, name, value)
+        d = self.__dict__
+        d["_law_generation"] = d.get("_law_generation", 0) + 1
+
+    @property
+    def law_generation(self) -> int:
+        """How many attribute assignments this controller has had (see ``__setattr__``)."""
+        return self.__dict__.get("_law_generation", 0)
+
     def reset(self, model: AnalyticModel, dt: float) -> None:
         """Before the first step: the model and the control period (s). Subclasses that
         override it call ``super().reset(model, dt)``."""

@@ -1,0 +1,88 @@
+"""Single steps with a force from outside (an environment's step) run through one packed
+compiled call (scara_mj.sim.compiled.PackedStep); steps taken two at a time run the chunked
+compiled loop. The two must write the same log and end in the same state, bit for bit, for
+every built-in law and for none, and a controller changed between steps must act at the
+next step in both."""
+
+import numpy as np
+import pytest
+
+from scara_mj.control.controllers import make_controller
+from scara_mj.control.trajectory import Hold, Quintic, Trajectory
+from scara_mj.model.params import preset
+from scara_mj.sim import compiled as fastloop
+from scara_mj.sim.core import Simulation
+
+pytestmark = pytest.mark.skipif(not fastloop.AVAILABLE, reason="numba unavailable")
+
+P = preset("paper")
+TRAJ = Trajectory([Quintic([0.1, 0.4, 0.02], [0.6, -0.3, 0.07], 0.4), Hold([0.6, -0.3, 0.07], 0.2)])
+CONTROLLERS = [
+    None,
+    ("pd", {}),
+    ("computed_torque", {}),
+    ("lqr", {}),
+    ("lqr", {"integral": True}),
+    ("sdre", {}),
+    ("sdre", {"integral": True}),
+]
+FIELDS = ("q", "qd", "q_ref", "tau_cmd", "tau", "tool", "saturated")
+
+
+def _sim(ctrl, delay=0):
+    c = None if ctrl is None else make_controller(ctrl[0], **ctrl[1])
+    return Simulation(P, c, TRAJ, duration=0.6, engine="compiled", delay_steps=delay, seed=3)
+
+
+def _forces(n):
+    rng = np.random.default_rng(0)
+    return rng.uniform(-0.3, 0.3, (n, 3)) * np.asarray(P.force_limits)
+
+
+def _same(a, b):
+    la, lb = a.log, b.log
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(la, f), getattr(lb, f), err_msg=f)
+    qa, qda = a.state
+    qb, qdb = b.state
+    np.testing.assert_array_equal(qa, qb)
+    np.testing.assert_array_equal(qda, qdb)
+
+
+@pytest.mark.parametrize("ctrl", CONTROLLERS, ids=lambda c: "none" if c is None else f"{c[0]}{'_i' if c[1] else ''}")
+def test_packed_single_steps_equal_the_chunked_loop_bit_for_bit(ctrl):
+    one, two = _sim(ctrl, delay=1), _sim(ctrl, delay=1)
+    one.reset(), two.reset()
+    f = _forces(one.n_steps)
+    for k in range(0, one.n_steps, 2):  # the same force at steps k and k + 1 in both
+        one.step(1, force=f[k])
+        one.step(1, force=f[k])
+        two.step(2, force=f[k])
+    assert one._compiled._pack is not None  # the packed call was used
+    _same(one, two)
+
+
+@pytest.mark.parametrize("change", ["reassign", "augmented", "in_place"])
+def test_a_gain_changed_between_single_steps_acts_at_the_next_step(change):
+    one, two = _sim(("lqr", {})), _sim(("lqr", {}))
+    one.reset(), two.reset()
+    f = _forces(one.n_steps)
+    for k in range(0, one.n_steps, 2):
+        if k == 300:
+            for s in (one, two):
+                if change == "reassign":
+                    s.controller.K = 0.5 * s.controller.K
+                elif change == "augmented":
+                    s.controller.K *= 0.5  # (an attribute assignment too)
+                else:
+                    s.controller.K[:] *= 0.5  # the array alone: the law shares it
+        one.step(1, force=f[k])
+        one.step(1, force=f[k])
+        two.step(2, force=f[k])
+    _same(one, two)
+    # and the change did act: the run differs from one without it
+    ref = _sim(("lqr", {}))
+    ref.reset()
+    for k in range(0, ref.n_steps, 2):
+        ref.step(2, force=f[k])
+    assert not np.array_equal(ref.log.tau, one.log.tau)
