@@ -21,6 +21,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from .._blas import single_threaded_blas
 from .._progress import progress_bar
 from ..atomic import atomic_write_bytes
 from ..control.controllers import Controller, SDREController, make_controller
@@ -373,7 +374,8 @@ def bench_render(frames: int | None = None) -> dict:
 def bench_env(steps: int = 3000) -> dict:
     """Environment steps against their physics floor (a raw ``mj_step`` loop of the same model
     at the same substeps, replaying the same states: the episode's own forces from its
-    initial state; medians of 3 repeats), for ScaraReach (torque and residual modes) and, when gymnasium's
+    initial state; medians of 3 repeats), for ScaraReach (torque and residual modes; the
+    default engine, and ``engine="python"`` beside it) and, when gymnasium's
     MuJoCo environments are installed, Gymnasium's own Reacher-v5; each through
     ``gymnasium.make`` (with its wrappers) and unwrapped. Ratios are per step."""
     try:
@@ -384,10 +386,14 @@ def bench_env(steps: int = 3000) -> dict:
         return {"skipped": "gymnasium not installed (pip install 'scara-mj[rl]')"}
 
     def per_step(env, action, n):
+        """us a step over n steps from a reset, resetting where an episode ends (as training
+        does: a step past an episode's end is not one)."""
         env.reset(seed=0)
         t0 = time.perf_counter()
         for _ in range(n):
-            env.step(action)
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
         return (time.perf_counter() - t0) / n * 1e6
 
     def floor(m, d, nsub, n):
@@ -397,15 +403,19 @@ def bench_env(steps: int = 3000) -> dict:
         return (time.perf_counter() - t0) / n * 1e6
 
     def replay_floor(sim, n):
-        """The same physics work as the episode just run: a fresh MjData from its initial
-        state, each step's applied forces, the same substeps."""
+        """The same physics work as the episodes just run: a fresh MjData from the last
+        episode's initial state, each step's applied forces, the same substeps; n steps,
+        from the initial state again where that episode's log ends."""
         m, log = sim.plant.m, sim.log
         d = mujoco.MjData(m)
-        d.qpos[:3], d.qvel[:3] = sim.q_init, sim.qd0
+        rows = len(log.tau)
         nsub = int(round(sim.dt * sim.physics_rate))
         t0 = time.perf_counter()
         for k in range(n):
-            d.ctrl[:3] = log.tau[k]
+            if k % rows == 0:
+                mujoco.mj_resetData(m, d)
+                d.qpos[:3], d.qvel[:3] = sim.q_init, sim.qd0
+            d.ctrl[:3] = log.tau[k % rows]
             mujoco.mj_step(m, d, nsub)
         return (time.perf_counter() - t0) / n * 1e6
 
@@ -414,18 +424,24 @@ def bench_env(steps: int = 3000) -> dict:
 
     out: dict[str, Any] = {}
     for mode in ("torque", "residual"):
-        env = gymnasium.make("scara_mj/ScaraReach-v0", action_mode=mode)
+        env = gymnasium.make("scara_mj/ScaraReach-v0", action_mode=mode)  # engine "auto"
+        py = gymnasium.make("scara_mj/ScaraReach-v0", action_mode=mode, engine="python")
+        per_step(env, np.zeros(3), 50)  # warm: the compiled step loaded from numba's cache
         wrapped = median3(lambda env=env: per_step(env, np.zeros(3), steps))
         raw = median3(lambda env=env: per_step(env.unwrapped, np.zeros(3), steps))
         fl = median3(lambda env=env: replay_floor(env.unwrapped.sim, steps))
+        raw_py = median3(lambda py=py: per_step(py.unwrapped, np.zeros(3), steps))
         out[f"scara_reach_{mode}"] = {
             "step_us": raw,
             "step_us_make": wrapped,
+            "step_us_python_engine": raw_py,
             "physics_floor_us": fl,
             "over_floor": raw / fl,
             "over_floor_make": wrapped / fl,
+            "python_engine_over_floor": raw_py / fl,
         }
         env.close()
+        py.close()
     try:
         env = gymnasium.make("Reacher-v5")
         wrapped = median3(lambda: per_step(env, np.zeros(2), steps))
@@ -746,6 +762,12 @@ def _versions() -> dict:
     return v
 
 
+def _blas1(f, *args):
+    """``f(*args)`` with BLAS on one thread (:func:`scara_mj._blas.single_threaded_blas`)."""
+    with single_threaded_blas():
+        return f(*args)
+
+
 def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progress: bool = False) -> dict:
     """Run every benchmark of this module in one process and write the JSON ``out``; ``quick``: fewer
     repeats."""
@@ -757,11 +779,14 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
         ("closed_loop", lambda: bench_loop(1 if quick else 3)),
         ("plugin_law", lambda: bench_plugin_law(1 if quick else 5)),
         ("render", lambda: bench_render(120 if quick else None)),
-        ("env", lambda: bench_env(1000 if quick else 3000)),
+        # (the parts that step many arms on numba's threads, and the one before them, run with
+        # BLAS on one thread: OpenBLAS workers left spinning by a Python SDRE's products or
+        # scipy's CARE would take the cores those threads are timed on)
+        ("env", lambda: _blas1(bench_env, 1000 if quick else 3000)),
         ("planning", lambda: bench_planning(1 if quick else 3)),
         ("identification", lambda: bench_identification(1 if quick else 3)),
-        ("sweep", lambda: bench_sweep(12 if quick else 48)),
-        ("vector_env", lambda: bench_vector_env(64, 100 if quick else 400)),
+        ("sweep", lambda: _blas1(bench_sweep, 12 if quick else 48)),
+        ("vector_env", lambda: _blas1(bench_vector_env, 64, 100 if quick else 400)),
         ("memory", bench_memory),
     ]
     bar = None
