@@ -37,6 +37,7 @@ from ..atomic import temporary_name
 
 __all__ = [
     "gl_backend",
+    "open_renderer",
     "ensure_gl_backend",
     "gl_backend_problem",
     "diagnose_gl",
@@ -518,6 +519,15 @@ def _apply_profile(model, prof: RenderProfile, camera: str, size: tuple[int, int
         model.vis.headlight.diffuse[:] = 0.25
         model.vis.headlight.ambient[:] = 0.2
         model.vis.headlight.specular[:] = 0.0
+
+
+def open_renderer(model, width: int = 640, height: int = 480):
+    """MuJoCo's own ``mujoco.Renderer`` (width x height pixels) on the headless backend of
+    :func:`gl_backend` (EGL unless the user set ``MUJOCO_GL``), with the errors of a render
+    (:class:`RenderError` naming a missing library) instead of MuJoCo's."""
+    opts = VideoOptions(width=width, height=height)
+    check_video_options(opts)
+    return _open_renderer(model, opts)
 
 
 def _open_renderer(model, options: VideoOptions):

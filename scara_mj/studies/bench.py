@@ -340,7 +340,7 @@ def bench_render(frames: int | None = None) -> dict:
     same frames as the scene ships (the baseline, measured in the same run)."""
     import mujoco
 
-    from ..outputs.render import model_for_log
+    from ..outputs.render import model_for_log, open_renderer
 
     sc = load_scenario(scenario_path("pick_and_place_fast"))
     log = runner.run(sc, duration=frames / 30.0) if frames else runner.run(sc)
@@ -348,7 +348,7 @@ def bench_render(frames: int | None = None) -> dict:
     frames = int(np.floor((log.t[-1] + 1e-3) * 30.0))
     model, _ = model_for_log(log)
     data = mujoco.MjData(model)
-    r = mujoco.Renderer(model, 480, 640)
+    r = open_renderer(model, 640, 480)  # MuJoCo's Renderer, on the headless backend
     idx = np.minimum(np.round(np.arange(frames) / 30.0 / 1e-3).astype(int), len(log.t) - 1)
     t0 = time.perf_counter()
     for k in idx:
