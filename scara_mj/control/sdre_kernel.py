@@ -391,10 +391,14 @@ def _gain_and_residual_n(buf, n):
     _gain_only_n(buf, n)
     P, A, Q, K, T = buf[_P], buf[_A], buf[_Q], buf[_K], buf[_T]
     AtP = buf[_AK]  # scratch here
+    # A's first n - 3 rows are [0 I] (the SDC structure, checked where a pair comes from
+    # outside): row k < n - 3 holds a single 1, at column k + 3. So the sum over k is P[i-3, j]
+    # (or 0) plus the last three rows' terms, the same additions in the same order as the
+    # full sum (the skipped terms are exact zeros).
     for i in range(n):
         for j in range(n):
-            s = 0.0
-            for k in range(n):
+            s = P[i - 3, j] if i >= 3 else 0.0
+            for k in range(n - 3, n):
                 s += A[k, i] * P[k, j]
             AtP[i, j] = s
     n_atp = 0.0
@@ -427,7 +431,8 @@ def _newton_step_n(buf, L, x, n):
     """One Newton-Kleinman step from the P in ``buf`` (K and T of that P already set):
     P <- X with (A - BK)^T X + X (A - BK) = -(Q + K^T R K)."""
     A, B, Q, K, T, Ak, P, W = buf[_A], buf[_B], buf[_Q], buf[_K], buf[_T], buf[_AK], buf[_P], buf[_W]
-    for i in range(n):
+    # the structured Lyapunov solves read only the last three rows of A - BK (F1, F2)
+    for i in range(n - 3, n):
         for j in range(n):
             Ak[i, j] = A[i, j] - (B[i, 0] * K[0, j] + B[i, 1] * K[1, j] + B[i, 2] * K[2, j])
     for i in range(n):
