@@ -365,13 +365,13 @@ if AVAILABLE:
         return numba.carray(_bool_at(a[i]), (d[i, 0],))
 
     @_njit
-    def run_packed(k, dt, a, d, si, sf, tool_known, out):
-        """Control step k of :func:`run_chunk_from` with its arguments rebuilt from the
-        addresses ``a`` and shapes ``d`` of the arrays of :class:`PackedStep` (in its order)
-        and the scalars ``si`` / ``sf``: a call of 9 arguments instead of 9 namedtuples of
-        32 arrays (numba's unboxing of those cost more than the step's physics). When the
-        step is done, the new state's q, qd and tool point (``mj_kinematics``) go to
-        ``out`` (9,). Returns (stop, why, status) as :func:`run_chunk`."""
+    def run_packed(k, dt, a, d, si, sf):
+        """Control step k of :func:`run_chunk` with its arguments rebuilt from the addresses
+        ``a`` and shapes ``d`` of the arrays of :class:`PackedStep` (in its order) and the
+        scalars ``si`` / ``sf``: a call of 6 arguments instead of 9 namedtuples of 32 arrays
+        (numba's unboxing of those cost more than the step's physics). Returns (stop, why,
+        status) as :func:`run_chunk`. (The tool point is computed from the plant's state as
+        in every step: a caller may have changed that state between steps.)"""
         plant = PlantArgs(
             si[0], si[1], _f1(a, d, 0), _f1(a, d, 1), _f1(a, d, 2), _f2(a, d, 3), si[2], si[3], _f1(a, d, 4)
         )  # fmt: skip
@@ -388,14 +388,7 @@ if AVAILABLE:
         plug = PluginArgs(False, plant.lim, plant.lim, plant.lim)
         # the built-in laws only: no plug-in kernel (None: its branch is pruned at compile time;
         # a first-class function argument cost ~10 us a call to unbox)
-        stop, why, status = run_chunk_from(k, k + 1, dt, plant, law, plug, None, inputs, log, tool_known)
-        if why == DONE:
-            _mj_kinematics(plant.mptr, plant.dptr)
-            for c in range(3):
-                out[c] = plant.qpos[c]
-                out[3 + c] = plant.qvel[c]
-                out[6 + c] = plant.site_xpos[plant.site, c]
-        return stop, why, status
+        return run_chunk_from(k, k + 1, dt, plant, law, plug, None, inputs, log, False)
 
     # run_chunk calls the law kernels: recompile it when their files change.
     flush_stale_cache(
@@ -483,12 +476,11 @@ class PackedStep:
              law_a.max_iter, inputs.use_law], dtype=np.int64,
         )  # fmt: skip
         self.sf = np.array([law_a.qmin, law_a.ctrb_tol, law_a.tol])
-        self.out = np.zeros(9)
         self._call = DirectCall(run_packed)
 
-    def __call__(self, k: int, dt: float, tool_known: bool) -> tuple[int, int, int]:
-        """Step k (``tool_known``: the plant's site_xpos is this state's, from the last call)."""
-        return self._call(k, dt, self.a, self.d, self.si, self.sf, tool_known, self.out)
+    def __call__(self, k: int, dt: float) -> tuple[int, int, int]:
+        """Step k; (stop, why, status) as :func:`run_chunk`."""
+        return self._call(k, dt, self.a, self.d, self.si, self.sf)
 
 
 class CompiledEngine:

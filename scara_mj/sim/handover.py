@@ -107,7 +107,6 @@ class CompiledRun:
         self._pack = None
         self._pack_end = 0
         self._pack_law_key: tuple = ()
-        self._tool_fresh = False  # the plant's site_xpos is its state's (the last packed step)
 
     def _law_key(self) -> tuple:
         c = self.sim.controller
@@ -131,8 +130,7 @@ class CompiledRun:
             self._make_pack(k_next)
             return k_next
         pack.force[0] = force
-        stop, why, _ = pack(k, self.sim.dt, self._tool_fresh)
-        self._tool_fresh = why == DONE
+        stop, why, _ = pack(k, self.sim.dt)
         if why != DONE:
             self._pack = None
         return self.handle(k, k + 1, None, stop, why, force)
@@ -140,7 +138,7 @@ class CompiledRun:
     def _make_pack(self, k: int) -> None:
         """The packed step for steps k .. the next chunk boundary (or none: a plug-in law)."""
         sim = self.sim
-        self._pack, self._tool_fresh = None, False
+        self._pack = None
         if k >= sim.n_steps:
             return
         law = sim.controller.compiled_law() if sim.controller is not None else None
