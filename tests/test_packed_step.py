@@ -86,3 +86,27 @@ def test_a_gain_changed_between_single_steps_acts_at_the_next_step(change):
     for k in range(0, ref.n_steps, 2):
         ref.step(2, force=f[k])
     assert not np.array_equal(ref.log.tau, one.log.tau)
+
+
+def test_a_state_changed_between_single_steps_is_what_the_next_step_logs():
+    """A caller may move the arm between steps (a push): the next packed step measures and
+    logs the moved state, its tool point included, as the chunked loop does."""
+    import mujoco
+
+    one, two = _sim(("sdre", {})), _sim(("sdre", {}))
+    one.reset(), two.reset()
+    f = _forces(one.n_steps)
+    for k in range(0, 200, 2):
+        if k == 100:
+            for s in (one, two):
+                s.plant.d.qpos[0] += 0.05
+        one.step(1, force=f[k])
+        one.step(1, force=f[k])
+        two.step(2, force=f[k])
+    _same(one, two)
+    m = one.plant.m
+    d = mujoco.MjData(m)
+    d.qpos[:3] = one.log.q[100]
+    mujoco.mj_kinematics(m, d)
+    np.testing.assert_array_equal(one.log.tool[100], d.site_xpos[one.plant.site])
+    assert one.log.q[100, 0] - one.log.q[99, 0] > 0.04  # the push is in the log
