@@ -371,6 +371,48 @@ def bench_render(frames: int | None = None) -> dict:
     return out
 
 
+def _env_step_us(env, action, n: int) -> float:
+    """us a step of ``env`` over n steps from a reset, resetting where an episode ends (as
+    training does: a step past an episode's end is not one)."""
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def _mj_step_us(m, d, nsub: int, n: int) -> float:
+    """us of ``mj_step(m, d, nsub)``, n times."""
+    t0 = time.perf_counter()
+    for _ in range(n):
+        mujoco.mj_step(m, d, nsub)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def _replay_floor_us(sim, n: int) -> float:
+    """The same physics work as the episodes just run: a fresh MjData from the last
+    episode's initial state, each step's applied forces, the same substeps; n steps, from
+    the initial state again where that episode's log ends."""
+    m, log = sim.plant.m, sim.log
+    d = mujoco.MjData(m)
+    rows = len(log.tau)
+    nsub = int(round(sim.dt * sim.physics_rate))
+    t0 = time.perf_counter()
+    for k in range(n):
+        if k % rows == 0:
+            mujoco.mj_resetData(m, d)
+            d.qpos[:3], d.qvel[:3] = sim.q_init, sim.qd0
+        d.ctrl[:3] = log.tau[k % rows]
+        mujoco.mj_step(m, d, nsub)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def _median3(f) -> float:
+    return float(statistics.median(f() for _ in range(3)))
+
+
 def bench_env(steps: int = 3000) -> dict:
     """Environment steps against their physics floor (a raw ``mj_step`` loop of the same model
     at the same substeps, replaying the same states: the episode's own forces from its
@@ -385,52 +427,15 @@ def bench_env(steps: int = 3000) -> dict:
     except ImportError:
         return {"skipped": "gymnasium not installed (pip install 'scara-mj[rl]')"}
 
-    def per_step(env, action, n):
-        """us a step over n steps from a reset, resetting where an episode ends (as training
-        does: a step past an episode's end is not one)."""
-        env.reset(seed=0)
-        t0 = time.perf_counter()
-        for _ in range(n):
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset()
-        return (time.perf_counter() - t0) / n * 1e6
-
-    def floor(m, d, nsub, n):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            mujoco.mj_step(m, d, nsub)
-        return (time.perf_counter() - t0) / n * 1e6
-
-    def replay_floor(sim, n):
-        """The same physics work as the episodes just run: a fresh MjData from the last
-        episode's initial state, each step's applied forces, the same substeps; n steps,
-        from the initial state again where that episode's log ends."""
-        m, log = sim.plant.m, sim.log
-        d = mujoco.MjData(m)
-        rows = len(log.tau)
-        nsub = int(round(sim.dt * sim.physics_rate))
-        t0 = time.perf_counter()
-        for k in range(n):
-            if k % rows == 0:
-                mujoco.mj_resetData(m, d)
-                d.qpos[:3], d.qvel[:3] = sim.q_init, sim.qd0
-            d.ctrl[:3] = log.tau[k % rows]
-            mujoco.mj_step(m, d, nsub)
-        return (time.perf_counter() - t0) / n * 1e6
-
-    def median3(f):
-        return float(statistics.median(f() for _ in range(3)))
-
     out: dict[str, Any] = {}
     for mode in ("torque", "residual"):
         env = gymnasium.make("scara_mj/ScaraReach-v0", action_mode=mode)  # engine "auto"
         py = gymnasium.make("scara_mj/ScaraReach-v0", action_mode=mode, engine="python")
-        per_step(env, np.zeros(3), 50)  # warm: the compiled step loaded from numba's cache
-        wrapped = median3(lambda env=env: per_step(env, np.zeros(3), steps))
-        raw = median3(lambda env=env: per_step(env.unwrapped, np.zeros(3), steps))
-        fl = median3(lambda env=env: replay_floor(env.unwrapped.sim, steps))
-        raw_py = median3(lambda py=py: per_step(py.unwrapped, np.zeros(3), steps))
+        _env_step_us(env, np.zeros(3), 50)  # warm: the compiled step loaded from numba's cache
+        wrapped = _median3(lambda env=env: _env_step_us(env, np.zeros(3), steps))
+        raw = _median3(lambda env=env: _env_step_us(env.unwrapped, np.zeros(3), steps))
+        fl = _median3(lambda env=env: _replay_floor_us(env.unwrapped.sim, steps))
+        raw_py = _median3(lambda py=py: _env_step_us(py.unwrapped, np.zeros(3), steps))
         out[f"scara_reach_{mode}"] = {
             "step_us": raw,
             "step_us_make": wrapped,
@@ -444,19 +449,19 @@ def bench_env(steps: int = 3000) -> dict:
         py.close()
     try:
         env = gymnasium.make("Reacher-v5")
-        wrapped = median3(lambda: per_step(env, np.zeros(2), steps))
+        wrapped = _median3(lambda: _env_step_us(env, np.zeros(2), steps))
         u: Any = env.unwrapped
         u.reset(seed=0)
         d0 = mujoco.MjData(u.model)
         d0.qpos[:], d0.qvel[:] = u.data.qpos, u.data.qvel  # the same start as the timed episode
-        raw = median3(lambda: per_step(u, np.zeros(2), steps))
+        raw = _median3(lambda: _env_step_us(u, np.zeros(2), steps))
 
         def reacher_floor():
             d = mujoco.MjData(u.model)
             d.qpos[:], d.qvel[:] = d0.qpos, d0.qvel
-            return floor(u.model, d, u.frame_skip, steps)
+            return _mj_step_us(u.model, d, u.frame_skip, steps)
 
-        fl = median3(reacher_floor)
+        fl = _median3(reacher_floor)
         out["gymnasium_reacher_v5"] = {
             "step_us": raw,
             "step_us_make": wrapped,
