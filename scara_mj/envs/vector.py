@@ -21,8 +21,8 @@ Arguments: ``num_envs``, ``threads`` (default every core), ``render_envs``, and 
 environment's keywords (``scenario``, ``action_mode``, ``residual_scale``, ``control_rate``,
 ``render_mode``, ``width``, ``height``).
 
-Each sub-environment follows the single one with ``engine="auto"`` (its laws compiled)
-to the last bit; the single environment's default, the Python step, differs from it by the
+Each sub-environment follows the single one (default ``engine="auto"``: its laws compiled)
+to the last bit; the single environment's ``engine="python"`` differs from it by the
 compiled SDRE's rounding (below 1e-9 in the joint states over an episode). Version history:
 v0, the first.
 """
