@@ -159,8 +159,8 @@ class _ScaraEnv(gymnasium.Env):
     def step(self, action):
         if self.sim is None:
             raise RuntimeError("step() before reset()")
-        # The action as three Python floats: the checks, the clip and the reward's sum of
-        # squares cost less so than as numpy operations on three numbers (each ~1 us).
+        # The action as three Python floats: its checks, its clip and the reward's sums of
+        # squares cost less that way than as numpy operations on three numbers (~1 us each).
         try:
             a = action if type(action) is np.ndarray and action.dtype == np.float64 else np.asarray(action, np.float64)
             x = a.tolist() if a.shape == (3,) else None

@@ -100,10 +100,9 @@ class CompiledRun:
         self.compile_time = self.engine.compile(law, sim.info["controller"])
         # Single steps with a force from outside (an environment's step) go through one
         # packed compiled call when Python has nothing to do before them: no hooks, no live
-        # reference, no sensor noise to draw. The pack holds the law read at the stretch's
-        # first step, until the next chunk boundary (a run reads it once a chunk too).
-        # The pack holds the law as the controller gave it; a controller whose class or
-        # attributes changed since (Controller.law_generation) gives it again first.
+        # reference, no sensor noise to draw. The pack holds the law as the controller gave
+        # it; the law is read again (and packed anew) when the controller's class or
+        # attributes changed (Controller.law_generation) and at each chunk boundary.
         self._pack = None
         self._pack_end = 0
         self._pack_law_key: tuple = ()
