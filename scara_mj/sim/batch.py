@@ -325,20 +325,21 @@ class StepBatch:
         inside = self._compiled & (k0 < self._n_steps)
         go = active & inside
         if not inside.all():
-            for i in np.flatnonzero(active & ~inside):  # (BLAS limited by the caller's reset)
-                self._flush(i)
-                s = self.sims[i]
-                if self._rows is not None:
-                    self._to_plant(i)
-                try:
-                    s.step(1, force=self.force[i].copy())
-                except SimulationError as e:
-                    errors[i] = e
-                self._k[i] = s.k
-                if self._rows is not None:
-                    self._from_plant(i)
-                else:
-                    self._read_plant(i)
+            with single_threaded_blas():  # a Python step (a Python controller's products)
+                for i in np.flatnonzero(active & ~inside):
+                    self._flush(i)
+                    s = self.sims[i]
+                    if self._rows is not None:
+                        self._to_plant(i)
+                    try:
+                        s.step(1, force=self.force[i].copy())
+                    except SimulationError as e:
+                        errors[i] = e
+                    self._k[i] = s.k
+                    if self._rows is not None:
+                        self._from_plant(i)
+                    else:
+                        self._read_plant(i)
         # Python before the call only where a slot needs it: a hook's event due, a live
         # reference, sensor noise to draw.
         before = go & ((k0 >= self._next_event) | self._live | self._noisy)
