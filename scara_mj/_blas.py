@@ -1,9 +1,10 @@
 """BLAS on one thread where the package's own threads compute (the lowest layer: imports
 nothing of the package).
 
-OpenBLAS (numpy's and scipy's) keeps its worker threads spinning for tens of ms after every
-call, even a 6 x 6 product or scipy's CARE: measured here, 48 ms of a core burnt in the
-50 ms after 64 CARE solves. Next to numba's threads stepping many arms (a vector
+OpenBLAS keeps its worker threads spinning for tens of ms after a call that woke them:
+measured here, 48 ms of a core burnt in the 50 ms after 64 of scipy's CARE solves (6 states;
+a 6 x 6 numpy product, ``np.linalg.solve`` or ``scipy.linalg.schur`` of that size left none
+spinning). Next to numba's threads stepping many arms (a vector
 environment, a threaded batch) those spinning threads take cores away, and a stepped batch
 waits a scheduler tick (4 ms) for its preempted thread: vector steps of 5-8 ms instead of
 0.85. The Python work that runs between those parallel calls (resets, reference solves,

@@ -785,8 +785,8 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
         ("plugin_law", lambda: bench_plugin_law(1 if quick else 5)),
         ("render", lambda: bench_render(120 if quick else None)),
         # (the parts that step many arms on numba's threads, and the one before them, run with
-        # BLAS on one thread: OpenBLAS workers left spinning by a Python SDRE's products or
-        # scipy's CARE would take the cores those threads are timed on)
+        # BLAS on one thread: OpenBLAS workers left spinning by scipy's CARE, which an SDRE
+        # solves at every reset, would take the cores those threads are timed on)
         ("env", lambda: _blas1(bench_env, 1000 if quick else 3000)),
         ("planning", lambda: bench_planning(1 if quick else 3)),
         ("identification", lambda: bench_identification(1 if quick else 3)),
