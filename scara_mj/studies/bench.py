@@ -79,6 +79,35 @@ def _states_along_path(n: int):
     return sc, q, qd
 
 
+def _gains_in_one_compiled_call(model, Q, R, q, qd, P0) -> dict:
+    """The SDRE kernel as the compiled loop calls it: the gains along the states (q, qd)
+    (n, 3) in one compiled call (no Python between steps), warm-started from ``P0`` at the
+    first state; the median of 5 repeats, us a gain, and its Newton steps."""
+    n = len(q)
+    w = SdreWorkspace(Q, R)
+    cst = sdc_constants(model)
+    t2, w1, w2 = (np.ascontiguousarray(a) for a in (q[:, 1], qd[:, 0], qd[:, 1]))
+    Kseq, sts, its = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+
+    def seq_once():
+        w.set_P(P0)
+        return sdre_gains_along(cst, t2, w1, w2, w.buf, w.L, w.x, w.qmin, 1e-9, 1e-12, 8, Kseq, sts, its)
+
+    seq_once()  # compile / load from the cache
+    seq_times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        stopped = seq_once()
+        seq_times.append((time.perf_counter() - t0) / n * 1e6)
+    return {
+        "mean_us_per_gain": float(statistics.median(seq_times)),
+        "repeats": 5,
+        "completed": int(stopped),
+        "of": n,
+        "mean_newton_iterations": float(its[:stopped].mean()),
+    }
+
+
 def bench_gain(n: int = 1500) -> dict:
     """The SDRE gain: the compiled kernel per Python call and in one compiled sequence against scipy's
     solve_continuous_are (and python-control's lqr), along the pick-and-place plan's states; residuals and
@@ -119,30 +148,7 @@ def bench_gain(n: int = 1500) -> dict:
     for i in range(n):
         ctrl2.gain(Q_[i], QD[i])
         worst_res = max(worst_res, care_residual(*pairs[i], Q, R, ctrl2.P))
-    # The same kernel as the compiled loop calls it: the whole sequence in one compiled
-    # call (no Python between steps), warm-started from scipy's P at the first state.
-    w = SdreWorkspace(Q, R)
-    cst = sdc_constants(model)
-    t2, w1, w2 = (np.ascontiguousarray(a) for a in (Q_[:, 1], QD[:, 0], QD[:, 1]))
-    Kseq, sts, its = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-
-    def seq_once():
-        w.set_P(Ps[0])
-        return sdre_gains_along(cst, t2, w1, w2, w.buf, w.L, w.x, w.qmin, 1e-9, 1e-12, 8, Kseq, sts, its)
-
-    seq_once()  # compile / load from the cache
-    seq_times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        stopped = seq_once()
-        seq_times.append((time.perf_counter() - t0) / n * 1e6)
-    out_seq = {
-        "mean_us_per_gain": float(statistics.median(seq_times)),
-        "repeats": 5,
-        "completed": int(stopped),
-        "of": n,
-        "mean_newton_iterations": float(its[:stopped].mean()),
-    }
+    out_seq = _gains_in_one_compiled_call(model, Q, R, Q_, QD, Ps[0])
     out = {
         "fast": _stats(t_fast),
         "fast_in_compiled_sequence": out_seq,
