@@ -84,16 +84,16 @@ class _ScaraVectorEnv(VectorEnv):
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed: {len(seeds)} seeds for {self.num_envs} environments")
         infos: dict = {}
-        with single_threaded_blas():  # see scara_mj._blas: resets solve small CAREs
-            for i, s in enumerate(seeds):
-                self._reset_one(i, s, options)
+        for i, s in enumerate(seeds):
+            self._reset_one(i, s, options)
         self._needs_reset[:] = False
         infos = {"t": np.zeros(self.num_envs), "_t": np.ones(self.num_envs, bool)}
         return self._obs.copy(), infos
 
     def _reset_one(self, i: int, seed, options=None) -> None:
         env = self.envs[i]
-        obs, _ = env.reset(seed=seed, options=options)
+        with single_threaded_blas():  # see scara_mj._blas: a reset solves small CAREs
+            obs, _ = env.reset(seed=seed, options=options)
         self.batch.set(i, env.sim)
         self._obs[i] = obs
         self._targets[i] = env._target()
@@ -116,9 +116,8 @@ class _ScaraVectorEnv(VectorEnv):
         terminated, truncated = np.zeros(n, bool), np.zeros(n, bool)
         restart = self._needs_reset
         if restart.any():
-            with single_threaded_blas():
-                for i in np.flatnonzero(restart):
-                    self._reset_one(i, None)
+            for i in np.flatnonzero(restart):
+                self._reset_one(i, None)
         go = ~restart
         b = self.batch
         if self._mode == "target":

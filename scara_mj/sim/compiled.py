@@ -445,13 +445,13 @@ class PackedStep:
     the chunk's arguments (plant, law, inputs, log: 32 of them, kept alive here) as their
     addresses and shapes, packed once; each call passes three small arrays and the step.
     Built for steps k of one stretch of a run whose force from outside is written into
-    :attr:`force` (1, 3) before the call; refused (ValueError) for a plug-in law or an
-    array of another layout (the caller then steps as before)."""
+    :attr:`force` (the inputs' force rows, (1, 3)) before the call; refused (ValueError) for
+    a plug-in law or an array of another layout (the caller then steps as before)."""
 
     _KINDS = "f1 f1 f1 f2 f1 f1 f1 f1 f1 f1 f1 f2 f3 f2 f1 b1 i1 f2 f2 f2 i1 f2 f2 f2 f2 f2 f2 b1 f2 f2 i1 i1".split()
     _DTYPES = {"f": np.float64, "i": np.int64, "b": np.bool_}
 
-    def __init__(self, plant, law_a, plug, inputs, log, force):
+    def __init__(self, plant, law_a, plug, inputs, log):
         if plug.use:
             raise ValueError("a plug-in law steps through run_chunk")
         arrays = (
@@ -462,13 +462,13 @@ class PackedStep:
             log.q, log.qd, log.cmd, log.tau, log.tool, log.saturated, log.qpos, log.diag, log.diag_index,
             log.state_index,
         )  # fmt: skip
-        if inputs.force is not force:
-            raise ValueError("the force rows must be the packed step's own")
+        if inputs.force.shape != (1, 3):
+            raise ValueError(f"force rows {inputs.force.shape}: a packed step takes one row (1, 3)")
         for x, kind in zip(arrays, self._KINDS):
             if x.dtype != self._DTYPES[kind[0]] or x.ndim != int(kind[1]) or not x.flags.c_contiguous:
                 raise ValueError(f"array {x.dtype} {x.shape}: not the {kind} layout run_packed reads")
         self._keep = (arrays, law_a, plug, inputs, log)
-        self.force = force
+        self.force = inputs.force
         self.a = np.array([x.ctypes.data for x in arrays], dtype=np.int64)
         self.d = np.array([tuple(x.shape) + (0,) * (3 - x.ndim) for x in arrays], dtype=np.int64)
         self.si = np.array(
@@ -599,7 +599,7 @@ class CompiledEngine:
         """A :class:`PackedStep` of ``law`` (or None: no controller) with the force rows
         ``force`` (1, 3), no noise."""
         law_a, plug, _kernel, inputs, log = self.chunk_args(law, None, force)
-        return PackedStep(self.plant, law_a, plug, inputs, log, force)
+        return PackedStep(self.plant, law_a, plug, inputs, log)
 
     def run(self, k0: int, k1: int, law, noise, force=None) -> tuple[int, int, int]:
         """Steps k0 .. k1-1 with ``noise`` rows (k1 - k0, 6) or None and ``force`` rows

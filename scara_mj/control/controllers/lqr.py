@@ -89,9 +89,6 @@ class LQRController(Controller):
         until the gain exists (it is computed at ``set_goal`` or at the first step)."""
         if self.K is None or not self._law_is_unchanged(LQRController, "__call__", "_compute"):
             return None
-        # self.K itself (shared, not copied: a change made in place reaches the compiled
-        # loop at the next step, as the Python law sees it)
-        K = self.K if self.K.dtype == np.float64 and self.K.flags.c_contiguous else np.ascontiguousarray(self.K, float)
         return CompiledLaw(
             LAW_LQR,
             self.model.constants,
@@ -99,5 +96,7 @@ class LQRController(Controller):
             integral_limit=self.ilim,
             integral=self.integral,
             feedforward=self.feedforward,
-            K=K,
+            # self.K itself, shared (law_args copies only an array of another layout): a
+            # change made in place reaches the compiled loop at the next step
+            K=self.K,
         )
