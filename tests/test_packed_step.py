@@ -110,3 +110,49 @@ def test_a_state_changed_between_single_steps_is_what_the_next_step_logs():
     mujoco.mj_kinematics(m, d)
     np.testing.assert_array_equal(one.log.tool[100], d.site_xpos[one.plant.site])
     assert one.log.q[100, 0] - one.log.q[99, 0] > 0.04  # the push is in the log
+
+
+def _truth(sim) -> np.ndarray:
+    """q, qd and the tool point now, asked of the plant (the independent path)."""
+    q, qd = sim.plant.state()
+    return np.concatenate([q, qd, sim.plant.tool()])
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_observe_is_the_plants_state_and_tool_after_each_step_bit_for_bit(engine):
+    """Simulation.step(observe=out): the packed step writes q, qd and the tool point in its
+    compiled call; they must be what plant.state() and plant.tool() give after the step,
+    to the bit (the Python engine fills them from the plant), also after a push."""
+    sim = Simulation(P, make_controller("sdre"), TRAJ, duration=0.6, engine=engine, seed=3)
+    sim.reset()
+    f = _forces(sim.n_steps)
+    out = np.full(9, np.nan)
+    for k in range(300):
+        if k == 150:
+            sim.plant.d.qpos[1] -= 0.03  # a push between steps
+        sim.step(1, force=f[k], observe=out)
+        np.testing.assert_array_equal(out, _truth(sim), err_msg=f"step {k}")
+    if engine == "compiled":
+        assert sim._compiled._pack is not None  # the packed call wrote them
+    sim.step(3, force=f[0], observe=out)  # several steps: a chunk, then the plant's values
+    np.testing.assert_array_equal(out, _truth(sim))
+
+
+def test_observe_after_zero_steps_reads_the_plant_not_the_last_packed_step():
+    sim = _sim(("pd", {}))
+    sim.reset()
+    out = np.zeros(9)
+    sim.step(1, force=np.zeros(3), observe=out)
+    sim.step(1, force=np.zeros(3), observe=out)
+    sim.plant.d.qpos[0] += 0.1  # moved by hand; no step taken since
+    sim.step(0, force=np.zeros(3), observe=out)
+    np.testing.assert_array_equal(out, _truth(sim))
+
+
+@pytest.mark.parametrize("bad", [np.zeros(8), np.zeros(9, dtype=np.float32), [0.0] * 9, np.zeros((1, 9))])
+def test_observe_must_be_a_float64_array_of_nine(bad):
+    sim = _sim(None)
+    sim.reset()
+    with pytest.raises(ValueError, match=r"observe: expected a float64 array of shape \(9,\)"):
+        sim.step(1, force=np.zeros(3), observe=bad)
+    assert sim.k == 0  # refused before stepping

@@ -130,6 +130,7 @@ class _ScaraEnv(gymnasium.Env):
         self.noise = (np.asarray(sc.sim.noise_std, float), np.asarray(sc.sim.velocity_noise_std, float))
         self._noisy_q, self._noisy_qd = bool(np.any(self.noise[0])), bool(np.any(self.noise[1]))
         self._obs = np.zeros(n)
+        self._obs_arm = self._obs[:9]  # q, qd, tool: written by the simulation's step
         self._force_scale = self.limits * (1.0 if action_mode == "torque" else self.residual_scale)
         self._force_scale_list = self._force_scale.tolist()
         self._world_obs = self.world.observation_size > 0
@@ -169,27 +170,30 @@ class _ScaraEnv(gymnasium.Env):
         # the sum: NaN or +-inf anywhere makes it non-finite
         if x is None or not math.isfinite(x[0] + x[1] + x[2]):
             raise ValueError(f"action = {action!r}: expected 3 finite numbers in [-1, 1] (shape (3,))")
-        if not self._clip_warned and max(abs(x[0]), abs(x[1]), abs(x[2])) > 1.0:
-            # Documented: the action is clipped to the action space; said once per environment.
-            gymnasium.logger.warn(
-                f"action {x} lies outside the action space [-1, 1]^3: clipped to it "
-                f"(this warning is given once per environment)"
-            )
-            self._clip_warned = True
-        c = [min(max(v, -1.0), 1.0) for v in x]
+        c = x
+        if max(abs(x[0]), abs(x[1]), abs(x[2])) > 1.0:
+            if not self._clip_warned:
+                # Documented: the action is clipped to the action space; said once per environment.
+                gymnasium.logger.warn(
+                    f"action {x} lies outside the action space [-1, 1]^3: clipped to it "
+                    f"(this warning is given once per environment)"
+                )
+                self._clip_warned = True
+            c = [min(max(v, -1.0), 1.0) for v in x]
         try:
+            # the arm's state after the step straight into the observation's first 9 entries
             if self.action_mode != "target":
                 s = self._force_scale_list  # torque, or the residual on SDRE
-                self.sim.step(1, force=np.array([c[0] * s[0], c[1] * s[1], c[2] * s[2]]))
+                self.sim.step(1, force=np.array([c[0] * s[0], c[1] * s[1], c[2] * s[2]]), observe=self._obs_arm)
             else:
                 a = np.array(c)
                 self._target_ref.set(self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower))
-                self.sim.step(1)
+                self.sim.step(1, observe=self._obs_arm)
         except SimulationError as e:
             self._failed = True
             obs = np.nan_to_num(self._observation(), nan=0.0, posinf=0.0, neginf=0.0)
             return obs, FAIL_REWARD, True, False, {**self._info(), "failed": str(e)}
-        obs = self._observation()
+        obs = self._observation(arm_observed=True)
         o = obs.tolist()
         e0, e1, e2 = o[6] - o[9], o[7] - o[10], o[8] - o[11]
         vel_sq = o[3] * o[3] + o[4] * o[4] + o[5] * o[5]
@@ -223,17 +227,18 @@ class _ScaraEnv(gymnasium.Env):
             self._renderer = None
 
     # ---- pieces ----------------------------------------------------------------------------------
-    def _observation(self) -> np.ndarray:
+    def _observation(self, arm_observed: bool = False) -> np.ndarray:
+        """The observation (a copy); ``arm_observed``: the step has written the arm's true q,
+        qd and tool point into its first 9 entries (``Simulation.step(observe=...)``)."""
         plant = self.sim.plant
-        q, qd = plant.state()
         obs = self._obs
-        obs[0:3] = q
-        obs[3:6] = qd
+        if not arm_observed:
+            obs[0:3], obs[3:6] = plant.state()
+            plant.tool_into(obs[6:9])
         if self._noisy_q:
             obs[0:3] += self.np_random.normal(0.0, self.noise[0])
         if self._noisy_qd:
             obs[3:6] += self.np_random.normal(0.0, self.noise[1])
-        plant.tool_into(obs[6:9])
         obs[9:12] = self._target()
         if self._world_obs:
             obs[12:] = self.world.observation(plant)

@@ -370,8 +370,10 @@ if AVAILABLE:
         ``a`` and shapes ``d`` of the arrays of :class:`PackedStep` (in its order) and the
         scalars ``si`` / ``sf``: a call of 6 arguments instead of 9 namedtuples of 32 arrays
         (numba's unboxing of those cost more than the step's physics). Returns (stop, why,
-        status) as :func:`run_chunk`. (The tool point is computed from the plant's state as
-        in every step: a caller may have changed that state between steps.)"""
+        status) as :func:`run_chunk`; after a step done, the arm's q, qd and tool point into
+        the last array (9,). (The tool point is computed again from the plant's state at the
+        start of the step, as in every step: a caller may have changed that state between
+        steps.)"""
         plant = PlantArgs(
             si[0], si[1], _f1(a, d, 0), _f1(a, d, 1), _f1(a, d, 2), _f2(a, d, 3), si[2], si[3], _f1(a, d, 4)
         )  # fmt: skip
@@ -388,7 +390,18 @@ if AVAILABLE:
         plug = PluginArgs(False, plant.lim, plant.lim, plant.lim)
         # the built-in laws only: no plug-in kernel (None: its branch is pruned at compile time;
         # a first-class function argument cost ~10 us a call to unbox)
-        return run_chunk_from(k, k + 1, dt, plant, law, plug, None, inputs, log, False)
+        stop, why, status = run_chunk_from(k, k + 1, dt, plant, law, plug, None, inputs, log, False)
+        if why == DONE:
+            # the state after the step, what an environment observes: q, qd and the tool point
+            # (mj_kinematics of the new qpos, as MujocoPlant.tool), in C rather than in three
+            # Python calls (~4 us)
+            after = _f1(a, d, 32)
+            _mj_kinematics(plant.mptr, plant.dptr)
+            for i in range(3):
+                after[i] = plant.qpos[i]
+                after[3 + i] = plant.qvel[i]
+                after[6 + i] = plant.site_xpos[plant.site, i]
+        return stop, why, status
 
     # run_chunk calls the law kernels: recompile it when their files change.
     flush_stale_cache(
@@ -445,13 +458,17 @@ class PackedStep:
     the chunk's arguments (plant, law, inputs, log: 32 of them, kept alive here) as their
     addresses and shapes, packed once; each call passes three small arrays and the step.
     Built for steps k of one stretch of a run whose force from outside is written into
-    :attr:`force` (the inputs' force rows, (1, 3)) before the call; refused (ValueError) for
-    a plug-in law or an array of another layout (the caller then steps as before)."""
+    :attr:`force` (the inputs' force rows, (1, 3)) before the call; after a step done,
+    ``after`` (9,) holds the arm's q, qd and tool point (m). Refused (ValueError) for a
+    plug-in law or an array of another layout (the caller then steps as before)."""
 
-    _KINDS = "f1 f1 f1 f2 f1 f1 f1 f1 f1 f1 f1 f2 f3 f2 f1 b1 i1 f2 f2 f2 i1 f2 f2 f2 f2 f2 f2 b1 f2 f2 i1 i1".split()
+    _KINDS = (
+        "f1 f1 f1 f2 f1 f1 f1 f1 f1 f1 f1 f2 f3 f2 f1 b1 i1 f2 f2 f2 i1 f2 f2 f2 f2 f2 f2 b1 f2 f2 i1 i1 "  # the loop's
+        "f1"  # the state after the step
+    ).split()
     _DTYPES = {"f": np.float64, "i": np.int64, "b": np.bool_}
 
-    def __init__(self, plant, law_a, plug, inputs, log):
+    def __init__(self, plant, law_a, plug, inputs, log, after):
         if plug.use:
             raise ValueError("a plug-in law steps through run_chunk")
         arrays = (
@@ -460,15 +477,17 @@ class PackedStep:
             law_a.has_P, law_a.counts,
             inputs.ref, inputs.noise, inputs.delay, inputs.head, inputs.force,
             log.q, log.qd, log.cmd, log.tau, log.tool, log.saturated, log.qpos, log.diag, log.diag_index,
-            log.state_index,
+            log.state_index, after,
         )  # fmt: skip
+        if after.shape != (9,):
+            raise ValueError(f"after {after.shape}: a packed step writes 9 numbers (q, qd, tool)")
         if inputs.force.shape != (1, 3):
             raise ValueError(f"force rows {inputs.force.shape}: a packed step takes one row (1, 3)")
         for x, kind in zip(arrays, self._KINDS):
             if x.dtype != self._DTYPES[kind[0]] or x.ndim != int(kind[1]) or not x.flags.c_contiguous:
                 raise ValueError(f"array {x.dtype} {x.shape}: not the {kind} layout run_packed reads")
         self._keep = (arrays, law_a, plug, inputs, log)
-        self.force = inputs.force
+        self.force, self.after = inputs.force, after
         self.a = np.array([x.ctypes.data for x in arrays], dtype=np.int64)
         self.d = np.array([tuple(x.shape) + (0,) * (3 - x.ndim) for x in arrays], dtype=np.int64)
         self.si = np.array(
@@ -595,11 +614,11 @@ class CompiledEngine:
         law_a, plug, kernel, log = self._bind(law)
         return law_a, plug, kernel, inputs, log
 
-    def packed(self, law, force) -> PackedStep:
+    def packed(self, law, force, after) -> PackedStep:
         """A :class:`PackedStep` of ``law`` (or None: no controller) with the force rows
-        ``force`` (1, 3), no noise."""
+        ``force`` (1, 3), no noise, writing the state after each step into ``after`` (9,)."""
         law_a, plug, _kernel, inputs, log = self.chunk_args(law, None, force)
-        return PackedStep(self.plant, law_a, plug, inputs, log)
+        return PackedStep(self.plant, law_a, plug, inputs, log, after)
 
     def run(self, k0: int, k1: int, law, noise, force=None) -> tuple[int, int, int]:
         """Steps k0 .. k1-1 with ``noise`` rows (k1 - k0, 6) or None and ``force`` rows

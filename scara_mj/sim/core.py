@@ -266,29 +266,45 @@ class Simulation:
         return info
 
     # ---- advancing ------------------------------------------------------------------------
-    def step(self, n: int = 1, *, force=None) -> int:
+    def step(self, n: int = 1, *, force=None, observe=None) -> int:
         """Advance ``n`` control periods; returns the index of the next step.
 
         ``force`` (3,) is added to the controller's force at each of these steps (with no
         controller it is the force): forces supplied from outside, e.g. an agent's action
-        or a residual on a built-in controller.
+        or a residual on a built-in controller. ``observe``: a float64 array (9,) or None;
+        it receives the arm's true q (3), qd (3) and tool point (3, m) after the steps (what
+        ``plant.state()`` and ``plant.tool()`` give then, to the bit; the compiled engine's
+        single steps compute them in the same call).
         Errors raise :class:`SimulationError` with ``.log`` (the run up to the failure).
         The compiled engine takes these steps too (a force is added to its law's)."""
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        if (type(n) is not int and (isinstance(n, bool) or not isinstance(n, np.integer))) or n < 0:
             raise ValueError(f"n = {n!r}: must be an integer >= 0")
         if not self._ready:
             self.reset()
         if force is not None:
-            if not (
-                type(force) is np.ndarray
-                and force.dtype == np.float64
-                and force.shape == (3,)
-                and math.isfinite(float(force.sum()))
-            ):
+            if type(force) is np.ndarray and force.dtype == np.float64 and force.shape == (3,):
+                f = force.tolist()  # (a sum of Python floats: cheaper than numpy's on 3 numbers)
+                if not math.isfinite(f[0] + f[1] + f[2]):
+                    force = vector3("force", force)  # raises, naming the field
+            else:
                 force = vector3("force", force)
         elif self.controller is None:
             raise ValueError("force: required at every step of a simulation without a controller")
-        self._guarded(self._advance, self.k + int(n), force)
+        if observe is not None and not (
+            type(observe) is np.ndarray and observe.dtype == np.float64 and observe.shape == (9,)
+        ):
+            raise ValueError(f"observe: expected a float64 array of shape (9,), got {observe!r}")
+        k0 = self.k
+        self._guarded(self._advance, k0 + int(n), force)
+        if observe is not None:
+            c = self._compiled
+            # the packed step's copy when it took this call's last step (else the plant)
+            if c is not None and self.k != k0 and c.after_step == self.k:
+                observe[:] = c.after
+            else:
+                plant = self.plant
+                observe[0:3], observe[3:6] = plant.state()
+                plant.tool_into(observe[6:9])
         return self.k
 
     def run(self, progress: bool = False) -> SimLog:

@@ -106,6 +106,10 @@ class CompiledRun:
         self._pack = None
         self._pack_end = 0
         self._pack_law_key: tuple = ()
+        # the arm's q, qd and tool point after the last packed step, and the step it is for
+        # (what Simulation.step(observe=...) reads instead of asking the plant)
+        self.after = np.zeros(9)
+        self.after_step = -1
 
     def _law_key(self) -> tuple:
         c = self.sim.controller
@@ -132,6 +136,8 @@ class CompiledRun:
         stop, why, _ = pack(k, self.sim.dt)
         if why != DONE:
             self._pack = None
+        else:
+            self.after_step = k + 1
         return self.handle(k, k + 1, None, stop, why, force)
 
     def _make_pack(self, k: int) -> None:
@@ -148,7 +154,7 @@ class CompiledRun:
             return
         force = np.zeros((1, 3))
         try:
-            self._pack = self.engine.packed(law, force)
+            self._pack = self.engine.packed(law, force, self.after)
         except ValueError:  # an array of another layout: chunks of one, as before
             return
         self._pack_end = min(sim.n_steps, (k // CHUNK + 1) * CHUNK)
