@@ -266,3 +266,40 @@ def test_solve_care_tol_is_the_newton_stop_and_riccati_knows_no_kernel():
     tree = _ast.parse(Path(riccati.__file__).read_text())
     imported = {n.module for n in _ast.walk(tree) if isinstance(n, _ast.ImportFrom)}
     assert not any(mod and "sdre_kernel" in mod for mod in imported)  # generic below specific
+
+
+@pytest.mark.parametrize("noise", [0.0, 2e-4])
+def test_extrapolated_warm_start_certifies_on_smooth_and_on_noisy_states(noise):
+    """The warm start is the polynomial extrapolation of the last solutions (up to the cubic,
+    the order that predicted the last one best): on a smooth 1 kHz sequence of states one
+    Newton step certifies almost every gain; on a noisy one (the sweep's sensor noise, up to
+    2e-4 rad and rad/s) the order falls back and the gains are still those of scipy. Truth:
+    scipy's solve_continuous_are at every fourth state, gain within 1e-8 relative."""
+    from scara_mj.control.sdre_kernel import SdreWorkspace, sdc_constants, sdre_gains_along
+
+    sc = load_scenario("scenarios/pick_and_place.toml")
+    plan = world_from_scenario(sc).plan()
+    qs, qds, _ = plan.sample_many(np.arange(0.5, 1.1, 1e-3))  # the first lift, 600 steps of 1 ms
+    rng = np.random.default_rng(7)
+    qs, qds = qs + rng.normal(0.0, noise, qs.shape), qds + rng.normal(0.0, noise, qds.shape)
+    model = AnalyticModel(P)
+    cst = sdc_constants(model)
+    Q, R = np.diag([9.0, 9.0, 1e4, 0.01, 0.01, 1.0]), np.eye(3)
+    w = SdreWorkspace(Q, R)
+    A0, B0 = sdc_coupled(model, qs[0], qds[0])
+    w.set_P(sla.solve_continuous_are(A0, B0, Q, R))
+    n = len(qs)
+    K, st, it = np.zeros((n, 3, 6)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    done = sdre_gains_along(
+        cst, qs[:, 1].copy(), qds[:, 0].copy(), qds[:, 1].copy(), w.buf, w.L, w.x, w.qmin, 1e-9, 1e-12, 8, K, st, it
+    )
+    assert done == n and not st.any()
+    if noise == 0.0:
+        assert it[10:].mean() <= 1.05, it[10:].mean()  # a cubic start: one Newton step
+    else:
+        assert it[10:].mean() >= 1.5  # the noise leaves no smooth sequence to extrapolate
+    for i in range(0, n, 4):
+        A, B = sdc_coupled(model, qs[i], qds[i])
+        Pref = sla.solve_continuous_are(A, B, Q, R)
+        Kref = B.T @ Pref
+        assert np.linalg.norm(K[i] - Kref) <= 1e-8 * np.linalg.norm(Kref), i

@@ -9,9 +9,11 @@ The kernel (numba, ``cache=True``) fuses what a step needs:
    block B2 = M^-1 is non-singular; the test is the Hadamard ratio of B2 (``|det|`` over the
    product of its column norms, in [0, 1]) against ``ctrb_tol``, the same measure as the
    numpy path (:func:`scara_mj.control.controllers.sdc.controllability_ratio`),
-3. Newton-Kleinman iterations warm-started from the line through the last two steps' P
-   (their linear extrapolation: along a smooth motion one Newton step then lands within the
-   gain tolerance; the last P alone when that start fails or has no predecessor), each a
+3. Newton-Kleinman iterations warm-started from the polynomial extrapolation of the last
+   steps' P (up to the cubic through four; the order that predicted the last solution best,
+   so that noisy measurements fall back to lower orders; along a smooth motion one Newton
+   step then lands within the gain tolerance; the last P alone when that start fails or has
+   no predecessor), each a
    symmetric Lyapunov solve reduced by the SDC's structure to 15 unknowns (:func:`lyap_structured`);
    iterations stop once the last one changed the gain by at most ``GAIN_TOL`` (the size of a
    further Newton correction: the forward-error estimate) and the relative residual is
@@ -169,13 +171,15 @@ def _sym_index(n):
 
 
 # Slots of SdreWorkspace.buf, a (12, n, n) array: one buffer, so a call passes few arguments.
-# _S row 0: (theta2, theta1', theta2', 1) of the last controllable state; _S[1, 0] = 1 when
-# _PP holds the P accepted at the call before the warm start's (the extrapolation below);
+# _S row 0: (theta2, theta1', theta2', 1) of the last controllable state; _S[1, 0]: how many
+# of _H1, _H2, _H3 hold the P accepted at the 1, 2, 3 calls before the warm start's, _S[1, 1]:
+# the order of the extrapolation that predicted the last solution best (0: none yet; see
+# newton_certified);
 # _P0 the warm start kept while Newton runs (restored into _P on failure). The public names (SLOT_*) are what
 # other modules read, e.g. the compiled loop reads the gain at buf[SLOT_K].
 KERNEL_FILE = __file__
-SLOTS = ("Q", "R", "Rinv", "P", "A", "B", "K", "T", "AK", "W", "S", "P0", "K0", "PP")
-_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S, _P0, _K0, _PP = range(14)
+SLOTS = ("Q", "R", "Rinv", "P", "A", "B", "K", "T", "AK", "W", "S", "P0", "K0", "H1", "H2", "H3")
+_Q, _R, _RINV, _P, _A, _B, _K, _T, _AK, _W, _S, _P0, _K0, _H1, _H2, _H3 = range(16)
 N_SLOTS = len(SLOTS)
 # Slots of an SDRE controller's counters (int64, shared with the compiled engine): calls,
 # Newton iterations, CARE fallbacks to scipy, SDRE fallbacks (last controllable pair
@@ -535,22 +539,25 @@ def newton_certified(buf, L, x, qmin, tol, max_iter):
     structure: ``A = [[0, I], [*, *]]``, ``B = [0; *]``), then the checks; (status, iterations,
     relative residual) as :func:`sdre_step`. On failure the warm start is put back into P,
     so a second attempt (the Python path after the compiled loop) sees the same start."""
-    P, P0, PP, S = buf[_P], buf[_P0], buf[_PP], buf[_S]
-    n = P.shape[0]
+    P, P0, S = buf[_P], buf[_P0], buf[_S]
     P0[:, :] = P
     used = 0
-    if S[1, 0] == 1.0:
-        # Start from the line through the last two accepted solutions (control steps are
-        # evenly spaced): along a smooth motion its error is second order in the step, so
-        # the first Newton step lands within the gain tolerance and the second certifies;
-        # from the last solution alone a fast move needed a third. The checks are those of
-        # any start; if this one fails, the last solution is tried as before.
-        for i in range(n):
-            for j in range(n):
-                P[i, j] = 2.0 * P0[i, j] - PP[i, j]
+    have = int(S[1, 0])
+    order = min(have, int(S[1, 1]) - 1 if S[1, 1] > 0.0 else 3)
+    if order > 0:
+        # Start from the polynomial through the last order + 1 accepted solutions (control
+        # steps are evenly spaced). Along a smooth motion the error of the cubic is fourth
+        # order in the step: along 32 reaching episodes at 1 kHz the gain of the cubic's P was
+        # within 1.3e-10 of the solution at every step (the parabola's 1.9e-8, the line's
+        # 1.6e-6), so the first Newton step changes the gain by less than GAIN_TOL and
+        # certifies alone. Noisy measurements make the sequence rough, where a higher order
+        # amplifies the noise: the order (0, the last solution itself, to 3) is the one that
+        # predicted the last solution best.
+        # The checks are those of any start; if this one fails, the last solution is tried.
+        _extrapolate(buf, order, P)
         status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter)
         if status == OK:
-            PP[:, :] = P0
+            _push_history(buf, have)
             return status, it, rel
         used = it
         P[:, :] = P0
@@ -558,10 +565,59 @@ def newton_certified(buf, L, x, qmin, tol, max_iter):
     if status != OK:
         P[:, :] = P0
         S[1, 0] = 0.0
+        S[1, 1] = 0.0
     else:
-        PP[:, :] = P0
-        S[1, 0] = 1.0
+        _push_history(buf, have)
     return status, used + it, rel
+
+
+@_njit
+def _extrapolate(buf, order, out):
+    """The polynomial extrapolation of order 1-3 from P0 (this call's warm start) and the
+    history H1.. (the solutions before it) to this call, into ``out``."""
+    P0, H1, H2, H3 = buf[_P0], buf[_H1], buf[_H2], buf[_H3]
+    n = P0.shape[0]
+    for i in range(n):
+        for j in range(n):
+            if order == 1:
+                out[i, j] = 2.0 * P0[i, j] - H1[i, j]
+            elif order == 2:
+                out[i, j] = 3.0 * (P0[i, j] - H1[i, j]) + H2[i, j]
+            else:
+                out[i, j] = 4.0 * (P0[i, j] + H2[i, j]) - 6.0 * H1[i, j] - H3[i, j]
+
+
+@_njit
+def _push_history(buf, have):
+    """After an accepted solution P: the order whose extrapolation was nearest it (0: P0
+    itself) becomes the next call's (:func:`newton_certified`; stored plus one), and P0 (the
+    solution before) the newest of the history (``have`` entries before this call)."""
+    P, P0, H1, H2, H3, S = buf[_P], buf[_P0], buf[_H1], buf[_H2], buf[_H3], buf[_S]
+    n = P.shape[0]
+    if have > 0:
+        best, best_err = 0, np.inf
+        for order in range(0, min(have, 3) + 1):
+            err = 0.0
+            for i in range(n):
+                for j in range(n):
+                    if order == 0:
+                        d = P0[i, j] - P[i, j]
+                    elif order == 1:
+                        d = 2.0 * P0[i, j] - H1[i, j] - P[i, j]
+                    elif order == 2:
+                        d = 3.0 * (P0[i, j] - H1[i, j]) + H2[i, j] - P[i, j]
+                    else:
+                        d = 4.0 * (P0[i, j] + H2[i, j]) - 6.0 * H1[i, j] - H3[i, j] - P[i, j]
+                    err += d * d
+            if err < best_err:
+                best, best_err = order, err
+        S[1, 1] = best + 1
+    if have >= 2:
+        H3[:, :] = H2
+    if have >= 1:
+        H2[:, :] = H1
+    H1[:, :] = P0
+    S[1, 0] = min(have + 1, 3)
 
 
 @_njit
@@ -701,7 +757,7 @@ class SdreWorkspace:
         """A warm start from outside (a reference solve): P written, the extrapolation's
         history cleared (its last solution was not this one's predecessor)."""
         self.buf[_P] = P
-        self.buf[_S, 1, 0] = 0.0
+        self.buf[_S, 1, :2] = 0.0
         self.has_P[0] = True
 
     Q = property(lambda s: s.buf[_Q])
