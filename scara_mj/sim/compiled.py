@@ -131,6 +131,65 @@ PluginArgs = namedtuple("PluginArgs", "use constants params state")
 if AVAILABLE:
     _njit = numba.njit(cache=True, fastmath=False)
 
+    from numba.extending import intrinsic as _intrinsic
+
+    def _pointer_intrinsic(dtype):
+        """An intrinsic: an integer address as a typed pointer (what numba.carray takes)."""
+
+        @_intrinsic
+        def as_pointer(typingctx, addr):
+            sig = _t.CPointer(dtype)(_t.intp)
+
+            def codegen(context, builder, signature, args):
+                return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+            return sig, codegen
+
+        return as_pointer
+
+    _f64_at, _i64_at, _bool_at = (_pointer_intrinsic(x) for x in (_t.float64, _t.int64, _t.boolean))
+
+    # ---- borrowed views: arrays without numba's reference count ---------------------------------
+    # numba counts references to an array's memory with atomic operations each time an array
+    # crosses a call (as an argument or inside a namedtuple): measured 115 ns to pass a
+    # namedtuple of 10 arrays to a function, 34 ns for the same arrays borrowed. The loop
+    # below passes its 30-odd arrays to the law and to _apply at every step, so it borrows
+    # them once per call: views of the same memory (numba.carray of the data pointer), with
+    # no owner to count. The caller's arrays keep the memory alive for the call's duration.
+    def _borrower(at):
+        @_njit
+        def borrow(a):
+            if a.flags.c_contiguous:
+                return numba.carray(at(a.ctypes.data), a.shape)
+            return a  # (not contiguous: as it is; no array of the loop is, see PackedStep)
+
+        return borrow
+
+    _bf, _bi, _bb = _borrower(_f64_at), _borrower(_i64_at), _borrower(_bool_at)
+
+    @_njit
+    def _borrow(plant, law, inputs, log):
+        """The loop's arguments with every array borrowed (see above)."""
+        return (
+            PlantArgs(
+                plant.mptr, plant.dptr, _bf(plant.qpos), _bf(plant.qvel), _bf(plant.ctrl), _bf(plant.site_xpos),
+                plant.site, plant.nsub, _bf(plant.lim),
+            ),
+            LawArgs(
+                law.kind, _bf(law.k), _bf(law.z), _bf(law.kp), _bf(law.kd), _bf(law.ki), _bf(law.ilim), law.integral,
+                law.feedforward, _bf(law.K), _bf(law.buf), _bf(law.L), _bf(law.x), _bb(law.has_P), law.qmin,
+                law.ctrb_tol, law.tol, law.max_iter, _bi(law.counts),
+            ),
+            InputArgs(
+                _bf(inputs.ref), _bf(inputs.noise), _bf(inputs.delay), _bi(inputs.head), _bf(inputs.force),
+                inputs.use_law,
+            ),
+            LogArgs(
+                _bf(log.q), _bf(log.qd), _bf(log.cmd), _bf(log.tau), _bf(log.tool), _bb(log.saturated),
+                _bf(log.qpos), _bf(log.diag), _bi(log.diag_index), _bi(log.state_index),
+            ),
+        )  # fmt: skip
+
     @_njit
     def _apply(k, plant, inputs, log, q, qd, u, counts, state, tool_known):
         """Log the state and command of step k, delay, saturate and step MuJoCo; returns
@@ -192,6 +251,7 @@ if AVAILABLE:
         ``log`` :data:`LogArgs`; ``tool_known``: site_xpos already holds the tool point of
         the state at k0 (see :func:`run_rows`). Returns (the step where it stopped, why: DONE,
         NEED_PYTHON, BAD_COMMAND or BAD_STATE, the law's status at a NEED_PYTHON)."""
+        plant, law, inputs, log = _borrow(plant, law, inputs, log)  # (no reference counts per step)
         q = np.empty(3)
         qd = np.empty(3)
         qm = np.empty(3)
@@ -326,23 +386,6 @@ if AVAILABLE:
         return 1
 
     # ---- one control step through three small arrays (a single environment's step) ----------
-    from numba.extending import intrinsic as _intrinsic
-
-    def _pointer_intrinsic(dtype):
-        """An intrinsic: an integer address as a typed pointer (what numba.carray takes)."""
-
-        @_intrinsic
-        def as_pointer(typingctx, addr):
-            sig = _t.CPointer(dtype)(_t.intp)
-
-            def codegen(context, builder, signature, args):
-                return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
-
-            return sig, codegen
-
-        return as_pointer
-
-    _f64_at, _i64_at, _bool_at = (_pointer_intrinsic(x) for x in (_t.float64, _t.int64, _t.boolean))
 
     @_njit
     def _f1(a, d, i):
