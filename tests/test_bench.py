@@ -48,3 +48,12 @@ def test_bench_sweep_batches_give_the_rows_of_single_samples():
 
     r = bench_sweep(samples=3)
     assert r["rows_identical"] is True and r["physics_steps_per_sample"] == 5000
+
+
+def test_bench_mujoco_timers_measures_both_ways_and_puts_the_timer_back():
+    from scara_mj.sim.mujoco_timer import timers_state
+    from scara_mj.studies.bench import bench_mujoco_timers
+
+    r = bench_mujoco_timers(repeat=1, steps=200)
+    assert all(r[k] > 0 for k in ("mj_step_us_timers_on", "mj_step_us_timers_off", "paper_path_run_s_timers_off"))
+    assert timers_state() == "on"

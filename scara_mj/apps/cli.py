@@ -781,9 +781,14 @@ def main(argv=None) -> int:
         print(f"scara-mj {args.command}: error: {what}: {why}", file=sys.stderr)
         return 2
     from ..sim.errors import SimulationError, SimulationInterrupted
+    from ..sim.mujoco_timer import timers_off
 
+    # MuJoCo's per-step timers (a clock read ~30 times a step, 29 % of it here) are off for
+    # the commands: the process is the command's own. Not for bench, whose floors are
+    # MuJoCo's as shipped (it measures the difference apart).
+    timers = contextlib.nullcontext() if args.command == "bench" else timers_off()
     try:
-        with announce_compiling():
+        with announce_compiling(), timers:
             return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
         msg = " ".join(str(e).split())

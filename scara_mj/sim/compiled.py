@@ -30,12 +30,9 @@ into ``mujoco.FatalError`` for debugging.
 
 from __future__ import annotations
 
-import glob
-import os
 import time
 from collections import namedtuple
 
-import mujoco
 import numpy as np
 
 from .._numba import flush_stale_cache
@@ -46,6 +43,7 @@ from ..control.plugin_law import __file__ as _plugin_file
 from ..control.sdre_kernel import KERNEL_FILE
 from ..model.closed_form import N_CONSTANTS
 from ..model.closed_form import __file__ as _closed_form_file
+from .libmujoco import libmujoco_path
 
 __all__ = [
     "AVAILABLE",
@@ -76,21 +74,12 @@ AVAILABLE = False
 _REASON = ""
 
 
-def _find_libmujoco() -> str | None:
-    here = os.path.dirname(mujoco.__file__)
-    for pat in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
-        hits = sorted(glob.glob(os.path.join(here, pat)))
-        if hits:
-            return hits[0]
-    return None
-
-
 try:
     import llvmlite.binding as _llvm
     import numba
     from numba import types as _t
 
-    _lib = _find_libmujoco()
+    _lib = libmujoco_path()
     if _lib is None:
         raise ImportError("libmujoco not found next to the mujoco package")
     _llvm.load_library_permanently(_lib)

@@ -44,6 +44,7 @@ __all__ = [
     "bench_gain",
     "bench_model",
     "bench_loop",
+    "bench_mujoco_timers",
     "bench_render",
     "bench_env",
     "bench_planning",
@@ -207,6 +208,49 @@ def bench_model(n: int = 3000) -> dict:
         "mujoco_fwdPosition_fullM_rne": _stats(tm),
         "ratio_mujoco_over_analytic": float(np.median(tm) / np.median(ta)),
         "ratio_mujoco_over_fused": float(np.median(tm) / np.median(tf)),
+    }
+
+
+def bench_mujoco_timers(repeat: int = 5, steps: int = 4000) -> dict:
+    """MuJoCo's step timers (the callback the Python bindings install, see
+    :mod:`scara_mj.sim.mujoco_timer`): ``mj_step`` of the arm (``models/scara.xml``) with them
+    as shipped and switched off, alternately, and the paper's SDRE run (``paper_path``, the
+    compiled loop) both ways; medians of ``repeat``. The other parts run with them as
+    shipped; the command line's simulating commands run without."""
+    from ..sim.mujoco_timer import timers_off
+
+    m = build_model(preset("paper"))
+    d = mujoco.MjData(m)
+
+    def step_us():
+        mujoco.mj_resetData(m, d)
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, steps)
+        return (time.perf_counter() - t0) / steps * 1e6
+
+    sc = load_scenario(scenario_path("paper_path"))
+    runner.run(sc)  # compiled kernels loaded
+
+    def run_s():
+        t0 = time.perf_counter()
+        runner.run(sc)
+        return time.perf_counter() - t0
+
+    on, off, run_on, run_off = [], [], [], []
+    for _ in range(repeat):
+        on.append(step_us())
+        run_on.append(run_s())
+        with timers_off():
+            off.append(step_us())
+            run_off.append(run_s())
+    med = statistics.median
+    return {
+        "mj_step_us_timers_on": med(on),
+        "mj_step_us_timers_off": med(off),
+        "mj_step_speedup": med(on) / med(off),
+        "paper_path_run_s_timers_on": med(run_on),
+        "paper_path_run_s_timers_off": med(run_off),
+        "paper_path_run_speedup": med(run_on) / med(run_off),
     }
 
 
@@ -788,6 +832,7 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
         ("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
         ("model_eval", lambda: bench_model(1000 if quick else 3000)),
         ("closed_loop", lambda: bench_loop(1 if quick else 3)),
+        ("mujoco_timers", lambda: bench_mujoco_timers(2 if quick else 5)),
         ("plugin_law", lambda: bench_plugin_law(1 if quick else 5)),
         ("render", lambda: bench_render(120 if quick else None)),
         # (the parts that step many arms on numba's threads, and the one before them, run with

@@ -67,6 +67,7 @@ from ..sim import runner
 from ..sim.core import check_seed
 from ..sim.errors import SimulationError
 from ..sim.log import compute_metrics
+from ..sim.mujoco_timer import timers_off, timers_state
 from ..sim.scenario import load_scenario
 
 __all__ = [
@@ -450,6 +451,18 @@ def _batches(todo: list[dict], size: int) -> list[list[dict]]:
     return [todo[i : i + size] for i in range(0, len(todo), size)]
 
 
+_WORKER_TIMERS: list = []
+
+
+def _worker_start(timers_off_: bool) -> None:
+    """A pool worker's start: MuJoCo's step timers off for its life when the parent had them
+    off (the worker process is the sweep's own)."""
+    if timers_off_ and not _WORKER_TIMERS:
+        block = timers_off()
+        block.__enter__()
+        _WORKER_TIMERS.append(block)
+
+
 def _run_on_pool(spec: SweepSpec, todo: list[dict], record, workers: int | None, batch: int, threads: int) -> str:
     """Run the samples ``todo`` on a local process pool, in batches of ``batch`` samples on
     ``threads`` threads each, ``record`` each row as its batch ends."""
@@ -459,7 +472,10 @@ def _run_on_pool(spec: SweepSpec, todo: list[dict], record, workers: int | None,
     # Workers that start numba's thread pool must not be forked from a process that has one
     # (OpenMP does not survive a fork): they are started clean then (forkserver).
     ctx = multiprocessing.get_context("fork" if threads == 1 else "forkserver")
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
+    # a worker runs with MuJoCo's step timers as this process has them (a forked one inherits
+    # them; one from the forkserver imports mujoco anew, timers on): see sim.mujoco_timer
+    off = timers_state() == "off"
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_start, initargs=(off,)) as ex:
         futs = [
             ex.submit(run_samples, spec.scenario, b, spec.duration, spec.success_error, threads)
             for b in _batches(todo, batch)
