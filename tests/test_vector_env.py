@@ -58,6 +58,7 @@ def test_reach_vector_env_follows_the_single_envs_bit_for_bit_across_autoreset(m
     assert ve.unwrapped.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
     assert _run(ve, singles, 450, scale=1.0 if mode == "target" else 0.05) == 3
     assert ve.unwrapped.batch.backend == "state rows"
+    assert ve.unwrapped.batch._A is not None  # the slots packed as addresses (run_rows_packed)
     assert ve.observation_space.shape == (3, 12) and ve.action_space.shape == (3, 3)
     ve.close()
 
@@ -139,3 +140,30 @@ def test_a_slot_past_its_run_steps_alone_and_grows_its_log():
     s = b.sims[0]
     assert s.k == n + 5 and len(s.log.t) == n + 5 and np.isfinite(s.log.q).all()
     np.testing.assert_array_equal(b.q[0], s.plant.state()[0])
+
+
+def test_the_typed_list_kernel_is_the_packed_kernel_to_the_bit(monkeypatch):
+    """run_rows (typed lists, the path when an array cannot be packed) and run_rows_packed
+    (addresses) step the same state rows: the same observations and logs, bit for bit."""
+    from scara_mj.sim import compiled
+
+    def run(packed):
+        ve = gymnasium.make_vec(REACH, num_envs=3, vectorization_mode="vector_entry_point", action_mode="residual")
+        ve.reset(seed=5)
+        rng = np.random.default_rng(1)
+        obs = [ve.step(rng.uniform(-0.1, 0.1, (3, 3)))[0] for _ in range(60)]
+        b = ve.unwrapped.batch
+        assert (b._A is not None) == packed
+        b.sync_all()
+        return np.array(obs), [e.sim.log.tau.copy() for e in ve.unwrapped.envs]
+
+    o1, t1 = run(True)
+
+    def refuse(self, *args, **kwargs):
+        raise ValueError("refused for the test")
+
+    monkeypatch.setattr(compiled.PackedStep, "__init__", refuse)
+    o2, t2 = run(False)
+    np.testing.assert_array_equal(o1, o2)
+    for a, b in zip(t1, t2):
+        np.testing.assert_array_equal(a, b)

@@ -250,6 +250,11 @@ class StepBatch:
         self._out = np.zeros((n, 3), dtype=np.int64)
         self.q, self.qd, self.tool = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
         self._rows: np.ndarray | None = None  # (n, nstate) states, once every slot shares one model
+        # With state rows: each slot's law, inputs and log packed as addresses (PackedStep),
+        # read by run_rows_packed; None: the typed lists (an array of another layout).
+        self._A: np.ndarray | None = None
+        self._packs: list = [None] * n
+        self._args: list = [None] * n  # (PlantArgs, LawArgs, InputArgs, LogArgs) of each slot
         self._dt: float | None = None
         self._decided = False
         self.backend = "own MjData"
@@ -299,12 +304,14 @@ class StepBatch:
                 law, self._noise[i : i + 1] if noisy else None, self.force[i : i + 1]
             )
             self._plug, self._kernel = plug, kernel
+            self._args[i] = (eng.plant, law_a, inp, log)
             for lst, x in zip((self._plants, self._laws, self._inputs, self._logs), (eng.plant, law_a, inp, log)):
                 while len(lst) < self.n:
                     lst.append(x)  # every slot filled (a slot not stepped is never read)
                 lst[i] = x
         if self._rows is not None:
             self._from_plant(i)
+            self._pack_slot(i)
         else:
             self._read_plant(i)
 
@@ -362,7 +369,11 @@ class StepBatch:
         if was != threads:
             numba.set_num_threads(threads)
         try:
-            if self._rows is not None:
+            if self._A is not None:
+                self._call(self._kernels.run_rows_packed)(
+                    k0, k1, dt, self._threads, self._spec, self._rows, self._A, self._D, self._SI, self._SF,
+                    self.q, self.qd, self.tool, self._out)  # fmt: skip
+            elif self._rows is not None:
                 self._call(self._kernels.run_rows)(
                     k0, k1, dt, self._threads, self._spec, self._rows, self._laws, self._plug,
                     self._kernel, self._inputs, self._logs, self.q, self.qd, self.tool, self._out)  # fmt: skip
@@ -441,7 +452,10 @@ class StepBatch:
             if law is not None:
                 from ..control.laws import law_args
 
-                self._laws[i] = law_args(law)
+                self._laws[i] = law_a = law_args(law)
+                plant, _, inp, log = self._args[i]
+                self._args[i] = (plant, law_a, inp, log)
+                self._pack_slot(i)
         if comp.live:
             comp.sample_reference(k, k + 1)
         if self._noisy[i]:
@@ -503,6 +517,28 @@ class StepBatch:
         for i in range(self.n):
             self._from_plant(i)
         self.backend = "state rows"
+        n = self.n
+        self._A, self._D = np.zeros((n, 33), dtype=np.int64), np.zeros((n, 33, 3), dtype=np.int64)
+        self._SI, self._SF = np.zeros((n, 9), dtype=np.int64), np.zeros((n, 3))
+        for i in range(n):
+            self._pack_slot(i)
+
+    def _pack_slot(self, i) -> None:
+        """Slot i's arrays packed for run_rows_packed (state rows only); an array of another
+        layout sends every slot back to the typed lists (run_rows)."""
+        if self._A is None:
+            return
+        from .compiled import PackedStep
+
+        plant, law_a, inp, log = self._args[i]
+        try:
+            pack = PackedStep(plant, law_a, self._plug, inp, log, np.zeros(9))
+        except ValueError:
+            self._A = None
+            self._packs = [None] * self.n
+            return
+        self._packs[i] = pack  # (keeps the arrays it points to alive)
+        self._A[i], self._D[i], self._SI[i], self._SF[i] = pack.a, pack.d, pack.si, pack.sf
 
     def _from_plant(self, i) -> None:
         """Slot i's row from its plant's MjData (a new episode, a step taken in Python)."""

@@ -57,6 +57,7 @@ __all__ = [
     "run_chunks_serial",
     "observe_many",
     "run_rows",
+    "run_rows_packed",
     "CompiledEngine",
     "DirectCall",
     "PackedStep",
@@ -397,6 +398,52 @@ if AVAILABLE:
         return numba.carray(_bool_at(a[i]), (d[i, 0],))
 
     @_njit
+    def _unpack(a, d, si, sf):
+        """(LawArgs, InputArgs, LogArgs) from the addresses ``a``, shapes ``d`` and scalars of
+        :class:`PackedStep`'s arrays (its order; the plant's are the first five)."""
+        law = LawArgs(
+            si[4], _f1(a, d, 5), _f1(a, d, 6), _f1(a, d, 7), _f1(a, d, 8), _f1(a, d, 9), _f1(a, d, 10),
+            si[5] != 0, si[6] != 0, _f2(a, d, 11), _f3(a, d, 12), _f2(a, d, 13), _f1(a, d, 14), _b1(a, d, 15),
+            sf[0], sf[1], sf[2], si[7], _i1(a, d, 16),
+        )  # fmt: skip
+        inputs = InputArgs(_f2(a, d, 17), _f2(a, d, 18), _f2(a, d, 19), _i1(a, d, 20), _f2(a, d, 21), si[8] != 0)
+        log = LogArgs(
+            _f2(a, d, 22), _f2(a, d, 23), _f2(a, d, 24), _f2(a, d, 25), _f2(a, d, 26), _b1(a, d, 27),
+            _f2(a, d, 28), _f2(a, d, 29), _i1(a, d, 30), _i1(a, d, 31),
+        )  # fmt: skip
+        return law, inputs, log
+
+    @numba.njit(cache=True, parallel=True)
+    def run_rows_packed(k0, k1, dt, threads, spec, states, A, D, SI, SF, q, qd, tool, out):
+        """:func:`run_rows` with each simulation's law, inputs and log given as the arrays of
+        its :class:`PackedStep` (``A`` (n, 33) addresses, ``D`` (n, 33, 3) shapes, ``SI``, ``SF``
+        its scalars; a built-in law or none): no typed list to read (numba counts the
+        references of every array of a namedtuple it takes from one, about 15 ns each) and
+        borrowed arrays throughout. The same steps, the same result to the last bit."""
+        n = np.int64(A.shape[0])
+        for j in numba.prange(n):
+            i = np.int64(j)
+            if k1[i] <= k0[i]:
+                continue
+            pl = threads[numba.get_thread_id()]
+            row = states[i]
+            _mj_setState(pl.mptr, pl.dptr, row.ctypes.data, spec)
+            for c in range(3):  # the row's tool point (see run_rows)
+                pl.site_xpos[pl.site, c] = tool[i, c]
+            law, inputs, log = _unpack(A[i], D[i], SI[i], SF[i])
+            plug = PluginArgs(False, pl.lim, pl.lim, pl.lim)
+            stop, why, status = run_chunk_from(k0[i], k1[i], dt, pl, law, plug, None, inputs, log, True)
+            _mj_getState(pl.mptr, pl.dptr, row.ctypes.data, spec)
+            _mj_kinematics(pl.mptr, pl.dptr)
+            for c in range(3):
+                q[i, c] = pl.qpos[c]
+                qd[i, c] = pl.qvel[c]
+                tool[i, c] = pl.site_xpos[pl.site, c]
+            out[i, 0] = stop
+            out[i, 1] = why
+            out[i, 2] = status
+
+    @_njit
     def run_packed(k, dt, a, d, si, sf):
         """Control step k of :func:`run_chunk` with its arguments rebuilt from the addresses
         ``a`` and shapes ``d`` of the arrays of :class:`PackedStep` (in its order) and the
@@ -409,16 +456,7 @@ if AVAILABLE:
         plant = PlantArgs(
             si[0], si[1], _f1(a, d, 0), _f1(a, d, 1), _f1(a, d, 2), _f2(a, d, 3), si[2], si[3], _f1(a, d, 4)
         )  # fmt: skip
-        law = LawArgs(
-            si[4], _f1(a, d, 5), _f1(a, d, 6), _f1(a, d, 7), _f1(a, d, 8), _f1(a, d, 9), _f1(a, d, 10),
-            si[5] != 0, si[6] != 0, _f2(a, d, 11), _f3(a, d, 12), _f2(a, d, 13), _f1(a, d, 14), _b1(a, d, 15),
-            sf[0], sf[1], sf[2], si[7], _i1(a, d, 16),
-        )  # fmt: skip
-        inputs = InputArgs(_f2(a, d, 17), _f2(a, d, 18), _f2(a, d, 19), _i1(a, d, 20), _f2(a, d, 21), si[8] != 0)
-        log = LogArgs(
-            _f2(a, d, 22), _f2(a, d, 23), _f2(a, d, 24), _f2(a, d, 25), _f2(a, d, 26), _b1(a, d, 27),
-            _f2(a, d, 28), _f2(a, d, 29), _i1(a, d, 30), _i1(a, d, 31),
-        )  # fmt: skip
+        law, inputs, log = _unpack(a, d, si, sf)
         plug = PluginArgs(False, plant.lim, plant.lim, plant.lim)
         # the built-in laws only: no plug-in kernel (None: its branch is pruned at compile time;
         # a first-class function argument cost ~10 us a call to unbox)
@@ -437,7 +475,18 @@ if AVAILABLE:
 
     # run_chunk calls the law kernels: recompile it when their files change.
     flush_stale_cache(
-        [run_chunk, run_chunk_from, _apply, run_chunks, run_chunks_serial, run_rows, observe_many, run_packed],
+        [
+            run_chunk,
+            run_chunk_from,
+            _apply,
+            run_chunks,
+            run_chunks_serial,
+            run_rows,
+            observe_many,
+            run_packed,
+            run_rows_packed,
+            _unpack,
+        ],
         [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file],
         "compiled",
     )
