@@ -46,7 +46,9 @@ def _run(ve, singles, steps, seed=3, scale=0.05, atol=0.0):
                 pending[i] = te1 or tr1
                 ends += int(te1 or tr1)
             np.testing.assert_allclose(o[i], o1, rtol=0, atol=atol)
-            assert abs(r[i] - r1) <= 1e-12 * max(1.0, abs(r1)) + atol, (r[i], r1)
+            # the same sums in the same order: the same reward to the bit (within atol when
+            # the single environment steps in Python)
+            assert r[i] == r1 if atol == 0.0 else abs(r[i] - r1) <= 1e-12 * max(1.0, abs(r1)) + atol, (r[i], r1)
             assert (te[i], tr[i]) == (te1, tr1)
     return ends
 

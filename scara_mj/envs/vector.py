@@ -38,11 +38,26 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .._blas import single_threaded_blas
+from .._numba import njit
 from ..model.kinematics import tool_positions
 from ..sim.batch import StepBatch
 from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, step_reward
 
 __all__ = ["ScaraReachVectorEnv", "ScaraPickPlaceVectorEnv"]
+
+_step_reward = njit(step_reward)  # the one formula, compiled for the loop below
+
+
+@njit
+def _rewards_into(obs, a, out):
+    """Each row's step reward from its observation (tool 6:9, target 9:12, qd 3:6) and
+    action: the single environment's squared norms, summed in its order (one compiled call
+    for every row instead of a dozen numpy operations)."""
+    for i in range(obs.shape[0]):
+        e0, e1, e2 = obs[i, 6] - obs[i, 9], obs[i, 7] - obs[i, 10], obs[i, 8] - obs[i, 11]
+        v0, v1, v2 = obs[i, 3], obs[i, 4], obs[i, 5]
+        a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
+        out[i] = _step_reward(e0 * e0 + e1 * e1 + e2 * e2, v0 * v0 + v1 * v1 + v2 * v2, a0 * a0 + a1 * a1 + a2 * a2)
 
 
 class _ScaraVectorEnv(VectorEnv):
@@ -69,6 +84,7 @@ class _ScaraVectorEnv(VectorEnv):
         self._needs_reset = np.ones(num_envs, bool)
         self._targets = np.zeros((num_envs, 3))
         self._obs = np.zeros((num_envs, one.observation_space.shape[0]))
+        self._r = np.zeros(num_envs)
         self._clip_warned = False
         self._noisy = one._noisy_q or one._noisy_qd
         self._dt = 1.0 / one.scenario.sim.control_rate
@@ -143,9 +159,8 @@ class _ScaraVectorEnv(VectorEnv):
         self._update_targets(idx)
         obs[rows, 9:12] = self._targets[rows]
         self._world_observation(idx, obs)
-        err, v = obs[:, 6:9] - obs[:, 9:12], obs[:, 3:6]
-        ee, vv, aa = (np.einsum("ij,ij->i", x, x) for x in (err, v, a))
-        r = step_reward(ee, vv, aa)  # the single environment's sum
+        r = self._r
+        _rewards_into(obs, a, r)  # the single environment's sums, in its order
         extra = self._event_rewards(idx)
         rewards[rows] = r[rows] if extra is None else r[rows] + extra
         failed = [i for i, e in enumerate(errors) if e is not None] if errors.count(None) != n else []
