@@ -595,22 +595,26 @@ def _push_history(buf, have):
     P, P0, H1, H2, H3, S = buf[_P], buf[_P0], buf[_H1], buf[_H2], buf[_H3], buf[_S]
     n = P.shape[0]
     if have > 0:
-        best, best_err = 0, np.inf
-        for order in range(0, min(have, 3) + 1):
-            err = 0.0
-            for i in range(n):
-                for j in range(n):
-                    if order == 0:
-                        d = P0[i, j] - P[i, j]
-                    elif order == 1:
-                        d = 2.0 * P0[i, j] - H1[i, j] - P[i, j]
-                    elif order == 2:
-                        d = 3.0 * (P0[i, j] - H1[i, j]) + H2[i, j] - P[i, j]
-                    else:
-                        d = 4.0 * (P0[i, j] + H2[i, j]) - 6.0 * H1[i, j] - H3[i, j] - P[i, j]
-                    err += d * d
-            if err < best_err:
-                best, best_err = order, err
+        # the four predictions' squared errors in one pass (orders above ``have`` ignored)
+        e0 = e1 = e2 = e3 = 0.0
+        for i in range(n):
+            for j in range(n):
+                p, p0, h1, h2 = P[i, j], P0[i, j], H1[i, j], H2[i, j]
+                d0 = p0 - p
+                d1 = 2.0 * p0 - h1 - p
+                d2 = 3.0 * (p0 - h1) + h2 - p
+                d3 = 4.0 * (p0 + h2) - 6.0 * h1 - H3[i, j] - p
+                e0 += d0 * d0
+                e1 += d1 * d1
+                e2 += d2 * d2
+                e3 += d3 * d3
+        best, best_err = 0, e0
+        if have >= 1 and e1 < best_err:
+            best, best_err = 1, e1
+        if have >= 2 and e2 < best_err:
+            best, best_err = 2, e2
+        if have >= 3 and e3 < best_err:
+            best = 3
         S[1, 1] = best + 1
     if have >= 2:
         H3[:, :] = H2
