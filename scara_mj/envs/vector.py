@@ -117,9 +117,11 @@ class _ScaraVectorEnv(VectorEnv):
     # ---- step -----------------------------------------------------------------------------------
     def step(self, actions):
         a = actions if type(actions) is np.ndarray and actions.dtype == np.float64 else np.asarray(actions, np.float64)
-        if a.shape != (self.num_envs, 3) or not math.isfinite(float(a.sum())):
+        # one reduction for both checks: the largest |a| is NaN or inf if any entry is
+        big = float(np.abs(a).max()) if a.shape == (self.num_envs, 3) else math.nan
+        if not math.isfinite(big):
             raise ValueError(f"actions: expected ({self.num_envs}, 3) finite numbers in [-1, 1], got shape {a.shape}")
-        if not self._clip_warned and float(np.max(np.abs(a))) > 1.0:
+        if not self._clip_warned and big > 1.0:
             gymnasium.logger.warn(
                 "actions outside the action space [-1, 1]^3: clipped to it (this warning is given once)"
             )

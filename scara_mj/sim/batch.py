@@ -245,6 +245,7 @@ class StepBatch:
         self._compiled = np.zeros(n, dtype=bool)
         self._live = np.zeros(n, dtype=bool)
         self._noisy = np.zeros(n, dtype=bool)
+        self._python_first = np.zeros(n, dtype=bool)  # live or noisy: Python before every step
         self._n_steps = np.zeros(n, dtype=np.int64)
         self._stale = np.zeros(n, dtype=bool)
         self._out = np.zeros((n, 3), dtype=np.int64)
@@ -296,6 +297,7 @@ class StepBatch:
             raise ValueError(f"slot {i}: control period {sim.dt} s, not the batch's {self._dt} s")
         self._noisy[i] = noisy = any(sim.inputs.noisy)
         self._live[i] = comp is not None and comp.live
+        self._python_first[i] = self._noisy[i] or self._live[i]
         if self._rows is not None and not (self._compiled[i] and self._fits(sim)):
             raise ValueError(f"slot {i}: its simulation does not run the batch's one model")
         if self._compiled[i]:
@@ -349,7 +351,7 @@ class StepBatch:
                         self._read_plant(i)
         # Python before the call only where a slot needs it: a hook's event due, a live
         # reference, sensor noise to draw.
-        before = go & ((k0 >= self._next_event) | self._live | self._noisy)
+        before = go & ((k0 >= self._next_event) | self._python_first)
         if before.any():
             with single_threaded_blas():
                 for i in np.flatnonzero(before):
