@@ -120,6 +120,7 @@ PluginArgs = namedtuple("PluginArgs", "use constants params state")
 
 if AVAILABLE:
     _njit = numba.njit(cache=True, fastmath=False)
+    _njit_inline = numba.njit(cache=True, fastmath=False, inline="always")
 
     from numba.extending import intrinsic as _intrinsic
 
@@ -324,6 +325,30 @@ if AVAILABLE:
             out[i, 1] = why
             out[i, 2] = status
 
+    @_njit_inline
+    def _row_in(pl, row, spec, tool, i):
+        """Row ``row`` (a simulation's state) into the thread's MjData ``pl``, with its tool
+        point: tool[i] is mj_kinematics of this very state (computed where it was saved, or by
+        the plant when the row was loaded), so the first step logs it without a second call
+        (the thread's site_xpos belonged to another row)."""
+        _mj_setState(pl.mptr, pl.dptr, row.ctypes.data, spec)
+        for c in range(3):
+            pl.site_xpos[pl.site, c] = tool[i, c]
+
+    @_njit_inline
+    def _row_out(pl, row, spec, q, qd, tool, out, i, stop, why, status):
+        """The thread's MjData back into ``row``; the new state's q, qd and tool point into
+        row i of q, qd, tool; what the chunk said into out[i]."""
+        _mj_getState(pl.mptr, pl.dptr, row.ctypes.data, spec)
+        _mj_kinematics(pl.mptr, pl.dptr)
+        for c in range(3):
+            q[i, c] = pl.qpos[c]
+            qd[i, c] = pl.qvel[c]
+            tool[i, c] = pl.site_xpos[pl.site, c]
+        out[i, 0] = stop
+        out[i, 1] = why
+        out[i, 2] = status
+
     @numba.njit(cache=True, parallel=True)
     def run_rows(k0, k1, dt, threads, spec, states, laws, plug, kernel, inputs, logs, q, qd, tool, out):
         """:func:`run_chunk` for each simulation i of a batch that shares one model, its state
@@ -339,22 +364,9 @@ if AVAILABLE:
                 continue
             pl = threads[numba.get_thread_id()]
             row = states[i]
-            _mj_setState(pl.mptr, pl.dptr, row.ctypes.data, spec)
-            # tool[i] is mj_kinematics of this very state (computed where it was saved, or
-            # by the plant when the row was loaded): the first step logs it without a second
-            # call (the thread's site_xpos belonged to another row)
-            for c in range(3):
-                pl.site_xpos[pl.site, c] = tool[i, c]
+            _row_in(pl, row, spec, tool, i)
             stop, why, status = run_chunk_from(k0[i], k1[i], dt, pl, laws[i], plug, kernel, inputs[i], logs[i], True)
-            _mj_getState(pl.mptr, pl.dptr, row.ctypes.data, spec)
-            _mj_kinematics(pl.mptr, pl.dptr)
-            for c in range(3):
-                q[i, c] = pl.qpos[c]
-                qd[i, c] = pl.qvel[c]
-                tool[i, c] = pl.site_xpos[pl.site, c]
-            out[i, 0] = stop
-            out[i, 1] = why
-            out[i, 2] = status
+            _row_out(pl, row, spec, q, qd, tool, out, i, stop, why, status)
 
     @numba.njit(cache=True, parallel=True)
     def observe_many(plants, q, qd, tool):
@@ -427,21 +439,11 @@ if AVAILABLE:
                 continue
             pl = threads[numba.get_thread_id()]
             row = states[i]
-            _mj_setState(pl.mptr, pl.dptr, row.ctypes.data, spec)
-            for c in range(3):  # the row's tool point (see run_rows)
-                pl.site_xpos[pl.site, c] = tool[i, c]
+            _row_in(pl, row, spec, tool, i)
             law, inputs, log = _unpack(A[i], D[i], SI[i], SF[i])
             plug = PluginArgs(False, pl.lim, pl.lim, pl.lim)
             stop, why, status = run_chunk_from(k0[i], k1[i], dt, pl, law, plug, None, inputs, log, True)
-            _mj_getState(pl.mptr, pl.dptr, row.ctypes.data, spec)
-            _mj_kinematics(pl.mptr, pl.dptr)
-            for c in range(3):
-                q[i, c] = pl.qpos[c]
-                qd[i, c] = pl.qvel[c]
-                tool[i, c] = pl.site_xpos[pl.site, c]
-            out[i, 0] = stop
-            out[i, 1] = why
-            out[i, 2] = status
+            _row_out(pl, row, spec, q, qd, tool, out, i, stop, why, status)
 
     @_njit
     def run_packed(k, dt, a, d, si, sf):
