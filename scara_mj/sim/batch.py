@@ -365,6 +365,30 @@ class StepBatch:
         if not go.any():
             return errors
         k1 = k0 + go  # one more step where go
+        self._run_kernel(k0, k1)
+        done = go & (self._out[:, 1] == self._kernels.DONE)
+        np.add(self._k, done, out=self._k)
+        self._stale |= done  # the simulations' own step counters follow lazily (_flush)
+        finished = done & (self._k >= self._n_steps)
+        if finished.any():
+            for i in np.flatnonzero(finished):
+                self._flush(i)
+                c = self.sims[i].controller
+                if c is not None:
+                    c.after_compiled_run()
+        back = go & ~done
+        if back.any():
+            with single_threaded_blas():  # a reference solve here: no BLAS threads left spinning
+                for i in np.flatnonzero(back):  # a step in Python, or a failure
+                    errors[i] = self._hand_over(i, int(k0[i]))
+        if self._rows is None:
+            self._observe(go & done)
+        return errors
+
+    def _run_kernel(self, k0, k1) -> None:
+        """Steps k0[i] .. k1[i] - 1 of every slot in one parallel compiled call on the batch's
+        threads (numba's thread count restored after): the state rows' packed kernel, the
+        typed-list one, or each slot's own MjData."""
         dt = self._dt
         numba, threads = self._numba, self.threads
         was = numba.get_num_threads()
@@ -386,24 +410,6 @@ class StepBatch:
         finally:
             if was != threads:
                 numba.set_num_threads(was)
-        done = go & (self._out[:, 1] == self._kernels.DONE)
-        np.add(self._k, done, out=self._k)
-        self._stale |= done  # the simulations' own step counters follow lazily (_flush)
-        finished = done & (self._k >= self._n_steps)
-        if finished.any():
-            for i in np.flatnonzero(finished):
-                self._flush(i)
-                c = self.sims[i].controller
-                if c is not None:
-                    c.after_compiled_run()
-        back = go & ~done
-        if back.any():
-            with single_threaded_blas():  # a reference solve here: no BLAS threads left spinning
-                for i in np.flatnonzero(back):  # a step in Python, or a failure
-                    errors[i] = self._hand_over(i, int(k0[i]))
-        if self._rows is None:
-            self._observe(go & done)
-        return errors
 
     def _call(self, kernel):
         """``kernel`` called past numba's per-call dispatch (:class:`~scara_mj.sim.compiled.DirectCall`)."""
