@@ -69,3 +69,23 @@ def test_a_timer_the_user_installed_is_left_alone():
     finally:
         mujoco.set_mjcb_time(None)
     assert timers_state() == "on"
+
+
+def test_the_command_line_runs_its_commands_with_the_timers_off_but_bench_as_shipped(monkeypatch):
+    from scara_mj.apps import cli
+
+    seen = {}
+
+    def record(name):
+        def command(args):
+            seen[name] = timers_state()
+            return 0
+
+        return command
+
+    monkeypatch.setattr(cli, "_cmd_errata", record("errata"))
+    monkeypatch.setattr(cli, "_cmd_bench", record("bench"))
+    assert cli.main(["errata"]) == 0
+    assert cli.main(["bench", "--quick", "--no-progress"]) == 0
+    assert seen == {"errata": "off", "bench": "on"}
+    assert timers_state() == "on"  # put back after the command
