@@ -119,7 +119,7 @@ class CompiledRun:
         """From step k up to (at most) ``k_target`` (``force`` (3,): added at every step, as
         ``Simulation.step(force=...)`` asks); returns the next step."""
         sim = self.sim
-        if force is not None and k_target == k + 1 and not sim.hooks and not self.live and not any(sim.inputs.noisy):
+        if force is not None and k_target == k + 1 and not sim.hooks and not self.live and not sim.inputs.any_noise:
             return self._advance_one(k, force)
         self._pack = None
         return self._advance(k, k_target, force)
@@ -218,12 +218,12 @@ class CompiledRun:
         goes on, compiled, from there while it is below ``k_end``). ``force``: the force from
         outside of these steps, or None."""
         sim = self.sim
-        dt, label = sim.dt, sim.info["controller"]
         sim.rec.n = stop
         if why == DONE:
             if k_end >= sim.n_steps and sim.controller is not None:
                 sim.controller.after_compiled_run()
             return k_end
+        dt, label = sim.dt, sim.info["controller"]
         if why == NEED_PYTHON:  # e.g. an SDRE solve the kernel could not certify
             row = noise[stop - k] if noise is not None else None
             sim.python_step(

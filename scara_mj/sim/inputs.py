@@ -50,6 +50,7 @@ class InputPipeline:
         self.velocity_noise_std = vector3("velocity_noise_std", velocity_noise_std, nonneg=True)
         self.delay_steps = int(delay_steps)
         self.noisy = (bool(np.any(self.noise_std)), bool(np.any(self.velocity_noise_std)))
+        self.any_noise = any(self.noisy)  # (asked before every single compiled step)
         self.reset(0)
 
     def reset(self, seed: int) -> None:
