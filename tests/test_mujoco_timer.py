@@ -6,10 +6,15 @@ import threading
 
 import mujoco
 import numpy as np
+import pytest
 
 from scara_mj.sim.mujoco_timer import timers_off, timers_state
 
 MODEL = mujoco.MjModel.from_xml_path("models/scara.xml")
+
+# What these tests switch exists only where the bindings install their C timer (MuJoCo 4.0's
+# do); a release without one leaves nothing to switch off.
+pytestmark = pytest.mark.skipif(timers_state() != "on", reason="these MuJoCo bindings install no step timer")
 
 
 def _run(n=400):
