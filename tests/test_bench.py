@@ -54,6 +54,7 @@ def test_bench_mujoco_timers_measures_both_ways_and_puts_the_timer_back():
     from scara_mj.sim.mujoco_timer import timers_state
     from scara_mj.studies.bench import bench_mujoco_timers
 
+    before = timers_state()  # "on" with MuJoCo 4.0's bindings
     r = bench_mujoco_timers(repeat=1, steps=200)
     assert all(r[k] > 0 for k in ("mj_step_us_timers_on", "mj_step_us_timers_off", "paper_path_run_s_timers_off"))
-    assert timers_state() == "on"
+    assert timers_state() == before
