@@ -230,18 +230,16 @@ class _ScaraEnv(gymnasium.Env):
     def _observation(self, arm_observed: bool = False) -> np.ndarray:
         """The observation (a copy); ``arm_observed``: the step has written the arm's true q,
         qd and tool point into its first 9 entries (``Simulation.step(observe=...)``)."""
-        plant = self.sim.plant
         obs = self._obs
         if not arm_observed:
-            obs[0:3], obs[3:6] = plant.state()
-            plant.tool_into(obs[6:9])
+            self.sim.observe_into(self._obs_arm)
         if self._noisy_q:
             obs[0:3] += self.np_random.normal(0.0, self.noise[0])
         if self._noisy_qd:
             obs[3:6] += self.np_random.normal(0.0, self.noise[1])
         obs[9:12] = self._target()
         if self._world_obs:
-            obs[12:] = self.world.observation(plant)
+            obs[12:] = self.world.observation(self.sim.plant)
         return obs.copy()
 
     def _info(self) -> dict:

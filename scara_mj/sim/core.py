@@ -302,10 +302,15 @@ class Simulation:
             if c is not None and self.k != k0 and c.after_step == self.k:
                 observe[:] = c.after
             else:
-                plant = self.plant
-                observe[0:3], observe[3:6] = plant.state()
-                plant.tool_into(observe[6:9])
+                self.observe_into(observe)
         return self.k
+
+    def observe_into(self, out: np.ndarray) -> None:
+        """The arm's true q (3), qd (3) and tool point (3, m) now into ``out`` (9,), asked of
+        the plant (``plant.state()``, ``plant.tool_into``)."""
+        plant = self.plant
+        out[0:3], out[3:6] = plant.state()
+        plant.tool_into(out[6:9])
 
     def run(self, progress: bool = False) -> SimLog:
         """Reset, simulate ``duration`` and return the log."""
