@@ -34,6 +34,11 @@ the end of the episode +10 for every box placed within 5 mm (upright).
 Termination (Gymnasium's meaning, a terminal state): the simulation failed (a non-finite
 state); reward -100. Truncation: the episode's time is up (ScaraReach 2 s, pick-and-place
 the plan's duration).
+
+``reset(seed=)`` takes None or an integer >= 0 (a Python or NumPy integer). ``step`` before
+the first ``reset`` raises ``gymnasium.error.ResetNeeded`` (as Gymnasium's ``OrderEnforcing``
+wrapper does); ``step``, ``reset`` and ``render`` after ``close()`` raise
+``gymnasium.error.ClosedEnvironmentError`` (closing twice is fine).
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 
 from ..control.trajectory import Hold, Quintic, Segment, Trajectory
 from ..model.kinematics import forward_kinematics
@@ -67,6 +73,34 @@ def step_reward(pos_sq, vel_sq, act_sq):
     velocities and the action: -(100 pos_sq + 0.01 vel_sq + 0.001 act_sq) (floats or arrays:
     the single and the vector environments both sum it here)."""
     return -(W_POS * pos_sq + W_VEL * vel_sq + W_ACT * act_sq)
+
+
+def _check_seed(seed, name: str = "seed") -> int | None:
+    """One environment's seed as ``reset`` takes it (the single and the vector environments
+    both check theirs here).
+
+    Parameters
+    ----------
+    seed : None, int or numpy integer
+        None: a fresh random seed; else an integer >= 0 (a bool is refused).
+    name : str
+        How the error names the value (``"seed"``, ``"seed[2]"``).
+
+    Returns
+    -------
+    int or None
+        The seed as a Python int (what Gymnasium's seeding takes), or None.
+
+    Raises
+    ------
+    ValueError
+        Anything else, naming ``name`` and the allowed forms.
+    """
+    if seed is None:
+        return None
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)) and seed >= 0:
+        return int(seed)
+    raise ValueError(f"{name} = {seed!r}: None or an integer >= 0")
 
 
 class _TargetReference(Segment):
@@ -136,6 +170,8 @@ class _ScaraEnv(gymnasium.Env):
         self._world_obs = self.world.observation_size > 0
         self.sim: Any = None  # the Simulation of the episode (made at reset)
         self._renderer = None
+        # _ready: reset and not closed, the one check a step makes
+        self._ready, self._closed = False, False
         self._clip_warned = False
 
     # ---- building a simulation (the subclasses say which) ------------------------------------
@@ -150,16 +186,21 @@ class _ScaraEnv(gymnasium.Env):
 
     # ---- the Gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        if self._closed:
+            raise ClosedEnvironmentError("reset() after close(): this environment is closed; make a new one")
+        super().reset(seed=_check_seed(seed))
         sim_seed = int(self.np_random.integers(0, 2**31 - 1))
         self.sim = self._make_simulation(sim_seed)
         self.sim.reset(seed=sim_seed)
         self._failed = False
+        self._ready = True
         return self._observation(), self._info()
 
     def step(self, action):
-        if self.sim is None:
-            raise RuntimeError("step() before reset()")
+        if not self._ready:
+            if self._closed:
+                raise ClosedEnvironmentError("step() after close(): this environment is closed; make a new one")
+            raise ResetNeeded("step() before reset(): call reset() first")
         # The action as three Python floats: its checks, its clip and the reward's sums of
         # squares cost less that way than as numpy operations on three numbers (~1 us each).
         try:
@@ -206,6 +247,8 @@ class _ScaraEnv(gymnasium.Env):
         return obs, reward, False, truncated, info
 
     def render(self):
+        if self._closed:
+            raise ClosedEnvironmentError("render() after close(): this environment is closed; make a new one")
         if self.render_mode is None:
             # as Gymnasium's own environments do: say why nothing is returned
             gymnasium.logger.warn(
@@ -222,6 +265,8 @@ class _ScaraEnv(gymnasium.Env):
         return self._renderer.frame(self.sim.plant.d, marker=self._target())
 
     def close(self):
+        # closing twice is fine; a closed environment refuses reset, step and render
+        self._ready, self._closed = False, True
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
