@@ -8,14 +8,20 @@ episodes (targets, plans, rewards, observations, action modes; see
 one numba call per step on ``threads`` threads (:class:`scara_mj.sim.batch.StepBatch`), no
 Python per sub-environment except where an episode ends or a hook acts.
 
-Action: (num_envs, 3) in [-1, 1] (clipped, one warning). Observation: (num_envs, n), each
-row what the single environment observes. Rewards, terminations, truncations: (num_envs,).
-Episode end: Gymnasium 1.x's next-step autoreset (``metadata["autoreset_mode"]``): the step
-after a sub-environment terminated or was truncated resets it, returns its first
-observation with reward 0 and both flags False, and ignores its action. Seeds:
-``reset(seed=s)`` seeds sub-environment i with s + i (a list: one each), as Gymnasium's
-``SyncVectorEnv`` does. ``render()``: the ``rgb_array`` frames of ``render_envs`` (default
-the first), a tuple.
+Action: (num_envs, 3) in [-1, 1] (clipped, one warning; a NaN or an infinite entry is
+refused, naming it). Observation: (num_envs, n), each row what the single environment
+observes. Rewards, terminations, truncations: (num_envs,). Episode end: Gymnasium 1.x's
+next-step autoreset (``metadata["autoreset_mode"]``): the step after a sub-environment
+terminated or was truncated resets it, returns its first observation with reward 0 and
+both flags False, and ignores its action. ``reset(options={"reset_mask": m})`` (m a numpy
+bool array of shape (num_envs,)) resets only the sub-environments where m is True, as
+Gymnasium's ``SyncVectorEnv`` does: the others keep their state, their last observation
+and a pending autoreset. Seeds: ``reset(seed=s)`` seeds sub-environment i with s + i (a
+list: one each, an entry None or an integer >= 0), as ``SyncVectorEnv`` does. ``step``
+before the first ``reset`` raises ``gymnasium.error.ResetNeeded``; ``step``, ``reset`` and
+``render`` after ``close()`` raise ``gymnasium.error.ClosedEnvironmentError`` (closing twice
+is fine). ``render()``: the ``rgb_array`` frames of ``render_envs`` (default the first), a
+tuple.
 
 Arguments: ``num_envs``, ``threads`` (default every core), ``render_envs``, and the single
 environment's keywords (``scenario``, ``action_mode``, ``residual_scale``, ``control_rate``,
@@ -24,7 +30,8 @@ environment's keywords (``scenario``, ``action_mode``, ``residual_scale``, ``con
 Each sub-environment follows the single one (default ``engine="auto"``: its laws compiled)
 to the last bit; the single environment's ``engine="python"`` differs from it by the
 compiled SDRE's rounding (below 1e-9 in the joint states over an episode). Version history:
-v0, the first.
+v0, the first (since then: ``reset_mask``, the refusals before ``reset`` and after
+``close``).
 """
 
 from __future__ import annotations
@@ -34,14 +41,16 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .._blas import single_threaded_blas
 from .._numba import njit
 from ..model.kinematics import tool_positions
+from ..model.params import JOINT_NAMES
 from ..sim.batch import StepBatch
-from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, step_reward
+from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, _check_seed, step_reward
 
 __all__ = ["ScaraReachVectorEnv", "ScaraPickPlaceVectorEnv"]
 
@@ -81,7 +90,9 @@ class _ScaraVectorEnv(VectorEnv):
         self.batch = StepBatch(num_envs, threads)
         self._scale = one._force_scale
         self._mode = one.action_mode
-        self._needs_reset = np.ones(num_envs, bool)
+        self._needs_reset = np.zeros(num_envs, bool)  # the next step resets it (its episode ended)
+        self._was_reset = np.zeros(num_envs, bool)  # reset at least once (a mask may leave some out)
+        self._ready = False  # every sub-environment reset, and not closed: the one check a step makes
         self._targets = np.zeros((num_envs, 3))
         self._obs = np.zeros((num_envs, one.observation_space.shape[0]))
         self._r = np.zeros(num_envs)
@@ -91,20 +102,86 @@ class _ScaraVectorEnv(VectorEnv):
 
     # ---- reset ----------------------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed: {len(seeds)} seeds for {self.num_envs} environments")
-        infos: dict = {}
-        for i, s in enumerate(seeds):
-            self._reset_one(i, s, options)
-        self._needs_reset[:] = False
-        infos = {"t": np.zeros(self.num_envs), "_t": np.ones(self.num_envs, bool)}
+        """Reset every sub-environment, or those of ``options["reset_mask"]``.
+
+        Parameters
+        ----------
+        seed : None, int or list
+            None: fresh random seeds; an integer s >= 0: sub-environment i gets s + i; a list
+            (or tuple) of ``num_envs`` entries, each None or an integer >= 0.
+        options : dict, optional
+            ``"reset_mask"``: a numpy bool array of shape (num_envs,) with at least one True;
+            only those sub-environments reset (with their seeds), the others keep their
+            state, their observation (returned as the last step returned it) and a pending
+            autoreset. The other options go to each sub-environment's ``reset``.
+
+        Returns
+        -------
+        obs : ndarray, shape (num_envs, n)
+        infos : dict
+            ``"t"`` (s, 0 where reset) and its mask ``"_t"``: the sub-environments reset.
+
+        Raises
+        ------
+        ValueError
+            A seed or a mask of another form (named).
+        gymnasium.error.ClosedEnvironmentError
+            After :meth:`close`.
+        """
+        if self.closed:
+            raise ClosedEnvironmentError("reset() after close(): this vector environment is closed; make a new one")
+        n = self.num_envs
+        seeds = self._seeds(seed)
+        mask = None
+        if options is not None and "reset_mask" in options:
+            mask = self._reset_mask(options["reset_mask"])
+            options = {k: v for k, v in options.items() if k != "reset_mask"}  # the caller's dict untouched
+        rows = range(n) if mask is None else np.flatnonzero(mask)
+        for i in rows:
+            if self.batch.sims[i] is not None:
+                self.batch.sync(int(i))  # an episode cut short: its Simulation keeps its whole log
+            self._reset_one(int(i), seeds[i], options)
+        done = np.ones(n, bool) if mask is None else mask.copy()
+        self._needs_reset[done] = False
+        self._was_reset |= done
+        self._ready = bool(self._was_reset.all())
+        infos = {"t": np.zeros(n), "_t": done}
         return self._obs.copy(), infos
+
+    def _seeds(self, seed) -> list:
+        """``reset``'s seed as one per sub-environment (Gymnasium's forms), or a ValueError."""
+        n = self.num_envs
+        forms = f"None, an integer >= 0 (sub-environment i gets seed + i) or a list of {n} (integers >= 0 or None)"
+        if seed is None:
+            return [None] * n
+        if isinstance(seed, (list, tuple)) or (isinstance(seed, np.ndarray) and seed.ndim == 1):
+            if len(seed) != n:
+                raise ValueError(f"seed: {len(seed)} seeds for {n} environments; give {forms}")
+            return [_check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+        try:
+            s0 = _check_seed(seed)
+        except ValueError:
+            s0 = None  # (seed is not None here)
+        if s0 is None:
+            raise ValueError(f"seed = {seed!r}: {forms}")
+        return [s0 + i for i in range(n)]
+
+    def _reset_mask(self, mask) -> np.ndarray:
+        """``options["reset_mask"]`` checked as Gymnasium's vector environments check it."""
+        n = self.num_envs
+        if not isinstance(mask, np.ndarray):
+            got = f"a {type(mask).__name__}"
+        elif mask.dtype != np.bool_:
+            got = f"dtype {mask.dtype}"
+        elif mask.shape != (n,):
+            got = f"shape {mask.shape}"
+        elif not mask.any():
+            got = "no True entry"
+        else:
+            return mask
+        raise ValueError(
+            f"options['reset_mask']: expected a numpy bool array of shape ({n},) with at least one True, got {got}"
+        )
 
     def _reset_one(self, i: int, seed, options=None) -> None:
         env = self.envs[i]
@@ -116,11 +193,20 @@ class _ScaraVectorEnv(VectorEnv):
 
     # ---- step -----------------------------------------------------------------------------------
     def step(self, actions):
-        a = actions if type(actions) is np.ndarray and actions.dtype == np.float64 else np.asarray(actions, np.float64)
+        if not self._ready:
+            self._refuse_step()
+        try:
+            a = (
+                actions
+                if type(actions) is np.ndarray and actions.dtype == np.float64
+                else np.asarray(actions, np.float64)
+            )
+        except (TypeError, ValueError):
+            a = None
         # one reduction for both checks: the largest |a| is NaN or inf if any entry is
-        big = float(np.abs(a).max()) if a.shape == (self.num_envs, 3) else math.nan
+        big = float(np.abs(a).max()) if a is not None and a.shape == (self.num_envs, 3) else math.nan
         if not math.isfinite(big):
-            raise ValueError(f"actions: expected ({self.num_envs}, 3) finite numbers in [-1, 1], got shape {a.shape}")
+            self._refuse_actions(actions, a)
         if not self._clip_warned and big > 1.0:
             gymnasium.logger.warn(
                 "actions outside the action space [-1, 1]^3: clipped to it (this warning is given once)"
@@ -182,6 +268,26 @@ class _ScaraVectorEnv(VectorEnv):
         infos = {"t": b.k * self._dt, "_t": np.ones(n, bool)}
         return obs.copy(), rewards, terminated, truncated, infos
 
+    def _refuse_step(self):
+        if self.closed:
+            raise ClosedEnvironmentError("step() after close(): this vector environment is closed; make a new one")
+        never = np.flatnonzero(~self._was_reset).tolist()
+        if len(never) == self.num_envs:
+            raise ResetNeeded("step() before reset(): call reset() first")
+        raise ResetNeeded(
+            f"step() with sub-environments {never} never reset (a reset_mask left them out): reset them first"
+        )
+
+    def _refuse_actions(self, actions, a):
+        shape = (self.num_envs, 3)
+        if a is None or a.shape != shape:
+            got = f"shape {a.shape}" if a is not None else repr(actions)
+            raise ValueError(f"actions: expected {shape} finite numbers in [-1, 1], got {got}")
+        i, j = (int(x) for x in np.argwhere(~np.isfinite(a))[0])
+        raise ValueError(
+            f"action[{i}, {j}] = {a[i, j]}: actions must be finite (sub-environment {i}, joint {JOINT_NAMES[j]})"
+        )
+
     # ---- what the worlds add ----------------------------------------------------------------------
     def _update_targets(self, rows) -> None:
         """Targets that move during an episode (pick-and-place: the plan's tool point now)."""
@@ -195,6 +301,8 @@ class _ScaraVectorEnv(VectorEnv):
 
     # ---- rendering and closing ----------------------------------------------------------------------
     def render(self):
+        if self.closed:
+            raise ClosedEnvironmentError("render() after close(): this vector environment is closed; make a new one")
         if self.render_mode is None:
             gymnasium.logger.warn("render() called on a vector environment made without render_mode='rgb_array'")
             return None
@@ -203,6 +311,7 @@ class _ScaraVectorEnv(VectorEnv):
         return tuple(self.envs[i].render() for i in self.render_envs)
 
     def close_extras(self, **kwargs):
+        self._ready = False
         for env in self.envs:
             env.close()
 
