@@ -1,11 +1,21 @@
 """Atomic file writes: a temporary name in the same folder, then a rename, so a reader (or
-an interrupted run) never sees a half-written file."""
+an interrupted run) never sees a half-written file.
+
+Every file the package writes goes through here, and so do the rules of what may be written
+(:func:`output_target`, :func:`check_output_path`): a regular file or a new path, never a
+folder, a device, a fifo or a socket; a symbolic link is written through (its target is
+replaced, the link stays); and never a file the command reads (compared by device and inode,
+so a symbolic or a hard link to an input is that input).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
+import stat
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +24,10 @@ import numpy as np
 __all__ = [
     "temporary_name",
     "remove_temporaries_of",
+    "output_target",
+    "check_output_path",
+    "check_output_folder",
+    "atomic_path",
     "atomic_write_bytes",
     "atomic_write_text",
     "atomic_write_json",
@@ -42,18 +56,223 @@ def remove_temporaries_of(folder: str | Path, pid: int) -> list[Path]:
     return gone
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file and a rename (never half written)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary_name(path)
+def _kind(mode: int) -> str:
+    """What a file that is not a regular one is, in words."""
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISCHR(mode):
+        return "a character device"
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    if stat.S_ISFIFO(mode):
+        return "a fifo (named pipe)"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _target_or_problem(path: Path) -> tuple[Path, str | None]:
+    """The file a write to ``path`` replaces, and None; or what stands in the way, in words
+    that follow the path's name ("is a fifo (named pipe), not a regular file; ...")."""
+    target, via = path, ""
+    if path.is_symlink():
+        target = Path(os.path.realpath(path))
+        if target.is_symlink():  # realpath stops where a chain of links turns back on itself
+            return target, "is a symbolic link that never ends (a loop)"
+        via = f"is a symbolic link to {str(target)!r}, which "
     try:
+        mode = os.stat(target).st_mode
+    except (FileNotFoundError, NotADirectoryError):  # a new path (a blocked folder: its writer says so)
+        if via and not target.parent.is_dir():
+            return target, f"{via}is in a folder that does not exist"
+        return target, None
+    except OSError as e:
+        return target, f"{via}cannot be examined: {e.strerror or e}"
+    if stat.S_ISREG(mode):
+        return target, None
+    what = _kind(mode)
+    if what == "a folder":
+        return target, f"{via}is a folder; give a file name"
+    return target, f"{via}is {what}, not a regular file; give a regular file or a new path"
+
+
+def output_target(path: str | Path) -> Path:
+    """The regular file a write to ``path`` replaces.
+
+    ``path`` itself, or, when it is a symbolic link, the file at the end of its chain: a
+    link is written through (its target is replaced, the link stays where it is), and a
+    dangling link creates its target when the target's folder exists.
+
+    Parameters
+    ----------
+    path : str or Path
+        The path asked for.
+
+    Returns
+    -------
+    Path
+        The file that will be replaced or created (may not exist yet).
+
+    Raises
+    ------
+    ValueError
+        ``path`` (or the end of its link) is a folder, a device, a fifo or a socket, a link
+        loop, or a dangling link into a folder that does not exist; the message names it.
+    """
+    path = Path(path)
+    target, problem = _target_or_problem(path)
+    if problem is not None:
+        raise ValueError(f"{str(path)!r} {problem}")
+    return target
+
+
+def _same_input(target: Path, inputs: Iterable[str | Path | None]) -> str | Path | None:
+    """The first of ``inputs`` that is the file ``target`` (same device and inode), or None."""
+    for inp in inputs:
+        if inp is None or str(inp) == "":
+            continue
+        try:
+            if os.path.samefile(target, inp):
+                return inp
+        except OSError:  # either does not exist (yet): not the same file
+            continue
+    return None
+
+
+def check_output_path(path: str | Path, *, inputs: Iterable[str | Path | None] = (), option: str = "--out") -> Path:
+    """Refuse, before any work, an output file that must not be written.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file as the user gave it.
+    inputs : iterable of str or Path
+        The files the command reads (None and paths that do not exist are skipped). The
+        output may not be any of them: compared as files (device and inode), so the same
+        file through a symbolic or a hard link is refused too.
+    option : str
+        The option that named ``path``, for the message (e.g. ``"--export"``).
+
+    Returns
+    -------
+    Path
+        ``path``, as given (writers resolve a link themselves, :func:`output_target`).
+
+    Raises
+    ------
+    ValueError
+        One line naming ``option`` and ``path``: an empty path, a path :func:`output_target`
+        refuses, or a path that is one of ``inputs``.
+    """
+    if str(path) == "":
+        raise ValueError(f"{option}: empty path")
+    path = Path(path)
+    target, problem = _target_or_problem(path)
+    if problem is not None:
+        raise ValueError(f"{option} {str(path)!r} {problem}")
+    same = _same_input(target, inputs)
+    if same is not None:
+        how = "" if Path(same) == path else " (the same file)"
+        raise ValueError(
+            f"{option} {str(path)!r} is the input {str(same)!r}{how}: writing it would destroy what the command "
+            "reads; choose another path"
+        )
+    return path
+
+
+def check_output_folder(
+    folder: str | Path,
+    names: Iterable[str],
+    *,
+    inputs: Iterable[str | Path | None] = (),
+    option: str = "--out",
+) -> Path:
+    """Refuse, before any work, an output folder whose files the command would write are
+    ones it must not (:func:`check_output_path` of each, e.g. ``DIR/log.npz`` when that is
+    the input).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The output folder as the user gave it (it need not exist).
+    names : iterable of str
+        The names of the files the command writes in ``folder``.
+    inputs : iterable of str or Path
+        The files the command reads (as in :func:`check_output_path`).
+    option : str
+        The option that named ``folder``, for the message.
+
+    Returns
+    -------
+    Path
+        ``folder``, as given.
+
+    Raises
+    ------
+    ValueError
+        One line naming ``option``, the folder and the file: an empty path, a file there
+        that is a folder, a device, a fifo or a socket, or one of ``inputs``.
+    """
+    if str(folder) == "":
+        raise ValueError(f"{option}: empty path")
+    folder = Path(folder)
+    if not folder.is_dir():
+        return folder
+    inputs = list(inputs)
+    for name in names:
+        path = folder / name
+        target, problem = _target_or_problem(path)
+        if problem is None:
+            same = _same_input(target, inputs)
+            if same is not None:
+                problem = f"is the input {str(same)!r}" + ("" if Path(same) == path else " (the same file)")
+                problem += ": writing it would destroy what the command reads; choose another folder"
+        if problem is not None:
+            raise ValueError(f"{option} {str(folder)!r}: its {name} {problem}")
+    return folder
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, *, keep_suffix: bool = False) -> Iterator[Path]:
+    """A temporary path to write the new ``path`` to; renamed onto :func:`output_target` of
+    ``path`` when the block ends, removed if it raises.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write (its folder is made if missing; a symbolic link is written through).
+    keep_suffix : bool
+        Keep the extension on the temporary name (:func:`temporary_name`), for writers that
+        choose the format from it.
+
+    Yields
+    ------
+    Path
+        The temporary file, in the target's folder (so the rename is atomic).
+
+    Raises
+    ------
+    ValueError
+        As :func:`output_target`, before the block runs and again before the rename (a fifo
+        made at the path meanwhile is not replaced either).
+    """
+    target = output_target(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_name(target, keep_suffix=keep_suffix)
+    try:
+        yield tmp
+        os.replace(tmp, output_target(path))
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file and a rename (never half written;
+    :func:`atomic_path`: a link is written through, a device, fifo or socket refused)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .._progress import progress_bar
-from ..atomic import temporary_name
+from ..atomic import atomic_path, output_target, temporary_name
 
 __all__ = [
     "gl_backend",
@@ -488,8 +488,7 @@ def _gif_frame(rgb: np.ndarray):
 
 def _write_gif(gif: Path, ims, durations_ms) -> Path:
     """The palette frames of :func:`_gif_frame` as one GIF, written atomically."""
-    tmp = temporary_name(gif, keep_suffix=True)
-    try:
+    with atomic_path(gif, keep_suffix=True) as tmp:
         ims[0].save(
             tmp,
             format="GIF",
@@ -500,9 +499,6 @@ def _write_gif(gif: Path, ims, durations_ms) -> Path:
             optimize=False,
             disposal=1,
         )
-        os.replace(tmp, gif)
-    finally:
-        tmp.unlink(missing_ok=True)
     return gif
 
 
@@ -658,10 +654,19 @@ class LiveRenderer:
 
 
 def _open_mp4(mp4: Path, fps: float, preset: str):
-    """The temporary file the video is written to, and its writer (renamed when complete)."""
-    mp4.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary_name(mp4, keep_suffix=True)
+    """The temporary file the video is written to, and its writer (renamed onto
+    ``output_target(mp4)`` when complete: a link written through, a fifo refused)."""
+    target = output_target(mp4)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_name(target, keep_suffix=True)
     return tmp, _mp4_writer(tmp, fps, preset)
+
+
+def _check_outputs(*paths) -> None:
+    """Refuse, before GL starts, an output that is no regular file (a fifo, a device)."""
+    for path in paths:
+        if path is not None:
+            output_target(path)
 
 
 def _refuse_non_finite(log) -> None:
@@ -730,6 +735,7 @@ def render_log(
     drawn at the GIF's own size.
     """
     check_video_options(options)
+    _check_outputs(mp4, gif)
     gl_backend()
     _refuse_non_finite(log)
     if model is None:
@@ -773,7 +779,7 @@ def render_log(
         if writer is not None and tmp_mp4 is not None and mp4 is not None:
             writer.close()
             writer = None
-            os.replace(tmp_mp4, mp4)
+            os.replace(tmp_mp4, output_target(mp4))
             paths["mp4"] = Path(mp4)
         if gif is not None:
             starts = np.arange(len(gif_frames)) * options.gif_stride / options.fps

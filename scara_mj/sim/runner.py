@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import inspect
 import os
+import tempfile
 from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -146,9 +147,10 @@ def check_out_dir(out: str | Path) -> Path:
             raise ValueError(f"output folder {str(out)!r} is not writable: {str(parent)!r} is a file, not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".scara_mj_write_test"
-        probe.write_bytes(b"")
-        probe.unlink()
+        # a new file of its own (O_EXCL): a link left at a fixed name would be written through
+        fd, probe = tempfile.mkstemp(prefix=".scara_mj_write_test.", dir=out)
+        os.close(fd)
+        os.unlink(probe)
     except OSError as e:
         raise ValueError(f"output folder {str(out)!r} is not writable: {e.strerror or e}") from None
     return out

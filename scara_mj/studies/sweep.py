@@ -56,7 +56,7 @@ import numpy as np
 
 from .._blas import single_threaded_blas
 from .._progress import progress_bar
-from ..atomic import atomic_write_bytes, to_json
+from ..atomic import atomic_write_bytes, output_target, to_json
 from ..control.controllers import make_controller
 from ..model.dynamics import AnalyticModel
 from ..model.params import read_toml
@@ -553,7 +553,7 @@ def run_sweep(
             raise ValueError(f"{name} = {v!r}: an integer in [1, {hi}]")
     out = runner.check_out_dir(out)
     specs = sample_specs(spec)
-    results_path = out / "results.csv"
+    results_path = output_target(out / "results.csv")  # appended to: a fifo would block, a link is written through
     done = _read_done(results_path)
     todo = [s for s in specs if s["index"] not in done]
     cols = _columns(spec)
