@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .._numba import announce_compiling
 from .._version import __version__
-from ..atomic import atomic_write_json, atomic_write_text
+from ..atomic import atomic_write_json, atomic_write_text, check_output_folder, check_output_path
 from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
 from ..outputs.render import (
@@ -29,7 +29,7 @@ from ..outputs.render import (
     diagnose_gl,
     gl_backend_problem,
 )
-from ..scenarios import SCENARIO_DIR, resolve_scenario, shipped_scenarios
+from ..scenarios import SCENARIO_DIR, resolve_scenario, scenario_path, shipped_scenarios
 
 NO_PROGRESS = "no progress bar (for logs and CI)"
 
@@ -40,15 +40,29 @@ def _params_from_args(args):
     return preset(args.preset)
 
 
-def _writable_file(path: str | Path) -> Path:
-    """Refuse an output file that cannot be written, before any work."""
+def _inputs(*paths) -> list:
+    """The files a command reads: those named (None skipped) and the shipped scenarios (every
+    command that runs one reads them), which no output may be."""
+    return [p for p in paths if p] + [scenario_path(n) for n in shipped_scenarios()]
+
+
+def _writable_file(path: str | Path, option: str, inputs=()) -> Path:
+    """Refuse an output file that cannot be written, or that is one of ``inputs`` (or a
+    shipped scenario), before any work."""
     from ..sim.runner import check_out_dir
 
-    path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{str(path)!r} is a folder; give a file name")
+    path = check_output_path(path, inputs=_inputs(*inputs), option=option)
     check_out_dir(path.parent if str(path.parent) else Path("."))
     return path
+
+
+def _check_view_args(args) -> None:
+    """The browser replay's options (--host, --port, --view-fps, --max-frames), before any work."""
+    from ..outputs.viewer import check_address, check_frame_options
+
+    check_frame_options(args.view_fps, args.max_frames, names=("--view-fps", "--max-frames"))
+    if getattr(args, "export", None) is None:
+        check_address(args.host, args.port, port_name="--port")
 
 
 # ---- commands -------------------------------------------------------------------------------
@@ -57,7 +71,7 @@ def _cmd_validate(args) -> int:
 
     if args.samples < 1:
         raise ValueError(f"--samples = {args.samples}: must be >= 1")
-    json_path = _writable_file(args.json) if args.json else None
+    json_path = _writable_file(args.json, "--json", [args.params]) if args.json is not None else None
     if args.random:
         sets = random_sets_for(args.samples)
         rep = cross_validate(samples=args.samples, seed=args.seed, random_sets=sets, tol=args.tol)
@@ -78,7 +92,7 @@ def _cmd_model(args) -> int:
     from ..model.urdf import write_urdf
 
     p = _params_from_args(args)
-    out = _writable_file(args.out)
+    out = _writable_file(args.out, "--out", [args.params])
     path = write_urdf(p, out) if args.format == "urdf" else write_model(p, out)
     print(f"wrote {path} ({args.format.upper()}, preset {p.name})")
     if args.format == "urdf" and (any(p.stiffness) or any(p.armature)):
@@ -114,7 +128,8 @@ def _cmd_simulate(args) -> int:
     from ..sim import runner
     from ..sim.scenario import load_scenario
 
-    sc = load_scenario(resolve_scenario(args.scenario))
+    source = resolve_scenario(args.scenario)
+    sc = load_scenario(source)
     if args.params:
         sc = sc.with_params(load_params(args.params))
     if args.plant_params:
@@ -125,6 +140,10 @@ def _cmd_simulate(args) -> int:
         sc = sc.with_sim(engine=args.engine)
     runner.check_scenario(sc, plant=args.plant)
     video_opts = _video_options(args) if args.video else VideoOptions()
+    if args.view:
+        _check_view_args(args)
+    written = ["log.npz", "log.csv", "metrics.json"] + (["video.mp4", "preview.gif"] if args.video else [])
+    check_output_folder(args.out, written, inputs=_inputs(source, args.params, args.plant_params))
     print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {args.out}")
     log, m = runner.run_scenario(sc, Path(args.out), plant=args.plant, progress=not args.no_progress)
     out = Path(args.out)
@@ -165,8 +184,8 @@ def _view(log, args) -> int:
     from ..outputs.viewer import ViewerServer, export_html, viewer_html
 
     kw = {"fps": args.view_fps, "max_frames": args.max_frames}
-    if getattr(args, "export", None):
-        path = export_html(log, _writable_file(args.export), **kw)
+    if getattr(args, "export", None) is not None:
+        path = export_html(log, args.export, **kw)
         print(f"wrote {path} (one self-contained page: open it in a browser, no server, no network)")
         return 0
     server = ViewerServer(viewer_html(log, **kw), host=args.host, port=args.port)
@@ -179,6 +198,9 @@ def _view(log, args) -> int:
 def _cmd_view(args) -> int:
     from ..sim.log import SimLog
 
+    _check_view_args(args)
+    if args.export is not None:
+        _writable_file(args.export, "--export", [args.log])
     return _view(SimLog.load_npz(args.log), args)
 
 
@@ -187,14 +209,15 @@ def _cmd_compare(args) -> int:
     from ..sim import runner
     from ..sim.scenario import load_scenario
 
-    scs = [load_scenario(resolve_scenario(f)) for f in args.scenario] if args.scenario else runner.paper_scenarios()
+    sources = [resolve_scenario(f) for f in args.scenario or ()]
+    scs = [load_scenario(f) for f in sources] if sources else runner.paper_scenarios()
     ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
     if not ctrls:
         raise ValueError(f"--controllers = {args.controllers!r}: name at least one, comma-separated")
     for sc in scs:
         for c in ctrls:
             sc.with_controller(c)
-    json_path = _writable_file(args.json) if args.json else None
+    json_path = _writable_file(args.json, "--json", sources) if args.json is not None else None
     rows = runner.compare_controllers(scs, ctrls, progress=not args.no_progress)
     print(format_comparison(rows))
     if json_path:
@@ -226,7 +249,7 @@ def _cmd_render(args) -> int:
     from ..sim.log import SimLog
 
     opts = _video_options(args)
-    out = _writable_file(args.out)
+    out = _writable_file(args.out, "--out", [args.log])
     if out.suffix not in (".mp4", ".gif"):
         raise ValueError(f"--out {args.out!r}: must end in .mp4 or .gif")
     log = SimLog.load_npz(args.log)
@@ -255,10 +278,12 @@ def _cmd_derive(args) -> int:
 def _cmd_errata(args) -> int:
     from ..studies.errata import errata_markdown, gravity_figure
 
-    out = _writable_file(args.write) if args.write else None
+    out = _writable_file(args.write, "--write") if args.write is not None else None
     text = errata_markdown()
     if out:
         fig = out.parent / "figures" / "paper_gravity.png"
+        for f in (fig, fig.with_suffix(".svg")):
+            check_output_path(f, inputs=_inputs(), option="--write")
         gravity_figure(fig)
         atomic_write_text(out, text)
         print(f"wrote {out} and {fig}")
@@ -271,7 +296,7 @@ def _cmd_bench(args) -> int:
     from ..outputs.report import format_bench
     from ..studies.bench import run_bench
 
-    out = _writable_file(args.out)
+    out = _writable_file(args.out, "--out")
     r = run_bench(out, quick=args.quick, progress=not args.no_progress)
     print(format_bench(r))
     print(f"wrote {out}")
@@ -285,6 +310,9 @@ def _cmd_sweep(args) -> int:
     spec = load_sweep(args.sweep)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers}: must be >= 1")
+    figures = [f"sweep_{p}.{ext}" for p in (*spec.parameters, "success") for ext in ("png", "svg")]
+    written = ["results.csv", "table.csv", "summary.json", *figures]
+    check_output_folder(args.out, written, inputs=_inputs(args.sweep, spec.scenario))
     with output_folder(args.out) as out:
         summary = run_sweep(
             spec,
@@ -311,6 +339,7 @@ def _cmd_motors(args) -> int:
     from ..sim.runner import output_folder
     from ..studies.motors import motor_study, motors_within_limits
 
+    check_output_folder(args.out, ["motors.json"], inputs=_inputs())
     with output_folder(args.out) as out:
         rows = motor_study(out, progress=not args.no_progress)
         print(format_motor_table(rows))
@@ -335,12 +364,16 @@ def _cmd_identify(args) -> int:
     from ..outputs.report import format_identification as format_report
     from ..studies.identification import identify_log
 
-    out = _writable_file(args.out)
-    report = _writable_file(args.report) if args.report else None
+    inputs = [args.log, args.check, args.prior]  # a preset's name is no file: skipped
+    out = _writable_file(args.out, "--out", inputs)
+    report = _writable_file(args.report, "--report", inputs) if args.report is not None else None
+    if args.figure == "":
+        raise ValueError("--figure: empty path")
     if args.figure and not args.check:
         raise ValueError("--figure: needs --check LOG (the figure shows the check)")
-    if args.figure:
-        _writable_file(f"{args.figure}.png")  # its folder, before the work
+    if args.figure is not None:
+        for ext in ("png", "svg"):  # its folder too, before the work
+            _writable_file(f"{args.figure}.{ext}", "--figure", inputs)
     emulate = None
     if args.emulate_sensors:
         emulate = {"encoder_bits": args.encoder_bits, "force_noise": args.force_noise, "seed": args.seed}
@@ -367,6 +400,7 @@ def _cmd_cycle(args) -> int:
 
     payloads = _numbers(args.payloads, "--payloads")
     vlim = _numbers(args.velocity_limits, "--velocity-limits", 3)
+    check_output_folder(args.out, ["cycle.json"], inputs=_inputs())
     r = standard_cycle(
         args.out,
         payloads=payloads,

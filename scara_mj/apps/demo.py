@@ -7,10 +7,10 @@ import resource
 import time
 from pathlib import Path
 
-from ..atomic import atomic_write_json
+from ..atomic import atomic_write_json, check_output_folder
 from ..outputs import plots
 from ..outputs.render import VideoOptions, check_video_options, describe_written, render_log
-from ..scenarios import resolve_scenario
+from ..scenarios import resolve_scenario, scenario_path, shipped_scenarios
 from ..sim import runner
 from ..sim.errors import SimulationError
 from ..sim.scenario import load_scenario, scenario_world
@@ -88,8 +88,18 @@ def run_demo(
         sc = sc.with_controller(controller)
     sc = sc.with_sim(seed=int(seed))
     runner.check_scenario(sc)
+    check_output_folder(out, _written_names(sc.name), inputs=[sc.source, *map(scenario_path, shipped_scenarios())])
     with runner.output_folder(out) as out:
         return _demo(sc, out, opts, video, figures, progress, seed, t_start)
+
+
+def _written_names(name: str) -> list[str]:
+    """The files the demo of scenario ``name`` writes in its folder (each checked before the run)."""
+    figures = ["fig4_workspace", f"fig_{name}_tracking", "fig5_fixed_point", "fig6_path_tracking"]
+    figures.append("fig_controller_comparison")
+    return ["log.npz", "log.csv", "metrics.json", f"{name}.mp4", "preview.gif"] + [
+        f"{f}.{ext}" for f in figures for ext in ("png", "svg")
+    ]
 
 
 def _paper_figures(out: Path) -> tuple[list, dict]:
