@@ -166,7 +166,7 @@ def test_the_command_exports_and_refuses_bad_options(logs, tmp_path, capsys):
     assert cli.main(["view", log_path, "--export", str(tmp_path / "p.html"), "--max-frames", "30"]) == 0
     assert "self-contained" in capsys.readouterr().out and (tmp_path / "p.html").stat().st_size > 1e6
     assert cli.main(["view", log_path, "--export", str(tmp_path / "q.html"), "--max-frames", "1"]) != 0
-    assert "max_frames = 1" in capsys.readouterr().err
+    assert "--max-frames = 1: an integer in [2, 10000]" in capsys.readouterr().err
 
 
 def test_simulate_view_serves_the_run(monkeypatch, tmp_path, capsys):

@@ -22,6 +22,8 @@ that failed: its frames end where it stopped).
 from __future__ import annotations
 
 import http.server
+import ipaddress
+import socket
 import threading
 from pathlib import Path
 
@@ -31,19 +33,95 @@ from ..atomic import atomic_write_text
 from ..model.kinematics import tool_positions
 from .render import _log_qpos, model_for_log
 
-__all__ = ["viewer_figure", "viewer_html", "export_html", "ViewerServer", "frame_rows"]
+__all__ = [
+    "viewer_figure",
+    "viewer_html",
+    "export_html",
+    "ViewerServer",
+    "frame_rows",
+    "check_frame_options",
+    "check_address",
+]
 
 JOINTS = ("theta1 [rad]", "theta2 [rad]", "d3 [m]")
 COLORS = ("#d62728", "#1f77b4", "#2ca02c")
 
 
+def check_frame_options(
+    fps: float = 25.0, max_frames: int = 400, *, names: tuple[str, str] = ("fps", "max_frames")
+) -> None:
+    """Refuse frame options :func:`frame_rows` cannot use, before the work that needs them.
+
+    Parameters
+    ----------
+    fps : float
+        Replay frames a second of the run, in (0, 1000].
+    max_frames : int
+        At most this many frames, an integer in [2, 10000].
+    names : tuple of str
+        What the message calls ``fps`` and ``max_frames`` (a command's options, e.g.
+        ``("--view-fps", "--max-frames")``).
+
+    Raises
+    ------
+    ValueError
+        Naming the option and its allowed range.
+    """
+    if not (isinstance(fps, (int, float)) and 0 < fps <= 1000):
+        raise ValueError(f"{names[0]} = {fps!r}: must lie in (0, 1000] frames a second")
+    if isinstance(max_frames, bool) or not isinstance(max_frames, int) or not 2 <= max_frames <= 10000:
+        raise ValueError(f"{names[1]} = {max_frames!r}: an integer in [2, 10000]")
+
+
+def check_address(host: str, port: int, *, port_name: str = "port") -> socket.AddressFamily:
+    """Refuse an address :class:`ViewerServer` cannot serve on, before the work that needs it.
+
+    Parameters
+    ----------
+    host : str
+        A host name, an IPv4 address or an IPv6 one (``::1``, also in brackets: ``[::1]``).
+    port : int
+        A TCP port in [0, 65535] (0: any free one).
+    port_name : str
+        What the message calls ``port`` (a command's option, e.g. ``"--port"``).
+
+    Returns
+    -------
+    socket.AddressFamily
+        ``AF_INET6`` for an IPv6 address, else ``AF_INET``.
+
+    Raises
+    ------
+    ValueError
+        A port out of range, IPv6 where this Python has none, or a host that does not
+        resolve; naming the host or the port.
+    """
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ValueError(f"{port_name} = {port!r}: an integer in [0, 65535] (0: any free port)")
+    name = host.strip("[]")
+    try:
+        v6 = ipaddress.ip_address(name).version == 6
+    except ValueError:  # a host name: its IPv4 address if it has one, else its IPv6 one
+        v6 = None
+    if v6 and not socket.has_ipv6:
+        raise ValueError(f"cannot serve on host {host!r}: IPv6 is not supported by this Python; give an IPv4 address")
+    if name == "":  # every interface, as the standard library's servers take it (IPv4)
+        return socket.AF_INET
+    try:
+        found = {a[0] for a in socket.getaddrinfo(name, port, 0, socket.SOCK_STREAM)}
+    except OSError as e:
+        raise ValueError(
+            f"cannot serve on host {host!r}: {e.strerror or e}; give a host name or an IPv4 or IPv6 address"
+        ) from None
+    if v6 is None:
+        v6 = socket.AF_INET not in found and socket.AF_INET6 in found and socket.has_ipv6
+    return socket.AF_INET6 if v6 else socket.AF_INET
+
+
 def frame_rows(t, fps: float = 25.0, max_frames: int = 400) -> np.ndarray:
     """The log rows shown as frames: ``fps`` frames a second of the run, at most
     ``max_frames`` (evenly spread), always the first and the last row."""
-    if not (isinstance(fps, (int, float)) and 0 < fps <= 1000):
-        raise ValueError(f"fps = {fps!r}: must lie in (0, 1000] frames a second")
-    if isinstance(max_frames, bool) or not isinstance(max_frames, int) or not 2 <= max_frames <= 10000:
-        raise ValueError(f"max_frames = {max_frames!r}: an integer in [2, 10000]")
+    check_frame_options(fps, max_frames)
     t = np.asarray(t, float)
     n = len(t)
     if n == 0:
@@ -311,10 +389,13 @@ class ViewerServer:
             def log_message(self, *args):  # quiet: the command prints the URL once
                 pass
 
-        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
-            raise ValueError(f"port = {port!r}: an integer in [0, 65535] (0: any free port)")
+        family = check_address(host, port)
+
+        class Server(http.server.ThreadingHTTPServer):
+            address_family = family
+
         try:
-            self._httpd = http.server.ThreadingHTTPServer((host, port), Handler)
+            self._httpd = Server((host.strip("[]"), port), Handler)
         except OSError as e:  # in use, or an address this machine does not have
             raise ValueError(
                 f"cannot serve on host {host!r}, port {port}: {e.strerror or e}; choose another --host or --port "
