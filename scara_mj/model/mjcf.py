@@ -31,15 +31,59 @@ __all__ = [
     "ScenePad",
     "JOINT_NAMES",
     "ACTUATOR_NAMES",
+    "ARM_GEOMS",
+    "check_colliding",
     "lookat_xyaxes",
 ]
 
 ACTUATOR_NAMES = ("tau1", "tau2", "f3")
+#: The arm's bodies and their geoms: what ``mjcf_text(colliding=...)`` names and switches on.
+#: (The payload's marker sphere is a picture of a mass, never a shape that touches.)
+ARM_GEOMS = {
+    "link1": ("link1_geom",),
+    "link2": ("elbow_geom", "link2_geom", "wrist_geom", "sleeve_geom"),
+    "quill": ("quill_geom", "gripper_geom"),
+}
+# contype / conaffinity of an arm geom: none by default (the arm passes through everything, as
+# in the paper's scenarios); a colliding one has contype 2 and conaffinity 1, so it touches the
+# table and the objects (contype 1, conaffinity 1) but never another arm geom (2 & 1 == 0): the
+# folded arm's links overlap in space, and the real arm's links pass above one another.
+_NO_CONTACT = 'contype="0" conaffinity="0"'
+_ARM_CONTACT = 'contype="2" conaffinity="1"'
+
+
+def check_colliding(bodies, label: str = "colliding") -> tuple[str, ...]:
+    """``bodies`` as a tuple of arm body names (the keys of :data:`ARM_GEOMS`).
+
+    Parameters
+    ----------
+    bodies : tuple or list of str
+        Names among ``"link1"``, ``"link2"``, ``"quill"``.
+    label : str
+        What the message calls them (``"colliding"``, ``"world 'w': contacts"``).
+
+    Raises
+    ------
+    ValueError
+        Not a tuple or list of strings, or a name that is not an arm body.
+    """
+    if isinstance(bodies, str) or not isinstance(bodies, (tuple, list)) or not all(isinstance(b, str) for b in bodies):
+        raise ValueError(f"{label} = {bodies!r}: expected a tuple of arm body names (link1, link2, quill)")
+    unknown = [b for b in bodies if b not in ARM_GEOMS]
+    if unknown:
+        raise ValueError(
+            f"{label} = {tuple(bodies)!r}: {unknown[0]!r} is not an arm body; choose from link1, link2, quill"
+        )
+    return tuple(bodies)
 
 
 @dataclass(frozen=True)
 class SceneObject:
-    """A free box on the table, to be picked. Sizes are half-extents, m."""
+    """A free box on the table (a free joint, its ``mass`` and the inertia of a uniform box):
+    contacts move it (the table's, the other objects', and those of the arm's bodies a scene
+    makes colliding: :func:`mjcf_text`'s ``colliding``), and a weld ``grasp_<name>`` to the
+    quill (inactive) can carry it. Sizes are half-extents, m; ``friction`` is its sliding
+    friction coefficient (MuJoCo takes the larger of two touching geoms')."""
 
     name: str
     pos: tuple[float, float, float]
@@ -129,6 +173,7 @@ def mjcf_text(
     sleep: bool = False,
     sleep_tolerance: float = 1e-4,
     energy: bool = True,
+    colliding: tuple[str, ...] = (),
 ) -> str:
     """MJCF of the arm (and an optional pick-and-place scene) for parameters ``p``.
 
@@ -152,6 +197,16 @@ def mjcf_text(
     energy : bool
         Compute kinetic and potential energy every step (``<flag energy>``; the energy
         checks use it, the fast loop does not need it).
+    colliding : tuple of str
+        The arm's bodies (of ``"link1"``, ``"link2"``, ``"quill"``; :data:`ARM_GEOMS`) whose
+        geoms collide with the table and the objects (never with each other). Default none:
+        the arm passes through everything, and the text is that of earlier versions byte
+        for byte.
+
+    Raises
+    ------
+    ValueError
+        An option out of its range, or a name in ``colliding`` that is not an arm body.
     """
     if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
         raise ValueError(f"integrator = {integrator!r}: choose RK4, Euler, implicit or implicitfast")
@@ -164,6 +219,9 @@ def mjcf_text(
         raise ValueError(f"sleep_tolerance = {sleep_tolerance!r}: must lie in (0, 0.1] m/s")
     if not (1e-6 <= timestep <= 0.01):
         raise ValueError(f"timestep = {timestep!r}: must lie in [1e-6, 0.01] s")
+    colliding = check_colliding(colliding)
+    touching = {g for b in colliding for g in ARM_GEOMS[b]}
+    col = lambda geom: _ARM_CONTACT if geom in touching else _NO_CONTACT
     sleep_opt = f' sleep_tolerance="{_f(sleep_tolerance)}"' if sleep else ""
     sleep_flag = ' sleep="enable"' if sleep else ""
     lay = layout(p)
@@ -262,20 +320,20 @@ def mjcf_text(
     <body name="link1" pos="{_v(bodies["link1"].pos)}">
       {joint(0, "hinge", "0 0 1")}
       <inertial pos="{_v(bodies["link1"].com)}" mass="{_f(bodies["link1"].mass)}" diaginertia="{_v(in1)}"/>
-      <geom name="link1_geom" type="capsule" fromto="0 0 0 {_f(L1)} 0 0" size="0.018" material="link" contype="0" conaffinity="0" mass="0"/>
+      <geom name="link1_geom" type="capsule" fromto="0 0 0 {_f(L1)} 0 0" size="0.018" material="link" {col("link1_geom")} mass="0"/>
       <body name="link2" pos="{_v(bodies["link2"].pos)}">
         {joint(1, "hinge", "0 0 1")}
         <inertial pos="{_v(bodies["link2"].com)}" mass="{_f(bodies["link2"].mass)}" diaginertia="{_v(in2)}"/>
-        <geom name="elbow_geom" type="cylinder" fromto="0 0 -0.012 0 0 {_f(lay.link1_z - lay.link2_z + 0.012)}" size="0.022" material="joint" contype="0" conaffinity="0" mass="0"/>
-        <geom name="link2_geom" type="capsule" fromto="0 0 0 {_f(L2)} 0 0" size="0.016" material="link" contype="0" conaffinity="0" mass="0"/>
-        <geom name="wrist_geom" type="cylinder" fromto="{_f(L2)} 0 -0.02 {_f(L2)} 0 0.02" size="0.02" material="joint" contype="0" conaffinity="0" mass="0"/>
+        <geom name="elbow_geom" type="cylinder" fromto="0 0 -0.012 0 0 {_f(lay.link1_z - lay.link2_z + 0.012)}" size="0.022" material="joint" {col("elbow_geom")} mass="0"/>
+        <geom name="link2_geom" type="capsule" fromto="0 0 0 {_f(L2)} 0 0" size="0.016" material="link" {col("link2_geom")} mass="0"/>
+        <geom name="wrist_geom" type="cylinder" fromto="{_f(L2)} 0 -0.02 {_f(L2)} 0 0.02" size="0.02" material="joint" {col("wrist_geom")} mass="0"/>
         <!-- Visual guide sleeve of the quill (massless): the shaft slides out of it. -->
-        <geom name="sleeve_geom" type="cylinder" fromto="{_f(L2)} 0 {_f(-p.d3_range[1] + 0.005)} {_f(L2)} 0 0" size="0.011" material="joint" contype="0" conaffinity="0" mass="0"/>
+        <geom name="sleeve_geom" type="cylinder" fromto="{_f(L2)} 0 {_f(-p.d3_range[1] + 0.005)} {_f(L2)} 0 0" size="0.011" material="joint" {col("sleeve_geom")} mass="0"/>
         <body name="quill" pos="{_v(bodies["quill"].pos)}">
           {joint(2, "slide", "0 0 -1")}
           <inertial pos="{_v(bodies["quill"].com)}" mass="{_f(bodies["quill"].mass)}" diaginertia="{_v(inq)}"/>
-          <geom name="quill_geom" type="cylinder" fromto="0 0 0.004 0 0 {_f(L3)}" size="0.008" material="quill" contype="0" conaffinity="0" mass="0"/>
-          <geom name="gripper_geom" type="box" size="0.014 0.014 0.004" pos="0 0 0.004" material="joint" contype="0" conaffinity="0" mass="0"/>
+          <geom name="quill_geom" type="cylinder" fromto="0 0 0.004 0 0 {_f(L3)}" size="0.008" material="quill" {col("quill_geom")} mass="0"/>
+          <geom name="gripper_geom" type="box" size="0.014 0.014 0.004" pos="0 0 0.004" material="joint" {col("gripper_geom")} mass="0"/>
           <site name="tool" pos="0 0 0" quat="0 1 0 0" size="0.004" rgba="1 0.2 0.2 1"/>{payload}
         </body>
       </body>

@@ -11,6 +11,11 @@ type: the default), ``pick_and_place`` (:mod:`scara_mj.sim.pickplace`) and ``ins
 of one's own). A new world is one module with a :class:`World` subclass and a
 :func:`register_world` call (or an entry point of the group ``scara_mj.worlds``, or
 ``[world] type = "package.module:Class"`` in the scenario).
+
+The arm passes through everything unless a world says otherwise: :attr:`World.contacts`
+names the arm's bodies that touch the scene, and :meth:`World.scene_model` builds the scene
+(free boxes, pads) with them colliding. ``examples/push_box`` is a world of that kind (the
+tool pushes a box across the table).
 """
 
 from __future__ import annotations
@@ -22,11 +27,21 @@ import numpy as np
 
 from ..control.trajectory import Trajectory
 from ..control.trajectory_types import build_trajectory, trajectory_type
+from ..model.mjcf import SceneObject, ScenePad, build_model, check_colliding
 from ..model.params import ScaraParams
 from ..plugins import find_plugin
 from ..schema import Field
 
-__all__ = ["World", "BareArm", "WORLDS", "WORLD_GROUP", "register_world", "world_class", "world_for_meta"]
+__all__ = [
+    "World",
+    "BareArm",
+    "WORLDS",
+    "WORLD_GROUP",
+    "register_world",
+    "world_class",
+    "world_for_meta",
+    "check_contacts",
+]
 
 WORLD_GROUP = "scara_mj.worlds"
 
@@ -52,6 +67,11 @@ class World:
         Entries the world adds to an environment's observation.
     settle_time : float
         Seconds the run goes on after the plan's end unless ``[sim] duration`` says.
+    contacts : tuple of str
+        The arm's bodies (of ``"link1"``, ``"link2"``, ``"quill"``) whose geoms collide with
+        the table and the scene's objects in :meth:`scene_model` (and the default
+        :meth:`scene`); ``("quill",)`` makes the quill and its gripper push what they meet.
+        Default ``()``: the arm passes through everything (every shipped world).
     doc : str
         One line for the documentation.
     """
@@ -63,6 +83,7 @@ class World:
     keeps_qpos: ClassVar[bool] = False
     observation_size: ClassVar[int] = 0
     settle_time: ClassVar[float] = 0.5
+    contacts: ClassVar[tuple[str, ...]] = ()
     doc: ClassVar[str] = ""
 
     params: ScaraParams
@@ -99,9 +120,57 @@ class World:
         raise NotImplementedError
 
     def scene(self, physics_rate: float, integrator: str):
-        """The MuJoCo model of the scene (``mujoco.MjModel``), or None (default): the arm
-        alone, built from the parameters by the plant."""
-        return None
+        """The MuJoCo model of the scene (``mujoco.MjModel``), or None: the arm alone, built
+        from the parameters by the plant (the default when :attr:`contacts` is empty; with
+        contacts, the default is :meth:`scene_model` of the arm alone)."""
+        return self.scene_model(physics_rate, integrator) if self.contacts else None
+
+    def scene_model(
+        self,
+        physics_rate: float,
+        integrator: str,
+        *,
+        objects: tuple[SceneObject, ...] = (),
+        pads: tuple[ScenePad, ...] = (),
+        **options,
+    ):
+        """The arm on its table with ``objects`` and ``pads``, the bodies of :attr:`contacts`
+        colliding: the helper a :meth:`scene` builds with.
+
+        Parameters
+        ----------
+        physics_rate : float
+            Physics steps per second, Hz (the model's timestep is its inverse).
+        integrator : str
+            MuJoCo's integrator: "RK4", "Euler", "implicit" or "implicitfast".
+        objects : tuple of SceneObject
+            Free boxes (a free joint and a mass each): gravity, the table, each other and
+            the colliding arm bodies move them.
+        pads : tuple of ScenePad
+            Coloured discs on the table (visual only).
+        **options
+            Any other keyword of :func:`scara_mj.model.mjcf.mjcf_text` (``sleep``, ...).
+
+        Returns
+        -------
+        mujoco.MjModel
+
+        Raises
+        ------
+        ValueError
+            :attr:`contacts` names something that is not an arm body (or an option is out
+            of its range).
+        """
+        contacts = check_contacts(self.name, self.contacts)
+        return build_model(
+            self.params,
+            timestep=1.0 / physics_rate,
+            integrator=integrator,
+            objects=tuple(objects),
+            pads=tuple(pads),
+            colliding=contacts,
+            **options,
+        )
 
     def hooks(self, plant) -> list:
         """The hooks (:class:`~scara_mj.sim.hooks.Hook`) the world runs on ``plant``. Default: none."""
@@ -190,12 +259,19 @@ class BareArm(World):
 WORLDS: dict[str, type[World]] = {}
 
 
+def check_contacts(name: str, contacts) -> tuple[str, ...]:
+    """``contacts`` of world ``name`` as a tuple of arm body names; ValueError naming the world
+    and the attribute otherwise (:func:`scara_mj.model.mjcf.check_colliding`)."""
+    return check_colliding(contacts, f"world {name!r}: contacts")
+
+
 def register_world(cls: type[World]) -> type[World]:
     """Register a :class:`World` subclass under its ``name`` (usable as a class decorator)."""
     if not (isinstance(cls, type) and issubclass(cls, World)):
         raise ValueError(f"register_world({cls!r}): expected a subclass of scara_mj.sim.worlds.World")
     if not isinstance(cls.name, str) or not cls.name.isidentifier():
         raise ValueError(f"world {cls.__name__}: name = {cls.name!r}: use letters, digits and _")
+    check_contacts(cls.name, cls.contacts)
     WORLDS[cls.name] = cls
     return cls
 
