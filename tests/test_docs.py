@@ -123,16 +123,21 @@ def _docs_ext():
     return scara_docs
 
 
+def _page(rel: str) -> str:
+    return (ROOT / "docs" / rel).read_text()
+
+
 def test_the_cli_reference_lists_every_command_and_option():
+    # in the page as committed: what a reader of the repository sees
     from scara_mj.apps import cli
 
-    text = "\n".join(_docs_ext().cli_rst())
+    text = _page("guide/cli.md")
     sub = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     for name, sp in sub.choices.items():
-        assert f"``scara-mj {name}``" in text, name
+        assert f"## `scara-mj {name}`" in text, name
         for a in sp._actions:
             for opt in [] if a.dest == "help" else a.option_strings:
-                assert f"``{opt}" in text or f", {opt}" in text, f"scara-mj {name} {opt} missing from the CLI page"
+                assert f"`{opt}" in text or f", {opt}" in text, f"scara-mj {name} {opt} missing from the CLI page"
 
 
 def test_the_scenario_reference_lists_every_key():
@@ -141,12 +146,12 @@ def test_the_scenario_reference_lists_every_key():
     from scara_mj.sim.worlds import WORLDS
     from scara_mj.studies.sweep import SWEEP_FIELDS
 
-    text = "\n".join(_docs_ext().schema_rst("scenario"))
+    text = _page("guide/scenarios.md")
     keys = [*TOP_FIELDS, *CONTROLLER_FIELDS, *SIM_FIELDS]
     keys += [k for cls in WORLDS.values() for k in cls.keys]
     keys += [k for t in TRAJECTORY_TYPES.values() for k in t.keys]
-    missing = [k for k in keys if f"``{k}``" not in text]
-    assert not missing, f"scenario keys missing from the generated page: {missing}"
+    missing = [k for k in keys if f"| `{k}` |" not in text]
+    assert not missing, f"scenario keys missing from the page: {missing}"
     for name in [*WORLDS, *TRAJECTORY_TYPES]:
         assert f'type = "{name}"' in text, name
     # every parameter with its meaning and unit, from ScaraParams' docstring
@@ -157,48 +162,116 @@ def test_the_scenario_reference_lists_every_key():
     meaning = _docs_ext()._attribute_docs(ScaraParams)
     for f in dataclasses.fields(ScaraParams):
         if f.name != "name":
-            assert f"``{f.name}``" in text and meaning.get(f.name), f"[params] {f.name}: no meaning in the page"
-    sweep = "\n".join(_docs_ext().schema_rst("sweep"))
-    assert all(f"``{k}``" in sweep for k in SWEEP_FIELDS)
+            assert f"| `{f.name}` |" in text and meaning.get(f.name), f"[params] {f.name}: no meaning in the page"
+    sweep = _page("guide/sweeps.md")
+    assert all(f"| `{k}` |" in sweep for k in SWEEP_FIELDS)
+
+
+#: The pages holding generated blocks, and the blocks each holds.
+GENERATED_PAGES = {
+    "guide/cli.md": ["scara-cli"],
+    "guide/scenarios.md": ["scara-schema scenario"],
+    "guide/sweeps.md": ["scara-schema sweep"],
+}
+
+
+@pytest.mark.parametrize("rel", sorted(GENERATED_PAGES))
+def test_the_generated_references_are_committed_and_up_to_date(rel):
+    # Read in the repository (on GitHub) the page shows its tables, not an empty directive;
+    # and they are what the code says today.
+    ext = _docs_ext()
+    text = _page(rel)
+    assert "```{scara-" not in text, f"docs/{rel}: a directive that is empty outside Sphinx"
+    names = [m.group("name") for m in ext._BLOCK.finditer(text)]
+    assert names == GENERATED_PAGES[rel], names
+    _, stale = ext.refresh(text)
+    assert not stale, f"docs/{rel}: {stale} out of date: run python docs/_ext/scara_docs.py --write"
+    assert sorted(n for ns in GENERATED_PAGES.values() for n in ns) == sorted(ext.GENERATED)
 
 
 @pytest.mark.parametrize("which", ["cli", "scenario", "sweep"])
-def test_the_generated_references_are_valid_rst_tables(which):
-    # The directives' lines are parsed as reStructuredText: each list-table must come out a
-    # table, with no problem reported (a Markdown parse would have shown them as plain text).
-    from docutils import nodes
-    from docutils.core import publish_doctree
-    from docutils.parsers.rst import roles
+def test_the_generated_references_are_markdown_tables(which):
+    # Parsed as GitHub and MyST parse Markdown (CommonMark with tables): one table per table
+    # made, every row with its cells, and no raw HTML (a "<DIR>" would vanish as a tag).
+    from markdown_it import MarkdownIt
 
-    for role in ("mod", "class", "func", "meth", "attr", "data", "doc", "ref"):  # Sphinx's, resolved there
-        roles.register_generic_role(role, nodes.literal)
     ext = _docs_ext()
-    lines = ext.cli_rst() if which == "cli" else ext.schema_rst(which)
-    tree = publish_doctree("\n".join(lines), settings_overrides={"report_level": 5, "halt_level": 5})
-    problems = [m.astext() for m in tree.findall(nodes.system_message) if m["level"] >= 2]
-    assert not problems, problems[:3]
-    assert len(list(tree.findall(nodes.table))) == sum(ln.startswith(".. list-table::") for ln in lines) > 0
+    if which == "cli":
+        lines, tables = ext.cli_md(), [s["rows"] for s in ext.cli_sections() if s["rows"]]
+    else:
+        lines, tables = ext.schema_md(which), [t[2] for t in ext.schema_tables(which) if not isinstance(t, str)]
+    tokens = MarkdownIt("commonmark").enable("table").parse("\n".join(lines))
+    assert sum(t.type == "table_open" for t in tokens) == len(tables) > 0
+    assert sum(t.type == "tr_open" for t in tokens) == sum(len(rows) + 1 for rows in tables)
+    assert not [t for t in tokens if t.type in ("html_inline", "html_block")]
 
 
-def test_the_directives_make_tables_in_a_markdown_page(tmp_path):
-    # The guide's pages are MyST Markdown: the directives must still produce real tables there
-    # (a nested parse in Markdown would show the RST as text, and Sphinx -W would not notice).
+def test_a_stale_generated_block_fails_the_sites_build(tmp_path):
+    # The build checks the committed blocks: a stale one is a warning (an error under -W)
+    # naming the command that rewrites it, and the page is built with the fresh tables.
     pytest.importorskip("sphinx")
     pytest.importorskip("myst_parser")
     from sphinx.cmd.build import build_main
 
+    ext = _docs_ext()
     src = tmp_path / "src"
     src.mkdir()
     (src / "conf.py").write_text(
         f"import sys\nsys.path.insert(0, {str(ROOT / 'docs' / '_ext')!r})\nextensions = ['myst_parser', 'scara_docs']\n"
     )
-    (src / "index.md").write_text("# page\n\n```{scara-cli}\n```\n\n```{scara-schema} sweep\n```\n")
-    out = tmp_path / "html"
-    assert build_main(["-W", "-q", "-b", "html", str(src), str(out)]) == 0
-    page = (out / "index.html").read_text()
-    assert page.count("<table") >= 10 and ".. list-table::" not in page
+    begin = ext.BEGIN.format(name="scara-schema sweep")
+    (src / "index.md").write_text(f"# page\n\n{begin}\nold text\n<!-- END generated: scara-schema sweep -->\n")
+    warnings = tmp_path / "warnings.txt"
+    code = build_main(["-W", "-q", "-w", str(warnings), "-b", "html", str(src), str(tmp_path / "html")])
+    assert code != 0
+    assert "generated block 'scara-schema sweep' is out of date: run python docs/_ext/scara_docs.py --write" in (
+        warnings.read_text()
+    )
+    code = build_main(["-q", "-b", "html", str(src), str(tmp_path / "html2")])
+    page = (tmp_path / "html2" / "index.html").read_text()
+    assert code == 0 and page.count("<table") == 2 and "old text" not in page
 
 
 def test_an_unknown_schema_is_refused_by_name():
     with pytest.raises(ValueError, match=r"which = 'senario'; choose 'scenario' or 'sweep'"):
-        _docs_ext().schema_rst("senario")
+        _docs_ext().schema_tables("senario")
+
+
+def test_the_source_pages_link_back_to_anchors_that_exist(tmp_path):
+    # A module re-exporting another's function in its __all__, both documented, the
+    # re-exporting one first (as scara_mj.sim.core does with scara_mj.sim.rates.check_rates):
+    # Sphinx's viewcode then wrote the source page's "[docs]" links with the first page's
+    # module name, to anchors that do not exist. The build itself now checks every anchor.
+    pytest.importorskip("sphinx")
+    from sphinx.cmd.build import build_main
+
+    ext = _docs_ext()
+    pkg = tmp_path / "pkg_viewcode_probe"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "home.py").write_text('__all__ = ["f"]\n\n\ndef f():\n    """Home."""\n')
+    (pkg / "front.py").write_text('from .home import f\n\n__all__ = ["f", "g"]\n\n\ndef g():\n    """Front."""\n')
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "conf.py").write_text(
+        f"import sys\nsys.path.insert(0, {str(ROOT / 'docs' / '_ext')!r})\nsys.path.insert(0, {str(tmp_path)!r})\n"
+        "extensions = ['sphinx.ext.autodoc', 'sphinx.ext.viewcode', 'scara_docs']\n"
+        "autodoc_default_options = {'members': True}\n"
+    )
+    (src / "index.rst").write_text("Probe\n=====\n\n.. toctree::\n\n   a_front\n   b_home\n")
+    (src / "a_front.rst").write_text("Front\n=====\n\n.. automodule:: pkg_viewcode_probe.front\n")
+    (src / "b_home.rst").write_text("Home\n====\n\n.. automodule:: pkg_viewcode_probe.home\n")
+    out = tmp_path / "html"
+    try:
+        code = build_main(["-W", "-q", "-b", "html", str(src), str(out)])
+    finally:
+        for name in [m for m in sys.modules if m.startswith("pkg_viewcode_probe")]:
+            del sys.modules[name]
+    assert code == 0
+    source = (out / "_modules" / "pkg_viewcode_probe" / "home.html").read_text()
+    assert 'href="../../b_home.html#pkg_viewcode_probe.home.f"' in source
+    assert ext.broken_anchors(out) == []
+    # and the check sees a broken one
+    (out / "b_home.html").write_text((out / "b_home.html").read_text() + '<a href="a_front.html#nowhere">x</a>')
+    assert ext.broken_anchors(out) == ["b_home.html: a_front.html#nowhere"]
+

@@ -1,9 +1,16 @@
-"""Sphinx directives that write pages from the code, so the pages cannot drift from it:
+"""The pages written from the code, so they cannot drift from it.
 
-- ``scara-schema``: the keys of a file type, from its schema (:mod:`scara_mj.schema`): the
-  scenario's tables, every registered world and trajectory type, the sweep file;
-- ``scara-cli``: every command of ``scara-mj`` with its options, from the argument parsers;
-- ``scara-api``: the names ``scara_mj`` exports, each linked to where it is documented.
+- The keys of a file type, from its schema (:mod:`scara_mj.schema`): the scenario's tables,
+  every registered world and trajectory type, the sweep file (:func:`schema_md`);
+- every command of ``scara-mj`` with its options, from the argument parsers (:func:`cli_md`).
+
+Both are Markdown committed into the guide's pages between the markers of :data:`GENERATED`,
+so a page reads the same in the repository as on the site. ``python docs/_ext/scara_docs.py
+--write`` rewrites them; the site's build checks each (a stale one is a warning, an error under
+``-W``, and the build shows the fresh text), and so does ``tests/test_docs.py``.
+
+- ``scara-api`` (a directive of the RST API index): the names ``scara_mj`` exports, each
+  linked to where it is documented.
 
 And the pieces of the tutorials' build: a scraper that embeds the GIFs a tutorial writes.
 """
@@ -70,10 +77,16 @@ def _short(value) -> str:
     return f"{value:.6g}" if isinstance(value, float) else repr(value)
 
 
-def schema_rst(which: str) -> list[str]:
-    """The RST of the schema tables of ``which`` ("scenario" or "sweep")."""
+#: One table of a generated reference: its title, its header and its rows (cells as text).
+Table = tuple[str, tuple[str, ...], list[tuple]]
+_KEY_HEADER = ("key", "kind", "required / default", "unit", "meaning")
+
+
+def schema_tables(which: str) -> list[Table | str]:
+    """The tables of the keys of ``which`` ("scenario" or "sweep"), from the schemas; a plain
+    string is a paragraph (a world without keys)."""
     if which not in ("scenario", "sweep"):
-        raise ValueError(f"schema_rst: which = {which!r}; choose 'scenario' or 'sweep'")
+        raise ValueError(f"schema_tables: which = {which!r}; choose 'scenario' or 'sweep'")
     from scara_mj.control.trajectory_types import TRAJECTORY_TYPES
     from scara_mj.model.params import PRESETS, ScaraParams
     from scara_mj.schema import table_doc
@@ -81,18 +94,14 @@ def schema_rst(which: str) -> list[str]:
     from scara_mj.sim.scenario import CONTROLLER_FIELDS, SIM_FIELDS, TOP_FIELDS
     from scara_mj.sim.worlds import WORLDS
 
-    lines: list[str] = []
     if which == "sweep":
         from scara_mj.studies.sweep import SAMPLE_PARAMETERS, SWEEP_FIELDS
 
-        lines += _table("the top level of a sweep file", table_doc(SWEEP_FIELDS))
-        lines += _table(
-            "[parameters]: what a sweep can vary",
-            [(k, v, "", "", "") for k, v in SAMPLE_PARAMETERS.items()],
-            header=("parameter", "kind", " ", " ", " "),
-        )
-        return lines
-    lines += _table("the top level", table_doc(TOP_FIELDS))
+        return [
+            ("the top level of a sweep file", _KEY_HEADER, table_doc(SWEEP_FIELDS)),
+            ("[parameters]: what a sweep can vary", ("parameter", "kind"), list(SAMPLE_PARAMETERS.items())),
+        ]
+    out: list[Table | str] = [("the top level", _KEY_HEADER, table_doc(TOP_FIELDS))]
     meaning = _attribute_docs(ScaraParams)
     rows = [
         (
@@ -106,40 +115,42 @@ def schema_rst(which: str) -> list[str]:
         if f.name != "name"
     ]
     names = ", ".join(f'"{n}"' for n in PRESETS)
-    lines += _table(
-        f"[params]: a preset (one of {names}) and any of these fields (the paper preset's values shown)",
-        [("preset", "str", "default 'paper'", "", "the preset the other keys change"), *rows],
+    out.append(
+        (
+            f"[params]: a preset (one of {names}) and any of these fields (the paper preset's values shown)",
+            _KEY_HEADER,
+            [("preset", "str", "default 'paper'", "", "the preset the other keys change"), *rows],
+        )
     )
-    lines += _table("[controller]", table_doc(CONTROLLER_FIELDS))
-    lines += _table("[sim]", table_doc(SIM_FIELDS))
+    out.append(("[controller]", _KEY_HEADER, table_doc(CONTROLLER_FIELDS)))
+    out.append(("[sim]", _KEY_HEADER, table_doc(SIM_FIELDS)))
     for name, cls in WORLDS.items():
         if cls.keys:
-            lines += _table(f'[world] type = "{name}": {cls.doc}', table_doc(cls.keys))
+            out.append((f'[world] type = "{name}": {cls.doc}', _KEY_HEADER, table_doc(cls.keys)))
         else:
-            lines += [f'``[world] type = "{name}"``: {cls.doc} It has no keys of its own.', ""]
-    lines += _table("[[world.objects]] of pick_and_place", table_doc(OBJECT_KEYS))
+            out.append(f'`[world] type = "{name}"`: {cls.doc} It has no keys of its own.')
+    out.append(("[[world.objects]] of pick_and_place", _KEY_HEADER, table_doc(OBJECT_KEYS)))
     for name, t in TRAJECTORY_TYPES.items():
-        lines += _table(f'[trajectory] type = "{name}": {t.doc}', table_doc(t.keys))
-    return lines
+        out.append((f'[trajectory] type = "{name}": {t.doc}', _KEY_HEADER, table_doc(t.keys)))
+    return out
 
 
-def cli_rst() -> list[str]:
-    """Every command of ``scara-mj`` with its help and options, from the parsers."""
+def cli_sections() -> list[dict]:
+    """Per command of ``scara-mj``, from the parsers: ``name``, ``help``, ``description``,
+    ``usage`` (lines) and ``rows`` ((option, meaning) pairs)."""
     from scara_mj.apps.cli import build_parser
 
     ap = build_parser()
     sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
     helps = {a.dest: a.help for a in sub._choices_actions}
-    out: list[str] = []
+    out = []
     for name, sp in sub.choices.items():
-        out += [f"``scara-mj {name}``", "-" * (len(name) + 13), "", helps.get(name, "") or "", ""]
-        if sp.description:
-            out += [sp.description, ""]
-        out += [".. code-block:: text", ""]
-        out += ["   " + ln for ln in sp.format_usage().rstrip().splitlines()]
-        out.append("")
         rows = []
-        formatter = sp.formatter_class(prog=sp.prog)
+        # at a fixed width (what --help prints in an 80-column terminal), not the terminal's:
+        # the committed text must not depend on where it was written
+        formatter = sp.formatter_class(prog=sp.prog, width=78)
+        formatter.add_usage(sp.usage, sp._actions, sp._mutually_exclusive_groups)
+        usage = formatter.format_help().rstrip().splitlines()
         for a in sp._actions:
             if a.dest == "help":
                 continue
@@ -147,14 +158,127 @@ def cli_rst() -> list[str]:
             text = formatter._get_help_string(a) % {"default": a.default} if a.help else ""
             choices = f" (one of {', '.join(map(str, a.choices))})" if a.choices else ""
             rows.append((opt, (text or "") + choices))
-        if not rows:
-            out += ["No options.", ""]
-            continue
-        out += [".. list-table::", "   :header-rows: 1", "   :widths: 30 70", "", "   * - option", "     - meaning"]
-        for opt, text in rows:
-            out += [f"   * - ``{opt}``", f"     - {_bars(text) or ' '}"]
-        out.append("")
+        out.append(
+            {
+                "name": name,
+                "help": helps.get(name, "") or "",
+                "description": sp.description or "",
+                "usage": usage,
+                "rows": rows,
+            }
+        )
     return out
+
+
+def _md_cell(x) -> str:
+    """``x`` as the text of a Markdown table cell: one line, ``|`` escaped (also inside code,
+    as GitHub's and MyST's table rules want), ``<`` escaped (not read as an HTML tag)."""
+    text = " ".join(str(x).split())
+    return text.replace("\\", "\\\\").replace("|", "\\|").replace("<", "\\<")
+
+
+def _md_table(header, rows, code_first: bool = True) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    for r in rows:
+        cells = [_md_cell(c) for c in r]
+        if code_first:
+            cells[0] = f"`{cells[0]}`"
+        lines.append("| " + " | ".join(c or " " for c in cells) + " |")
+    return [*lines, ""]
+
+
+def schema_md(which: str) -> list[str]:
+    """The Markdown of :func:`schema_tables` (each table under its title in bold)."""
+    out: list[str] = []
+    for t in schema_tables(which):
+        if isinstance(t, str):
+            out += [_md_cell(t), ""]
+            continue
+        title, header, rows = t
+        out += [f"**{_md_cell(title)}**", ""]
+        out += _md_table(header, rows)
+    return out
+
+
+def cli_md() -> list[str]:
+    """The Markdown of :func:`cli_sections`: a section per command, its usage and options."""
+    out: list[str] = []
+    for c in cli_sections():
+        out += [f"## `scara-mj {c['name']}`", ""]
+        for text in (c["help"], c["description"]):
+            out += [_md_cell(text), ""] if text else []
+        out += ["```text", *c["usage"], "```", ""]
+        out += _md_table(("option", "meaning"), c["rows"]) if c["rows"] else ["No options.", ""]
+    return out
+
+
+#: The generated blocks: the name in a page's markers -> the function writing its lines.
+GENERATED = {
+    "scara-cli": cli_md,
+    "scara-schema scenario": lambda: schema_md("scenario"),
+    "scara-schema sweep": lambda: schema_md("sweep"),
+}
+_BLOCK = re.compile(
+    r"(<!-- BEGIN generated: (?P<name>[\w -]+?) \(.*?\) -->\n)(?P<body>.*?)(<!-- END generated: (?P=name) -->)",
+    re.S,
+)
+BEGIN = "<!-- BEGIN generated: {name} (python docs/_ext/scara_docs.py --write; do not edit by hand) -->"
+
+
+def refresh(text: str) -> tuple[str, list[str]]:
+    """``text`` (a page) with each generated block rewritten from the code, and the names of
+    the blocks that were out of date. An unknown name in a marker is a ValueError."""
+    stale: list[str] = []
+
+    def sub(m):
+        name = m.group("name")
+        if name not in GENERATED:
+            raise ValueError(f"generated block {name!r}: unknown; one of {', '.join(GENERATED)}")
+        body = "\n".join(GENERATED[name]()).rstrip("\n") + "\n"
+        if body != m.group("body"):
+            stale.append(name)
+        return m.group(1) + body + m.group(4)
+
+    return _BLOCK.sub(sub, text), stale
+
+
+def _pages() -> list[Path]:
+    docs = Path(__file__).resolve().parents[1]
+    return sorted(p for p in docs.rglob("*.md") if "_build" not in p.parts and "auto_tutorials" not in p.parts)
+
+
+def _check_source(app, docname, source):
+    """Sphinx ``source-read``: a stale generated block is a warning, and the page is built
+    with the fresh text."""
+    from sphinx.util import logging
+
+    fresh, stale = refresh(source[0])
+    for name in stale:
+        logging.getLogger(__name__).warning(
+            f"{docname}: the generated block {name!r} is out of date: run python docs/_ext/scara_docs.py --write"
+        )
+    source[0] = fresh
+
+
+def main(argv=None) -> int:
+    """``--write``: rewrite the generated blocks of every page; ``--check``: exit 1 naming the
+    stale ones."""
+    ap = argparse.ArgumentParser(description="the generated blocks of the documentation's pages")
+    group = ap.add_mutually_exclusive_group()
+    group.add_argument("--write", action="store_true", help="rewrite the stale blocks")
+    group.add_argument("--check", action="store_true", help="only say which are stale (the default)")
+    mode = "--write" if ap.parse_args(argv).write else "--check"
+    stale_pages = []
+    for page in _pages():
+        text = page.read_text()
+        fresh, stale = refresh(text)
+        if stale:
+            stale_pages.append(f"{page.name} ({', '.join(stale)})")
+            if mode == "--write":
+                page.write_text(fresh)
+    verb = "rewrote" if mode == "--write" else "out of date:"
+    print(f"{verb} {', '.join(stale_pages)}" if stale_pages else "every generated block is up to date")
+    return 1 if stale_pages and mode == "--check" else 0
 
 
 def api_rst() -> list[str]:
@@ -200,22 +324,9 @@ class _Generated(Directive):
         return list(doc.children)
 
 
-class SchemaDirective(_Generated):
-    def lines(self):
-        which = self.arguments[0] if self.arguments else "scenario"
-        if which not in ("scenario", "sweep"):
-            raise self.error(f"scara-schema {which!r}: the argument is 'scenario' (the default) or 'sweep'")
-        return schema_rst(which)
-
-
 class ApiDirective(_Generated):
     def lines(self):
         return api_rst()
-
-
-class CliDirective(_Generated):
-    def lines(self):
-        return cli_rst()
 
 
 def gif_scraper(block, block_vars, gallery_conf):
@@ -239,8 +350,70 @@ def clear_media(gallery_conf, fname):
     MEDIA.mkdir(parents=True, exist_ok=True)
 
 
+_ID = re.compile(r"""\b(?:id|name)=["']([^"']+)["']""")
+_HREF = re.compile(r"""\bhref=["']([^"']+)["']""")
+
+
+def broken_anchors(html_dir: str | Path) -> list[str]:
+    """The links of the built site (``html_dir``) to an anchor its page does not have:
+    ``"page.html: href"`` for each, sorted (a link to a page outside the site is not checked).
+
+    Parameters
+    ----------
+    html_dir : str or Path
+        The output folder of an HTML build.
+
+    Returns
+    -------
+    list of str
+    """
+    from html import unescape
+    from urllib.parse import unquote, urlparse
+
+    root = Path(html_dir).resolve()
+    pages = {p.resolve(): p.read_text(errors="replace") for p in root.rglob("*.html")}
+    ids = {p: {unescape(i) for i in _ID.findall(text)} for p, text in pages.items()}
+    out = []
+    for page, text in pages.items():
+        for href in _HREF.findall(text):
+            u = urlparse(unescape(href))
+            if u.scheme or u.netloc or not u.fragment:
+                continue
+            target = (page.parent / unquote(u.path)).resolve() if u.path else page
+            if target in ids and unquote(u.fragment) not in ids[target]:
+                out.append(f"{page.relative_to(root)}: {href}")
+    return sorted(out)
+
+
+def _no_imported_viewcode(app, config):
+    """Sphinx ``config-inited``: the source pages link back only from a name's own module.
+
+    A name a module re-exports in its ``__all__`` (``scara_mj.sim.core.check_rates``, defined
+    in ``scara_mj.sim.rates``) is documented twice; following it to its source, viewcode keeps
+    the module name of the first page that documented any of the source module's names and
+    writes every "[docs]" link of that source page with it (``rates.html#...core.check_rates``),
+    which points nowhere."""
+    config.viewcode_follow_imported_members = False
+
+
+def _check_anchors(app, exception):
+    """Sphinx ``build-finished``: each link of the built site to a missing anchor is a warning."""
+    if exception is not None or app.builder.format != "html":
+        return
+    from sphinx.util import logging
+
+    log = logging.getLogger(__name__)
+    for link in broken_anchors(app.outdir):
+        log.warning(f"a link to an anchor that does not exist: {link}")
+
+
 def setup(app):
-    app.add_directive("scara-schema", SchemaDirective)
-    app.add_directive("scara-cli", CliDirective)
     app.add_directive("scara-api", ApiDirective)
+    app.connect("source-read", _check_source)
+    app.connect("config-inited", _no_imported_viewcode)
+    app.connect("build-finished", _check_anchors)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
