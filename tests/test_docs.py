@@ -76,6 +76,33 @@ def test_every_python_example_runs_as_printed(page, tmp_path, monkeypatch):
     exec(compile(code, _rel(page), "exec"), {"__name__": "__docs__"})
 
 
+def _requirement_names(reqs) -> set[str]:
+    return {re.sub(r"[-_.]+", "-", re.match(r"[A-Za-z0-9_.\-]+", r).group(0)).lower() for r in reqs}
+
+
+def test_the_docs_extra_installs_what_the_pages_examples_import():
+    # pip install ".[docs]" must be enough to run every Python example of the pages (the test
+    # above skips one whose import is missing: it would not notice).
+    import tomllib
+    from importlib.metadata import packages_distributions
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    installed = _requirement_names(project["dependencies"]) | _requirement_names(
+        project["optional-dependencies"]["docs"]
+    )
+    dists = packages_distributions()
+    missing = {}
+    for page in PAGES:
+        code = "\n".join(FENCE.findall(page.read_text()))
+        for module in set(re.findall(r"^\s*(?:import|from) (\w+)", code, re.M)):
+            if module in sys.stdlib_module_names or module == "scara_mj":
+                continue
+            names = _requirement_names(dists.get(module, [module]))
+            if not names & installed:
+                missing.setdefault(_rel(page), []).append(module)
+    assert not missing, f"imported by the pages' examples but not installed by the docs extra: {missing}"
+
+
 @pytest.mark.parametrize("page", PAGES, ids=_rel)
 def test_relative_links_resolve(page):
     broken = []
@@ -275,3 +302,23 @@ def test_the_source_pages_link_back_to_anchors_that_exist(tmp_path):
     (out / "b_home.html").write_text((out / "b_home.html").read_text() + '<a href="a_front.html#nowhere">x</a>')
     assert ext.broken_anchors(out) == ["b_home.html: a_front.html#nowhere"]
 
+
+def test_tutorial_4_plots_the_speed_and_the_force_it_promises():
+    # "speed and force per joint along the plan": its figure block, run alone, draws both for
+    # each joint, the force within the 80 % of the limit the plan may use (1e-6 relative).
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    text = (ROOT / "docs" / "tutorials" / "plot_4_standard_cycle.py").read_text()
+    block = next(b for b in text.split("# %%\n") if "speed and force per joint" in b)
+    scope: dict = {"__name__": "__tutorial__"}
+    exec(compile(block, "plot_4_standard_cycle.py", "exec"), scope)
+    titles = [a.get_title() for a in plt.gcf().axes]
+    plt.close("all")
+    for joint in ("theta1", "theta2", "d3"):
+        assert any(t.startswith(f"{joint}: |speed|") for t in titles), titles
+        assert any(t.startswith(f"{joint}: |force|") for t in titles), titles
+    limit = 0.8 * scope["np"].asarray(scope["p"].force_limits)
+    assert (abs(scope["tau"]).max(axis=0) <= limit * (1 + 1e-6)).all()

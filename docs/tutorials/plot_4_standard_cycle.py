@@ -21,12 +21,15 @@ print(
 print(f"repeatability at B over 5 cycles: RP = {1e6 * r['repeatability']['B']['RP_m']:.2f} um")
 
 # %%
-# The time-optimal leg against its limits: speed and force per joint along the plan.
+# The time-optimal leg against its limits: speed and force per joint along the plan (the
+# force from the inverse dynamics of the preset with its payload), each against the 80 % of
+# its limit the plan may use (the other 20 % are left for feedback).
 import matplotlib.pyplot as plt
 import numpy as np
 
 from scara_mj import preset
 from scara_mj.control.time_optimal import DriveLimits
+from scara_mj.model.regressor import inverse_dynamics_many
 from scara_mj.studies.cycle import INDUSTRIAL_VELOCITY, cycle_legs
 
 p = preset("industrial").with_payload(1.0)
@@ -34,11 +37,22 @@ legs = cycle_legs(p, DriveLimits(velocity=INDUSTRIAL_VELOCITY, margin=0.2))
 leg = legs[0]
 ts = np.linspace(0.0, leg.duration, 400)
 q, qd, qdd = leg.sample_many(ts)
-fig, ax = plt.subplots(1, 3, figsize=(10, 3))
-for j, name in enumerate(("theta1 [rad/s]", "theta2 [rad/s]", "d3 [m/s]")):
-    ax[j].plot(ts, abs(qd[:, j]))
-    ax[j].axhline(0.8 * INDUSTRIAL_VELOCITY[j], color="k", ls=":")
-    ax[j].set_title(name)
-    ax[j].set_xlabel("t [s]")
-fig.suptitle(f"one leg, {leg.duration:.3f} s: |speed| against 80 % of the limit")
+tau = inverse_dynamics_many(p, q, qd, qdd)
+fig, ax = plt.subplots(2, 3, figsize=(10, 5.5), sharex=True)
+speed_units, force_units = ("rad/s", "rad/s", "m/s"), ("N m", "N m", "N")
+for j, name in enumerate(("theta1", "theta2", "d3")):
+    ax[0, j].plot(ts, abs(qd[:, j]))
+    ax[0, j].axhline(0.8 * INDUSTRIAL_VELOCITY[j], color="k", ls=":")
+    ax[0, j].set_title(f"{name}: |speed| [{speed_units[j]}]")
+    ax[1, j].plot(ts, abs(tau[:, j]), color="C1")
+    ax[1, j].axhline(0.8 * p.force_limits[j], color="k", ls=":")
+    ax[1, j].set_title(f"{name}: |force| [{force_units[j]}]")
+    ax[1, j].set_xlabel("t [s]")
+fig.suptitle(f"one leg, {leg.duration:.3f} s: |speed| and |force| against 80 % of each limit (dotted)")
 fig.tight_layout()
+print(
+    "largest share of the usable limit, speed:",
+    np.round(abs(qd).max(0) / (0.8 * np.asarray(INDUSTRIAL_VELOCITY)), 3),
+    "force:",
+    np.round(abs(tau).max(0) / (0.8 * np.asarray(p.force_limits)), 3),
+)
