@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Field", "KINDS", "check_value", "check_table", "table_doc", "SchemaError"]
+__all__ = ["Field", "KINDS", "Bounds", "bounds", "expected", "check_value", "check_table", "table_doc", "SchemaError"]
 
 
 class SchemaError(ValueError):
@@ -35,7 +35,7 @@ KINDS = {
     "count": "an integer in [1, 1000]",
     "pos": "a finite number > 0",
     "nonneg": "a finite number >= 0",
-    "unit": "a number in [0, 1]",
+    "unit": "a finite number in [0, 1]",
     "real": "a finite number",
     "xy": "[x, y], 2 finite numbers",
     "vec3": "a list of 3 finite numbers",
@@ -47,8 +47,10 @@ KINDS = {
     "rows3": "3 lists of numbers of the same length (one per joint)",
     "tablelist": "an array of tables",
     "table": "a table",
-    "any": "anything",
+    "any": "anything (the code that reads it checks it)",
 }
+#: The kinds ``low`` and ``high`` apply to (a vector's: to each entry).
+NUMBER_KINDS = ("int", "count", "pos", "nonneg", "unit", "real", "xy", "vec3", "vec3nonneg", "vec3pos")
 
 
 @dataclass(frozen=True)
@@ -61,7 +63,8 @@ class Field:
     unit : e.g. "s", "Hz", "rad, rad, m"
     doc : one line: what it means
     choices : for a string, the values allowed
-    low, high : for a number, the closed range allowed (None: unbounded)
+    low, high : for a number, or each entry of a vector (:data:`NUMBER_KINDS`), the closed
+        range allowed within the kind's own (None: unbounded); the integer kinds' replace it
     """
 
     kind: str
@@ -76,21 +79,123 @@ class Field:
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"Field kind {self.kind!r}: one of {', '.join(KINDS)}")
+        if (self.low is not None or self.high is not None) and self.kind not in NUMBER_KINDS:
+            raise ValueError(f"Field kind {self.kind!r}: low and high apply to {', '.join(NUMBER_KINDS)} only")
+
+
+def _num(x: float) -> str:
+    """A bound as a reader writes it: 1000000, not 1e+06; 0.5; 1e-09."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The range a number may take: ``low``, ``high`` (None: unbounded), each included
+    unless ``*_open``. :attr:`text` is how messages and the generated docs state it."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+    @property
+    def text(self) -> str:
+        """``">= 0"``, ``"> 0"``, ``"<= 5"``, ``"in (0, 3600]"``, or "" when unbounded."""
+        lo, hi = self.low, self.high
+        if lo is not None and hi is not None:
+            return f"in {'(' if self.low_open else '['}{_num(lo)}, {_num(hi)}{')' if self.high_open else ']'}"
+        if lo is not None:
+            return f"{'>' if self.low_open else '>='} {_num(lo)}"
+        if hi is not None:
+            return f"{'<' if self.high_open else '<='} {_num(hi)}"
+        return ""
+
+    def violation(self, unit: str = "") -> str:
+        """What a message says of a number outside: ``"must be > 0"``, ``"must lie in [1, 10] Hz"``."""
+        t = self.text
+        return f"must lie {t}" + (f" {unit}" if unit else "") if t.startswith("in ") else f"must be {t}"
+
+    def contains(self, x: float) -> bool:
+        """``x`` (a finite number) lies within."""
+        lo_ok = self.low is None or (x > self.low if self.low_open else x >= self.low)
+        hi_ok = self.high is None or (x < self.high if self.high_open else x <= self.high)
+        return lo_ok and hi_ok
+
+    def within(self, low: float | None, high: float | None) -> Bounds:
+        """These bounds narrowed by the closed range [low, high] (None: no narrowing)."""
+        b = self
+        if low is not None and (b.low is None or low > b.low or (low == b.low and not b.low_open)):
+            b = Bounds(low, b.high, False, b.high_open)
+        if high is not None and (b.high is None or high < b.high or (high == b.high and not b.high_open)):
+            b = Bounds(b.low, high, b.low_open, False)
+        return b
+
+
+#: The range each number kind implies before a field's ``low`` and ``high``.
+_KIND_BOUNDS = {
+    "pos": Bounds(0.0, low_open=True),
+    "nonneg": Bounds(0.0),
+    "unit": Bounds(0.0, 1.0),
+    "real": Bounds(),
+    "vec3": Bounds(),
+    "vec3nonneg": Bounds(0.0),
+    "vec3pos": Bounds(0.0, low_open=True),
+    "xy": Bounds(),
+    "int": Bounds(0.0),
+    "count": Bounds(1.0, 1000.0),
+}
+
+
+def bounds(f: Field) -> Bounds:
+    """The range a number of ``f`` (or each entry of its vector) must lie in: its kind's,
+    narrowed by ``low`` and ``high`` (the integer kinds: replaced by them, so a count may
+    go past 1000)."""
+    base = _KIND_BOUNDS.get(f.kind, Bounds())
+    if f.kind in ("int", "count"):
+        return Bounds(base.low if f.low is None else f.low, base.high if f.high is None else f.high)
+    return base.within(f.low, f.high)
+
+
+def expected(f: Field) -> str:
+    """What a value of ``f`` must be, its range included: "a finite number in (0, 3600]"."""
+    b = bounds(f).text
+    if f.kind in ("pos", "nonneg", "unit", "real"):
+        return "a finite number" + (f" {b}" if b else "")
+    if f.kind in ("int", "count"):
+        return "an integer" + (f" {b}" if b else "")
+    if f.kind == "xy":
+        return "[x, y], 2 finite numbers" + (f", each {b}" if b else "")
+    if f.kind in ("vec3", "vec3nonneg", "vec3pos"):
+        return "a list of 3 finite numbers" + (f" {b}" if b else "")
+    return KINDS[f.kind]
 
 
 def _finite(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _vector(label: str, value, n: int, what: str) -> list[float]:
-    if not isinstance(value, (list, tuple)) or len(value) != n or not all(_finite(v) for v in value):
-        raise SchemaError(f"{label}: expected {what}")
+def _vector(where: str, key: str, label: str, value, n: int, f: Field) -> list[float]:
+    """A list of ``n`` finite numbers within ``f``'s bounds; the message names the entry."""
+    what = expected(f)
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        got = f", got {len(value)}" if isinstance(value, (list, tuple)) else ""
+        raise SchemaError(f"{label}: expected {what}{got}")
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise SchemaError(f"{where} {key}[{i}] = {v!r} is not a number; expected {what}")
+        if not math.isfinite(v):
+            raise SchemaError(f"{where} {key}[{i}] = {v!r} is not finite; expected {what}")
+    b = bounds(f)
+    bad = [i for i, v in enumerate(value) if not b.contains(v)]
+    if bad:
+        raise SchemaError(f"{label}: entries {b.violation()} ({key}[{bad[0]}] = {value[bad[0]]!r})")
     return [float(v) for v in value]
 
 
 def check_value(where: str, key: str, value: Any, field: Field | str):
     """``value`` checked against ``field`` (or a bare kind) and normalised (numbers to float,
-    vectors to lists of floats); :class:`SchemaError` naming ``where`` and ``key`` else."""
+    vectors to lists of floats); :class:`SchemaError` naming ``where`` and ``key`` (the entry
+    of a list: ``key[1]``) and the range allowed else."""
     f = Field(field) if isinstance(field, str) else field
     label = f"{where} {key} = {value!r}"
     if f.kind in _SCALARS:
@@ -117,52 +222,34 @@ def _check_scalar(label: str, value: Any, f: Field):
         if not isinstance(value, bool):
             raise SchemaError(f"{label}: expected true or false")
         return value
+    b = bounds(f)
     if kind in ("int", "count"):
         if isinstance(value, bool) or not isinstance(value, int):
-            raise SchemaError(f"{label}: expected an integer")
-        low: float = 1 if kind == "count" else 0
-        high: float | None = 1000 if kind == "count" else None
-        lo = f.low if f.low is not None else low
-        hi = f.high if f.high is not None else high
-        if value < lo or (hi is not None and value > hi):
-            raise SchemaError(
-                f"{label}: must be >= {lo:g}" if hi is None else f"{label}: expected an integer in [{lo:g}, {hi:g}]"
-            )
+            raise SchemaError(f"{label}: expected {expected(f)}")
+        if not b.contains(value):
+            raise SchemaError(f"{label}: {b.violation()}")
         return value
     if not _finite(value):
-        raise SchemaError(f"{label}: expected a finite number")
+        raise SchemaError(f"{label}: expected {expected(f)}" + (f" {f.unit}" if f.unit and b.text else ""))
     x = float(value)
-    if kind == "pos" and x <= 0:
-        raise SchemaError(f"{label}: must be > 0")
-    if kind == "nonneg" and x < 0:
-        raise SchemaError(f"{label}: must be >= 0")
-    if kind == "unit" and not 0 <= x <= 1:
-        raise SchemaError(f"{label}: must lie in [0, 1]")
-    if (f.low is not None and x < f.low) or (f.high is not None and x > f.high):
-        lo_text = "-inf" if f.low is None else f"{f.low:g}"
-        hi_text = "inf" if f.high is None else f"{f.high:g}"
-        raise SchemaError(f"{label}: must lie in [{lo_text}, {hi_text}]" + (f" {f.unit}" if f.unit else ""))
+    if not b.contains(x):
+        raise SchemaError(f"{label}: {b.violation(f.unit)}")
     return x
 
 
 def _check_composite(where: str, key: str, label: str, value: Any, f: Field):
     kind = f.kind
     if kind == "xy":
-        return _vector(label, value, 2, "[x, y] in m")
+        return _vector(where, key, label, value, 2, f)
     if kind in ("vec3", "vec3nonneg", "vec3pos"):
-        v = _vector(label, value, 3, "a list of 3 finite numbers")
-        if kind == "vec3nonneg" and any(x < 0 for x in v):
-            raise SchemaError(f"{label}: entries must be >= 0")
-        if kind == "vec3pos" and any(x <= 0 for x in v):
-            raise SchemaError(f"{label}: entries must be > 0")
-        return v
+        return _vector(where, key, label, value, 3, f)
     if kind == "vec3list":
         if not isinstance(value, list) or not value:
             raise SchemaError(f"{label}: expected a non-empty list of [x, y, z] / [q1, q2, q3]")
         return [check_value(where, f"{key}[{i}]", v, "vec3") for i, v in enumerate(value)]
     if kind == "poslist":
         if not isinstance(value, list) or not value:
-            raise SchemaError(f"{label}: expected a non-empty list of durations")
+            raise SchemaError(f"{label}: expected a non-empty list of durations > 0")
         return [check_value(where, f"{key}[{i}]", v, "pos") for i, v in enumerate(value)]
     if kind == "ints3":
         if (
@@ -179,7 +266,7 @@ def _check_composite(where: str, key: str, label: str, value: Any, f: Field):
             or not all(isinstance(r, list) and r for r in value)
             or len({len(r) for r in value}) != 1
         ):
-            raise SchemaError(f"{label}: expected 3 lists of the same length (one per joint)")
+            raise SchemaError(f"{label}: expected 3 non-empty lists of the same length (one per joint)")
         return [
             [check_value(where, f"{key}[{i}][{j}]", x, "real") for j, x in enumerate(r)] for i, r in enumerate(value)
         ]
@@ -217,12 +304,11 @@ def check_table(
 
 
 def table_doc(schema: Mapping[str, Field]) -> list[tuple[str, str, str, str, str]]:
-    """Rows (key, kind, required or default, unit, doc) of a schema, for generated docs."""
+    """Rows (key, kind, required or default, unit, doc) of a schema, for generated docs (the
+    kind with its range, as the messages state it)."""
     rows = []
     for key, f in schema.items():
         need = "required" if f.required else ("" if f.default is None else f"default {f.default!r}")
-        kind = KINDS[f.kind] + (f" (one of {', '.join(map(repr, f.choices))})" if f.choices else "")
-        if f.low is not None or f.high is not None:
-            kind += f", in [{'-inf' if f.low is None else f'{f.low:g}'}, {'inf' if f.high is None else f'{f.high:g}'}]"
+        kind = expected(f) + (f" (one of {', '.join(map(repr, f.choices))})" if f.choices else "")
         rows.append((key, kind, need, f.unit, f.doc))
     return rows

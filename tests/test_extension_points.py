@@ -437,9 +437,10 @@ def test_settings_schema_holds_with_kwargs_constructors(tmp_path):
     e = _err(scara("simulate", _scenario(tmp_path, "Kw", "colour = 1"), "--out", tmp_path / "o"))
     assert "unknown setting(s) 'colour'; allowed: feedforward, gain, kp" in e
     e = _err(scara("simulate", _scenario(tmp_path, "Kw", "kp = [1.0, 2.0]"), "--out", tmp_path / "o"))
-    assert "setting kp = [1.0, 2.0]: expected a number or a list of 3 numbers, got 2 numbers" in e
+    assert "setting kp = [1.0, 2.0]: expected a finite number or a list of 3 finite numbers, got 2 numbers" in e
     e = _err(scara("simulate", _scenario(tmp_path, "Arr", 'kp = "x"'), "--out", tmp_path / "o"))
-    assert "setting kp = 'x': expected a number or a list of numbers" in e  # an np.ndarray annotation
+    # an np.ndarray annotation
+    assert "setting kp = 'x': expected a finite number or a non-empty list of finite numbers" in e
     e = _err(scara("simulate", _scenario(tmp_path, "PDNotThere"), "--out", tmp_path / "o"))
     assert "has no attribute 'PDNotThere'" in e
 

@@ -36,7 +36,8 @@ def _table(title: str, rows, header=("key", "kind", "required / default", "unit"
         text = _bars(str(x).replace("\n", " "))
         return text if text else " "
 
-    out = [f".. list-table:: {title}", "   :header-rows: 1", "   :widths: 18 26 16 12 40", ""]
+    widths = "18 26 16 12 40" if len(header) == 5 else "20 80"
+    out = [f".. list-table:: {title}", "   :header-rows: 1", f"   :widths: {widths}", ""]
     out.append("   * - " + "\n     - ".join(header))
     for r in rows:
         out.append("   * - " + "\n     - ".join(f"``{cell(r[0])}``" if i == 0 else cell(x) for i, x in enumerate(r)))
@@ -74,6 +75,7 @@ def schema_rst(which: str) -> list[str]:
     """The RST of the schema tables of ``which`` ("scenario" or "sweep")."""
     if which not in ("scenario", "sweep"):
         raise ValueError(f"schema_rst: which = {which!r}; choose 'scenario' or 'sweep'")
+    from scara_mj.control.controllers.registry import SETTING_KINDS
     from scara_mj.control.trajectory_types import TRAJECTORY_TYPES
     from scara_mj.model.params import PRESETS, ScaraParams
     from scara_mj.schema import table_doc
@@ -83,12 +85,15 @@ def schema_rst(which: str) -> list[str]:
 
     lines: list[str] = []
     if which == "sweep":
-        from scara_mj.studies.sweep import SAMPLE_PARAMETERS, SWEEP_FIELDS
+        from scara_mj.studies.sweep import SAMPLE_BOUNDS, SAMPLE_PARAMETERS, SWEEP_FIELDS
 
         lines += _table("the top level of a sweep file", table_doc(SWEEP_FIELDS))
         lines += _table(
-            "[parameters]: what a sweep can vary",
-            [(k, v, "", "", "") for k, v in SAMPLE_PARAMETERS.items()],
+            "[parameters]: what a sweep can vary (its values, low and high in the range shown)",
+            [
+                (k, f"{v} {SAMPLE_BOUNDS[k].text}" if k in SAMPLE_BOUNDS else v, "", "", "")
+                for k, v in SAMPLE_PARAMETERS.items()
+            ],
             header=("parameter", "kind", " ", " ", " "),
         )
         return lines
@@ -111,6 +116,12 @@ def schema_rst(which: str) -> list[str]:
         [("preset", "str", "default 'paper'", "", "the preset the other keys change"), *rows],
     )
     lines += _table("[controller]", table_doc(CONTROLLER_FIELDS))
+    lines += _table(
+        "[controller.settings]: the kinds a controller declares its settings as (settings_schema), "
+        "a number kind optionally with bounds: 'number > 0', 'numbers3 >= 0', 'integer in [1, 100]'",
+        list(SETTING_KINDS.items()),
+        header=("kind", "a setting of it is"),
+    )
     lines += _table("[sim]", table_doc(SIM_FIELDS))
     for name, cls in WORLDS.items():
         if cls.keys:

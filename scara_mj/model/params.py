@@ -47,25 +47,25 @@ Vec3 = tuple[float, float, float]
 Range = tuple[float, float]
 
 
-def _finite(name: str, value: Any) -> float:
+def _finite(name: str, value: Any, bound: str = "") -> float:
     # Numbers only: float("0.25") and float(True) would make a string or a boolean a mass.
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} = {value!r}: expected a number, got {type(value).__name__}")
     x = float(value)
     if not math.isfinite(x):
-        raise ValueError(f"{name} = {value!r}: must be finite (not NaN or inf)")
+        raise ValueError(f"{name} = {value!r}: must be finite (not NaN or inf)" + (f" and {bound}" if bound else ""))
     return x
 
 
 def _positive(name: str, value: Any) -> float:
-    x = _finite(name, value)
+    x = _finite(name, value, "> 0")
     if x <= 0.0:
         raise ValueError(f"{name} = {x!r}: must be > 0")
     return x
 
 
 def _nonneg(name: str, value: Any) -> float:
-    x = _finite(name, value)
+    x = _finite(name, value, ">= 0")
     if x < 0.0:
         raise ValueError(f"{name} = {x!r}: must be >= 0")
     return x
@@ -189,7 +189,7 @@ class ScaraParams:
         ):
             s(self, f, _positive(f, getattr(self, f)))
         for f in ("link1_com", "link2_com"):
-            x = _finite(f, getattr(self, f))
+            x = _finite(f, getattr(self, f), "in [0, 1]")
             if not 0.0 <= x <= 1.0:
                 raise ValueError(f"{f} = {x!r}: COM fraction must lie in [0, 1]")
             s(self, f, x)

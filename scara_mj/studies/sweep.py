@@ -62,7 +62,7 @@ from ..model.dynamics import AnalyticModel
 from ..model.params import read_toml
 from ..outputs import plots
 from ..scenarios import scenario_path, shipped_scenarios
-from ..schema import Field, check_table
+from ..schema import Bounds, Field, check_table
 from ..sim import runner
 from ..sim.core import check_seed
 from ..sim.errors import SimulationError
@@ -96,6 +96,19 @@ SAMPLE_PARAMETERS = {
     "r_weight_scale": "float",
     "controller": "str",
     "integral": "bool",
+}
+#: The range of each number parameter (its values, low and high): a mass, a damping, a
+#: noise and a delay are not negative, a model error keeps the masses positive (> -1), a
+#: weight scale is > 0.
+SAMPLE_BOUNDS = {
+    "payload_mass": Bounds(0.0),
+    "mass_error": Bounds(-1.0, low_open=True),
+    "inertia_error": Bounds(-1.0, low_open=True),
+    "friction": Bounds(0.0),
+    "noise_std": Bounds(0.0),
+    "delay_steps": Bounds(0.0),
+    "q_weight_scale": Bounds(0.0, low_open=True),
+    "r_weight_scale": Bounds(0.0, low_open=True),
 }
 METRIC_COLUMNS = [
     "max_err_theta1",
@@ -143,7 +156,7 @@ def _resolve_scenario(name: str, base: Path | None) -> str:
     return str(p)
 
 
-_KIND_TEXT = {"float": "a number", "int": "an integer", "str": "a string", "bool": "true or false"}
+_KIND_TEXT = {"float": "a finite number", "int": "an integer", "str": "a string", "bool": "true or false"}
 
 
 def _value_matches(kind: str, x) -> bool:
@@ -183,20 +196,22 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
             raise ValueError(f"{source}: [parameters] unknown parameter {k!r}; allowed: {', '.join(SAMPLE_PARAMETERS)}")
         if not isinstance(v, dict) or not (set(v) <= {"values", "low", "high"}) or not v:
             raise ValueError(f"{source}: [parameters] {k} = {v!r}: give {{values = [...]}} or {{low = a, high = b}}")
+        kind, b = SAMPLE_PARAMETERS[k], SAMPLE_BOUNDS.get(k, Bounds())
+        what = _KIND_TEXT[kind] + (f" {b.text}" if b.text else "")
         if "values" in v:
             if not isinstance(v["values"], list) or not v["values"]:
                 raise ValueError(f"{source}: [parameters] {k}.values must be a non-empty list")
             for x in v["values"]:
-                if not _value_matches(SAMPLE_PARAMETERS[k], x):
-                    raise ValueError(
-                        f"{source}: [parameters] {k}.values: {x!r} is not {_KIND_TEXT[SAMPLE_PARAMETERS[k]]}"
-                    )
+                if not _value_matches(kind, x) or (kind in ("float", "int") and not b.contains(x)):
+                    raise ValueError(f"{source}: [parameters] {k}.values: {x!r} is not {what}")
         else:
             if mode == "grid":
                 raise ValueError(f"{source}: [parameters] {k}: a grid needs values = [...], not low/high")
+            if kind not in ("float", "int"):
+                raise ValueError(f"{source}: [parameters] {k}: {what}: give values = [...], not low/high")
             lo, hi = v.get("low"), v.get("high")
-            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (lo, hi)) or not lo <= hi:  # type: ignore[operator]  # numbers: checked just before
-                raise ValueError(f"{source}: [parameters] {k}: need numbers low <= high, got {lo!r}, {hi!r}")
+            if not all(_value_matches("float", x) and b.contains(x) for x in (lo, hi)) or not lo <= hi:  # type: ignore[arg-type, operator]  # numbers: checked just before
+                raise ValueError(f"{source}: [parameters] {k}: need low <= high, each {what}, got {lo!r}, {hi!r}")
         if k == "controller":
             for c in v.get("values", []):
                 make_controller(c)

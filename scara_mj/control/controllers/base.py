@@ -99,9 +99,12 @@ class Controller:
 
     Subclasses implement :meth:`__call__`, and may override any hook. A subclass may set
     ``name`` (shown in progress bars, logs, tables and errors; default: the class name) and
-    ``settings_schema`` (``{"setting": "bool" | "str" | "number" | "numbers" | "numbers3"}``:
-    how scenario files' ``[controller.settings]`` are checked; default: read from the
-    constructor's annotations and defaults).
+    ``settings_schema`` (``{"setting": kind}``, a kind of
+    :data:`~scara_mj.control.controllers.registry.SETTING_KINDS`: ``"bool"``, ``"str"``,
+    ``"number"``, ``"integer"``, ``"numbers"``, ``"numbers3"``, ``"any"``, a number kind
+    optionally with its range, ``"numbers3 >= 0"``, ``"integer in [1, 100]"``: how scenario
+    files' ``[controller.settings]`` are checked; default: read from the constructor's
+    annotations and defaults).
 
     Attributes set by the core: ``model`` (the :class:`~scara_mj.model.dynamics.AnalyticModel`
     in use: replaced at every model change, whatever ``update_model`` does), ``dt`` (s),
@@ -289,10 +292,14 @@ def as_vector(name: str, value: Any, n: int, *, positive: bool = False, nonneg: 
         v = np.full(n, float(v))
     if v.shape != (n,):
         raise ValueError(f"{name} = {value!r}: expected {n} numbers, got shape {v.shape}")
+    bound = "> 0" if positive else ">= 0" if nonneg else ""
     if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} = {value!r}: must be finite")
-    if positive and np.any(v <= 0):
-        raise ValueError(f"{name} = {value!r}: every entry must be > 0")
-    if nonneg and np.any(v < 0):
-        raise ValueError(f"{name} = {value!r}: every entry must be >= 0")
+        i = int(np.argmax(~np.isfinite(v)))
+        raise ValueError(
+            f"{name} = {value!r}: {name}[{i}] = {float(v[i])!r} is not finite; every entry must be finite"
+            + (f" and {bound}" if bound else "")
+        )
+    if (positive and np.any(v <= 0)) or (nonneg and np.any(v < 0)):
+        i = int(np.argmax(v <= 0 if positive else v < 0))
+        raise ValueError(f"{name} = {value!r}: every entry must be {bound} ({name}[{i}] = {float(v[i])!r})")
     return v
