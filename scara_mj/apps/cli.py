@@ -332,6 +332,7 @@ def _numbers(text: str, name: str, n: int | None = None) -> list[float]:
 
 
 def _cmd_identify(args) -> int:
+    from ..model.identify import OptionError
     from ..outputs.report import format_identification as format_report
     from ..studies.identification import identify_log
 
@@ -341,21 +342,27 @@ def _cmd_identify(args) -> int:
         raise ValueError("--figure: needs --check LOG (the figure shows the check)")
     if args.figure:
         _writable_file(f"{args.figure}.png")  # its folder, before the work
-    emulate = None
-    if args.emulate_sensors:
-        emulate = {"encoder_bits": args.encoder_bits, "force_noise": args.force_noise, "seed": args.seed}
-    r = identify_log(
-        args.log,
-        out,
-        prior=args.prior,
-        report=report,
-        check=args.check,
-        figure=args.figure,
-        cutoff_hz=args.cutoff_hz,
-        hold=args.hold,
-        emulate=emulate,
-        reversals=args.reversals,
-    )
+    sensors = {"encoder_bits": args.encoder_bits, "force_noise": args.force_noise, "seed": args.seed}
+    given = {k: v for k, v in sensors.items() if v is not None}  # the rest: emulate_sensors' defaults
+    if given and not args.emulate_sensors:
+        raise ValueError(
+            f"--{next(iter(given)).replace('_', '-')}: only with --emulate-sensors (it sets the emulation)"
+        )
+    try:
+        r = identify_log(
+            args.log,
+            out,
+            prior=args.prior,
+            report=report,
+            check=args.check,
+            figure=args.figure,
+            cutoff_hz=args.cutoff_hz,
+            hold=args.hold,
+            emulate=given if args.emulate_sensors else None,
+            reversals=args.reversals,
+        )
+    except OptionError as e:  # named as on this command line, not as the Python argument
+        raise ValueError(e.named(f"--{e.option.replace('_', '-')}")) from None
     print(format_report(r))
     wrote = [str(out)] + ([str(report)] if report else []) + ([f"{args.figure}.png/svg"] if args.figure else [])
     print(f"wrote {', '.join(wrote)}")
@@ -604,7 +611,12 @@ def _add_study_commands(sub):
     sp.add_argument("--report", metavar="REPORT.json", help="also write the report as JSON")
     sp.add_argument("--check", metavar="LOG", help="a second log: how well the identified model predicts its forces")
     sp.add_argument("--figure", metavar="STEM", help="with --check: the figure of logged vs predicted forces")
-    sp.add_argument("--cutoff-hz", type=float, default=20.0, help="low-pass cutoff of the zero-phase filter (20 Hz)")
+    sp.add_argument(
+        "--cutoff-hz",
+        type=float,
+        default=20.0,
+        help="low-pass cutoff of the zero-phase filter, > 0 and below the log's Nyquist frequency (20 Hz)",
+    )
     sp.add_argument(
         "--reversals",
         choices=["auto", "exclude", "keep"],
@@ -624,14 +636,13 @@ def _add_study_commands(sub):
         action="store_true",
         help="for a simulated log: quantise the positions and add force noise first",
     )
-    sp.add_argument("--encoder-bits", type=int, default=18, help="with --emulate-sensors: bits a turn (18)")
+    sp.add_argument("--encoder-bits", type=int, help="with --emulate-sensors: bits a turn, in [8, 32] (18)")
     sp.add_argument(
         "--force-noise",
         type=float,
-        default=0.002,
-        help="with --emulate-sensors: force noise std as a fraction of the limits (0.002)",
+        help="with --emulate-sensors: force noise std as a fraction of the limits, in [0, 0.5) (0.002)",
     )
-    sp.add_argument("--seed", type=int, default=0, help="with --emulate-sensors: noise seed (0)")
+    sp.add_argument("--seed", type=int, help="with --emulate-sensors: noise seed, >= 0 (0)")
     sp.set_defaults(func=_cmd_identify)
 
     sp = sub.add_parser(

@@ -29,10 +29,13 @@ for the filter, or one with non-finite samples is refused with what is missing.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
+from ..schema import Bounds
 from .params import ScaraParams
 from .regressor import PARAMETERS, identifiable, parameters, regressor
 
@@ -45,12 +48,105 @@ __all__ = [
     "consistency",
     "make_consistent",
     "emulate_sensors",
+    "OptionError",
+    "OPTION_RANGES",
+    "check_option",
+    "sampling_rate",
 ]
 
 
 #: The largest condition number of the column-scaled regressor a log may have (the shipped
 #: excitation has 5.6; a log of a settling fixed point 2.5e6).
 MAX_CONDITION = 1e4
+
+
+class OptionError(ValueError):
+    """An option of the identification outside its range, in one line: ``option`` (its
+    Python name), ``value``, ``why`` (what it must be). :meth:`named` says the same with the
+    option spelled as the caller's user wrote it (``--cutoff-hz`` on the command line)."""
+
+    def __init__(self, option: str, value: Any, why: str):
+        self.option, self.value, self.why = option, value, why
+        super().__init__(self.named(option))
+
+    def named(self, name: str) -> str:
+        """The message with the option called ``name``."""
+        shown = f"{self.value:g}" if isinstance(self.value, float) else repr(self.value)
+        return f"{name} = {shown}: {self.why}"
+
+
+#: Each number option of the identification: (an integer?, its range, unit, what it is).
+OPTION_RANGES: dict[str, tuple[bool, Bounds, str, str]] = {
+    "cutoff_hz": (False, Bounds(0.0, low_open=True), "Hz", ""),
+    "trim_s": (False, Bounds(0.0), "s", "dropped at each end"),
+    "decimate": (True, Bounds(1.0), "", "one row every this many samples"),
+    "slow_fraction": (False, Bounds(0.0, 1.0, True, True), "", "a fraction of the RMS speed"),
+    "slow_window_s": (False, Bounds(0.0, 2.0), "s", ""),
+    "lags": (True, Bounds(1.0, 200.0), "", ""),
+    "encoder_bits": (True, Bounds(8.0, 32.0), "", "bits a turn"),
+    "quill_step": (False, Bounds(0.0, 0.01, True, True), "m", ""),
+    "force_noise": (False, Bounds(0.0, 0.5, high_open=True), "", "a fraction of the force limits"),
+    "seed": (True, Bounds(0.0), "", ""),
+}
+REVERSALS = ("auto", "exclude", "keep")
+#: The options that take one of a few words: (the words, how a message offers them).
+_CHOICES = {
+    "hold": (
+        ("zoh", "sample"),
+        "choose 'zoh' (each force held until the next row, as a controller applies it) or 'sample' "
+        "(forces sampled at the row's time)",
+    ),
+    "reversals": (REVERSALS, f"choose one of {', '.join(map(repr, REVERSALS))}"),
+}
+
+
+def check_option(name: str, value: Any, *, fs: float | None = None, log: str = "the log") -> Any:
+    """``value`` of the option ``name`` checked against its range (:data:`OPTION_RANGES`,
+    ``hold`` and ``reversals`` against their choices) and returned; ``cutoff_hz`` must also
+    lie below the Nyquist frequency ``fs / 2`` of ``log`` when its sampling rate ``fs``
+    (Hz) is given.
+
+    Raises
+    ------
+    OptionError
+        Naming the option, the value and the range.
+    """
+    if name in _CHOICES:
+        words, offer = _CHOICES[name]
+        if not isinstance(value, str) or value not in words:
+            raise OptionError(name, value, offer)
+        return value
+    integer, b, unit, what = OPTION_RANGES[name]
+    rng = f"{b.text} {unit}".strip()
+    if name == "cutoff_hz" and fs is not None:
+        rng += f" and below the Nyquist frequency {0.5 * fs:g} Hz of {log}"
+    verb = "must be an integer" if integer else "must lie" if rng.startswith("in ") else "must be"
+    why = f"{verb} {rng}" + (f" ({what})" if what else "")
+    if integer:
+        ok = (
+            isinstance(value, (int, np.integer))
+            and not isinstance(value, (bool, np.bool_))
+            and b.contains(float(value))
+        )
+    else:
+        ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, (bool, np.bool_))
+        ok = ok and math.isfinite(value) and b.contains(float(value))
+    if ok and name == "cutoff_hz" and fs is not None and not value < 0.5 * fs:
+        ok = False
+    if not ok:
+        raise OptionError(name, value, why)
+    return value
+
+
+def sampling_rate(t) -> float | None:
+    """1 / (t[1] - t[0]) of a log's times (Hz); None when they cannot tell one."""
+    try:
+        t = np.asarray(t, float)
+    except (TypeError, ValueError):
+        return None
+    if t.ndim != 1 or len(t) < 2 or not np.isfinite(t[:2]).all() or not t[1] > t[0]:
+        return None
+    return float(1.0 / (t[1] - t[0]))
 
 
 @dataclass(frozen=True)
@@ -90,8 +186,7 @@ def derivatives(t, q, cutoff_hz: float = 20.0):
     t, q = np.asarray(t, float), np.asarray(q, float)
     dt = float(t[1] - t[0])
     fs = 1.0 / dt
-    if not 0 < cutoff_hz < 0.5 * fs:
-        raise ValueError(f"cutoff_hz = {cutoff_hz}: must lie in (0, {0.5 * fs:g}) Hz (half the sampling rate)")
+    check_option("cutoff_hz", cutoff_hz, fs=fs)
     b, a = butter(4, cutoff_hz / (0.5 * fs))
     qf = filtfilt(b, a, q, axis=0)
     qd = np.gradient(qf, dt, axis=0)
@@ -113,11 +208,7 @@ def _aligned(t, q, tau, hold: str):
     dt = np.diff(t)
     if not (np.all(dt > 0) and np.ptp(dt) <= 1e-6 * dt.mean()):
         raise ValueError("log: the sample times must increase at a constant rate (resample the log first)")
-    if hold not in ("zoh", "sample"):
-        raise ValueError(
-            f"hold = {hold!r}: choose 'zoh' (each force held until the next row, as a controller "
-            "applies it) or 'sample' (forces sampled at the row's time)"
-        )
+    check_option("hold", hold)
     if hold == "zoh":
         # tau_k acts over [t_k, t_k+1): the force about t_k is the mean of the two held values
         # (without this, the half-step lag reads as viscous damping: M w^2 dt / 2 per joint).
@@ -125,9 +216,19 @@ def _aligned(t, q, tau, hold: str):
     return t, q, tau
 
 
+def _check_rows(t, cutoff_hz, decimate, trim_s) -> None:
+    """The options choosing a fit's rows, checked before any work."""
+    check_option("cutoff_hz", cutoff_hz, fs=sampling_rate(t))
+    if decimate is not None:
+        check_option("decimate", decimate)
+    check_option("trim_s", trim_s)
+
+
 def _rows(t, n: int, trim_s: float, cutoff_hz: float, decimate: int | None) -> slice:
     dt = float(t[1] - t[0])
     k0 = int(round(trim_s / dt))
+    if n - 2 * k0 < 2:
+        raise OptionError("trim_s", trim_s, f"must be >= 0 s and below half the log's duration ({0.5 * n * dt:g} s)")
     if decimate is None:
         decimate = int(round(1.0 / (dt * 2.0 * cutoff_hz)))
     return slice(k0, n - k0, max(1, int(decimate)))
@@ -139,6 +240,7 @@ def prepare(t, q, tau, *, cutoff_hz: float = 20.0, decimate: int | None = None, 
     ``trim_s`` dropped at both ends (filter transients)."""
     from scipy.signal import filtfilt
 
+    _check_rows(t, cutoff_hz, decimate, trim_s)
     t, q, tau = _aligned(t, q, tau, hold)
     qf, qd, qdd, (b, a) = derivatives(t, q, cutoff_hz)
     tf = filtfilt(b, a, tau, axis=0)
@@ -302,7 +404,6 @@ def _robust_cov(Aw, rw, m: int, p: int, lags: int) -> np.ndarray:
 #: residual there is this many times its RMS elsewhere (measured: 1.02-1.22 on logs of arms
 #: without dry friction, 5-11 with MuJoCo's ``frictionloss``).
 REVERSAL_RATIO = 1.3
-REVERSALS = ("auto", "exclude", "keep")
 
 
 def _weighted_fit(A, Y, y, use):
@@ -368,6 +469,26 @@ def _reversal_rows(A, Y, y, near, reversals: str):
     return ~(near & drop[None, :]), ratio, drop, every
 
 
+def _numbers(x) -> bool:
+    """``x`` is a sequence of real numbers (not strings or booleans)."""
+    try:
+        return all(isinstance(v, (int, float, np.number)) and not isinstance(v, (bool, np.bool_)) for v in x)
+    except TypeError:
+        return False
+
+
+def _check_fit_options(t, cutoff_hz, decimate, trim_s, hold, slow_fraction, slow_window_s) -> float:
+    """The options of a fit checked at entry, before any work (the cutoff against the log's
+    Nyquist frequency where its times tell it); returns the slow-row window (s): the one
+    given, else 2 / cutoff_hz, the zero-phase filter's reach."""
+    _check_rows(t, cutoff_hz, decimate, trim_s)
+    check_option("hold", hold)
+    check_option("slow_fraction", slow_fraction)
+    if slow_window_s is None:
+        return 2.0 / cutoff_hz
+    return float(check_option("slow_window_s", slow_window_s))
+
+
 def identify(
     t,
     q,
@@ -404,15 +525,13 @@ def identify(
     one, sigma^2 (AᵀA)^-1, kept as ``std_classical``;
     ``diagnostics`` (:class:`FitDiagnostics`) says whether the residual is noise and, when it
     is not, which joint and which region: then the standard deviations are not calibrated."""
-    if reversals not in REVERSALS:
-        raise ValueError(f"reversals = {reversals!r}: choose one of {', '.join(REVERSALS)}")
-    if not (isinstance(slow_fraction, (int, float)) and 0.0 < slow_fraction < 1.0):
-        raise ValueError(f"slow_fraction = {slow_fraction!r}: must lie in (0, 1) (a fraction of the RMS speed)")
-    window = 2.0 / cutoff_hz if slow_window_s is None else slow_window_s
-    if not (isinstance(window, (int, float)) and 0.0 <= window <= 2.0):
-        raise ValueError(f"slow_window_s = {slow_window_s!r}: must lie in [0, 2] s")
-    if lags is not None and (isinstance(lags, bool) or not isinstance(lags, int) or not 1 <= lags <= 200):
-        raise ValueError(f"lags = {lags!r}: must be an integer in [1, 200]")
+    window = _check_fit_options(t, cutoff_hz, decimate, trim_s, hold, slow_fraction, slow_window_s)
+    check_option("reversals", reversals)
+    if lags is not None:
+        check_option("lags", lags)
+    g = np.asarray(gravity, dtype=float) if _numbers(gravity) else None
+    if g is None or g.shape != (3,) or not np.isfinite(g).all():
+        raise ValueError(f"gravity = {gravity!r}: expected 3 finite numbers (m/s^2)")
     names, T, Y, y, qd, near = _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction, window)
     m, p = Y.shape[0], len(names)
     A = Y.reshape(-1, p)
@@ -421,7 +540,13 @@ def identify(
     if few:
         raise ValueError(
             f"log: joint(s) {', '.join(map(str, few))} keep too few rows away from velocity reversal "
-            f"(slow_fraction = {slow_fraction}, slow_window_s = {window:g}); lower them or log more motion"
+            f"(slow_fraction = {slow_fraction}, "
+            + (
+                f"slow_window_s = {window:g}); lower them"
+                if slow_window_s is not None
+                else f"within 2 / cutoff_hz = {window:g} s of a slow moment); raise the cutoff"
+            )
+            + " or log more motion"
         )
     mask = use.reshape(-1)
     s = np.linalg.svd(A[mask] / np.linalg.norm(A[mask], axis=0), compute_uv=False)
@@ -474,12 +599,9 @@ def emulate_sensors(
     quantised to ``encoder_bits`` bits a turn, the quill to ``quill_step`` m, and Gaussian
     force noise of ``force_noise`` x each force limit (standard deviation). Deterministic
     for a seed."""
-    if isinstance(encoder_bits, bool) or not isinstance(encoder_bits, int) or not 8 <= encoder_bits <= 32:
-        raise ValueError(f"encoder_bits = {encoder_bits!r}: must be an integer in [8, 32]")
-    if not (isinstance(force_noise, (int, float)) and 0 <= force_noise < 0.5):
-        raise ValueError(f"force_noise = {force_noise!r}: must lie in [0, 0.5) (a fraction of the force limits)")
-    if not (isinstance(quill_step, (int, float)) and 0 < quill_step < 1e-2):
-        raise ValueError(f"quill_step = {quill_step!r}: must lie in (0, 0.01) m")
+    for name, value in (("encoder_bits", encoder_bits), ("quill_step", quill_step), ("force_noise", force_noise)):
+        check_option(name, value)
+    check_option("seed", seed)
     step = np.array([2 * np.pi / 2**encoder_bits, 2 * np.pi / 2**encoder_bits, quill_step])
     rng = np.random.default_rng(seed)
     q = np.round(np.asarray(q, float) / step) * step

@@ -14,7 +14,16 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write_json, atomic_write_text
-from ..model.identify import emulate_sensors, identify, make_consistent, prepare, slow_rows, to_params
+from ..model.identify import (
+    check_option,
+    emulate_sensors,
+    identify,
+    make_consistent,
+    prepare,
+    sampling_rate,
+    slow_rows,
+    to_params,
+)
 from ..model.params import ScaraParams, load_params, params_toml, preset
 from ..model.regressor import inverse_dynamics_many
 from ..outputs.plots import fig_identification
@@ -141,6 +150,11 @@ def check_prediction(
     force (a resting joint's dry friction can be anything up to its level). The samples near
     reversal have their own RMS error (``near_reversal_rms_error_Nm_Nm_N``) and share
     (``near_reversal_share``); ``all_samples_relative_rms_error`` counts every sample."""
+    check_option("cutoff_hz", cutoff_hz, fs=sampling_rate(t))
+    check_option("hold", hold)
+    check_option("slow_fraction", slow_fraction)
+    if slow_window_s is not None:
+        check_option("slow_window_s", slow_window_s)
     ts, qf, qd, qdd, measured = prepare(t, q, tau, cutoff_hz=cutoff_hz, decimate=1, hold=hold)
     predicted = inverse_dynamics_many(params, qf, qd, qdd)
     window = 2.0 / cutoff_hz if slow_window_s is None else slow_window_s
@@ -211,6 +225,25 @@ def _check_section(params, p0, check, checked, emulate, figure, cutoff_hz, hold)
     return out
 
 
+_EMULATE_KEYS = ("encoder_bits", "quill_step", "force_noise", "seed")
+
+
+def _check_emulate(emulate) -> None:
+    """``emulate``: None or keywords of :func:`~scara_mj.model.identify.emulate_sensors`, each
+    in its range."""
+    if emulate is None:
+        return
+    if not isinstance(emulate, dict):
+        raise ValueError(f"emulate = {emulate!r}: expected None or a dict of {', '.join(_EMULATE_KEYS)}")
+    unknown = sorted(set(emulate) - set(_EMULATE_KEYS))
+    if unknown:
+        raise ValueError(
+            f"emulate: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(_EMULATE_KEYS)}"
+        )
+    for k, v in emulate.items():
+        check_option(k, v)
+
+
 def identify_log(
     log: str | Path,
     out: str | Path,
@@ -233,13 +266,22 @@ def identify_log(
 
     The report's ``diagnostics`` say whether the fit's residual is noise (``calibrated``) and
     otherwise name the joint and the region (``findings``); its ``uncertainty`` line says
-    how the standard deviations may be read."""
+    how the standard deviations may be read.
+
+    Every option is checked before the work (:func:`scara_mj.model.identify.check_option`:
+    an :class:`~scara_mj.model.identify.OptionError` naming it and its range; ``cutoff_hz``
+    also below the Nyquist frequency of each log)."""
+    check_option("hold", hold)
+    check_option("reversals", reversals)
+    _check_emulate(emulate)
     p0, prior_label = _prior(prior)
     t, q, tau, ours = _read_log(log)
+    check_option("cutoff_hz", cutoff_hz, fs=sampling_rate(t), log=f"log {str(log)!r}")
     _check_hold(log, ours, hold)
     checked = None
     if check is not None:
         checked = _read_log(check)  # refused before the work, not after it
+        check_option("cutoff_hz", cutoff_hz, fs=sampling_rate(checked[0]), log=f"log {str(check)!r}")
         _check_hold(check, checked[3], hold)
     if emulate is not None:
         q, tau = emulate_sensors(p0, q, tau, **emulate)
