@@ -302,3 +302,219 @@ def test_a_parameter_file_states_the_range_of_a_non_finite_value():
         ScaraParams(link1_mass=math.nan)
     with pytest.raises(ValueError, match=re.escape("damping[1] = inf: must be finite (not NaN or inf) and >= 0")):
         ScaraParams(damping=(0.0, math.inf, 0.0))
+
+
+# ---- item 8: identify's options, checked at entry and named as the user wrote them -----------
+RATE_HZ = 1000.0  # the synthetic log's sampling rate: its Nyquist frequency is 500 Hz
+
+
+@pytest.fixture(scope="module")
+def synthetic_log(tmp_path_factory):
+    """A 3 s log at 1 kHz (the options are checked before any fit, so any motion does)."""
+    t = np.arange(3000) / RATE_HZ
+    q = np.stack([0.3 * np.sin(4.4 * t), 0.5 + 0.4 * np.sin(6.9 * t), 0.05 + 0.02 * np.sin(5.7 * t)], axis=1)
+    tau = np.random.default_rng(0).normal(size=q.shape)
+    path = tmp_path_factory.mktemp("ident") / "log.npz"
+    np.savez(path, t=t, q=q, tau=tau)
+    return path
+
+
+def _identify_cli(capsys, *args) -> tuple[int, str]:
+    from scara_mj.apps.cli import main
+
+    code = main(["identify", *map(str, args)])
+    err = capsys.readouterr().err.strip()
+    return code, err
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "nan", "inf", "500", "600"])
+def test_identify_refuses_a_cutoff_outside_0_and_the_nyquist_frequency_naming_the_option(
+    synthetic_log, tmp_path, capsys, value
+):
+    out = tmp_path / "p.toml"
+    code, err = _identify_cli(capsys, synthetic_log, "--out", out, "--cutoff-hz", value)
+    shown = f"{float(value):g}"
+    assert code == 2 and err == (
+        f"scara-mj identify: error: --cutoff-hz = {shown}: must be > 0 Hz and below the Nyquist frequency "
+        f"{0.5 * RATE_HZ:g} Hz of log '{synthetic_log}'"
+    ), err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ["--emulate-sensors", "--encoder-bits", "40"],
+            "--encoder-bits = 40: must be an integer in [8, 32] (bits a turn)",
+        ),
+        (
+            ["--emulate-sensors", "--force-noise", "0.7"],
+            "--force-noise = 0.7: must lie in [0, 0.5) (a fraction of the force limits)",
+        ),
+        (["--emulate-sensors", "--force-noise", "nan"], "--force-noise = nan: must lie in [0, 0.5)"),
+        (["--emulate-sensors", "--seed", "-1"], "--seed = -1: must be an integer >= 0"),
+        # set without the flag that uses them: they would be ignored
+        (["--encoder-bits", "12"], "--encoder-bits: only with --emulate-sensors"),
+        (["--seed", "3"], "--seed: only with --emulate-sensors"),
+    ],
+)
+def test_identify_sensor_options_are_named_with_their_range(synthetic_log, tmp_path, capsys, args, message):
+    code, err = _identify_cli(capsys, synthetic_log, "--out", tmp_path / "p.toml", *args)
+    assert code == 2 and err.startswith(f"scara-mj identify: error: {message}"), err
+    assert "slow_window_s" not in err and "emulate" not in err.split("error: ")[1].split(":")[0]
+
+
+def _opt_error(call) -> str:
+    from scara_mj.model.identify import OptionError
+
+    with pytest.raises(OptionError) as e:
+        call()
+    return str(e.value)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"cutoff_hz": 0}, "cutoff_hz = 0: must be > 0 Hz and below the Nyquist frequency 500 Hz of the log"),
+        ({"cutoff_hz": -5.0}, "cutoff_hz = -5: must be > 0 Hz and below the Nyquist frequency 500 Hz of the log"),
+        ({"cutoff_hz": math.nan}, "cutoff_hz = nan: must be > 0 Hz"),
+        ({"cutoff_hz": "20"}, "cutoff_hz = '20': must be > 0 Hz"),
+        ({"decimate": 0}, "decimate = 0: must be an integer >= 1"),
+        ({"trim_s": -1.0}, "trim_s = -1: must be >= 0 s"),
+        ({"trim_s": 5.0}, "trim_s = 5: must be >= 0 s and below half the log's duration (1.5 s)"),
+        ({"slow_fraction": math.nan}, "slow_fraction = nan: must lie in (0, 1)"),
+        ({"slow_window_s": 3.0}, "slow_window_s = 3: must lie in [0, 2] s"),
+        ({"lags": 0}, "lags = 0: must be an integer in [1, 200]"),
+        ({"reversals": "no"}, "reversals = 'no': choose one of 'auto', 'exclude', 'keep'"),
+        ({"hold": "later"}, "hold = 'later': choose 'zoh'"),
+    ],
+)
+def test_identify_checks_its_arguments_by_their_python_names(synthetic_log, options, message):
+    from scara_mj.model.identify import identify
+
+    z = np.load(synthetic_log)
+    assert _opt_error(lambda: identify(z["t"], z["q"], z["tau"], **options)).startswith(message)
+
+
+def test_the_other_identification_functions_check_theirs(synthetic_log, tmp_path):
+    from scara_mj.model.identify import derivatives, emulate_sensors, prepare
+    from scara_mj.model.params import preset
+    from scara_mj.studies.identification import check_prediction, identify_log
+
+    z = np.load(synthetic_log)
+    t, q, tau = z["t"], z["q"], z["tau"]
+    nyq = "cutoff_hz = 0: must be > 0 Hz and below the Nyquist frequency 500 Hz of"
+    assert _opt_error(lambda: derivatives(t, q, cutoff_hz=0)).startswith(nyq)
+    assert _opt_error(lambda: prepare(t, q, tau, cutoff_hz=0)).startswith(nyq)
+    assert _opt_error(lambda: check_prediction(preset("paper"), t, q, tau, cutoff_hz=0)).startswith(nyq)
+    assert _opt_error(lambda: identify_log(synthetic_log, tmp_path / "p.toml", cutoff_hz=0)) == (
+        f"{nyq} log '{synthetic_log}'"
+    )
+    assert _opt_error(lambda: emulate_sensors(preset("paper"), q, tau, seed=-1)) == "seed = -1: must be an integer >= 0"
+    with pytest.raises(ValueError, match=re.escape("emulate: unknown key(s) 'bits'; allowed: encoder_bits")):
+        identify_log(synthetic_log, tmp_path / "p.toml", emulate={"bits": 12})
+    with pytest.raises(ValueError, match=re.escape("gravity = (0, 0, nan): expected 3 finite numbers")):
+        from scara_mj.model.identify import identify
+
+        identify(t, q, tau, gravity=(0, 0, math.nan))
+    assert not (tmp_path / "p.toml").exists()
+
+
+# ---- item 19: metrics.json's controller name and overshoot -------------------------------------
+def _log(t, q, q_ref, q_end=None):
+    from scara_mj.sim.log import SimLog
+
+    z = np.zeros_like(q)
+    meta = {} if q_end is None else {"q_end": list(q_end)}
+    return SimLog(t, q, z, q_ref, z, z, z, z, z, np.zeros(len(t), bool), meta=meta)
+
+
+def _second_order_step(t, a, b, zeta, wn):
+    """The unit-gain second-order response from rest at a to a step to b (closed form)."""
+    wd = wn * math.sqrt(1.0 - zeta**2)
+    return b - (b - a) * np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / math.sqrt(1.0 - zeta**2) * np.sin(wd * t))
+
+
+def test_the_overshoot_of_a_second_order_step_is_its_closed_form():
+    from scara_mj.model.params import preset
+    from scara_mj.sim.log import compute_metrics
+
+    t = np.arange(0.0, 3.0, 1e-4)
+    a, b = np.array([0.0, 1.0, 0.02]), np.array([0.8, 0.2, 0.12])  # theta2 moves down
+    zeta = np.array([0.2, 0.5, 0.7])
+    q = np.stack([_second_order_step(t, a[j], b[j], zeta[j], 12.0) for j in range(3)], axis=1)
+    m = compute_metrics(_log(t, q, np.tile(b, (len(t), 1))), preset("paper"))
+    exact = 100.0 * np.exp(-zeta * np.pi / np.sqrt(1.0 - zeta**2))
+    # sampled every 1e-4 s: the peak is missed by at most (wd dt)^2 / 2 of the oscillation
+    np.testing.assert_allclose(m["overshoot_percent"], exact, rtol=1e-5)
+    assert m["overshoot_null_reason"] == [None, None, None]
+
+
+def test_a_point_to_point_move_tracked_exactly_has_no_overshoot_and_a_joint_at_rest_none():
+    from scara_mj.model.params import preset
+    from scara_mj.sim.log import compute_metrics
+
+    t = np.linspace(0.0, 1.0, 1001)
+    s = 10 * t**3 - 15 * t**4 + 6 * t**5  # a quintic from rest to rest
+    ref = np.stack([0.5 * s, -0.3 * s, np.full_like(t, 0.05)], axis=1)
+    m = compute_metrics(_log(t, ref.copy(), ref), preset("paper"))
+    assert m["overshoot_percent"][:2] == [0.0, 0.0] and m["overshoot_percent"][2] is None
+    assert m["overshoot_null_reason"][2].startswith("no move: start and end differ by 0 m")
+
+
+def test_a_reference_that_goes_out_and_back_has_no_overshoot():
+    from scara_mj.model.params import preset
+    from scara_mj.sim.log import compute_metrics
+
+    # out to 1 and back to 0.1: relative to the net move of 0.1 this read 900 %
+    t = np.linspace(0.0, 2.0, 2001)
+    out_and_back = np.where(t < 1.0, t, 1.0 - 0.9 * (t - 1.0))
+    ref = np.stack([out_and_back, out_and_back, np.full_like(t, 0.05)], axis=1)
+    m = compute_metrics(_log(t, ref + 1e-4, ref), preset("paper"))
+    assert m["overshoot_percent"] == [None, None, None]
+    assert (
+        m["overshoot_null_reason"][0]
+        == "the reference is not one move from start to end (it turns back or passes an end)"
+    )
+
+
+def test_a_pick_and_place_run_reports_no_overshoot_of_57_to_97_percent():
+    from scara_mj.scenarios import scenario_path
+    from scara_mj.sim import runner
+
+    sc = load_scenario(scenario_path("pick_and_place_fast"))
+    log, m = runner.run_scenario(sc, None)
+    assert max(m["max_error_rad_rad_m"]) < 1e-3  # tracked closely...
+    for j, x in enumerate(m["overshoot_percent"]):  # ...so an overshoot, where given, is small
+        assert (x is None and m["overshoot_null_reason"][j]) or (x is not None and x < 1.0), (j, x)
+
+
+def test_the_metrics_controller_is_the_plug_ins_declared_name(tmp_path):
+    from scara_mj.sim import runner
+
+    (tmp_path / "settings_kinds_named.py").write_text(
+        textwrap.dedent("""
+        from scara_mj.control.controllers.pd import PDGravityController
+
+        class Declared(PDGravityController):
+            name = "my_pd"
+
+        class Unnamed(Declared):
+            pass
+        """)
+    )
+    names = {}
+    for cls in ("Declared", "Unnamed"):
+        f = tmp_path / f"{cls}.toml"
+        f.write_text(
+            f'[controller]\nname = "settings_kinds_named:{cls}"\n'
+            '[trajectory]\ntype = "hold"\ntarget = [0.2, 0.4, 0.05]\nduration = 0.05\n'
+        )
+        _, m = runner.run_scenario(load_scenario(f), None)
+        names[cls] = m["controller"]
+    assert names == {"Declared": "my_pd", "Unnamed": "Unnamed"}  # not the module:Class spec
+    doc = (ROOT / "docs" / "metrics.md").read_text()
+    row = next(ln for ln in doc.splitlines() if ln.startswith("| `controller` |"))
+    assert "the `name` attribute" in row and "a plug-in's declared `name`" in row
+    assert "a subclass that sets no `name` of its own is named by its class" in row

@@ -19,7 +19,10 @@ __all__ = [
 
 def format_metrics(m: dict) -> str:
     """A run's metrics as the per-joint table the commands print."""
-    f3 = lambda xs: "  ".join(f"{x:10.3e}" if isinstance(x, (int, float)) else f"{x!s:>10}" for x in xs)
+    # None (JSON null): not defined for that joint, e.g. the overshoot of a joint that does not make one move
+    f3 = lambda xs: "  ".join(
+        f"{x:10.3e}" if isinstance(x, (int, float)) else f"{'-' if x is None else x!s:>10}" for x in xs
+    )
     rows = [
         f"{'':22}{'theta1':>10}  {'theta2':>10}  {'d3':>10}",
         f"{'RMS error':22}{f3(m['rms_error_rad_rad_m'])}",

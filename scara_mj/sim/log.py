@@ -20,7 +20,7 @@ from ..atomic import atomic_write_bytes
 from ..model.params import ScaraParams
 from .errors import ControllerError
 
-__all__ = ["SimLog", "LOG_ARRAYS", "read_npz", "Recorder", "compute_metrics", "motor_metrics"]
+__all__ = ["SimLog", "LOG_ARRAYS", "read_npz", "Recorder", "compute_metrics", "overshoot", "motor_metrics"]
 
 
 LOG_ARRAYS = ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool", "saturated")
@@ -253,12 +253,58 @@ class Recorder:
         return SimLog(**arr, diagnostics=diag, qpos_full=qpos, events=list(events), meta=dict(meta))
 
 
+def overshoot(q, q_ref, q_end, band) -> tuple[list[float | None], list[str | None]]:
+    """Per joint, how far the motion went past the end of its move, in % of the move, where
+    that means something: the joint moves from ``q[0]`` to ``q_end`` by more than its
+    settling ``band``, and its reference is one move between them (a step, or a
+    point-to-point move: it never turns back nor passes either end by more than ``band``).
+    Elsewhere (a joint at rest, a pick-and-place plan going out and back) the overshoot is
+    None and the second list says why.
+
+    Parameters
+    ----------
+    q, q_ref : (n, 3) array
+        The motion and its reference (rad, rad, m).
+    q_end : (3,) array
+        Where the move ends (the plan's end point).
+    band : (3,) array
+        The settling band (rad, rad, m): smaller moves and excursions do not count.
+
+    Returns
+    -------
+    (percent, reason) : two lists of 3
+        ``percent[j]``: 100 max(0, max_t s (q_j(t) - q_end_j)) / abs(q_end_j - q_j(0)), s the
+        sign of the move, or None; ``reason[j]``: None, or why there is no overshoot.
+    """
+    q, q_ref = np.asarray(q, float), np.asarray(q_ref, float)
+    q_end, band = np.asarray(q_end, float), np.asarray(band, float)
+    percent: list[float | None] = []
+    reason: list[str | None] = []
+    for j, unit in enumerate(("rad", "rad", "m")):
+        a, b = float(q[0, j]), float(q_end[j])
+        amp = abs(b - a)
+        if not amp > band[j]:
+            percent.append(None)
+            reason.append(f"no move: start and end differ by {amp:.3g} {unit}, within the settling band {band[j]:g}")
+            continue
+        sign = math.copysign(1.0, b - a)
+        progress = sign * (q_ref[:, j] - a)  # 0 at the start, amp at the end
+        back = np.maximum.accumulate(progress) - progress
+        if progress.min() < -band[j] or progress.max() > amp + band[j] or back.max() > band[j]:
+            percent.append(None)
+            reason.append("the reference is not one move from start to end (it turns back or passes an end)")
+            continue
+        percent.append(float(max(0.0, float((sign * (q[:, j] - b)).max())) / amp * 100.0))
+        reason.append(None)
+    return percent, reason
+
+
 def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -> dict[str, Any]:
     """Tracking and effort metrics of a run.
 
     Per joint: RMS and max ``|q - q_ref|``, final error, settling time (first time after which
-    ``|q - q_ref|`` stays within ``band``), overshoot (% of the step beyond the final
-    reference, for a net move), peak and RMS force; and in all: energy used (integral of
+    ``|q - q_ref|`` stays within ``band``), overshoot (:func:`overshoot`: of a step or a
+    point-to-point move only), peak and RMS force; and in all: energy used (integral of
     sum ``|tau_i qd_i|`` dt, J), the fraction of steps with a saturated command.
     """
     band = np.asarray(band, float)
@@ -285,15 +331,7 @@ def compute_metrics(log: SimLog, params: ScaraParams, band=(1e-3, 1e-3, 1e-3)) -
             settle.append(float(log.t[outside[-1] + 1]))
     out["settling_time_s"] = settle
     out["settling_band_rad_rad_m"] = band.tolist()
-    step = log.q_ref[-1] - log.q[0]
-    over = []
-    for j in range(3):
-        if abs(step[j]) < 1e-9:
-            over.append(0.0)
-        else:
-            beyond = (log.q[:, j] - log.q_ref[-1, j]) * np.sign(step[j])
-            over.append(float(max(0.0, beyond.max()) / abs(step[j]) * 100.0))
-    out["overshoot_percent"] = over
+    out["overshoot_percent"], out["overshoot_null_reason"] = overshoot(log.q, log.q_ref, q_end, band)
     out["peak_force_Nm_Nm_N"] = np.max(np.abs(log.tau), axis=0).tolist()
     out["rms_force_Nm_Nm_N"] = np.sqrt(np.mean(log.tau**2, axis=0)).tolist()
     out["force_limits_Nm_Nm_N"] = list(params.force_limits)
