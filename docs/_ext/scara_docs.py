@@ -43,7 +43,8 @@ def _table(title: str, rows, header=("key", "kind", "required / default", "unit"
         text = _bars(str(x).replace("\n", " "))
         return text if text else " "
 
-    out = [f".. list-table:: {title}", "   :header-rows: 1", "   :widths: 18 26 16 12 40", ""]
+    widths = "18 26 16 12 40" if len(header) == 5 else "20 80"
+    out = [f".. list-table:: {title}", "   :header-rows: 1", f"   :widths: {widths}", ""]
     out.append("   * - " + "\n     - ".join(header))
     for r in rows:
         out.append("   * - " + "\n     - ".join(f"``{cell(r[0])}``" if i == 0 else cell(x) for i, x in enumerate(r)))
@@ -87,6 +88,7 @@ def schema_tables(which: str) -> list[Table | str]:
     string is a paragraph (a world without keys)."""
     if which not in ("scenario", "sweep"):
         raise ValueError(f"schema_tables: which = {which!r}; choose 'scenario' or 'sweep'")
+    from scara_mj.control.controllers.registry import SETTING_KINDS
     from scara_mj.control.trajectory_types import TRAJECTORY_TYPES
     from scara_mj.model.params import PRESETS, ScaraParams
     from scara_mj.schema import table_doc
@@ -95,11 +97,18 @@ def schema_tables(which: str) -> list[Table | str]:
     from scara_mj.sim.worlds import WORLDS
 
     if which == "sweep":
-        from scara_mj.studies.sweep import SAMPLE_PARAMETERS, SWEEP_FIELDS
+        from scara_mj.studies.sweep import SAMPLE_BOUNDS, SAMPLE_PARAMETERS, SWEEP_FIELDS
 
         return [
             ("the top level of a sweep file", _KEY_HEADER, table_doc(SWEEP_FIELDS)),
-            ("[parameters]: what a sweep can vary", ("parameter", "kind"), list(SAMPLE_PARAMETERS.items())),
+            (
+                "[parameters]: what a sweep can vary (its values, low and high in the range shown)",
+                ("parameter", "kind"),
+                [
+                    (k, f"{v} {SAMPLE_BOUNDS[k].text}" if k in SAMPLE_BOUNDS else v)
+                    for k, v in SAMPLE_PARAMETERS.items()
+                ],
+            ),
         ]
     out: list[Table | str] = [("the top level", _KEY_HEADER, table_doc(TOP_FIELDS))]
     meaning = _attribute_docs(ScaraParams)
@@ -123,6 +132,14 @@ def schema_tables(which: str) -> list[Table | str]:
         )
     )
     out.append(("[controller]", _KEY_HEADER, table_doc(CONTROLLER_FIELDS)))
+    out.append(
+        (
+            "[controller.settings]: the kinds a controller declares its settings as (settings_schema), "
+            "a number kind optionally with bounds: 'number > 0', 'numbers3 >= 0', 'integer in [1, 100]'",
+            ("kind", "a setting of it is"),
+            list(SETTING_KINDS.items()),
+        )
+    )
     out.append(("[sim]", _KEY_HEADER, table_doc(SIM_FIELDS)))
     for name, cls in WORLDS.items():
         if cls.keys:
