@@ -35,6 +35,7 @@ import numpy as np
 
 from .params import ScaraParams
 from .regressor import PARAMETERS, identifiable, parameters, regressor
+from .sampling import check_time_axis
 
 __all__ = [
     "Identification",
@@ -110,9 +111,7 @@ def _aligned(t, q, tau, hold: str):
         raise ValueError(f"log: non-finite samples (the first at row {bad}); remove or fill them first")
     if n < 200:
         raise ValueError(f"log: {n} samples are too few (at least 200, a few seconds of motion)")
-    dt = np.diff(t)
-    if not (np.all(dt > 0) and np.ptp(dt) <= 1e-6 * dt.mean()):
-        raise ValueError("log: the sample times must increase at a constant rate (resample the log first)")
+    check_time_axis(t, "log")
     if hold not in ("zoh", "sample"):
         raise ValueError(
             f"hold = {hold!r}: choose 'zoh' (each force held until the next row, as a controller "

@@ -665,14 +665,15 @@ def _open_mp4(mp4: Path, fps: float, preset: str):
 
 
 def _refuse_non_finite(log) -> None:
-    bad = ~np.all(np.isfinite(log.q), axis=1)
-    if log.qpos_full is not None and len(log.qpos_full):
-        bad |= ~np.all(np.isfinite(log.qpos_full), axis=1)
+    from ..sim.log import describe_rows
+
+    bad, which = log.nonfinite_rows(("q", "qpos_full"))
     if bad.any():
         k = int(np.argmax(bad))
         raise ValueError(
-            f"log has non-finite joint positions from t = {float(log.t[k]):.4f} s (row {k}); "
-            "a video of them would show nothing true"
+            f"log has non-finite joint positions from t = {float(log.t[k]):.4f} s (row {k}; {', '.join(which)} "
+            f"in {describe_rows(log.t, bad)}); a video of them would show nothing true (scara-mj view shows "
+            "the run with gaps there)"
         )
 
 
@@ -731,6 +732,7 @@ def render_log(
     """
     check_video_options(options)
     gl_backend()
+    log.check()
     _refuse_non_finite(log)
     if model is None:
         model, params = model_for_log(log)

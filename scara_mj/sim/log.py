@@ -18,12 +18,25 @@ import numpy as np
 
 from ..atomic import atomic_write_bytes
 from ..model.params import ScaraParams
+from ..model.sampling import check_time_axis
 from .errors import ControllerError
 
-__all__ = ["SimLog", "LOG_ARRAYS", "read_npz", "Recorder", "compute_metrics", "motor_metrics"]
+__all__ = [
+    "SimLog",
+    "LOG_ARRAYS",
+    "LOG_COLUMNS",
+    "read_npz",
+    "check_log_arrays",
+    "describe_rows",
+    "Recorder",
+    "compute_metrics",
+    "motor_metrics",
+]
 
 
 LOG_ARRAYS = ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool", "saturated")
+#: The columns of each array of a log, one row per step (None: one value a row, shape (n,)).
+LOG_COLUMNS: dict[str, int | None] = {k: 3 for k in LOG_ARRAYS} | {"t": None, "saturated": None}
 
 
 def read_npz(path, *, required=(), what: str = "a log") -> dict[str, np.ndarray]:
@@ -43,7 +56,9 @@ def read_npz(path, *, required=(), what: str = "a log") -> dict[str, np.ndarray]
         with np.load(path, allow_pickle=False) as z:
             if not hasattr(z, "files"):
                 raise ValueError("it holds a single array, not an archive of arrays")
-            arrays = {k: z[k] for k in z.files}
+            arrays = {k: _array(z, k, label, what) for k in z.files}
+    except _ObjectArray as e:
+        raise ValueError(str(e)) from None
     except (zipfile.BadZipFile, EOFError, zlib.error):
         raise ValueError(f"{label} is not {what}: the archive is truncated or damaged") from None
     except (OSError, ValueError) as e:
@@ -55,6 +70,137 @@ def read_npz(path, *, required=(), what: str = "a log") -> dict[str, np.ndarray]
     if missing:
         raise ValueError(f"{label} is not {what}: arrays {', '.join(missing)} are missing")
     return arrays
+
+
+class _ObjectArray(Exception):
+    """An archive's array of Python objects (its message is the one-line refusal)."""
+
+
+def _array(z, key: str, label: str, what: str) -> np.ndarray:
+    """Array ``key`` of the open archive ``z``; one of Python objects is refused by name
+    (NumPy would have to unpickle it, which can run code)."""
+    try:
+        return z[key]
+    except ValueError as e:
+        if "allow_pickle" not in str(e):
+            raise
+        raise _ObjectArray(
+            f"{label}: array {key!r} holds Python objects (dtype object); {what} holds only numeric "
+            "arrays (objects are never unpickled: that can run code)"
+        ) from None
+
+
+def _expected_shape(key: str, n: int | str, a: np.ndarray) -> tuple | None:
+    """The shape array ``key`` of an ``n``-row log must have (None: not an array of a log)."""
+    if key in LOG_COLUMNS:
+        cols = LOG_COLUMNS[key]
+        return (n,) if cols is None else (n, cols)
+    if key.startswith("diag_"):
+        return (n,)
+    if key == "qpos_full":  # the scene's coordinates: the arm's 3, then its world's
+        return (n, a.shape[1] if a.ndim == 2 and a.shape[1] >= 3 else "m >= 3")
+    return None
+
+
+def check_log_arrays(arrays: Mapping[str, Any], where: str = "log", names=None) -> int:
+    """Check the arrays of a log: each there, of numbers, of its shape, all with the rows of
+    a finite time axis that increases at a constant rate (:func:`~scara_mj.model.sampling.check_time_axis`).
+
+    The one check of a log for every reader (``SimLog.load_npz``, so ``view`` and ``render``;
+    ``identify``; :meth:`SimLog.check` of a log in memory).
+
+    Parameters
+    ----------
+    arrays : mapping of str to array_like
+        The log's arrays by their name in ``log.npz``: ``t`` (n,) s; ``q``, ``qd``, ``q_ref``,
+        ``qd_ref``, ``qdd_ref``, ``tau_cmd``, ``tau``, ``tool`` (n, 3); ``saturated`` (n,);
+        ``diag_NAME`` (n,); ``qpos_full`` (n, m). Other names are not checked.
+    where : str
+        How the message names the log (e.g. ``"log 'runs/p/log.npz'"``).
+    names : iterable of str, optional
+        The arrays that must be there and are checked (default: every one ``arrays`` holds).
+
+    Returns
+    -------
+    int
+        n, the number of rows.
+
+    Raises
+    ------
+    ValueError
+        One line naming ``where``, the array, its shape or dtype and the expected one.
+    """
+    names = list(arrays) if names is None else list(names)
+    if "t" not in names:
+        names.insert(0, "t")
+    missing = [k for k in names if k not in arrays]
+    if missing:
+        shapes = ", ".join(
+            f"{k!r} {_shape_text(_expected_shape(k, 'n', np.zeros(0)) or ('n', '...'))}" for k in missing
+        )
+        raise ValueError(f"{where}: no array {shapes}")
+    t = np.asarray(arrays["t"])
+    if t.ndim != 1:
+        raise ValueError(f"{where}: array 't' has shape {t.shape}; expected (n,), one time per row (s)")
+    n = len(t)
+    for k in names:
+        a = np.asarray(arrays[k])
+        want = _expected_shape(k, n, a)
+        if want is None:
+            continue
+        if a.dtype.kind not in "biuf":
+            raise ValueError(
+                f"{where}: array {k!r} holds {a.dtype} values; expected numbers, shape {_shape_text(want)}"
+            )
+        if a.shape != want:
+            raise ValueError(
+                f"{where}: array {k!r} has shape {a.shape}; expected {_shape_text(want)} "
+                f"(a row for each of the {n} times in t{_columns_text(k)})"
+            )
+    check_time_axis(t, where)
+    return n
+
+
+def _shape_text(shape) -> str:
+    return "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+
+
+def _columns_text(key: str) -> str:
+    if key == "tool":
+        return ", 3 columns: x, y, z in m"
+    if LOG_COLUMNS.get(key) == 3:
+        return ", 3 columns: theta1, theta2, d3"
+    if key == "qpos_full":
+        return ", the scene's coordinates"
+    return ""
+
+
+def describe_rows(t, rows, most: int = 3) -> str:
+    """Where the marked rows of a log are, in words: how many of all, and the first ``most``
+    runs of consecutive rows by row number and time (e.g. ``"100 of 2500 rows: 100-199
+    (t = 0.1000-0.1990 s)"``).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        The log's times, s.
+    rows : array_like of bool, shape (n,)
+        The marked rows.
+    most : int
+        How many runs to name; the rest are counted.
+    """
+    t, rows = np.asarray(t, float), np.asarray(rows, bool)
+    k = np.flatnonzero(rows)
+    if k.size == 0:
+        return f"0 of {len(t)} rows"
+    breaks = np.flatnonzero(np.diff(k) > 1)
+    starts, ends = np.r_[k[0], k[breaks + 1]], np.r_[k[breaks], k[-1]]
+    spans = [
+        f"{a} (t = {t[a]:.4f} s)" if a == b else f"{a}-{b} (t = {t[a]:.4f}-{t[b]:.4f} s)"
+        for a, b in zip(starts[:most], ends[:most])
+    ]
+    more = f" and {len(starts) - most} more runs of rows" if len(starts) > most else ""
+    return f"{k.size} of {len(t)} rows: {', '.join(spans)}{more}"
 
 
 @dataclass
@@ -87,13 +233,36 @@ class SimLog:
         pose is ``tool`` (position) and this yaw; the tool z axis always points down)."""
         return np.remainder(self.q[:, 0] + self.q[:, 1] + np.pi, 2 * np.pi) - np.pi
 
-    def save_npz(self, path) -> Path:
-        """Save the log as a compressed NumPy archive (atomically); :meth:`load_npz` reads it."""
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The log's arrays by their name in ``log.npz`` (``diag_NAME``, ``qpos_full`` if recorded)."""
         arrays = {k: getattr(self, k) for k in LOG_ARRAYS}
         for k, v in self.diagnostics.items():
             arrays[f"diag_{k}"] = v
         if self.qpos_full is not None:
             arrays["qpos_full"] = self.qpos_full
+        return arrays
+
+    def check(self, where: str = "log") -> int:
+        """Check the log's arrays as :meth:`load_npz` checks a file's (:func:`check_log_arrays`);
+        returns its row count. Raises ValueError naming the array and the shape expected."""
+        return check_log_arrays(self.arrays(), where)
+
+    def nonfinite_rows(self, names=(*LOG_ARRAYS, "qpos_full")) -> tuple[np.ndarray, list[str]]:
+        """The rows where an array of ``names`` holds NaN or an infinity (bool, shape (n,)),
+        and those arrays' names. Diagnostics are not looked at (NaN there: not reported)."""
+        bad = np.zeros(len(self.t), bool)
+        which = []
+        for k, a in self.arrays().items():
+            if k in names and len(a):
+                rows = ~np.isfinite(np.asarray(a, float).reshape(len(a), -1)).all(axis=1)
+                if rows.any():
+                    bad |= rows
+                    which.append(k)
+        return bad, which
+
+    def save_npz(self, path) -> Path:
+        """Save the log as a compressed NumPy archive (atomically); :meth:`load_npz` reads it."""
+        arrays: dict[str, Any] = self.arrays()
         arrays["meta_json"] = np.array(json.dumps({"meta": self.meta, "events": self.events}, default=float))
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
@@ -103,8 +272,11 @@ class SimLog:
     def load_npz(cls, path) -> SimLog:
         """The log saved at ``path`` by :meth:`save_npz`; a file that is not one is a one-line
         ValueError naming it and what is wrong (missing, a folder, truncated, not an .npz
-        archive, arrays missing or of different lengths)."""
+        archive, an array missing, of Python objects or text, of a shape other than its
+        own, or a time axis that is not finite, increasing and evenly sampled:
+        :func:`check_log_arrays`)."""
         z = read_npz(path, required=(*LOG_ARRAYS, "meta_json"), what="a scara-mj log (saved by SimLog.save_npz)")
+        check_log_arrays(z, f"log {str(path)!r}")
         try:
             extra = json.loads(str(z["meta_json"]))
             log = cls(
@@ -119,10 +291,6 @@ class SimLog:
                 f"log {str(path)!r} is not a scara-mj log (saved by SimLog.save_npz): its meta_json "
                 f"is not the one save_npz writes ({type(e).__name__}: {e})"
             ) from None
-        n = len(log.t)
-        bad = [k for k in LOG_ARRAYS if len(getattr(log, k)) != n]
-        if bad:
-            raise ValueError(f"log {str(path)!r} is inconsistent: {', '.join(bad)} have not {n} rows like t")
         return log
 
     def save_csv(self, path) -> Path:

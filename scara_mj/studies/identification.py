@@ -18,7 +18,7 @@ from ..model.identify import emulate_sensors, identify, make_consistent, prepare
 from ..model.params import ScaraParams, load_params, params_toml, preset
 from ..model.regressor import inverse_dynamics_many
 from ..outputs.plots import fig_identification
-from ..sim.log import read_npz
+from ..sim.log import check_log_arrays, read_npz
 
 __all__ = ["read_log", "identify_log", "check_prediction", "closed_loop_tracking", "robot_with_friction"]
 
@@ -45,19 +45,14 @@ def _read_log(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, boo
         missing = [k for k in ("t", "q", "tau") if k not in z]
         if missing:
             raise ValueError(f"log {str(path)!r}: no array(s) {', '.join(missing)}: {what}")
-        try:
-            t, q, tau = (np.asarray(z[k], float) for k in ("t", "q", "tau"))
-        except (TypeError, ValueError):
-            raise ValueError(f"log {str(path)!r}: t, q and tau must be arrays of numbers") from None
+        check_log_arrays(z, f"log {str(path)!r}", ("t", "q", "tau"))
+        t, q, tau = (np.asarray(z[k], float) for k in ("t", "q", "tau"))
         ours = "meta_json" in z
     elif not path.is_file():
         raise ValueError(f"log {str(path)!r} does not exist or is not a file")
     else:
         t, q, tau = _read_csv(path, what)
-    if q.ndim != 2 or q.shape[1] != 3 or tau.shape != q.shape or t.shape != (len(q),):
-        raise ValueError(
-            f"log {str(path)!r}: t {t.shape}, q {q.shape} and tau {tau.shape} are not (n,), (n, 3), (n, 3): {what}"
-        )
+        check_log_arrays({"t": t, "q": q, "tau": tau}, f"log {str(path)!r}")
     finite = np.isfinite(t) & np.isfinite(q).all(1) & np.isfinite(tau).all(1)
     if not finite.all():
         k = int(np.argmax(~finite))
