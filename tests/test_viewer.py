@@ -143,7 +143,7 @@ def test_the_server_listens_on_loopback_only_and_stops_cleanly(logs, browser):
         ViewerServer("<html></html>", port=busy.port)
 
 
-def test_a_failed_runs_partial_log_replays_up_to_where_it_stopped(logs, tmp_path):
+def test_a_failed_runs_partial_log_replays_all_its_rows_and_names_the_non_finite_ones(logs, tmp_path):
     log = logs["analytic"]
     import copy
 
@@ -153,10 +153,12 @@ def test_a_failed_runs_partial_log_replays_up_to_where_it_stopped(logs, tmp_path
     part.meta["failed"] = "plant state became non-finite (test)"
     html = viewer_html(part, max_frames=50)
     assert "stopped: plant state became non-finite" in html
-    from scara_mj.outputs.viewer import viewer_figure
+    from scara_mj.outputs.viewer import nonfinite_note, viewer_figure
 
-    rows = viewer_figure(part, max_frames=50)["layout"]["meta"]["frame_rows"]
-    assert max(rows) == cut - 1
+    meta = viewer_figure(part, max_frames=50)["layout"]["meta"]
+    assert max(meta["frame_rows"]) == len(part.t) - 1  # the whole log, not cut at its first NaN
+    assert meta["nonfinite_rows"] == len(part.t) - cut
+    assert f"in {len(part.t) - cut} of {len(part.t)} rows: {cut}-{len(part.t) - 1}" in nonfinite_note(part)
 
 
 def test_the_command_exports_and_refuses_bad_options(logs, tmp_path, capsys):

@@ -162,12 +162,16 @@ def serve_until_interrupted(server) -> None:
 
 def _view(log, args) -> int:
     """Serve (or export) the browser replay of ``log`` as ``view`` / ``simulate --view`` ask."""
-    from ..outputs.viewer import ViewerServer, export_html, viewer_html
+    from ..outputs.viewer import ViewerServer, export_html, nonfinite_note, viewer_html
 
     kw = {"fps": args.view_fps, "max_frames": args.max_frames}
+    note = nonfinite_note(log)
+    if note:
+        print(f"scara-mj {args.command}: note: {note}", file=sys.stderr)
     if getattr(args, "export", None):
         path = export_html(log, _writable_file(args.export), **kw)
-        print(f"wrote {path} (one self-contained page: open it in a browser, no server, no network)")
+        size = path.stat().st_size / 1e6
+        print(f"wrote {path} ({size:.1f} MB, one self-contained page: open it in a browser, no server, no network)")
         return 0
     server = ViewerServer(viewer_html(log, **kw), host=args.host, port=args.port)
     where = "loopback only" if server.host in ("127.0.0.1", "::1", "localhost") else "ANY HOST THAT CAN REACH IT"

@@ -16,12 +16,20 @@ path (the forward kinematics of the reference), the tool's trace up to the frame
 a cursor at the frame's time and its values in the corner: joint positions and references;
 forces over their limits; saturation; for a limit-timed plan the active limit, else the
 tracking error. Any log of this package (every plant and world, and the partial log of a run
-that failed: its frames end where it stopped).
+that failed: its frames end where it stopped). Rows with a NaN or an infinity are shown, as
+gaps in the plots (the scene holds the last finite pose), and the page says which rows they
+are (:func:`nonfinite_note`).
+
+The page's size is bounded whatever the run's length: plotly.js, then at most
+``max_frames`` frames of the moving geoms and the tool's trace, and at most
+:data:`PLOT_POINTS` rows per line of the plots; the readout's values are the log's own.
 """
 
 from __future__ import annotations
 
+import html
 import http.server
+import textwrap
 import threading
 from pathlib import Path
 
@@ -29,12 +37,20 @@ import numpy as np
 
 from ..atomic import atomic_write_text
 from ..model.kinematics import tool_positions
+from ..sim.log import describe_rows
 from .render import _log_qpos, model_for_log
 
-__all__ = ["viewer_figure", "viewer_html", "export_html", "ViewerServer", "frame_rows"]
+__all__ = ["viewer_figure", "viewer_html", "export_html", "ViewerServer", "frame_rows", "nonfinite_note"]
 
 JOINTS = ("theta1 [rad]", "theta2 [rad]", "d3 [m]")
 COLORS = ("#d62728", "#1f77b4", "#2ca02c")
+#: Log rows drawn per line of the plots and of the planned path, at most (a line of 2000
+#: points is finer than the plots' pixels; it bounds the page's size for a long run).
+PLOT_POINTS = 2000
+#: Points of the tool's trace, at most: every frame carries its trace up to that frame.
+TRACE_POINTS = 300
+#: Scene coordinates are written to 0.1 mm: below a pixel of the scene at any usual zoom.
+SCENE_DECIMALS = 4
 
 
 def frame_rows(t, fps: float = 25.0, max_frames: int = 400) -> np.ndarray:
@@ -112,34 +128,64 @@ def _geoms(model):
     return out
 
 
+def _limit_names(log) -> list[str]:
+    """The active limit's name for each code of ``diag_active_limit`` (0: none)."""
+    return ["none", *log.meta.get("limit_names", [])]
+
+
 def _series(log):
-    """The plots' series: name -> (list of (label, y), y-axis title)."""
+    """The plots' series: a list of (list of (label, y), title, y-axis settings)."""
     lim = np.asarray(log.meta.get("params_values", {}).get("force_limits", [1.0, 1.0, 1.0]), float)
     q = [(f"{JOINTS[i]}", log.q[:, i]) for i in range(3)] + [
         (f"{JOINTS[i]} reference", log.q_ref[:, i]) for i in range(3)
     ]
     tau = [(f"tau{i + 1} / limit", log.tau[:, i] / lim[i]) for i in range(3)]
     sat = [("saturated", log.saturated.astype(float))]
+    axis: dict = {}
     if "active_limit" in log.diagnostics:
-        names = ["none", *log.meta.get("limit_names", [])]
-        last = [("active limit (index)", np.asarray(log.diagnostics["active_limit"], float))]
-        title = "active limit: " + ", ".join(f"{k}={n}" for k, n in enumerate(names))
+        code = np.asarray(log.diagnostics["active_limit"], float)
+        last = [("active limit", code)]
+        title = "active limit"
+        # The codes the run reaches, named on the axis (the full list of names ran across
+        # the scene and off the page as the plot's title).
+        names = _limit_names(log)
+        used = [int(c) for c in np.unique(code[np.isfinite(code)]) if float(c).is_integer() and 0 <= c < len(names)]
+        axis = {"tickmode": "array", "tickvals": used, "ticktext": [names[c] for c in used], "tickfont": {"size": 9}}
     else:
         last = [(f"error {JOINTS[i]}", log.q[:, i] - log.q_ref[:, i]) for i in range(3)]
         title = "tracking error"
-    return [(q, "joint positions"), (tau, "force / limit"), (sat, "saturation"), (last, title)]
+    return [(q, "joint positions", {}), (tau, "force / limit", {}), (sat, "saturation", {}), (last, title, axis)]
 
 
-def _thin(n: int, most: int = 2000) -> np.ndarray:
-    return np.unique(np.round(np.linspace(0, n - 1, min(n, most))).astype(int))
+def _thin(n: int, most: int = PLOT_POINTS, keep=None) -> np.ndarray:
+    """At most ``most`` rows of ``n``, evenly spread, the first and last included; and the rows
+    ``keep`` (the edges of the non-finite runs: every gap shows, however short)."""
+    rows = np.round(np.linspace(0, n - 1, min(n, most))).astype(int)
+    return np.unique(rows if keep is None else np.r_[rows, keep])
+
+
+def nonfinite_note(log) -> str | None:
+    """What the page (and ``scara-mj view`` on stderr) says of the rows of ``log`` that hold a
+    NaN or an infinity: which arrays, how many rows of all and where; None if there is none."""
+    bad, which = log.nonfinite_rows()
+    if not bad.any():
+        return None
+    return (
+        f"non-finite values ({', '.join(which)}) in {describe_rows(log.t, bad)}: shown as gaps in the plots, "
+        "the scene holding the last finite pose"
+    )
 
 
 def cursor_text(log, k: int) -> str:
-    """The values the page shows at log row ``k`` (what a test reads back)."""
+    """The values the page shows at log row ``k`` (what a test reads back): the log's own."""
     q = log.q[k]
-    return f"t = {log.t[k]:.4f} s   q = {q[0]:.6g}, {q[1]:.6g}, {q[2]:.6g}   tau = " + ", ".join(
+    text = f"t = {log.t[k]:.4f} s   q = {q[0]:.6g}, {q[1]:.6g}, {q[2]:.6g}   tau = " + ", ".join(
         f"{x:.6g}" for x in log.tau[k]
     )
+    if "active_limit" in log.diagnostics:
+        c, names = float(log.diagnostics["active_limit"][k]), _limit_names(log)
+        text += "   limit: " + (names[int(c)] if c.is_integer() and 0 <= c < len(names) else f"{c:g}")
+    return text
 
 
 def viewer_figure(log, *, fps: float = 25.0, max_frames: int = 400) -> dict:
@@ -147,15 +193,24 @@ def viewer_figure(log, *, fps: float = 25.0, max_frames: int = 400) -> dict:
     import mujoco
     from plotly.subplots import make_subplots
 
-    if len(log.t) == 0:
+    log.check()
+    n = len(log.t)
+    if n == 0:
         raise ValueError("log: no steps to show")
     model, params = model_for_log(log)
     qpos = _log_qpos(log, model.nq)
     finite = np.all(np.isfinite(qpos), axis=1)
-    last = int(np.argmin(finite)) - 1 if not finite.all() else len(qpos) - 1
-    if last < 0:
-        raise ValueError("log: its first state is not finite: nothing to show")
-    rows = frame_rows(log.t[: last + 1], fps, max_frames)
+    if not finite.any():
+        raise ValueError("log: no row holds finite joint positions: nothing to show")
+    # The pose drawn at each row: its own, else the last finite one before it (the first one
+    # after it, before any).
+    pose_row = np.maximum.accumulate(np.where(finite, np.arange(n), -1))
+    pose_row[pose_row < 0] = int(np.argmax(finite))
+    bad, _ = log.nonfinite_rows()
+    edges = np.flatnonzero(np.diff(np.r_[False, bad, False].astype(int))) if bad.any() else None
+    edges = None if edges is None else np.unique(np.clip(np.r_[edges - 1, edges], 0, n - 1))
+    note = nonfinite_note(log)
+    rows = frame_rows(log.t, fps, max_frames)
     series = _series(log)
     fig = make_subplots(
         rows=4,
@@ -170,25 +225,31 @@ def viewer_figure(log, *, fps: float = 25.0, max_frames: int = 400) -> dict:
     geoms = _geoms(model)
 
     def poses(k):
-        data.qpos[:] = qpos[k]
+        data.qpos[:] = qpos[pose_row[k]]
         mujoco.mj_kinematics(model, data)
-        # 0.01 mm is below a pixel: the page stays a few MB
-        return [np.round(data.geom_xpos[g] + v @ data.geom_xmat[g].reshape(3, 3).T, 5) for g, v, *_ in geoms]
+        return [
+            np.round(data.geom_xpos[g] + v @ data.geom_xmat[g].reshape(3, 3).T, SCENE_DECIMALS) + 0.0  # no "-0.0"
+            for g, v, *_ in geoms
+        ]
 
     # Only geoms on a body that can move get per-frame poses (the table and pads stay put).
     moving = [j for j, (g, *_r) in enumerate(geoms) if model.body_weldid[model.geom_bodyid[g]] != 0]
     _scene_traces(fig, model, geoms, poses(int(rows[0])))
-    plan = tool_positions(params, log.q_ref[: last + 1])
+    th = _thin(n, PLOT_POINTS, edges)
+    plan = tool_positions(params, log.q_ref[th]).astype(np.float32)
     fig.add_scatter3d(x=plan[:, 0], y=plan[:, 1], z=plan[:, 2], mode="lines", name="planned tool path",
                       line={"color": "#888888", "width": 3, "dash": "dash"}, row=1, col=1)  # fmt: skip
     trace_i = len(fig.data)
-    tool = np.round(log.tool[: last + 1], 5)
+    tool = np.round(log.tool, SCENE_DECIMALS) + 0.0
     fig.add_scatter3d(x=tool[:1, 0], y=tool[:1, 1], z=tool[:1, 2], mode="lines", name="tool trace",
                       line={"color": "#ff7f0e", "width": 5}, row=1, col=1)  # fmt: skip
-    cursors = _plot_traces(fig, log, series, last, float(log.t[rows[0]]))
+    cursors = _plot_traces(fig, log, series, th, float(log.t[rows[0]]))
     titles = [a.to_plotly_json() for a in fig.layout.annotations]  # the subplots' titles
-    trace_rows = _thin(last + 1, 600)  # the trace's points: at most 600 over the run
+    trace_rows = _thin(n, TRACE_POINTS, edges)
     frames = []
+    # A frame's annotations are merged into the page's one by one: {} keeps a subplot's title,
+    # so only the readout's text is written per frame.
+    keep: list[dict] = [{} for _ in titles] + [{}] + ([{}] if note else [])  # subplots' titles, title, note
     for k in (int(r) for r in rows):
         tk, ws = float(log.t[k]), poses(k)
         tr = np.append(trace_rows[trace_rows < k], k)
@@ -196,9 +257,13 @@ def viewer_figure(log, *, fps: float = 25.0, max_frames: int = 400) -> dict:
         upd.append({"type": "scatter3d", "x": tool[tr, 0], "y": tool[tr, 1], "z": tool[tr, 2]})
         upd += [{"type": "scatter", "x": [tk, tk], "y": [lo, hi]} for _, lo, hi in cursors]
         frames.append({"name": f"{tk:.4f}", "data": upd, "traces": [*moving, trace_i, *(c[0] for c in cursors)],
-                       "layout": {"annotations": [*titles, _annotation(cursor_text(log, k))]}})  # fmt: skip
-    _controls(fig, log, frames, titles, cursor_text(log, int(rows[0])), fps)
-    fig.layout.meta = {"frame_rows": [int(k) for k in rows], "frame_times": [float(log.t[k]) for k in rows]}
+                       "layout": {"annotations": [*keep, {"text": cursor_text(log, k)}]}})  # fmt: skip
+    _controls(fig, log, frames, titles, cursor_text(log, int(rows[0])), fps, note, series)
+    fig.layout.meta = {
+        "frame_rows": [int(k) for k in rows],
+        "frame_times": [float(log.t[k]) for k in rows],
+        "nonfinite_rows": int(bad.sum()),
+    }
     out = fig.to_dict()
     out["frames"] = frames  # plain dicts: plotly's per-object validation of every frame is slow
     return out
@@ -216,17 +281,21 @@ def _scene_traces(fig, model, geoms, first) -> None:
         )  # fmt: skip
 
 
-def _plot_traces(fig, log, series, last: int, t0: float) -> list:
-    """The plots' lines and a cursor each; returns (cursor trace index, y low, y high) per plot."""
-    th = _thin(last + 1)
+def _plot_traces(fig, log, series, th: np.ndarray, t0: float) -> list:
+    """The plots' lines (the log's rows ``th``) and a cursor each; returns (cursor trace index,
+    y low, y high) per plot."""
     cursors = []
-    for r, (items, _title) in enumerate(series, start=1):
+    # plotly writes a float32 array as 4 bytes (base64) a value, half a float64's: 7 digits are
+    # far below a plot's pixels (the readout shows the log's own values)
+    t = log.t[th].astype(np.float32)
+    for r, (items, _title, _axis) in enumerate(series, start=1):
         for j, (label, y) in enumerate(items):
             dash = "dot" if "reference" in label else "solid"
-            fig.add_scatter(x=log.t[th], y=np.round(y[th], 7), mode="lines", name=label, legendgroup=str(r),
+            fig.add_scatter(x=t, y=y[th].astype(np.float32), mode="lines", name=label, legendgroup=str(r),
                             line={"color": COLORS[j % 3], "dash": dash, "width": 1.5}, row=r, col=2)  # fmt: skip
-        ys = np.concatenate([y[: last + 1] for _, y in items])
-        lo, hi = float(np.nanmin(ys)), float(np.nanmax(ys))
+        ys = np.concatenate([y for _, y in items])
+        ys = ys[np.isfinite(ys)]
+        lo, hi = (float(ys.min()), float(ys.max())) if ys.size else (-1.0, 1.0)
         pad = 0.05 * (hi - lo) or 0.5
         cursors.append((len(fig.data), lo - pad, hi + pad))
         fig.add_scatter(x=[t0, t0], y=[lo - pad, hi + pad], mode="lines", showlegend=False, hoverinfo="skip",
@@ -234,8 +303,14 @@ def _plot_traces(fig, log, series, last: int, t0: float) -> list:
     return cursors
 
 
-def _controls(fig, log, frames, titles, first_text: str, fps: float) -> None:
-    """Title, camera, the timeline slider and the play / pause buttons."""
+#: The page's top, px: the title's lines, the note's, the readout, the plots' titles.
+TITLE_LINE, NOTE_LINE, READOUT_LINE, PLOT_TITLES = 22, 16, 18, 26
+
+
+def _controls(fig, log, frames, titles, first_text: str, fps: float, note, series) -> None:
+    """Title, note, readout, camera, the timeline slider and the play / pause buttons: each
+    line of text above the plots on a line of its own (a failed run's long title ran over
+    the readout)."""
     jump = {"mode": "immediate", "frame": {"duration": 0, "redraw": True}, "transition": {"duration": 0}}
     steps = [{"label": f["name"], "method": "animate", "args": [[f["name"]], jump]} for f in frames]
     speed = lambda s: {  # noqa: E731
@@ -245,14 +320,21 @@ def _controls(fig, log, frames, titles, first_text: str, fps: float) -> None:
                         "transition": {"duration": 0}, "mode": "immediate"}],
     }  # fmt: skip
     pause = {"mode": "immediate", "frame": {"duration": 0, "redraw": False}}
+    head = f"{log.meta.get('scenario', 'run')}: {log.meta.get('controller', '')}, {log.meta.get('plant', '')} plant"
+    why = [f"stopped: {log.meta['failed']}"] if log.meta.get("failed") else []
+    # a reason is a user's exception text: "<lambda>" must not read as markup
+    title = [html.escape(line, quote=False) for part in (head, *why) for line in textwrap.wrap(part, 110)]
+    notes = textwrap.wrap(note, 170) if note else []
+    readout_y = PLOT_TITLES
+    note_y = readout_y + READOUT_LINE
+    title_y = note_y + NOTE_LINE * len(notes)
+    top = title_y + TITLE_LINE * len(title) + 10
+    extra = [_note(notes, note_y)] if notes else []
     fig.update_layout(
-        title_x=0.3,
-        title=f"{log.meta.get('scenario', 'run')}: {log.meta.get('controller', '')}, {log.meta.get('plant', '')} plant"
-        + (f" (stopped: {log.meta['failed']})" if log.meta.get("failed") else ""),
-        height=760,
-        margin={"l": 10, "r": 10, "t": 60, "b": 10},
+        height=760 + top - 60,
+        margin={"l": 10, "r": 10, "t": top, "b": 10},
         scene={"aspectmode": "data", "camera": {"eye": {"x": 1.4, "y": -1.4, "z": 0.9}}},
-        annotations=[*titles, _annotation(first_text)],
+        annotations=[*titles, _title(title, title_y), *extra, _annotation(first_text, readout_y)],
         sliders=[{"active": 0, "steps": steps, "currentvalue": {"prefix": "t = ", "suffix": " s"}, "len": 0.75,
                   "x": 0.25, "y": -0.02}],
         updatemenus=[{"type": "buttons", "direction": "left", "x": 0.0, "y": -0.02, "xanchor": "left",
@@ -261,11 +343,31 @@ def _controls(fig, log, frames, titles, first_text: str, fps: float) -> None:
                                   {"label": "pause", "method": "animate", "args": [[None], pause]}]}],
         legend={"font": {"size": 9}},
     )  # fmt: skip
+    for r, (*_s, axis) in enumerate(series, start=1):
+        if axis:
+            fig.update_yaxes(axis, row=r, col=2)
 
 
-def _annotation(text: str) -> dict:
-    return {"text": text, "name": "cursor", "xref": "paper", "yref": "paper", "x": 1.0, "y": 1.06,
-            "showarrow": False, "font": {"size": 11, "family": "monospace"}, "xanchor": "right"}  # fmt: skip
+def _annotation(text: str, above: float) -> dict:
+    """The readout, ``above`` px over the plots' top, at their right."""
+    return {"text": text, "name": "cursor", "xref": "paper", "yref": "paper", "x": 1.0, "y": 1.0, "yshift": above,
+            "yanchor": "bottom", "showarrow": False, "font": {"size": 11, "family": "monospace"},
+            "xanchor": "right"}  # fmt: skip
+
+
+def _title(lines: list[str], above: float) -> dict:
+    """The page's title (the run; why it stopped), ``above`` px over the plots' top, from the left
+    (an annotation: plotly's own title loses the first of several lines at the page's top)."""
+    return {"text": "<br>".join(lines), "name": "title", "xref": "paper", "yref": "paper", "x": 0.0, "y": 1.0,
+            "yshift": above, "yanchor": "bottom", "xanchor": "left", "align": "left", "showarrow": False,
+            "font": {"size": 16}}  # fmt: skip
+
+
+def _note(lines: list[str], above: float) -> dict:
+    """The note on the log's non-finite rows, ``above`` px over the plots' top, from the left."""
+    return {"text": "<br>".join(lines), "name": "note", "xref": "paper", "yref": "paper", "x": 0.0, "y": 1.0,
+            "yshift": above, "yanchor": "bottom", "xanchor": "left", "align": "left", "showarrow": False,
+            "font": {"size": 12, "color": "#b00020"}}  # fmt: skip
 
 
 def viewer_html(log, **kwargs) -> str:
