@@ -233,6 +233,10 @@ def _cmd_render(args) -> int:
     out = _writable_file(args.out)
     if out.suffix not in (".mp4", ".gif"):
         raise ValueError(f"--out {args.out!r}: must end in .mp4 or .gif")
+    if out.suffix == ".gif":  # the GIF is the video asked for, not a preview beside one: --size is its size
+        import dataclasses
+
+        opts = dataclasses.replace(opts, gif_scale=1)
     log = SimLog.load_npz(args.log)
     info = render_log(
         log,
@@ -425,7 +429,8 @@ def _add_video_options(sp):
         default=f"{d.width}x{d.height}",
         help=f"video size WIDTHxHEIGHT, multiples of 16, width in [{WIDTH_RANGE[0]}, {WIDTH_RANGE[1]}], "
         f"height in [{HEIGHT_RANGE[0]}, {HEIGHT_RANGE[1]}] px (default {d.width}x{d.height}; a "
-        f"GIF has one frame in {d.gif_stride} at 1/{d.gif_scale} of the size)",
+        f"GIF beside a video (demo, simulate --video) has one frame in {d.gif_stride} at 1/{d.gif_scale} of "
+        f"the size; render --out X.gif writes one frame in {d.gif_stride} at this size)",
     )
     sp.add_argument(
         "--fps",
