@@ -181,12 +181,16 @@ def serve_until_interrupted(server) -> None:
 
 def _view(log, args) -> int:
     """Serve (or export) the browser replay of ``log`` as ``view`` / ``simulate --view`` ask."""
-    from ..outputs.viewer import ViewerServer, export_html, viewer_html
+    from ..outputs.viewer import ViewerServer, export_html, nonfinite_note, viewer_html
 
     kw = {"fps": args.view_fps, "max_frames": args.max_frames}
+    note = nonfinite_note(log)
+    if note:
+        print(f"scara-mj {args.command}: note: {note}", file=sys.stderr)
     if getattr(args, "export", None) is not None:
         path = export_html(log, args.export, **kw)
-        print(f"wrote {path} (one self-contained page: open it in a browser, no server, no network)")
+        size = path.stat().st_size / 1e6
+        print(f"wrote {path} ({size:.1f} MB, one self-contained page: open it in a browser, no server, no network)")
         return 0
     server = ViewerServer(viewer_html(log, **kw), host=args.host, port=args.port)
     where = "loopback only" if server.host in ("127.0.0.1", "::1", "localhost") else "ANY HOST THAT CAN REACH IT"
@@ -252,6 +256,10 @@ def _cmd_render(args) -> int:
     out = _writable_file(args.out, "--out", [args.log])
     if out.suffix not in (".mp4", ".gif"):
         raise ValueError(f"--out {args.out!r}: must end in .mp4 or .gif")
+    if out.suffix == ".gif":  # the GIF is the video asked for, not a preview beside one: --size is its size
+        import dataclasses
+
+        opts = dataclasses.replace(opts, gif_scale=1)
     log = SimLog.load_npz(args.log)
     info = render_log(
         log,
@@ -462,7 +470,8 @@ def _add_video_options(sp):
         default=f"{d.width}x{d.height}",
         help=f"video size WIDTHxHEIGHT, multiples of 16, width in [{WIDTH_RANGE[0]}, {WIDTH_RANGE[1]}], "
         f"height in [{HEIGHT_RANGE[0]}, {HEIGHT_RANGE[1]}] px (default {d.width}x{d.height}; a "
-        f"GIF has one frame in {d.gif_stride} at 1/{d.gif_scale} of the size)",
+        f"GIF beside a video (demo, simulate --video) has one frame in {d.gif_stride} at 1/{d.gif_scale} of "
+        f"the size; render --out X.gif writes one frame in {d.gif_stride} at this size)",
     )
     sp.add_argument(
         "--fps",
