@@ -212,11 +212,18 @@ def test_every_setting_kind_is_documented_in_the_guide_and_the_generated_referen
         import scara_docs
     finally:
         sys.path.pop(0)
-    generated = "\n".join(scara_docs.schema_rst("scenario"))
+    (rows,) = [
+        rows
+        for table in scara_docs.schema_tables("scenario")
+        if not isinstance(table, str)
+        for title, _, rows in [table]
+        if title.startswith("[controller.settings]")
+    ]
     for kind, text in SETTING_KINDS.items():
         assert re.search(rf"^\| `{kind}` \| \S", scenarios, re.M), f"{kind}: not in the scenario guide's table"
         assert f'`"{kind}"`' in controllers, f"{kind}: not in the controller guide"
-        assert f"``{kind}``\n     - {text}" in generated, f"{kind}: not in the generated reference"
+        assert (kind, text) in rows, f"{kind}: not in the generated reference"
+        assert f"| `{kind}` | {text} |" in scenarios, f"{kind}: the guide's generated table is not up to date"
 
 
 # ---- the file schemas (scenario tables, worlds, trajectory types, sweeps) ---------------------
