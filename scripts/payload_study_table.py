@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Markdown table of the payload-mismatch study from a sweep's table.csv.
 
-scara-mj sweep sweeps/payload_mismatch.toml --out renders/payload_mismatch
+scara-mj sweep payload_mismatch --out renders/payload_mismatch
 python scripts/payload_study_table.py renders/payload_mismatch/table.csv
 """
 

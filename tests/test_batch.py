@@ -12,7 +12,7 @@ import pytest
 from scara_mj.control import Controller
 from scara_mj.control.trajectory import Hold, Trajectory
 from scara_mj.model.params import preset
-from scara_mj.scenarios import scenario_path
+from scara_mj.scenarios import scenario_path, sweep_path
 from scara_mj.sim import runner
 from scara_mj.sim.batch import SimulationBatch, run_batch, thread_count
 from scara_mj.sim.core import Simulation
@@ -99,7 +99,7 @@ def test_bad_batches_are_refused():
 def test_sweep_rows_in_batches_equal_the_rows_of_samples_run_one_by_one():
     from scara_mj.studies.sweep import METRIC_COLUMNS, load_sweep, run_sample, run_samples, sample_specs
 
-    spec = load_sweep("sweeps/robustness_random.toml")
+    spec = load_sweep(sweep_path("robustness_random"))
     samples = sample_specs(spec)[:6] + [{**sample_specs(spec)[6], "raise": "a worker that fails"}]
     one = [run_sample(spec.scenario, s, 0.6, spec.success_error) for s in samples]
     many = run_samples(spec.scenario, samples, 0.6, spec.success_error, threads=2)
@@ -119,6 +119,6 @@ def test_a_sweep_on_the_pool_after_a_threaded_batch_in_the_same_process(tmp_path
     from scara_mj.studies.sweep import load_sweep, run_sweep
 
     run_batch(_sims()[:2], threads=2)  # this process now has a thread pool
-    spec = dataclasses.replace(load_sweep("sweeps/robustness_random.toml"), samples=4)
+    spec = dataclasses.replace(load_sweep(sweep_path("robustness_random")), samples=4)
     summary = run_sweep(spec, tmp_path / "s", workers=2, progress=False, batch=2)
     assert summary["ok"] == 4 and summary["failed"] == 0

@@ -1,5 +1,14 @@
 """The benchmark's correctness outputs (not its timings, which are never asserted)."""
 
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
 from scara_mj.studies.bench import bench_gain, bench_model
 
 
@@ -58,3 +67,146 @@ def test_bench_mujoco_timers_measures_both_ways_and_puts_the_timer_back():
     r = bench_mujoco_timers(repeat=1, steps=200)
     assert all(r[k] > 0 for k in ("mj_step_us_timers_on", "mj_step_us_timers_off", "paper_path_run_s_timers_off"))
     assert timers_state() == before
+
+
+# ---- issue 33, item 12: a part that fails loses no other part; an installed package has it all --
+def test_a_part_that_fails_loses_none_of_the_others(tmp_path, monkeypatch, capsys):
+    """The issue's case: a part raising after minutes of others wrote nothing. Now the others'
+    results are written, the failed part is named with its error, and the exit code says so."""
+    import scara_mj.studies.bench as bench
+    from scara_mj.apps import cli
+
+    why = "sweep file '/x/site-packages/sweeps/robustness_random.toml' does not exist"
+
+    def broken(n):
+        raise ValueError(why)
+
+    monkeypatch.setattr(bench, "bench_gain", broken)
+    out = tmp_path / "bench.json"
+    code = cli.main(["bench", "--quick", "--no-progress", "--parts", "sdre_gain,model_eval", "--out", str(out)])
+    cap = capsys.readouterr()
+    assert code == 1
+    r = json.loads(out.read_text())
+    assert r["parts"] == ["sdre_gain", "model_eval"] and r["quick"] is True
+    assert r["failed_parts"] == {"sdre_gain": f"ValueError: {why}"}
+    assert "sdre_gain" not in r and r["model_eval"]["analytic_M_plus_bias"]["n"] == 1000  # quick: 1000 states
+    assert f"bench: part sdre_gain failed: ValueError: {why}" in cap.err.splitlines()
+    assert cap.err.strip().splitlines()[-1] == (
+        f"scara-mj bench: 1 of 2 parts failed: sdre_gain (ValueError: {why}); the others' results are in {out}"
+    )
+    assert f"sdre_gain: FAILED: ValueError: {why}" in cap.out and "analytic M + bias [us]" in cap.out
+
+
+def test_an_interrupted_bench_keeps_the_parts_it_measured(tmp_path, monkeypatch):
+    import scara_mj.studies.bench as bench
+
+    def interrupted(repeat):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, "bench_planning", interrupted)
+    out = tmp_path / "bench.json"
+    with pytest.raises(KeyboardInterrupt):
+        bench.run_bench(out, quick=True, parts=["planning", "model_eval"])  # run in the bench's order
+    r = json.loads(out.read_text())
+    assert r["parts"] == ["model_eval", "planning"] and "model_eval" in r and "planning" not in r
+
+
+def test_an_unknown_part_is_refused_before_anything_runs(tmp_path):
+    from scara_mj.studies.bench import BENCH_PARTS, run_bench
+
+    with pytest.raises(ValueError, match=r"parts: 'swep': not a part of the bench; its parts: sdre_gain, "):
+        run_bench(tmp_path / "b.json", parts=["model_eval", "swep"])
+    with pytest.raises(ValueError, match="parts: none named"):
+        run_bench(tmp_path / "b.json", parts=[])
+    assert not (tmp_path / "b.json").exists() and "sweep" in BENCH_PARTS
+
+
+_PROBE = r"""
+import json, os, sys
+from pathlib import Path
+
+opened = []
+
+
+def hook(event, args):
+    if event == "open" and isinstance(args[0], (str, os.PathLike)) and str(args[0]).endswith(".toml"):
+        opened.append(os.path.realpath(args[0]))
+
+
+import scara_mj
+import scara_mj.studies.bench as bench
+import scara_mj.studies.sweep as sweep
+from scara_mj.scenarios import resolve_scenario
+from scara_mj.sim import runner
+from scara_mj.sim.scenario import load_scenario
+
+
+class Stop(Exception):
+    pass
+
+
+def stop(*args, **kwargs):
+    raise Stop
+
+
+sweep.run_samples = stop  # the bench's sweep part up to its first run: every file it reads is read by then
+sys.addaudithook(hook)
+errors = []
+try:
+    bench.bench_sweep(2)
+except Stop:
+    pass
+except Exception as e:
+    errors.append(f"bench_sweep: {type(e).__name__}: {e}")
+try:
+    from scara_mj.scenarios import resolve_sweep, shipped_sweeps
+except ImportError as e:
+    errors.append(f"no shipped sweeps: {e}")
+    resolve_sweep, shipped_sweeps = None, lambda: []
+for name in shipped_sweeps():  # as `scara-mj sweep NAME` loads them
+    spec = sweep.load_sweep(resolve_sweep(name))
+    load_scenario(spec.scenario)
+load_scenario(resolve_scenario("pick_and_place"))  # the demo's scenario
+runner.paper_scenarios()  # the demo's and compare's experiments
+print(json.dumps({
+    "package": os.path.realpath(Path(scara_mj.__file__).parent),
+    "sweeps": shipped_sweeps(),
+    "opened": opened,
+    "errors": errors,
+}))
+"""
+
+
+def test_the_bench_and_sweep_find_their_files_in_an_installed_package(tmp_path):
+    """A real non-editable install (pip, no build isolation, into a folder), run from a folder
+    that is not the checkout: every scenario and sweep file the bench's sweep part, the shipped
+    sweeps and the demo's scenarios read lies inside the installed package (the bench looked
+    for ../../sweeps/robustness_random.toml beside the package: there in a checkout only)."""
+    root = Path(__file__).resolve().parents[1]
+    src = tmp_path / "src"  # a copy: a build in the checkout would leave build/ and *.egg-info there
+    src.mkdir()
+    for f in ("pyproject.toml", "README.md"):
+        shutil.copy(root / f, src / f)
+    shutil.copytree(root / "scara_mj", src / "scara_mj", ignore=shutil.ignore_patterns("__pycache__"))
+    site = tmp_path / "site"
+    r = subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "--target",
+         str(site), str(src)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    r = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, cwd=work, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    pkg = Path(got["package"])
+    assert pkg == (site / "scara_mj").resolve()  # the installed copy, not the checkout
+    assert got["errors"] == []
+    assert {"payload_mismatch", "robustness_random"} <= set(got["sweeps"])
+    opened = [Path(p) for p in got["opened"]]
+    assert pkg / "scenarios" / "sweeps" / "robustness_random.toml" in opened
+    assert pkg / "scenarios" / "pick_and_place.toml" in opened
+    outside = [str(p) for p in opened if not p.is_relative_to(pkg)]
+    assert outside == []

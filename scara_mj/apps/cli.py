@@ -29,7 +29,7 @@ from ..outputs.render import (
     diagnose_gl,
     gl_backend_problem,
 )
-from ..scenarios import SCENARIO_DIR, resolve_scenario, shipped_scenarios
+from ..scenarios import SCENARIO_DIR, resolve_scenario, resolve_sweep, shipped_scenarios, shipped_sweeps
 
 NO_PROGRESS = "no progress bar (for logs and CI)"
 
@@ -272,9 +272,18 @@ def _cmd_bench(args) -> int:
     from ..studies.bench import run_bench
 
     out = _writable_file(args.out)
-    r = run_bench(out, quick=args.quick, progress=not args.no_progress)
+    parts = [p.strip() for p in args.parts.split(",") if p.strip()] if args.parts is not None else None
+    r = run_bench(out, quick=args.quick, progress=not args.no_progress, parts=parts)
     print(format_bench(r))
     print(f"wrote {out}")
+    if r["failed_parts"]:
+        failed = "; ".join(f"{name} ({why})" for name, why in r["failed_parts"].items())
+        print(
+            f"scara-mj bench: {len(r['failed_parts'])} of {len(r['parts'])} parts failed: {failed}; "
+            f"the others' results are in {out}",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
@@ -282,7 +291,7 @@ def _cmd_sweep(args) -> int:
     from ..sim.runner import output_folder
     from ..studies.sweep import load_sweep, run_sweep, write_sweep_figures
 
-    spec = load_sweep(args.sweep)
+    spec = load_sweep(resolve_sweep(args.sweep))
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers}: must be >= 1")
     with output_folder(args.out) as out:
@@ -497,6 +506,35 @@ def _add_model_commands(sub):
     sp.set_defaults(func=_cmd_list)
 
 
+def _add_sweep_command(sub) -> None:
+    """The ``sweep`` command."""
+    sp = sub.add_parser("sweep", help="run a robustness sweep (process pool or Dask)")
+    sp.add_argument(
+        "sweep",
+        metavar="SWEEP",
+        help=f"a sweep file, or the name of a shipped one ({', '.join(shipped_sweeps())})",
+    )
+    sp.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="folder for results.csv, table.csv, summary.json, figures; an interrupted sweep resumes there",
+    )
+    g = sp.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
+    g.add_argument("--local-cluster", action="store_true", help="start a Dask LocalCluster for the run")
+    sp.add_argument("--workers", type=int, help="processes (default: all cores)")
+    sp.add_argument(
+        "--batch",
+        type=int,
+        default=8,
+        help="samples a worker runs together, their compiled loops in one parallel call",
+    )
+    sp.add_argument("--threads", type=int, default=1, help="threads of each worker's batch")
+    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
+    sp.set_defaults(func=_cmd_sweep)
+
+
 def _add_sim_commands(sub):
     sp = sub.add_parser(
         "simulate",
@@ -549,27 +587,7 @@ def _add_sim_commands(sub):
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=_cmd_compare)
 
-    sp = sub.add_parser("sweep", help="run a robustness sweep (process pool or Dask)")
-    sp.add_argument("sweep", metavar="SWEEP.toml", help="the sweep file (see sweeps/)")
-    sp.add_argument(
-        "--out",
-        required=True,
-        metavar="DIR",
-        help="folder for results.csv, table.csv, summary.json, figures; an interrupted sweep resumes there",
-    )
-    g = sp.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
-    g.add_argument("--local-cluster", action="store_true", help="start a Dask LocalCluster for the run")
-    sp.add_argument("--workers", type=int, help="processes (default: all cores)")
-    sp.add_argument(
-        "--batch",
-        type=int,
-        default=8,
-        help="samples a worker runs together, their compiled loops in one parallel call",
-    )
-    sp.add_argument("--threads", type=int, default=1, help="threads of each worker's batch")
-    sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
-    sp.set_defaults(func=_cmd_sweep)
+    _add_sweep_command(sub)
 
     sp = sub.add_parser("motors", help="the pi/6 path and pick-and-place with and without DC motors")
     sp.add_argument("--out", default="renders", metavar="DIR", help="folder for motors.json and the figures")
@@ -579,6 +597,11 @@ def _add_sim_commands(sub):
     sp = sub.add_parser("bench", help="benchmark the hot paths side by side (writes renders/bench.json)")
     sp.add_argument("--out", default="renders/bench.json", metavar="PATH", help="the JSON file to write")
     sp.add_argument("--quick", action="store_true", help="fewer samples and repeats")
+    sp.add_argument(
+        "--parts",
+        metavar="PART,PART,...",
+        help="run only these parts, comma-separated, e.g. sweep,memory (default: all; a wrong name lists them)",
+    )
     sp.add_argument("--no-progress", action="store_true", help=NO_PROGRESS)
     sp.set_defaults(func=_cmd_bench)
 

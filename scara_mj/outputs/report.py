@@ -204,15 +204,27 @@ def _lqr_text(v) -> str:
 
 def format_bench(r: dict) -> str:
     """The result of :func:`scara_mj.studies.bench.run_bench` as the table ``scara-mj bench``
-    prints."""
-    g, m, lp, rd, mem = r["sdre_gain"], r["model_eval"], r["closed_loop"], r["render"], r["memory"]
-    ev = r.get("env", {})
+    prints: the parts that ran, in their order, and a line for each part that failed."""
     v = r["versions"]
     lines = [
         f"machine: {v['cpu_count']} cores {v['machine']}; python {v['python']}, numpy {v['numpy']}, "
         f"scipy {v['scipy']}, mujoco {v['mujoco']}, numba {v['numba']}",
         "",
-        f"{'what':<52}{'median':>12}{'p99':>12}",
+    ]
+    if "sdre_gain" in r or "model_eval" in r:
+        lines.append(f"{'what':<52}{'median':>12}{'p99':>12}")
+    failed = r.get("failed_parts") or {}
+    for part, part_lines in _BENCH_LINES.items():
+        if part in r:
+            lines += part_lines(r[part])
+        elif part in failed:
+            lines.append(f"{part}: FAILED: {failed[part]}")
+    lines.append(f"bench wall time {r['bench_wall_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def _gain_lines(g: dict) -> list[str]:
+    return [
         f"{'SDRE gain, fast kernel (SDC+ctrb+Newton+checks) [us]':<52}{g['fast']['median_us']:12.1f}{g['fast']['p99_us']:12.1f}",
         f"{'SDRE gain, scipy solve_continuous_are [us]':<52}{g['scipy_solve_continuous_are']['median_us']:12.1f}"
         f"{g['scipy_solve_continuous_are']['p99_us']:12.1f}",
@@ -222,6 +234,11 @@ def format_bench(r: dict) -> str:
         f"in sequence; max residual {g['max_relative_residual_fast']:.1e}; "
         f"max gain error vs scipy {g['max_gain_rel_error_vs_scipy']:.1e}; fallbacks {g['fallbacks_to_scipy']}/{g['calls']}",
         f"  python-control lqr: {_lqr_text(g['python_control_lqr'])}",
+    ]
+
+
+def _model_lines(m: dict) -> list[str]:
+    return [
         f"{'analytic M + bias [us]':<52}{m['analytic_M_plus_bias']['median_us']:12.1f}{m['analytic_M_plus_bias']['p99_us']:12.1f}",
         f"{'MuJoCo fwdPosition + fullM + rne from Python [us]':<52}{m['mujoco_fwdPosition_fullM_rne']['median_us']:12.1f}"
         f"{m['mujoco_fwdPosition_fullM_rne']['p99_us']:12.1f}",
@@ -229,6 +246,11 @@ def format_bench(r: dict) -> str:
         f"{m['analytic_fused_terms']['p99_us']:12.1f}",
         f"  ratio MuJoCo / analytic: {m['ratio_mujoco_over_analytic']:.2f}x (per-function), "
         f"{m['ratio_mujoco_over_fused']:.2f}x (fused)",
+    ]
+
+
+def _loop_lines(lp: dict) -> list[str]:
+    return [
         "closed loop, paper pick-and-place (3 boxes), SDRE control at 1 kHz, real-time factor (median):",
         *[
             f"  {lp[k]['physics']:<40} SDRE compiled {lp[k]['sdre_compiled']['real_time_factor_median']:6.1f}x  "
@@ -247,20 +269,39 @@ def format_bench(r: dict) -> str:
         f"{lp['fast_physics']['sdre_integral_python_loop']['real_time_factor_median']:.1f}x",
         f"  fast vs shipped physics, max joint difference: "
         f"{', '.join(f'{x:.1e}' for x in lp['fast_vs_shipped_max_joint_difference'])} (rad, rad, m)",
-        *_plugin_lines(r.get("plugin_law")),
+    ]
+
+
+def _render_lines(rd: dict) -> list[str]:
+    return [
         f"video 640x480, whole path (render + overlay + caption + H.264 + GIF), {rd['gl_renderer']}: "
         f"fast {rd['fast']['whole_video_path_fps']:.1f} frames/s, quality {rd['quality']['whole_video_path_fps']:.1f}"
         f" (MuJoCo's Renderer alone, shipped scene: {rd['mujoco_renderer_alone_fps']:.1f}; fast/alone "
-        f"{rd['fast']['over_renderer_alone']:.2f})",
-        *_env_lines(ev),
-        *_planning_lines(r.get("planning")),
-        *_identification_lines(r.get("identification")),
-        *_sweep_lines(r.get("sweep")),
-        *_vector_lines(r.get("vector_env")),
-        f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)",
-        f"bench wall time {r['bench_wall_s']:.1f} s",
+        f"{rd['fast']['over_renderer_alone']:.2f})"
     ]
-    return "\n".join(lines)
+
+
+def _memory_lines(mem: dict) -> list[str]:
+    return [
+        f"peak memory of `{mem['command']}`: {mem['peak_rss_MB']:.0f} MB (exit {mem['exit_code']}, {mem['wall_s']:.1f} s)"
+    ]
+
+
+#: The lines of each part of the bench that ``scara-mj bench`` prints, in its order (the
+#: step timers' part is in bench.json only).
+_BENCH_LINES = {
+    "sdre_gain": _gain_lines,
+    "model_eval": _model_lines,
+    "closed_loop": _loop_lines,
+    "plugin_law": _plugin_lines,
+    "render": _render_lines,
+    "env": _env_lines,
+    "planning": _planning_lines,
+    "identification": _identification_lines,
+    "sweep": _sweep_lines,
+    "vector_env": _vector_lines,
+    "memory": _memory_lines,
+}
 
 
 def format_identification(r: dict) -> str:

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,11 +36,12 @@ from ..model.dynamics import AnalyticModel
 from ..model.mjcf import build_model
 from ..model.params import preset
 from ..outputs.render import VideoOptions, render_log
-from ..scenarios import scenario_path
+from ..scenarios import scenario_path, sweep_path
 from ..sim import runner
 from ..sim.scenario import load_scenario, scenario_world
 
 __all__ = [
+    "BENCH_PARTS",
     "run_bench",
     "bench_gain",
     "bench_model",
@@ -676,7 +678,7 @@ def bench_vector_env(num_envs: int = 64, steps: int = 400) -> dict:
 
 
 def bench_sweep(samples: int = 48) -> dict:
-    """The first ``samples`` of ``sweeps/robustness_random.toml`` (three controllers, model
+    """The first ``samples`` of the shipped sweep ``robustness_random`` (three controllers, model
     errors, friction, noise, delay; the pi/6 path): one by one (:func:`run_sample`), and as
     batches (:func:`run_samples`) on 1 thread and on every core; against the bare physics
     floor: MuJoCo's own ``mj_step(nstep=)`` for the same number of RK4 steps on each sample's
@@ -685,7 +687,7 @@ def bench_sweep(samples: int = 48) -> dict:
     from ..sim.batch import thread_count
     from .sweep import _sample_simulation, load_sweep, run_sample, run_samples, sample_specs
 
-    spec = load_sweep(Path(__file__).resolve().parents[2] / "sweeps" / "robustness_random.toml")
+    spec = load_sweep(sweep_path("robustness_random"))
     todo = sample_specs(spec)[:samples]
     n = thread_count(None)
     for threads in sorted({1, n}):  # warm: compile (or load) the serial and the threaded kernels
@@ -847,12 +849,9 @@ def _blas1(f, *args):
         return f(*args)
 
 
-def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progress: bool = False) -> dict:
-    """Run every benchmark of this module in one process and write the JSON ``out``; ``quick``: fewer
-    repeats."""
-    t0 = time.perf_counter()
-    res: dict[str, Any] = {"versions": _versions()}
-    steps = [
+def _parts(quick: bool) -> list[tuple[str, Callable[[], dict]]]:
+    """The bench's parts in the order they run: (name, the call), ``quick`` or not."""
+    return [
         ("sdre_gain", lambda: bench_gain(400 if quick else 1500)),
         ("model_eval", lambda: bench_model(1000 if quick else 3000)),
         ("closed_loop", lambda: bench_loop(1 if quick else 3)),
@@ -869,19 +868,89 @@ def run_bench(out: str | Path = "renders/bench.json", quick: bool = False, progr
         ("vector_env", lambda: _blas1(bench_vector_env, 64, 100 if quick else 400)),
         ("memory", bench_memory),
     ]
+
+
+#: The names of the bench's parts, in the order they run (``scara-mj bench --parts``).
+BENCH_PARTS = tuple(name for name, _ in _parts(False))
+
+
+def run_bench(
+    out: str | Path = "renders/bench.json",
+    quick: bool = False,
+    progress: bool = False,
+    parts: Sequence[str] | None = None,
+) -> dict:
+    """Run the benchmarks of this module in one process and write the JSON ``out``.
+
+    ``out`` is written (atomically) after every part, so a bench that is interrupted, or
+    whose part raises, keeps what it measured: a part that raises is recorded with its error
+    (``failed_parts``) and named on stderr, and the other parts still run.
+
+    Parameters
+    ----------
+    out : str or Path
+        The JSON file to write.
+    quick : bool
+        Fewer samples and repeats.
+    progress : bool
+        A progress bar on stderr (else one line a part).
+    parts : sequence of str, optional
+        The parts to run (default: all of :data:`BENCH_PARTS`); they run in the bench's order.
+
+    Returns
+    -------
+    dict
+        ``versions``; ``quick``; ``parts`` (the parts asked for); each part that ran, by name;
+        ``failed_parts`` (part name -> ``"ExceptionType: message"`` of each part that raised);
+        ``bench_wall_s`` (s).
+
+    Raises
+    ------
+    ValueError
+        A name of ``parts`` that is not a part of the bench (before anything runs).
+    """
+    if parts is not None:
+        parts = [parts] if isinstance(parts, str) else list(parts)
+        unknown = [p for p in parts if p not in BENCH_PARTS]
+        if unknown or not parts:
+            what = f"{', '.join(map(repr, unknown))}: not a part of the bench" if unknown else "none named"
+            raise ValueError(f"parts: {what}; its parts: {', '.join(BENCH_PARTS)}")
+    steps = [(name, f) for name, f in _parts(quick) if parts is None or name in parts]
+    t0 = time.perf_counter()
+    failed: dict[str, str] = {}
+    res: dict[str, Any] = {
+        "versions": _versions(),
+        "quick": quick,
+        "parts": [name for name, _ in steps],
+        "failed_parts": failed,
+    }
+
+    def write():
+        res["bench_wall_s"] = time.perf_counter() - t0
+        atomic_write_bytes(out, (json.dumps(res, indent=2) + "\n").encode())
+
     bar = None
     if progress:
         bar = progress_bar(len(steps), unit="part", desc="bench", leave=True)
-    for name, f in steps:
+    try:
+        for name, f in steps:
+            if bar is not None:
+                bar.set_postfix_str(name)
+            else:
+                print(f"bench: {name} ...", file=sys.stderr, flush=True)
+            try:
+                res[name] = f()
+            except Exception as e:  # noqa: BLE001 - a part that fails must not lose the others
+                failed[name] = f"{type(e).__name__}: {' '.join(str(e).split())}"
+                msg = f"bench: part {name} failed: {failed[name]}"
+                if bar is not None:
+                    bar.write(msg, file=sys.stderr)
+                else:
+                    print(msg, file=sys.stderr, flush=True)
+            write()
+            if bar is not None:
+                bar.update(1)
+    finally:
         if bar is not None:
-            bar.set_postfix_str(name)
-        else:
-            print(f"bench: {name} ...", file=sys.stderr, flush=True)
-        res[name] = f()
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-    res["bench_wall_s"] = time.perf_counter() - t0
-    atomic_write_bytes(out, (json.dumps(res, indent=2) + "\n").encode())
+            bar.close()
     return res
