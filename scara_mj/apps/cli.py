@@ -304,6 +304,7 @@ def _cmd_sweep(args) -> int:
             progress=not args.no_progress,
             batch=args.batch,
             threads=args.threads,
+            adopt=args.adopt,
         )
         write_sweep_figures(spec, out)
     print(
@@ -311,7 +312,10 @@ def _cmd_sweep(args) -> int:
         f"{summary['resumed']} resumed), {summary['ok']} ok, {summary['failed']} failed, "
         f"success rate {100 * summary['success_rate']:.1f} %, {summary['wall_s']:.1f} s on {summary['executor']}"
     )
-    print(f"wrote {out / 'table.csv'}, {out / 'results.csv'}, {out / 'summary.json'} and the figures")
+    print(
+        f"wrote {out / 'table.csv'}, {out / 'results.csv'}, {out / 'summary.json'}, {out / 'sweep.json'} "
+        "and the figures"
+    )
     return 0
 
 
@@ -518,7 +522,14 @@ def _add_sweep_command(sub) -> None:
         "--out",
         required=True,
         metavar="DIR",
-        help="folder for results.csv, table.csv, summary.json, figures; an interrupted sweep resumes there",
+        help="folder for results.csv, table.csv, summary.json, sweep.json, figures; an interrupted sweep "
+        "resumes there (a folder of another sweep is refused)",
+    )
+    sp.add_argument(
+        "--adopt",
+        action="store_true",
+        help="resume rows that have no sweep.json (an earlier version's folder) as this sweep's, once each "
+        "row's sample is checked to be one of this sweep's",
     )
     g = sp.add_mutually_exclusive_group()
     g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")

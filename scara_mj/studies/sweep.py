@@ -35,15 +35,21 @@ Results stream to ``results.csv`` as samples finish (one row each, index first),
 interrupted sweep keeps what it had; a rerun skips the indices already there. Each sample
 is seeded from (seed, index): a rerun gives identical numbers, whichever executor runs it.
 A sample that raises is recorded with status "failed" and its error text; the sweep goes on.
+
+A sweep's folder belongs to one sweep: ``sweep.json`` (:data:`MANIFEST`) holds the digest of
+what decides its rows (:func:`sweep_definition`), and a run of another sweep into that folder
+is refused, naming both, instead of resuming it.
 """
 
 from __future__ import annotations
 
 import csv
 import functools
+import hashlib
 import inspect
 import io
 import itertools
+import json
 import math
 import os
 import time
@@ -56,7 +62,8 @@ import numpy as np
 
 from .._blas import single_threaded_blas
 from .._progress import progress_bar
-from ..atomic import atomic_write_bytes, to_json
+from .._version import __version__
+from ..atomic import atomic_write_bytes, atomic_write_json, to_json
 from ..control.controllers import make_controller
 from ..model.dynamics import AnalyticModel
 from ..model.params import read_toml
@@ -83,6 +90,9 @@ __all__ = [
     "SAMPLE_PARAMETERS",
     "write_sweep_figures",
     "read_table",
+    "MANIFEST",
+    "sweep_definition",
+    "sweep_digest",
 ]
 
 SAMPLE_PARAMETERS = {
@@ -443,6 +453,187 @@ def _write_rows(path: Path, cols: list[str], rows: dict[int, dict]) -> None:
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
+#: The file in a sweep's folder that names the sweep its rows belong to (:func:`run_sweep`).
+MANIFEST = "sweep.json"
+
+
+def _sample_count(spec: SweepSpec) -> int:
+    if spec.mode == "grid":
+        return math.prod(len(v["values"]) for v in spec.parameters.values())
+    return spec.samples
+
+
+def _plugin_beside(folder: Path, name) -> Path | None:
+    """The file of a ``module:Class`` plug-in ``name`` found beside a scenario in ``folder``
+    (the place :mod:`scara_mj.plugins` looks after ``sys.path``), or None."""
+    if not isinstance(name, str) or ":" not in name:
+        return None
+    parts = name.partition(":")[0].split(".")
+    for path in (folder.joinpath(*parts).with_suffix(".py"), folder.joinpath(*parts, "__init__.py")):
+        if path.is_file():
+            return path
+    return None
+
+
+def _scenario_digest(spec: SweepSpec) -> str:
+    """sha256 of the scenario's content: its parsed tables (a comment or a layout change is
+    not a change) and the bytes of the plug-in modules it, or the sweep, names that lie
+    beside it."""
+    path = Path(spec.scenario)
+    data = read_toml(path, "scenario")
+    h = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode())
+    names = [
+        (data.get("controller") or {}).get("name"),
+        (data.get("world") or {}).get("type"),
+        (data.get("trajectory") or {}).get("type"),
+        *spec.parameters.get("controller", {}).get("values", []),
+    ]
+    for plugin in sorted({str(p) for p in (_plugin_beside(path.parent, n) for n in names) if p is not None}):
+        h.update(plugin.encode() + b"\0" + Path(plugin).read_bytes())
+    return h.hexdigest()
+
+
+def sweep_definition(spec: SweepSpec) -> dict:
+    """What decides the rows of the sweep ``spec``: everything a sample's numbers depend on,
+    and nothing that only decides how they are scheduled (workers, executor, batch, threads:
+    the rows are the same to the last bit).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        A checked sweep (:func:`load_sweep`).
+
+    Returns
+    -------
+    dict
+        ``mode``, ``samples`` (the number of samples), ``seed``, ``parameters`` (the swept
+        values or ranges), ``duration`` (s, None: the scenario's), ``success_error`` (rad or
+        m) and ``scenario_content`` (sha256 of the scenario's parsed tables and of the
+        plug-in modules beside it that it or the sweep names). Not the sweep's name, nor the
+        files' paths, nor the version of scara_mj (``sweep.json`` records it, unchecked).
+
+    Raises
+    ------
+    ValueError
+        When the scenario's file can no longer be read.
+    """
+    return {
+        "mode": spec.mode,
+        "samples": _sample_count(spec),
+        "seed": spec.seed,
+        "parameters": spec.parameters,
+        "duration": spec.duration,
+        "success_error": spec.success_error,
+        "scenario_content": _scenario_digest(spec),
+    }
+
+
+def _digest_of(definition: dict) -> str:
+    return hashlib.sha256(json.dumps(definition, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def sweep_digest(spec: SweepSpec) -> str:
+    """sha256 (hex) of :func:`sweep_definition`: two sweeps with the same digest give the
+    same rows; a sweep's folder (:data:`MANIFEST`) records it.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        A checked sweep.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    return _digest_of(sweep_definition(spec))
+
+
+def _label(name, source) -> str:
+    return f"sweep {name!r} ({source})"
+
+
+def _differences(old: dict, new: dict) -> str:
+    """The keys of two sweep definitions that differ, with both values where they are short."""
+    out = []
+    for k in new:
+        a, b = old.get(k), new[k]
+        if a == b:
+            continue
+        if k == "parameters" and isinstance(a, dict):
+            names = sorted(n for n in set(a) | set(b) if a.get(n) != b.get(n))
+            out.append(f"parameters ({', '.join(names)})")
+        elif k == "scenario_content":
+            out.append("the scenario's content")
+        else:
+            out.append(f"{k} ({a!r} vs {b!r})")
+    return ", ".join(out) or "their digests only"
+
+
+def _check_folder(spec: SweepSpec, out: Path, definition: dict, digest: str, done: dict, adopt: bool) -> None:
+    """Refuse a folder that holds another sweep's rows (see :func:`run_sweep`)."""
+    manifest = out / MANIFEST
+    if manifest.exists():
+        try:
+            old = json.loads(manifest.read_text(encoding="utf-8"))
+            old_digest, old_def = str(old["digest"]), dict(old["definition"])
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise ValueError(
+                f"output folder {str(out)!r}: {MANIFEST} is not a sweep manifest ({type(e).__name__}: {e}); "
+                "give another folder, or remove the folder's results.csv and sweep.json to start this sweep there"
+            ) from None
+        if old_digest != digest:
+            raise ValueError(
+                f"output folder {str(out)!r} belongs to another sweep: it holds "
+                f"{_label(old.get('sweep'), old.get('source'))}, digest {old_digest[:12]}; this is "
+                f"{_label(spec.name, spec.source)}, digest {digest[:12]}; they differ in "
+                f"{_differences(old_def, definition)}; give another folder, or remove the folder's results.csv "
+                "and sweep.json to start this sweep there"
+            )
+        return
+    if not done:
+        return
+    if not adopt:
+        raise ValueError(
+            f"output folder {str(out)!r} holds {len(done)} rows of a sweep but no {MANIFEST} (written by an "
+            "earlier scara-mj, or a copied results.csv): which sweep they belong to is unknown; give another "
+            "folder, or adopt them as this sweep's rows (scara-mj sweep --adopt, run_sweep(adopt=True): each "
+            "row's sample is checked against this sweep's)"
+        )
+    with open(out / "results.csv", newline="") as f:
+        header = next(csv.reader(f), [])
+    cols = _columns(spec)
+    if set(header) != set(cols):
+        raise ValueError(
+            f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: its "
+            f"columns differ (extra {sorted(set(header) - set(cols))}, missing {sorted(set(cols) - set(header))})"
+        )
+    specs = {s["index"]: s for s in sample_specs(spec)}
+    for i, row in sorted(done.items()):
+        if i not in specs:
+            raise ValueError(
+                f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: "
+                f"it has a row of sample {i}, this sweep has {len(specs)} samples (0 to {len(specs) - 1})"
+            )
+        for k in ("seed", *sorted(spec.parameters)):
+            if row.get(k) != _fmt(specs[i][k]):
+                raise ValueError(
+                    f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: "
+                    f"sample {i} has {k} = {row.get(k)!r} there, {_fmt(specs[i][k])!r} in this sweep"
+                )
+
+
+def _claim_folder(spec: SweepSpec, out: Path, done: dict, adopt: bool) -> str:
+    """Check that ``out`` may hold the sweep's rows (:func:`_check_folder`), then write its
+    manifest; returns the sweep's digest."""
+    definition = sweep_definition(spec)
+    digest = _digest_of(definition)
+    _check_folder(spec, out, definition, digest, done, adopt)
+    manifest = {"sweep": spec.name, "source": spec.source, "scenario": spec.scenario, "digest": digest}
+    atomic_write_json(out / MANIFEST, {**manifest, "definition": definition, "scara_mj": __version__})
+    return digest
+
+
 #: Samples a worker runs as one batch (:func:`run_samples`) unless told otherwise.
 DEFAULT_BATCH = 8
 
@@ -536,9 +727,18 @@ def run_sweep(
     progress: bool = True,
     batch: int = DEFAULT_BATCH,
     threads: int = 1,
+    adopt: bool = False,
 ) -> dict:
     """Run (or resume) the sweep; returns a summary and writes ``out/results.csv``,
-    ``out/table.csv`` (all samples, by index) and ``out/summary.json``.
+    ``out/table.csv`` (all samples, by index), ``out/summary.json`` and ``out/sweep.json``
+    (:data:`MANIFEST`: the sweep's name, file, :func:`sweep_definition` and digest).
+
+    A folder belongs to one sweep: a folder whose ``sweep.json`` has another digest is
+    refused (ValueError naming both sweeps and what differs), never resumed. A folder with
+    rows but no ``sweep.json`` (written by a version before it) is refused unless ``adopt``:
+    then each of its rows must be a sample of this sweep (index, seed and swept values), and
+    the sweep resumes from them (the scenario, duration and success threshold they ran with
+    cannot be checked: adopting says they are this sweep's).
 
     ``workers``: local process pool size (default: all cores). ``scheduler``: the address of
     a Dask scheduler; ``local_cluster=True`` starts a ``dask.distributed.LocalCluster`` with
@@ -555,6 +755,7 @@ def run_sweep(
     specs = sample_specs(spec)
     results_path = out / "results.csv"
     done = _read_done(results_path)
+    digest = _claim_folder(spec, out, done, adopt)
     todo = [s for s in specs if s["index"] not in done]
     cols = _columns(spec)
     new_file = not results_path.exists() or not done
@@ -592,11 +793,13 @@ def run_sweep(
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
-    rows = _read_done(results_path)
+    indices = {s["index"] for s in specs}
+    rows = {i: r for i, r in _read_done(results_path).items() if i in indices}
     _write_rows(out / "table.csv", cols, rows)
     ok = [r for r in rows.values() if r["status"] == "ok"]
     summary = {
         "name": spec.name,
+        "digest": digest,
         "samples": len(specs),
         "ran_now": len(todo),
         "resumed": len(specs) - len(todo),
