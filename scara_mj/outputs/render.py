@@ -714,6 +714,16 @@ def _written(paths: dict, n_video: int, gif_frames: list, options: VideoOptions)
     return out
 
 
+def _check_render(log, mp4, gif, options: VideoOptions) -> None:
+    """Refuse what :func:`render_log` cannot do (options, outputs, no GL, a log that is not
+    one or holds non-finite rows) before it starts the renderer."""
+    check_video_options(options)
+    _check_outputs(mp4, gif)
+    gl_backend()
+    log.check()
+    _refuse_non_finite(log)
+
+
 def render_log(
     log,
     mp4: str | Path | None,
@@ -735,11 +745,7 @@ def render_log(
     motion's duration (whole centiseconds, :func:`gif_durations_ms`) and its caption is
     drawn at the GIF's own size.
     """
-    check_video_options(options)
-    _check_outputs(mp4, gif)
-    gl_backend()
-    log.check()
-    _refuse_non_finite(log)
+    _check_render(log, mp4, gif, options)
     if model is None:
         model, params = model_for_log(log)
     idx, duration = _frame_rows(log, options.fps)
