@@ -171,12 +171,12 @@ class SimulationBatch:
         wall = time.perf_counter() - t0
         self.parallel_wall_s += wall
         still = []
-        for i, (stop, why, _) in zip(go, out):
+        for i, (stop, why, status) in zip(go, out):
             s = self.sims[i]
             kc, law, k_end, noise = self._chunks[i]
             t1 = time.perf_counter()
             try:
-                s.k = s._compiled.handle(kc, k_end, noise, int(stop), int(why))
+                s.k = s._compiled.handle(kc, k_end, noise, int(stop), int(why), status=int(status))
             except SimulationError as e:
                 results[i] = _failed(s, e)
                 continue
@@ -431,13 +431,13 @@ class StepBatch:
         """Slot i's step that the compiled code gave back (see ``CompiledRun.handle``)."""
         self._flush(i)
         s = self.sims[i]
-        stop, why = int(self._out[i, 0]), int(self._out[i, 1])
+        stop, why, status = int(self._out[i, 0]), int(self._out[i, 1]), int(self._out[i, 2])
         noise = self._noise[i : i + 1] if self._noisy[i] else None
         if self._rows is not None:
             self._to_plant(i)  # the Python step works on the plant's own MjData
         err = None
         try:
-            s.k = s._compiled.handle(k, k + 1, noise, stop, why, self.force[i].copy())
+            s.k = s._compiled.handle(k, k + 1, noise, stop, why, self.force[i].copy(), status)
         except SimulationError as e:
             err = _failed(s, e)
         if self._rows is not None:
@@ -507,6 +507,7 @@ class StepBatch:
         from numba.typed import List
 
         from .compiled import PlantArgs
+        from .instability import COUNT, warning_address
 
         self._decided = True
         if any(s is None for s in self.sims) or not all(self._compiled) or not all(map(self._fits, self.sims)):
@@ -519,7 +520,19 @@ class StepBatch:
         self._threads = List()
         for d in self._thread_data:
             self._threads.append(
-                PlantArgs(m._address, d._address, d.qpos, d.qvel, d.ctrl, d.site_xpos, p0.site, p0.nsub, p0.lim)
+                PlantArgs(
+                    m._address,
+                    d._address,
+                    d.qpos,
+                    d.qvel,
+                    d.ctrl,
+                    d.site_xpos,
+                    p0.site,
+                    p0.nsub,
+                    p0.lim,
+                    warning_address(d),
+                    COUNT,
+                )  # fmt: skip
             )
         self._model = m
         for i in range(self.n):
@@ -527,7 +540,7 @@ class StepBatch:
         self.backend = "state rows"
         n = self.n
         self._A, self._D = np.zeros((n, 33), dtype=np.int64), np.zeros((n, 33, 3), dtype=np.int64)
-        self._SI, self._SF = np.zeros((n, 9), dtype=np.int64), np.zeros((n, 3))
+        self._SI, self._SF = np.zeros((n, 11), dtype=np.int64), np.zeros((n, 3))
         for i in range(n):
             self._pack_slot(i)
 

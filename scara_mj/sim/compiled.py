@@ -9,7 +9,9 @@ returning to Python. Python takes over only where the compiled code cannot go on
 - at the events of hooks (grasp / release: the hook says when via ``next_time(t)``),
 - at an SDRE step whose fast Riccati solve failed a check (scipy's solver then runs in the
   controller, which shares its workspace with this loop),
-- on a non-finite force or state (the error and the partial log are raised as in Python).
+- on a non-finite force or state, or a physics step MuJoCo reports unstable (its
+  instability warnings, read from ``mjData.warning`` after every ``mj_step``; see
+  :mod:`scara_mj.sim.instability`): the error and the partial log are raised as in Python.
 
 Which controllers: a controller offers a compiled law through ``compiled_law()`` returning
 a :class:`scara_mj.control.laws.CompiledLaw`, data the controller owns (the built-in
@@ -43,6 +45,8 @@ from ..control.plugin_law import __file__ as _plugin_file
 from ..control.sdre_kernel import KERNEL_FILE
 from ..model.closed_form import N_CONSTANTS
 from ..model.closed_form import __file__ as _closed_form_file
+from .instability import COUNT as _NWARN
+from .instability import warning_address
 from .libmujoco import libmujoco_path
 
 __all__ = [
@@ -66,10 +70,22 @@ __all__ = [
     "NEED_PYTHON",
     "BAD_COMMAND",
     "BAD_STATE",
+    "UNSTABLE",
+    "unstable_status",
 ]
 
 # Why run_chunk stopped
-DONE, NEED_PYTHON, BAD_COMMAND, BAD_STATE = 0, 1, 2, 3
+DONE, NEED_PYTHON, BAD_COMMAND, BAD_STATE, UNSTABLE = 0, 1, 2, 3, 4
+_STATUS_INFO = 2**32  # an UNSTABLE status: (substep * 256 + warning) * 2**32 + lastinfo
+
+
+def unstable_status(status: int) -> tuple[int, int, int]:
+    """(substep, index of the warning from :data:`scara_mj.sim.instability.FIRST`, its
+    lastinfo) of the status of an ``UNSTABLE`` stop."""
+    high, info = divmod(int(status), _STATUS_INFO)
+    substep, warning = divmod(high, 256)
+    return substep, warning, info
+
 
 AVAILABLE = False
 _REASON = ""
@@ -103,8 +119,9 @@ def unavailable_reason() -> str:
 
 
 #: The MuJoCo side: model and data pointers, views of qpos, qvel, ctrl and site_xpos (valid
-#: while the plant's MjData lives), the tool site, substeps per control step, input limits.
-PlantArgs = namedtuple("PlantArgs", "mptr dptr qpos qvel ctrl site_xpos site nsub lim")
+#: while the plant's MjData lives), the tool site, substeps per control step, input limits,
+#: the address of the watched span of mjData.warning and its length (warnings).
+PlantArgs = namedtuple("PlantArgs", "mptr dptr qpos qvel ctrl site_xpos site nsub lim warn nwarn")
 #: Per-step inputs: the reference rows (n, 9) = q, qd, qdd; the noise rows of this chunk
 #: (k1 - k0, 6) or (0, 6); the delay ring buffer (d, 3) and its head (1,) int64; forces from
 #: outside added to the law's, rows of this chunk (k1 - k0, 3) or (0, 3); whether a law
@@ -139,6 +156,26 @@ if AVAILABLE:
         return as_pointer
 
     _f64_at, _i64_at, _bool_at = (_pointer_intrinsic(x) for x in (_t.float64, _t.int64, _t.boolean))
+    _i32_at = _pointer_intrinsic(_t.int32)
+
+    # ---- MuJoCo's instability warnings (scara_mj.sim.instability): mjWarningStat pairs
+    # (lastinfo, number) of int32 at plant.warn; armed = (-1, 1); fired = number >= 1 and
+    # lastinfo >= 0 (a warning that resets the data clears the others to (0, 0)).
+    @_njit_inline
+    def _arm(warn, nwarn):
+        w = numba.carray(_i32_at(warn), (2 * nwarn,))
+        for i in range(nwarn):
+            w[2 * i] = -1
+            w[2 * i + 1] = 1
+
+    @_njit_inline
+    def _fired(warn, nwarn):
+        """The index of the first watched warning that fired, or -1."""
+        w = numba.carray(_i32_at(warn), (2 * nwarn,))
+        for i in range(nwarn):
+            if w[2 * i] >= 0 and w[2 * i + 1] >= 1:
+                return i
+        return -1
 
     # ---- borrowed views: arrays without numba's reference count ---------------------------------
     # numba counts references to an array's memory with atomic operations each time an array
@@ -164,7 +201,7 @@ if AVAILABLE:
         return (
             PlantArgs(
                 plant.mptr, plant.dptr, _bf(plant.qpos), _bf(plant.qvel), _bf(plant.ctrl), _bf(plant.site_xpos),
-                plant.site, plant.nsub, _bf(plant.lim),
+                plant.site, plant.nsub, _bf(plant.lim), plant.warn, plant.nwarn,
             ),
             LawArgs(
                 law.kind, _bf(law.k), _bf(law.z), _bf(law.kp), _bf(law.kd), _bf(law.ki), _bf(law.ilim), law.integral,
@@ -183,8 +220,9 @@ if AVAILABLE:
 
     @_njit
     def _apply(k, plant, inputs, log, q, qd, u, counts, state, tool_known):
-        """Log the state and command of step k, delay, saturate and step MuJoCo; returns
-        False if the state became non-finite. ``tool_known``: the caller has put this
+        """Log the state and command of step k, delay, saturate and step MuJoCo; returns 0,
+        1 if the state became non-finite, 2 + j if MuJoCo reported physics step j of it
+        unstable (the steps after it not taken). ``tool_known``: the caller has put this
         state's tool point into site_xpos (mj_kinematics of the same qpos), else it is
         computed here."""
         sat = False
@@ -220,10 +258,12 @@ if AVAILABLE:
             log.diag[k, i] = counts[log.diag_index[i]]
         for i in range(log.state_index.shape[0]):
             log.diag[k, nc + i] = state[log.state_index[i]]
-        for _ in range(plant.nsub):
+        for j in range(plant.nsub):
             _mj_step(plant.mptr, plant.dptr)
+            if _fired(plant.warn, plant.nwarn) >= 0:
+                return 2 + j
         qp = plant.qpos
-        return np.isfinite(qp[0] + qp[1] + qp[2])
+        return 0 if np.isfinite(qp[0] + qp[1] + qp[2]) else 1
 
     @_njit
     def run_chunk(k0, k1, dt, plant, law, plug, kernel, inputs, log):
@@ -241,8 +281,12 @@ if AVAILABLE:
         :data:`scara_mj.control.plugin_law.PLUGIN_SIGNATURE`, ``inputs`` :data:`InputArgs`,
         ``log`` :data:`LogArgs`; ``tool_known``: site_xpos already holds the tool point of
         the state at k0 (see :func:`run_rows`). Returns (the step where it stopped, why: DONE,
-        NEED_PYTHON, BAD_COMMAND or BAD_STATE, the law's status at a NEED_PYTHON)."""
+        NEED_PYTHON, BAD_COMMAND, BAD_STATE or UNSTABLE, the law's status at a NEED_PYTHON or
+        what MuJoCo reported at an UNSTABLE: see :func:`unstable_status`). MuJoCo's
+        instability warnings are armed first (the MjData may be a thread's, last used by
+        another simulation)."""
         plant, law, inputs, log = _borrow(plant, law, inputs, log)  # (no reference counts per step)
+        _arm(plant.warn, plant.nwarn)
         q = np.empty(3)
         qd = np.empty(3)
         qm = np.empty(3)
@@ -296,8 +340,13 @@ if AVAILABLE:
                 for i in range(3):
                     log.cmd[k, i] = u[i]
                 return k, BAD_COMMAND, 0
-            if not _apply(k, plant, inputs, log, q, qd, u, law.counts, plug.state, tool_known and k == k0):
+            bad = _apply(k, plant, inputs, log, q, qd, u, law.counts, plug.state, tool_known and k == k0)
+            if bad == 1:
                 return k, BAD_STATE, 0
+            if bad > 1:
+                w = _fired(plant.warn, plant.nwarn)
+                info = numba.carray(_i32_at(plant.warn), (2 * plant.nwarn,))[2 * w]
+                return k, UNSTABLE, ((bad - 2) * 256 + w) * _STATUS_INFO + info
         return k1, DONE, 0
 
     @numba.njit(cache=True, parallel=True)
@@ -456,7 +505,8 @@ if AVAILABLE:
         start of the step, as in every step: a caller may have changed that state between
         steps.)"""
         plant = PlantArgs(
-            si[0], si[1], _f1(a, d, 0), _f1(a, d, 1), _f1(a, d, 2), _f2(a, d, 3), si[2], si[3], _f1(a, d, 4)
+            si[0], si[1], _f1(a, d, 0), _f1(a, d, 1), _f1(a, d, 2), _f2(a, d, 3), si[2], si[3], _f1(a, d, 4),
+            si[9], si[10],
         )  # fmt: skip
         law, inputs, log = _unpack(a, d, si, sf)
         plug = PluginArgs(False, plant.lim, plant.lim, plant.lim)
@@ -575,7 +625,7 @@ class PackedStep:
         self.d = np.array([tuple(x.shape) + (0,) * (3 - x.ndim) for x in arrays], dtype=np.int64)
         self.si = np.array(
             [plant.mptr, plant.dptr, plant.site, plant.nsub, law_a.kind, law_a.integral, law_a.feedforward,
-             law_a.max_iter, inputs.use_law], dtype=np.int64,
+             law_a.max_iter, inputs.use_law, plant.warn, plant.nwarn], dtype=np.int64,
         )  # fmt: skip
         self.sf = np.array([law_a.qmin, law_a.ctrb_tol, law_a.tol])
         self._call = DirectCall(run_packed)
@@ -605,7 +655,10 @@ class CompiledEngine:
             int(handles.tool_site),
             int(round(dt * handles.physics_rate)),
             np.ascontiguousarray(lim, dtype=np.float64),
+            warning_address(d),
+            _NWARN,
         )
+        self.model = m
         self.ref = np.ascontiguousarray(ref)
         self.delay, self.head = delay, head
         self.rec = rec

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["SimulationError", "SimulationInterrupted", "ControllerError"]
+__all__ = ["SimulationError", "SimulationInterrupted", "ControllerError", "SimulationUnstable"]
 
 
 class SimulationError(RuntimeError):
@@ -24,3 +24,44 @@ class SimulationInterrupted(SimulationError):
 
 class ControllerError(SimulationError):
     """The controller returned a wrong shape, NaN or inf."""
+
+
+class SimulationUnstable(SimulationError):
+    """The physics blew up: MuJoCo reported a NaN, inf or huge value (its instability
+    warnings, :mod:`scara_mj.sim.instability`) in a step. ``.log`` holds the steps before
+    it (every row finite; the step that blew up is not in it).
+
+    Attributes
+    ----------
+    time : float
+        When MuJoCo reported it, s (the start of the physics step that failed).
+    step : int or None
+        The control step that did not complete (None: raised by a plant's ``step`` outside
+        a run, which knows no control step).
+    warning : str
+        What MuJoCo reported, e.g. ``"Nan, Inf or huge value in QACC at DOF 2 (joint d3)"``.
+    hint : str
+        What to try (a smaller timestep, another integrator).
+    substep : int
+        The physics step within the control step at which it was reported (0-based).
+    warning_id, info : int
+        MuJoCo's warning (an ``mjtWarning``) and its ``lastinfo`` (the DOF, qpos index or
+        actuator).
+    """
+
+    def __init__(
+        self,
+        msg: str,
+        log=None,
+        *,
+        time: float,
+        step: int | None,
+        warning: str,
+        hint: str = "",
+        substep: int = 0,
+        warning_id: int = -1,
+        info: int = -1,
+    ):
+        super().__init__(msg, log)
+        self.time, self.step, self.warning, self.hint, self.substep = time, step, warning, hint, substep
+        self.warning_id, self.info = warning_id, info

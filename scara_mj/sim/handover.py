@@ -2,8 +2,9 @@
 
 The compiled engine (:mod:`scara_mj.sim.compiled`) runs the closed loop without Python until
 something only Python can do: a hook's event (grasp, release), an SDRE step the kernel could
-not certify, a non-finite force or state. :class:`CompiledRun` advances it chunk by chunk
-and does those steps in Python, so that both engines give the same log.
+not certify, a non-finite force or state, a step MuJoCo reported unstable.
+:class:`CompiledRun` advances it chunk by chunk and does those steps in Python, so that both
+engines give the same log.
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ import numpy as np
 from ..control.controllers.base import Controller, controller_label
 from ..control.plugin_law import PluginLaw
 from .compiled import AVAILABLE as COMPILED_AVAILABLE
-from .compiled import BAD_COMMAND, DONE, NEED_PYTHON, CompiledEngine, unavailable_reason
+from .compiled import BAD_COMMAND, DONE, NEED_PYTHON, UNSTABLE, CompiledEngine, unavailable_reason, unstable_status
 from .errors import ControllerError, SimulationError
 from .inputs import InputPipeline
+from .instability import FIRST, unstable_error
 from .stepping import t_after
 
 __all__ = ["compiled_engine_blockers", "CompiledRun", "first_step_at", "CHUNK"]
@@ -133,12 +135,12 @@ class CompiledRun:
             self._make_pack(k_next)
             return k_next
         pack.force[0] = force
-        stop, why, _ = pack(k, self.sim.dt)
+        stop, why, status = pack(k, self.sim.dt)
         if why != DONE:
             self._pack = None
         else:
             self.after_step = k + 1
-        return self.handle(k, k + 1, None, stop, why, force)
+        return self.handle(k, k + 1, None, stop, why, force, status)
 
     def _make_pack(self, k: int) -> None:
         """The packed step for steps k .. the next chunk boundary (or none: a plug-in law)."""
@@ -165,14 +167,14 @@ class CompiledRun:
         rows = None if force is None else np.ascontiguousarray(np.broadcast_to(force, (k_end - k, 3)))
         ks = k
         while ks < k_end:
-            stop, why, _ = self.engine.run(
+            stop, why, status = self.engine.run(
                 ks,
                 k_end,
                 law,
                 noise[ks - k :] if noise is not None else None,
                 rows[ks - k :] if rows is not None else None,
             )
-            ks = self.handle(k, k_end, noise, stop, why, force)
+            ks = self.handle(k, k_end, noise, stop, why, force, status)
         return k_end
 
     def prepare(self, k: int, k_target: int):
@@ -211,12 +213,12 @@ class CompiledRun:
         rec = sim.rec
         rec.q_ref[k:k_end], rec.qd_ref[k:k_end], rec.qdd_ref[k:k_end] = rq, rqd, rqdd
 
-    def handle(self, k: int, k_end: int, noise, stop: int, why: int, force=None) -> int:
+    def handle(self, k: int, k_end: int, noise, stop: int, why: int, force=None, status: int = 0) -> int:
         """What the compiled code of the chunk [k, k_end) (its ``noise`` rows, or None) said
-        when it stopped at ``stop`` for ``why``: DONE; NEED_PYTHON, that step in Python; a
-        non-finite force or state, raised as the run must. Returns the next step (the chunk
-        goes on, compiled, from there while it is below ``k_end``). ``force``: the force from
-        outside of these steps, or None."""
+        when it stopped at ``stop`` for ``why`` (and ``status``): DONE; NEED_PYTHON, that step
+        in Python; a non-finite force or state, or a step MuJoCo reported unstable, raised as
+        the run must. Returns the next step (the chunk goes on, compiled, from there while it
+        is below ``k_end``). ``force``: the force from outside of these steps, or None."""
         sim = self.sim
         sim.rec.n = stop
         if why == DONE:
@@ -237,6 +239,11 @@ class CompiledRun:
                 f"controller {label!r} returned a non-finite force "
                 f"{sim.rec.tau_cmd[stop].tolist()} at t = {stop * dt:.4f} s"
             )
+        if why == UNSTABLE:  # step `stop` did not complete: the log keeps the steps before it
+            sim.k = stop
+            substep, w, info = unstable_status(status)
+            m = self.engine.model
+            raise unstable_error(m, FIRST + w, info, stop * dt + substep * float(m.opt.timestep), stop, substep)
         sim.rec.n = stop + 1
         sim.k = stop + 1
         raise SimulationError(f"plant state became non-finite at t = {t_after(stop, dt):.4f} s")

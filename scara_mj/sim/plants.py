@@ -22,6 +22,7 @@ from ..model.kinematics import tool_position
 from ..model.mjcf import build_model
 from ..model.params import ScaraParams
 from .errors import SimulationError
+from .instability import Watch, unstable_error
 from .rates import DEFAULT_PHYSICS_RATE
 
 __all__ = [
@@ -55,8 +56,11 @@ class Plant:
     """Base class of plants: what the simulation core drives.
 
     Required (a subclass implements them): ``reset(q0, qd0)``, ``step(u, dt)`` (hold the
-    input ``u`` (3,) for ``dt`` s), ``state() -> (q, qd)`` (each (3,), the true joint state),
-    ``tool() -> (3,)`` (the tool point of the current state, m), ``time`` (s).
+    input ``u`` (3,) for ``dt`` s; it may raise a
+    :class:`~scara_mj.sim.errors.SimulationError`, e.g. the MuJoCo plants'
+    :class:`~scara_mj.sim.errors.SimulationUnstable` when the physics blows up),
+    ``state() -> (q, qd)`` (each (3,), the true joint state), ``tool() -> (3,)`` (the tool
+    point of the current state, m), ``time`` (s).
 
     Optional, with these defaults:
 
@@ -214,6 +218,11 @@ class MujocoPlant(Plant):
         MuJoCo integrator ("RK4", "implicitfast", "implicit", "Euler").
     model : mujoco.MjModel, optional
         A prebuilt model (e.g. a pick-and-place scene); otherwise built from ``params``.
+
+    A step stops at the first physics step in which MuJoCo reports a NaN, inf or huge value
+    (its instability warnings, :mod:`scara_mj.sim.instability`): it raises
+    :class:`~scara_mj.sim.errors.SimulationUnstable` instead of going on from the state
+    MuJoCo reset the data to, and MuJoCo prints nothing (the error says it).
     """
 
     kind = "mujoco"
@@ -230,19 +239,41 @@ class MujocoPlant(Plant):
         self.integrator = integrator
         self.physics_rate = physics_rate
         self.site = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_SITE, "tool")
+        self.watch = Watch(self.m, self.d)
+        self.watch.arm()
 
     def reset(self, q0, qd0=(0.0, 0.0, 0.0)) -> None:
-        """mj_resetData, then the arm's joints at (q0, qd0) and mj_forward."""
+        """mj_resetData, then the arm's joints at (q0, qd0) and mj_forward; the instability
+        warnings armed."""
         self._mj.mj_resetData(self.m, self.d)
         self.d.qpos[:3] = q0
         self.d.qvel[:3] = qd0
         self._mj.mj_forward(self.m, self.d)
+        self.watch.arm()
 
     def step(self, tau, dt: float) -> None:
-        """The force ``tau`` into ctrl, then physics_rate x dt MuJoCo steps."""
+        """The force ``tau`` into ctrl, then physics_rate x dt MuJoCo steps (one at a time:
+        :class:`~scara_mj.sim.errors.SimulationUnstable` at the first that MuJoCo reports
+        unstable)."""
         n = int(round(dt * self.physics_rate))
-        self.d.ctrl[:3] = tau
-        self._mj.mj_step(self.m, self.d, n)
+        m, d, mj_step, watch = self.m, self.d, self._mj.mj_step, self.watch
+        d.ctrl[:3] = tau
+        t0 = d.time
+        for j in range(n):
+            mj_step(m, d)
+            if watch.changed():
+                self.check_stable(t0, j)
+
+    def check_stable(self, t0: float, substep: int) -> None:
+        """After physics step ``substep`` of a control step that began at MuJoCo time ``t0``:
+        raise :class:`~scara_mj.sim.errors.SimulationUnstable` if a watched warning fired
+        (else the warnings were cleared by someone else: armed again)."""
+        hit = self.watch.fired()
+        if hit is None:
+            self.watch.arm()
+            return
+        w, info = hit
+        raise unstable_error(self.m, w, info, t0 + substep * float(self.m.opt.timestep), None, substep)
 
     @property
     def time(self) -> float:
@@ -386,7 +417,8 @@ class MotorPlant(Plant):
         avg = (1.0 - a) / (h * self.R / self.Lh)
         i_sum = np.zeros(3)
         V_used = np.zeros(3)
-        for _ in range(n):
+        t0, watch = self.d.time, self.inner.watch
+        for j in range(n):
             emf = self.k_emf * self.d.qvel[:3]
             # driver current limit: keep the steady current within +-I_max
             Vk = np.clip(V, emf - self.R * self.I_max, emf + self.R * self.I_max)
@@ -395,6 +427,8 @@ class MotorPlant(Plant):
             self.i = i_ss + (self.i - i_ss) * a
             self.d.ctrl[:3] = self.k_tau * i_mean
             mujoco.mj_step(self.m, self.d)
+            if watch.changed():
+                self.inner.check_stable(t0, j)
             i_sum += i_mean
             V_used += Vk
         i_mean = i_sum / n

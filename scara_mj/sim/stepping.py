@@ -11,7 +11,8 @@ import math
 import numpy as np
 
 from ..control.controllers import Reference
-from .errors import ControllerError, SimulationError
+from .errors import ControllerError, SimulationError, SimulationUnstable
+from .instability import at_step
 
 __all__ = ["PythonStep", "describe_exception", "t_after"]
 
@@ -108,6 +109,10 @@ class PythonStep:
         if self.controller is not None:
             rec.record_diagnostics(k, self.controller, self.label)
         rec.n = k + 1
-        self.plant.step(tau, self.dt)
+        try:
+            self.plant.step(tau, self.dt)
+        except SimulationUnstable as e:
+            rec.n = k  # the step did not complete: the log keeps the steps before it
+            raise at_step(e, k) from None
         if not self.plant.state_is_finite():
             raise SimulationError(f"plant state became non-finite at t = {t_after(k, self.dt):.4f} s")
