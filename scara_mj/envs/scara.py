@@ -32,8 +32,9 @@ Reward per step: -(100 ``||tool - target||^2`` [m^2] + 0.01 ``||qd||^2`` + 0.001
 pick-and-place, +5 in the step of a grasp that took hold and -5 for one that missed, and at
 the end of the episode +10 for every box placed within 5 mm (upright).
 Termination (Gymnasium's meaning, a terminal state): the simulation failed (a non-finite
-state); reward -100. Truncation: the episode's time is up (ScaraReach 2 s, pick-and-place
-the plan's duration).
+state, or MuJoCo reported the physics unstable: then the observation is the last one before
+the step, since MuJoCo reset its data); reward -100, ``info["failed"]`` says why.
+Truncation: the episode's time is up (ScaraReach 2 s, pick-and-place the plan's duration).
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ from ..outputs.render import LiveRenderer
 from ..scenarios import resolve_scenario
 from ..sim import runner
 from ..sim.core import Simulation
-from ..sim.errors import SimulationError
+from ..sim.errors import SimulationError, SimulationUnstable
 from ..sim.pickplace import PickPlaceWorld
 from ..sim.plants import make_plant
 from ..sim.scenario import load_scenario, scenario_controller, scenario_world
@@ -191,7 +192,12 @@ class _ScaraEnv(gymnasium.Env):
                 self.sim.step(1, observe=self._obs_arm)
         except SimulationError as e:
             self._failed = True
-            obs = np.nan_to_num(self._observation(), nan=0.0, posinf=0.0, neginf=0.0)
+            if isinstance(e, SimulationUnstable):
+                # MuJoCo reset its data: no state follows the step; the observation stays the
+                # last one (the state before it)
+                obs = self._obs.copy()
+            else:
+                obs = np.nan_to_num(self._observation(), nan=0.0, posinf=0.0, neginf=0.0)
             return obs, FAIL_REWARD, True, False, {**self._info(), "failed": str(e)}
         obs = self._observation(arm_observed=True)
         o = obs.tolist()

@@ -14,8 +14,10 @@ Episode end: Gymnasium 1.x's next-step autoreset (``metadata["autoreset_mode"]``
 after a sub-environment terminated or was truncated resets it, returns its first
 observation with reward 0 and both flags False, and ignores its action. Seeds:
 ``reset(seed=s)`` seeds sub-environment i with s + i (a list: one each), as Gymnasium's
-``SyncVectorEnv`` does. ``render()``: the ``rgb_array`` frames of ``render_envs`` (default
-the first), a tuple.
+``SyncVectorEnv`` does. A sub-environment whose simulation failed terminates as the single
+one does (reward -100, the observation of a blow-up the one before it) and
+``infos["failed"]`` (with its mask ``infos["_failed"]``) holds why. ``render()``: the
+``rgb_array`` frames of ``render_envs`` (default the first), a tuple.
 
 Arguments: ``num_envs``, ``threads`` (default every core), ``render_envs``, and the single
 environment's keywords (``scenario``, ``action_mode``, ``residual_scale``, ``control_rate``,
@@ -41,6 +43,7 @@ from .._blas import single_threaded_blas
 from .._numba import njit
 from ..model.kinematics import tool_positions
 from ..sim.batch import StepBatch
+from ..sim.errors import SimulationUnstable
 from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, step_reward
 
 __all__ = ["ScaraReachVectorEnv", "ScaraPickPlaceVectorEnv"]
@@ -147,6 +150,10 @@ class _ScaraVectorEnv(VectorEnv):
             np.multiply(a, self._scale, out=b.force)
         errors = b.step(go)
         obs = self._obs
+        failed = [i for i, e in enumerate(errors) if e is not None] if errors.count(None) != n else []
+        # a blow-up: MuJoCo reset that sub-environment's data, so its row keeps the last
+        # observation (the state before the step), as the single environment does
+        before = {i: obs[i].copy() for i in failed if isinstance(errors[i], SimulationUnstable)}
         every = bool(go.all())
         rows = slice(None) if every else np.flatnonzero(go)
         obs[rows, 0:3], obs[rows, 3:6], obs[rows, 6:9] = b.q[rows], b.qd[rows], b.tool[rows]
@@ -165,10 +172,9 @@ class _ScaraVectorEnv(VectorEnv):
         _rewards_into(obs, a, r)  # the single environment's sums, in its order
         extra = self._event_rewards(idx)
         rewards[rows] = r[rows] if extra is None else r[rows] + extra
-        failed = [i for i, e in enumerate(errors) if e is not None] if errors.count(None) != n else []
         for i in failed:
             self.envs[i]._failed = True
-            obs[i] = np.nan_to_num(obs[i], nan=0.0, posinf=0.0, neginf=0.0)
+            obs[i] = before[i] if i in before else np.nan_to_num(obs[i], nan=0.0, posinf=0.0, neginf=0.0)
             rewards[i], terminated[i] = FAIL_REWARD, True
         ended = b.k >= b.n_steps
         if ended.any() or failed:
@@ -180,6 +186,11 @@ class _ScaraVectorEnv(VectorEnv):
                 rewards[i] += self.envs[i]._final_bonus({})
         self._needs_reset = terminated | truncated
         infos = {"t": b.k * self._dt, "_t": np.ones(n, bool)}
+        if failed:  # why, per failed sub-environment (Gymnasium's vector info: values and a mask)
+            why, mask = np.full(n, None, dtype=object), np.zeros(n, bool)
+            for i in failed:
+                why[i], mask[i] = str(errors[i]), True
+            infos["failed"], infos["_failed"] = why, mask
         return obs.copy(), rewards, terminated, truncated, infos
 
     # ---- what the worlds add ----------------------------------------------------------------------

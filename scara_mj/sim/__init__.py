@@ -5,7 +5,7 @@ as data (:mod:`.scenario`) and the runner that wires a scenario to the core (:mo
 
 from . import inspection, pickplace  # noqa: F401,E402  (the shipped worlds register themselves)
 from .core import ENGINES, Simulation, simulate
-from .errors import ControllerError, SimulationError, SimulationInterrupted
+from .errors import ControllerError, SimulationError, SimulationInterrupted, SimulationUnstable
 from .hooks import Hook
 from .log import SimLog, compute_metrics
 from .plants import AnalyticPlant, MotorPlant, MujocoPlant, Plant, make_plant
@@ -19,6 +19,7 @@ __all__ = [
     "compute_metrics",
     "SimulationError",
     "SimulationInterrupted",
+    "SimulationUnstable",
     "ControllerError",
     "Plant",
     "MujocoPlant",
