@@ -122,6 +122,24 @@ def test_a_blow_up_stops_the_run_at_mujocos_first_warning(stiff, engine, capfd):
     _check_against_mujoco(e, sc)
 
 
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_a_run_that_blew_up_stays_stopped_until_reset(stiff, engine):
+    sim, _ = runner.build_simulation(load_scenario(stiff), engine=engine)
+    with pytest.raises(SimulationUnstable) as first:
+        sim.step(50)
+    k = sim.k
+    assert k == first.value.step == len(first.value.log)
+    # the engines would otherwise go on from the state MuJoCo reset the data to
+    with pytest.raises(SimulationUnstable) as again:
+        sim.step(1)
+    assert again.value is first.value and sim.k == k
+    sim.reset()
+    with pytest.raises(SimulationUnstable) as after_reset:
+        sim.step(50)
+    assert str(after_reset.value) == str(first.value)
+    assert np.array_equal(after_reset.value.log.q, first.value.log.q)
+
+
 def test_the_command_line_says_it_in_one_line_and_keeps_the_partial_log(stiff, capfd):
     out = stiff.parent / "run"
     rc = cli.main(["simulate", str(stiff), "--out", str(out), "--no-progress"])

@@ -44,7 +44,7 @@ from ..control.controllers.base import as_controller, controller_label
 from ..control.trajectory import Hold, Trajectory, as_trajectory
 from ..model.dynamics import AnalyticModel
 from ..model.params import ScaraParams
-from .errors import ControllerError, SimulationError, SimulationInterrupted
+from .errors import ControllerError, SimulationError, SimulationInterrupted, SimulationUnstable
 from .handover import CompiledRun, compiled_engine_blockers, first_step_at
 from .hooks import as_hook
 from .inputs import InputPipeline, vector3
@@ -169,6 +169,7 @@ class Simulation:
         self.hooks, self.keep_qpos = [as_hook(h) for h in hooks], keep_qpos
         self.engine_requested, self._meta = engine, dict(meta or {})
         self._ready = False
+        self._blown: SimulationUnstable | None = None
 
     # ---- set-up ---------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -204,6 +205,7 @@ class Simulation:
             self._compiled = CompiledRun(self)
             self.info["compile_time"] = self._compiled.compile_time
         self._ready = True
+        self._blown = None
         return self.plant.state()
 
     def _run_info(self) -> dict:
@@ -275,12 +277,16 @@ class Simulation:
         it receives the arm's true q (3), qd (3) and tool point (3, m) after the steps (what
         ``plant.state()`` and ``plant.tool()`` give then, to the bit; the compiled engine's
         single steps compute them in the same call).
-        Errors raise :class:`SimulationError` with ``.log`` (the run up to the failure).
+        Errors raise :class:`SimulationError` with ``.log`` (the run up to the failure); a
+        run that blew up (:class:`~scara_mj.sim.errors.SimulationUnstable`: MuJoCo reset its
+        data) raises that error again at every step until :meth:`reset`.
         The compiled engine takes these steps too (a force is added to its law's)."""
         if (type(n) is not int and (isinstance(n, bool) or not isinstance(n, np.integer))) or n < 0:
             raise ValueError(f"n = {n!r}: must be an integer >= 0")
         if not self._ready:
             self.reset()
+        if self._blown is not None:  # nothing to go on from but MuJoCo's reset state
+            raise self._blown
         if force is not None:
             if type(force) is np.ndarray and force.dtype == np.float64 and force.shape == (3,):
                 f = force.tolist()  # (a sum of Python floats: cheaper than numpy's on 3 numbers)
@@ -350,11 +356,14 @@ class Simulation:
                 bar.update(self.k - k0)
 
     def attach_partial_log(self, e: SimulationError) -> SimulationError:
-        """``e`` with the run so far as its ``.log`` (``meta["failed"]`` its message)."""
+        """``e`` with the run so far as its ``.log`` (``meta["failed"]`` its message); a
+        blow-up is kept, for :meth:`step` to raise again."""
         self.k = max(self.k, self.rec.n)
         info = self._final_info()
         info["failed"] = str(e)
         e.log = self.rec.finish(info, self.events)
+        if isinstance(e, SimulationUnstable):
+            self._blown = e
         return e
 
     def _guarded(self, advance, *args) -> None:
