@@ -2,23 +2,35 @@
 
     tau = M(q) qdd + C(q, qd) qd + G(q) - tau_passive(q, qd)
 
-With the lumped constants (m3 and Izz3 include the payload, lc_i = c_i L_i the COM distance)::
+Every joint axis is vertical, so what acts on the hinges is each body's mass, the horizontal
+position of its COM and its moment of inertia Izz about the vertical through the COM. In a
+link's frame (x along the link, z up) link i's COM is at (x_i, y_i) = (c_i L_i, lateral_i);
+the quill's at (L2 + x3, y3) in link 2's frame; a payload sits on the slide axis at (L2, 0).
+With m3 = m_quill + m_payload, Izz3 = quill + payload inertia and the lumped constants::
 
-    a  = I1 + m1 lc1^2 + I2 + m2 (L1^2 + lc2^2) + Izz3 + m3 (L1^2 + L2^2)
-    b  = m2 L1 lc2 + m3 L1 L2
-    d  = I2 + m2 lc2^2 + Izz3 + m3 L2^2
-    S1 = m1 lc1 + (m2 + m3) L1,     S2 = m2 lc2 + m3 L2      (first moments about joints 1, 2)
+    a   = I1 + m1 (x1^2 + y1^2) + I2 + m2 (L1^2 + x2^2 + y2^2) + Izz3 + m3 (L1^2 + L2^2) + e3
+    d   = I2 + m2 (x2^2 + y2^2) + Izz3 + m3 L2^2 + e3,    e3 = m_quill (2 L2 x3 + x3^2 + y3^2)
+    X2  = m2 x2 + m3 L2 + m_quill x3,   Y2 = m2 y2 + m_quill y3   (first moment about joint 2,
+                                                                  in link 2's frame)
+    b   = L1 X2,   by = L1 Y2
+    S1  = m1 x1 + (m2 + m3) L1,  S1y = m1 y1,   S2 = X2,  S2y = Y2   (first moments)
 
 the model is (arm_i: the reflected rotor inertia, ``ScaraParams.armature``)::
 
-    M11 = a + arm1 + 2 b cos t2,  M12 = d + b cos t2,  M22 = d + arm2,  M33 = m3 + arm3
-    h = b sin t2,   C = [[-h qd2, -h (qd1 + qd2), 0], [h qd1, 0, 0], [0, 0, 0]]
-    G = -sum_k m_k J_ck^T g:  G2 = g_x S2 s12 - g_y S2 c12,  G1 = g_x S1 s1 - g_y S1 c1 + G2,
-        G3 = m3 g_z
+    f = b cos t2 - by sin t2,   h = -df/dt2 = b sin t2 + by cos t2
+    M11 = a + arm1 + 2 f,  M12 = d + f,  M22 = d + arm2,  M33 = m3 + arm3  (M13 = M23 = 0)
+    C = [[-h qd2, -h (qd1 + qd2), 0], [h qd1, 0, 0], [0, 0, 0]]
+    G = -sum_k m_k J_ck^T g:
+        G2 = g_x (S2 s12 + S2y c12) - g_y (S2 c12 - S2y s12)
+        G1 = g_x (S1 s1 + S1y c1) - g_y (S1 c1 - S1y s1) + G2,     G3 = m3 g_z
     tau_passive_i = -K_i (q_i - q_ref_i) - D_i qd_i          (MuJoCo's ``qfrc_passive``)
 
-C comes from the Christoffel symbols, so Mdot - 2C is skew. Every consumer evaluates the
-model through the kernels below: the numpy API (:mod:`scara_mj.model.dynamics`), the SDRE
+(on the links' axes, y_i = x3 = y3 = 0, by, S1y and S2y vanish and this is the paper's
+model.) The products of inertia and the horizontal moments do not appear: their torques are
+about horizontal axes, which the bearings carry; nor do the COMs' heights (gravity's
+horizontal part acts on the horizontal COM positions only, its vertical part on the quill
+only). C comes from the Christoffel symbols, so Mdot - 2C is skew. Every consumer evaluates
+the model through the kernels below: the numpy API (:mod:`scara_mj.model.dynamics`), the SDRE
 kernel and the compiled simulation loop. They are numba functions (``cache=True``); without
 numba the same code runs as Python.
 
@@ -42,6 +54,8 @@ K          11-13  joint stiffness (N m/rad, N m/rad, N/m)
 QREF       14-16  spring reference positions
 DAMP       17-19  viscous damping (N m s/rad, N m s/rad, N s/m)
 FRIC       20-22  Coulomb friction levels (``frictionloss``; MuJoCo only, not in M, C, G)
+BY         23     by (the sin t2 part of M12), kg m^2
+S1Y, S2Y   24-25  lateral first moments, kg m
 =========  =====  =====================================================
 """
 
@@ -72,6 +86,9 @@ __all__ = [
     "QREF",
     "DAMP",
     "FRIC",
+    "BY",
+    "S1Y",
+    "S2Y",
     "N_TERMS",
     "pack",
     "mass_entries",
@@ -92,7 +109,8 @@ __all__ = [
 
 M11C, B, D, M22, M33, M3, S1, S2, GX, GY, GZ = range(11)
 K, QREF, DAMP, FRIC = 11, 14, 17, 20  # first index of each 3-vector
-N_CONSTANTS = 23
+BY, S1Y, S2Y = 23, 24, 25  # after the rest: the older indices keep their places
+N_CONSTANTS = 26
 LAYOUT = (
     "M11c",
     "b",
@@ -117,6 +135,9 @@ LAYOUT = (
     "f_c1",
     "f_c2",
     "f_c3",
+    "by",
+    "S1y",
+    "S2y",
 )
 
 #: Layout of :func:`terms_into`'s output: M (9, row-major), C (9), G (3), passive (3), C qd + G (3).
@@ -126,13 +147,19 @@ N_TERMS = 27
 @lru_cache(maxsize=256)
 def _packed(p: ScaraParams) -> tuple[float, ...]:
     L1, L2 = p.link1_length, p.link2_length
-    m1, m2 = p.link1_mass, p.link2_mass
+    m1, m2, mq = p.link1_mass, p.link2_mass, p.quill_mass
     m3 = p.quill_mass + p.payload_mass
     Iz3 = p.quill_inertia + p.payload_inertia
     lc1, lc2 = p.link1_com * L1, p.link2_com * L2
-    a = p.link1_inertia + m1 * lc1**2 + p.link2_inertia + m2 * (L1**2 + lc2**2) + Iz3 + m3 * (L1**2 + L2**2)
-    b = m2 * L1 * lc2 + m3 * L1 * L2
-    d = p.link2_inertia + m2 * lc2**2 + Iz3 + m3 * L2**2
+    y1, y2, x3, y3 = p.link1_com_lateral, p.link2_com_lateral, p.quill_com_x, p.quill_com_y
+    # the off-axis terms are added last, so that on the axes (all 0) every constant is the
+    # same float as the on-axis formula gives
+    e3 = mq * (2.0 * L2 * x3 + x3**2 + y3**2)
+    a = p.link1_inertia + m1 * (lc1**2 + y1**2) + p.link2_inertia + m2 * (L1**2 + lc2**2 + y2**2) + Iz3
+    a = a + m3 * (L1**2 + L2**2) + e3
+    b = m2 * L1 * lc2 + m3 * L1 * L2 + mq * L1 * x3
+    d = p.link2_inertia + m2 * (lc2**2 + y2**2) + Iz3 + m3 * L2**2 + e3
+    s2y = m2 * y2 + mq * y3
     arm = p.armature
     return tuple(
         float(x)
@@ -144,12 +171,15 @@ def _packed(p: ScaraParams) -> tuple[float, ...]:
             m3 + arm[2],
             m3,
             m1 * lc1 + (m2 + m3) * L1,
-            m2 * lc2 + m3 * L2,
+            m2 * lc2 + m3 * L2 + mq * x3,
             *p.gravity,
             *p.stiffness,
             *p.spring_ref,
             *p.damping,
             *p.frictionloss,
+            L1 * s2y,
+            m1 * y1,
+            s2y,
         )
     )
 
@@ -163,14 +193,14 @@ def pack(p: ScaraParams) -> np.ndarray:
 @njit
 def mass_entries(k, t2):
     """(M11, M12, M22, M33) at theta2 = ``t2``; M13 = M23 = 0."""
-    c2 = np.cos(t2)
-    return k[M11C] + 2.0 * k[B] * c2, k[D] + k[B] * c2, k[M22], k[M33]
+    f = k[B] * np.cos(t2) - k[BY] * np.sin(t2)
+    return k[M11C] + 2.0 * f, k[D] + f, k[M22], k[M33]
 
 
 @njit
 def coriolis_entries(k, t2, w1, w2):
     """(C11, C12, C21) at theta2 = ``t2``, joint velocities ``w1``, ``w2``; the other entries are 0."""
-    h = k[B] * np.sin(t2)
+    h = k[B] * np.sin(t2) + k[BY] * np.cos(t2)
     return -h * w2, -h * (w1 + w2), h * w1
 
 
@@ -178,15 +208,17 @@ def coriolis_entries(k, t2, w1, w2):
 def gravity_entries(k, t1, t2):
     """(G1, G2, G3) = -sum_k m_k J_ck^T g at (theta1, theta2) (G does not depend on d3)."""
     s12, c12 = np.sin(t1 + t2), np.cos(t1 + t2)
-    g2 = -(k[GX] * (-k[S2] * s12) + k[GY] * (k[S2] * c12))
-    g1 = -(k[GX] * (-k[S1] * np.sin(t1)) + k[GY] * (k[S1] * np.cos(t1))) + g2
+    s1, c1 = np.sin(t1), np.cos(t1)
+    g2 = -(k[GX] * (-k[S2] * s12 - k[S2Y] * c12) + k[GY] * (k[S2] * c12 - k[S2Y] * s12))
+    g1 = -(k[GX] * (-k[S1] * s1 - k[S1Y] * c1) + k[GY] * (k[S1] * c1 - k[S1Y] * s1)) + g2
     return g1, g2, k[M3] * k[GZ]
 
 
 @njit
 def mass_dot_entries(k, t2, w2):
-    """(dM11/dt, dM12/dt) = (-2 b sin t2 qd2, -b sin t2 qd2): M's only time dependence is t2."""
-    s = -k[B] * np.sin(t2) * w2
+    """(dM11/dt, dM12/dt) = (-2 h qd2, -h qd2), h = b sin t2 + by cos t2: M's only time
+    dependence is t2."""
+    s = -(k[B] * np.sin(t2) + k[BY] * np.cos(t2)) * w2
     return 2.0 * s, s
 
 
@@ -200,16 +232,18 @@ def passive_entry(k, i, qi, qdi):
 @njit
 def bias_jacobians_into(k, q, qd, dq, dqd):
     """Partial derivatives of C(q, qd) qd + G(q) - tau_passive(q, qd): with respect to q
-    into ``dq`` (3, 3) and to qd into ``dqd`` (3, 3). With h = b sin t2, the Coriolis
-    vector is (-h (2 qd1 qd2 + qd2^2), h qd1^2, 0); G2 = g_x S2 s12 - g_y S2 c12,
-    G1 = g_x S1 s1 - g_y S1 c1 + G2; the passive forces are linear (-K, -D)."""
+    into ``dq`` (3, 3) and to qd into ``dqd`` (3, 3). With h = b sin t2 + by cos t2, the
+    Coriolis vector is (-h (2 qd1 qd2 + qd2^2), h qd1^2, 0); G as in the module's text; the
+    passive forces are linear (-K, -D)."""
     t1, t2, w1, w2 = q[0], q[1], qd[0], qd[1]
-    h = k[B] * np.sin(t2)
-    dh = k[B] * np.cos(t2)  # dh / dt2
+    s2, c2 = np.sin(t2), np.cos(t2)
+    h = k[B] * s2 + k[BY] * c2
+    dh = k[B] * c2 - k[BY] * s2  # dh / dt2
     s1, c1 = np.sin(t1), np.cos(t1)
     s12, c12 = np.sin(t1 + t2), np.cos(t1 + t2)
-    dg2 = k[GX] * k[S2] * c12 + k[GY] * k[S2] * s12  # dG2/dt1 = dG2/dt2
-    dg1_1 = k[GX] * k[S1] * c1 + k[GY] * k[S1] * s1 + dg2
+    # dG2/dt1 = dG2/dt2 (the lateral terms last: on the axes the sums are the on-axis floats)
+    dg2 = k[GX] * k[S2] * c12 - k[GX] * k[S2Y] * s12 + k[GY] * k[S2] * s12 + k[GY] * k[S2Y] * c12
+    dg1_1 = k[GX] * k[S1] * c1 - k[GX] * k[S1Y] * s1 + k[GY] * k[S1] * s1 + k[GY] * k[S1Y] * c1 + dg2
     dq[:, :] = 0.0
     dqd[:, :] = 0.0
     dq[0, 0] = dg1_1
@@ -227,7 +261,7 @@ def bias_jacobians_into(k, q, qd, dq, dqd):
 @njit
 def mass_derivative_t2_into(k, q, out):
     """dM/dtheta2 into ``out`` (3, 3) (M depends on theta2 only)."""
-    s = -k[B] * np.sin(q[1])
+    s = -(k[B] * np.sin(q[1]) + k[BY] * np.cos(q[1]))
     out[:, :] = 0.0
     out[0, 0] = 2.0 * s
     out[0, 1] = s
@@ -239,7 +273,8 @@ def regressor_columns(xp, q, qd, qdd, g):
     """The formulas above regrouped linearly in the dynamic parameters (the joint-force
     regressor of :mod:`scara_mj.model.regressor`): ``{parameter: (tau1 term, tau2 term,
     tau3 term)}``, for any array module ``xp`` with sin, cos and sign (numpy for numbers,
-    sympy for the symbolic proof)."""
+    sympy for the symbolic proof). The last three (MY2L1, S1Y, S2Y) are the off-axis COMs'
+    terms: :data:`scara_mj.model.regressor.OFF_AXIS_PARAMETERS`."""
     t1, t2, t3 = q
     w1, w2, w3 = qd
     a1, a2, a3 = qdd
@@ -269,6 +304,9 @@ def regressor_columns(xp, q, qd, qdd, g):
         "FC1": (xp.sign(w1), zero, zero),
         "FC2": (zero, xp.sign(w2), zero),
         "FC3": (zero, zero, xp.sign(w3)),
+        "MY2L1": (-s2 * (2 * a1 + a2) - c2 * (2 * w1 * w2 + w2 * w2), -s2 * a1 + c2 * w1 * w1, zero),
+        "S1Y": (gx * c1 + gy * s1, zero, zero),
+        "S2Y": (gx * c12 + gy * s12, gx * c12 + gy * s12, zero),
     }
 
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .params import ScaraParams
-from .regressor import PARAMETERS, identifiable, parameters, regressor
+from .regressor import OFF_AXIS_PARAMETERS, PARAMETERS, identifiable, parameters, regressor
 
 __all__ = [
     "Identification",
@@ -73,14 +73,20 @@ class Identification:
     std_classical: np.ndarray | None = None  # sigma^2 (AᵀA)^-1: valid only when the residual is white noise
     diagnostics: FitDiagnostics | None = field(default=None, compare=False)
 
+    @property
+    def off_axis(self) -> bool:
+        """Whether the fit has the columns of centres of mass off the links' axes."""
+        return self.mapping.shape[1] > len(PARAMETERS)
+
     def truth(self, params) -> np.ndarray:
         """The base parameters of a known model (for a check)."""
-        return self.mapping @ parameters(params)
+        return self.mapping @ parameters(params, off_axis=self.off_axis)
 
     def predict(self, q, qd, qdd, gravity) -> np.ndarray:
         """Forces (n, 3) the identified model gives on a trajectory."""
-        idx = [PARAMETERS.index(n) for n in self.names]
-        return regressor(q, qd, qdd, gravity)[..., idx] @ self.estimate
+        all_names = PARAMETERS + OFF_AXIS_PARAMETERS
+        idx = [all_names.index(n) for n in self.names]
+        return regressor(q, qd, qdd, gravity, off_axis=self.off_axis)[..., idx] @ self.estimate
 
 
 def derivatives(t, q, cutoff_hz: float = 20.0):
@@ -319,7 +325,7 @@ def _weighted_fit(A, Y, y, use):
     return theta, w, yw - Aw @ theta
 
 
-def _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction, window):
+def _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction, window, off_axis=False):
     """The rows of the fit: (base names, their mapping, Y (m, 3, p), filtered forces y (m, 3),
     filtered velocities (m, 3), the rows near velocity reversal (m, 3) bool)."""
     from scipy.signal import filtfilt
@@ -333,8 +339,9 @@ def _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction
     near = slow_rows(qd_all, float(t[1] - t[0]), float(slow_fraction), float(window))[rows]
     qf, qd, qdd = qf_all[rows], qd_all[rows], qdd_all[rows]
     y = filtfilt(b, a, tau, axis=0)[rows]
-    names, T = identifiable(gravity)
-    Y = regressor(qf, qd, qdd, gravity)[..., [PARAMETERS.index(nm) for nm in names]]
+    names, T = identifiable(gravity, off_axis=off_axis)
+    all_names = PARAMETERS + OFF_AXIS_PARAMETERS
+    Y = regressor(qf, qd, qdd, gravity, off_axis=off_axis)[..., [all_names.index(nm) for nm in names]]
     for j in range(3):
         if f"FC{j + 1}" in names:
             Y[:, j, names.index(f"FC{j + 1}")] = coulomb[rows][:, j]
@@ -382,6 +389,7 @@ def identify(
     slow_fraction: float = 0.1,
     slow_window_s: float | None = None,
     lags: int | None = None,
+    off_axis: bool = False,
 ) -> Identification:
     """Base parameters from a log: times ``t`` (n,), positions ``q`` (n, 3), applied joint
     forces ``tau`` (n, 3) (``hold="zoh"``: each held from its row to the next, as a
@@ -403,7 +411,12 @@ def identify(
     wide, default 4 (m / 100)^(2/9); residuals leverage-corrected, HC2) and the textbook
     one, sigma^2 (AᵀA)^-1, kept as ``std_classical``;
     ``diagnostics`` (:class:`FitDiagnostics`) says whether the residual is noise and, when it
-    is not, which joint and which region: then the standard deviations are not calibrated."""
+    is not, which joint and which region: then the standard deviations are not calibrated.
+
+    Off-axis centres of mass. ``off_axis=True`` adds the columns of COMs off the links' axes
+    (:data:`scara_mj.model.regressor.OFF_AXIS_PARAMETERS`; with gravity along z, MY2L1 joins
+    the base set): for a robot whose link 2 (with the quill) has its COM off the line to the
+    slide axis, as most imported robots have."""
     if reversals not in REVERSALS:
         raise ValueError(f"reversals = {reversals!r}: choose one of {', '.join(REVERSALS)}")
     if not (isinstance(slow_fraction, (int, float)) and 0.0 < slow_fraction < 1.0):
@@ -413,7 +426,9 @@ def identify(
         raise ValueError(f"slow_window_s = {slow_window_s!r}: must lie in [0, 2] s")
     if lags is not None and (isinstance(lags, bool) or not isinstance(lags, int) or not 1 <= lags <= 200):
         raise ValueError(f"lags = {lags!r}: must be an integer in [1, 200]")
-    names, T, Y, y, qd, near = _system(t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction, window)
+    names, T, Y, y, qd, near = _system(
+        t, q, tau, gravity, hold, cutoff_hz, trim_s, decimate, slow_fraction, window, bool(off_axis)
+    )
     m, p = Y.shape[0], len(names)
     A = Y.reshape(-1, p)
     use, ratio, drop, every = _reversal_rows(A, Y, y, near, reversals)
@@ -496,15 +511,21 @@ def _physical(values: dict, prior: ScaraParams, beta_kq3: float) -> dict:
     lc1 = p.link1_com * L1
     izz3 = p.quill_inertia + p.payload_inertia
     m3 = values["M3"] - beta_kq3 * values["K3"] * p.spring_ref[2]
-    m2lc2 = values["MX2L1"] / L1 - m3 * L2
+    # the quill's COM off its axis and link 1's lateral offset: the prior's (0 on the axes)
+    x3, y3, y1 = p.quill_com_x, p.quill_com_y, p.link1_com_lateral
+    mq = m3 - p.payload_mass
+    e3 = mq * (2.0 * L2 * x3 + x3**2 + y3**2)
+    m2lc2 = values["MX2L1"] / L1 - m3 * L2 - mq * x3
+    m2y2 = values["MY2L1"] / L1 - mq * y3 if "MY2L1" in values else m2 * p.link2_com_lateral
     out = {
         "m3": m3,
-        "quill_mass": m3 - p.payload_mass,
+        "quill_mass": mq,
         "arm3": values["M3A"] - m3,
         "m2lc2": m2lc2,
         "link2_com": m2lc2 / (m2 * L2),
-        "link2_inertia": values["ZZ2"] - izz3 - m3 * L2**2 - m2lc2**2 / m2,
-        "link1_inertia": values["ZZ1"] - values["ZZ2"] - (m2 + m3) * L1**2 - p.armature[0] - m1 * lc1**2,
+        "link2_com_lateral": m2y2 / m2,
+        "link2_inertia": values["ZZ2"] - izz3 - m3 * L2**2 - e3 - (m2lc2**2 + m2y2**2) / m2,
+        "link1_inertia": values["ZZ1"] - values["ZZ2"] - (m2 + m3) * L1**2 - p.armature[0] - m1 * (lc1**2 + y1**2),
         "arm2": values["JA2"],
     }
     for j in range(3):
@@ -567,7 +588,7 @@ def _check_base_set(ident: Identification) -> None:
         "FC2",
         "FC3",
     }
-    if set(ident.names) != need:
+    if set(ident.names) - {"MY2L1"} != need:
         raise ValueError(
             f"to_params: the base set {ident.names} is not the one of gravity along z "
             f"({sorted(need)}); a tilted base is not mapped to ScaraParams yet"
@@ -669,6 +690,7 @@ def to_params(ident: Identification, prior: ScaraParams, name: str = "identified
     return prior.replace(
         quill_mass=float(ph["quill_mass"]),
         link2_com=min(max(float(ph["link2_com"]), 0.0), 1.0),
+        link2_com_lateral=float(ph["link2_com_lateral"]),
         link2_inertia=float(max(ph["link2_inertia"], 1e-12)),
         link1_inertia=float(max(ph["link1_inertia"], 1e-12)),
         armature=(prior.armature[0], clip0(ph["arm2"]), clip0(ph["arm3"])),

@@ -110,11 +110,13 @@ def com_positions(p: ScaraParams, q) -> np.ndarray:
     c12, s12 = math.cos(t1 + t2), math.sin(t1 + t2)
     L1, L2 = p.link1_length, p.link2_length
     tip_x, tip_y = L1 * c1 + L2 * c12, L1 * s1 + L2 * s12
+    # a COM at (x, y) in a link's frame (x along the link): the lateral part rotated by 90 deg
+    y1, y2, x3, y3 = p.link1_com_lateral, p.link2_com_lateral, p.quill_com_x, p.quill_com_y
     return np.array(
         [
-            [p.link1_com * L1 * c1, p.link1_com * L1 * s1, lay.link1_z],
-            [L1 * c1 + p.link2_com * L2 * c12, L1 * s1 + p.link2_com * L2 * s12, lay.link2_z],
-            [tip_x, tip_y, lay.tool_z0 - d3 + lay.quill_com_offset],
+            [p.link1_com * L1 * c1 - y1 * s1, p.link1_com * L1 * s1 + y1 * c1, lay.link1_z],
+            [L1 * c1 + p.link2_com * L2 * c12 - y2 * s12, L1 * s1 + p.link2_com * L2 * s12 + y2 * c12, lay.link2_z],
+            [tip_x + x3 * c12 - y3 * s12, tip_y + x3 * s12 + y3 * c12, lay.tool_z0 - d3 + lay.quill_com_offset],
             [tip_x, tip_y, lay.tool_z0 - d3],
         ]
     )

@@ -6,8 +6,9 @@ d3 is positive downwards, as in the DH table), a ``tool`` site at the quill tip 
 is Rz(t1 + t2) Rx(pi), joint ranges, springs and dampers, ``motor`` actuators with force
 limits, a table that does not collide with the arm, and cameras.
 
-Only the vertical (zz) inertia of the links enters the dynamics (every axis is vertical);
-the other two principal moments are chosen so that MuJoCo's triangle inequality holds.
+Only the vertical (zz) inertia of the links and the horizontal position of their COMs
+enter the dynamics (every axis is vertical); the other two principal moments are chosen so
+that MuJoCo's triangle inequality holds.
 """
 
 from __future__ import annotations
@@ -104,16 +105,16 @@ def body_frames(p: ScaraParams) -> dict[str, BodyFrame]:
     iq_side = p.quill_mass * L3 * L3 / 12.0 + 0.5 * p.quill_inertia
     return {
         "link1": BodyFrame(
-            "base", (0.0, 0.0, lay.link1_z), (0.0, 0.0, 1.0), (p.link1_com * L1, 0.0, 0.0), p.link1_mass,
-            (0.05 * I1, I1, I1),
+            "base", (0.0, 0.0, lay.link1_z), (0.0, 0.0, 1.0), (p.link1_com * L1, p.link1_com_lateral, 0.0),
+            p.link1_mass, (0.05 * I1, I1, I1),
         ),
         "link2": BodyFrame(
-            "link1", (L1, 0.0, lay.link2_z - lay.link1_z), (0.0, 0.0, 1.0), (p.link2_com * L2, 0.0, 0.0), p.link2_mass,
-            (0.05 * I2, I2, I2),
+            "link1", (L1, 0.0, lay.link2_z - lay.link1_z), (0.0, 0.0, 1.0), (p.link2_com * L2, p.link2_com_lateral, 0.0),
+            p.link2_mass, (0.05 * I2, I2, I2),
         ),
         "quill": BodyFrame(
-            "link2", (L2, 0.0, lay.tool_z0 - lay.link2_z), (0.0, 0.0, -1.0), (0.0, 0.0, lay.quill_com_offset),
-            p.quill_mass, (iq_side, iq_side, p.quill_inertia),
+            "link2", (L2, 0.0, lay.tool_z0 - lay.link2_z), (0.0, 0.0, -1.0),
+            (p.quill_com_x, p.quill_com_y, lay.quill_com_offset), p.quill_mass, (iq_side, iq_side, p.quill_inertia),
         ),
     }  # fmt: skip
 

@@ -4,8 +4,12 @@ Conventions (see ``docs/design.md`` (Conventions) and ``docs/errata.md``):
 
 * ``q = (theta1, theta2, d3)``; ``d3`` is the quill extension, **positive downwards**.
 * Link COM positions are given as a *fraction* of the link length (the paper's
-  "Lc = 0.5" read as half-way).
-* Link inertias are about the link's own COM, vertical axis.
+  "Lc = 0.5" read as half-way) along the line between the link's joints, plus a lateral
+  offset from that line in metres (0 for the paper's arm; a CAD export's COM is anywhere).
+  The quill's COM may sit off its slide axis (in link 2's frame).
+* Link inertias are about the link's own COM, vertical axis: with every joint axis vertical,
+  only that moment (Izz) and the COM's horizontal position act on the hinges; the other
+  moments and products of inertia are carried by the joint bearings.
 * Gravity is a vector; the default ``(0, 0, -9.81)`` loads only the slide.
 * Passive forces are a joint spring ``-k (q - q_ref)`` and viscous damping ``-b qd`` on
   every joint, as MuJoCo's ``qfrc_passive`` has them.
@@ -27,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from ..schema import Field, SchemaError, check_table
+
 __all__ = [
     "ScaraParams",
     "PRESETS",
@@ -36,12 +42,18 @@ __all__ = [
     "as_params",
     "joint_position",
     "load_params",
+    "load_source",
+    "check_source",
+    "SOURCE_SCHEMA",
     "params_toml",
 ]
 
 #: The joints in the order of every (3,) array: hinge, hinge, the quill's extension (positive down).
 JOINT_NAMES = ("theta1", "theta2", "d3")
 JOINT_UNITS = ("rad", "rad", "m")
+
+#: The fields of centres of mass off the links' axes (0: on the axes, the paper's arm).
+OFF_AXIS_FIELDS = ("link1_com_lateral", "link2_com_lateral", "quill_com_x", "quill_com_y")
 
 Vec3 = tuple[float, float, float]
 Range = tuple[float, float]
@@ -117,7 +129,13 @@ class ScaraParams:
     link1_inertia, link2_inertia : float
         I1, I2: inertia about the link's own COM, vertical axis, kg m^2.
     quill_inertia : float
-        Izz3: inertia of the quill about its own (vertical) axis, kg m^2.
+        Izz3: inertia of the quill about the vertical axis through its COM, kg m^2.
+    link1_com_lateral, link2_com_lateral : float
+        The COM's offset from the line through the link's joints, m, to the left of the link
+        (the +y of a link frame whose x axis points along the link, z up). 0: on the line.
+    quill_com_x, quill_com_y : float
+        The quill's COM off its slide axis, m, in link 2's frame (x along link 2, z up).
+        0: on the axis. (Its height does not act on the dynamics: the COM sits at mid-length.)
     base_height : float
         d1: height of the tool point above the table when d3 = 0, m.
     stiffness : (3,) float
@@ -171,6 +189,10 @@ class ScaraParams:
     payload_inertia: float = 0.0
     armature: Vec3 = (0.0, 0.0, 0.0)
     frictionloss: Vec3 = (0.0, 0.0, 0.0)
+    link1_com_lateral: float = 0.0
+    link2_com_lateral: float = 0.0
+    quill_com_x: float = 0.0
+    quill_com_y: float = 0.0
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
@@ -195,6 +217,8 @@ class ScaraParams:
             s(self, f, x)
         for f in ("payload_mass", "payload_inertia"):
             s(self, f, _nonneg(f, getattr(self, f)))
+        for f in OFF_AXIS_FIELDS:
+            s(self, f, _finite(f, getattr(self, f)))
         s(self, "stiffness", _vec3("stiffness", self.stiffness, _nonneg))
         s(self, "spring_ref", _vec3("spring_ref", self.spring_ref))
         s(self, "damping", _vec3("damping", self.damping, _nonneg))
@@ -372,20 +396,85 @@ def read_toml(path: str | Path, what: str = "file") -> dict:
         raise ValueError(f"{path}: not valid TOML: {' '.join(str(e).split())}") from None
 
 
+#: The ``[source]`` table of a parameter file imported from a robot description
+#: (:func:`scara_mj.model.importer.import_robot`): how the package's joints map to the file's.
+SOURCE_SCHEMA = {
+    "file": Field("str", required=True, doc="the robot description the parameters were imported from"),
+    "format": Field("str", required=True, choices=("urdf", "mjcf"), doc="its format"),
+    "joints": Field("any", required=True, doc="the file's joint names in the package's order (theta1, theta2, d3)"),
+    "sign": Field("any", required=True, doc="q = sign * q_file + offset: 3 signs, 1 or -1"),
+    "offset": Field("vec3", required=True, unit="rad, rad, m", doc="q = sign * q_file + offset"),
+    "locked": Field("any", default=[], doc="the file's joints held fixed (a wrist about the quill), by name"),
+    "locked_at": Field("any", default=[], unit="rad or m", doc="their fixed positions, in the file's coordinates"),
+    "velocity_limits": Field(
+        "vec3nonneg", unit="rad/s, rad/s, m/s", doc="the file's joint speed limits (0: not given), for [trajectory]"
+    ),
+    "base_xyz": Field("vec3", unit="m", doc="the package's base origin in the file's root frame"),
+    "base_yaw": Field("real", unit="rad", doc="the package's base x axis: this angle about z from the file's"),
+    "notes": Field("any", default=[], doc="what the import said (rounded angles snapped, defaults taken, ...)"),
+}
+
+
+def _strings(where: str, key: str, value: Any, n: int | None = None) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value) or (n is not None and len(value) != n):
+        what = f"a list of {n} strings" if n is not None else "a list of strings"
+        raise SchemaError(f"{where} {key} = {value!r}: expected {what}")
+    return list(value)
+
+
+def check_source(table: Mapping[str, Any], where: str = "[source]") -> dict[str, Any]:
+    """The ``[source]`` table checked (:data:`SOURCE_SCHEMA`), with its defaults; a bad key or
+    value is a :class:`~scara_mj.schema.SchemaError` naming it."""
+    out = check_table(where, table, SOURCE_SCHEMA, defaults=True)
+    out["joints"] = _strings(where, "joints", out["joints"], 3)
+    sign = out["sign"]
+    if not isinstance(sign, list) or len(sign) != 3 or any(isinstance(v, bool) or v not in (1, -1) for v in sign):
+        raise SchemaError(f"{where} sign = {sign!r}: expected 3 signs, each 1 or -1")
+    out["sign"] = [int(v) for v in sign]
+    out["locked"] = _strings(where, "locked", out["locked"])
+    at = out["locked_at"]
+    if (
+        not isinstance(at, list)
+        or len(at) != len(out["locked"])
+        or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in at)
+    ):
+        raise SchemaError(f"{where} locked_at = {at!r}: expected one finite number per locked joint")
+    out["locked_at"] = [float(v) for v in at]
+    out["notes"] = _strings(where, "notes", out["notes"])
+    return out
+
+
+def _split(path: str | Path) -> tuple[dict, dict | None]:
+    data = read_toml(path, "parameter file")
+    source = data.pop("source", None)
+    if source is not None:
+        source = check_source(source, f"{path}: [source]")
+    return data, source
+
+
 def load_params(path: str | Path) -> ScaraParams:
-    """Load parameters from a TOML file (flat keys; optional ``preset = "..."`` base)."""
-    return ScaraParams.from_dict(read_toml(path, "parameter file"), source=str(path))
+    """Load parameters from a TOML file (flat keys; optional ``preset = "..."`` base; an
+    optional ``[source]`` table, :data:`SOURCE_SCHEMA`, checked and read by :func:`load_source`)."""
+    data, _ = _split(path)
+    return ScaraParams.from_dict(data, source=str(path))
 
 
-def random_params(rng: np.random.Generator, *, random_gravity: bool = True) -> ScaraParams:
-    """A random valid parameter set, for cross-validation (wide but physical ranges)."""
+def load_source(path: str | Path) -> dict[str, Any] | None:
+    """The checked ``[source]`` table of a parameter file (None when it has none)."""
+    return _split(path)[1]
+
+
+def random_params(rng: np.random.Generator, *, random_gravity: bool = True, off_axis: bool = False) -> ScaraParams:
+    """A random valid parameter set, for cross-validation (wide but physical ranges).
+    ``off_axis``: also random lateral COM offsets of the links and a quill COM off its axis
+    (drawn after the rest, so the sets without them are the same for a seed)."""
     L1, L2 = rng.uniform(0.05, 0.6, 2)
     L3 = rng.uniform(0.1, 0.5)
     m = rng.uniform(0.05, 5.0, 3)
     g = rng.normal(size=3) if random_gravity else np.array([0.0, 0.0, -1.0])
     g = 9.81 * g / np.linalg.norm(g)
     payload = float(rng.choice([0.0, rng.uniform(0.01, 3.0)]))
-    return ScaraParams(
+    p = ScaraParams(
         link1_length=L1,
         link2_length=L2,
         quill_length=L3,
@@ -408,17 +497,48 @@ def random_params(rng: np.random.Generator, *, random_gravity: bool = True) -> S
         armature=tuple(rng.choice([0.0, 1.0]) * rng.uniform(0, 0.05, 3)),
         name="random",
     )
+    if not off_axis:
+        return p
+    lateral = rng.uniform(-0.3, 0.3, 2) * np.array([L1, L2])
+    quill = rng.uniform(-0.05, 0.05, 2)
+    return p.replace(
+        link1_com_lateral=lateral[0], link2_com_lateral=lateral[1], quill_com_x=quill[0], quill_com_y=quill[1]
+    )
 
 
-def params_toml(p: ScaraParams, header: str = "") -> str:
+def _toml_value(v: Any) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return repr(float(v))
+
+
+def params_toml(p: ScaraParams, header: str = "", source: Mapping[str, Any] | None = None) -> str:
     """``p`` as a parameter file (every field, flat keys: :func:`load_params` reads it back
-    equal to ``p``, floats written with repr, so exactly). ``header``: comment lines."""
+    equal to ``p``, floats written with repr, so exactly; the off-axis COM fields only when
+    not 0, so that the file of an on-axis arm is what it always was). ``header``: comment
+    lines. ``source``: a ``[source]`` table (:data:`SOURCE_SCHEMA`), written after the fields."""
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
     for k, v in p.to_dict().items():
+        if k in OFF_AXIS_FIELDS and v == 0.0:
+            continue
         if isinstance(v, str):
             lines.append(f"{k} = {v!r}".replace("'", '"'))
         elif isinstance(v, list):
             lines.append(f"{k} = [{', '.join(repr(float(x)) for x in v)}]")
         else:
             lines.append(f"{k} = {float(v)!r}")
+    if source is not None:
+        src = check_source(source)
+        lines += ["", "[source]"]
+        for k in SOURCE_SCHEMA:
+            if k in src:
+                v = src[k]
+                vec = k in ("offset", "base_xyz", "velocity_limits")
+                lines.append(f"{k} = {_toml_value([float(x) for x in v] if vec else v)}")
     return "\n".join(lines) + "\n"

@@ -14,6 +14,17 @@ reflected rotor inertias)::
     K1..K3 (spring stiffness), KQ1..KQ3 = K_i q_ref_i, D1..D3 (viscous damping),
     FC1..FC3 (Coulomb friction, the sign(qd) model of MuJoCo's frictionloss)
 
+and, for centres of mass off the links' axes (``OFF_AXIS_PARAMETERS``; 0 on the axes, see
+:mod:`scara_mj.model.closed_form` for y_i, x3, y3)::
+
+    MY2L1 = (m2 y2 + m_quill y3) L1,   S1Y = m1 y1,   S2Y = m2 y2 + m_quill y3
+
+(MX2L1 and S2 then hold m_quill x3 too), which add to the equations::
+
+    tau1 += MY2L1 (-s2 (2 qdd1 + qdd2) - c2 (2 qd1 qd2 + qd2^2)) + S1Y (gx c1 + gy s1)
+            + S2Y (gx c12 + gy s12)
+    tau2 += MY2L1 (-s2 qdd1 + c2 qd1^2) + S2Y (gx c12 + gy s12)
+
 and the equations, with g the (known) gravity vector, s12 = sin(t1 + t2) and so on::
 
     tau1 = ZZ1 qdd1 + MX2L1 (c2 (2 qdd1 + qdd2) - s2 (2 qd1 qd2 + qd2^2)) + ZZ2 qdd2
@@ -37,7 +48,16 @@ import numpy as np
 from . import closed_form as cf
 from .params import ScaraParams
 
-__all__ = ["PARAMETERS", "regressor", "parameters", "inverse_dynamics_many", "identifiable", "columns"]
+__all__ = [
+    "PARAMETERS",
+    "OFF_AXIS_PARAMETERS",
+    "regressor",
+    "parameters",
+    "inverse_dynamics_many",
+    "identifiable",
+    "has_off_axis",
+    "columns",
+]
 
 columns = cf.regressor_columns
 
@@ -64,10 +84,23 @@ PARAMETERS = (
     "FC3",
 )
 
+#: The columns of COMs off the links' axes (appended to ``PARAMETERS`` with ``off_axis=True``).
+OFF_AXIS_PARAMETERS = ("MY2L1", "S1Y", "S2Y")
 
-def regressor(q, qd, qdd, gravity=(0.0, 0.0, -9.81)) -> np.ndarray:
-    """Y for n samples: q, qd, qdd of shape (n, 3) (or (3,)); returns (n, 3, len(PARAMETERS))
-    (or (3, len(PARAMETERS))) with tau = Y @ theta."""
+
+def _names(off_axis: bool) -> tuple[str, ...]:
+    return PARAMETERS + OFF_AXIS_PARAMETERS if off_axis else PARAMETERS
+
+
+def has_off_axis(p: ScaraParams) -> bool:
+    """Whether ``p`` has a centre of mass off a link's axis (its model needs the off-axis columns)."""
+    return any((p.link1_com_lateral, p.link2_com_lateral, p.quill_com_x, p.quill_com_y))
+
+
+def regressor(q, qd, qdd, gravity=(0.0, 0.0, -9.81), *, off_axis: bool = False) -> np.ndarray:
+    """Y for n samples: q, qd, qdd of shape (n, 3) (or (3,)); returns (n, 3, P) (or (3, P))
+    with tau = Y @ theta, P = len(PARAMETERS), plus the off-axis columns
+    (``OFF_AXIS_PARAMETERS``, last) when ``off_axis``."""
     q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
     one = q.ndim == 1
     if one:
@@ -76,13 +109,17 @@ def regressor(q, qd, qdd, gravity=(0.0, 0.0, -9.81)) -> np.ndarray:
         if x.ndim != 2 or x.shape[1] != 3 or x.shape != q.shape:
             raise ValueError(f"{name}: expected shape (n, 3) like q, got {x.shape}")
     cols = columns(np, q.T, qd.T, qdd.T, tuple(float(v) for v in gravity))
-    Y = np.stack([np.stack([np.broadcast_to(c, q.shape[:1]) for c in cols[p]], axis=1) for p in PARAMETERS], axis=2)
+    Y = np.stack(
+        [np.stack([np.broadcast_to(c, q.shape[:1]) for c in cols[p]], axis=1) for p in _names(off_axis)], axis=2
+    )
     return Y[0] if one else Y
 
 
-def parameters(p: ScaraParams) -> np.ndarray:
-    """theta of ``p`` in the order of ``PARAMETERS`` (from the closed form's packed constants)."""
+def parameters(p: ScaraParams, *, off_axis: bool = False) -> np.ndarray:
+    """theta of ``p`` in the order of ``PARAMETERS`` (from the closed form's packed constants),
+    then ``OFF_AXIS_PARAMETERS`` when ``off_axis``."""
     k = cf.pack(p)
+    extra = [k[cf.BY], k[cf.S1Y], k[cf.S2Y]] if off_axis else []
     return np.array(
         [
             k[cf.M11C],
@@ -97,6 +134,7 @@ def parameters(p: ScaraParams) -> np.ndarray:
             *(k[cf.K : cf.K + 3] * k[cf.QREF : cf.QREF + 3]),
             *k[cf.DAMP : cf.DAMP + 3],
             *k[cf.FRIC : cf.FRIC + 3],
+            *extra,
         ]
     )
 
@@ -105,29 +143,34 @@ def inverse_dynamics_many(p: ScaraParams, q, qd, qdd) -> np.ndarray:
     """The joint forces of ``p`` at n states at once, (n, 3): Y(q, qd, qdd) theta(p), i.e.
     M qdd + C qd + G - tau_passive plus Coulomb friction ``frictionloss`` sign(qd) (which
     the drives must overcome in MuJoCo, where it is a constraint force)."""
-    return regressor(q, qd, qdd, p.gravity) @ parameters(p)
+    off = has_off_axis(p)
+    return regressor(q, qd, qdd, p.gravity, off_axis=off) @ parameters(p, off_axis=off)
 
 
-def identifiable(gravity=(0.0, 0.0, -9.81), samples: int = 400, seed: int = 0, tol: float = 1e-9):
+def identifiable(
+    gravity=(0.0, 0.0, -9.81), samples: int = 400, seed: int = 0, tol: float = 1e-9, *, off_axis: bool = False
+):
     """The identifiable combinations of theta under ``gravity``: (names of a base set, the
-    matrix that maps theta to it). The base set is taken by a rank-revealing QR of the
-    regressor stacked over random states (column pivoting keeps the listed order where it
-    can); a parameter outside it is a combination of those inside (e.g. with gravity along
-    z, M3 and KQ3 only as M3 gz - KQ3)."""
+    matrix that maps theta to it; theta with the off-axis parameters when ``off_axis``).
+    The base set is taken by a rank-revealing QR of the regressor stacked over random
+    states (column pivoting keeps the listed order where it can); a parameter outside it is
+    a combination of those inside (e.g. with gravity along z, M3 and KQ3 only as
+    M3 gz - KQ3)."""
     import scipy.linalg as sla
 
     rng = np.random.default_rng(seed)
     q = rng.uniform(-np.pi, np.pi, (samples, 3))
-    Y = regressor(q, rng.normal(size=(samples, 3)), rng.normal(size=(samples, 3)), gravity)
-    W = Y.reshape(-1, len(PARAMETERS))
+    Y = regressor(q, rng.normal(size=(samples, 3)), rng.normal(size=(samples, 3)), gravity, off_axis=off_axis)
+    names = _names(off_axis)
+    W = Y.reshape(-1, len(names))
     _, R, piv = sla.qr(W, mode="economic", pivoting=True)
     d = np.abs(np.diag(R))
     rank = int(np.sum(d > tol * d[0]))
     base = sorted(piv[:rank])
     # theta_base = theta[base] + beta theta[rest]: least squares of the other columns on the base ones.
-    rest = [j for j in range(len(PARAMETERS)) if j not in base]
+    rest = [j for j in range(len(names)) if j not in base]
     beta = np.linalg.lstsq(W[:, base], W[:, rest], rcond=None)[0] if rest else np.zeros((rank, 0))
-    T = np.zeros((rank, len(PARAMETERS)))
+    T = np.zeros((rank, len(names)))
     T[:, base] = np.eye(rank)
     T[:, rest] = beta
-    return [PARAMETERS[j] for j in base], T
+    return [names[j] for j in base], T

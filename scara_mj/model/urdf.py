@@ -40,10 +40,12 @@ def _v(xs) -> str:
     return " ".join(_f(x) for x in xs)
 
 
-def _inertial(com, mass: float, diag) -> str:
+def _inertial(com, mass: float, diag, products=(0.0, 0.0, 0.0)) -> str:
+    ixy, ixz, iyz = (_f(x) if x else "0" for x in products)
     return (
         f'    <inertial>\n      <origin xyz="{_v(com)}" rpy="0 0 0"/>\n      <mass value="{_f(mass)}"/>\n'
-        f'      <inertia ixx="{_f(diag[0])}" ixy="0" ixz="0" iyy="{_f(diag[1])}" iyz="0" izz="{_f(diag[2])}"/>\n'
+        f'      <inertia ixx="{_f(diag[0])}" ixy="{ixy}" ixz="{ixz}" iyy="{_f(diag[1])}" iyz="{iyz}" '
+        f'izz="{_f(diag[2])}"/>\n'
         f"    </inertial>\n"
     )
 
@@ -68,11 +70,20 @@ def urdf_text(p: ScaraParams) -> str:
     mq, mp = p.quill_mass, p.payload_mass
     cq = np.asarray(b["quill"].com) * mq / (mq + mp) if mp > 0 else np.asarray(b["quill"].com)
     iq = np.asarray(b["quill"].diaginertia, float)
+    products = (0.0, 0.0, 0.0)
     if mp > 0 or p.payload_inertia > 0:
-        dz = np.asarray(b["quill"].com)[2]
-        shift = mq * (dz - cq[2]) ** 2 + mp * cq[2] ** 2  # parallel axes to the common COM (x, y)
+        # parallel axes to the common COM: r from it to the quill's COM, c to the payload's (the origin)
+        rx, ry, rz = np.asarray(b["quill"].com) - cq
+        cx, cy, cz = -cq
         side = max(p.payload_inertia, 1e-9)
-        iq = iq + np.array([shift + side, shift + side, p.payload_inertia])
+        iq = iq + np.array(
+            [
+                mq * (ry**2 + rz**2) + mp * (cy**2 + cz**2) + side,
+                mq * (rx**2 + rz**2) + mp * (cx**2 + cz**2) + side,
+                mq * (rx**2 + ry**2) + mp * (cx**2 + cy**2) + p.payload_inertia,
+            ]
+        )
+        products = (-(mq * rx * ry + mp * cx * cy), -(mq * rx * rz + mp * cx * cz), -(mq * ry * rz + mp * cy * cz))
     ranges = (p.theta1_range, p.theta2_range, p.d3_range)
     notes = []
     if any(p.stiffness):
@@ -110,7 +121,7 @@ def urdf_text(p: ScaraParams) -> str:
         + _cylinder((0.5 * L2, 0.0, 0.0), 0.016, L2, link, (0.0, 0.5 * math.pi, 0.0))
         + "  </link>\n"
         + '  <link name="quill">\n'
-        + _inertial(cq, mq + mp, iq)
+        + _inertial(cq, mq + mp, iq, products)
         + _cylinder((0.0, 0.0, 0.5 * L3), 0.008, L3, quill_c)
         + "  </link>\n"
         + '  <link name="tool"/>\n'

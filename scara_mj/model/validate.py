@@ -169,7 +169,13 @@ def random_sets_for(samples: int) -> int:
 
 
 def cross_validate(
-    params: ScaraParams | None = None, *, samples: int = 200, seed: int = 0, random_sets: int = 0, tol: float = 1e-9
+    params: ScaraParams | None = None,
+    *,
+    samples: int = 200,
+    seed: int = 0,
+    random_sets: int = 0,
+    tol: float = 1e-9,
+    off_axis: bool = False,
 ) -> ValidationReport:
     """Compare the closed form with MuJoCo.
 
@@ -186,6 +192,9 @@ def cross_validate(
         geometry, masses, inertias, springs, dampers, gravity direction and payload).
     tol : float
         Relative tolerance for PASS.
+    off_axis : bool
+        With ``random_sets``: the random sets also have their links' centres of mass off the
+        links' axes and the quill's off its slide axis.
     """
     if samples < 1:
         raise ValueError(f"samples = {samples}: must be >= 1")
@@ -199,7 +208,7 @@ def cross_validate(
         counts[: samples % random_sets] += 1
         for n in counts:
             if n:
-                _check_params(random_params(rng), int(n), rng, rep)
+                _check_params(random_params(rng, off_axis=off_axis), int(n), rng, rep)
     else:
         _check_params(params if params is not None else ScaraParams(name="paper"), samples, rng, rep)
     rep.seconds = time.perf_counter() - t0
