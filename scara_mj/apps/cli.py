@@ -73,10 +73,43 @@ def _cmd_validate(args) -> int:
     return 0 if rep.ok else 1
 
 
+def _cmd_import(args) -> int:
+    from ..model.importer import import_robot
+    from ..model.params import params_toml
+
+    if args.format != "mjcf":
+        raise ValueError("--format: not with --from (the output is a parameter file, TOML)")
+    masses = {}
+    for item in args.mass:
+        body, eq, kg = item.partition("=")
+        try:
+            masses[body.strip()] = float(kg)
+        except ValueError:
+            eq = ""
+        if not eq:
+            raise ValueError(f"--mass {item!r}: expected BODY=KG, e.g. link1=2.5 (bodies link1, link2, quill)")
+    out = _writable_file(args.out)
+    robot = import_robot(args.from_robot, masses=masses, lock_at=args.lock_at)
+    header = f"Imported by scara-mj model --from {args.from_robot}: q = sign * q_file + offset ([source])."
+    atomic_write_text(out, params_toml(robot.params, header, robot.source))
+    s = robot.source
+    print(f"wrote {out} (parameters of {s['file']}, {s['format'].upper()}, robot {robot.params.name!r})")
+    print(f"  joints theta1, theta2, d3 = {', '.join(s['joints'])}; sign {s['sign']}")
+    if s["locked"]:
+        print(f"  locked: {', '.join(f'{n} at {a:g}' for n, a in zip(s['locked'], s['locked_at']))}")
+    for note in robot.notes:
+        print(f"  note: {note}")
+    return 0
+
+
 def _cmd_model(args) -> int:
     from ..model.mjcf import write_model
     from ..model.urdf import write_urdf
 
+    if args.from_robot:
+        return _cmd_import(args)
+    if args.mass or args.lock_at:
+        raise ValueError("--mass, --lock-at: only with --from ROBOT")
     p = _params_from_args(args)
     out = _writable_file(args.out)
     path = write_urdf(p, out) if args.format == "urdf" else write_model(p, out)
@@ -453,6 +486,7 @@ def _add_params(sp):
     g = sp.add_mutually_exclusive_group()
     g.add_argument("--preset", default="paper", choices=list(PRESETS), help="parameter preset (default: paper)")
     g.add_argument("--params", metavar="FILE.toml", help="parameters from a TOML file (preset = ... plus fields)")
+    return g
 
 
 def _add_model_commands(sub):
@@ -472,8 +506,30 @@ def _add_model_commands(sub):
     sp.add_argument("--json", metavar="PATH", help="also write the report as JSON")
     sp.set_defaults(func=_cmd_validate)
 
-    sp = sub.add_parser("model", help="write the MJCF (or URDF) model for a preset or parameter file")
-    _add_params(sp)
+    sp = sub.add_parser(
+        "model",
+        help="write the MJCF (or URDF) model for a preset or parameter file, or import a robot's URDF/MJCF",
+        description="Write the MJCF (default) or URDF of a preset or parameter file; or, with --from, "
+        "import a hinge-hinge-slide robot's URDF or MJCF into a parameter file (with a [source] table "
+        "mapping its joints to the file's).",
+    )
+    g = _add_params(sp)
+    g.add_argument(
+        "--from",
+        dest="from_robot",
+        metavar="ROBOT.urdf|.xml",
+        help="import this URDF or MJCF; --out is then the parameter file (TOML) to write",
+    )
+    sp.add_argument(
+        "--mass",
+        action="append",
+        default=[],
+        metavar="BODY=KG",
+        help="with --from: the mass of a body (link1, link2, quill) the file gives no inertial",
+    )
+    sp.add_argument(
+        "--lock-at", type=float, default=0.0, metavar="RAD", help="with --from: the position of a locked wrist joint"
+    )
     sp.add_argument("--out", required=True, metavar="PATH", help="the model file to write")
     sp.add_argument(
         "--format",

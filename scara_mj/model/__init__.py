@@ -1,6 +1,7 @@
 """The model layer: parameters and presets, kinematics, the closed-form dynamics (one
 source: :mod:`.closed_form`), the MJCF, the symbolic derivation, the cross-validation
-against MuJoCo and the DC drives. Imports nothing of the layers above."""
+against MuJoCo, the DC drives and the import of a robot's URDF or MJCF. Imports nothing of
+the layers above."""
 
 from scara_mj._lazy import lazy_getattr as _lazy_getattr
 
@@ -19,6 +20,8 @@ _API = {
     "build_model": ".mjcf",
     "cross_validate": ".validate",
     "identify": ".identify",
+    "import_robot": ".importer",
+    "ImportedRobot": ".importer",
 }
 
 __all__ = sorted(_API)

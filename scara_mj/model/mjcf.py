@@ -33,6 +33,7 @@ __all__ = [
     "JOINT_NAMES",
     "ACTUATOR_NAMES",
     "lookat_xyaxes",
+    "posed_tree",
 ]
 
 ACTUATOR_NAMES = ("tau1", "tau2", "f3")
@@ -358,3 +359,93 @@ def write_model(p: ScaraParams, path: str | Path, **kwargs) -> Path:
     from ..atomic import atomic_write_text
 
     return atomic_write_text(path, mjcf_text(p, **kwargs))
+
+
+def posed_tree(path: str | Path) -> dict:
+    """An MJCF's body tree compiled by MuJoCo and posed at ``qpos0``, as plain data (what
+    :func:`scara_mj.model.importer.import_robot` reads).
+
+    Returns
+    -------
+    dict
+        ``model`` (its name), ``gravity`` (3,) m/s^2, ``equality`` ((name, kind) of the
+        first equality constraint, or None), ``joints``: one dict a body (its joint, or a
+        ``fixed`` weld to its parent: name, kind, parent, child, axis and anchor in the
+        world frame, ref = qpos0, lower/upper (None: unlimited), effort (the joint's
+        ``actuatorfrcrange`` or a motor's ``forcerange`` / gear x ``ctrlrange``; 0: none),
+        damping, friction, stiffness, springref, armature, count = the body's joints),
+        ``bodies``: name, parent_joint, mass, com (world), inertia (world axes, about the
+        COM), origin (the body frame's), has_inertial.
+
+    Raises
+    ------
+    ValueError
+        MuJoCo cannot compile the file (its message, one line).
+    """
+    import mujoco
+
+    try:
+        m = mujoco.MjModel.from_xml_path(str(path))
+    except Exception as e:  # MuJoCo's compiler: one error per file
+        raise ValueError(f"MuJoCo cannot load it: {' '.join(str(e).split())}") from None
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    mujoco.mj_kinematics(m, d)
+    name = lambda obj, i: mujoco.mj_id2name(m, obj, i) or f"#{i}"  # noqa: E731
+    equality = None
+    if m.neq:
+        equality = (
+            name(mujoco.mjtObj.mjOBJ_EQUALITY, 0),
+            mujoco.mjtEq(int(m.eq_type[0])).name.removeprefix("mjEQ_").lower(),
+        )
+    kinds = {0: "floating", 1: "ball", 2: "prismatic", 3: "revolute"}  # mjtJoint: FREE, BALL, SLIDE, HINGE
+    joints, bodies = [], []
+    for b in range(1, m.nbody):
+        body, parent = name(mujoco.mjtObj.mjOBJ_BODY, b), name(mujoco.mjtObj.mjOBJ_BODY, int(m.body_parentid[b]))
+        if m.body_jntnum[b] == 0:
+            jn = f"(weld of {body})"
+            joints.append(
+                dict(
+                    name=jn, kind="fixed", parent=parent, child=body, axis=np.zeros(3), anchor=d.xpos[b].copy(), count=0
+                )
+            )
+        else:
+            jid = int(m.body_jntadr[b])
+            jn = name(mujoco.mjtObj.mjOBJ_JOINT, jid)
+            dof, adr = int(m.jnt_dofadr[jid]), int(m.jnt_qposadr[jid])
+            effort = float(np.max(np.abs(m.jnt_actfrcrange[jid]))) if m.jnt_actfrclimited[jid] else 0.0
+            for a in range(m.nu):
+                if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT) and int(m.actuator_trnid[a, 0]) == jid:
+                    if m.actuator_forcelimited[a]:
+                        effort = effort or float(np.max(np.abs(m.actuator_forcerange[a])))
+                    elif m.actuator_ctrllimited[a]:
+                        gear = abs(float(m.actuator_gear[a, 0]))
+                        effort = effort or gear * float(np.max(np.abs(m.actuator_ctrlrange[a])))
+            limited = bool(m.jnt_limited[jid])
+            joints.append(
+                dict(
+                    name=jn, kind=kinds[int(m.jnt_type[jid])], parent=parent, child=body, axis=d.xaxis[jid].copy(),
+                    anchor=d.xanchor[jid].copy(), ref=float(m.qpos0[adr]),
+                    lower=float(m.jnt_range[jid, 0]) if limited else None,
+                    upper=float(m.jnt_range[jid, 1]) if limited else None, effort=effort,
+                    damping=float(m.dof_damping[dof]), friction=float(m.dof_frictionloss[dof]),
+                    stiffness=float(m.jnt_stiffness[jid]), springref=float(m.qpos_spring[adr]),
+                    armature=float(m.dof_armature[dof]), count=int(m.body_jntnum[b]),
+                )
+            )  # fmt: skip
+        R = d.ximat[b].reshape(3, 3)
+        bodies.append(
+            dict(
+                name=body, parent_joint=jn, mass=float(m.body_mass[b]), com=d.xipos[b].copy(),
+                inertia=R @ np.diag(m.body_inertia[b]) @ R.T, origin=d.xpos[b].copy(),
+                has_inertial=bool(m.body_mass[b] > 0),
+            )
+        )  # fmt: skip
+    model = m.names[: m.names.index(b"\0")].decode() or Path(path).stem  # the model's name comes first
+    return {
+        "model": model,
+        "gravity": np.array(m.opt.gravity),
+        "equality": equality,
+        "joints": joints,
+        "bodies": bodies,
+    }

@@ -37,7 +37,7 @@ from . import dynamics as dyn
 from . import kinematics as kin
 from .params import ScaraParams, random_params
 
-__all__ = ["QUANTITIES", "ValidationReport", "cross_validate", "sample_state"]
+__all__ = ["QUANTITIES", "ValidationReport", "cross_validate", "sample_state", "compare_with_source"]
 
 QUANTITIES = ("M", "bias", "passive", "inverse", "forward", "FK", "Jacobian", "energy")
 
@@ -213,3 +213,133 @@ def cross_validate(
         _check_params(params if params is not None else ScaraParams(name="paper"), samples, rng, rep)
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+# ---- an imported robot against its original file ------------------------------------------------
+def _pinocchio_terms(robot, path, snapped: bool, states):
+    """(M, C, G, bias, passive) of the original URDF at each package state, in the file's
+    coordinates of the three joints (Pinocchio; a locked wrist removed by buildReducedModel)."""
+    import pinocchio as pin
+
+    from .importer import snapped_urdf_text
+
+    src = robot.source
+    model = pin.buildModelFromXML(snapped_urdf_text(path)) if snapped else pin.buildModelFromUrdf(str(path))
+
+    def config(model, values: dict) -> np.ndarray:
+        # the configuration of joint positions by name (continuous joints hold cos and sin:
+        # integrate from the neutral one)
+        v = np.zeros(model.nv)
+        for n, x in values.items():
+            v[model.idx_vs[model.getJointId(n)]] = x
+        return pin.integrate(model, pin.neutral(model), v)
+
+    if src["locked"]:
+        ids = [model.getJointId(n) for n in src["locked"]]
+        model = pin.buildReducedModel(model, ids, config(model, dict(zip(src["locked"], src["locked_at"]))))
+    data = model.createData()
+    iv = [model.idx_vs[model.getJointId(n)] for n in src["joints"]]
+    sign = np.asarray(src["sign"], float)
+    for q, qd in states:
+        qq = config(model, dict(zip(src["joints"], robot.to_file(q))))
+        vv = np.zeros(model.nv)
+        vv[iv] = sign * qd
+        M = pin.crba(model, data, qq)
+        M = (np.triu(M) + np.triu(M, 1).T)[np.ix_(iv, iv)]
+        C = pin.computeCoriolisMatrix(model, data, qq, vv)[np.ix_(iv, iv)]
+        G = pin.computeGeneralizedGravity(model, data, qq)[iv]
+        bias = pin.rnea(model, data, qq, vv, np.zeros(model.nv))[iv]
+        yield M, C, G, bias, -np.asarray(model.damping)[iv] * vv[iv]
+
+
+def _mujoco_terms(robot, path, states):
+    """(M, None, G, bias, passive) of the original MJCF at each package state (MuJoCo; the
+    rows and columns of the three joints, a locked wrist at rest at its ``locked_at``)."""
+    import mujoco
+
+    src = robot.source
+    m = mujoco.MjModel.from_xml_path(str(path))
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS) | int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+    d = mujoco.MjData(m)
+    jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in src["joints"]]
+    iq, iv = [int(m.jnt_qposadr[j]) for j in jid], [int(m.jnt_dofadr[j]) for j in jid]
+    locked = [int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)]) for n in src["locked"]]
+    sign = np.asarray(src["sign"], float)
+    Mfull = np.zeros((m.nv, m.nv))
+    for q, qd in states:
+        d.qpos[:] = m.qpos0
+        d.qpos[locked] = src["locked_at"]
+        d.qpos[iq] = robot.to_file(q)
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        G = d.qfrc_bias[iv].copy()
+        d.qvel[iv] = sign * qd
+        mujoco.mj_forward(m, d)
+        mujoco.mj_fullM(m, d, Mfull)
+        yield Mfull[np.ix_(iv, iv)].copy(), None, G, d.qfrc_bias[iv].copy(), d.qfrc_passive[iv].copy()
+
+
+def compare_with_source(robot, *, samples: int = 50, seed: int = 0, snapped: bool = False, path=None) -> dict:
+    """The closed form of an imported robot's parameters against its original file.
+
+    A URDF is loaded by Pinocchio (``buildModelFromUrdf``; a locked wrist removed by
+    ``buildReducedModel`` at its ``locked_at``), an MJCF by MuJoCo (the rows and columns of
+    the three joints, a locked wrist at rest at ``locked_at``), at random states. The
+    package's states map to the file's by the ``[source]`` signs and offsets, M, C, G to
+    the package's by the same signs.
+
+    Parameters
+    ----------
+    robot : scara_mj.model.importer.ImportedRobot
+    samples : int
+        Random states (q uniform inside the ranges, qd standard normal, rad/s and m/s).
+    seed : int
+    snapped : bool
+        URDF only: compare with the file whose joint-origin angles are snapped as the import
+        took them (:func:`scara_mj.model.importer.snapped_urdf_text`), not as written.
+    path : str or Path, optional
+        The file (default: ``robot.source["file"]``).
+
+    Returns
+    -------
+    dict
+        The largest relative error ``||a - b|| / ||b||`` (Frobenius or 2-norm, b the
+        file's) of ``M``, ``G``, ``passive`` (springs and dampers), ``bias`` (C qd + G); of
+        ``C`` (the Coriolis matrix; URDF only) and ``Cqd`` (C qd) with ``||b||`` their
+        largest norm over the states (C vanishes at some theta2); 0 where both are 0.
+
+    Raises
+    ------
+    ImportError
+        Pinocchio (``pin`` on PyPI, in the test extra) is needed for a URDF.
+    """
+    from pathlib import Path
+
+    src = robot.source
+    path = Path(path or src["file"])
+    p = robot.params
+    am = dyn.AnalyticModel(p)
+    S = np.diag(np.asarray(src["sign"], float))
+    rng = np.random.default_rng(seed)
+    states = [(rng.uniform(p.lower, p.upper), rng.normal(size=3)) for _ in range(samples)]
+    if src["format"] == "urdf":
+        terms = _pinocchio_terms(robot, path, snapped, states)
+    else:
+        terms = _mujoco_terms(robot, path, states)
+    errs: dict[str, list] = {k: [] for k in ("M", "C", "Cqd", "G", "passive", "bias")}
+    for (q, qd), (M, C, G, bias, passive) in zip(states, terms):
+        pairs = {"M": (am.M(q), S @ M @ S), "Cqd": (am.C(q, qd) @ qd, S @ (bias - G)), "G": (am.G(q), S @ G)}
+        pairs |= {"bias": (am.bias(q, qd), S @ bias), "passive": (am.passive(q, qd), S @ passive)}
+        if C is not None:
+            pairs["C"] = (am.C(q, qd), S @ C @ S)
+        for k, (a, b) in pairs.items():
+            errs[k].append((float(np.linalg.norm(a - b)), float(np.linalg.norm(b))))
+    out = {}
+    for k, v in errs.items():
+        if not v:
+            continue
+        if k in ("C", "Cqd"):  # relative to the largest norm: a state's own may be ~0
+            top = max(r for _, r in v)
+            v = [(e, top) for e, _ in v]
+        out[k] = max(e / r if r > 0 else (0.0 if e == 0 else math.inf) for e, r in v)
+    return out
