@@ -102,9 +102,11 @@ def design(
     rounded: bool = False,
     extra_links: bool = True,
     scale: float = 1.0,
+    bend: float | None = None,
 ) -> Robot:
     """A random robot. ``wrist``: None, "before" or "after" the prismatic joint; ``rounded``:
-    frames turned by quarter turns only (so that a writer may round them as CAD does)."""
+    frames turned by quarter turns only (so that a writer may round them as CAD does);
+    ``bend``: link 2's angle to link 1 at zero (default random)."""
     turn = (lambda: 0.5 * math.pi * int(rng.integers(0, 4))) if rounded else (lambda: rng.uniform(-math.pi, math.pi))
 
     def frame() -> np.ndarray:
@@ -113,6 +115,8 @@ def design(
     r = Robot()
     L1, L2 = rng.uniform(0.1, 0.5) * scale, rng.uniform(0.1, 0.5) * scale
     phi1, phi12 = rng.uniform(-math.pi, math.pi), rng.uniform(-math.pi, math.pi)
+    if bend is not None:
+        phi12 = phi1 + bend
     base = np.array([*rng.uniform(-0.3, 0.3, 2), rng.uniform(0.0, 0.2)]) * scale
     a1 = base + np.array([0.0, 0.0, rng.uniform(0.2, 0.5) * scale])
     a2 = a1 + np.array([L1 * math.cos(phi1), L1 * math.sin(phi1), rng.uniform(-0.1, 0.1) * scale])
