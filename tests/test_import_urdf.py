@@ -320,3 +320,44 @@ def test_refuses_what_is_not_a_robot(tmp_path):
         import_robot(tmp_path / "missing.urdf")
     with pytest.raises(RobotImportError, match=r"masses: unknown body 'link3'; choose among link1, link2, quill"):
         import_robot(path, masses={"link3": 1.0})
+
+
+def test_the_source_table_is_checked(tmp_path):
+    from scara_mj.model.params import params_toml
+
+    text = params_toml(preset("paper"))
+    good = (
+        '\n[source]\nfile = "a.urdf"\nformat = "urdf"\njoints = ["a", "b", "c"]\nsign = [1, -1, 1]\n'
+        "offset = [0.0, 0.1, 0.2]\n"
+    )
+    path = tmp_path / "p.toml"
+    path.write_text(text + good)
+    assert load_params(path) == preset("paper")
+    assert load_source(path)["sign"] == [1, -1, 1] and load_source(path)["locked"] == []
+    for bad, msg in (
+        (good.replace("[1, -1, 1]", "[1, 2, 1]"), "sign = [1, 2, 1]: expected 3 signs, each 1 or -1"),
+        (good.replace('["a", "b", "c"]', '["a", "b"]'), "joints = ['a', 'b']: expected a list of 3 strings"),
+        (good + "lock = 1\n", "[source] unknown key(s) 'lock'"),
+        (good + 'locked = ["w"]\n', "locked_at = []: expected one finite number per locked joint"),
+    ):
+        path.write_text(text + bad)
+        with pytest.raises(ValueError, match=re.escape(msg)):
+            load_params(path)
+
+
+def test_import_options_are_refused_without_from(tmp_path, capsys):
+    from scara_mj.apps.cli import main
+
+    out = str(tmp_path / "a.xml")
+    assert main(["model", "--preset", "paper", "--out", out, "--mass", "link1=1"]) == 2
+    assert "--mass, --lock-at: only with --from ROBOT" in capsys.readouterr().err
+    src = tmp_path / "arm.urdf"
+    from scara_mj.model.urdf import write_urdf
+
+    write_urdf(preset("paper"), src)
+    assert main(["model", "--from", str(src), "--format", "urdf", "--out", str(tmp_path / "p.toml")]) == 2
+    assert "--format: not with --from" in capsys.readouterr().err
+    assert main(["model", "--from", str(src), "--out", out]) == 2
+    assert "--out '" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # argparse: --from and --preset exclude each other
+        main(["model", "--from", str(src), "--preset", "thin_rod", "--out", str(tmp_path / "p.toml")])

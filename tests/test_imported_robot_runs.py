@@ -19,9 +19,11 @@ from scara_mj.control.time_optimal import DriveLimits, timed_legs
 from scara_mj.model import dynamics as dyn
 from scara_mj.model.identify import identify
 from scara_mj.model.importer import import_robot
+from scara_mj.model.params import load_params, params_toml
 from scara_mj.scenarios import scenario_path
 from scara_mj.sim import runner
 from scara_mj.sim.scenario import load_scenario
+from scara_mj.studies.identification import identify_log
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +45,7 @@ def imported(tmp_path_factory):
     return import_robot(path)
 
 
-def test_simulation_control_and_identification_on_an_imported_robot(imported):
+def test_simulation_control_and_identification_on_an_imported_robot(imported, tmp_path):
     p = imported.params
     assert abs(p.link2_com_lateral) > 1e-3 and imported.source["locked"] == ["jw"]
     sc = load_scenario(scenario_path("excitation")).with_params(p)
@@ -62,6 +64,15 @@ def test_simulation_control_and_identification_on_an_imported_robot(imported):
     # the on-axis fit of the same log misses link 2's lateral offset: its residual is larger
     plain = identify(log.t, log.q, log.tau, p.gravity)
     assert plain.residual_rms[0] > 2.0 * fit.residual_rms[0]
+    # scara-mj identify with the imported parameter file as the prior fits the offsets too
+    prior = tmp_path / "robot.toml"
+    prior.write_text(params_toml(p, "imported", imported.source))
+    out = tmp_path / "identified.toml"
+    identify_log(log.save_npz(tmp_path / "log.npz"), out, prior=str(prior))
+    got = load_params(out)
+    assert got.link2_com_lateral == pytest.approx(p.link2_com_lateral, rel=0.02)
+    assert got.link2_inertia == pytest.approx(p.link2_inertia, rel=0.02)
+    assert got.quill_mass == pytest.approx(p.quill_mass, rel=0.01)
 
 
 def test_time_optimal_planning_on_an_imported_robot(imported):

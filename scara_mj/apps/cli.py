@@ -79,6 +79,8 @@ def _cmd_import(args) -> int:
 
     if args.format != "mjcf":
         raise ValueError("--format: not with --from (the output is a parameter file, TOML)")
+    if Path(args.out).suffix != ".toml":
+        raise ValueError(f"--out {args.out!r}: with --from the output is a parameter file; give a .toml name")
     masses = {}
     for item in args.mass:
         body, eq, kg = item.partition("=")

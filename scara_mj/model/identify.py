@@ -56,7 +56,8 @@ MAX_CONDITION = 1e4
 @dataclass(frozen=True)
 class Identification:
     """names: the base parameters; estimate, std: their values and standard deviations;
-    mapping: (len(names), 20) theta -> base (:func:`scara_mj.model.regressor.identifiable`);
+    mapping: (len(names), 20, or 23 with the off-axis columns) theta -> base
+    (:func:`scara_mj.model.regressor.identifiable`);
     residual_rms: per joint, of the weighted fit (N m, N m, N); condition: of the
     column-scaled regressor; samples: rows used per joint."""
 

@@ -23,6 +23,10 @@ scale of the potential over the workspace, since V alone may cross zero. A quant
 passes when its largest relative error over all samples is <= ``tol`` (default 1e-9).
 MuJoCo's Coulomb friction (``frictionloss``, a constraint force) is switched off for the
 comparison: the analytic model has no such term.
+
+:func:`compare_with_source` checks the parameters imported from a robot description
+(:func:`scara_mj.model.importer.import_robot`) against the original file, loaded by Pinocchio
+(a URDF) or MuJoCo (an MJCF).
 """
 
 from __future__ import annotations

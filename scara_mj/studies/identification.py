@@ -16,7 +16,7 @@ import numpy as np
 from ..atomic import atomic_write_json, atomic_write_text
 from ..model.identify import emulate_sensors, identify, make_consistent, prepare, slow_rows, to_params
 from ..model.params import ScaraParams, load_params, params_toml, preset
-from ..model.regressor import inverse_dynamics_many
+from ..model.regressor import has_off_axis, inverse_dynamics_many
 from ..outputs.plots import fig_identification
 from ..sim.log import read_npz
 
@@ -243,7 +243,9 @@ def identify_log(
         _check_hold(check, checked[3], hold)
     if emulate is not None:
         q, tau = emulate_sensors(p0, q, tau, **emulate)
-    plain = identify(t, q, tau, p0.gravity, cutoff_hz=cutoff_hz, hold=hold, reversals=reversals)
+    # a prior with centres of mass off the links' axes (an imported robot): fit their columns too
+    off_axis = has_off_axis(p0)
+    plain = identify(t, q, tau, p0.gravity, cutoff_hz=cutoff_hz, hold=hold, reversals=reversals, off_axis=off_axis)
     ident = make_consistent(plain, p0)
     params = to_params(ident, p0, name="identified")
     classical = plain.std_classical if plain.std_classical is not None else plain.std
