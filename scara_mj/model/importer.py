@@ -47,7 +47,8 @@ BODIES = ("link1", "link2", "quill")
 #: Lengths above this look like millimetres written where URDF and MJCF want metres.
 MAX_LENGTH = 20.0
 
-#: Joint speed limits and accelerations of the force limits made up when a file gives none.
+#: Where a file gives no effort, the force limit made up allows this acceleration at the
+#: joint's largest inertia, plus its largest gravity load (rad/s^2, rad/s^2, m/s^2).
 DEFAULT_ACCELERATION = (20.0, 20.0, 20.0)
 
 
