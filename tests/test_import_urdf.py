@@ -350,7 +350,7 @@ def test_import_options_are_refused_without_from(tmp_path, capsys):
 
     out = str(tmp_path / "a.xml")
     assert main(["model", "--preset", "paper", "--out", out, "--mass", "link1=1"]) == 2
-    assert "--mass, --lock-at: only with --from ROBOT" in capsys.readouterr().err
+    assert "--mass, --lock-at, --no-snap: only with --from ROBOT" in capsys.readouterr().err
     src = tmp_path / "arm.urdf"
     from scara_mj.model.urdf import write_urdf
 
@@ -361,3 +361,29 @@ def test_import_options_are_refused_without_from(tmp_path, capsys):
     assert "--out '" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # argparse: --from and --preset exclude each other
         main(["model", "--from", str(src), "--preset", "thin_rod", "--out", str(tmp_path / "p.toml")])
+
+
+def test_a_slightly_tilted_arm_is_exact_with_snap_false(tmp_path):
+    """The whole arm tilted by 2e-5 rad (every axis parallel, none vertical): by default the
+    tilt is neglected (said), and the model differs from the file by about the tilt; with
+    snap=False the base frame follows joint 1's axis and gravity gets the horizontal part,
+    and the model equals Pinocchio's on the file to 1e-12."""
+    r, rng = _base(tmp_path, 3)
+    a = 2e-5
+    tilt = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    for lk in r.links.values():
+        if lk.name != "world":
+            lk.R, lk.o = tilt @ lk.R, tilt @ lk.o
+            if lk.inertia is not None and lk.mass > 0:
+                lk.com, lk.inertia, lk.inertial_R = tilt @ lk.com, tilt @ lk.inertia @ tilt.T, tilt @ lk.inertial_R
+    for j in r.joints:
+        j.axis_world = tilt @ j.axis()
+    path = _write(tmp_path, rf.urdf(r, rng))
+    neglected = import_robot(path)  # the tilt taken as rounding (2e-5 < tol) or neglected
+    assert any("(2e-05 rad off)" in n or "rad off the vertical, neglected" in n for n in neglected.notes)
+    assert 1e-7 < max(compare_with_source(neglected, samples=20).values()) < 1e-3
+    exact = import_robot(path, snap=False)
+    assert any("gravity [" in n and "in the base frame" in n for n in exact.notes)
+    g = exact.params.gravity
+    assert math.hypot(g[0], g[1]) == pytest.approx(9.81 * math.sin(a), rel=1e-6)
+    _check(compare_with_source(exact, samples=20))

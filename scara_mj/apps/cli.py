@@ -91,7 +91,7 @@ def _cmd_import(args) -> int:
         if not eq:
             raise ValueError(f"--mass {item!r}: expected BODY=KG, e.g. link1=2.5 (bodies link1, link2, quill)")
     out = _writable_file(args.out)
-    robot = import_robot(args.from_robot, masses=masses, lock_at=args.lock_at)
+    robot = import_robot(args.from_robot, masses=masses, lock_at=args.lock_at, snap=not args.no_snap)
     header = f"Imported by scara-mj model --from {args.from_robot}: q = sign * q_file + offset ([source])."
     atomic_write_text(out, params_toml(robot.params, header, robot.source))
     s = robot.source
@@ -110,8 +110,8 @@ def _cmd_model(args) -> int:
 
     if args.from_robot:
         return _cmd_import(args)
-    if args.mass or args.lock_at:
-        raise ValueError("--mass, --lock-at: only with --from ROBOT")
+    if args.mass or args.lock_at or args.no_snap:
+        raise ValueError("--mass, --lock-at, --no-snap: only with --from ROBOT")
     p = _params_from_args(args)
     out = _writable_file(args.out)
     path = write_urdf(p, out) if args.format == "urdf" else write_model(p, out)
@@ -531,6 +531,12 @@ def _add_model_commands(sub):
     )
     sp.add_argument(
         "--lock-at", type=float, default=0.0, metavar="RAD", help="with --from: the position of a locked wrist joint"
+    )
+    sp.add_argument(
+        "--no-snap",
+        action="store_true",
+        help="with --from: the URDF's angles as written (not 1.5708 as pi/2); a tilt of the whole arm "
+        "becomes a horizontal part of gravity",
     )
     sp.add_argument("--out", required=True, metavar="PATH", help="the model file to write")
     sp.add_argument(

@@ -224,7 +224,7 @@ def _urdf_elements(path: Path):
     return root, links, joints, parent_of, roots[0]
 
 
-def _urdf_joint(el, name: str, parent: str, parent_pose: np.ndarray, tol: float, notes: list[str], path: Path):
+def _urdf_joint(el, name: str, parent: str, parent_pose: np.ndarray, tol: float | None, notes: list[str], path: Path):
     """The joint ``el`` posed in the root frame at zero, and its child link's pose (4, 4)."""
     where = f"{path}: joint {name!r}"
     kind = str(el.get("type"))
@@ -232,7 +232,9 @@ def _urdf_joint(el, name: str, parent: str, parent_pose: np.ndarray, tol: float,
     xyz = _floats(None if origin is None else origin.get("xyz"), 3, (0, 0, 0), f"{where} origin xyz")
     rpy = _floats(None if origin is None else origin.get("rpy"), 3, (0, 0, 0), f"{where} origin rpy")
     T = np.eye(4)
-    T[:3, :3], T[:3, 3] = _rpy(*_snap(rpy, tol, f"joint {name!r} origin", notes)), xyz
+    if tol is not None:  # None: the angles as written
+        rpy = _snap(rpy, tol, f"joint {name!r} origin", notes)
+    T[:3, :3], T[:3, 3] = _rpy(*rpy), xyz
     pose = parent_pose @ T
     axis = _floats(_child_text(el, "axis", "xyz"), 3, (1, 0, 0), f"{where} axis xyz")
     if kind in ("revolute", "continuous", "prismatic") and not np.linalg.norm(axis) > 0:
@@ -281,7 +283,7 @@ def _urdf_body(name: str, el, pose: np.ndarray, parent_joint: str | None, path: 
     return b
 
 
-def _read_urdf(path: Path, tol: float, notes: list[str]):
+def _read_urdf(path: Path, tol: float | None, notes: list[str]):
     """The URDF's links and joints posed in its root frame with every joint at 0."""
     root, links, joint_els, parent_of, root_link = _urdf_elements(path)
     children: dict[str, list[str]] = {n: [] for n in links}
@@ -379,11 +381,13 @@ def _wrap(a: float) -> float:
 
 @dataclass
 class _Vertical:
-    """The vertical (against gravity) and a horizontal frame (ex, ey) of the root frame."""
+    """The package's base axes in the root frame: up (the hinges' axis), ex, ey horizontal;
+    and gravity in them."""
 
     up: np.ndarray
     ex: np.ndarray
     ey: np.ndarray
+    gravity: tuple[float, float, float]
 
     def h(self, v) -> np.ndarray:
         """Horizontal coordinates of a root-frame vector, (2,)."""
@@ -456,26 +460,46 @@ def _lock(joints, bodies, wrist: _Joint, j3: _Joint, lock_at: float, pattern: st
     return into
 
 
-def _vertical(chain: list[_Joint], gravity: np.ndarray, tol: float, where: str, notes: list[str]) -> _Vertical:
-    """The vertical against gravity (joint 1's axis without gravity); a joint axis more
-    than ``tol`` off it is refused."""
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle between the lines along ``a`` and ``b``, rad in [0, pi/2] (well conditioned
+    near 0, where acos of the dot product is not)."""
+    return math.atan2(float(np.linalg.norm(np.cross(a, b))), abs(float(a @ b)))
+
+
+def _vertical(chain: list[_Joint], gravity: np.ndarray, tol: float, snap: bool, where: str, notes: list[str]):
+    """The package's base axes: up against gravity (joint 1's axis without gravity), or, with
+    ``snap=False``, along joint 1's axis with gravity expressed in them (a tilt up to
+    ``tol`` becomes a horizontal part of gravity). A joint axis more than ``tol`` off the
+    vertical, or off joint 1's, is refused."""
     gnorm = float(np.linalg.norm(gravity))
-    up = -gravity / gnorm if gnorm > 0 else chain[0].axis / np.linalg.norm(chain[0].axis)
+    a1 = chain[0].axis / np.linalg.norm(chain[0].axis)
+    vertical = -gravity / gnorm if gnorm > 0 else a1
+    up = vertical if snap else a1 * (1.0 if a1 @ vertical >= 0 else -1.0)
     for j in chain:
-        tilt = math.acos(min(1.0, abs(float(j.axis @ up))))
-        if tilt > tol:
-            ax = " ".join(f"{x:.4g}" for x in j.axis)
-            raise RobotImportError(
-                f"{where}: joint {j.name!r}: its axis ({ax} in the root frame) is {math.degrees(tilt):.3g} deg off "
-                f"the vertical (gravity); expected every joint axis parallel to gravity within {tol:g} rad"
-            )
+        for ref, what in ((vertical, "the vertical (gravity)"), (up, f"the axis of joint {chain[0].name!r}")):
+            tilt = _angle(j.axis, ref)
+            if tilt > tol:
+                ax = " ".join(f"{x:.4g}" for x in j.axis)
+                raise RobotImportError(
+                    f"{where}: joint {j.name!r}: its axis ({ax} in the root frame) is {math.degrees(tilt):.3g} deg off "
+                    f"{what}; expected every joint axis parallel to gravity within {tol:g} rad"
+                )
+        tilt = _angle(j.axis, up)
         if tilt > 1e-12:
-            notes.append(f"joint {j.name!r}: axis {tilt:.2g} rad off the vertical, taken as vertical")
+            off = "the vertical" if snap else f"the axis of joint {chain[0].name!r}"
+            notes.append(f"joint {j.name!r}: axis {tilt:.2g} rad off {off}, neglected")
     ex = np.array([1.0, 0.0, 0.0]) - up[0] * up
     if np.linalg.norm(ex) < 1e-6:
         ex = np.array([0.0, 1.0, 0.0]) - up[1] * up
     ex /= np.linalg.norm(ex)
-    return _Vertical(up, ex, np.cross(up, ex))
+    ey = np.cross(up, ex)
+    g = (0.0, 0.0, -gnorm) if snap else (float(gravity @ ex), float(gravity @ ey), float(gravity @ up))
+    if not snap and math.hypot(g[0], g[1]) > 0:
+        tilt = math.atan2(math.hypot(g[0], g[1]), -g[2])
+        notes.append(
+            f"joint {chain[0].name!r}: axis {tilt:.2g} rad off the vertical: gravity {list(g)} in the base frame"
+        )
+    return _Vertical(up, ex, ey, g)
 
 
 def _geometry(j1: _Joint, j2: _Joint, j3: _Joint, v: _Vertical, where: str):
@@ -632,7 +656,7 @@ def _force_limits(p: ScaraParams, efforts: list[float], names: list[str], notes:
     return tuple(out)
 
 
-def _read(path: Path, tol: float, notes: list[str]):
+def _read(path: Path, tol: float | None, notes: list[str]):
     """(format, joints, bodies, gravity, the robot's name) of a URDF or an MJCF."""
     if not path.is_file():
         raise RobotImportError(f"{path}: no such file (expected a URDF or an MJCF)")
@@ -669,6 +693,7 @@ def import_robot(
     masses: Mapping[str, float] | None = None,
     lock_at: float = 0.0,
     tol: float = 1e-4,
+    snap: bool = True,
     name: str | None = None,
 ) -> ImportedRobot:
     """Read a URDF or MJCF of a hinge-hinge-slide arm into the package's parameters.
@@ -690,6 +715,12 @@ def import_robot(
         Largest angle (rad) between a joint axis and the vertical (gravity), and largest
         departure of a URDF origin angle from a multiple of pi/2 that is taken as rounding
         (``1.5708`` for pi/2).
+    snap : bool
+        True (default): URDF origin angles within ``tol`` of a multiple of pi/2 are taken as
+        it, and the hinges' axis as the vertical (gravity (0, 0, -g)); the notes name each.
+        False: the angles as written, the base frame's z along joint 1's axis, and gravity
+        expressed in it (a small tilt of the whole arm becomes a horizontal part of gravity,
+        exact; the other joints' departures from joint 1's axis are neglected).
     name : str, optional
         The parameters' name (default: the robot's name in the file).
 
@@ -709,13 +740,13 @@ def import_robot(
     path = Path(path)
     masses = _check_options(masses, lock_at, tol)
     notes: list[str] = []
-    fmt, joints, bodies, gravity, robot_name = _read(path, tol, notes)
+    fmt, joints, bodies, gravity, robot_name = _read(path, tol if snap else None, notes)
     where = str(path)
     pattern, j1, j2, j3, wrist = _chain(joints, bodies, where)
     owner = {j1.name: "link1", j2.name: "link2", j3.name: "quill"}
     if wrist is not None:
         owner[wrist.name] = _lock(joints, bodies, wrist, j3, lock_at, pattern, notes)
-    v = _vertical([j for j in (j1, j2, wrist, j3) if j is not None], gravity, tol, where, notes)
+    v = _vertical([j for j in (j1, j2, wrist, j3) if j is not None], gravity, tol, snap, where, notes)
     L1, L2, stroke, u1, u12 = _geometry(j1, j2, j3, v, where)
     sign, off, t1_range, t2_range, yaw = _coordinates(j1, j2, j3, v, u1, u12, where, notes)
     frames = {
@@ -753,7 +784,7 @@ def import_robot(
         theta1_range=t1_range,
         theta2_range=t2_range,
         d3_range=(0.0, stroke),
-        gravity=(0.0, 0.0, -float(np.linalg.norm(gravity))),
+        gravity=v.gravity,
         name=name or robot_name,
     )
     try:
