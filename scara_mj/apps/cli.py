@@ -113,7 +113,7 @@ def _cmd_import(args) -> int:
             eq = ""
         if not eq:
             raise ValueError(f"--mass {item!r}: expected BODY=KG, e.g. link1=2.5 (bodies link1, link2, quill)")
-    out = _writable_file(args.out)
+    out = _writable_file(args.out, "--out", [args.from_robot])
     robot = import_robot(args.from_robot, masses=masses, lock_at=args.lock_at, snap=not args.no_snap)
     header = f"Imported by scara-mj model --from {args.from_robot}: q = sign * q_file + offset ([source])."
     atomic_write_text(out, params_toml(robot.params, header, robot.source))
