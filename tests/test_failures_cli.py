@@ -53,7 +53,11 @@ class Quiet(Controller):
 def user_ctrl(tmp_path, monkeypatch):
     (tmp_path / "user_ctrls_mod.py").write_text(USER_CTRLS)
     monkeypatch.syspath_prepend(str(tmp_path))
-    return tmp_path
+    # each test's module is its own file: forgotten after the test (a module name is imported
+    # once per process, and another test's file of that name is refused)
+    monkeypatch.delitem(sys.modules, "user_ctrls_mod", raising=False)
+    yield tmp_path
+    sys.modules.pop("user_ctrls_mod", None)
 
 
 def _scenario(tmp_path, controller, duration=0.05, kind="hold"):

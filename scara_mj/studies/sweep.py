@@ -298,7 +298,7 @@ def _sample_simulation(scenario, sample: dict, duration: float | None):
         if key in sample and name in ("sdre", "lqr"):
             default = _weight_default(name, scale)
             settings[scale] = list(np.asarray(settings.get(scale, default), float) * float(sample[key]))
-    ctrl = make_controller(name, **settings)
+    ctrl = make_controller(name, search_paths=[sc.folder] if sc.folder else (), **settings)
     s = sc.sim
     noise = float(sample.get("noise_std", 0.0))
     sim, world = runner.build_simulation(
