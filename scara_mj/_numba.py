@@ -13,7 +13,15 @@ import contextlib
 import sys
 from pathlib import Path
 
-__all__ = ["HAVE_NUMBA", "njit", "njit_inline", "flush_stale_cache", "announce_compiling", "COMPILING_NOTICE"]
+__all__ = [
+    "HAVE_NUMBA",
+    "njit",
+    "njit_inline",
+    "flush_stale_cache",
+    "announce_compiling",
+    "compiling_unannounced",
+    "COMPILING_NOTICE",
+]
 
 COMPILING_NOTICE = (
     "compiling the numba kernels: this happens once (after installing or upgrading); "
@@ -58,13 +66,38 @@ def flush_stale_cache(dispatchers, deps, tag: str) -> None:
         pass
 
 
+_UNANNOUNCED = [0]  # > 0: inside compiling_unannounced()
+
+
+@contextlib.contextmanager
+def compiling_unannounced():
+    """A block whose compilations :func:`announce_compiling` does not announce: a copy
+    compiled on purpose each time (not cached), which the notice's "this happens once"
+    would misdescribe."""
+    _UNANNOUNCED[0] += 1
+    try:
+        yield
+    finally:
+        _UNANNOUNCED[0] -= 1
+
+
+def _numba_internal(dispatcher) -> bool:
+    """Whether ``dispatcher`` compiles a function of numba itself (not one of ours)."""
+    module = getattr(getattr(dispatcher, "py_func", None), "__module__", None) or ""
+    return module == "numba" or module.startswith("numba.")
+
+
 @contextlib.contextmanager
 def announce_compiling(stream=None, message: str = COMPILING_NOTICE):
     """While the block runs, say once on ``stream`` (default stderr) that numba is compiling.
 
     A first run spends seconds compiling kernels with nothing else to show; numba announces
     each compilation (not a load from its cache) as a ``numba:compile`` event, and the
-    listener installed here for the block only prints one line at the first of them."""
+    listener installed here for the block only prints one line at the first of them that
+    compiles a kernel of the package or a plug-in. numba's own helpers (the typed lists a
+    batch of simulations is handed in, the implementations of numpy functions) are compiled
+    in every process, in a fraction of a second each, and cannot be cached: they are not
+    what the line is about."""
     if not HAVE_NUMBA:
         yield
         return
@@ -74,7 +107,7 @@ def announce_compiling(stream=None, message: str = COMPILING_NOTICE):
         said = False
 
         def on_start(self, ev):
-            if not self.said:
+            if not self.said and not _UNANNOUNCED[0] and not _numba_internal(ev.data.get("dispatcher")):
                 self.said = True
                 print(message, file=stream if stream is not None else sys.stderr, flush=True)
 

@@ -45,6 +45,7 @@ from ..control.plugin_law import __file__ as _plugin_file
 from ..control.sdre_kernel import KERNEL_FILE
 from ..model.closed_form import N_CONSTANTS
 from ..model.closed_form import __file__ as _closed_form_file
+from ..plugins import plugin_home, raised_at
 from .instability import COUNT as _NWARN
 from .instability import warning_address
 from .libmujoco import libmujoco_path
@@ -547,14 +548,42 @@ if AVAILABLE:
     _DUMMY_LAW = None
     _PLUGIN_CFUNCS: dict = {}
 
-    def _plugin_cfunc(kernel):
-        """The plug-in's kernel as a C function of the plug-in signature (compiled once per
-        kernel and process): the loop calls it through a pointer, so the loop itself is
-        compiled once, for every plug-in, and cached."""
+    from numba.core.types.function_type import CompileResultWAP as _CompileResultWAP
+
+    def _plugin_cfunc(kernel, label: str = "controller"):
+        """The plug-in's kernel as a C function of the plug-in signature: the loop calls it
+        through a pointer, so the loop itself is compiled once, for every plug-in, and cached.
+        The pointer is the C wrapper numba builds beside every compiled function (the
+        kernel's own compilation, loaded from its cache): nothing is compiled here."""
         cf = _PLUGIN_CFUNCS.get(kernel)
         if cf is None:
-            cf = _PLUGIN_CFUNCS[kernel] = numba.cfunc(PLUGIN_SIGNATURE)(kernel.py_func)
+            try:
+                cres = kernel.get_compile_result(PLUGIN_SIGNATURE)
+            except Exception as e:  # noqa: BLE001 - e.g. a kernel compiled for other signatures only
+                raise ValueError(
+                    f"controller {label!r}: PluginLaw.kernel cannot be compiled for the plug-in signature "
+                    f"(decorate it with scara_mj.control.plugin_law.plugin_kernel): {type(e).__name__}: "
+                    f"{' '.join(str(e).split())}"
+                ) from None
+            if cres.signature != PLUGIN_SIGNATURE:
+                raise ValueError(
+                    f"controller {label!r}: PluginLaw.kernel is compiled as {cres.signature}; the plug-in "
+                    f"signature is {PLUGIN_SIGNATURE} (decorate it with plugin_kernel)"
+                )
+            cf = _PLUGIN_CFUNCS[kernel] = _CompileResultWAP(cres)
         return cf
+
+
+def _first_call(label: str, kernel, *args) -> int:
+    """``kernel(*args)`` from Python (a plug-in's kernel at the first reference); an exception
+    it raises is one line naming the plug-in's file and line."""
+    try:
+        return kernel(*args)
+    except Exception as e:  # noqa: BLE001 - the plug-in's kernel: one line, with its file and line
+        raise ValueError(
+            f"controller {label!r}: its PluginLaw kernel raised at the first reference: "
+            f"{type(e).__name__}: {' '.join(str(e).split())}{raised_at(e, [plugin_home(kernel.py_func)])}"
+        ) from e
 
 
 class DirectCall:
@@ -707,9 +736,12 @@ class CompiledEngine:
         t0 = time.perf_counter()
         if isinstance(law, PluginLaw):
             check_plugin_law(law, label, N_CONSTANTS)
+            _plugin_cfunc(law.kernel, label)
             r = self.ref[0]
             u = np.full(3, np.nan)
-            st = law.kernel(
+            st = _first_call(
+                label,
+                law.kernel,
                 0.0,
                 self.dt,
                 r[:3].copy(),
