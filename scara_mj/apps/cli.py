@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import os
 import sys
+import traceback
 from pathlib import Path
 
 from .._numba import announce_compiling
@@ -40,6 +41,7 @@ from ..scenarios import (
 )
 
 NO_PROGRESS = "no progress bar (for logs and CI)"
+TRACEBACK_HELP = "on an error, print the full Python traceback (a plug-in's too) before the one-line message"
 
 
 def _params_from_args(args):
@@ -811,6 +813,7 @@ def build_parser() -> argparse.ArgumentParser:
         "MuJoCo: pick-and-place, SDRE/LQR/computed-torque/PD control, validated model.",
     )
     ap.add_argument("--version", action="version", version=f"scara-mj {__version__}")
+    ap.add_argument("--traceback", action="store_true", help=TRACEBACK_HELP)
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_video_commands(sub)
     _add_sim_commands(sub)
@@ -818,6 +821,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study_commands(sub)
     for sp in sub.choices.values():
         sp.formatter_class = _DefaultsFormatter
+        # also after the command (scara-mj simulate ... --traceback); SUPPRESS: not unset if given before
+        sp.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS, help=TRACEBACK_HELP)
     return ap
 
 
@@ -880,6 +885,7 @@ def main(argv=None) -> int:
         what = "headless rendering cannot start" if rendering else "MuJoCo cannot start"
         print(f"scara-mj {args.command}: error: {what}: {why}", file=sys.stderr)
         return 2
+    from ..plugins import raised_at
     from ..sim.errors import SimulationError, SimulationInterrupted
     from ..sim.mujoco_timer import timers_off
 
@@ -891,7 +897,11 @@ def main(argv=None) -> int:
         with announce_compiling(), timers:
             return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
+        _print_traceback(args, e)
         msg = " ".join(str(e).split())
+        where = raised_at(e)  # an exception from inside a plug-in: its file and line
+        if where not in msg:
+            msg += where
         # a library message may start with the name of the function that raised it, which is
         # often the command's own: "scara-mj identify: error: identify: ..." says it twice
         if msg.startswith(f"{args.command}: "):
@@ -899,6 +909,7 @@ def main(argv=None) -> int:
         print(f"scara-mj {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except SimulationError as e:
+        _print_traceback(args, e)
         # saved_to: set by the commands that write a partial log (a path, or None when the run
         # stopped before its first step); absent for the others.
         saved = getattr(e, "saved_to", False)
@@ -918,6 +929,19 @@ def main(argv=None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except Exception as e:
+        where = raised_at(e)
+        if not where:
+            raise  # not from a plug-in: a bug of scara-mj keeps its traceback
+        _print_traceback(args, e)
+        print(f"scara-mj {args.command}: error: {type(e).__name__}: {' '.join(str(e).split())}{where}", file=sys.stderr)
+        return 2
+
+
+def _print_traceback(args, e: BaseException) -> None:
+    """--traceback: the whole traceback (the exception's causes included) before the line."""
+    if getattr(args, "traceback", False):
+        traceback.print_exception(e, file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import numpy as np
 from ..atomic import atomic_write_bytes
 from ..model.params import ScaraParams
 from ..model.sampling import check_time_axis
+from ..plugins import plugin_home, raised_at
 from .errors import ControllerError
 
 __all__ = [
@@ -362,9 +363,10 @@ class Recorder:
         try:
             values = controller.diagnostics()
         except Exception as e:  # noqa: BLE001 - a user's controller: one line, the log kept
+            where = raised_at(e, [plugin_home(getattr(controller, "wrapped", controller))])
             raise ControllerError(
                 f"controller {label!r}: diagnostics() failed at t = {t:.4f} s: "
-                f"{type(e).__name__}: {' '.join(str(e).split())}"
+                f"{type(e).__name__}: {' '.join(str(e).split())}{where}"
             ) from e
         if not values:
             return

@@ -229,7 +229,7 @@ def scenario_controller(sc: Scenario):
             sc.controller, search_paths=[sc.folder] if sc.folder else (), **dict(sc.controller_settings)
         )
     except ValueError as e:
-        raise ValueError(f"{sc.source}: [controller] {e}") from None
+        raise ValueError(f"{sc.source}: [controller] {e}") from e
 
 
 def scenario_world(sc: Scenario):

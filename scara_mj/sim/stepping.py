@@ -11,16 +11,22 @@ import math
 import numpy as np
 
 from ..control.controllers import Reference
+from ..plugins import plugin_home, raised_at
 from .errors import ControllerError, SimulationError, SimulationUnstable
 from .instability import at_step
 
 __all__ = ["PythonStep", "describe_exception", "t_after"]
 
 
-def describe_exception(e: BaseException, plain: bool = False) -> str:
-    """An exception in one line (its type named unless ``plain``)."""
+def describe_exception(e: BaseException, plain: bool = False, source=None) -> str:
+    """An exception in one line (its type named unless ``plain``); ``source``: the
+    controller (or any plug-in object) that raised it: the file and line in the plug-in's
+    code where it was raised are added (see :func:`scara_mj.plugins.raised_at`)."""
     msg = " ".join(str(e).split())
-    return msg if plain and msg else f"{type(e).__name__}: {msg}" if msg else type(e).__name__
+    text = msg if plain and msg else f"{type(e).__name__}: {msg}" if msg else type(e).__name__
+    if source is not None:
+        text += raised_at(e, [plugin_home(getattr(source, "wrapped", source))])
+    return text
 
 
 def t_after(k: int, dt: float) -> float:
@@ -73,9 +79,13 @@ class PythonStep:
         try:
             out = c(t, qm, qdm, ref)
         except (ValueError, np.linalg.LinAlgError, ArithmeticError) as e:
-            raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {describe_exception(e, True)}") from e
+            raise ControllerError(
+                f"controller {label!r} failed at t = {t:.4f} s: {describe_exception(e, True, c)}"
+            ) from e
         except Exception as e:  # noqa: BLE001 - a user's controller: one line, the log kept
-            raise ControllerError(f"controller {label!r} failed at t = {t:.4f} s: {describe_exception(e)}") from e
+            raise ControllerError(
+                f"controller {label!r} failed at t = {t:.4f} s: {describe_exception(e, source=c)}"
+            ) from e
         if type(out) is np.ndarray and out.dtype == np.float64:
             tau = out
         else:

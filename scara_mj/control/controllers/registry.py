@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ...plugins import find_plugin
+from ...plugins import find_plugin, plugin_home, raised_at
 from ...schema import Bounds
 from .computed_torque import ComputedTorqueController
 from .lqr import LQRController
@@ -286,11 +286,12 @@ def make_controller(spec, *, search_paths=(), **settings):
                 raise ValueError(
                     f"controller {label!r}: unknown setting {m.group(1)!r} (its constructor does not take it)"
                 ) from None
-            raise ValueError(f"controller {label!r}: {one_line(e)}") from None
+            raise ValueError(f"controller {label!r}: {one_line(e)}{raised_at(e, [plugin_home(cls)])}") from e
         except ValueError as e:
-            raise ValueError(f"controller {label!r}: {one_line(e)}") from None
+            raise ValueError(f"controller {label!r}: {one_line(e)}{raised_at(e, [plugin_home(cls)])}") from e
         except Exception as e:  # noqa: BLE001 - a user's constructor: say what it raised, in one line
-            raise ValueError(f"controller {label!r} failed to start: {type(e).__name__}: {one_line(e)}") from None
+            where = raised_at(e, [plugin_home(cls)])
+            raise ValueError(f"controller {label!r} failed to start: {type(e).__name__}: {one_line(e)}{where}") from e
     for attr in ("reset", "__call__"):
         if not callable(getattr(obj, attr, None)):
             raise ValueError(f"controller {spec!r}: object has no {attr}() (see scara_mj.control.controllers.base)")
