@@ -57,6 +57,7 @@ _API = {
     "scenario_from_dict": "scara_mj.sim.scenario",
     "run": "scara_mj.sim.runner",
     "run_scenario": "scara_mj.sim.runner",
+    "check_plugin": "scara_mj.sim.plugin_check",
     "SimulationError": "scara_mj.sim.errors",
     "ControllerError": "scara_mj.sim.errors",
     # outputs

@@ -117,8 +117,20 @@ def ff_pd_kernel(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u):
 
 
 class CompiledFeedforwardPD(FeedforwardPD):
+    # The grasp count is kept in the kernel's state too: the compiled engine logs it from there
+    # (diag_names), the Python one from diagnostics(), and a run refuses a plug-in whose two
+    # lists of names differ.
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.state = np.zeros(1)
+
+    def update_model(self, model, change=None):
+        super().update_model(model, change)
+        self.state[0] = self.grasps
+
     def compiled_law(self):
-        return PluginLaw(ff_pd_kernel, self.model.constants, np.concatenate([self.kp, self.kd]), np.zeros(1))
+        gains = np.concatenate([self.kp, self.kd])
+        return PluginLaw(ff_pd_kernel, self.model.constants, gains, self.state, ("grasps",), np.array([0]))
 
 
 sc3 = load_scenario(scenario_path("paper_path"))
@@ -128,3 +140,11 @@ print(
     f"compiled {a.meta['real_time_factor']:.0f}x, Python {b.meta['real_time_factor']:.0f}x real time; "
     f"max joint difference {abs(a.q - b.q).max():.1e} rad"
 )
+
+# %%
+# ``check_plugin`` makes that comparison step by step (and runs a bounds-checked copy of the
+# kernel): after each change to the kernel or to ``__call__``, it names the first step and
+# joint where the two differ. ``scara-mj check-plugin SCENARIO`` is the same from the shell.
+from scara_mj import check_plugin
+
+print(check_plugin(CompiledFeedforwardPD, "paper_path", steps=500))

@@ -221,6 +221,18 @@ def _cmd_view(args) -> int:
     return _view(SimLog.load_npz(args.log), args)
 
 
+def _cmd_check_plugin(args) -> int:
+    from ..sim.plugin_check import PluginMismatch, check_plugin
+
+    try:
+        report = check_plugin(args.controller, resolve_scenario(args.scenario), steps=args.steps, tol=args.tol)
+    except PluginMismatch as e:
+        print(f"scara-mj check-plugin: FAIL: {str(e).removeprefix('check_plugin: ')}", file=sys.stderr)
+        return 1
+    print(f"scara-mj check-plugin: {report}")
+    return 0
+
+
 def _cmd_compare(args) -> int:
     from ..outputs.report import format_comparison
     from ..sim import runner
@@ -477,6 +489,27 @@ def _add_view_command(sub) -> None:
     sp.set_defaults(func=_cmd_view)
 
 
+def _add_check_plugin_command(sub) -> None:
+    """The ``check-plugin`` command."""
+    from ..sim.plugin_check import DEFAULT_STEPS, DEFAULT_TOL
+
+    sp = sub.add_parser(
+        "check-plugin",
+        help="run a controller's Python __call__ and its compiled law side by side and compare them step by step",
+        description="Run the first --steps control steps of SCENARIO with the Python and the compiled "
+        "engine and compare the command, the state and the diagnostics at every step; a plug-in's "
+        "kernel also runs with bounds checks on the Python run's states. Exit 1 naming the first "
+        "step and joint where they differ (or where the kernel reads past an array).",
+    )
+    sp.add_argument("scenario", metavar="SCENARIO", help="scenario file or shipped name (e.g. paper_path)")
+    sp.add_argument("--controller", help=f"check this one instead of the scenario's ({_controllers_help()})")
+    sp.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="control steps to compare")
+    sp.add_argument(
+        "--tol", type=float, default=DEFAULT_TOL, help="tolerance, relative to max(1, |value|), of each number"
+    )
+    sp.set_defaults(func=_cmd_check_plugin)
+
+
 def _add_view_options(sp):
     """--host, --port, --view-fps, --max-frames: the browser replay's options."""
     sp.add_argument(
@@ -645,6 +678,7 @@ def _add_sim_commands(sub):
     sp.set_defaults(func=_cmd_simulate)
 
     _add_view_command(sub)
+    _add_check_plugin_command(sub)
 
     sp = sub.add_parser("compare", help="the paper's experiments under several controllers, one table")
     sp.add_argument(

@@ -21,7 +21,10 @@ own compiled law instead: :meth:`Controller.compiled_law` returns a :class:`Plug
 Decorate it with :func:`plugin_kernel` (``numba.njit`` with that signature, cached). The
 engine calls it as a first-class function, so a plug-in costs one indirect call per step,
 not a compilation of the loop. The controller's Python ``__call__`` stays the reference:
-check both engines agree (the tests do, to 1e-11 rad, for the example plug-in).
+check both engines agree with :func:`scara_mj.sim.plugin_check.check_plugin` (step by step;
+numba checks no array bounds in the engine, so it also runs a bounds-checked copy of the
+kernel). The kernel does not raise (an exception cannot leave numba's C wrapper of it: the
+engine notices it only at the end of the steps it was running); it returns a non-zero status.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ import numpy as np
 
 from .._numba import HAVE_NUMBA
 
-__all__ = ["PluginLaw", "PLUGIN_SIGNATURE", "plugin_kernel", "check_plugin_law"]
+__all__ = ["PluginLaw", "PLUGIN_SIGNATURE", "plugin_kernel", "check_plugin_law", "check_diagnostic_names"]
 
 if HAVE_NUMBA:
     import numba
@@ -117,4 +120,30 @@ def check_plugin_law(law: PluginLaw, label: str, n_constants: int) -> None:
         raise ValueError(
             f"controller {label!r}: PluginLaw.diag_names {tuple(law.diag_names)} and diag_index "
             f"{idx.tolist()}: one index into state (length {len(law.state)}) per name"
+        )
+
+
+def check_diagnostic_names(law: PluginLaw, python_names, label: str) -> None:
+    """Refuse a plug-in whose Python ``diagnostics()`` and ``PluginLaw.diag_names`` name
+    different diagnostics: the Python and the compiled engine would log different columns.
+
+    Parameters
+    ----------
+    law : PluginLaw
+        The controller's compiled law.
+    python_names : iterable of str
+        The names the controller's ``diagnostics()`` gives.
+    label : str
+        The controller's name, for the message.
+
+    Raises
+    ------
+    ValueError
+        One line naming both lists.
+    """
+    a, b = tuple(python_names), tuple(law.diag_names)
+    if set(a) != set(b):
+        raise ValueError(
+            f"controller {label!r}: diagnostics() gives {a} but its PluginLaw.diag_names are {b}: the "
+            "Python and the compiled engine would log different columns; name the same diagnostics in both"
         )

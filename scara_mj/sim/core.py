@@ -45,7 +45,7 @@ from ..control.trajectory import Hold, Trajectory, as_trajectory
 from ..model.dynamics import AnalyticModel
 from ..model.params import ScaraParams
 from .errors import ControllerError, SimulationError, SimulationInterrupted, SimulationUnstable
-from .handover import CompiledRun, compiled_engine_blockers, first_step_at
+from .handover import CompiledRun, check_law_diagnostics, compiled_engine_blockers, first_step_at
 from .hooks import as_hook
 from .inputs import InputPipeline, vector3
 from .log import Recorder, SimLog
@@ -186,13 +186,17 @@ class Simulation:
                 c.reset(self.model, self.dt)
                 c.set_goal(self.trajectory.sample(float(self.trajectory.duration) + 1e9)[0])
             except Exception as e:  # noqa: BLE001 - a user's controller: one line, not a traceback
-                raise ControllerError(f"controller {label!r} failed in reset: {describe_exception(e)}") from e
+                raise ControllerError(f"controller {label!r} failed in reset: {describe_exception(e, source=c)}") from e
         engine = self.engine_requested
         if engine != "python":
             blockers = compiled_engine_blockers(self.plant, c, self.hooks)
             if blockers and engine == "compiled":
                 raise ValueError("engine = 'compiled' cannot run this simulation: " + "; ".join(blockers))
             engine = "python" if blockers else "compiled"
+        if engine == "python" and c is not None:
+            # the compiled engine checks its law's diagnostics as it starts; the Python step
+            # must log the same columns a plug-in's compiled law would
+            check_law_diagnostics(c, c.compiled_law(), controller_label(c))
         self.engine = engine
         self.k = 0
         self.rec = Recorder(self.n_steps, self.dt, self.keep_qpos, len(self.plant.full_qpos()))

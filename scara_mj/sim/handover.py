@@ -9,20 +9,23 @@ engines give the same log.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import sys
 
 import numpy as np
 
 from ..control.controllers.base import Controller, controller_label
-from ..control.plugin_law import PluginLaw
+from ..control.plugin_law import PluginLaw, check_diagnostic_names
+from ..plugins import plugin_home, raised_at
 from .compiled import AVAILABLE as COMPILED_AVAILABLE
 from .compiled import BAD_COMMAND, DONE, NEED_PYTHON, UNSTABLE, CompiledEngine, unavailable_reason, unstable_status
 from .errors import ControllerError, SimulationError
 from .inputs import InputPipeline
 from .instability import FIRST, unstable_error
-from .stepping import t_after
+from .stepping import describe_exception, t_after
 
-__all__ = ["compiled_engine_blockers", "CompiledRun", "first_step_at", "CHUNK"]
+__all__ = ["compiled_engine_blockers", "CompiledRun", "first_step_at", "CHUNK", "check_law_diagnostics"]
 
 CHUNK = 4096  # compiled steps between returns to Python (Ctrl-C, progress bar)
 NO_EVENT = 2**62  # the step of "no hook event ahead"
@@ -71,6 +74,44 @@ def compiled_engine_blockers(plant, controller: Controller | None, hooks) -> lis
     return why
 
 
+def check_law_diagnostics(controller: Controller, law, label: str) -> None:
+    """Refuse a plug-in law whose ``diag_names`` are not the names of the controller's own
+    ``diagnostics()`` (see :func:`scara_mj.control.plugin_law.check_diagnostic_names`); a
+    ``diagnostics()`` that raises before the first step is left to the Python step, which
+    reports it at that step."""
+    if not isinstance(law, PluginLaw):
+        return
+    try:
+        names = list(controller.diagnostics() or {})
+    except Exception:  # noqa: BLE001 - reported by the Python step (with the time), not here
+        return
+    check_diagnostic_names(law, names, label)
+
+
+@contextlib.contextmanager
+def _kernel_errors(law):
+    """The exceptions a plug-in's kernel raised during the block (numba's C wrapper of the
+    kernel cannot pass them on: it hands them to ``sys.unraisablehook`` and returns 0)."""
+    raised: list[BaseException] = []
+    if not isinstance(law, PluginLaw):
+        yield raised
+        return
+    saved = sys.unraisablehook
+
+    def hook(u):
+        # numba's wrapper reports the kernel's exception "in" its CPU context (a string)
+        if u.exc_value is not None and isinstance(u.object, str) and "numba" in u.object:
+            raised.append(u.exc_value)
+        else:
+            saved(u)
+
+    sys.unraisablehook = hook
+    try:
+        yield raised
+    finally:
+        sys.unraisablehook = saved
+
+
 def _diagnostics_compiled(controller, law) -> bool:
     """Whether the compiled law logs everything ``diagnostics()`` gives: the built-in laws
     log their counters, so a subclass overriding ``diagnostics`` needs Python."""
@@ -100,6 +141,7 @@ class CompiledRun:
         self.live = bool(tr.live)
         law = sim.controller.compiled_law() if sim.controller is not None else None
         self.compile_time = self.engine.compile(law, sim.info["controller"])
+        check_law_diagnostics(sim.controller, law, sim.info["controller"])
         # Single steps with a force from outside (an environment's step) go through one
         # packed compiled call when Python has nothing to do before them: no hooks, no live
         # reference, no sensor noise to draw. The pack holds the law as the controller gave
@@ -167,15 +209,30 @@ class CompiledRun:
         rows = None if force is None else np.ascontiguousarray(np.broadcast_to(force, (k_end - k, 3)))
         ks = k
         while ks < k_end:
-            stop, why, status = self.engine.run(
-                ks,
-                k_end,
-                law,
-                noise[ks - k :] if noise is not None else None,
-                rows[ks - k :] if rows is not None else None,
-            )
+            with _kernel_errors(law) as raised:
+                stop, why, status = self.engine.run(
+                    ks,
+                    k_end,
+                    law,
+                    noise[ks - k :] if noise is not None else None,
+                    rows[ks - k :] if rows is not None else None,
+                )
+            if raised:
+                self._kernel_raised(law, raised[0], ks, stop)
             ks = self.handle(k, k_end, noise, stop, why, force, status)
         return k_end
+
+    def _kernel_raised(self, law: PluginLaw, e: BaseException, k0: int, k1: int) -> None:
+        """A plug-in's kernel raised in steps k0 .. k1-1: the run stops, its log kept up to k0
+        (the steps after the exception ran on whatever the kernel had written into u)."""
+        sim = self.sim
+        sim.rec.n = k0
+        homes = [plugin_home(getattr(sim.controller, "wrapped", sim.controller)), plugin_home(law.kernel.py_func)]
+        raise ControllerError(
+            f"controller {sim.info['controller']!r}: its compiled kernel raised {describe_exception(e)}"
+            f"{raised_at(e, homes)} in the steps from t = {k0 * sim.dt:.4f} to {k1 * sim.dt:.4f} s (a kernel "
+            "cannot raise through the compiled engine: return a non-zero status to hand a step to __call__)"
+        ) from e
 
     def prepare(self, k: int, k_target: int):
         """The hooks at step k, then (the law, the chunk's end, its noise rows or None): the
