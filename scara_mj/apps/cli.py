@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import os
 import sys
+import traceback
 from pathlib import Path
 
 from .._numba import announce_compiling
@@ -40,6 +41,7 @@ from ..scenarios import (
 )
 
 NO_PROGRESS = "no progress bar (for logs and CI)"
+TRACEBACK_HELP = "on an error, print the full Python traceback (a plug-in's too) before the one-line message"
 
 
 def _params_from_args(args):
@@ -252,6 +254,18 @@ def _cmd_view(args) -> int:
     if args.export is not None:
         _writable_file(args.export, "--export", [args.log])
     return _view(SimLog.load_npz(args.log), args)
+
+
+def _cmd_check_plugin(args) -> int:
+    from ..sim.plugin_check import PluginMismatch, check_plugin
+
+    try:
+        report = check_plugin(args.controller, resolve_scenario(args.scenario), steps=args.steps, tol=args.tol)
+    except PluginMismatch as e:
+        print(f"scara-mj check-plugin: FAIL: {str(e).removeprefix('check_plugin: ')}", file=sys.stderr)
+        return 1
+    print(f"scara-mj check-plugin: {report}")
+    return 0
 
 
 def _cmd_compare(args) -> int:
@@ -510,6 +524,27 @@ def _add_view_command(sub) -> None:
     sp.set_defaults(func=_cmd_view)
 
 
+def _add_check_plugin_command(sub) -> None:
+    """The ``check-plugin`` command."""
+    from ..sim.plugin_check import DEFAULT_STEPS, DEFAULT_TOL
+
+    sp = sub.add_parser(
+        "check-plugin",
+        help="run a controller's Python __call__ and its compiled law side by side and compare them step by step",
+        description="Run the first --steps control steps of SCENARIO with the Python and the compiled "
+        "engine and compare the command, the state and the diagnostics at every step; a plug-in's "
+        "kernel also runs with bounds checks on the Python run's states. Exit 1 naming the first "
+        "step and joint where they differ (or where the kernel reads past an array).",
+    )
+    sp.add_argument("scenario", metavar="SCENARIO", help="scenario file or shipped name (e.g. paper_path)")
+    sp.add_argument("--controller", help=f"check this one instead of the scenario's ({_controllers_help()})")
+    sp.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="control steps to compare")
+    sp.add_argument(
+        "--tol", type=float, default=DEFAULT_TOL, help="tolerance, relative to max(1, |value|), of each number"
+    )
+    sp.set_defaults(func=_cmd_check_plugin)
+
+
 def _add_view_options(sp):
     """--host, --port, --view-fps, --max-frames: the browser replay's options."""
     sp.add_argument(
@@ -707,6 +742,7 @@ def _add_sim_commands(sub):
     sp.set_defaults(func=_cmd_simulate)
 
     _add_view_command(sub)
+    _add_check_plugin_command(sub)
 
     sp = sub.add_parser("compare", help="the paper's experiments under several controllers, one table")
     sp.add_argument(
@@ -875,6 +911,7 @@ def build_parser() -> argparse.ArgumentParser:
         "MuJoCo: pick-and-place, SDRE/LQR/computed-torque/PD control, validated model.",
     )
     ap.add_argument("--version", action="version", version=f"scara-mj {__version__}")
+    ap.add_argument("--traceback", action="store_true", help=TRACEBACK_HELP)
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_video_commands(sub)
     _add_sim_commands(sub)
@@ -882,6 +919,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study_commands(sub)
     for sp in sub.choices.values():
         sp.formatter_class = _DefaultsFormatter
+        # also after the command (scara-mj simulate ... --traceback); SUPPRESS: not unset if given before
+        sp.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS, help=TRACEBACK_HELP)
     return ap
 
 
@@ -944,6 +983,7 @@ def main(argv=None) -> int:
         what = "headless rendering cannot start" if rendering else "MuJoCo cannot start"
         print(f"scara-mj {args.command}: error: {what}: {why}", file=sys.stderr)
         return 2
+    from ..plugins import raised_at
     from ..sim.errors import SimulationError, SimulationInterrupted
     from ..sim.mujoco_timer import timers_off
 
@@ -955,7 +995,11 @@ def main(argv=None) -> int:
         with announce_compiling(), timers:
             return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
+        _print_traceback(args, e)
         msg = " ".join(str(e).split())
+        where = raised_at(e)  # an exception from inside a plug-in: its file and line
+        if where not in msg:
+            msg += where
         # a library message may start with the name of the function that raised it, which is
         # often the command's own: "scara-mj identify: error: identify: ..." says it twice
         if msg.startswith(f"{args.command}: "):
@@ -963,6 +1007,7 @@ def main(argv=None) -> int:
         print(f"scara-mj {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except SimulationError as e:
+        _print_traceback(args, e)
         # saved_to: set by the commands that write a partial log (a path, or None when the run
         # stopped before its first step); absent for the others.
         saved = getattr(e, "saved_to", False)
@@ -982,6 +1027,19 @@ def main(argv=None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except Exception as e:
+        where = raised_at(e)
+        if not where:
+            raise  # not from a plug-in: a bug of scara-mj keeps its traceback
+        _print_traceback(args, e)
+        print(f"scara-mj {args.command}: error: {type(e).__name__}: {' '.join(str(e).split())}{where}", file=sys.stderr)
+        return 2
+
+
+def _print_traceback(args, e: BaseException) -> None:
+    """--traceback: the whole traceback (the exception's causes included) before the line."""
+    if getattr(args, "traceback", False):
+        traceback.print_exception(e, file=sys.stderr)
 
 
 if __name__ == "__main__":
