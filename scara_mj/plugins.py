@@ -30,7 +30,13 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
-__all__ = ["find_plugin", "entry_point_names", "plugin_home", "raised_at"]
+__all__ = ["find_plugin", "entry_point_names", "plugin_home", "raised_at", "CHECK_STEPS", "CHECK_TOL"]
+
+#: Steps :func:`scara_mj.check_plugin` runs unless told otherwise. Here, not beside the check,
+#: so the command line states them without importing MuJoCo to build its parser.
+CHECK_STEPS = 500
+#: Its tolerance: |python - compiled| <= tol * max(1, |python|), for each number compared.
+CHECK_TOL = 1e-9
 
 # Where the plug-ins loaded in this process live (a module file, or a package's folder): the
 # frames of a traceback inside them are the plug-in's own (see raised_at).

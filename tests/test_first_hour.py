@@ -77,7 +77,8 @@ def test_video_messages_report_what_was_written(sim_log, tmp_path):
     r = scara("render", sim_log, "--out", tmp_path / "v.gif", "--size", "320x240", "--fps", "10", "--no-progress")
     assert r.returncode == 0, r.stderr
     g = iio.imread(tmp_path / "v.gif")
-    assert f"{len(g)} frames {g.shape[2]}x{g.shape[1]} at 5 fps" in r.stdout and g.shape[1:3] == (120, 160)
+    # a GIF asked for is a video of its own: its --size (a preview beside a video is halved)
+    assert f"{len(g)} frames {g.shape[2]}x{g.shape[1]} at 5 fps" in r.stdout and g.shape[1:3] == (240, 320)
     out = tmp_path / "sim"
     r = scara(
         "simulate",

@@ -55,6 +55,16 @@ PLUGIN = textwrap.dedent("""
 """)
 
 
+@pytest.fixture(autouse=True)
+def _forget_the_plugin_module():
+    """Each test writes its own ``settings_kinds_plugin.py`` beside its scenario: the module of
+    that name is forgotten around every test (a name is imported once per process, and
+    another folder's file of that name is refused, not silently reused)."""
+    sys.modules.pop("settings_kinds_plugin", None)
+    yield
+    sys.modules.pop("settings_kinds_plugin", None)
+
+
 def _scenario(tmp_path: Path, settings: str, cls: str = "Carry") -> Path:
     (tmp_path / "settings_kinds_plugin.py").write_text(PLUGIN)
     f = tmp_path / "s.toml"

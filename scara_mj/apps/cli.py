@@ -526,7 +526,8 @@ def _add_view_command(sub) -> None:
 
 def _add_check_plugin_command(sub) -> None:
     """The ``check-plugin`` command."""
-    from ..sim.plugin_check import DEFAULT_STEPS, DEFAULT_TOL
+    from ..plugins import CHECK_STEPS as DEFAULT_STEPS
+    from ..plugins import CHECK_TOL as DEFAULT_TOL
 
     sp = sub.add_parser(
         "check-plugin",

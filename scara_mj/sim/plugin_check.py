@@ -22,7 +22,7 @@ import numpy as np
 from .._numba import compiling_unannounced
 from ..control.plugin_law import PLUGIN_SIGNATURE, PluginLaw
 from ..model.params import JOINT_NAMES
-from ..plugins import plugin_home, raised_at
+from ..plugins import CHECK_STEPS, CHECK_TOL, plugin_home, raised_at
 from ..scenarios import resolve_scenario
 from .errors import SimulationError
 from .runner import build_simulation
@@ -31,10 +31,10 @@ from .stepping import describe_exception
 
 __all__ = ["check_plugin", "PluginCheck", "PluginMismatch", "DEFAULT_STEPS", "DEFAULT_TOL"]
 
-#: Steps :func:`check_plugin` runs unless told otherwise.
-DEFAULT_STEPS = 500
-#: Its tolerance: |python - compiled| <= tol * max(1, |python|), for each number compared.
-DEFAULT_TOL = 1e-9
+#: Steps :func:`check_plugin` runs unless told otherwise, and its tolerance (declared in
+#: :mod:`scara_mj.plugins`, which the command line reads without importing MuJoCo).
+DEFAULT_STEPS = CHECK_STEPS
+DEFAULT_TOL = CHECK_TOL
 _Q_UNITS = ("rad", "rad", "m")
 
 
