@@ -180,3 +180,32 @@ def test_a_shipped_sweep_is_named_by_its_name(tmp_path):
     assert resolve_sweep(tmp_path / "mine.toml") == tmp_path / "mine.toml"  # a path stays a path
     with pytest.raises(ValueError, match="sweep 'nope': no such file and no shipped sweep of that name; shipped: "):
         resolve_sweep("nope")
+
+
+def _cut(text: str, n: int) -> str:
+    """The first ``n`` columns of a CSV text (as ``cut -d, -f1-n``)."""
+    return "".join(",".join(line.split(",")[:n]) + "\n" for line in text.splitlines())
+
+
+@pytest.mark.parametrize("kind", ["other columns", "first five columns", "plain text"])
+def test_a_results_csv_no_manifest_names_is_never_overwritten(folder, tmp_path, capsys, kind):
+    """Issue 33 trial, item 1: a results.csv that is not a sweep's rows, in a folder without
+    sweep.json, was overwritten ("4 run now, 0 resumed", exit 0); it is refused, and with
+    --adopt its columns are (both leave every file's bytes as they were)."""
+    (folder / "sweep.json").unlink()
+    results = folder / "results.csv"
+    content = {
+        "other columns": "index,value\n0,5\n",
+        "first five columns": _cut(results.read_text(), 5),
+        "plain text": "my notes on the payload, not a sweep\n",
+    }[kind]
+    results.write_text(content)
+    before = _snapshot(folder)
+    this = _write_sweep(tmp_path, "big")
+    line = _one_line_error(capsys, cli.main(["sweep", str(this), "--out", str(folder), "--no-progress"]))
+    assert "holds a results.csv that is no sweep's rows but no sweep.json" in line and "--adopt" in line, line
+    assert _snapshot(folder) == before
+    line = _one_line_error(capsys, cli.main(["sweep", str(this), "--out", str(folder), "--adopt", "--no-progress"]))
+    assert "cannot adopt its rows as sweep 'big'" in line and "its columns differ" in line, line
+    assert _snapshot(folder) == before
+    assert results.read_text() == content

@@ -585,7 +585,9 @@ def _differences(old: dict, new: dict) -> str:
     return ", ".join(out) or "their digests only"
 
 
-def _check_folder(spec: SweepSpec, out: Path, definition: dict, digest: str, done: dict, adopt: bool) -> None:
+def _check_folder(
+    spec: SweepSpec, out: Path, definition: dict, digest: str, done: dict, adopt: bool, results: Path
+) -> None:
     """Refuse a folder that holds another sweep's rows (see :func:`run_sweep`)."""
     manifest = out / MANIFEST
     if manifest.exists():
@@ -606,44 +608,52 @@ def _check_folder(spec: SweepSpec, out: Path, definition: dict, digest: str, don
                 "and sweep.json to start this sweep there"
             )
         return
-    if not done:
+    # A results.csv that no manifest names is not ours to overwrite, whatever it holds.
+    if not (results.exists() and results.stat().st_size > 0):
         return
     if not adopt:
+        what = f"{len(done)} rows of a sweep" if done else "a results.csv that is no sweep's rows"
         raise ValueError(
-            f"output folder {str(out)!r} holds {len(done)} rows of a sweep but no {MANIFEST} (written by an "
+            f"output folder {str(out)!r} holds {what} but no {MANIFEST} (written by an "
             "earlier scara-mj, or a copied results.csv): which sweep they belong to is unknown; give another "
             "folder, or adopt them as this sweep's rows (scara-mj sweep --adopt, run_sweep(adopt=True): each "
             "row's sample is checked against this sweep's)"
         )
-    with open(out / "results.csv", newline="") as f:
+    _check_rows(spec, out, done, results, f"cannot adopt its rows as {_label(spec.name, spec.source)}")
+
+
+def _check_rows(spec: SweepSpec, out: Path, done: dict, results: Path, why: str) -> None:
+    """Refuse rows in ``results`` that are not samples of ``spec`` (its columns, and each
+    row's index, seed and swept values), naming the first that differs after ``why``."""
+    with open(results, newline="") as f:
         header = next(csv.reader(f), [])
     cols = _columns(spec)
     if set(header) != set(cols):
         raise ValueError(
-            f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: its "
-            f"columns differ (extra {sorted(set(header) - set(cols))}, missing {sorted(set(cols) - set(header))})"
+            f"output folder {str(out)!r}: {why}: its columns differ "
+            f"(extra {sorted(set(header) - set(cols))}, missing {sorted(set(cols) - set(header))})"
         )
     specs = {s["index"]: s for s in sample_specs(spec)}
     for i, row in sorted(done.items()):
         if i not in specs:
             raise ValueError(
-                f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: "
+                f"output folder {str(out)!r}: {why}: "
                 f"it has a row of sample {i}, this sweep has {len(specs)} samples (0 to {len(specs) - 1})"
             )
         for k in ("seed", *sorted(spec.parameters)):
             if row.get(k) != _fmt(specs[i][k]):
                 raise ValueError(
-                    f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: "
+                    f"output folder {str(out)!r}: {why}: "
                     f"sample {i} has {k} = {row.get(k)!r} there, {_fmt(specs[i][k])!r} in this sweep"
                 )
 
 
-def _claim_folder(spec: SweepSpec, out: Path, done: dict, adopt: bool) -> str:
+def _claim_folder(spec: SweepSpec, out: Path, done: dict, adopt: bool, results: Path) -> str:
     """Check that ``out`` may hold the sweep's rows (:func:`_check_folder`), then write its
     manifest; returns the sweep's digest."""
     definition = sweep_definition(spec)
     digest = _digest_of(definition)
-    _check_folder(spec, out, definition, digest, done, adopt)
+    _check_folder(spec, out, definition, digest, done, adopt, results)
     manifest = {"sweep": spec.name, "source": spec.source, "scenario": spec.scenario, "digest": digest}
     atomic_write_json(out / MANIFEST, {**manifest, "definition": definition, "scara_mj": __version__})
     return digest
@@ -770,7 +780,7 @@ def run_sweep(
     specs = sample_specs(spec)
     results_path = output_target(out / "results.csv")  # appended to: a fifo would block, a link is written through
     done = _read_done(results_path)
-    digest = _claim_folder(spec, out, done, adopt)
+    digest = _claim_folder(spec, out, done, adopt, results_path)
     todo = [s for s in specs if s["index"] not in done]
     cols = _columns(spec)
     new_file = not results_path.exists() or not done
