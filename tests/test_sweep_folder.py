@@ -129,16 +129,16 @@ def test_scheduling_and_the_name_are_not_another_sweep(folder, tmp_path, capsys)
 
 def test_the_counts_are_this_sweeps_samples(folder, capsys):
     """A row whose index is not one of the sweep's samples (a results.csv joined by hand) is
-    neither counted nor put in the table: "N samples ..., c ok" with c <= N."""
+    not resumed, counted nor put in the table: the folder is refused, as --adopt refuses it."""
     results = folder / "results.csv"
     rows = list(csv.DictReader(results.open(newline="")))
     stray = {**rows[0], "index": "9"}
     with results.open("a", newline="") as f:
         csv.DictWriter(f, fieldnames=list(rows[0])).writerow(stray)
-    s = run_sweep(sweep_from_dict(BIG, source="big.toml"), folder, workers=1, progress=False)
-    assert (s["samples"], s["ran_now"], s["resumed"], s["ok"], s["failed"]) == (4, 0, 4, 4, 0)
-    table = list(csv.DictReader((folder / "table.csv").open(newline="")))
-    assert [r["index"] for r in table] == ["0", "1", "2", "3"]
+    before = _snapshot(folder)
+    with pytest.raises(ValueError, match=r"it has a row of sample 9, this sweep has 4 samples \(0 to 3\)"):
+        run_sweep(sweep_from_dict(BIG, source="big.toml"), folder, workers=1, progress=False)
+    assert _snapshot(folder) == before
 
 
 def test_a_folder_without_a_manifest_is_adopted_only_when_asked(folder, tmp_path, capsys):
@@ -209,3 +209,51 @@ def test_a_results_csv_no_manifest_names_is_never_overwritten(folder, tmp_path, 
     assert "cannot adopt its rows as sweep 'big'" in line and "its columns differ" in line, line
     assert _snapshot(folder) == before
     assert results.read_text() == content
+
+
+def _edit_rows(results, edit):
+    """Rewrite results.csv with ``edit(rows, header)`` applied (a hand-edited or copied file)."""
+    rows = list(csv.DictReader(results.open(newline="")))
+    header = list(rows[0])
+    header = edit(rows, header) or header
+    with results.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=header)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _other_sweeps_columns(rows, header):
+    for r in rows:
+        r["noise_std"] = "0.0"
+    return [*header[:2], "noise_std", *header[2:]]
+
+
+def _edited_payload(rows, header):
+    rows[2]["payload_mass"] = "0.5"
+
+
+def _edited_seed(rows, header):
+    rows[1]["seed"] = "7"
+
+
+@pytest.mark.parametrize(
+    "edit, names",
+    [
+        (_other_sweeps_columns, "its columns differ (extra ['noise_std'], missing [])"),
+        (_edited_payload, "sample 2 has payload_mass = '0.5' there, "),
+        (_edited_seed, "sample 1 has seed = '7' there, '5000016' in this sweep"),
+    ],
+)
+def test_a_resume_checks_every_row_against_the_sweeps_samples(folder, capsys, edit, names):
+    """Issue 33 trial, item 2: with sweep.json present the rows were never checked: another
+    sweep's results.csv copied in was resumed as this sweep's (its success rate, its samples
+    in table.csv, results.csv rewritten to this sweep's columns), and so was a hand-edited
+    row. Each is refused in one line naming the first row that differs; nothing is written."""
+    _edit_rows(folder / "results.csv", edit)
+    before = _snapshot(folder)
+    this = folder.parent / "big.toml"
+    this.write_text(_toml(BIG))
+    line = _one_line_error(capsys, cli.main(["sweep", str(this), "--out", str(folder), "--no-progress"]))
+    assert f"its results.csv is not the rows of sweep 'big' ({this}) its sweep.json names: {names}" in line, line
+    assert line.endswith("remove the folder's results.csv and sweep.json to start this sweep there"), line
+    assert _snapshot(folder) == before

@@ -607,6 +607,16 @@ def _check_folder(
                 f"{_differences(old_def, definition)}; give another folder, or remove the folder's results.csv "
                 "and sweep.json to start this sweep there"
             )
+        if results.exists() and results.stat().st_size > 0:
+            # the manifest says whose folder it is, not that results.csv is still its rows
+            _check_rows(
+                spec,
+                out,
+                done,
+                results,
+                f"its results.csv is not the rows of {_label(spec.name, spec.source)} its {MANIFEST} names",
+                "; give another folder, or remove the folder's results.csv and sweep.json to start this sweep there",
+            )
         return
     # A results.csv that no manifest names is not ours to overwrite, whatever it holds.
     if not (results.exists() and results.stat().st_size > 0):
@@ -622,29 +632,30 @@ def _check_folder(
     _check_rows(spec, out, done, results, f"cannot adopt its rows as {_label(spec.name, spec.source)}")
 
 
-def _check_rows(spec: SweepSpec, out: Path, done: dict, results: Path, why: str) -> None:
+def _check_rows(spec: SweepSpec, out: Path, done: dict, results: Path, why: str, advice: str = "") -> None:
     """Refuse rows in ``results`` that are not samples of ``spec`` (its columns, and each
-    row's index, seed and swept values), naming the first that differs after ``why``."""
+    row's index, seed and swept values), naming the first that differs between ``why`` and
+    ``advice``."""
     with open(results, newline="") as f:
         header = next(csv.reader(f), [])
     cols = _columns(spec)
     if set(header) != set(cols):
         raise ValueError(
             f"output folder {str(out)!r}: {why}: its columns differ "
-            f"(extra {sorted(set(header) - set(cols))}, missing {sorted(set(cols) - set(header))})"
+            f"(extra {sorted(set(header) - set(cols))}, missing {sorted(set(cols) - set(header))}){advice}"
         )
     specs = {s["index"]: s for s in sample_specs(spec)}
     for i, row in sorted(done.items()):
         if i not in specs:
             raise ValueError(
                 f"output folder {str(out)!r}: {why}: "
-                f"it has a row of sample {i}, this sweep has {len(specs)} samples (0 to {len(specs) - 1})"
+                f"it has a row of sample {i}, this sweep has {len(specs)} samples (0 to {len(specs) - 1}){advice}"
             )
         for k in ("seed", *sorted(spec.parameters)):
             if row.get(k) != _fmt(specs[i][k]):
                 raise ValueError(
                     f"output folder {str(out)!r}: {why}: "
-                    f"sample {i} has {k} = {row.get(k)!r} there, {_fmt(specs[i][k])!r} in this sweep"
+                    f"sample {i} has {k} = {row.get(k)!r} there, {_fmt(specs[i][k])!r} in this sweep{advice}"
                 )
 
 
@@ -759,8 +770,11 @@ def run_sweep(
     (:data:`MANIFEST`: the sweep's name, file, :func:`sweep_definition` and digest).
 
     A folder belongs to one sweep: a folder whose ``sweep.json`` has another digest is
-    refused (ValueError naming both sweeps and what differs), never resumed. A folder with
-    rows but no ``sweep.json`` (written by a version before it) is refused unless ``adopt``:
+    refused (ValueError naming both sweeps and what differs), never resumed; one whose
+    ``sweep.json`` matches resumes only if every row of its ``results.csv`` is one of this
+    sweep's samples (columns, index, seed and swept values; else ValueError naming the first
+    row that differs). A folder with a non-empty ``results.csv`` but no ``sweep.json``
+    (written by a version before it, or any other file: never overwritten) is refused unless ``adopt``:
     then each of its rows must be a sample of this sweep (index, seed and swept values), and
     the sweep resumes from them (the scenario, duration and success threshold they ran with
     cannot be checked: adopting says they are this sweep's).
