@@ -91,12 +91,15 @@ def test_a_sweep_into_another_sweeps_folder_is_refused_naming_both(folder, tmp_p
         ({"duration": 0.3}, "duration (0.2 vs 0.3)"),
         ({"success_error": 2e-3}, "success_error (0.001 vs 0.002)"),
         ({"parameters": {**BIG["parameters"], "delay_steps": {"values": [0, 2]}}}, "parameters (delay_steps)"),
-        ({"mode": "grid", "parameters": {"delay_steps": {"values": [0, 1, 2, 3]}}}, "mode ('random' vs 'grid')"),
+        (
+            {"mode": "grid", "samples": None, "parameters": {"delay_steps": {"values": [0, 1, 2, 3]}}},
+            "mode ('random' vs 'grid')",
+        ),
     ],
 )
 def test_each_setting_that_changes_the_rows_is_another_sweep(folder, changes, differs):
     before = _snapshot(folder)
-    spec = sweep_from_dict({**BIG, **changes}, source="other.toml")
+    spec = sweep_from_dict({k: v for k, v in {**BIG, **changes}.items() if v is not None}, source="other.toml")
     with pytest.raises(ValueError, match="belongs to another sweep") as e:
         run_sweep(spec, folder, workers=1, progress=False)
     assert differs in str(e.value), str(e.value)
@@ -257,3 +260,19 @@ def test_a_resume_checks_every_row_against_the_sweeps_samples(folder, capsys, ed
     assert f"its results.csv is not the rows of sweep 'big' ({this}) its sweep.json names: {names}" in line, line
     assert line.endswith("remove the folder's results.csv and sweep.json to start this sweep there"), line
     assert _snapshot(folder) == before
+
+
+def test_samples_in_grid_mode_is_refused(tmp_path, capsys):
+    """Issue 33 trial, item 6: ``samples = 7`` in a grid sweep was silently ignored (the grid
+    ran its 4 combinations)."""
+    grid = {k: v for k, v in BIG.items() if k != "samples"}
+    grid.update(mode="grid", parameters={"payload_mass": {"values": [0.0, 0.1]}, "delay_steps": {"values": [0, 1]}})
+    assert sweep_from_dict(grid, source="g.toml").mode == "grid"  # without samples: fine
+    with pytest.raises(ValueError) as e:
+        sweep_from_dict({**grid, "samples": 7}, source="g.toml")
+    assert str(e.value) == "g.toml: samples: only for mode = 'random'; a grid runs every combination (4)"
+    path = tmp_path / "g.toml"
+    path.write_text(_toml({**grid, "samples": 7}))
+    line = _one_line_error(capsys, cli.main(["sweep", str(path), "--out", str(tmp_path / "o"), "--no-progress"]))
+    assert line == f"scara-mj sweep: error: {path}: samples: only for mode = 'random'; a grid runs every combination (4)"
+    assert not (tmp_path / "o").exists()

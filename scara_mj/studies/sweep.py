@@ -225,6 +225,9 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
         if k == "controller":
             for c in v.get("values", []):
                 make_controller(c)
+    if mode == "grid" and "samples" in data:
+        n = math.prod(len(v["values"]) for v in params.values())
+        raise ValueError(f"{source}: samples: only for mode = 'random'; a grid runs every combination ({n})")
     name = top.get("name", Path(source).stem)
     scen = _resolve_scenario(top["scenario"], base)
     return SweepSpec(
