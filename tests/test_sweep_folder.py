@@ -276,3 +276,14 @@ def test_samples_in_grid_mode_is_refused(tmp_path, capsys):
     line = _one_line_error(capsys, cli.main(["sweep", str(path), "--out", str(tmp_path / "o"), "--no-progress"]))
     assert line == f"scara-mj sweep: error: {path}: samples: only for mode = 'random'; a grid runs every combination (4)"
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("given", ["", "  "])
+def test_an_empty_sweep_argument_says_so(tmp_path, capsys, given):
+    """Issue 33 trial, item 4: ``sweep "" --out px`` said "sweep file '.' is a folder"."""
+    from scara_mj.scenarios import shipped_sweeps
+
+    line = _one_line_error(capsys, cli.main(["sweep", given, "--out", str(tmp_path / "px"), "--no-progress"]))
+    names = ", ".join(shipped_sweeps())
+    assert line == f"scara-mj sweep: error: SWEEP: empty; give a sweep file or a shipped sweep's name ({names})"
+    assert "payload_mismatch" in names and not (tmp_path / "px").exists()

@@ -384,6 +384,8 @@ def _cmd_sweep(args) -> int:
     from ..sim.runner import output_folder
     from ..studies.sweep import load_sweep, run_sweep, write_sweep_figures
 
+    if not str(args.sweep).strip():  # Path("") is ".", which would read as "a folder"
+        raise ValueError(f"SWEEP: empty; give a sweep file or a shipped sweep's name ({', '.join(shipped_sweeps())})")
     sweep_file = resolve_sweep(args.sweep)
     spec = load_sweep(sweep_file)
     if args.workers is not None and args.workers < 1:
