@@ -24,7 +24,7 @@ HOLD = (
 )
 PARAMS = 'preset = "paper"\n'
 SWEEP = (
-    'scenario = "paper_path"\nmode = "grid"\nduration = 0.05\n'
+    'scenario = "paper_path"\nmode = "grid"\nduration = 2.0\n'
     '[parameters]\ncontroller = { values = ["pd"] }\npayload_mass = { values = [0.0] }\n'
 )
 

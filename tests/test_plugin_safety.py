@@ -313,7 +313,7 @@ def test_the_compile_notice_is_not_printed_when_nothing_compiles(tmp_path):
     assert COMPILING_NOTICE not in again.stderr  # main: printed again (the kernel's C wrapper compiled)
     sweep = tmp_path / "small.toml"
     sweep.write_text(
-        'name = "small"\nscenario = "paper_path"\nmode = "grid"\nduration = 0.05\nsuccess_error = 1e-3\n'
+        'name = "small"\nscenario = "paper_path"\nmode = "grid"\nduration = 2.0\nsuccess_error = 1e-3\n'
         '[parameters]\npayload_mass = { values = [0.0, 0.03] }\ncontroller = { values = ["pd"] }\n'
     )
     for out in ("s1", "s2"):

@@ -11,7 +11,7 @@ TINY = {
     "mode": "random",
     "samples": 4,
     "seed": 5,
-    "duration": 0.3,
+    "duration": 2.0,
     "parameters": {
         "controller": {"values": ["sdre", "lqr"]},
         "payload_mass": {"low": 0.0, "high": 0.2},
@@ -98,7 +98,7 @@ def test_bad_sweep_files(patch, needle):
 def test_sweep_cli_writes_table_and_figures(tmp_path, capsys):
     f = tmp_path / "s.toml"
     f.write_text(
-        'scenario = "paper_path"\nmode = "grid"\nduration = 0.3\n'
+        'scenario = "paper_path"\nmode = "grid"\nduration = 2.0\n'
         '[parameters]\npayload_mass = { values = [0.0, 0.1] }\ncontroller = { values = ["pd"] }\n'
     )
     assert cli.main(["sweep", str(f), "--out", str(tmp_path / "o"), "--workers", "1", "--no-progress"]) == 0

@@ -22,7 +22,7 @@ BIG = {
     "mode": "random",
     "samples": 4,
     "seed": 5,
-    "duration": 0.2,
+    "duration": 2.0,
     "parameters": {"payload_mass": {"low": 0.0, "high": 0.1}, "delay_steps": {"values": [0, 1]}},
 }
 
@@ -88,7 +88,7 @@ def test_a_sweep_into_another_sweeps_folder_is_refused_naming_both(folder, tmp_p
     "changes, differs",
     [
         ({"seed": 6}, "seed (5 vs 6)"),
-        ({"duration": 0.3}, "duration (0.2 vs 0.3)"),
+        ({"duration": 2.5}, "duration (2.0 vs 2.5)"),
         ({"success_error": 2e-3}, "success_error (0.001 vs 0.002)"),
         ({"parameters": {**BIG["parameters"], "delay_steps": {"values": [0, 2]}}}, "parameters (delay_steps)"),
         (
@@ -287,3 +287,29 @@ def test_an_empty_sweep_argument_says_so(tmp_path, capsys, given):
     names = ", ".join(shipped_sweeps())
     assert line == f"scara-mj sweep: error: SWEEP: empty; give a sweep file or a shipped sweep's name ({names})"
     assert "payload_mismatch" in names and not (tmp_path / "px").exists()
+
+
+def test_a_sweep_duration_shorter_than_the_plan_is_refused_at_load(tmp_path, capsys):
+    """Issue 33 trial, item 3: a sweep's ``duration`` shorter than the scenario's plan ran
+    every sample mid-move (simulate refuses the same [sim] duration); refused at load, with
+    the scenario's own check (the same words as simulate's)."""
+    from scara_mj.sim.scenario import load_scenario
+
+    sc = load_scenario(scenario_path("paper_path"))
+    assert sc.trajectory["duration"] == 2.0  # the plan's end, s
+    with pytest.raises(ValueError) as e:
+        sweep_from_dict({**BIG, "duration": 1.0}, source="short.toml")
+    assert str(e.value) == (
+        "short.toml: duration = 1 s is shorter than the quintic plan (2 s): the run would stop mid-move; "
+        "give at least 2 s, or leave duration out (the duration of shipped scenario 'paper_path')"
+    )
+    assert sweep_from_dict({**BIG, "duration": 2.0}).duration == 2.0  # the plan's end itself: fine
+    short = _write_sweep(tmp_path, "short", duration=1.0)
+    line = _one_line_error(capsys, cli.main(["sweep", str(short), "--out", str(tmp_path / "o"), "--no-progress"]))
+    assert line.startswith(f"scara-mj sweep: error: {short}: duration = 1 s is shorter than the quintic plan (2 s)")
+    assert not (tmp_path / "o").exists()
+    # simulate's refusal of the same duration in [sim]: the same sentence after the key
+    scen = tmp_path / "p.toml"
+    scen.write_text(scenario_path("paper_path").read_text().replace("duration = 2.5", "duration = 1.0"))
+    line = _one_line_error(capsys, cli.main(["simulate", str(scen), "--out", str(tmp_path / "so"), "--no-progress"]))
+    assert "[sim] duration = 1 s is shorter than the quintic plan (2 s): the run would stop mid-move" in line, line

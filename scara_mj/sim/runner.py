@@ -182,16 +182,40 @@ def _check_plant(world: World, plant: str) -> None:
 NO_CONTROLLER = object()
 
 
-def check_duration(sc: Scenario, plan) -> None:
-    """Refuse a ``[sim] duration`` shorter than the scenario's plan: the run would stop
-    mid-move and its final error be measured against a reference that is still moving."""
-    d, end = sc.sim.duration, float(plan.duration)
+def check_duration(
+    sc: Scenario,
+    plan,
+    duration: float | None = None,
+    key: str = "[sim] duration",
+    default: str = "the plan's end + 0.5 s",
+) -> None:
+    """Refuse a duration shorter than the scenario's plan: the run would stop mid-move and
+    its final error be measured against a reference that is still moving.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario; its ``[sim] duration`` is checked unless ``duration`` is given.
+    plan : Trajectory
+        The scenario's plan (its ``duration``, s, is the plan's end).
+    duration : float or None
+        s; a duration that overrides the scenario's (a sweep's), checked instead.
+    key : str
+        The name of the setting the message gives (``"[sim] duration"``, a sweep's ``"duration"``).
+    default : str
+        What leaving that setting out gives, for the message.
+
+    Raises
+    ------
+    ValueError
+        The duration ends before the plan does.
+    """
+    d, end = sc.sim.duration if duration is None else duration, float(plan.duration)
     if d is not None and d < end - 1e-9:
         kind = sc.trajectory["type"] if sc.trajectory is not None else sc.world_type
         raise ValueError(
-            f"[sim] duration = {d:g} s is shorter than the {kind} plan ({end:.4g} s): "
-            f"the run would stop mid-move; give at least {end:.4g} s, or leave duration out "
-            f"(the plan's end + 0.5 s)"
+            f"{key} = {d:g} s is shorter than the {kind} plan ({end:.4g} s): "
+            f"the run would stop mid-move; give at least {end:.4g} s, or leave duration out ({default})"
         )
 
 

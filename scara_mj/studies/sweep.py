@@ -75,7 +75,7 @@ from ..sim.core import check_seed
 from ..sim.errors import SimulationError
 from ..sim.log import compute_metrics
 from ..sim.mujoco_timer import timers_off, timers_state
-from ..sim.scenario import load_scenario
+from ..sim.scenario import load_scenario, scenario_world
 
 __all__ = [
     "SWEEP_FIELDS",
@@ -230,6 +230,8 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
         raise ValueError(f"{source}: samples: only for mode = 'random'; a grid runs every combination ({n})")
     name = top.get("name", Path(source).stem)
     scen = _resolve_scenario(top["scenario"], base)
+    if duration is not None:
+        _check_sweep_duration(scen, float(duration), source)
     return SweepSpec(
         str(name),
         scen,
@@ -242,6 +244,20 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
         source,
         data,
     )
+
+
+def _check_sweep_duration(scenario: str, duration: float, source: str) -> None:
+    """Refuse a sweep's ``duration`` that stops its samples before the scenario's plan ends
+    (the check ``[sim] duration`` gets: :func:`~scara_mj.sim.runner.check_duration`)."""
+    try:
+        sc = load_scenario(scenario)
+        plan = scenario_world(sc).plan()
+    except Exception:  # noqa: BLE001 - a scenario that cannot load fails each sample, named there
+        return
+    try:
+        runner.check_duration(sc, plan, duration, key="duration", default=f"the duration of {sc.source}")
+    except ValueError as e:
+        raise ValueError(f"{source}: {e}") from None
 
 
 def load_sweep(path) -> SweepSpec:
