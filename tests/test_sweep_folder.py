@@ -270,11 +270,12 @@ def test_samples_in_grid_mode_is_refused(tmp_path, capsys):
     assert sweep_from_dict(grid, source="g.toml").mode == "grid"  # without samples: fine
     with pytest.raises(ValueError) as e:
         sweep_from_dict({**grid, "samples": 7}, source="g.toml")
-    assert str(e.value) == "g.toml: samples: only for mode = 'random'; a grid runs every combination (4)"
+    says = "samples: only for mode = 'random'; a grid runs every combination (4)"
+    assert str(e.value) == f"g.toml: {says}"
     path = tmp_path / "g.toml"
     path.write_text(_toml({**grid, "samples": 7}))
     line = _one_line_error(capsys, cli.main(["sweep", str(path), "--out", str(tmp_path / "o"), "--no-progress"]))
-    assert line == f"scara-mj sweep: error: {path}: samples: only for mode = 'random'; a grid runs every combination (4)"
+    assert line == f"scara-mj sweep: error: {path}: {says}"
     assert not (tmp_path / "o").exists()
 
 
