@@ -296,3 +296,29 @@ def test_a_failed_gl_context_prints_no_clean_up_traceback(monkeypatch):
         render._open_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), render.VideoOptions())
     gc.collect()
     assert printed == [] and sys.unraisablehook == printed.append
+
+
+def test_a_run_that_writes_nothing_leaves_no_earlier_runs_outputs(user_ctrl, tmp_path, capsys):
+    """Issue 33 trial, item 5: a run that stopped before its first step ("no step completed,
+    nothing written") left the previous run's metrics.json and log (of another controller)
+    in its folder. A run removes the previous run's outputs of the folder when it starts:
+    afterwards the folder holds this run's files, or none of them."""
+    out = tmp_path / "so"
+    good = _scenario(tmp_path, "pd")
+    code, err = _run(["simulate", good, "--out", out, "--no-progress"], capsys)
+    assert code in (0, 1), err  # 1: the hold's verdict
+    assert json.loads((out / "metrics.json").read_text())["scenario"]
+    (out / "video.mp4").write_bytes(b"an earlier run's video")
+    (out / "notes.txt").write_text("mine")
+    code, err = _run(
+        ["simulate", _scenario(tmp_path, "user_ctrls_mod:WrongShape"), "--out", out, "--no-progress"], capsys
+    )
+    assert code == 1 and "no step completed, nothing written" in err, err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]  # what no run writes stays
+
+    # a run that fails later replaces them all with its partial log
+    _run(["simulate", good, "--out", out, "--no-progress"], capsys)
+    code, err = _run(["simulate", _scenario(tmp_path, "user_ctrls_mod:BadCall"), "--out", out, "--no-progress"], capsys)
+    assert code == 1 and "partial log in" in err, err
+    assert "KeyError" in json.loads((out / "metrics.json").read_text())["failed"]
+    assert sorted(p.name for p in out.iterdir()) == ["log.csv", "log.npz", "metrics.json", "notes.txt"]

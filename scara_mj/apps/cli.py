@@ -193,7 +193,9 @@ def _cmd_simulate(args) -> int:
     written = ["log.npz", "log.csv", "metrics.json"] + (["video.mp4", "preview.gif"] if args.video else [])
     check_output_folder(args.out, written, inputs=_inputs(source, args.params, args.plant_params))
     print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {args.out}")
-    log, m = runner.run_scenario(sc, Path(args.out), plant=args.plant, progress=not args.no_progress)
+    log, m = runner.run_scenario(
+        sc, Path(args.out), plant=args.plant, progress=not args.no_progress, also_removes=("video.mp4", "preview.gif")
+    )
     out = Path(args.out)
     print(format_metrics(m))
     print(f"loop engine: {log.meta['engine']}, real-time factor {log.meta['real_time_factor']:.1f}x")

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import atomic_write_json, remove_temporaries_of
+from ..atomic import atomic_write_json, output_target, remove_temporaries_of
 from ..control.controllers.registry import BUILTIN_NAMES, make_controller
 from ..control.time_optimal import ACTIVE_TOL, LIMIT_NAMES
 from ..control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
@@ -48,6 +48,8 @@ __all__ = [
     "run",
     "write_run",
     "run_scenario",
+    "RUN_FILES",
+    "remove_previous_run",
     "compare_controllers",
     "check_out_dir",
     "check_scenario",
@@ -349,16 +351,54 @@ def paper_verdict(sc: Scenario, metrics: dict) -> dict | None:
     return scenario_world(sc).verdict(metrics)
 
 
+#: The files :func:`run_scenario` writes into its folder (:func:`write_run`).
+RUN_FILES = ("log.npz", "log.csv", "metrics.json")
+
+
+def remove_previous_run(out: Path, names: Sequence[str]) -> None:
+    """Remove the files ``names`` an earlier run left in ``out`` (through a symbolic link:
+    its target, the file a write replaces), so that the folder never shows another run's
+    outputs beside this one's, even when this run stops before it writes any.
+
+    Parameters
+    ----------
+    out : Path
+        The run's output folder (locked by :func:`output_folder`).
+    names : sequence of str
+        File names in ``out``.
+
+    Raises
+    ------
+    ValueError
+        A name is a folder, a fifo, a device or a socket (:func:`~scara_mj.atomic.output_target`).
+    """
+    for name in names:
+        target = output_target(out / name)
+        if target.is_file():
+            target.unlink()
+
+
 def run_scenario(
-    sc: Scenario, out: Path | None = None, *, plant: str | None = None, progress: bool = False
+    sc: Scenario,
+    out: Path | None = None,
+    *,
+    plant: str | None = None,
+    progress: bool = False,
+    also_removes: Sequence[str] = (),
 ) -> tuple[SimLog, dict]:
     """Run and (if ``out``) write; a failed run still writes the partial log, then raises.
     The metrics carry the scenario's name, its objects (pick-and-place) and the paper's
-    verdict where one applies (``metrics["verdict"]``)."""
+    verdict where one applies (``metrics["verdict"]``).
+
+    Before the run, the files an earlier run wrote into ``out`` (:data:`RUN_FILES`, and the
+    names ``also_removes``: a command's other outputs, a video) are removed
+    (:func:`remove_previous_run`): after it, the folder holds this run's outputs only, or
+    none when it stopped before its first step."""
     if out is None:
         log = run(sc, plant=plant, progress=progress)
         return log, scenario_metrics(sc, log)
     with output_folder(out) as out:
+        remove_previous_run(out, (*RUN_FILES, *also_removes))
         try:
             log = run(sc, plant=plant, progress=progress)
         except SimulationError as e:
