@@ -22,7 +22,7 @@ BIG = {
     "mode": "random",
     "samples": 4,
     "seed": 5,
-    "duration": 0.2,
+    "duration": 2.0,
     "parameters": {"payload_mass": {"low": 0.0, "high": 0.1}, "delay_steps": {"values": [0, 1]}},
 }
 
@@ -88,15 +88,18 @@ def test_a_sweep_into_another_sweeps_folder_is_refused_naming_both(folder, tmp_p
     "changes, differs",
     [
         ({"seed": 6}, "seed (5 vs 6)"),
-        ({"duration": 0.3}, "duration (0.2 vs 0.3)"),
+        ({"duration": 2.5}, "duration (2.0 vs 2.5)"),
         ({"success_error": 2e-3}, "success_error (0.001 vs 0.002)"),
         ({"parameters": {**BIG["parameters"], "delay_steps": {"values": [0, 2]}}}, "parameters (delay_steps)"),
-        ({"mode": "grid", "parameters": {"delay_steps": {"values": [0, 1, 2, 3]}}}, "mode ('random' vs 'grid')"),
+        (
+            {"mode": "grid", "samples": None, "parameters": {"delay_steps": {"values": [0, 1, 2, 3]}}},
+            "mode ('random' vs 'grid')",
+        ),
     ],
 )
 def test_each_setting_that_changes_the_rows_is_another_sweep(folder, changes, differs):
     before = _snapshot(folder)
-    spec = sweep_from_dict({**BIG, **changes}, source="other.toml")
+    spec = sweep_from_dict({k: v for k, v in {**BIG, **changes}.items() if v is not None}, source="other.toml")
     with pytest.raises(ValueError, match="belongs to another sweep") as e:
         run_sweep(spec, folder, workers=1, progress=False)
     assert differs in str(e.value), str(e.value)
@@ -129,16 +132,16 @@ def test_scheduling_and_the_name_are_not_another_sweep(folder, tmp_path, capsys)
 
 def test_the_counts_are_this_sweeps_samples(folder, capsys):
     """A row whose index is not one of the sweep's samples (a results.csv joined by hand) is
-    neither counted nor put in the table: "N samples ..., c ok" with c <= N."""
+    not resumed, counted nor put in the table: the folder is refused, as --adopt refuses it."""
     results = folder / "results.csv"
     rows = list(csv.DictReader(results.open(newline="")))
     stray = {**rows[0], "index": "9"}
     with results.open("a", newline="") as f:
         csv.DictWriter(f, fieldnames=list(rows[0])).writerow(stray)
-    s = run_sweep(sweep_from_dict(BIG, source="big.toml"), folder, workers=1, progress=False)
-    assert (s["samples"], s["ran_now"], s["resumed"], s["ok"], s["failed"]) == (4, 0, 4, 4, 0)
-    table = list(csv.DictReader((folder / "table.csv").open(newline="")))
-    assert [r["index"] for r in table] == ["0", "1", "2", "3"]
+    before = _snapshot(folder)
+    with pytest.raises(ValueError, match=r"it has a row of sample 9, this sweep has 4 samples \(0 to 3\)"):
+        run_sweep(sweep_from_dict(BIG, source="big.toml"), folder, workers=1, progress=False)
+    assert _snapshot(folder) == before
 
 
 def test_a_folder_without_a_manifest_is_adopted_only_when_asked(folder, tmp_path, capsys):
@@ -180,3 +183,134 @@ def test_a_shipped_sweep_is_named_by_its_name(tmp_path):
     assert resolve_sweep(tmp_path / "mine.toml") == tmp_path / "mine.toml"  # a path stays a path
     with pytest.raises(ValueError, match="sweep 'nope': no such file and no shipped sweep of that name; shipped: "):
         resolve_sweep("nope")
+
+
+def _cut(text: str, n: int) -> str:
+    """The first ``n`` columns of a CSV text (as ``cut -d, -f1-n``)."""
+    return "".join(",".join(line.split(",")[:n]) + "\n" for line in text.splitlines())
+
+
+@pytest.mark.parametrize("kind", ["other columns", "first five columns", "plain text"])
+def test_a_results_csv_no_manifest_names_is_never_overwritten(folder, tmp_path, capsys, kind):
+    """Issue 33 trial, item 1: a results.csv that is not a sweep's rows, in a folder without
+    sweep.json, was overwritten ("4 run now, 0 resumed", exit 0); it is refused, and with
+    --adopt its columns are (both leave every file's bytes as they were)."""
+    (folder / "sweep.json").unlink()
+    results = folder / "results.csv"
+    content = {
+        "other columns": "index,value\n0,5\n",
+        "first five columns": _cut(results.read_text(), 5),
+        "plain text": "my notes on the payload, not a sweep\n",
+    }[kind]
+    results.write_text(content)
+    before = _snapshot(folder)
+    this = _write_sweep(tmp_path, "big")
+    line = _one_line_error(capsys, cli.main(["sweep", str(this), "--out", str(folder), "--no-progress"]))
+    assert "holds a results.csv that is no sweep's rows but no sweep.json" in line and "--adopt" in line, line
+    assert _snapshot(folder) == before
+    line = _one_line_error(capsys, cli.main(["sweep", str(this), "--out", str(folder), "--adopt", "--no-progress"]))
+    assert "cannot adopt its rows as sweep 'big'" in line and "its columns differ" in line, line
+    assert _snapshot(folder) == before
+    assert results.read_text() == content
+
+
+def _edit_rows(results, edit):
+    """Rewrite results.csv with ``edit(rows, header)`` applied (a hand-edited or copied file)."""
+    rows = list(csv.DictReader(results.open(newline="")))
+    header = list(rows[0])
+    header = edit(rows, header) or header
+    with results.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=header)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _other_sweeps_columns(rows, header):
+    for r in rows:
+        r["noise_std"] = "0.0"
+    return [*header[:2], "noise_std", *header[2:]]
+
+
+def _edited_payload(rows, header):
+    rows[2]["payload_mass"] = "0.5"
+
+
+def _edited_seed(rows, header):
+    rows[1]["seed"] = "7"
+
+
+@pytest.mark.parametrize(
+    "edit, names",
+    [
+        (_other_sweeps_columns, "its columns differ (extra ['noise_std'], missing [])"),
+        (_edited_payload, "sample 2 has payload_mass = '0.5' there, "),
+        (_edited_seed, "sample 1 has seed = '7' there, '5000016' in this sweep"),
+    ],
+)
+def test_a_resume_checks_every_row_against_the_sweeps_samples(folder, capsys, edit, names):
+    """Issue 33 trial, item 2: with sweep.json present the rows were never checked: another
+    sweep's results.csv copied in was resumed as this sweep's (its success rate, its samples
+    in table.csv, results.csv rewritten to this sweep's columns), and so was a hand-edited
+    row. Each is refused in one line naming the first row that differs; nothing is written."""
+    _edit_rows(folder / "results.csv", edit)
+    before = _snapshot(folder)
+    this = folder.parent / "big.toml"
+    this.write_text(_toml(BIG))
+    line = _one_line_error(capsys, cli.main(["sweep", str(this), "--out", str(folder), "--no-progress"]))
+    assert f"its results.csv is not the rows of sweep 'big' ({this}) its sweep.json names: {names}" in line, line
+    assert line.endswith("remove the folder's results.csv and sweep.json to start this sweep there"), line
+    assert _snapshot(folder) == before
+
+
+def test_samples_in_grid_mode_is_refused(tmp_path, capsys):
+    """Issue 33 trial, item 6: ``samples = 7`` in a grid sweep was silently ignored (the grid
+    ran its 4 combinations)."""
+    grid = {k: v for k, v in BIG.items() if k != "samples"}
+    grid.update(mode="grid", parameters={"payload_mass": {"values": [0.0, 0.1]}, "delay_steps": {"values": [0, 1]}})
+    assert sweep_from_dict(grid, source="g.toml").mode == "grid"  # without samples: fine
+    with pytest.raises(ValueError) as e:
+        sweep_from_dict({**grid, "samples": 7}, source="g.toml")
+    says = "samples: only for mode = 'random'; a grid runs every combination (4)"
+    assert str(e.value) == f"g.toml: {says}"
+    path = tmp_path / "g.toml"
+    path.write_text(_toml({**grid, "samples": 7}))
+    line = _one_line_error(capsys, cli.main(["sweep", str(path), "--out", str(tmp_path / "o"), "--no-progress"]))
+    assert line == f"scara-mj sweep: error: {path}: {says}"
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("given", ["", "  "])
+def test_an_empty_sweep_argument_says_so(tmp_path, capsys, given):
+    """Issue 33 trial, item 4: ``sweep "" --out px`` said "sweep file '.' is a folder"."""
+    from scara_mj.scenarios import shipped_sweeps
+
+    line = _one_line_error(capsys, cli.main(["sweep", given, "--out", str(tmp_path / "px"), "--no-progress"]))
+    names = ", ".join(shipped_sweeps())
+    assert line == f"scara-mj sweep: error: SWEEP: empty; give a sweep file or a shipped sweep's name ({names})"
+    assert "payload_mismatch" in names and not (tmp_path / "px").exists()
+
+
+def test_a_sweep_duration_shorter_than_the_plan_is_refused_at_load(tmp_path, capsys):
+    """Issue 33 trial, item 3: a sweep's ``duration`` shorter than the scenario's plan ran
+    every sample mid-move (simulate refuses the same [sim] duration); refused at load, with
+    the scenario's own check (the same words as simulate's)."""
+    from scara_mj.sim.scenario import load_scenario
+
+    sc = load_scenario(scenario_path("paper_path"))
+    assert sc.trajectory["duration"] == 2.0  # the plan's end, s
+    with pytest.raises(ValueError) as e:
+        sweep_from_dict({**BIG, "duration": 1.0}, source="short.toml")
+    assert str(e.value) == (
+        "short.toml: duration = 1 s is shorter than the quintic plan (2 s): the run would stop mid-move; "
+        "give at least 2 s, or leave duration out (the duration of shipped scenario 'paper_path')"
+    )
+    assert sweep_from_dict({**BIG, "duration": 2.0}).duration == 2.0  # the plan's end itself: fine
+    short = _write_sweep(tmp_path, "short", duration=1.0)
+    line = _one_line_error(capsys, cli.main(["sweep", str(short), "--out", str(tmp_path / "o"), "--no-progress"]))
+    assert line.startswith(f"scara-mj sweep: error: {short}: duration = 1 s is shorter than the quintic plan (2 s)")
+    assert not (tmp_path / "o").exists()
+    # simulate's refusal of the same duration in [sim]: the same sentence after the key
+    scen = tmp_path / "p.toml"
+    scen.write_text(scenario_path("paper_path").read_text().replace("duration = 2.5", "duration = 1.0"))
+    line = _one_line_error(capsys, cli.main(["simulate", str(scen), "--out", str(tmp_path / "so"), "--no-progress"]))
+    assert "[sim] duration = 1 s is shorter than the quintic plan (2 s): the run would stop mid-move" in line, line

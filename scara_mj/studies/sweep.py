@@ -75,7 +75,7 @@ from ..sim.core import check_seed
 from ..sim.errors import SimulationError
 from ..sim.log import compute_metrics
 from ..sim.mujoco_timer import timers_off, timers_state
-from ..sim.scenario import load_scenario
+from ..sim.scenario import load_scenario, scenario_world
 
 __all__ = [
     "SWEEP_FIELDS",
@@ -225,8 +225,13 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
         if k == "controller":
             for c in v.get("values", []):
                 make_controller(c)
+    if mode == "grid" and "samples" in data:
+        n = math.prod(len(v["values"]) for v in params.values())
+        raise ValueError(f"{source}: samples: only for mode = 'random'; a grid runs every combination ({n})")
     name = top.get("name", Path(source).stem)
     scen = _resolve_scenario(top["scenario"], base)
+    if duration is not None:
+        _check_sweep_duration(scen, float(duration), source)
     return SweepSpec(
         str(name),
         scen,
@@ -239,6 +244,20 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
         source,
         data,
     )
+
+
+def _check_sweep_duration(scenario: str, duration: float, source: str) -> None:
+    """Refuse a sweep's ``duration`` that stops its samples before the scenario's plan ends
+    (the check ``[sim] duration`` gets: :func:`~scara_mj.sim.runner.check_duration`)."""
+    try:
+        sc = load_scenario(scenario)
+        plan = scenario_world(sc).plan()
+    except Exception:  # noqa: BLE001 - a scenario that cannot load fails each sample, named there
+        return
+    try:
+        runner.check_duration(sc, plan, duration, key="duration", default=f"the duration of {sc.source}")
+    except ValueError as e:
+        raise ValueError(f"{source}: {e}") from None
 
 
 def load_sweep(path) -> SweepSpec:
@@ -585,7 +604,9 @@ def _differences(old: dict, new: dict) -> str:
     return ", ".join(out) or "their digests only"
 
 
-def _check_folder(spec: SweepSpec, out: Path, definition: dict, digest: str, done: dict, adopt: bool) -> None:
+def _check_folder(
+    spec: SweepSpec, out: Path, definition: dict, digest: str, done: dict, adopt: bool, results: Path
+) -> None:
     """Refuse a folder that holds another sweep's rows (see :func:`run_sweep`)."""
     manifest = out / MANIFEST
     if manifest.exists():
@@ -605,45 +626,64 @@ def _check_folder(spec: SweepSpec, out: Path, definition: dict, digest: str, don
                 f"{_differences(old_def, definition)}; give another folder, or remove the folder's results.csv "
                 "and sweep.json to start this sweep there"
             )
+        if results.exists() and results.stat().st_size > 0:
+            # the manifest says whose folder it is, not that results.csv is still its rows
+            _check_rows(
+                spec,
+                out,
+                done,
+                results,
+                f"its results.csv is not the rows of {_label(spec.name, spec.source)} its {MANIFEST} names",
+                "; give another folder, or remove the folder's results.csv and sweep.json to start this sweep there",
+            )
         return
-    if not done:
+    # A results.csv that no manifest names is not ours to overwrite, whatever it holds.
+    if not (results.exists() and results.stat().st_size > 0):
         return
     if not adopt:
+        what = f"{len(done)} rows of a sweep" if done else "a results.csv that is no sweep's rows"
         raise ValueError(
-            f"output folder {str(out)!r} holds {len(done)} rows of a sweep but no {MANIFEST} (written by an "
+            f"output folder {str(out)!r} holds {what} but no {MANIFEST} (written by an "
             "earlier scara-mj, or a copied results.csv): which sweep they belong to is unknown; give another "
             "folder, or adopt them as this sweep's rows (scara-mj sweep --adopt, run_sweep(adopt=True): each "
             "row's sample is checked against this sweep's)"
         )
-    with open(out / "results.csv", newline="") as f:
+    _check_rows(spec, out, done, results, f"cannot adopt its rows as {_label(spec.name, spec.source)}")
+
+
+def _check_rows(spec: SweepSpec, out: Path, done: dict, results: Path, why: str, advice: str = "") -> None:
+    """Refuse rows in ``results`` that are not samples of ``spec`` (its columns, and each
+    row's index, seed and swept values), naming the first that differs between ``why`` and
+    ``advice``."""
+    with open(results, newline="") as f:
         header = next(csv.reader(f), [])
     cols = _columns(spec)
     if set(header) != set(cols):
         raise ValueError(
-            f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: its "
-            f"columns differ (extra {sorted(set(header) - set(cols))}, missing {sorted(set(cols) - set(header))})"
+            f"output folder {str(out)!r}: {why}: its columns differ "
+            f"(extra {sorted(set(header) - set(cols))}, missing {sorted(set(cols) - set(header))}){advice}"
         )
     specs = {s["index"]: s for s in sample_specs(spec)}
     for i, row in sorted(done.items()):
         if i not in specs:
             raise ValueError(
-                f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: "
-                f"it has a row of sample {i}, this sweep has {len(specs)} samples (0 to {len(specs) - 1})"
+                f"output folder {str(out)!r}: {why}: "
+                f"it has a row of sample {i}, this sweep has {len(specs)} samples (0 to {len(specs) - 1}){advice}"
             )
         for k in ("seed", *sorted(spec.parameters)):
             if row.get(k) != _fmt(specs[i][k]):
                 raise ValueError(
-                    f"output folder {str(out)!r}: cannot adopt its rows as {_label(spec.name, spec.source)}: "
-                    f"sample {i} has {k} = {row.get(k)!r} there, {_fmt(specs[i][k])!r} in this sweep"
+                    f"output folder {str(out)!r}: {why}: "
+                    f"sample {i} has {k} = {row.get(k)!r} there, {_fmt(specs[i][k])!r} in this sweep{advice}"
                 )
 
 
-def _claim_folder(spec: SweepSpec, out: Path, done: dict, adopt: bool) -> str:
+def _claim_folder(spec: SweepSpec, out: Path, done: dict, adopt: bool, results: Path) -> str:
     """Check that ``out`` may hold the sweep's rows (:func:`_check_folder`), then write its
     manifest; returns the sweep's digest."""
     definition = sweep_definition(spec)
     digest = _digest_of(definition)
-    _check_folder(spec, out, definition, digest, done, adopt)
+    _check_folder(spec, out, definition, digest, done, adopt, results)
     manifest = {"sweep": spec.name, "source": spec.source, "scenario": spec.scenario, "digest": digest}
     atomic_write_json(out / MANIFEST, {**manifest, "definition": definition, "scara_mj": __version__})
     return digest
@@ -749,8 +789,11 @@ def run_sweep(
     (:data:`MANIFEST`: the sweep's name, file, :func:`sweep_definition` and digest).
 
     A folder belongs to one sweep: a folder whose ``sweep.json`` has another digest is
-    refused (ValueError naming both sweeps and what differs), never resumed. A folder with
-    rows but no ``sweep.json`` (written by a version before it) is refused unless ``adopt``:
+    refused (ValueError naming both sweeps and what differs), never resumed; one whose
+    ``sweep.json`` matches resumes only if every row of its ``results.csv`` is one of this
+    sweep's samples (columns, index, seed and swept values; else ValueError naming the first
+    row that differs). A folder with a non-empty ``results.csv`` but no ``sweep.json``
+    (written by a version before it, or any other file: never overwritten) is refused unless ``adopt``:
     then each of its rows must be a sample of this sweep (index, seed and swept values), and
     the sweep resumes from them (the scenario, duration and success threshold they ran with
     cannot be checked: adopting says they are this sweep's).
@@ -770,7 +813,7 @@ def run_sweep(
     specs = sample_specs(spec)
     results_path = output_target(out / "results.csv")  # appended to: a fifo would block, a link is written through
     done = _read_done(results_path)
-    digest = _claim_folder(spec, out, done, adopt)
+    digest = _claim_folder(spec, out, done, adopt, results_path)
     todo = [s for s in specs if s["index"] not in done]
     cols = _columns(spec)
     new_file = not results_path.exists() or not done
