@@ -35,7 +35,7 @@ __all__ = ["find_plugin", "entry_point_names", "plugin_home", "raised_at", "CHEC
 #: Steps :func:`scara_mj.check_plugin` runs unless told otherwise. Here, not beside the check,
 #: so the command line states them without importing MuJoCo to build its parser.
 CHECK_STEPS = 500
-#: Its tolerance: |python - compiled| <= tol * max(1, |python|), for each number compared.
+#: Its tolerance: ``|python - compiled| <= tol * max(1, |python|)``, for each number compared.
 CHECK_TOL = 1e-9
 
 # Where the plug-ins loaded in this process live (a module file, or a package's folder): the

@@ -64,7 +64,7 @@ class Field:
     doc : one line: what it means
     choices : for a string, the values allowed
     low, high : for a number, or each entry of a vector (:data:`NUMBER_KINDS`), the closed
-        range allowed within the kind's own (None: unbounded); the integer kinds' replace it
+    range allowed within the kind's own (None: unbounded); the integer kinds' replace it
     """
 
     kind: str

@@ -209,6 +209,11 @@ def as_plant(obj) -> Plant:
 class MujocoPlant(Plant):
     """The arm in MuJoCo. ``q = qpos[:3]`` (the arm joints come first in the MJCF).
 
+    A step stops at the first physics step in which MuJoCo reports a NaN, inf or huge value
+    (its instability warnings, :mod:`scara_mj.sim.instability`): it raises
+    :class:`~scara_mj.sim.errors.SimulationUnstable` instead of going on from the state
+    MuJoCo reset the data to, and MuJoCo prints nothing (the error says it).
+
     Parameters
     ----------
     params : ScaraParams
@@ -218,11 +223,6 @@ class MujocoPlant(Plant):
         MuJoCo integrator ("RK4", "implicitfast", "implicit", "Euler").
     model : mujoco.MjModel, optional
         A prebuilt model (e.g. a pick-and-place scene); otherwise built from ``params``.
-
-    A step stops at the first physics step in which MuJoCo reports a NaN, inf or huge value
-    (its instability warnings, :mod:`scara_mj.sim.instability`): it raises
-    :class:`~scara_mj.sim.errors.SimulationUnstable` instead of going on from the state
-    MuJoCo reset the data to, and MuJoCo prints nothing (the error says it).
     """
 
     kind = "mujoco"

@@ -44,10 +44,10 @@ class PluginCheck:
 
     controller, scenario : the names checked
     steps : control steps compared; dt : the control period, s
-    tol : the tolerance (relative to max(1, |value|))
-    max_q : the largest |q difference| over the steps, rad or m
-    max_command : the largest |command difference|, N m or N
-    max_diagnostic : the largest |difference| of a diagnostic (0 without diagnostics)
+    tol : the tolerance (relative to ``max(1, |value|)``)
+    max_q : the largest ``|q difference|`` over the steps, rad or m
+    max_command : the largest ``|command difference|``, N m or N
+    max_diagnostic : the largest ``|difference|`` of a diagnostic (0 without diagnostics)
     diagnostics : the diagnostics compared
     bounds_checked : whether a bounds-checked copy of the kernel ran (a PluginLaw)
     """
@@ -161,7 +161,7 @@ def check_plugin(
         Control steps to compare, >= 1 (default 500: 0.5 s at 1 kHz).
     tol : float
         Tolerance: each number compared (the command, N m or N; q, rad or m; each diagnostic)
-        must satisfy |python - compiled| <= tol * max(1, |python|). Default 1e-9.
+        must satisfy ``|python - compiled| <= tol * max(1, |python|)``. Default 1e-9.
 
     Returns
     -------
