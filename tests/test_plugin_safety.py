@@ -80,7 +80,7 @@ def clean_modules():
     before = set(sys.modules)
     yield
     for name in set(sys.modules) - before:
-        if name in ("my_ctrl", "helpers", "other_ctrl", "kern_ctrl", "diag_ctrl"):
+        if name in ("my_ctrl", "helpers", "other_ctrl", "kern_ctrl", "diag_ctrl", "kexc_ctrl"):
             sys.modules.pop(name, None)
 
 
@@ -383,3 +383,75 @@ def test_traceback_prints_the_whole_traceback_then_the_line(tmp_path, where):
     assert err[0] == "Traceback (most recent call last):"
     assert f'File "{path}", line {line_of(RAISING, "here: call")}, in __call__' in r.stderr  # the plug-in's frame
     assert err[-1].startswith("scara-mj simulate: run stopped: controller 'PD' failed at t = 0.0110 s")
+
+
+# ---- a new user's trial: a raising kernel, check-plugin on it, the exception's class ----------------
+KEXC_MODULE = """
+import numpy as np
+from scara_mj import Controller, PluginLaw, plugin_kernel
+from scara_mj.model import closed_form as cf
+
+
+@plugin_kernel
+def pd_gravity(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u):
+    T = np.empty(cf.N_TERMS)
+    cf.terms_into(constants, q, qd, T)
+    for i in range(3):
+        u[i] = params[i] * (rq[i] - q[i]) + params[3 + i] * (rqd[i] - qd[i]) + T[18 + i]
+    state[0] += 1.0
+    if t > 0.05:
+        raise ValueError("boom in kernel")  # here: kernel
+    return 0
+
+
+class FastPD(Controller):
+    def __init__(self):
+        self.gains = np.array([40.0, 40.0, 1500.0, 5.0, 2.5, 70.0])
+        self.state = np.zeros(1)
+
+    def __call__(self, t, q, qd, ref):
+        self.state[0] += 1.0
+        if t > 0.05:
+            raise ValueError("boom in call")
+        return self.gains[:3] * (ref.q - q) + self.gains[3:] * (ref.qd - qd) + self.model.G(q)
+
+    def compiled_law(self):
+        return PluginLaw(pd_gravity, self.model.constants, self.gains, self.state)
+
+
+class KernelOnly(FastPD):
+    # only the kernel raises: __call__ runs the whole way
+
+    def __call__(self, t, q, qd, ref):
+        return self.gains[:3] * (ref.q - q) + self.gains[3:] * (ref.qd - qd) + self.model.G(q)
+"""
+
+
+@pytest.fixture
+def kexc(tmp_path, clean_modules):
+    (tmp_path / "kexc_ctrl.py").write_text(KEXC_MODULE)
+    sys.path.insert(0, str(tmp_path))
+    try:
+        import kexc_ctrl
+
+        yield kexc_ctrl
+    finally:
+        sys.path.remove(str(tmp_path))
+
+
+def test_a_raising_kernel_keeps_the_log_up_to_the_step_that_raised_as_python_does(kexc, tmp_path):
+    sc = load_scenario(scenario_path("paper_path"))
+    logs, msgs = {}, {}
+    for engine in ("python", "compiled"):
+        with pytest.raises(ControllerError) as e:
+            runner.run(sc, controller=kexc.FastPD(), engine=engine, duration=0.2)
+        logs[engine], msgs[engine] = e.value.log, str(e.value)
+    a, b = logs["python"], logs["compiled"]
+    # t > 0.05 first at step 51 (dt = 1 ms): steps 0 .. 50 completed (main: 0 rows, nothing saved)
+    assert len(a.t) == 51 and len(b.t) == 51
+    assert a.t[-1] == b.t[-1] == pytest.approx(0.050, abs=1e-12)
+    for x, y in ((a.q, b.q), (a.qd, b.qd), (a.tau_cmd, b.tau_cmd), (a.tau, b.tau), (a.tool, b.tool)):
+        np.testing.assert_allclose(y, x, rtol=1e-9, atol=1e-11)
+    assert "failed at t = 0.0510 s: ValueError: boom in call" in msgs["python"]
+    where = f"(at {tmp_path / 'kexc_ctrl.py'}:{line_of(KEXC_MODULE, 'here: kernel')}, in pd_gravity)"
+    assert f"its compiled kernel raised ValueError: boom in kernel {where} at t = 0.0510 s" in msgs["compiled"]

@@ -24,7 +24,8 @@ not a compilation of the loop. The controller's Python ``__call__`` stays the re
 check both engines agree with :func:`scara_mj.sim.plugin_check.check_plugin` (step by step;
 numba checks no array bounds in the engine, so it also runs a bounds-checked copy of the
 kernel). The kernel does not raise (an exception cannot leave numba's C wrapper of it: the
-engine notices it only at the end of the steps it was running); it returns a non-zero status.
+engine notices it after the call and stops the run at that step, the log kept up to it, as
+the Python engine keeps it when ``__call__`` raises); it returns a non-zero status.
 """
 
 from __future__ import annotations

@@ -72,11 +72,12 @@ __all__ = [
     "BAD_COMMAND",
     "BAD_STATE",
     "UNSTABLE",
+    "KERNEL_RAISED",
     "unstable_status",
 ]
 
 # Why run_chunk stopped
-DONE, NEED_PYTHON, BAD_COMMAND, BAD_STATE, UNSTABLE = 0, 1, 2, 3, 4
+DONE, NEED_PYTHON, BAD_COMMAND, BAD_STATE, UNSTABLE, KERNEL_RAISED = 0, 1, 2, 3, 4, 5
 _STATUS_INFO = 2**32  # an UNSTABLE status: (substep * 256 + warning) * 2**32 + lastinfo
 
 
@@ -132,8 +133,10 @@ InputArgs = namedtuple("InputArgs", "ref noise delay head force use_law")
 #: entries (a plug-in) logged as diagnostics, in that order in ``diag``.
 LogArgs = namedtuple("LogArgs", "q qd cmd tau tool saturated qpos diag diag_index state_index")
 #: A plug-in law (:class:`scara_mj.control.plugin_law.PluginLaw`): whether it is used, its
-#: model constants, parameters and state; the kernel itself is passed beside it.
-PluginArgs = namedtuple("PluginArgs", "use constants params state")
+#: model constants, parameters and state; ``raised`` (1,): set non-zero (by the
+#: ``sys.unraisablehook`` the caller installs) when the kernel raised, for numba's C wrapper
+#: of the kernel swallows the exception and returns 0; the kernel itself is passed beside it.
+PluginArgs = namedtuple("PluginArgs", "use constants params state raised")
 
 
 if AVAILABLE:
@@ -282,7 +285,8 @@ if AVAILABLE:
         :data:`scara_mj.control.plugin_law.PLUGIN_SIGNATURE`, ``inputs`` :data:`InputArgs`,
         ``log`` :data:`LogArgs`; ``tool_known``: site_xpos already holds the tool point of
         the state at k0 (see :func:`run_rows`). Returns (the step where it stopped, why: DONE,
-        NEED_PYTHON, BAD_COMMAND, BAD_STATE or UNSTABLE, the law's status at a NEED_PYTHON or
+        NEED_PYTHON, BAD_COMMAND, BAD_STATE, UNSTABLE or KERNEL_RAISED (the plug-in's kernel
+        raised at that step: its rows not logged, the step not taken), the law's status at a NEED_PYTHON or
         what MuJoCo reported at an UNSTABLE: see :func:`unstable_status`). MuJoCo's
         instability warnings are armed first (the MjData may be a thread's, last used by
         another simulation)."""
@@ -330,6 +334,8 @@ if AVAILABLE:
                     plug.state,
                     u,
                 )
+                if plug.raised[0] != 0.0:  # the step's u is whatever the kernel wrote before raising
+                    return k, KERNEL_RAISED, 0
             else:
                 st = law_step(law, dt, qm, qdm, ref[k, 0:3], ref[k, 3:6], ref[k, 6:9], T, e, ed, u, uff)
             if st != 0:
@@ -491,7 +497,7 @@ if AVAILABLE:
             row = states[i]
             _row_in(pl, row, spec, tool, i)
             law, inputs, log = _unpack(A[i], D[i], SI[i], SF[i])
-            plug = PluginArgs(False, pl.lim, pl.lim, pl.lim)
+            plug = PluginArgs(False, pl.lim, pl.lim, pl.lim, pl.lim)
             stop, why, status = run_chunk_from(k0[i], k1[i], dt, pl, law, plug, None, inputs, log, True)
             _row_out(pl, row, spec, q, qd, tool, out, i, stop, why, status)
 
@@ -510,7 +516,7 @@ if AVAILABLE:
             si[9], si[10],
         )  # fmt: skip
         law, inputs, log = _unpack(a, d, si, sf)
-        plug = PluginArgs(False, plant.lim, plant.lim, plant.lim)
+        plug = PluginArgs(False, plant.lim, plant.lim, plant.lim, plant.lim)
         # the built-in laws only: no plug-in kernel (None: its branch is pruned at compile time;
         # a first-class function argument cost ~10 us a call to unbox)
         stop, why, status = run_chunk_from(k, k + 1, dt, plant, law, plug, None, inputs, log, False)
@@ -544,7 +550,7 @@ if AVAILABLE:
         "compiled",
     )
 
-    _NO_PLUGIN_ARGS = PluginArgs(False, np.zeros(1), np.zeros(1), np.zeros(1))
+    _NO_PLUGIN_ARGS = PluginArgs(False, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
     _DUMMY_LAW = None
     _PLUGIN_CFUNCS: dict = {}
 
@@ -695,6 +701,8 @@ class CompiledEngine:
         self._empty_force = np.zeros((0, 3))
         self._qpos = rec.qpos if rec.qpos is not None else np.zeros((0, 0))
         self._none = np.zeros(0, dtype=np.int64)
+        #: (1,) set non-zero when a plug-in's kernel raised (see :data:`PluginArgs`)
+        self.kernel_raised = np.zeros(1)
 
     def _bind(self, law):
         """(LawArgs, PluginArgs, kernel, LogArgs) of ``law``, built-in or plug-in, or None
@@ -726,7 +734,7 @@ class CompiledEngine:
             return _DUMMY_LAW, _NO_PLUGIN_ARGS, _no_plugin, log
         if not plugin:
             return law_args(law), _NO_PLUGIN_ARGS, _no_plugin, log
-        plug = PluginArgs(True, law.constants, law.params, law.state)
+        plug = PluginArgs(True, law.constants, law.params, law.state, self.kernel_raised)
         return _DUMMY_LAW, plug, _plugin_cfunc(law.kernel), log
 
     def compile(self, law, label: str = "controller") -> float:

@@ -19,7 +19,16 @@ from ..control.controllers.base import Controller, controller_label
 from ..control.plugin_law import PluginLaw, check_diagnostic_names
 from ..plugins import plugin_home, raised_at
 from .compiled import AVAILABLE as COMPILED_AVAILABLE
-from .compiled import BAD_COMMAND, DONE, NEED_PYTHON, UNSTABLE, CompiledEngine, unavailable_reason, unstable_status
+from .compiled import (
+    BAD_COMMAND,
+    DONE,
+    KERNEL_RAISED,
+    NEED_PYTHON,
+    UNSTABLE,
+    CompiledEngine,
+    unavailable_reason,
+    unstable_status,
+)
 from .errors import ControllerError, SimulationError
 from .inputs import InputPipeline
 from .instability import FIRST, unstable_error
@@ -89,19 +98,23 @@ def check_law_diagnostics(controller: Controller, law, label: str) -> None:
 
 
 @contextlib.contextmanager
-def _kernel_errors(law):
+def _kernel_errors(law, flag):
     """The exceptions a plug-in's kernel raised during the block (numba's C wrapper of the
-    kernel cannot pass them on: it hands them to ``sys.unraisablehook`` and returns 0)."""
+    kernel cannot pass them on: it hands them to ``sys.unraisablehook`` and returns 0).
+    ``flag`` (1,): set to 1 at the raise, which the compiled loop reads after each call of
+    the kernel to stop at that step (:data:`~scara_mj.sim.compiled.KERNEL_RAISED`)."""
     raised: list[BaseException] = []
     if not isinstance(law, PluginLaw):
         yield raised
         return
     saved = sys.unraisablehook
+    flag[0] = 0.0
 
     def hook(u):
         # numba's wrapper reports the kernel's exception "in" its CPU context (a string)
         if u.exc_value is not None and isinstance(u.object, str) and "numba" in u.object:
             raised.append(u.exc_value)
+            flag[0] = 1.0
         else:
             saved(u)
 
@@ -209,7 +222,7 @@ class CompiledRun:
         rows = None if force is None else np.ascontiguousarray(np.broadcast_to(force, (k_end - k, 3)))
         ks = k
         while ks < k_end:
-            with _kernel_errors(law) as raised:
+            with _kernel_errors(law, self.engine.kernel_raised) as raised:
                 stop, why, status = self.engine.run(
                     ks,
                     k_end,
@@ -218,20 +231,25 @@ class CompiledRun:
                     rows[ks - k :] if rows is not None else None,
                 )
             if raised:
-                self._kernel_raised(law, raised[0], ks, stop)
+                self._kernel_raised(law, raised[0], ks, stop, why == KERNEL_RAISED)
             ks = self.handle(k, k_end, noise, stop, why, force, status)
         return k_end
 
-    def _kernel_raised(self, law: PluginLaw, e: BaseException, k0: int, k1: int) -> None:
-        """A plug-in's kernel raised in steps k0 .. k1-1: the run stops, its log kept up to k0
-        (the steps after the exception ran on whatever the kernel had written into u)."""
+    def _kernel_raised(self, law: PluginLaw, e: BaseException, k0: int, k1: int, at_step: bool) -> None:
+        """A plug-in's kernel raised: at step k1 (``at_step``: the loop stopped there, the log
+        kept up to it, as the Python step keeps it when ``__call__`` raises), or somewhere in
+        steps k0 .. k1-1 (the log kept up to k0: the steps after the exception ran on whatever
+        the kernel had written into u)."""
         sim = self.sim
-        sim.rec.n = k0
+        sim.rec.n = k1 if at_step else k0
+        sim.k = sim.rec.n
         homes = [plugin_home(getattr(sim.controller, "wrapped", sim.controller)), plugin_home(law.kernel.py_func)]
+        dt = sim.dt
+        when = f"at t = {k1 * dt:.4f} s" if at_step else f"in the steps from t = {k0 * dt:.4f} to {k1 * dt:.4f} s"
         raise ControllerError(
             f"controller {sim.info['controller']!r}: its compiled kernel raised {describe_exception(e)}"
-            f"{raised_at(e, homes)} in the steps from t = {k0 * sim.dt:.4f} to {k1 * sim.dt:.4f} s (a kernel "
-            "cannot raise through the compiled engine: return a non-zero status to hand a step to __call__)"
+            f"{raised_at(e, homes)} {when} (a kernel cannot raise through the compiled engine: return a "
+            "non-zero status to hand a step to __call__)"
         ) from e
 
     def prepare(self, k: int, k_target: int):
