@@ -455,3 +455,13 @@ def test_a_raising_kernel_keeps_the_log_up_to_the_step_that_raised_as_python_doe
     assert "failed at t = 0.0510 s: ValueError: boom in call" in msgs["python"]
     where = f"(at {tmp_path / 'kexc_ctrl.py'}:{line_of(KEXC_MODULE, 'here: kernel')}, in pd_gravity)"
     assert f"its compiled kernel raised ValueError: boom in kernel {where} at t = 0.0510 s" in msgs["compiled"]
+
+
+def test_check_plugin_on_a_raising_kernel_names_the_exception_and_the_step(tmp_path):
+    f = scenario(tmp_path / "k", "kexc_ctrl:KernelOnly", KEXC_MODULE, name="kexc_ctrl")
+    r = scara("check-plugin", f, "--steps", "200")
+    line = one_line(r)  # main: exit 2, "zero-size array to reduction operation maximum ..."
+    assert r.returncode == 1 and "zero-size array" not in line
+    path = (tmp_path / "k" / "kexc_ctrl.py").resolve()
+    assert "the compiled run stopped at step 51 (t = 0.0510 s), the Python run did not" in line
+    assert f"ValueError: boom in kernel (at {path}:{line_of(KEXC_MODULE, 'here: kernel')}, in pd_gravity)" in line

@@ -223,9 +223,10 @@ def check_plugin(
         n,
         dt,
         float(tol),
-        float(np.abs(a.q[:n] - b.q[:n]).max()),
-        float(np.abs(a.tau_cmd[:n] - b.tau_cmd[:n]).max()),
-        max((float(np.abs(a.diagnostics[d][:n] - b.diagnostics[d][:n]).max()) for d in diags), default=0.0),
+        # (initial: a compiled run that stopped at step 0 has nothing to compare)
+        float(np.abs(a.q[:n] - b.q[:n]).max(initial=0.0)),
+        float(np.abs(a.tau_cmd[:n] - b.tau_cmd[:n]).max(initial=0.0)),
+        max((float(np.abs(a.diagnostics[d][:n] - b.diagnostics[d][:n]).max(initial=0.0)) for d in diags), default=0.0),
         diags,
         isinstance(law, PluginLaw),
     )
