@@ -465,3 +465,32 @@ def test_check_plugin_on_a_raising_kernel_names_the_exception_and_the_step(tmp_p
     path = (tmp_path / "k" / "kexc_ctrl.py").resolve()
     assert "the compiled run stopped at step 51 (t = 0.0510 s), the Python run did not" in line
     assert f"ValueError: boom in kernel (at {path}:{line_of(KEXC_MODULE, 'here: kernel')}, in pd_gravity)" in line
+
+
+DIVIDING = """
+import numpy as np
+from scara_mj import Controller
+
+
+class PD(Controller):
+    def __call__(self, t, q, qd, ref):
+        if t > 0.0105:
+            return np.zeros(3) + 1.0 / 0.0  # here: divide
+        return np.zeros(3)
+"""
+
+
+@pytest.mark.parametrize(
+    "body, shown",
+    [
+        ("1.0 / 0.0", "ZeroDivisionError: float division by zero"),
+        ("np.linalg.inv(np.zeros((3, 3)))[0]", "LinAlgError: Singular matrix"),
+        ("int('x')", "ValueError: invalid literal for int() with base 10: 'x'"),
+    ],
+)
+def test_a_plugin_exception_is_shown_with_its_class(tmp_path, body, shown):
+    f = scenario(tmp_path / "z", "my_ctrl:PD", DIVIDING.replace("1.0 / 0.0", body))
+    line = one_line(scara("simulate", f, "--out", tmp_path / "o", "--no-progress"))
+    # main: "failed at t = 0.0110 s: float division by zero (at ...)", the class left out
+    where = f"(at {(tmp_path / 'z' / 'my_ctrl.py').resolve()}:{line_of(DIVIDING, 'here')}, in __call__)"
+    assert f"controller 'PD' failed at t = 0.0110 s: {shown} {where}" in line

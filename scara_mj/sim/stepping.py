@@ -78,11 +78,7 @@ class PythonStep:
             c.observe(self.plant.sensors())
         try:
             out = c(t, qm, qdm, ref)
-        except (ValueError, np.linalg.LinAlgError, ArithmeticError) as e:
-            raise ControllerError(
-                f"controller {label!r} failed at t = {t:.4f} s: {describe_exception(e, True, c)}"
-            ) from e
-        except Exception as e:  # noqa: BLE001 - a user's controller: one line, the log kept
+        except Exception as e:  # noqa: BLE001 - a user's controller: one line (its class named), the log kept
             raise ControllerError(
                 f"controller {label!r} failed at t = {t:.4f} s: {describe_exception(e, source=c)}"
             ) from e
