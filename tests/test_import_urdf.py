@@ -387,3 +387,23 @@ def test_a_slightly_tilted_arm_is_exact_with_snap_false(tmp_path):
     g = exact.params.gravity
     assert math.hypot(g[0], g[1]) == pytest.approx(9.81 * math.sin(a), rel=1e-6)
     _check(compare_with_source(exact, samples=20))
+
+
+# ---- a new user's trial: compare_with_source and the messages of model --from -----------------------
+def _kinematics_only(tmp_path):
+    r = rf.design(np.random.default_rng(8), extra_links=False)
+    for lk in ("link1", "link2", "quill"):
+        r.links[lk].mass = 0.0
+    return _write(tmp_path, rf.urdf(r, np.random.default_rng(8)))
+
+
+def test_compare_with_source_refuses_masses_the_file_does_not_have(tmp_path):
+    imp = import_robot(_kinematics_only(tmp_path), masses={"link1": 2.0, "link2": 1.0, "quill": 0.3})
+    assert imp.given_masses == ("link1", "link2", "quill")
+    with pytest.raises(ValueError) as e:  # main: inf for every term (Pinocchio sees no mass)
+        compare_with_source(imp, samples=5)
+    assert str(e.value) == (
+        "compare_with_source: the original file has no inertials for link1, link2, quill (their masses given "
+        "by masses=): there is nothing to compare the given masses with"
+    )
+    assert import_robot(_write(tmp_path, rf.urdf(rf.design(np.random.default_rng(8))), "b.urdf")).given_masses == ()

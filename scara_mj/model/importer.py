@@ -70,10 +70,15 @@ class ImportedRobot:
         d3), ``sign`` and ``offset`` (q = sign * q_file + offset), ``locked`` and
         ``locked_at`` (a wrist held fixed), ``velocity_limits`` (0: not given), ``base_xyz``
         and ``base_yaw`` (the package's base frame in the file's root frame), ``notes``.
+    given_masses : tuple of str
+        The package's bodies whose mass came from ``masses`` (the file has no inertial for
+        them): :func:`scara_mj.model.validate.compare_with_source` has nothing to compare
+        them with.
     """
 
     params: ScaraParams
     source: dict[str, Any] = field(default_factory=dict)
+    given_masses: tuple[str, ...] = ()
 
     @property
     def notes(self) -> list[str]:
@@ -805,7 +810,7 @@ def import_robot(
         "base_yaw": float(yaw + math.atan2(float(v.ex[1]), float(v.ex[0]))),
         "notes": notes,
     }
-    return ImportedRobot(p, source)
+    return ImportedRobot(p, source, tuple(g for g in BODIES if g in masses))
 
 
 def _below(joints, bodies, j: _Joint) -> list[_Body]:

@@ -316,9 +316,20 @@ def compare_with_source(robot, *, samples: int = 50, seed: int = 0, snapped: boo
     ------
     ImportError
         Pinocchio (``pin`` on PyPI, in the test extra) is needed for a URDF.
+    ValueError
+        The robot was imported with ``masses`` (``ImportedRobot.given_masses``): the original
+        file has no inertials for those bodies, so Pinocchio or MuJoCo sees no mass there and
+        there is nothing to compare the given masses with (refused rather than comparing with
+        a file of the package's own making).
     """
     from pathlib import Path
 
+    given = getattr(robot, "given_masses", ())
+    if given:
+        raise ValueError(
+            f"compare_with_source: the original file has no inertials for {', '.join(given)} (their masses "
+            "given by masses=): there is nothing to compare the given masses with"
+        )
     src = robot.source
     path = Path(path or src["file"])
     p = robot.params
