@@ -407,3 +407,53 @@ def test_compare_with_source_refuses_masses_the_file_does_not_have(tmp_path):
         "by masses=): there is nothing to compare the given masses with"
     )
     assert import_robot(_write(tmp_path, rf.urdf(rf.design(np.random.default_rng(8))), "b.urdf")).given_masses == ()
+
+
+def _err_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_model_from_names_its_options_as_typed(tmp_path, capsys):
+    from scara_mj.apps.cli import main
+
+    kin = _kinematics_only(tmp_path)
+    full = _write(tmp_path, rf.urdf(rf.design(np.random.default_rng(8), extra_links=False)), "full.urdf")
+    out = tmp_path / "p.toml"
+    rest = ["--mass", "link2=1", "--mass", "quill=0.3"]
+    cases = [  # main: "masses: link1 = nan: ...", "lock_at = nan: ...", --lock-at ignored, the last --mass taken
+        ([kin, "--mass", "link1=nan", *rest], "--mass link1=nan: must be a number > 0 (kg)"),
+        (
+            [kin, "--mass", "link1=2", "--mass", "link1=3", *rest],
+            "--mass link1=3: link1 given twice (--mass link1=2); give each body once",
+        ),
+        ([kin, "--mass", "link3=1", *rest], "--mass link3=1.0: unknown body 'link3'; choose among link1, link2, quill"),
+        ([full, "--mass", "link1=2"], "--mass link1=2.0: the file gives link1 an inertial"),
+        ([full, "--lock-at", "nan"], "--lock-at = nan: expected a finite number (rad)"),
+        ([full, "--lock-at", "1.0"], f"--lock-at: the file {full} has no wrist joint to lock"),
+    ]
+    for argv, msg in cases:
+        assert main(["model", "--out", str(out), "--from", *map(str, argv)]) == 2
+        assert _err_line(capsys).startswith(f"scara-mj model: error: {msg}"), msg
+    assert not out.exists()
+    with pytest.raises(RobotImportError) as e:
+        import_robot(full, lock_at=1.0)
+    assert str(e.value) == f"{full}: lock_at = 1.0: the file has no wrist joint to lock"
+    assert main(["model", "--preset", "paper", "--out", str(tmp_path / "a.xml"), "--lock-at", "0"]) == 2
+    assert "--mass, --lock-at, --no-snap: only with --from ROBOT" in _err_line(capsys)
+
+
+def test_a_mass_0_a_folder_and_a_negative_moment_are_named(tmp_path):
+    text = rf.urdf(rf.design(np.random.default_rng(8), extra_links=False))
+    link2 = r'(<link name="link2">\s*<inertial>.*?<{}=")[^"]*'
+    zero = _write(tmp_path, re.sub(link2.format("mass value"), r"\g<1>0.0", text, count=1, flags=re.S), "m0.urdf")
+    assert _refusal(zero) == (  # main: "a link without <inertial>"
+        "no mass moves as link2 (link(s) 'link2', carried by joint 'j2'): <inertial> of mass 0 ('link2'); give it "
+        "a mass or give the mass (masses={'link2': KG}, scara-mj model --from ... --mass link2=KG)"
+    )
+    neg = _write(tmp_path, re.sub(link2.format("inertia .*?izz"), r"\g<1>-0.008", text, count=1, flags=re.S), "n.urdf")
+    # main: "the imported parameters are not valid: link2_inertia = ...: must be > 0" (or nothing)
+    assert _refusal(neg) == "link 'link2': inertia izz = -0.008 about its COM must be >= 0"
+    (tmp_path / "dd").mkdir()
+    assert _refusal(tmp_path / "dd") == "a folder, not a file (expected a URDF or an MJCF)"  # main: "no such file"

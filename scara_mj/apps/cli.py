@@ -99,24 +99,33 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_import(args) -> int:
-    from ..model.importer import import_robot
+    from ..model.importer import RobotImportError, import_robot
     from ..model.params import params_toml
 
     if args.format != "mjcf":
         raise ValueError("--format: not with --from (the output is a parameter file, TOML)")
     if Path(args.out).suffix != ".toml":
         raise ValueError(f"--out {args.out!r}: with --from the output is a parameter file; give a .toml name")
-    masses = {}
+    masses: dict[str, float] = {}
+    typed: dict[str, str] = {}
     for item in args.mass:
         body, eq, kg = item.partition("=")
+        body = body.strip()
+        if body in typed:
+            raise ValueError(f"--mass {item}: {body} given twice (--mass {typed[body]}); give each body once")
         try:
-            masses[body.strip()] = float(kg)
+            masses[body], typed[body] = float(kg), item
         except ValueError:
             eq = ""
         if not eq:
             raise ValueError(f"--mass {item!r}: expected BODY=KG, e.g. link1=2.5 (bodies link1, link2, quill)")
     out = _writable_file(args.out, "--out", [args.from_robot])
-    robot = import_robot(args.from_robot, masses=masses, lock_at=args.lock_at, snap=not args.no_snap)
+    try:
+        robot = import_robot(args.from_robot, masses=masses, lock_at=args.lock_at, snap=not args.no_snap)
+    except RobotImportError as e:  # named as the options are typed
+        if e.cli is None:
+            raise
+        raise RobotImportError(e.cli) from None
     header = f"Imported by scara-mj model --from {args.from_robot}: q = sign * q_file + offset ([source])."
     atomic_write_text(out, params_toml(robot.params, header, robot.source))
     s = robot.source
@@ -135,7 +144,7 @@ def _cmd_model(args) -> int:
 
     if args.from_robot:
         return _cmd_import(args)
-    if args.mass or args.lock_at or args.no_snap:
+    if args.mass or args.lock_at is not None or args.no_snap:
         raise ValueError("--mass, --lock-at, --no-snap: only with --from ROBOT")
     p = _params_from_args(args)
     out = _writable_file(args.out, "--out", [args.params])
@@ -640,7 +649,7 @@ def _add_model_commands(sub):
         help="with --from: the mass of a body (link1, link2, quill) the file gives no inertial",
     )
     sp.add_argument(
-        "--lock-at", type=float, default=0.0, metavar="RAD", help="with --from: the position of a locked wrist joint"
+        "--lock-at", type=float, default=None, metavar="RAD", help="with --from: the position of a locked wrist joint"
     )
     sp.add_argument(
         "--no-snap",

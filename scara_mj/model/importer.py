@@ -53,7 +53,13 @@ DEFAULT_ACCELERATION = (20.0, 20.0, 20.0)
 
 
 class RobotImportError(ValueError):
-    """A robot description the package cannot model; the message names the joint or link."""
+    """A robot description the package cannot model; the message names the joint or link.
+    ``cli``: the same refusal naming the command line's option (``--mass``, ``--lock-at``)
+    where the message names an argument of :func:`import_robot`, else None."""
+
+    def __init__(self, message: str, cli: str | None = None):
+        super().__init__(message)
+        self.cli = cli
 
 
 @dataclass(frozen=True)
@@ -126,6 +132,7 @@ class _Body:
     inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # about the COM, root axes
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))  # the body frame's origin
     has_inertial: bool = False
+    written: bool = False  # the file gives it an <inertial> (perhaps of mass 0)
 
 
 def _floats(text: str | None, n: int, default, where: str) -> np.ndarray:
@@ -281,6 +288,10 @@ def _urdf_body(name: str, el, pose: np.ndarray, parent_joint: str | None, path: 
     ixx, ixy, ixz, iyy, iyz, izz = (
         0.0 if iel is None else _num(iel.get(k), f"{where} {k}") for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     )
+    for k, moment in (("ixx", ixx), ("iyy", iyy), ("izz", izz)):
+        if moment < 0:  # a moment about an axis through the COM is a sum of m r^2
+            raise RobotImportError(f"{path}: link {name!r}: inertia {k} = {moment!r} about its COM must be >= 0")
+    b.written = True
     R = pose[:3, :3] @ _rpy(*rpy)  # the inertial frame's orientation (not snapped: CAD's own)
     b.mass, b.com = mass, pose[:3, :3] @ xyz + pose[:3, 3]
     b.inertia = R @ np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]) @ R.T
@@ -440,6 +451,21 @@ def _chain(joints: dict[str, _Joint], bodies: dict[str, _Body], where: str):
     return pattern, chain[0], chain[1], chain[2], (chain[3] if len(chain) == 4 else None)
 
 
+def _lock_wrist(joints, bodies, owner: dict, wrist: _Joint | None, j3, lock_at, pattern: str, where, notes) -> float:
+    """The wrist (if any) locked at ``lock_at`` (None: 0), its owner set; returns where. A
+    ``lock_at`` given for a file without a wrist is refused (it would be ignored)."""
+    if wrist is None:
+        if lock_at is not None:
+            raise RobotImportError(
+                f"{where}: lock_at = {lock_at!r}: the file has no wrist joint to lock",
+                f"--lock-at: the file {where} has no wrist joint to lock",
+            )
+        return 0.0
+    lock = 0.0 if lock_at is None else float(lock_at)
+    owner[wrist.name] = _lock(joints, bodies, wrist, j3, lock, pattern, notes)
+    return lock
+
+
 def _lock(joints, bodies, wrist: _Joint, j3: _Joint, lock_at: float, pattern: str, notes: list[str]) -> str:
     """Lock the wrist at ``lock_at``: what hangs from it turned about its axis from its
     reference; returns the body its links are lumped into (link2 before the slide, else quill)."""
@@ -592,10 +618,15 @@ def _lumped(joints, bodies, owner: dict[str, str], frames: dict, masses: dict, v
             if g not in masses:
                 links = ", ".join(repr(b.name) for b in groups[g]) or "none"
                 carrier = [k for k, o in owner.items() if o == g][0]
+                zero = [b.name for b in groups[g] if b.written]
+                what = (
+                    f"<inertial> of mass 0 ({', '.join(map(repr, zero))}); give it a mass"
+                    if zero
+                    else "a link without <inertial>; add one"
+                )
                 raise RobotImportError(
-                    f"{where}: no mass moves as {g} (link(s) {links}, carried by joint {carrier!r}): a link "
-                    f"without <inertial>; add one or give the mass (masses={{'{g}': KG}}, "
-                    f"scara-mj model --from ... --mass {g}=KG)"
+                    f"{where}: no mass moves as {g} (link(s) {links}, carried by joint {carrier!r}): {what} "
+                    f"or give the mass (masses={{'{g}': KG}}, scara-mj model --from ... --mass {g}=KG)"
                 )
             m = float(masses[g])
             if far is None:
@@ -606,10 +637,8 @@ def _lumped(joints, bodies, owner: dict[str, str], frames: dict, masses: dict, v
                 com, izz = 0.5 * (anchor + far), m * L * L / 12.0
                 notes.append(f"{g}: no inertial in the file; {m:g} kg as a uniform rod between its joint axes")
         elif g in masses:
-            raise RobotImportError(
-                f"masses: {g} = {masses[g]!r}: the file gives {g} an inertial ({m:.6g} kg); "
-                "give masses only for bodies without one"
-            )
+            why = f"the file gives {g} an inertial ({m:.6g} kg); give masses only for bodies without one"
+            raise RobotImportError(f"masses: {g} = {masses[g]!r}: {why}", f"--mass {g}={masses[g]!r}: {why}")
         else:
             izz = float(v.up @ inertia @ v.up)
         rel = v.h(com - anchor)
@@ -663,6 +692,8 @@ def _force_limits(p: ScaraParams, efforts: list[float], names: list[str], notes:
 
 def _read(path: Path, tol: float | None, notes: list[str]):
     """(format, joints, bodies, gravity, the robot's name) of a URDF or an MJCF."""
+    if path.is_dir():
+        raise RobotImportError(f"{path}: a folder, not a file (expected a URDF or an MJCF)")
     if not path.is_file():
         raise RobotImportError(f"{path}: no such file (expected a URDF or an MJCF)")
     try:
@@ -681,14 +712,19 @@ def _read(path: Path, tol: float | None, notes: list[str]):
 def _check_options(masses, lock_at, tol) -> dict[str, float]:
     if not (isinstance(tol, (int, float)) and 0.0 < tol <= 0.1):
         raise RobotImportError(f"tol = {tol!r}: must lie in (0, 0.1] rad")
-    if isinstance(lock_at, bool) or not isinstance(lock_at, (int, float)) or not math.isfinite(lock_at):
-        raise RobotImportError(f"lock_at = {lock_at!r}: expected a finite number (rad)")
+    if lock_at is not None and (
+        isinstance(lock_at, bool) or not isinstance(lock_at, (int, float)) or not math.isfinite(lock_at)
+    ):
+        why = "expected a finite number (rad)"
+        raise RobotImportError(f"lock_at = {lock_at!r}: {why}", f"--lock-at = {lock_at!r}: {why}")
     masses = dict(masses or {})
     for k, v in masses.items():
         if k not in BODIES:
-            raise RobotImportError(f"masses: unknown body {k!r}; choose among {', '.join(BODIES)}")
+            why = f"unknown body {k!r}; choose among {', '.join(BODIES)}"
+            raise RobotImportError(f"masses: {why}", f"--mass {k}={v!r}: {why}")
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            raise RobotImportError(f"masses: {k} = {v!r}: must be a number > 0 (kg)")
+            why = "must be a number > 0 (kg)"
+            raise RobotImportError(f"masses: {k} = {v!r}: {why}", f"--mass {k}={v!r}: {why}")
     return masses
 
 
@@ -696,7 +732,7 @@ def import_robot(
     path: str | Path,
     *,
     masses: Mapping[str, float] | None = None,
-    lock_at: float = 0.0,
+    lock_at: float | None = None,
     tol: float = 1e-4,
     snap: bool = True,
     name: str | None = None,
@@ -714,8 +750,9 @@ def import_robot(
         body becomes a uniform rod between its joint axes (link 1, link 2; moment m L^2/12
         about its middle) or a solid 20 mm shaft on the slide axis (the quill); the notes say
         so.
-    lock_at : float
-        The file's coordinate (rad) at which a wrist joint about the quill is held fixed.
+    lock_at : float, optional
+        The file's coordinate (rad) at which a wrist joint about the quill is held fixed
+        (default 0); refused for a file without a wrist.
     tol : float
         Largest angle (rad) between a joint axis and the vertical (gravity), and largest
         departure of a URDF origin angle from a multiple of pi/2 that is taken as rounding
@@ -749,8 +786,7 @@ def import_robot(
     where = str(path)
     pattern, j1, j2, j3, wrist = _chain(joints, bodies, where)
     owner = {j1.name: "link1", j2.name: "link2", j3.name: "quill"}
-    if wrist is not None:
-        owner[wrist.name] = _lock(joints, bodies, wrist, j3, lock_at, pattern, notes)
+    lock = _lock_wrist(joints, bodies, owner, wrist, j3, lock_at, pattern, where, notes)
     v = _vertical([j for j in (j1, j2, wrist, j3) if j is not None], gravity, tol, snap, where, notes)
     L1, L2, stroke, u1, u12 = _geometry(j1, j2, j3, v, where)
     sign, off, t1_range, t2_range, yaw = _coordinates(j1, j2, j3, v, u1, u12, where, notes)
@@ -804,7 +840,7 @@ def import_robot(
         "sign": list(sign),
         "offset": list(off),
         "locked": [wrist.name] if wrist is not None else [],
-        "locked_at": [float(lock_at)] if wrist is not None else [],
+        "locked_at": [lock] if wrist is not None else [],
         "velocity_limits": [max(j.velocity, 0.0) for j in trio],
         "base_xyz": [float(x) for x in j1.anchor + base_z * v.up],
         "base_yaw": float(yaw + math.atan2(float(v.ex[1]), float(v.ex[0]))),
