@@ -457,3 +457,17 @@ def test_a_mass_0_a_folder_and_a_negative_moment_are_named(tmp_path):
     assert _refusal(neg) == "link 'link2': inertia izz = -0.008 about its COM must be >= 0"
     (tmp_path / "dd").mkdir()
     assert _refusal(tmp_path / "dd") == "a folder, not a file (expected a URDF or an MJCF)"  # main: "no such file"
+
+
+def test_the_source_table_refuses_a_joint_named_twice(tmp_path):
+    from scara_mj.model.params import params_toml
+
+    head = params_toml(preset("paper")) + '\n[source]\nfile = "a.urdf"\nformat = "urdf"\nsign = [1, 1, 1]\n'
+    path = tmp_path / "p.toml"
+    for tail, msg in (
+        ('joints = ["a", "a", "c"]\n', "[source] joints name 'a' more than once"),
+        ('joints = ["a", "b", "c"]\nlocked = ["c"]\nlocked_at = [0.0]\n', "[source] joints and locked name 'c' more"),
+    ):
+        path.write_text(head + tail + "offset = [0.0, 0.0, 0.0]\n")
+        with pytest.raises(ValueError, match=re.escape(msg)):  # main: loaded
+            load_params(path)

@@ -432,6 +432,13 @@ def check_source(table: Mapping[str, Any], where: str = "[source]") -> dict[str,
         raise SchemaError(f"{where} sign = {sign!r}: expected 3 signs, each 1 or -1")
     out["sign"] = [int(v) for v in sign]
     out["locked"] = _strings(where, "locked", out["locked"])
+    names = out["joints"] + out["locked"]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:  # one file joint cannot be two of the package's (or driven and locked)
+        key = "joints" if len(set(out["joints"])) < 3 else "joints and locked"
+        raise SchemaError(
+            f"{where} {key} name {', '.join(map(repr, twice))} more than once: each of the file's joints maps to one"
+        )
     at = out["locked_at"]
     if (
         not isinstance(at, list)
