@@ -5,7 +5,8 @@ Every file the package writes goes through here, and so do the rules of what may
 (:func:`output_target`, :func:`check_output_path`): a regular file or a new path, never a
 folder, a device, a fifo or a socket; a symbolic link is written through (its target is
 replaced, the link stays); and never a file the command reads (compared by device and inode,
-so a symbolic or a hard link to an input is that input).
+so a symbolic or a hard link to an input is that input); nor two outputs of one command
+that are the same file (:class:`OutputSet`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ __all__ = [
     "temporary_name",
     "remove_temporaries_of",
     "output_target",
+    "OutputSet",
     "check_output_path",
     "check_output_folder",
     "atomic_path",
@@ -139,7 +141,66 @@ def _same_input(target: Path, inputs: Iterable[str | Path | None]) -> str | Path
     return None
 
 
-def check_output_path(path: str | Path, *, inputs: Iterable[str | Path | None] = (), option: str = "--out") -> Path:
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether paths ``a`` and ``b`` name one file: the same path once every link in it is
+    resolved (a file yet to be written included), or, both existing, the same device and inode
+    (a hard link)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet): different paths, different files
+        return False
+
+
+class OutputSet:
+    """The output files one command writes, so that no two of them are the same file (the
+    second would silently replace the first).
+
+    :func:`check_output_path` with ``outputs=`` claims each output here as it checks it; an
+    output that is the same file as one claimed before (the same path, through a symbolic
+    link to it or a linked folder, or a hard link) is refused, naming both options.
+    """
+
+    def __init__(self) -> None:
+        self._claimed: list[tuple[str, Path, Path]] = []
+
+    def claim(self, path: str | Path, option: str, target: str | Path | None = None) -> None:
+        """Add output ``path`` (named by ``option``), or refuse it.
+
+        Parameters
+        ----------
+        path : str or Path
+            The output as the user gave it.
+        option : str
+            How a message names it (e.g. ``"--report"``).
+        target : str or Path, optional
+            The file a write to ``path`` replaces (default :func:`output_target` of ``path``).
+
+        Raises
+        ------
+        ValueError
+            ``path`` is the same file as an output claimed before; one line naming both.
+        """
+        path = Path(path)
+        target = output_target(path) if target is None else Path(target)
+        for other_option, other_path, other_target in self._claimed:
+            if _same_file(target, other_target):
+                raise ValueError(
+                    f"{other_option} {str(other_path)!r} and {option} {str(path)!r} are the same file: one output "
+                    "would overwrite the other; give them different paths"
+                )
+        self._claimed.append((option, path, target))
+
+
+def check_output_path(
+    path: str | Path,
+    *,
+    inputs: Iterable[str | Path | None] = (),
+    option: str = "--out",
+    outputs: OutputSet | None = None,
+    label: str | None = None,
+) -> Path:
     """Refuse, before any work, an output file that must not be written.
 
     Parameters
@@ -152,6 +213,12 @@ def check_output_path(path: str | Path, *, inputs: Iterable[str | Path | None] =
         file through a symbolic or a hard link is refused too.
     option : str
         The option that named ``path``, for the message (e.g. ``"--export"``).
+    outputs : OutputSet, optional
+        The command's outputs so far: ``path`` is claimed there (:meth:`OutputSet.claim`),
+        refused when it is the same file as one of them.
+    label : str, optional
+        How the message of :meth:`OutputSet.claim` names ``path`` (default ``option``; e.g.
+        ``"--write's figure"`` for a file a command writes beside the one named).
 
     Returns
     -------
@@ -162,7 +229,7 @@ def check_output_path(path: str | Path, *, inputs: Iterable[str | Path | None] =
     ------
     ValueError
         One line naming ``option`` and ``path``: an empty path, a path :func:`output_target`
-        refuses, or a path that is one of ``inputs``.
+        refuses, a path that is one of ``inputs``, or one that is another of ``outputs``.
     """
     if str(path) == "":
         raise ValueError(f"{option}: empty path")
@@ -177,6 +244,8 @@ def check_output_path(path: str | Path, *, inputs: Iterable[str | Path | None] =
             f"{option} {str(path)!r} is the input {str(same)!r}{how}: writing it would destroy what the command "
             "reads; choose another path"
         )
+    if outputs is not None:
+        outputs.claim(path, label or option, target)
     return path
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import contextvars
 import os
 import sys
 import traceback
@@ -15,7 +16,7 @@ from pathlib import Path
 
 from .._numba import announce_compiling
 from .._version import __version__
-from ..atomic import atomic_write_json, atomic_write_text, check_output_folder, check_output_path
+from ..atomic import OutputSet, atomic_write_json, atomic_write_text, check_output_folder, check_output_path
 from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
 from ..outputs.render import (
@@ -57,12 +58,27 @@ def _inputs(*paths) -> list:
     return [p for p in paths if p] + shipped
 
 
-def _writable_file(path: str | Path, option: str, inputs=()) -> Path:
-    """Refuse an output file that cannot be written, or that is one of ``inputs`` (or a
-    shipped scenario), before any work."""
+#: The output files of the command running (:func:`main`): no two may be the same file.
+_OUTPUTS: contextvars.ContextVar[OutputSet | None] = contextvars.ContextVar("scara_mj_outputs", default=None)
+
+
+@contextlib.contextmanager
+def _command_outputs():
+    """A fresh :class:`OutputSet` for one command, which :func:`_writable_file` fills."""
+    token = _OUTPUTS.set(OutputSet())
+    try:
+        yield
+    finally:
+        _OUTPUTS.reset(token)
+
+
+def _writable_file(path: str | Path, option: str, inputs=(), label: str | None = None) -> Path:
+    """Refuse an output file that cannot be written, that is one of ``inputs`` (or a
+    shipped scenario), or that is the same file as another output of the command (``label``:
+    how that message names it, default ``option``), before any work."""
     from ..sim.runner import check_out_dir
 
-    path = check_output_path(path, inputs=_inputs(*inputs), option=option)
+    path = check_output_path(path, inputs=_inputs(*inputs), option=option, outputs=_OUTPUTS.get(), label=label)
     check_out_dir(path.parent if str(path.parent) else Path("."))
     return path
 
@@ -347,11 +363,13 @@ def _cmd_errata(args) -> int:
     from ..studies.errata import errata_markdown, gravity_figure
 
     out = _writable_file(args.write, "--write") if args.write is not None else None
-    text = errata_markdown()
+    fig = None
     if out:
         fig = out.parent / "figures" / "paper_gravity.png"
-        for f in (fig, fig.with_suffix(".svg")):
-            check_output_path(f, inputs=_inputs(), option="--write")
+        for f in (fig, fig.with_suffix(".svg")):  # before the measurements, which take a while
+            _writable_file(f, "--write", label="--write's figure")
+    text = errata_markdown()
+    if out and fig:
         gravity_figure(fig)
         atomic_write_text(out, text)
         print(f"wrote {out} and {fig}")
@@ -992,7 +1010,7 @@ def main(argv=None) -> int:
     # MuJoCo's as shipped (it measures the difference apart).
     timers = contextlib.nullcontext() if args.command == "bench" else timers_off()
     try:
-        with announce_compiling(), timers:
+        with announce_compiling(), timers, _command_outputs():
             return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
         _print_traceback(args, e)

@@ -1,0 +1,103 @@
+"""What a new user's trial of issue 33's fixes still found: two outputs of one command that
+are the same file, a replaced file's permissions widened, tolerances and addresses checked
+only after the work, logs that are no archive or have no rows, and refusals that did not name
+the option as typed. Each case is one line and exit 2 (and, where a file is at stake, its
+bytes or its mode compared before and after)."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import pytest
+
+from scara_mj.apps import cli
+from scara_mj.atomic import OutputSet, check_output_path
+
+
+def sha(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def run(argv, capsys):
+    rc = cli.main([str(a) for a in argv])
+    cap = capsys.readouterr()
+    return rc, cap.err.strip()
+
+
+def one_line(rc, err, *words):
+    lines = err.splitlines()
+    assert rc == 2, err
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+# ---- 1: two outputs of one command that are the same file ---------------------------------------
+def test_output_set_compares_files_not_names(tmp_path):
+    (tmp_path / "a.toml").write_text("a")
+    os.link(tmp_path / "a.toml", tmp_path / "hard.toml")
+    (tmp_path / "soft.json").symlink_to("a.toml")
+    (tmp_path / "dir").mkdir()
+    (tmp_path / "dir" / "up").symlink_to("..")
+    same = [
+        tmp_path / "a.toml",
+        tmp_path / "hard.toml",
+        tmp_path / "soft.json",
+        tmp_path / "dir" / "up" / "a.toml",
+        tmp_path / "dir" / ".." / "a.toml",
+    ]
+    for other in same:
+        outs = OutputSet()
+        check_output_path(tmp_path / "a.toml", option="--out", outputs=outs)
+        with pytest.raises(ValueError) as e:
+            check_output_path(other, option="--report", outputs=outs)
+        assert str(e.value) == (
+            f"--out {str(tmp_path / 'a.toml')!r} and --report {str(other)!r} are the same file: one output would "
+            "overwrite the other; give them different paths"
+        )
+    # a new path twice (neither exists yet) is the same file too; two different files are not
+    outs = OutputSet()
+    check_output_path(tmp_path / "new.toml", option="--out", outputs=outs)
+    with pytest.raises(ValueError, match=r"^--out .*new\.toml' and --report .*new\.toml' are the same file"):
+        check_output_path(tmp_path / "dir" / ".." / "new.toml", option="--report", outputs=outs)
+    check_output_path(tmp_path / "other.json", option="--report", outputs=outs)
+
+
+IDENTIFY_SAME = [
+    ("--out and --report", ["--out", "P", "--report", "P"], "--out 'P' and --report 'P'"),
+    ("--report through a link", ["--out", "P", "--report", "L"], "--out 'P' and --report 'L'"),
+    (
+        "--report and --figure",
+        ["--out", "q.toml", "--report", "f.png", "--check", "LOG", "--figure", "f"],
+        "--report 'f.png' and --figure 'f.png'",
+    ),
+]
+
+
+@pytest.mark.parametrize("name, args, text", IDENTIFY_SAME, ids=[c[0] for c in IDENTIFY_SAME])
+def test_identify_refuses_two_outputs_that_are_one_file(tmp_path, capsys, monkeypatch, name, args, text):
+    monkeypatch.chdir(tmp_path)
+    Path("log.npz").write_bytes(b"not read: refused before")
+    Path("L").symlink_to("P")
+    before = sorted(os.listdir("."))
+    rc, err = run(["identify", "log.npz", *[{"LOG": "log.npz"}.get(a, a) for a in args]], capsys)
+    one_line(rc, err, f"scara-mj identify: error: {text} are the same file")
+    assert sorted(os.listdir(".")) == before  # nothing written
+
+
+def test_errata_refuses_a_page_that_is_its_own_figure(tmp_path, capsys):
+    """``--write E/paper_gravity.png`` with ``E/figures -> .``: the figure is the page."""
+    (tmp_path / "E").mkdir()
+    (tmp_path / "E" / "figures").symlink_to(".")
+    page = tmp_path / "E" / "paper_gravity.png"
+    rc, err = run(["errata", "--write", page], capsys)
+    one_line(
+        rc,
+        err,
+        f"--write {str(page)!r} and --write's figure {str(tmp_path / 'E' / 'figures' / 'paper_gravity.png')!r} "
+        "are the same file",
+    )
+    assert os.listdir(tmp_path / "E") == ["figures"]
