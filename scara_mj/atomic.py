@@ -30,6 +30,7 @@ __all__ = [
     "check_output_path",
     "check_output_folder",
     "atomic_path",
+    "replace_onto",
     "atomic_write_bytes",
     "atomic_write_text",
     "atomic_write_json",
@@ -330,9 +331,46 @@ def atomic_path(path: str | Path, *, keep_suffix: bool = False) -> Iterator[Path
     tmp = temporary_name(target, keep_suffix=keep_suffix)
     try:
         yield tmp
-        os.replace(tmp, output_target(path))
+        replace_onto(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def replace_onto(tmp: str | Path, path: str | Path) -> Path:
+    """Rename the finished temporary file ``tmp`` onto :func:`output_target` of ``path``,
+    with the permissions of the file it replaces.
+
+    A temporary is created with the umask's mode (0644 for most users), so a rename alone
+    would widen a 0600 file to 0644; the file replaced keeps its own mode bits (set-id and
+    sticky included) instead. A new file keeps the umask's.
+
+    Parameters
+    ----------
+    tmp : str or Path
+        The temporary file, complete, in the target's folder.
+    path : str or Path
+        The output as asked for (a symbolic link is written through).
+
+    Returns
+    -------
+    Path
+        The file replaced or created.
+
+    Raises
+    ------
+    ValueError
+        As :func:`output_target` (checked again at the rename: a fifo made at the path
+        meanwhile is not replaced).
+    """
+    target = output_target(path)
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        mode = None
+    if mode is not None:
+        os.chmod(tmp, stat.S_IMODE(mode))
+    os.replace(tmp, target)
+    return target
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

@@ -8,12 +8,20 @@ from __future__ import annotations
 
 import hashlib
 import os
+import stat
 from pathlib import Path
 
 import pytest
 
 from scara_mj.apps import cli
-from scara_mj.atomic import OutputSet, check_output_path
+from scara_mj.atomic import (
+    OutputSet,
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_json,
+    atomic_write_text,
+    check_output_path,
+)
 
 
 def sha(path) -> str:
@@ -101,3 +109,50 @@ def test_errata_refuses_a_page_that_is_its_own_figure(tmp_path, capsys):
         "are the same file",
     )
     assert os.listdir(tmp_path / "E") == ["figures"]
+
+
+# ---- 2: a replaced file keeps its permissions -----------------------------------------------------
+@pytest.fixture
+def umask_022():
+    old = os.umask(0o022)
+    yield
+    os.umask(old)
+
+
+def _mode(path) -> int:
+    return stat.S_IMODE(os.stat(path).st_mode)
+
+
+def test_the_atomic_writers_keep_the_mode_of_the_file_they_replace(tmp_path, umask_022):
+    secret = tmp_path / "secret.json"
+    secret.write_text("old")
+    os.chmod(secret, 0o600)
+    atomic_write_json(secret, {"new": 1})
+    assert secret.read_text() == '{\n  "new": 1\n}' and _mode(secret) == 0o600
+    # through a symbolic link: the file it points to keeps its mode (the link is a link)
+    shared = tmp_path / "shared.txt"
+    shared.write_text("old")
+    os.chmod(shared, 0o2750)  # set-group-id too: every mode bit is kept
+    (tmp_path / "link.txt").symlink_to("shared.txt")
+    atomic_write_text(tmp_path / "link.txt", "new")
+    assert shared.read_text() == "new" and _mode(shared) == 0o2750
+    # a new file gets the umask's mode, 0o666 & ~0o022
+    atomic_write_bytes(tmp_path / "new.bin", b"x")
+    assert _mode(tmp_path / "new.bin") == 0o644
+    # a writer given the temporary (the video's path): the same
+    video = tmp_path / "v.mp4"
+    video.write_bytes(b"old")
+    os.chmod(video, 0o640)
+    with atomic_path(video, keep_suffix=True) as tmp:
+        tmp.write_bytes(b"new")
+    assert video.read_bytes() == b"new" and _mode(video) == 0o640
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.txt", "new.bin", "secret.json", "shared.txt", "v.mp4"]
+
+
+def test_a_command_replacing_a_private_file_keeps_it_private(tmp_path, capsys, umask_022):
+    out = tmp_path / "model.xml"
+    out.write_text("old")
+    os.chmod(out, 0o600)
+    rc, err = run(["model", "--out", out], capsys)
+    assert rc == 0, err
+    assert out.read_text().startswith("<mujoco") and _mode(out) == 0o600

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .._progress import progress_bar
-from ..atomic import atomic_path, output_target, temporary_name
+from ..atomic import atomic_path, output_target, replace_onto, temporary_name
 
 __all__ = [
     "gl_backend",
@@ -787,7 +787,7 @@ def render_log(
         if writer is not None and tmp_mp4 is not None and mp4 is not None:
             writer.close()
             writer = None
-            os.replace(tmp_mp4, output_target(mp4))
+            replace_onto(tmp_mp4, mp4)
             paths["mp4"] = Path(mp4)
         if gif is not None:
             starts = np.arange(len(gif_frames)) * options.gif_stride / options.fps
