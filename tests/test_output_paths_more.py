@@ -156,3 +156,22 @@ def test_a_command_replacing_a_private_file_keeps_it_private(tmp_path, capsys, u
     rc, err = run(["model", "--out", out], capsys)
     assert rc == 0, err
     assert out.read_text().startswith("<mujoco") and _mode(out) == 0o600
+
+
+# ---- 3: validate's tolerance ------------------------------------------------------------------------
+@pytest.mark.parametrize("tol", ["nan", "-1", "0", "inf"])
+def test_validate_refuses_a_tolerance_that_is_not_finite_and_positive(capsys, monkeypatch, tol):
+    import scara_mj.model.validate as val
+
+    monkeypatch.setattr(val, "_check_params", lambda *a, **k: pytest.fail("validated with --tol " + tol))
+    rc, err = run(["validate", "--samples", "3", "--tol", tol], capsys)
+    shown = repr(float(tol))
+    one_line(rc, err, f"scara-mj validate: error: --tol = {shown}: must be a finite number > 0")
+
+
+@pytest.mark.parametrize("tol", [float("nan"), -1.0, 0, float("inf"), True, "1e-9"])
+def test_cross_validate_refuses_the_same_tolerances(tol):
+    from scara_mj.model.validate import cross_validate
+
+    with pytest.raises(ValueError, match=r"^tol = .*: must be a finite number > 0"):
+        cross_validate(samples=1, tol=tol)

@@ -94,10 +94,11 @@ def _check_view_args(args) -> None:
 
 # ---- commands -------------------------------------------------------------------------------
 def _cmd_validate(args) -> int:
-    from ..model.validate import cross_validate, random_sets_for
+    from ..model.validate import check_tolerance, cross_validate, random_sets_for
 
     if args.samples < 1:
         raise ValueError(f"--samples = {args.samples}: must be >= 1")
+    check_tolerance(args.tol, "--tol")
     json_path = _writable_file(args.json, "--json", [args.params]) if args.json is not None else None
     if args.random:
         sets = random_sets_for(args.samples)
@@ -632,7 +633,7 @@ def _add_model_commands(sub):
     )
     sp.add_argument("--samples", type=int, default=200, help="random states to compare (default 200)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the random states and parameter sets (default 0)")
-    sp.add_argument("--tol", type=float, default=1e-9, help="relative tolerance of PASS (default 1e-9)")
+    sp.add_argument("--tol", type=float, default=1e-9, help="relative tolerance of PASS, finite and > 0 (default 1e-9)")
     sp.add_argument("--json", metavar="PATH", help="also write the report as JSON")
     sp.set_defaults(func=_cmd_validate)
 

@@ -32,6 +32,7 @@ comparison: the analytic model has no such term.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from dataclasses import dataclass, field
 
@@ -41,7 +42,14 @@ from . import dynamics as dyn
 from . import kinematics as kin
 from .params import ScaraParams, random_params
 
-__all__ = ["QUANTITIES", "ValidationReport", "cross_validate", "sample_state", "compare_with_source"]
+__all__ = [
+    "QUANTITIES",
+    "ValidationReport",
+    "cross_validate",
+    "check_tolerance",
+    "sample_state",
+    "compare_with_source",
+]
 
 QUANTITIES = ("M", "bias", "passive", "inverse", "forward", "FK", "Jacobian", "energy")
 
@@ -172,6 +180,32 @@ def random_sets_for(samples: int) -> int:
     return max(1, -(-int(samples) // SAMPLES_PER_RANDOM_SET))
 
 
+def check_tolerance(tol, name: str = "tol") -> float:
+    """Refuse a tolerance of PASS that is no finite number > 0 (NaN would fail every
+    quantity, 0 or less all but exact ones: a FAIL that says nothing about the model).
+
+    Parameters
+    ----------
+    tol : float
+        The relative tolerance.
+    name : str
+        What the message calls it (``"--tol"`` on the command line).
+
+    Returns
+    -------
+    float
+        ``tol``.
+
+    Raises
+    ------
+    ValueError
+        One line naming ``name``, the value and the range.
+    """
+    if isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not (math.isfinite(tol) and float(tol) > 0):
+        raise ValueError(f"{name} = {tol!r}: must be a finite number > 0 (the relative error a quantity may have)")
+    return float(tol)
+
+
 def cross_validate(
     params: ScaraParams | None = None,
     *,
@@ -195,7 +229,7 @@ def cross_validate(
         If > 0, the samples are spread over this many random valid parameter sets (random
         geometry, masses, inertias, springs, dampers, gravity direction and payload).
     tol : float
-        Relative tolerance for PASS.
+        Relative tolerance for PASS, finite and > 0 (:func:`check_tolerance`).
     off_axis : bool
         With ``random_sets``: the random sets also have their links' centres of mass off the
         links' axes and the quill's off its slide axis.
@@ -204,6 +238,7 @@ def cross_validate(
         raise ValueError(f"samples = {samples}: must be >= 1")
     if random_sets < 0:
         raise ValueError(f"random_sets = {random_sets}: must be >= 0")
+    check_tolerance(tol)
     rng = np.random.default_rng(seed)
     rep = ValidationReport(tol=tol)
     t0 = time.perf_counter()
