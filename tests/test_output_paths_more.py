@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import socket
 import stat
 from pathlib import Path
 
@@ -175,3 +176,49 @@ def test_cross_validate_refuses_the_same_tolerances(tol):
 
     with pytest.raises(ValueError, match=r"^tol = .*: must be a finite number > 0"):
         cross_validate(samples=1, tol=tol)
+
+
+# ---- 4: an address that cannot be served on, refused before the run ---------------------------------
+HOLD = (
+    '[controller]\nname = "pd"\n[trajectory]\ntype = "hold"\ntarget = [0.2, 0.4, 0.05]\nduration = 0.04\n'
+    "[sim]\nduration = 0.05\n"
+)
+
+
+def test_simulate_view_refuses_a_port_in_use_before_the_run(tmp_path, capsys):
+    (tmp_path / "hold.toml").write_text(HOLD)
+    out = tmp_path / "out"
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        port = busy.getsockname()[1]
+        argv = ["simulate", tmp_path / "hold.toml", "--out", out, "--view", "--port", port, "--no-progress"]
+        rc, err = run(argv, capsys)
+    one_line(rc, err, f"cannot serve on host '127.0.0.1', port {port}: ", "choose another --host or --port")
+    assert not out.exists()  # refused before the run
+
+
+def test_simulate_view_refuses_an_address_not_of_this_machine_before_the_run(tmp_path, capsys):
+    """192.0.2.1 is TEST-NET-1 (RFC 5737): no machine has it, so it cannot be bound."""
+    (tmp_path / "hold.toml").write_text(HOLD)
+    out = tmp_path / "out"
+    rc, err = run(["simulate", tmp_path / "hold.toml", "--out", out, "--view", "--host", "192.0.2.1"], capsys)
+    one_line(rc, err, "cannot serve on host '192.0.2.1', port 8765: ", "choose another --host or --port")
+    assert not out.exists()
+
+
+def test_a_serve_that_fails_after_the_run_says_where_the_log_is(tmp_path, capsys, monkeypatch):
+    import scara_mj.outputs.viewer as viewer
+
+    def refuse(*a, **k):
+        raise ValueError("cannot serve on host '127.0.0.1', port 1: taken meanwhile")
+
+    monkeypatch.setattr(viewer, "ViewerServer", refuse)
+    (tmp_path / "hold.toml").write_text(HOLD)
+    out = tmp_path / "out"
+    rc, err = run(["simulate", tmp_path / "hold.toml", "--out", out, "--view", "--port", "0", "--no-progress"], capsys)
+    assert rc == 2 and (out / "log.npz").is_file(), err
+    assert err.splitlines()[-1] == (
+        "scara-mj simulate: error: cannot serve on host '127.0.0.1', port 1: taken meanwhile; "
+        f"the run's log is {out / 'log.npz'} (scara-mj view serves it)"
+    )

@@ -89,7 +89,7 @@ def _check_view_args(args) -> None:
 
     check_frame_options(args.view_fps, args.max_frames, names=("--view-fps", "--max-frames"))
     if getattr(args, "export", None) is None:
-        check_address(args.host, args.port, port_name="--port")
+        check_address(args.host, args.port, port_name="--port", bind=True)
 
 
 # ---- commands -------------------------------------------------------------------------------
@@ -220,7 +220,10 @@ def _cmd_simulate(args) -> int:
         print(m["verdict"]["text"])
     print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}")
     if args.view:
-        _view(log, args)
+        try:
+            _view(log, args)
+        except ValueError as e:  # the run is done and saved: say where
+            raise ValueError(f"{e}; the run's log is {out / 'log.npz'} (scara-mj view serves it)") from None
     if args.video:
         from ..outputs.render import describe_written, render_log
 

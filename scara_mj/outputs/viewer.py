@@ -90,7 +90,7 @@ def check_frame_options(
         raise ValueError(f"{names[1]} = {max_frames!r}: an integer in [2, 10000]")
 
 
-def check_address(host: str, port: int, *, port_name: str = "port") -> socket.AddressFamily:
+def check_address(host: str, port: int, *, port_name: str = "port", bind: bool = False) -> socket.AddressFamily:
     """Refuse an address :class:`ViewerServer` cannot serve on, before the work that needs it.
 
     Parameters
@@ -101,6 +101,10 @@ def check_address(host: str, port: int, *, port_name: str = "port") -> socket.Ad
         A TCP port in [0, 65535] (0: any free one).
     port_name : str
         What the message calls ``port`` (a command's option, e.g. ``"--port"``).
+    bind : bool
+        Also bind a socket to the address and close it again: a port in use or an address
+        this machine does not have is refused now, not after a run (the server binds it
+        again later; another program may take the port in between).
 
     Returns
     -------
@@ -110,8 +114,8 @@ def check_address(host: str, port: int, *, port_name: str = "port") -> socket.Ad
     Raises
     ------
     ValueError
-        A port out of range, IPv6 where this Python has none, or a host that does not
-        resolve; naming the host or the port.
+        A port out of range, IPv6 where this Python has none, a host that does not
+        resolve, or (``bind``) an address that cannot be bound; naming the host or the port.
     """
     if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
         raise ValueError(f"{port_name} = {port!r}: an integer in [0, 65535] (0: any free port)")
@@ -132,7 +136,24 @@ def check_address(host: str, port: int, *, port_name: str = "port") -> socket.Ad
         ) from None
     if v6 is None:
         v6 = socket.AF_INET not in found and socket.AF_INET6 in found and socket.has_ipv6
-    return socket.AF_INET6 if v6 else socket.AF_INET
+    family = socket.AF_INET6 if v6 else socket.AF_INET
+    if bind:
+        try:
+            with socket.socket(family, socket.SOCK_STREAM) as s:
+                # as the server binds (allow_reuse_address): a port in TIME_WAIT is free to it
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                s.bind((name, port))
+        except OSError as e:
+            raise _cannot_bind(host, port, e) from None
+    return family
+
+
+def _cannot_bind(host: str, port: int, e: OSError) -> ValueError:
+    """The refusal of an address that cannot be bound (in use, or not this machine's)."""
+    return ValueError(
+        f"cannot serve on host {host!r}, port {port}: {e.strerror or e}; choose another --host or --port "
+        "(--port 0: any free one)"
+    )
 
 
 def frame_rows(t, fps: float = 25.0, max_frames: int = 400) -> np.ndarray:
@@ -500,10 +521,7 @@ class ViewerServer:
         try:
             self._httpd = Server((host.strip("[]"), port), Handler)
         except OSError as e:  # in use, or an address this machine does not have
-            raise ValueError(
-                f"cannot serve on host {host!r}, port {port}: {e.strerror or e}; choose another --host or --port "
-                "(--port 0: any free one)"
-            ) from None
+            raise _cannot_bind(host, port, e) from None
         addr = self._httpd.server_address
         self.host, self.port = str(addr[0]), int(addr[1])
         self._thread = threading.Thread(target=self._httpd.serve_forever, name="scara-mj view", daemon=True)
