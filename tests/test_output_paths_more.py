@@ -222,3 +222,41 @@ def test_a_serve_that_fails_after_the_run_says_where_the_log_is(tmp_path, capsys
         "scara-mj simulate: error: cannot serve on host '127.0.0.1', port 1: taken meanwhile; "
         f"the run's log is {out / 'log.npz'} (scara-mj view serves it)"
     )
+
+
+# ---- 5: a single NumPy array (.npy) named .npz --------------------------------------------------------
+NPY_CASES = [
+    ("view", ["view", "LOG", "--export", "p.html"]),
+    ("render", ["render", "LOG", "--out", "v.gif", "--no-progress"]),
+    ("identify", ["identify", "LOG", "--out", "p.toml"]),
+    ("identify --check", ["identify", "GOOD", "--check", "LOG", "--out", "p.toml"]),
+]
+
+
+@pytest.mark.parametrize("name, argv", NPY_CASES, ids=[c[0] for c in NPY_CASES])
+def test_a_npy_file_named_npz_is_one_line(tmp_path, capsys, monkeypatch, name, argv):
+    import numpy as np
+
+    monkeypatch.chdir(tmp_path)
+    with open("plain.npz", "wb") as f:  # np.save would append .npy to the name
+        np.save(f, np.zeros((10, 3)))
+    good = tmp_path / "good.csv"  # a log identify reads, for --check's case (refused before the fit)
+    t = np.arange(300) * 1e-3
+    rows = np.column_stack([t, np.sin(t[:, None] * [1, 2, 3]), np.cos(t[:, None] * [1, 2, 3])])
+    good.write_text("t,q1,q2,q3,tau1,tau2,tau3\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()))
+    rc, err = run([{"LOG": "plain.npz", "GOOD": good}.get(a, a) for a in argv], capsys)
+    one_line(rc, err, f"scara-mj {argv[0]}: error: log 'plain.npz': a single NumPy array (.npy), not an .npz archive")
+    assert sorted(os.listdir(".")) == ["good.csv", "plain.npz"]
+
+
+def test_read_npz_says_a_npy_file_is_no_archive(tmp_path):
+    import numpy as np
+
+    from scara_mj.sim.log import read_npz
+
+    path = tmp_path / "x.npz"
+    with open(path, "wb") as f:
+        np.save(f, np.arange(4.0))
+    with pytest.raises(ValueError) as e:
+        read_npz(path)
+    assert str(e.value) == f"log {str(path)!r}: a single NumPy array (.npy), not an .npz archive of a log"

@@ -55,11 +55,12 @@ def read_npz(path, *, required=(), what: str = "a log") -> dict[str, np.ndarray]
     if path.is_dir():
         raise ValueError(f"{label} is a folder, not a file")
     try:
-        with np.load(path, allow_pickle=False) as z:
-            if not hasattr(z, "files"):
-                raise ValueError("it holds a single array, not an archive of arrays")
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):  # an .npy file, read whole and closed already
+            raise _Refusal(f"{label}: a single NumPy array (.npy), not an .npz archive of a log")
+        with z:
             arrays = {k: _array(z, k, label, what) for k in z.files}
-    except _ObjectArray as e:
+    except _Refusal as e:
         raise ValueError(str(e)) from None
     except (zipfile.BadZipFile, EOFError, zlib.error):
         raise ValueError(f"{label} is not {what}: the archive is truncated or damaged") from None
@@ -74,8 +75,9 @@ def read_npz(path, *, required=(), what: str = "a log") -> dict[str, np.ndarray]
     return arrays
 
 
-class _ObjectArray(Exception):
-    """An archive's array of Python objects (its message is the one-line refusal)."""
+class _Refusal(Exception):
+    """An archive's array of Python objects, or a file that is no archive (its message is the
+    one-line refusal)."""
 
 
 def _array(z, key: str, label: str, what: str) -> np.ndarray:
@@ -86,7 +88,7 @@ def _array(z, key: str, label: str, what: str) -> np.ndarray:
     except ValueError as e:
         if "allow_pickle" not in str(e):
             raise
-        raise _ObjectArray(
+        raise _Refusal(
             f"{label}: array {key!r} holds Python objects (dtype object); {what} holds only numeric "
             "arrays (objects are never unpickled: that can run code)"
         ) from None
