@@ -260,3 +260,35 @@ def test_read_npz_says_a_npy_file_is_no_archive(tmp_path):
     with pytest.raises(ValueError) as e:
         read_npz(path)
     assert str(e.value) == f"log {str(path)!r}: a single NumPy array (.npy), not an .npz archive of a log"
+
+
+# ---- 6: a log with no rows -------------------------------------------------------------------------
+EMPTY_CASES = [
+    ("view", ["view", "LOG", "--export", "p.html"]),
+    ("render", ["render", "LOG", "--out", "v.gif", "--no-progress"]),
+    ("identify", ["identify", "LOG", "--out", "p.toml"]),
+]
+
+
+@pytest.mark.parametrize("name, argv", EMPTY_CASES, ids=[c[0] for c in EMPTY_CASES])
+def test_a_log_with_no_rows_is_refused_naming_it(tmp_path, capsys, monkeypatch, name, argv):
+    import json
+
+    import numpy as np
+
+    from scara_mj.sim.log import LOG_COLUMNS
+
+    monkeypatch.chdir(tmp_path)
+    arrays = {k: np.zeros((0,) if c is None else (0, c)) for k, c in LOG_COLUMNS.items()}
+    arrays["meta_json"] = np.array(json.dumps({"meta": {}, "events": []}))
+    np.savez(tmp_path / "empty.npz", **arrays)
+    rc, err = run([{"LOG": "empty.npz"}.get(a, a) for a in argv], capsys)
+    assert one_line(rc, err) == f"scara-mj {argv[0]}: error: log 'empty.npz': no rows"
+    assert os.listdir(".") == ["empty.npz"]
+
+
+def test_a_csv_log_with_a_header_and_no_rows_is_refused_naming_it(tmp_path, capsys):
+    log = tmp_path / "head.csv"
+    log.write_text("t,q1,q2,q3,tau1,tau2,tau3\n")
+    rc, err = run(["identify", log, "--out", tmp_path / "p.toml"], capsys)
+    assert one_line(rc, err) == f"scara-mj identify: error: log {str(log)!r}: no rows"

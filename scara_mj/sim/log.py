@@ -132,7 +132,8 @@ def check_log_arrays(arrays: Mapping[str, Any], where: str = "log", names=None) 
     Raises
     ------
     ValueError
-        One line naming ``where``, the array, its shape or dtype and the expected one.
+        One line naming ``where``, the array, its shape or dtype and the expected one; or
+        that the log has no rows.
     """
     names = list(arrays) if names is None else list(names)
     if "t" not in names:
@@ -161,6 +162,8 @@ def check_log_arrays(arrays: Mapping[str, Any], where: str = "log", names=None) 
                 f"{where}: array {k!r} has shape {a.shape}; expected {_shape_text(want)} "
                 f"(a row for each of the {n} times in t{_columns_text(k)})"
             )
+    if n == 0:  # nothing to show, render or fit (a reader would fail on row -1)
+        raise ValueError(f"{where}: no rows")
     check_time_axis(t, where)
     return n
 
