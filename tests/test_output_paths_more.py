@@ -292,3 +292,31 @@ def test_a_csv_log_with_a_header_and_no_rows_is_refused_naming_it(tmp_path, caps
     log.write_text("t,q1,q2,q3,tau1,tau2,tau3\n")
     rc, err = run(["identify", log, "--out", tmp_path / "p.toml"], capsys)
     assert one_line(rc, err) == f"scara-mj identify: error: log {str(log)!r}: no rows"
+
+
+# ---- 7 and 9: an output whose folder is blocked names the option -----------------------------------
+@pytest.mark.parametrize("kind", ["file", "fifo"])
+def test_errata_refuses_a_figures_folder_that_is_not_one(tmp_path, capsys, kind):
+    (tmp_path / "E").mkdir()
+    blocker = tmp_path / "E" / "figures"
+    blocker.write_text("x") if kind == "file" else os.mkfifo(blocker)
+    rc, err = run(["errata", "--write", tmp_path / "E" / "e.md"], capsys)
+    one_line(
+        rc,
+        err,
+        f"scara-mj errata: error: --write {str(blocker / 'paper_gravity.png')!r}: output folder {str(blocker)!r} "
+        "is not writable",
+    )
+    assert os.listdir(tmp_path / "E") == ["figures"]
+    assert (stat.S_ISREG if kind == "file" else stat.S_ISFIFO)(os.lstat(blocker).st_mode)
+
+
+def test_an_export_into_a_file_names_the_option(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    Path("log.npz").write_bytes(b"x")
+    rc, err = run(["view", "log.npz", "--export", "log.npz/x.html"], capsys)
+    assert one_line(rc, err) == (
+        "scara-mj view: error: --export 'log.npz/x.html': output folder 'log.npz' is not writable: it is a file, "
+        "not a folder (give a folder; it is made if missing)"
+    )
+    assert Path("log.npz").read_bytes() == b"x"

@@ -79,7 +79,10 @@ def _writable_file(path: str | Path, option: str, inputs=(), label: str | None =
     from ..sim.runner import check_out_dir
 
     path = check_output_path(path, inputs=_inputs(*inputs), option=option, outputs=_OUTPUTS.get(), label=label)
-    check_out_dir(path.parent if str(path.parent) else Path("."))
+    try:
+        check_out_dir(path.parent if str(path.parent) else Path("."))
+    except ValueError as e:  # the folder's message, with the option as typed
+        raise ValueError(f"{option} {str(path)!r}: {e}") from None
     return path
 
 
