@@ -320,3 +320,14 @@ def test_an_export_into_a_file_names_the_option(tmp_path, capsys, monkeypatch):
         "not a folder (give a folder; it is made if missing)"
     )
     assert Path("log.npz").read_bytes() == b"x"
+
+
+# ---- 8: identify --help on --cutoff-hz --------------------------------------------------------------
+def test_identify_help_does_not_call_the_default_the_nyquist_frequency():
+    sub = next(a for a in cli.build_parser()._actions if a.dest == "command")
+    text = " ".join(sub.choices["identify"].format_help().split())
+    assert "Nyquist frequency (20 Hz)" not in text
+    assert (
+        "--cutoff-hz CUTOFF_HZ zero-phase low-pass cutoff, Hz: > 0 and below the log's Nyquist frequency (half "
+        "its sampling rate) (default 20.0)"
+    ) in text

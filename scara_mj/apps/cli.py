@@ -829,7 +829,7 @@ def _add_study_commands(sub):
         "--cutoff-hz",
         type=float,
         default=20.0,
-        help="low-pass cutoff of the zero-phase filter, > 0 and below the log's Nyquist frequency (20 Hz)",
+        help="zero-phase low-pass cutoff, Hz: > 0 and below the log's Nyquist frequency (half its sampling rate)",
     )
     sp.add_argument(
         "--reversals",
