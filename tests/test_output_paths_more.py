@@ -331,3 +331,37 @@ def test_identify_help_does_not_call_the_default_the_nyquist_frequency():
         "--cutoff-hz CUTOFF_HZ zero-phase low-pass cutoff, Hz: > 0 and below the log's Nyquist frequency (half "
         "its sampling rate) (default 20.0)"
     ) in text
+
+
+# ---- 9: the video options named as typed --------------------------------------------------------------
+VIDEO_CASES = [
+    (["--size", "0x0"], "--size: width = 0 must be an integer in [64, 1280] px"),
+    (["--size", "abc"], "--size = 'abc': expected WIDTHxHEIGHT, e.g. 640x480"),
+    (["--size", "320x250"], "--size = 320x250: width and height must be multiples of 16 (H.264 blocks)"),
+    (["--fps", "nan"], "--fps = nan must lie in [1, 120]"),
+    (["--fps", "0"], "--fps = 0.0 must lie in [1, 120]"),
+]
+
+
+@pytest.mark.parametrize("command", ["render", "demo", "simulate"])
+@pytest.mark.parametrize("args, text", VIDEO_CASES, ids=[" ".join(c[0]) for c in VIDEO_CASES])
+def test_the_video_options_are_named_as_typed(tmp_path, capsys, monkeypatch, command, args, text):
+    monkeypatch.chdir(tmp_path)
+    Path("log.npz").write_bytes(b"not read: refused before")
+    argv = {
+        "render": ["render", "log.npz", "--out", "v.gif"],
+        "demo": ["demo", "--out", "d"],
+        "simulate": ["simulate", "paper_path", "--out", "d", "--video"],
+    }[command]
+    rc, err = run([*argv, *args, "--no-progress"], capsys)
+    assert one_line(rc, err) == f"scara-mj {command}: error: {text}"
+    assert os.listdir(".") == ["log.npz"]
+
+
+def test_check_video_options_names_the_fields_by_default():
+    from scara_mj.outputs.render import VideoOptions, check_video_options
+
+    with pytest.raises(ValueError, match=r"^fps = nan must lie in \[1, 120\]$"):
+        check_video_options(VideoOptions(fps=float("nan")))
+    with pytest.raises(ValueError, match=r"^size: width = 0 must be"):
+        check_video_options(VideoOptions(width=0))

@@ -315,6 +315,7 @@ def _cmd_compare(args) -> int:
 def _cmd_demo(args) -> int:
     from .demo import run_demo
 
+    _video_options(args)  # run_demo checks them too, by their Python names: here as typed
     m = run_demo(
         out=args.out,
         scenario=args.scenario,
@@ -613,9 +614,9 @@ def _video_options(args):
     """The checked :class:`VideoOptions` of --size/--fps/--camera/--profile."""
     from .demo import parse_size
 
-    w, h = parse_size(args.size)
+    w, h = parse_size(args.size, "--size")
     opts = VideoOptions(width=w, height=h, fps=float(args.fps), camera=args.camera, profile=args.profile)
-    check_video_options(opts)
+    check_video_options(opts, names={k: f"--{k}" for k in ("size", "fps", "camera", "profile")})
     return opts
 
 

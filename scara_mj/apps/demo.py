@@ -18,12 +18,13 @@ from ..sim.scenario import load_scenario, scenario_world
 __all__ = ["parse_size", "run_demo"]
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``WIDTHxHEIGHT`` as two integers (px); ValueError naming the text otherwise."""
+def parse_size(text: str, name: str = "size") -> tuple[int, int]:
+    """``WIDTHxHEIGHT`` as two integers (px); ValueError naming the text (and ``name``, what
+    the message calls it, e.g. ``"--size"``) otherwise."""
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise ValueError(f"size = {text!r}: expected WIDTHxHEIGHT, e.g. 640x480") from None
+        raise ValueError(f"{name} = {text!r}: expected WIDTHxHEIGHT, e.g. 640x480") from None
     return w, h
 
 

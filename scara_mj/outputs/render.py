@@ -27,6 +27,7 @@ import gc
 import math
 import os
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -214,20 +215,41 @@ FPS_RANGE = (1.0, 120.0)
 CAMERAS = ("overview", "top", "tracking")
 
 
-def check_video_options(o: VideoOptions) -> None:
-    """Refuse options no video can be made with, naming the field and its range."""
+def check_video_options(o: VideoOptions, *, names: Mapping[str, str] | None = None) -> None:
+    """Refuse options no video can be made with, naming the field and its range.
+
+    Parameters
+    ----------
+    o : VideoOptions
+        The options.
+    names : mapping of str to str, optional
+        What the messages call ``size`` (width and height), ``fps``, ``camera`` and
+        ``profile`` (a command's options, e.g. ``{"fps": "--fps"}``); default their names.
+
+    Raises
+    ------
+    ValueError
+        One line naming the option, its value and its range.
+    """
+    name = {k: k for k in ("size", "fps", "camera", "profile")} | dict(names or {})
     if not (isinstance(o.width, int) and WIDTH_RANGE[0] <= o.width <= WIDTH_RANGE[1]):
-        raise ValueError(f"size: width = {o.width!r} must be an integer in [{WIDTH_RANGE[0]}, {WIDTH_RANGE[1]}] px")
+        raise ValueError(
+            f"{name['size']}: width = {o.width!r} must be an integer in [{WIDTH_RANGE[0]}, {WIDTH_RANGE[1]}] px"
+        )
     if not (isinstance(o.height, int) and HEIGHT_RANGE[0] <= o.height <= HEIGHT_RANGE[1]):
-        raise ValueError(f"size: height = {o.height!r} must be an integer in [{HEIGHT_RANGE[0]}, {HEIGHT_RANGE[1]}] px")
+        raise ValueError(
+            f"{name['size']}: height = {o.height!r} must be an integer in [{HEIGHT_RANGE[0]}, {HEIGHT_RANGE[1]}] px"
+        )
     if o.width % 16 or o.height % 16:
-        raise ValueError(f"size = {o.width}x{o.height}: width and height must be multiples of 16 (H.264 blocks)")
+        raise ValueError(
+            f"{name['size']} = {o.width}x{o.height}: width and height must be multiples of 16 (H.264 blocks)"
+        )
     if isinstance(o.fps, bool) or not isinstance(o.fps, (int, float)) or not (FPS_RANGE[0] <= o.fps <= FPS_RANGE[1]):
-        raise ValueError(f"fps = {o.fps!r} must lie in [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}]")
+        raise ValueError(f"{name['fps']} = {o.fps!r} must lie in [{FPS_RANGE[0]:g}, {FPS_RANGE[1]:g}]")
     if o.camera not in CAMERAS:
-        raise ValueError(f"camera = {o.camera!r}: choose {', '.join(CAMERAS)}")
+        raise ValueError(f"{name['camera']} = {o.camera!r}: choose {', '.join(CAMERAS)}")
     if o.profile not in ("auto", *PROFILES):
-        raise ValueError(f"profile = {o.profile!r}: choose auto, {', '.join(PROFILES)}")
+        raise ValueError(f"{name['profile']} = {o.profile!r}: choose auto, {', '.join(PROFILES)}")
     for k in ("gif_stride", "gif_scale"):
         v = getattr(o, k)
         if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 8:
