@@ -365,3 +365,27 @@ def test_check_video_options_names_the_fields_by_default():
         check_video_options(VideoOptions(fps=float("nan")))
     with pytest.raises(ValueError, match=r"^size: width = 0 must be"):
         check_video_options(VideoOptions(width=0))
+
+
+# ---- 10: an empty --host ------------------------------------------------------------------------------
+@pytest.mark.parametrize("command", ["view", "simulate"])
+def test_an_empty_host_is_refused_not_served_on_every_interface(tmp_path, capsys, monkeypatch, command):
+    monkeypatch.setattr(cli, "serve_until_interrupted", lambda server: pytest.fail(f"served on {server.url}"))
+    (tmp_path / "hold.toml").write_text(HOLD)
+    (tmp_path / "log.npz").write_bytes(b"not read: refused before")
+    argv = {
+        "view": ["view", tmp_path / "log.npz"],
+        "simulate": ["simulate", tmp_path / "hold.toml", "--out", tmp_path / "out", "--view", "--no-progress"],
+    }[command]
+    rc, err = run([*argv, "--host", "", "--port", "0"], capsys)
+    assert one_line(rc, err) == (
+        f"scara-mj {command}: error: --host: empty; give 127.0.0.1 (default), ::1, or an address to serve on"
+    )
+    assert sorted(os.listdir(tmp_path)) == ["hold.toml", "log.npz"]
+
+
+def test_viewer_server_refuses_an_empty_host():
+    from scara_mj.outputs.viewer import ViewerServer
+
+    with pytest.raises(ValueError, match=r"^host: empty; give 127\.0\.0\.1 \(default\), ::1, or an address"):
+        ViewerServer("<p>page</p>", host="", port=0)

@@ -92,7 +92,7 @@ def _check_view_args(args) -> None:
 
     check_frame_options(args.view_fps, args.max_frames, names=("--view-fps", "--max-frames"))
     if getattr(args, "export", None) is None:
-        check_address(args.host, args.port, port_name="--port", bind=True)
+        check_address(args.host, args.port, port_name="--port", host_name="--host", bind=True)
 
 
 # ---- commands -------------------------------------------------------------------------------

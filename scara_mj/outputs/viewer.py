@@ -90,7 +90,9 @@ def check_frame_options(
         raise ValueError(f"{names[1]} = {max_frames!r}: an integer in [2, 10000]")
 
 
-def check_address(host: str, port: int, *, port_name: str = "port", bind: bool = False) -> socket.AddressFamily:
+def check_address(
+    host: str, port: int, *, port_name: str = "port", host_name: str = "host", bind: bool = False
+) -> socket.AddressFamily:
     """Refuse an address :class:`ViewerServer` cannot serve on, before the work that needs it.
 
     Parameters
@@ -101,6 +103,8 @@ def check_address(host: str, port: int, *, port_name: str = "port", bind: bool =
         A TCP port in [0, 65535] (0: any free one).
     port_name : str
         What the message calls ``port`` (a command's option, e.g. ``"--port"``).
+    host_name : str
+        What the message calls ``host`` (e.g. ``"--host"``).
     bind : bool
         Also bind a socket to the address and close it again: a port in use or an address
         this machine does not have is refused now, not after a run (the server binds it
@@ -114,7 +118,8 @@ def check_address(host: str, port: int, *, port_name: str = "port", bind: bool =
     Raises
     ------
     ValueError
-        A port out of range, IPv6 where this Python has none, a host that does not
+        A port out of range, an empty host (every interface, which must be asked for as
+        ``0.0.0.0`` or ``::``), IPv6 where this Python has none, a host that does not
         resolve, or (``bind``) an address that cannot be bound; naming the host or the port.
     """
     if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
@@ -126,8 +131,8 @@ def check_address(host: str, port: int, *, port_name: str = "port", bind: bool =
         v6 = None
     if v6 and not socket.has_ipv6:
         raise ValueError(f"cannot serve on host {host!r}: IPv6 is not supported by this Python; give an IPv4 address")
-    if name == "":  # every interface, as the standard library's servers take it (IPv4)
-        return socket.AF_INET
+    if name == "":  # the standard library's servers would take it as every interface
+        raise ValueError(f"{host_name}: empty; give 127.0.0.1 (default), ::1, or an address to serve on")
     try:
         found = {a[0] for a in socket.getaddrinfo(name, port, 0, socket.SOCK_STREAM)}
     except OSError as e:
