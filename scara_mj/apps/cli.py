@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import contextvars
 import os
 import sys
 import traceback
@@ -15,7 +16,7 @@ from pathlib import Path
 
 from .._numba import announce_compiling
 from .._version import __version__
-from ..atomic import atomic_write_json, atomic_write_text, check_output_folder, check_output_path
+from ..atomic import OutputSet, atomic_write_json, atomic_write_text, check_output_folder, check_output_path
 from ..control.controllers.registry import BUILTIN_NAMES, available_controllers
 from ..model.params import PRESETS, load_params, preset
 from ..outputs.render import (
@@ -57,13 +58,31 @@ def _inputs(*paths) -> list:
     return [p for p in paths if p] + shipped
 
 
-def _writable_file(path: str | Path, option: str, inputs=()) -> Path:
-    """Refuse an output file that cannot be written, or that is one of ``inputs`` (or a
-    shipped scenario), before any work."""
+#: The output files of the command running (:func:`main`): no two may be the same file.
+_OUTPUTS: contextvars.ContextVar[OutputSet | None] = contextvars.ContextVar("scara_mj_outputs", default=None)
+
+
+@contextlib.contextmanager
+def _command_outputs():
+    """A fresh :class:`OutputSet` for one command, which :func:`_writable_file` fills."""
+    token = _OUTPUTS.set(OutputSet())
+    try:
+        yield
+    finally:
+        _OUTPUTS.reset(token)
+
+
+def _writable_file(path: str | Path, option: str, inputs=(), label: str | None = None) -> Path:
+    """Refuse an output file that cannot be written, that is one of ``inputs`` (or a
+    shipped scenario), or that is the same file as another output of the command (``label``:
+    how that message names it, default ``option``), before any work."""
     from ..sim.runner import check_out_dir
 
-    path = check_output_path(path, inputs=_inputs(*inputs), option=option)
-    check_out_dir(path.parent if str(path.parent) else Path("."))
+    path = check_output_path(path, inputs=_inputs(*inputs), option=option, outputs=_OUTPUTS.get(), label=label)
+    try:
+        check_out_dir(path.parent if str(path.parent) else Path("."))
+    except ValueError as e:  # the folder's message, with the option as typed
+        raise ValueError(f"{option} {str(path)!r}: {e}") from None
     return path
 
 
@@ -73,15 +92,16 @@ def _check_view_args(args) -> None:
 
     check_frame_options(args.view_fps, args.max_frames, names=("--view-fps", "--max-frames"))
     if getattr(args, "export", None) is None:
-        check_address(args.host, args.port, port_name="--port")
+        check_address(args.host, args.port, port_name="--port", host_name="--host", bind=True)
 
 
 # ---- commands -------------------------------------------------------------------------------
 def _cmd_validate(args) -> int:
-    from ..model.validate import cross_validate, random_sets_for
+    from ..model.validate import check_tolerance, cross_validate, random_sets_for
 
     if args.samples < 1:
         raise ValueError(f"--samples = {args.samples}: must be >= 1")
+    check_tolerance(args.tol, "--tol")
     json_path = _writable_file(args.json, "--json", [args.params]) if args.json is not None else None
     if args.random:
         sets = random_sets_for(args.samples)
@@ -214,7 +234,10 @@ def _cmd_simulate(args) -> int:
         print(m["verdict"]["text"])
     print(f"wrote {out / 'log.npz'}, {out / 'log.csv'}, {out / 'metrics.json'}")
     if args.view:
-        _view(log, args)
+        try:
+            _view(log, args)
+        except ValueError as e:  # the run is done and saved: say where
+            raise ValueError(f"{e}; the run's log is {out / 'log.npz'} (scara-mj view serves it)") from None
     if args.video:
         from ..outputs.render import describe_written, render_log
 
@@ -303,6 +326,7 @@ def _cmd_compare(args) -> int:
 def _cmd_demo(args) -> int:
     from .demo import run_demo
 
+    _video_options(args)  # run_demo checks them too, by their Python names: here as typed
     m = run_demo(
         out=args.out,
         scenario=args.scenario,
@@ -358,11 +382,13 @@ def _cmd_errata(args) -> int:
     from ..studies.errata import errata_markdown, gravity_figure
 
     out = _writable_file(args.write, "--write") if args.write is not None else None
-    text = errata_markdown()
+    fig = None
     if out:
         fig = out.parent / "figures" / "paper_gravity.png"
-        for f in (fig, fig.with_suffix(".svg")):
-            check_output_path(f, inputs=_inputs(), option="--write")
+        for f in (fig, fig.with_suffix(".svg")):  # before the measurements, which take a while
+            _writable_file(f, "--write", label="--write's figure")
+    text = errata_markdown()
+    if out and fig:
         gravity_figure(fig)
         atomic_write_text(out, text)
         print(f"wrote {out} and {fig}")
@@ -602,9 +628,9 @@ def _video_options(args):
     """The checked :class:`VideoOptions` of --size/--fps/--camera/--profile."""
     from .demo import parse_size
 
-    w, h = parse_size(args.size)
+    w, h = parse_size(args.size, "--size")
     opts = VideoOptions(width=w, height=h, fps=float(args.fps), camera=args.camera, profile=args.profile)
-    check_video_options(opts)
+    check_video_options(opts, names={k: f"--{k}" for k in ("size", "fps", "camera", "profile")})
     return opts
 
 
@@ -628,7 +654,7 @@ def _add_model_commands(sub):
     )
     sp.add_argument("--samples", type=int, default=200, help="random states to compare (default 200)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the random states and parameter sets (default 0)")
-    sp.add_argument("--tol", type=float, default=1e-9, help="relative tolerance of PASS (default 1e-9)")
+    sp.add_argument("--tol", type=float, default=1e-9, help="relative tolerance of PASS, finite and > 0 (default 1e-9)")
     sp.add_argument("--json", metavar="PATH", help="also write the report as JSON")
     sp.set_defaults(func=_cmd_validate)
 
@@ -818,7 +844,7 @@ def _add_study_commands(sub):
         "--cutoff-hz",
         type=float,
         default=20.0,
-        help="low-pass cutoff of the zero-phase filter, > 0 and below the log's Nyquist frequency (20 Hz)",
+        help="zero-phase low-pass cutoff, Hz: > 0 and below the log's Nyquist frequency (half its sampling rate)",
     )
     sp.add_argument(
         "--reversals",
@@ -1006,7 +1032,7 @@ def main(argv=None) -> int:
     # MuJoCo's as shipped (it measures the difference apart).
     timers = contextlib.nullcontext() if args.command == "bench" else timers_off()
     try:
-        with announce_compiling(), timers:
+        with announce_compiling(), timers, _command_outputs():
             return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
         _print_traceback(args, e)
