@@ -6,13 +6,13 @@ bytes or its mode compared before and after)."""
 
 from __future__ import annotations
 
-import hashlib
 import os
 import socket
 import stat
 from pathlib import Path
 
 import pytest
+from test_output_paths import one_line, run
 
 from scara_mj.apps import cli
 from scara_mj.atomic import (
@@ -23,25 +23,6 @@ from scara_mj.atomic import (
     atomic_write_text,
     check_output_path,
 )
-
-
-def sha(path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def run(argv, capsys):
-    rc = cli.main([str(a) for a in argv])
-    cap = capsys.readouterr()
-    return rc, cap.err.strip()
-
-
-def one_line(rc, err, *words):
-    lines = err.splitlines()
-    assert rc == 2, err
-    assert len(lines) == 1 and "Traceback" not in err, err
-    for w in words:
-        assert w in lines[0], (w, lines[0])
-    return lines[0]
 
 
 # ---- 1: two outputs of one command that are the same file ---------------------------------------
