@@ -198,26 +198,7 @@ class _ScaraVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._ready:
             self._refuse_step()
-        try:
-            a = (
-                actions
-                if type(actions) is np.ndarray and actions.dtype == np.float64
-                else np.asarray(actions, np.float64)
-            )
-        except (TypeError, ValueError):
-            a = None
-        # one reduction for both checks: the largest |a| is NaN or inf if any entry is
-        big = float(np.abs(a).max()) if a is not None and a.shape == (self.num_envs, 3) else math.nan
-        if not math.isfinite(big):
-            self._refuse_actions(actions, a)
-        if not self._clip_warned and big > 1.0:
-            gymnasium.logger.warn(
-                "actions outside the action space [-1, 1]^3: clipped to it (this warning is given once)"
-            )
-            self._clip_warned = True
-            a = np.clip(a, -1.0, 1.0)
-        elif self._clip_warned:
-            a = np.clip(a, -1.0, 1.0)
+        a = self._checked_actions(actions)
         n = self.num_envs
         rewards = np.zeros(n)
         terminated, truncated = np.zeros(n, bool), np.zeros(n, bool)
@@ -278,6 +259,31 @@ class _ScaraVectorEnv(VectorEnv):
                 why[i], mask[i] = str(errors[i]), True
             infos["failed"], infos["_failed"] = why, mask
         return obs.copy(), rewards, terminated, truncated, infos
+
+    def _checked_actions(self, actions):
+        """``actions`` as a (num_envs, 3) float array inside the action box: refused when not
+        finite or of another shape, clipped (one warning) when outside [-1, 1]."""
+        try:
+            a = (
+                actions
+                if type(actions) is np.ndarray and actions.dtype == np.float64
+                else np.asarray(actions, np.float64)
+            )
+        except (TypeError, ValueError):
+            a = None
+        # one reduction for both checks: the largest |a| is NaN or inf if any entry is
+        big = float(np.abs(a).max()) if a is not None and a.shape == (self.num_envs, 3) else math.nan
+        if not math.isfinite(big):
+            self._refuse_actions(actions, a)
+        if not self._clip_warned and big > 1.0:
+            gymnasium.logger.warn(
+                "actions outside the action space [-1, 1]^3: clipped to it (this warning is given once)"
+            )
+            self._clip_warned = True
+            a = np.clip(a, -1.0, 1.0)
+        elif self._clip_warned:
+            a = np.clip(a, -1.0, 1.0)
+        return a
 
     def _refuse_step(self):
         if self.closed:
