@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import sysconfig
+import warnings
 from pathlib import Path
+from types import FrameType
 
 __all__ = [
     "HAVE_NUMBA",
@@ -21,6 +24,8 @@ __all__ = [
     "announce_compiling",
     "compiling_unannounced",
     "COMPILING_NOTICE",
+    "CompilingWarning",
+    "warn_compiling",
 ]
 
 COMPILING_NOTICE = (
@@ -67,6 +72,57 @@ def flush_stale_cache(dispatchers, deps, tag: str) -> None:
 
 
 _UNANNOUNCED = [0]  # > 0: inside compiling_unannounced()
+_ANNOUNCING = [0]  # > 0: inside announce_compiling() (the command line says it itself)
+_WARNED = [False]  # CompilingWarning issued in this process
+
+
+class CompilingWarning(UserWarning):
+    """numba is compiling the package's kernels (the first run after installing): issued once
+    per process by the Python API; silence it with
+    ``warnings.filterwarnings("ignore", category=scara_mj.CompilingWarning)``."""
+
+
+def _caller_outside() -> tuple[str, int]:
+    """The file and line of the innermost frame outside numba and this package (the user's
+    call that compiles), for the warning to point at."""
+    here = str(Path(__file__).resolve().parent)
+    stdlib = sysconfig.get_paths()["stdlib"]
+    f: FrameType | None = sys._getframe(1)
+    while f is not None:
+        name = f.f_code.co_filename
+        if not (name.startswith((here, stdlib, "<")) or "numba" in Path(name).parts):
+            return name, f.f_lineno
+        f = f.f_back
+    return "<scara_mj>", 0
+
+
+@contextlib.contextmanager
+def warn_compiling():
+    """While the block runs, issue :class:`CompilingWarning` once per process at the first
+    compilation of a kernel of the package or a plug-in (not a load from numba's cache), so
+    a first ``run()`` from Python does not sit silent for the seconds it compiles. Inside
+    :func:`announce_compiling` (the command line) nothing more is said."""
+    if _WARNED[0] or _ANNOUNCING[0]:
+        yield
+        return
+    from numba.core import event
+
+    class _Once(event.Listener):
+        def on_start(self, ev):
+            if not _WARNED[0] and not _UNANNOUNCED[0] and not _numba_internal(ev.data.get("dispatcher")):
+                _WARNED[0] = True
+                filename, lineno = _caller_outside()
+                warnings.warn_explicit(COMPILING_NOTICE, CompilingWarning, filename, lineno)
+
+        def on_end(self, ev):
+            pass
+
+    _ANNOUNCING[0] += 1
+    try:
+        with event.install_listener("numba:compile", _Once()):
+            yield
+    finally:
+        _ANNOUNCING[0] -= 1
 
 
 @contextlib.contextmanager
@@ -114,5 +170,9 @@ def announce_compiling(stream=None, message: str = COMPILING_NOTICE):
         def on_end(self, ev):
             pass
 
-    with event.install_listener("numba:compile", _Once()):
-        yield
+    _ANNOUNCING[0] += 1
+    try:
+        with event.install_listener("numba:compile", _Once()):
+            yield
+    finally:
+        _ANNOUNCING[0] -= 1

@@ -14,7 +14,7 @@ from scara_mj.control.trajectory import Hold, Trajectory
 from scara_mj.model.params import preset
 from scara_mj.scenarios import scenario_path, sweep_path
 from scara_mj.sim import runner
-from scara_mj.sim.batch import SimulationBatch, run_batch, thread_count
+from scara_mj.sim.batch import run_batch, thread_count
 from scara_mj.sim.core import Simulation
 from scara_mj.sim.errors import SimulationError
 from scara_mj.sim.scenario import load_scenario
@@ -61,13 +61,13 @@ def _sims(seed0: int = 0):
 @pytest.mark.parametrize("threads", [1, 2])
 def test_a_batch_gives_every_simulation_the_log_it_has_alone(threads):
     alone = [s.run() for s in _sims()]
-    batch = SimulationBatch(_sims(), threads=threads)
-    together = batch.run()
+    done = []
+    together = run_batch(_sims(), threads=threads, progress=done.append)
     assert len(together) == len(alone)
     for a, b in zip(alone, together):
         _same(a, b)
         assert b.meta["engine"] == a.meta["engine"]
-    assert batch.parallel_wall_s > 0
+    assert done == sorted(done) and done[-1] == len(alone)  # the count of runs done, rising to all
     assert together[-1].meta["engine"] == "python" and together[0].meta["engine"] == "compiled"
 
 
@@ -88,11 +88,11 @@ def test_a_failing_simulation_stops_alone_with_its_partial_log():
 def test_bad_batches_are_refused():
     sims = _sims()[:2]
     with pytest.raises(ValueError, match="share a plant"):
-        SimulationBatch([sims[0], sims[0]])
+        run_batch([sims[0], sims[0]])
     with pytest.raises(ValueError, match="at least one"):
-        SimulationBatch([])
+        run_batch([])
     with pytest.raises(ValueError, match=r"threads = 0: an integer in \[1, 1024\]"):
-        SimulationBatch(sims, threads=0)
+        run_batch(sims, threads=0)
     assert thread_count(None) >= 1
 
 

@@ -23,8 +23,7 @@ from scara_mj.model.drives import pololu_37d_drives, with_drives
 from scara_mj.model.dynamics import AnalyticModel
 from scara_mj.model.params import preset
 from scara_mj.sim import AnalyticPlant, ControllerError, MujocoPlant, runner, simulate
-from scara_mj.sim import compiled as fastloop
-from scara_mj.sim.core import _first_step_at
+from scara_mj.sim.engine import first_step_at as _first_step_at
 from scara_mj.sim.pickplace import world_from_scenario
 from scara_mj.sim.plants import MotorPlant
 from scara_mj.sim.scenario import load_scenario, scenario_from_dict
@@ -36,10 +35,6 @@ TRAJ = Trajectory(
         Hold([1.2, -0.9, 0.2], 0.2),
         Quintic([1.2, -0.9, 0.2], [0.4, 0.8, 0.05], 0.8),
     ]
-)
-
-pytestmark = pytest.mark.skipif(
-    not fastloop.AVAILABLE, reason=f"compiled loop unavailable: {fastloop.unavailable_reason()}"
 )
 
 

@@ -14,7 +14,7 @@ import pytest
 import scara_mj.envs  # noqa: F401  (registers the environments)
 from scara_mj.scenarios import scenario_path
 from scara_mj.sim import runner
-from scara_mj.sim.batch import StepBatch
+from scara_mj.sim.engine import Stepper
 from scara_mj.sim.scenario import load_scenario
 
 REACH, PICK = "scara_mj/ScaraReach-v0", "scara_mj/ScaraPickPlace-v0"
@@ -60,7 +60,6 @@ def test_reach_vector_env_follows_the_single_envs_bit_for_bit_across_autoreset(m
     assert ve.unwrapped.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
     assert _run(ve, singles, 450, scale=1.0 if mode == "target" else 0.05) == 3
     assert ve.unwrapped.batch.backend == "state rows"
-    assert ve.unwrapped.batch._A is not None  # the slots packed as addresses (run_rows_packed)
     assert ve.observation_space.shape == (3, 12) and ve.action_space.shape == (3, 3)
     ve.close()
 
@@ -109,7 +108,7 @@ def test_a_step_batch_of_different_arms_runs_each_on_its_own_mjdata():
         s, _ = runner.build_simulation(sc, plant_params=sc.params.with_payload(0.05 * i), seed=i, engine="auto")
         s.reset()
         sims.append(s)
-    b = StepBatch(3, threads=2)
+    b = Stepper(3, threads=2)
     for i, s in enumerate(sims):
         b.set(i, s)
     ref = []
@@ -128,7 +127,7 @@ def test_a_step_batch_of_different_arms_runs_each_on_its_own_mjdata():
         for f in ("q", "qd", "tau", "tau_cmd", "tool"):
             np.testing.assert_array_equal(getattr(s.log, f), getattr(r.log, f))
     with pytest.raises(ValueError, match="n = 0"):
-        StepBatch(0)
+        Stepper(0)
 
 
 def test_a_slot_past_its_run_steps_alone_and_grows_its_log():
@@ -144,27 +143,31 @@ def test_a_slot_past_its_run_steps_alone_and_grows_its_log():
     np.testing.assert_array_equal(b.q[0], s.plant.state()[0])
 
 
-def test_the_typed_list_kernel_is_the_packed_kernel_to_the_bit(monkeypatch):
-    """run_rows (typed lists, the path when an array cannot be packed) and run_rows_packed
-    (addresses) step the same state rows: the same observations and logs, bit for bit."""
-    from scara_mj.sim import compiled
+def test_state_rows_step_as_each_slot_on_its_own_mjdata_to_the_bit(monkeypatch):
+    """The two ways a stepper holds its slots' states (rows of one array through one MjData a
+    thread, or each slot's own MjData) step the same reaching episodes: the same observations
+    and logs, bit for bit."""
 
-    def run(packed):
+    def run(shared):
+        monkeypatch.setattr(Stepper, "__init__", _with_shared(shared))
         ve = gymnasium.make_vec(REACH, num_envs=3, vectorization_mode="vector_entry_point", action_mode="residual")
         ve.reset(seed=5)
         rng = np.random.default_rng(1)
         obs = [ve.step(rng.uniform(-0.1, 0.1, (3, 3)))[0] for _ in range(60)]
         b = ve.unwrapped.batch
-        assert (b._A is not None) == packed
+        assert b.backend == ("state rows" if shared else "own MjData")
         b.sync_all()
         return np.array(obs), [e.sim.log.tau.copy() for e in ve.unwrapped.envs]
 
+    init = Stepper.__init__
+
+    def _with_shared(shared):
+        def patched(self, n, threads=1, shared_model=None, wall_time=False):
+            init(self, n, threads, shared, wall_time)
+
+        return patched
+
     o1, t1 = run(True)
-
-    def refuse(self, *args, **kwargs):
-        raise ValueError("refused for the test")
-
-    monkeypatch.setattr(compiled.PackedStep, "__init__", refuse)
     o2, t2 = run(False)
     np.testing.assert_array_equal(o1, o2)
     for a, b in zip(t1, t2):

@@ -5,7 +5,7 @@ A built-in controller offers its law to the compiled simulation engine through
 in named fields, with arrays *shared* with the controller (integral state, SDRE workspace,
 counters), so the compiled engine and the controller's Python ``__call__`` can take turns.
 :func:`law_step` evaluates any of them for one control step; the engine
-(:mod:`scara_mj.sim.compiled`) calls it and never the reverse. The Python ``__call__`` of
+(:mod:`scara_mj.sim.engine`) calls it and never the reverse. The Python ``__call__`` of
 each controller stays the readable reference: the tests run both and compare.
 
 The shared pieces (:func:`integrate_clamped`, :func:`feedforward_into`) are what the Python
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections import namedtuple
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +38,12 @@ from .sdre_kernel import (
 )
 from .sdre_kernel import KERNEL_FILE as _sdre_kernel_file
 
+
+def _record(name: str, fields: list[str]) -> Any:
+    """A namedtuple class of the declared fields (typed Any: its fields come from data)."""
+    return namedtuple(name, fields)
+
+
 __all__ = [
     "LAW_PD",
     "LAW_COMPUTED_TORQUE",
@@ -50,6 +57,7 @@ __all__ = [
     "COUNT_UNCONTROLLABLE",
     "CompiledLaw",
     "LawArgs",
+    "LAW_FIELDS",
     "law_args",
     "law_step",
     "integrate_clamped",
@@ -122,17 +130,40 @@ class CompiledLaw:
             raise ValueError("CompiledLaw: an SDRE law needs its workspace (sdre=SdreWorkspace)")
 
 
-#: What :func:`law_step` receives: a CompiledLaw flattened into one numba-typed tuple.
-LawArgs = namedtuple(
-    "LawArgs", "kind k z kp kd ki ilim integral feedforward K buf L x has_P qmin ctrb_tol tol max_iter counts"
+#: What :func:`law_step` receives, field by field with its kind: ``"int"``, ``"bool"`` and
+#: ``"float"`` scalars, ``"f1"``/``"f2"``/``"f3"`` float64 arrays of 1-3 dimensions, ``"i1"``
+#: int64 and ``"b1"`` bool arrays. The compiled engine packs a law from this declaration
+#: (:mod:`scara_mj.sim.engine.layout`), so the order is written here only.
+LAW_FIELDS = (
+    ("kind", "int"),
+    ("k", "f1"),
+    ("z", "f1"),
+    ("kp", "f1"),
+    ("kd", "f1"),
+    ("ki", "f1"),
+    ("ilim", "f1"),
+    ("integral", "bool"),
+    ("feedforward", "bool"),
+    ("K", "f2"),
+    ("buf", "f3"),
+    ("L", "f2"),
+    ("x", "f1"),
+    ("has_P", "b1"),
+    ("qmin", "float"),
+    ("ctrb_tol", "float"),
+    ("tol", "float"),
+    ("max_iter", "int"),
+    ("counts", "i1"),
 )
+#: A CompiledLaw flattened into one numba-typed tuple (fields: :data:`LAW_FIELDS`).
+LawArgs = _record("LawArgs", [name for name, _ in LAW_FIELDS])
 
 _DUMMY_BUF = np.zeros((N_SLOTS, 6, 6))
 _DUMMY_L = np.zeros((15, 15))
 _DUMMY_X = np.zeros(15)
 
 
-def law_args(law: CompiledLaw) -> LawArgs:
+def law_args(law: CompiledLaw) -> Any:
     """The kernel form of ``law`` (arrays shared, not copied; dummies where a law has no
     SDRE workspace: numba compiles one signature for all laws)."""
     w = law.sdre

@@ -5,7 +5,7 @@ vectorization_mode="vector_entry_point")`` (or ``"scara_mj/ScaraPickPlace-v0"``)
 :class:`ScaraReachVectorEnv` / :class:`ScaraPickPlaceVectorEnv`: the single environments'
 episodes (targets, plans, rewards, observations, action modes; see
 :mod:`scara_mj.envs.scara`), the physics and the built-in laws of every sub-environment in
-one numba call per step on ``threads`` threads (:class:`scara_mj.sim.batch.StepBatch`), no
+one numba call per step on ``threads`` threads (:class:`scara_mj.sim.engine.Stepper`), no
 Python per sub-environment except where an episode ends or a hook acts.
 
 Action: (num_envs, 3) in [-1, 1] (clipped, one warning; a NaN or an infinite entry is
@@ -51,7 +51,7 @@ from .._blas import single_threaded_blas
 from .._numba import njit
 from ..model.kinematics import tool_positions
 from ..model.params import JOINT_NAMES
-from ..sim.batch import StepBatch
+from ..sim.engine import Stepper
 from ..sim.errors import SimulationUnstable
 from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, _check_seed, step_reward
 
@@ -90,7 +90,7 @@ class _ScaraVectorEnv(VectorEnv):
         self.single_action_space, self.single_observation_space = one.action_space, one.observation_space
         self.action_space = batch_space(one.action_space, num_envs)
         self.observation_space = batch_space(one.observation_space, num_envs)
-        self.batch = StepBatch(num_envs, threads)
+        self.batch = Stepper(num_envs, threads)
         self._scale = one._force_scale
         self._mode = one.action_mode
         self._needs_reset = np.zeros(num_envs, bool)  # the next step resets it (its episode ended)

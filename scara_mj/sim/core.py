@@ -6,8 +6,8 @@ read (and replaced) alone:
 
 - :mod:`.inputs` (:class:`~scara_mj.sim.inputs.InputPipeline`): noise, delay, saturation;
 - :mod:`.stepping` (:class:`~scara_mj.sim.stepping.PythonStep`): one control step in Python;
-- :mod:`.handover` (:class:`~scara_mj.sim.handover.CompiledRun`): the compiled engine and its
-  hand-overs to Python; :func:`~scara_mj.sim.handover.compiled_engine_blockers` says why it
+- :mod:`.engine` (:class:`~scara_mj.sim.engine.Stepper`): the compiled engine and its
+  hand-overs to Python; :func:`~scara_mj.sim.engine.compiled_engine_blockers` says why it
   cannot run;
 - :mod:`.hooks` (:class:`~scara_mj.sim.hooks.Hook`), :mod:`.plants`
   (:class:`~scara_mj.sim.plants.Plant`), :class:`~scara_mj.control.controllers.base.Controller`:
@@ -23,7 +23,7 @@ between; the analytic plant integrates the same interval with ``solve_ivp`` (DOP
 rtol 1e-11, atol 1e-12). Joint limits act only in the MuJoCo plant (as constraints).
 
 Two engines advance it: the Python step (any controller and plant, and forces supplied
-from outside) and the compiled engine of :mod:`scara_mj.sim.compiled` (the built-in laws and
+from outside) and the compiled engine of :mod:`scara_mj.sim.engine` (the built-in laws and
 plug-in kernels on a plant with MuJoCo handles), which gives the same log several times
 faster. ``engine="auto"`` picks the compiled one where it can run; the log's
 ``meta["engine"]`` says which ran.
@@ -35,6 +35,7 @@ import inspect
 import math
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -44,8 +45,8 @@ from ..control.controllers.base import as_controller, controller_label
 from ..control.trajectory import Hold, Trajectory, as_trajectory
 from ..model.dynamics import AnalyticModel
 from ..model.params import ScaraParams
+from .engine import Stepper, check_law_diagnostics, compiled_engine_blockers
 from .errors import ControllerError, SimulationError, SimulationInterrupted, SimulationUnstable
-from .handover import CompiledRun, check_law_diagnostics, compiled_engine_blockers, first_step_at
 from .hooks import as_hook
 from .inputs import InputPipeline, vector3
 from .log import Recorder, SimLog
@@ -64,7 +65,6 @@ __all__ = [
 ]
 
 ENGINES = ("auto", "python", "compiled")
-_first_step_at = first_step_at  # the name the tests of the hand-over use
 
 
 def check_seed(seed, name: str = "seed") -> int:
@@ -204,10 +204,13 @@ class Simulation:
         self.wall_time = 0.0
         self.info = self._run_info()
         self._step = PythonStep(c, self.info["controller"], self.plant, self.inputs, self.rec, self.trajectory, self.dt)
-        self._compiled = None
+        self._stepper: Stepper | None = None
+        self._observed_at = -1  # the step the stepper's observation is of
         if engine == "compiled":
-            self._compiled = CompiledRun(self)
-            self.info["compile_time"] = self._compiled.compile_time
+            # Compiling (or loading from numba's cache) is kept out of the wall time.
+            self._stepper = Stepper(1)
+            self.info["compile_time"] = self._stepper.set(0, self)
+            check_law_diagnostics(c, c.compiled_law() if c is not None else None, self.info["controller"])
         self._ready = True
         self._blown = None
         return self.plant.state()
@@ -307,10 +310,9 @@ class Simulation:
         k0 = self.k
         self._guarded(self._advance, k0 + int(n), force)
         if observe is not None:
-            c = self._compiled
-            # the packed step's copy when it took this call's last step (else the plant)
-            if c is not None and self.k != k0 and c.after_step == self.k:
-                observe[:] = c.after
+            # the compiled step's read-out when it took this call's last step (else the plant)
+            if self._stepper is not None and self._observed_at == self.k != k0:
+                observe[:] = self._stepper.obs[0]
             else:
                 self.observe_into(observe)
         return self.k
@@ -348,16 +350,49 @@ class Simulation:
         self._step(k, force, noise, ref_row)
 
     def _advance(self, k_target: int, force, bar=None) -> None:
+        st = self._stepper
+        if st is not None and force is not None:
+            st.force[0] = force
         while self.k < k_target:
             k0 = self.k
-            if self._compiled is not None and self.k < self.n_steps:
-                self.k = self._compiled.advance(self.k, min(k_target, self.n_steps), force)
+            if st is not None and self.k < self.n_steps:
+                st.advance_one(0, min(k_target, self.n_steps), force is not None)  # one stretch
+                self._observed_at = self.k
             else:
                 self.before_step(self.k * self.dt)
                 self.python_step(self.k, force)
                 self.k += 1
             if bar is not None:
                 bar.update(self.k - k0)
+
+    # ---- what the compiled engine asks of the run ----------------------------------------------
+    def reference_rows(self) -> np.ndarray:
+        """(n_steps, 9) float64: the reference q, qd, qdd (3 each) at every control step,
+        sampled now and written into the log's reference columns (what the compiled engine
+        reads; the Python step samples its own)."""
+        rq, rqd, rqdd = self.trajectory.sample_many(self.rec.t[: self.n_steps])
+        ref = np.ascontiguousarray(np.hstack([rq, rqd, rqdd]))
+        rec: Any = self.rec  # (its reference arrays are set by name)
+        rec.q_ref[:], rec.qd_ref[:], rec.qdd_ref[:] = ref[:, :3], ref[:, 3:6], ref[:, 6:]
+        return ref
+
+    def sample_reference_rows(self, k: int, k_end: int, ref: np.ndarray) -> None:
+        """Steps k .. k_end-1 of a live reference sampled now into the rows ``ref``
+        (n_steps, 9) and the log."""
+        rq, rqd, rqdd = self.trajectory.sample_many(self.rec.t[k:k_end])
+        ref[k:k_end, :3], ref[k:k_end, 3:6], ref[k:k_end, 6:] = rq, rqd, rqdd
+        rec: Any = self.rec
+        rec.q_ref[k:k_end], rec.qd_ref[k:k_end], rec.qdd_ref[k:k_end] = rq, rqd, rqdd
+
+    def record_progress(self, k: int) -> None:
+        """The compiled engine took the steps up to k: the next step is k and the log holds k
+        rows."""
+        self.k = int(k)
+        self.rec.n = int(k)
+
+    def add_wall_time(self, seconds: float) -> None:
+        """Add ``seconds`` to the run's wall time (a batch's shared call, shared out)."""
+        self.wall_time += float(seconds)
 
     def attach_partial_log(self, e: SimulationError) -> SimulationError:
         """``e`` with the run so far as its ``.log`` (``meta["failed"]`` its message); a

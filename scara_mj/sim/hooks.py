@@ -15,9 +15,17 @@ class Hook:
     returns the events it caused (a dict, a list of dicts, or None); the core adds them to
     the log's ``events``. ``next_time(t)`` is the earliest time >= ``t`` at which the hook
     has something to do (``math.inf``: nothing more): the compiled engine runs without
-    stopping until then. Default: ``t`` (the hook must run every step, so the run takes
-    the Python step).
+    stopping until then.
+
+    Attributes
+    ----------
+    acts_every_step : bool
+        Declared by the class: True (default) when the hook must run before every control
+        step (the run then takes the Python step); a hook whose ``next_time`` says when it
+        acts sets it False, and the compiled engine stops only at those times.
     """
+
+    acts_every_step: bool = True
 
     def __call__(self, t: float, plant, controller):
         return None
@@ -25,11 +33,6 @@ class Hook:
     def next_time(self, t: float) -> float:
         """The earliest time >= ``t`` (s) at which the hook acts; default ``t``: every step."""
         return t
-
-    @property
-    def runs_every_step(self) -> bool:
-        """True when the hook does not say when it acts (``next_time`` is the default)."""
-        return type(self).next_time is Hook.next_time
 
 
 class _CallableHook(Hook):
@@ -40,16 +43,13 @@ class _CallableHook(Hook):
         self.f = f
         nt = getattr(f, "next_time", None)
         self._next = nt if callable(nt) else None
+        self.acts_every_step = self._next is None
 
     def __call__(self, t, plant, controller):
         return self.f(t, plant, controller)
 
     def next_time(self, t):
         return self._next(t) if self._next is not None else t
-
-    @property
-    def runs_every_step(self) -> bool:
-        return self._next is None
 
     def __repr__(self):
         return repr(self.f)

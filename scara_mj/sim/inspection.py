@@ -168,6 +168,8 @@ class InspectionWorld(World):
 class ProbeHook(Hook):
     """At each ``probe`` event of the plan: the distance from the tool to the point."""
 
+    acts_every_step = False  # next_time says when it acts
+
     def __init__(self, world: InspectionWorld, plan: Trajectory, plant):
         self.world, self.plant = world, plant
         self.events = sorted((e for e in plan.events if e.kind == "probe"), key=lambda e: e.t)

@@ -448,6 +448,8 @@ class GraspManager(Hook):
     """Simulation hook: switches the welds at the plan's grasp / release events and tells
     the controller about the payload (``update_model(model, change)``)."""
 
+    acts_every_step = False  # next_time says when it acts
+
     def __init__(self, world: PickPlaceWorld, plan, plant):
         self._mj = mujoco
         self.world, self.plant = world, plant

@@ -404,7 +404,7 @@ def run_samples(
     success_error: float = 1e-3,
     threads: int | None = 1,
 ) -> list[dict]:
-    """Run ``samples`` as one :class:`~scara_mj.sim.batch.SimulationBatch` on ``threads``
+    """Run ``samples`` as one batch (:func:`~scara_mj.sim.batch.run_batch`) on ``threads``
     threads (None: every core); the rows are those :func:`run_sample` gives, to the last bit
     (each log is the one it has alone), ``wall_s`` the batch's time shared out. Never raises.
     BLAS on one thread meanwhile, as :func:`run_sample`."""
@@ -413,7 +413,7 @@ def run_samples(
 
 
 def _run_samples(scenario_path, samples, duration, success_error, threads) -> list[dict]:
-    from ..sim.batch import SimulationBatch
+    from ..sim.batch import run_batch
 
     t0 = time.perf_counter()
     rows = [{k: s[k] for k in s} for s in samples]
@@ -432,7 +432,7 @@ def _run_samples(scenario_path, samples, duration, success_error, threads) -> li
             _failed_row(rows[j], e)
     if built:
         try:
-            outcomes = SimulationBatch([b[0] for b in built], threads=threads).run()
+            outcomes = run_batch([b[0] for b in built], threads=threads)
         except Exception as e:  # noqa: BLE001 - the batch itself: every sample fails, named
             outcomes = [e] * len(built)
         for (sim, world, plant_p), j, out in zip(built, where, outcomes):
@@ -801,7 +801,7 @@ def run_sweep(
     ``workers``: local process pool size (default: all cores). ``scheduler``: the address of
     a Dask scheduler; ``local_cluster=True`` starts a ``dask.distributed.LocalCluster`` with
     ``workers`` processes for the run. Each worker runs ``batch`` samples at a time as one
-    :class:`~scara_mj.sim.batch.SimulationBatch` on ``threads`` threads (rows identical to
+    :func:`~scara_mj.sim.batch.run_batch` on ``threads`` threads (rows identical to
     samples run one by one: each log is the one it has alone). With ``threads`` > 1 the
     pool's workers start clean (``forkserver``: numba's OpenMP thread pool does not survive
     a fork), so a script that calls this needs the ``if __name__ == "__main__":`` guard.

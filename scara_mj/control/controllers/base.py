@@ -37,6 +37,7 @@ __all__ = [
     "Reference",
     "Controller",
     "ControllerProtocol",
+    "LawParameter",
     "ModelChange",
     "as_controller",
     "as_vector",
@@ -83,6 +84,37 @@ class ModelChange:
     t: float
 
 
+class LawParameter:
+    """A controller attribute that its compiled law reads: assigning it calls the
+    controller's :meth:`Controller.law_changed`, so the compiled engine reads the law again
+    before the next step (an assignment is never silently ignored). ``array=True``: the value
+    is stored as a C-contiguous float64 array, the memory the law shares, so that an edit in
+    place (``ctrl.kp[0] = 5``) reaches the law too."""
+
+    def __init__(self, array: bool = False):
+        self.array = array
+        self.name = ""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            return self
+        try:
+            return obj.__dict__[self.name]
+        except KeyError:
+            raise AttributeError(f"{type(obj).__name__!r} object has no attribute {self.name!r}") from None
+
+    def __set__(self, obj, value) -> None:
+        if self.array and value is not None:
+            value = np.ascontiguousarray(value, dtype=np.float64)
+        if obj.__dict__.get(self.name) is value:  # (x += y: the same array, edited in place)
+            return
+        obj.__dict__[self.name] = value
+        obj.law_changed()
+
+
 @runtime_checkable
 class ControllerProtocol(Protocol):
     """The least an object must have to be used as a controller (see :func:`as_controller`)."""
@@ -111,21 +143,21 @@ class Controller:
     ``q_goal`` (3,), ``payload_mass`` (kg, at the tool; 0 without a payload).
     """
 
-    model: AnalyticModel
+    model = LawParameter()  # a new model: new constants for the compiled law
     dt: float
 
-    def __setattr__(self, name: str, value) -> None:
-        # Every assignment of an attribute counts (``law_generation``): the compiled engine
-        # keeps a controller's law between single steps while the count and the class stay
-        # the same, and reads it again when either changed (new gains, a new model).
-        object.__setattr__(self, name, value)
-        d = self.__dict__
-        d["_law_generation"] = d.get("_law_generation", 0) + 1
+    def law_changed(self) -> None:
+        """Tell the compiled engine that this controller's law changed in a way it cannot see
+        (new arrays, a new model): it reads :meth:`compiled_law` again before the next step.
+        Assigning a :class:`LawParameter` (the built-ins' gains) calls it; an edit in place of
+        an array the law shares (``ctrl.kp[0] = 5``) needs no call, the law reads the same
+        memory."""
+        self._law_version = self.law_version + 1
 
     @property
-    def law_generation(self) -> int:
-        """How many attribute assignments this controller has had (see ``__setattr__``)."""
-        return self.__dict__.get("_law_generation", 0)
+    def law_version(self) -> int:
+        """How many times :meth:`law_changed` was called (the engine compares it)."""
+        return self.__dict__.get("_law_version", 0)
 
     def reset(self, model: AnalyticModel, dt: float) -> None:
         """Before the first step: the model and the control period (s). Subclasses that

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..laws import LAW_COMPUTED_TORQUE, CompiledLaw
-from .base import Controller, as_vector
+from .base import Controller, LawParameter, as_vector
 
 __all__ = ["ComputedTorqueController"]
 
@@ -18,6 +18,12 @@ __all__ = ["ComputedTorqueController"]
 class ComputedTorqueController(Controller):
     """Computed torque (inverse dynamics): tau = M(q) (qdd_r + Kd e' + Kp e + Ki z) + C(q, qd) qd + G(q) -
     passive, with Kp = wn^2, Kd = 2 zeta wn per joint."""
+
+    # what the compiled law reads: an assignment tells the engine (Controller.law_changed)
+    Kp = LawParameter(array=True)
+    Kd = LawParameter(array=True)
+    Ki = LawParameter(array=True)
+    z = LawParameter(array=True)
 
     name = "computed_torque"
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..laws import LAW_LQR, CompiledLaw, integrate_clamped
 from ..riccati import lqr_gain
-from .base import Controller, as_vector
+from .base import Controller, LawParameter, as_vector
 from .sdc import sdc_coupled, with_integral
 from .sdre import feedforward_torque
 
@@ -20,6 +20,11 @@ class LQRController(Controller):
     """Parameters as :class:`~scara_mj.control.controllers.sdre.SDREController` (weights, feedforward,
     integral); ``goal``: linearisation point q (default: the trajectory's final point via
     ``set_goal``, else the first reference)."""
+
+    # what the compiled law reads: an assignment tells the engine (Controller.law_changed)
+    K = LawParameter(array=True)
+    ilim = LawParameter(array=True)
+    z = LawParameter(array=True)
 
     name = "lqr"
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..laws import LAW_PD, CompiledLaw, integrate_clamped
-from .base import Controller, as_vector
+from .base import Controller, LawParameter, as_vector
 
 __all__ = ["PDGravityController"]
 
@@ -17,6 +17,13 @@ __all__ = ["PDGravityController"]
 class PDGravityController(Controller):
     """PD plus gravity and spring compensation, optional integral action (gains ``kp``, ``kd``, ``ki`` per
     joint, N m/rad and N/m and their rates)."""
+
+    # what the compiled law reads: an assignment tells the engine (Controller.law_changed)
+    kp = LawParameter(array=True)
+    kd = LawParameter(array=True)
+    ki = LawParameter(array=True)
+    ilim = LawParameter(array=True)
+    z = LawParameter(array=True)
 
     name = "pd"
 

@@ -30,7 +30,7 @@ from ..laws import (
 )
 from ..riccati import CareStats, certify_care, solve_care
 from ..sdre_kernel import HAVE_NUMBA, SdreWorkspace, sdc_constants, sdre_gain_into, warm_up
-from .base import Controller, as_vector
+from .base import Controller, LawParameter, as_vector
 from .sdc import controllability_ratio, sdc_coupled, sdc_paper, with_integral
 
 __all__ = ["SDREController", "feedforward_torque"]
@@ -78,6 +78,10 @@ class SDREController(Controller):
     sdc : callable, optional
         ``sdc(model, q, qd) -> (A, B)`` replacing the coupled SDC (for studies and tests).
     """
+
+    # what the compiled law reads: an assignment tells the engine (Controller.law_changed)
+    ilim = LawParameter(array=True)
+    z = LawParameter(array=True)
 
     name = "sdre"
 

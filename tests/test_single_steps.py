@@ -1,8 +1,7 @@
-"""Single steps with a force from outside (an environment's step) run through one packed
-compiled call (scara_mj.sim.compiled.PackedStep); steps taken two at a time run the chunked
-compiled loop. The two must write the same log and end in the same state, bit for bit, for
-every built-in law and for none, and a controller changed between steps must act at the
-next step in both."""
+"""Single steps with a force from outside (an environment's step) and steps taken two at a
+time go through the same stepper (scara_mj.sim.engine) in stretches of one and of two steps.
+The two must write the same log and end in the same state, bit for bit, for every built-in
+law and for none, and a controller changed between steps must act at the next step in both."""
 
 import numpy as np
 import pytest
@@ -10,10 +9,7 @@ import pytest
 from scara_mj.control.controllers import make_controller
 from scara_mj.control.trajectory import Hold, Quintic, Trajectory
 from scara_mj.model.params import preset
-from scara_mj.sim import compiled as fastloop
 from scara_mj.sim.core import Simulation
-
-pytestmark = pytest.mark.skipif(not fastloop.AVAILABLE, reason="numba unavailable")
 
 P = preset("paper")
 TRAJ = Trajectory([Quintic([0.1, 0.4, 0.02], [0.6, -0.3, 0.07], 0.4), Hold([0.6, -0.3, 0.07], 0.2)])
@@ -58,7 +54,6 @@ def test_packed_single_steps_equal_the_chunked_loop_bit_for_bit(ctrl):
         one.step(1, force=f[k])
         one.step(1, force=f[k])
         two.step(2, force=f[k])
-    assert one._compiled._pack is not None  # the packed call was used
     _same(one, two)
 
 
@@ -73,7 +68,7 @@ def test_a_gain_changed_between_single_steps_acts_at_the_next_step(change):
                 if change == "reassign":
                     s.controller.K = 0.5 * s.controller.K
                 elif change == "augmented":
-                    s.controller.K *= 0.5  # (an attribute assignment too)
+                    s.controller.K *= 0.5  # (the same array, edited in place)
                 else:
                     s.controller.K[:] *= 0.5  # the array alone: the law shares it
         one.step(1, force=f[k])
@@ -120,8 +115,8 @@ def _truth(sim) -> np.ndarray:
 
 @pytest.mark.parametrize("engine", ["compiled", "python"])
 def test_observe_is_the_plants_state_and_tool_after_each_step_bit_for_bit(engine):
-    """Simulation.step(observe=out): the packed step writes q, qd and the tool point in its
-    compiled call; they must be what plant.state() and plant.tool() give after the step,
+    """Simulation.step(observe=out): the compiled step writes q, qd and the tool point in its
+    kernel call; they must be what plant.state() and plant.tool() give after the step,
     to the bit (the Python engine fills them from the plant), also after a push."""
     sim = Simulation(P, make_controller("sdre"), TRAJ, duration=0.6, engine=engine, seed=3)
     sim.reset()
@@ -132,13 +127,11 @@ def test_observe_is_the_plants_state_and_tool_after_each_step_bit_for_bit(engine
             sim.plant.d.qpos[1] -= 0.03  # a push between steps
         sim.step(1, force=f[k], observe=out)
         np.testing.assert_array_equal(out, _truth(sim), err_msg=f"step {k}")
-    if engine == "compiled":
-        assert sim._compiled._pack is not None  # the packed call wrote them
     sim.step(3, force=f[0], observe=out)  # several steps: a chunk, then the plant's values
     np.testing.assert_array_equal(out, _truth(sim))
 
 
-def test_observe_after_zero_steps_reads_the_plant_not_the_last_packed_step():
+def test_observe_after_zero_steps_reads_the_plant_not_the_last_compiled_step():
     sim = _sim(("pd", {}))
     sim.reset()
     out = np.zeros(9)
