@@ -60,6 +60,8 @@ _API = {
     "check_plugin": "scara_mj.sim.plugin_check",
     "SimulationError": "scara_mj.sim.errors",
     "ControllerError": "scara_mj.sim.errors",
+    "CompilingWarning": "scara_mj._numba",
+    "run_batch": "scara_mj.sim.batch",
     # outputs
     "render_log": "scara_mj.outputs.render",
     "VideoOptions": "scara_mj.outputs.render",

@@ -163,11 +163,12 @@ class _ScaraEnv(gymnasium.Env):
         n = 12 + self.world.observation_size
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
         self.noise = (np.asarray(sc.sim.noise_std, float), np.asarray(sc.sim.velocity_noise_std, float))
-        self._noisy_q, self._noisy_qd = bool(np.any(self.noise[0])), bool(np.any(self.noise[1]))
+        # (public: the vector environment draws the same observation noise)
+        self.noisy_q, self.noisy_qd = bool(np.any(self.noise[0])), bool(np.any(self.noise[1]))
         self._obs = np.zeros(n)
         self._obs_arm = self._obs[:9]  # q, qd, tool: written by the simulation's step
-        self._force_scale = self.limits * (1.0 if action_mode == "torque" else self.residual_scale)
-        self._force_scale_list = self._force_scale.tolist()
+        self.force_scale = self.limits * (1.0 if action_mode == "torque" else self.residual_scale)
+        self._force_scale_values = self.force_scale.tolist()
         self._world_obs = self.world.observation_size > 0
         self.sim: Any = None  # the Simulation of the episode (made at reset)
         self._renderer = None
@@ -182,8 +183,14 @@ class _ScaraEnv(gymnasium.Env):
     def _make_simulation(self, seed: int) -> Simulation:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _target(self) -> np.ndarray:  # pragma: no cover - abstract
+    def target(self) -> np.ndarray:  # pragma: no cover - abstract
+        """The tool target now, (3,) m (the observation's entries 9-11)."""
         raise NotImplementedError
+
+    def mark_failed(self) -> None:
+        """The episode's simulation failed (a driver stepping it, such as the vector
+        environment, says so): the next step must be a reset."""
+        self._failed = True
 
     # ---- the Gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -225,11 +232,11 @@ class _ScaraEnv(gymnasium.Env):
         try:
             # the arm's state after the step straight into the observation's first 9 entries
             if self.action_mode != "target":
-                s = self._force_scale_list  # torque, or the residual on SDRE
+                s = self._force_scale_values  # torque, or the residual on SDRE
                 self.sim.step(1, force=np.array([c[0] * s[0], c[1] * s[1], c[2] * s[2]]), observe=self._obs_arm)
             else:
                 a = np.array(c)
-                self._target_ref.set(self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower))
+                self.target_reference.set(self.lower + 0.5 * (a + 1.0) * (self.upper - self.lower))
                 self.sim.step(1, observe=self._obs_arm)
         except SimulationError as e:
             self._failed = True
@@ -245,11 +252,11 @@ class _ScaraEnv(gymnasium.Env):
         e0, e1, e2 = o[6] - o[9], o[7] - o[10], o[8] - o[11]
         vel_sq = o[3] * o[3] + o[4] * o[4] + o[5] * o[5]
         reward = step_reward(e0 * e0 + e1 * e1 + e2 * e2, vel_sq, c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
-        reward += self._event_reward()
+        reward += self.event_reward()
         truncated = self.sim.done
         info = self._info()
         if truncated:
-            reward += self._final_bonus(info)
+            reward += self.final_bonus(info)
         return obs, reward, False, truncated, info
 
     def render(self):
@@ -268,7 +275,7 @@ class _ScaraEnv(gymnasium.Env):
             return None
         if self._renderer is None:
             self._renderer = LiveRenderer(self.sim.plant.m, self.width, self.height)
-        return self._renderer.frame(self.sim.plant.d, marker=self._target())
+        return self._renderer.frame(self.sim.plant.d, marker=self.target())
 
     def close(self):
         # closing twice is fine; a closed environment refuses reset, step and render
@@ -284,11 +291,11 @@ class _ScaraEnv(gymnasium.Env):
         obs = self._obs
         if not arm_observed:
             self.sim.observe_into(self._obs_arm)
-        if self._noisy_q:
+        if self.noisy_q:
             obs[0:3] += self.np_random.normal(0.0, self.noise[0])
-        if self._noisy_qd:
+        if self.noisy_qd:
             obs[3:6] += self.np_random.normal(0.0, self.noise[1])
-        obs[9:12] = self._target()
+        obs[9:12] = self.target()
         if self._world_obs:
             obs[12:] = self.world.observation(self.sim.plant)
         return obs.copy()
@@ -296,10 +303,12 @@ class _ScaraEnv(gymnasium.Env):
     def _info(self) -> dict:
         return {"t": self.sim.time, "action_mode": self.action_mode}
 
-    def _final_bonus(self, info: dict) -> float:
+    def final_bonus(self, info: dict) -> float:
+        """The reward added at the episode's last step (``info``: the step's info). Default 0."""
         return 0.0
 
-    def _event_reward(self) -> float:
+    def event_reward(self) -> float:
+        """The reward of this step's world events (a grasp). Default 0."""
         return 0.0
 
 
@@ -331,8 +340,8 @@ class ScaraReachEnv(_ScaraEnv):
         self.q_target = qf
         self.tool_target = forward_kinematics(p, qf)[:3, 3]
         if self.action_mode == "target":
-            self._target_ref = _TargetReference(q0)
-            traj: Any = self._target_ref
+            self.target_reference = _TargetReference(q0)
+            traj: Any = self.target_reference
         else:
             traj = Trajectory(
                 [Quintic(q0, qf, self.MOVE_S, label="reach"), Hold(qf, self.EPISODE_S - self.MOVE_S, label="hold")]
@@ -358,7 +367,8 @@ class ScaraReachEnv(_ScaraEnv):
             engine=self.engine,
         )
 
-    def _target(self) -> np.ndarray:
+    def target(self) -> np.ndarray:
+        """The episode's target point, (3,) m."""
         return self.tool_target
 
 
@@ -375,7 +385,7 @@ class ScaraPickPlaceEnv(_ScaraEnv):
 
     def _make_simulation(self, seed: int) -> Simulation:
         ctrl = self._controller()
-        target = self._target_ref = _TargetReference(self.world.q0) if self.action_mode == "target" else None
+        target = self.target_reference = _TargetReference(self.world.q0) if self.action_mode == "target" else None
         sim, self.world = runner.build_simulation(
             self.scenario,
             controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
@@ -388,18 +398,19 @@ class ScaraPickPlaceEnv(_ScaraEnv):
         self.plan = self.world.plan()
         return sim
 
-    def _target(self) -> np.ndarray:
+    def target(self) -> np.ndarray:
+        """The tool point of the plan now, (3,) m."""
         q_ref = self.plan.sample(self.sim.time)[0]
         return forward_kinematics(self.scenario.params, q_ref)[:3, 3]
 
-    def _event_reward(self) -> float:
+    def event_reward(self) -> float:
         """+5 for a grasp that took hold, -5 for one that missed (the tool farther than the
         grasp tolerance from the box's top), in the step where the plan's event fell."""
         new = self.sim.events[self._seen_events :]
         self._seen_events = len(self.sim.events)
         return sum(GRASP_REWARD if ev.get("ok") else -GRASP_REWARD for ev in new if ev.get("kind") == "grasp")
 
-    def _final_bonus(self, info: dict) -> float:
+    def final_bonus(self, info: dict) -> float:
         objs = self.world.results(self.sim.plant, self.sim.events)["objects"]
         info["objects"] = objs
         return PLACE_BONUS * sum(o["placed"] for o in objs)

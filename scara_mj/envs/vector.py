@@ -91,7 +91,7 @@ class _ScaraVectorEnv(VectorEnv):
         self.action_space = batch_space(one.action_space, num_envs)
         self.observation_space = batch_space(one.observation_space, num_envs)
         self.batch = Stepper(num_envs, threads)
-        self._scale = one._force_scale
+        self._scale = one.force_scale
         self._mode = one.action_mode
         self._needs_reset = np.zeros(num_envs, bool)  # the next step resets it (its episode ended)
         self._was_reset = np.zeros(num_envs, bool)  # reset at least once (a mask may leave some out)
@@ -100,7 +100,7 @@ class _ScaraVectorEnv(VectorEnv):
         self._obs = np.zeros((num_envs, one.observation_space.shape[0]))
         self._r = np.zeros(num_envs)
         self._clip_warned = False
-        self._noisy = one._noisy_q or one._noisy_qd
+        self._noisy = one.noisy_q or one.noisy_qd
         self._dt = 1.0 / one.scenario.sim.control_rate
 
     # ---- reset ----------------------------------------------------------------------------------
@@ -192,7 +192,7 @@ class _ScaraVectorEnv(VectorEnv):
             obs, _ = env.reset(seed=seed, options=options)
         self.batch.set(i, env.sim)
         self._obs[i] = obs
-        self._targets[i] = env._target()
+        self._targets[i] = env.target()
 
     # ---- step -----------------------------------------------------------------------------------
     def step(self, actions):
@@ -211,7 +211,7 @@ class _ScaraVectorEnv(VectorEnv):
         if self._mode == "target":
             for i in np.flatnonzero(go):
                 env = self.envs[i]
-                env._target_ref.set(env.lower + 0.5 * (a[i] + 1.0) * (env.upper - env.lower))
+                env.target_reference.set(env.lower + 0.5 * (a[i] + 1.0) * (env.upper - env.lower))
             b.force[:] = 0.0
         else:
             np.multiply(a, self._scale, out=b.force)
@@ -227,9 +227,9 @@ class _ScaraVectorEnv(VectorEnv):
         if self._noisy:
             for i in np.flatnonzero(go):
                 env = self.envs[i]
-                if env._noisy_q:
+                if env.noisy_q:
                     obs[i, 0:3] += env.np_random.normal(0.0, env.noise[0])
-                if env._noisy_qd:
+                if env.noisy_qd:
                     obs[i, 3:6] += env.np_random.normal(0.0, env.noise[1])
         idx = np.arange(n) if every else rows
         self._update_targets(idx)
@@ -240,7 +240,7 @@ class _ScaraVectorEnv(VectorEnv):
         extra = self._event_rewards(idx)
         rewards[rows] = r[rows] if extra is None else r[rows] + extra
         for i in failed:
-            self.envs[i]._failed = True
+            self.envs[i].mark_failed()
             obs[i] = before[i] if i in before else np.nan_to_num(obs[i], nan=0.0, posinf=0.0, neginf=0.0)
             rewards[i], terminated[i] = FAIL_REWARD, True
         ended = b.k >= b.n_steps
@@ -250,7 +250,7 @@ class _ScaraVectorEnv(VectorEnv):
             for i in np.flatnonzero(ended | terminated):
                 b.sync(i)  # the episode's last state in its plant (results, a render)
             for i in np.flatnonzero(ended):
-                rewards[i] += self.envs[i]._final_bonus({})
+                rewards[i] += self.envs[i].final_bonus({})
         self._needs_reset = terminated | truncated
         infos = {"t": b.k * self._dt, "_t": np.ones(n, bool)}
         if failed:  # why, per failed sub-environment (Gymnasium's vector info: values and a mask)
@@ -358,4 +358,4 @@ class ScaraPickPlaceVectorEnv(_ScaraVectorEnv):
 
     def _event_rewards(self, rows) -> np.ndarray:
         # the single environment's own count of this step's grasps (it remembers what it saw)
-        return np.array([float(self.envs[i]._event_reward()) for i in rows])
+        return np.array([float(self.envs[i].event_reward()) for i in rows])

@@ -39,7 +39,11 @@ def compiled_engine_blockers(plant, controller: Controller | None, hooks) -> lis
             )
         elif not isinstance(law, PluginLaw):
             names = _diagnostic_names(controller)
-            if names is not None and names != tuple(law.diag_names):
+            if names is None:
+                why.append(
+                    f"controller {label!r}: diagnostics() raised before the first step (the Python step reports it)"
+                )
+            elif names != tuple(law.diag_names):
                 why.append(
                     f"controller {label!r}: diagnostics() gives {names} but its compiled law logs "
                     f"{tuple(law.diag_names)} (the Python step logs what diagnostics() gives)"

@@ -200,7 +200,8 @@ class SlotTable:
         self.D = np.zeros((rows, N_ARRAYS, 3), dtype=np.int64)
         self.SI = np.zeros((rows, N_INTS), dtype=np.int64)
         self.SF = np.zeros((rows, N_FLOATS))
-        self._keep: list[list] = [[None] * N_ARRAYS for _ in range(rows)]
+        #: per row, the arrays its addresses point to (kept alive here)
+        self.arrays: list[list] = [[None] * N_ARRAYS for _ in range(rows)]
 
     def put(self, row: int, group: str, values) -> None:
         """Every field of ``group`` in ``row`` from ``values`` (its namedtuple, or any object
@@ -237,16 +238,19 @@ class SlotTable:
             d = self.D[row, col.index]
             d[:] = 0
             d[:ndim] = value.shape
-            self._keep[row][col.index] = value
+            self.arrays[row][col.index] = value
         elif col.table == "SI":
             self.SI[row, col.index] = int(value)
         else:
             self.SF[row, col.index] = float(value)
 
-    def copy_row(self, dst: int, src: int) -> None:
-        """Row ``dst`` := row ``src`` (the same arrays)."""
-        self.A[dst], self.D[dst], self.SI[dst], self.SF[dst] = self.A[src], self.D[src], self.SI[src], self.SF[src]
-        self._keep[dst] = list(self._keep[src])
+    def grown(self, rows: int) -> SlotTable:
+        """A table of ``rows`` rows (>= this one's) whose first rows are this one's."""
+        n = len(self.arrays)
+        t = SlotTable(rows)
+        t.A[:n], t.D[:n], t.SI[:n], t.SF[:n] = self.A, self.D, self.SI, self.SF
+        t.arrays[:n] = [list(k) for k in self.arrays]
+        return t
 
 
 # ---- the generated unpack ------------------------------------------------------------------

@@ -753,11 +753,7 @@ class Stepper:
         self._spec = int(mujoco.mjtState.mjSTATE_INTEGRATION)
         self._states = np.zeros((self.n, mujoco.mj_stateSize(m, self._spec)))
         threads = max_threads()
-        table = SlotTable(self.n + threads)
-        old = self.table
-        table.A[: self.n], table.D[: self.n], table.SI[: self.n], table.SF[: self.n] = old.A, old.D, old.SI, old.SF
-        table._keep[: self.n] = old._keep
-        self.table = table
+        table = self.table = self.table.grown(self.n + threads)
         p0 = self.sims[0]
         lim = np.ascontiguousarray(p0.inputs.limits, dtype=np.float64)
         site = int(p0.plant.compiled_handles().tool_site)
