@@ -33,22 +33,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
-
-from .._numba import HAVE_NUMBA
+from numba import types as _t
 
 __all__ = ["PluginLaw", "PLUGIN_SIGNATURE", "plugin_kernel", "check_plugin_law", "check_diagnostic_names"]
 
-if HAVE_NUMBA:
-    import numba
-    from numba import types as _t
-
-    _arr = _t.float64[::1]
-    #: The signature of a plug-in kernel (see the module's docstring).
-    PLUGIN_SIGNATURE = _t.int64(_t.float64, _t.float64, _arr, _arr, _arr, _arr, _arr, _arr, _arr, _arr, _arr)
-else:  # pragma: no cover - numba is a core dependency
-    numba = None  # type: ignore[assignment]
-    PLUGIN_SIGNATURE = None  # type: ignore[assignment]
+_arr = _t.float64[::1]
+#: The signature of a plug-in kernel (see the module's docstring).
+PLUGIN_SIGNATURE = _t.int64(_t.float64, _t.float64, _arr, _arr, _arr, _arr, _arr, _arr, _arr, _arr, _arr)
 
 
 def plugin_kernel(f):
@@ -58,8 +51,6 @@ def plugin_kernel(f):
     A kernel defined in a file (a module, a script, a notebook cell) is compiled once and
     loaded from numba's cache afterwards; one defined in code that has no file (``exec`` of
     a string) cannot be cached and is compiled in every process that defines it."""
-    if not HAVE_NUMBA:  # pragma: no cover
-        raise ImportError("plugin_kernel needs numba (a core dependency of scara-mj)")
     try:
         return numba.njit(PLUGIN_SIGNATURE, cache=True)(f)
     except RuntimeError as e:  # numba finds no cache locator for source without a file

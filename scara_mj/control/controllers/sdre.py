@@ -29,7 +29,7 @@ from ..laws import (
     integrate_clamped,
 )
 from ..riccati import CareStats, certify_care, solve_care
-from ..sdre_kernel import HAVE_NUMBA, SdreWorkspace, sdc_constants, sdre_gain_into, warm_up
+from ..sdre_kernel import SdreWorkspace, sdc_constants, sdre_gain_into, warm_up
 from .base import Controller, LawParameter, as_vector
 from .sdc import controllability_ratio, sdc_coupled, sdc_paper, with_integral
 
@@ -126,7 +126,7 @@ class SDREController(Controller):
         self.counts = np.zeros(5, dtype=np.int64)
         self.last_K = None
         Q, R = self._weights(np.arange(3))
-        kernel = self.solver == "fast" and self.structure == "coupled" and self.sdc is None and HAVE_NUMBA
+        kernel = self.solver == "fast" and self.structure == "coupled" and self.sdc is None
         self.path = _KernelGain(self, Q, R, model) if kernel else _NumpyGain(self)
 
     # Counters (see ``counts``).

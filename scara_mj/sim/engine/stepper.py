@@ -183,7 +183,9 @@ def _check_law(law, label: str, ref0: np.ndarray, dt: float) -> None:
 class _Slot:
     """What the stepper keeps of one slot between calls (Python side)."""
 
-    __slots__ = ("sim", "ref", "model", "law", "kernel", "raised", "chunk_start", "noise", "law_version", "force_on")
+    __slots__ = (
+        "sim", "ref", "model", "law", "kernel", "raised", "chunk_start", "noise", "law_version", "law_class", "force_on",
+    )  # fmt: skip
 
     def __init__(self, sim, ref, model):
         self.sim, self.ref, self.model = sim, ref, model
@@ -193,6 +195,7 @@ class _Slot:
         self.chunk_start = 0
         self.noise = None  # this stretch's noise rows, or None
         self.law_version = -1
+        self.law_class: type | None = None
         self.force_on = False
 
 
@@ -355,6 +358,7 @@ class Stepper:
             slot.kernel = None
         c = slot.sim.controller
         slot.law_version = c.law_version if c is not None else 0
+        slot.law_class = type(c)
 
     # ---- advancing -------------------------------------------------------------------------------
     def step(self, active) -> list:
@@ -407,7 +411,7 @@ class Stepper:
         if k != self.k[i]:  # the run was stepped by another driver: a stretch from here
             self.k[i] = self._chunk_end[i] = self._next_event[i] = k
         c = sim.controller
-        if c is not None and c.law_version != slot.law_version:
+        if c is not None and (c.law_version != slot.law_version or type(c) is not slot.law_class):
             self._next_event[i] = self._chunk_end[i] = k
         if k >= self._chunk_end[i]:
             self._prepare(i, target)
@@ -558,12 +562,12 @@ class Stepper:
             slot.force_on = False
 
     def _check_laws(self, go) -> None:
-        """A controller whose law changed (``Controller.law_changed``) since it was bound: its
-        law is read again before the next step."""
+        """A controller whose law changed (``Controller.law_changed``), or whose class did, since
+        it was bound: its law is read again before the next step."""
         for i in np.flatnonzero(go).tolist():
             slot = self._slots[i]
             c = slot.sim.controller
-            if c is not None and c.law_version != slot.law_version:
+            if c is not None and (c.law_version != slot.law_version or type(c) is not slot.law_class):
                 self._next_event[i] = min(self._next_event[i], self.k[i])
                 self._chunk_end[i] = self.k[i]
 
