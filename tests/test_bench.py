@@ -210,3 +210,75 @@ def test_the_bench_and_sweep_find_their_files_in_an_installed_package(tmp_path):
     assert pkg / "scenarios" / "pick_and_place.toml" in opened
     outside = [str(p) for p in opened if not p.is_relative_to(pkg)]
     assert outside == []
+
+
+# ---- issue 38: the first run a new user pays, cold against warm ---------------------------------
+def test_the_cold_start_part_takes_its_ratios_from_the_runs_it_timed(monkeypatch):
+    """The part's shape and arithmetic, with the child processes faked (fixed wall times, no
+    timing measured): cold / median(warm) per command, the plug-in's first run minus its warm
+    one, a failed run named by its stderr's last line and left out of the median, every cold
+    run in an empty numba cache of its own (the plug-in in the simulate runs' one), all of
+    them removed at the end."""
+    import scara_mj.studies.bench as bench
+
+    times = {"simulate": [20.0, 2.0, 4.0], "plugin": [5.0, 3.5], "api": [12.0, 3.0, 5.0], "demo": [30.0, 6.0, 10.0]}
+    calls = []
+
+    def fake(argv, env, cwd, timeout=1800.0):
+        kind = ("pip" if "pip" in argv else "api" if "-c" in argv else "demo" if "demo" in argv
+                else "plugin" if any(a.endswith("feedforward_circle.toml") for a in argv) else "simulate")  # fmt: skip
+        cache = Path(env["NUMBA_CACHE_DIR"])
+        calls.append((kind, cache, env["PYTHONPATH"], cache.is_dir() and not any(cache.iterdir())))
+        if kind == "pip":
+            return {"wall_s": 1.0, "returncode": 0, "said_compiling": False}
+        if kind == "api" and len([c for c in calls if c[0] == "api"]) == 3:  # the second warm run fails
+            return {"wall_s": 0.5, "returncode": 1, "said_compiling": False, "error": "ValueError: boom"}
+        n = len([c for c in calls if c[0] == kind]) - 1
+        return {"wall_s": times[kind][n], "returncode": 0, "said_compiling": n == 0}
+
+    monkeypatch.setattr(bench, "_run_timed", fake)
+    r = bench.bench_cold_start(quick=False)
+    assert r["simulate"]["cold_s"] == 20.0 and r["simulate"]["warm_s"] == [2.0, 4.0]
+    assert r["simulate"]["ratio_cold_over_warm"] == pytest.approx(20.0 / 3.0, rel=1e-15)
+    assert r["simulate"]["said_compiling"] == [True, False, False] and "errors" not in r["simulate"]
+    assert r["python_api"]["ratio_cold_over_warm"] == pytest.approx(4.0, rel=1e-15)  # the failed run left out
+    assert r["python_api"]["errors"] == {"warm 2": "ValueError: boom"}
+    assert r["demo"]["ratio_cold_over_warm"] == pytest.approx(30.0 / 8.0, rel=1e-15)
+    pl = r["plugin"]
+    assert (pl["first_s"], pl["warm_s"]) == (5.0, 3.5) and pl["first_minus_warm_s"] == pytest.approx(1.5, rel=1e-15)
+    assert r["numba_cache_dir_was_empty"] is True and r["cpu_count"] == os.cpu_count()
+    assert len(r["loadavg_before"]) == len(r["loadavg_after"]) == 3
+    assert set(r["commands"]) == {"simulate", "python_api", "demo", "plugin"}
+    kinds = [c[0] for c in calls]
+    assert kinds == ["simulate"] * 3 + ["pip"] + ["plugin"] * 2 + ["api"] * 3 + ["demo"] * 3
+    cache = {k: {c[1] for c in calls if c[0] == k} for k in set(kinds)}
+    assert all(len(v) == 1 for v in cache.values())
+    assert cache["plugin"] == cache["simulate"] and len(cache["simulate"] | cache["api"] | cache["demo"]) == 3
+    assert [c[3] for c in calls if c[0] in ("simulate", "api", "demo")][::3] == [True, True, True]  # cold: empty
+    assert all(str(next(iter(cache["pip"])).parent / "plugin_site") in c[2] for c in calls if c[0] == "plugin")
+    assert not any(c[1].exists() for c in calls)  # the temporary folder is gone
+
+    calls.clear()
+    quick = bench.bench_cold_start(quick=True)
+    assert quick["demo"] == {"skipped": "quick"} and "demo" not in [c[0] for c in calls]
+    assert quick["numba_cache_dir_was_empty"] is True
+
+
+def test_the_cold_start_part_is_printed_in_the_bench_report():
+    from scara_mj.outputs.report import format_bench
+
+    run = {"cold_s": 20.0, "warm_s": [2.0, 4.0], "ratio_cold_over_warm": 20 / 3, "said_compiling": [True, False, False]}
+    part = {
+        "cpu_count": 2, "loadavg_before": [1.5, 1.0, 0.5], "loadavg_after": [2.5, 1.2, 0.6],
+        "numba_cache_dir_was_empty": True, "simulate": run, "python_api": {**run, "errors": {"warm 1": "boom"}},
+        "demo": {"skipped": "quick"}, "commands": {},
+        "plugin": {"first_s": 5.0, "warm_s": 3.5, "first_minus_warm_s": 1.5, "said_compiling": [True, False]},
+    }  # fmt: skip
+    versions = {k: "x" for k in ("cpu_count", "machine", "python", "numpy", "scipy", "mujoco", "numba")}
+    text = format_bench({"versions": versions, "cold_start": part, "bench_wall_s": 1.0})
+    assert "scara-mj simulate paper_path: cold 20.0 s, warm 3.0 s (2.0-4.0), cold / warm 6.7" in text
+    assert "python API run(paper_path): cold 20.0 s, warm 3.0 s (2.0-4.0), cold / warm 6.7; failed: warm 1: boom" in (
+        text
+    )
+    assert "scara-mj demo --no-figures: skipped (quick)" in text
+    assert "plug-in law (package kernels cached): first 5.0 s, warm 3.5 s, first - warm 1.5 s" in text

@@ -4,6 +4,7 @@ physics)."""
 from __future__ import annotations
 
 import re
+import statistics
 
 __all__ = [
     "format_metrics",
@@ -290,6 +291,47 @@ def _memory_lines(mem: dict) -> list[str]:
     ]
 
 
+def _cold_text(what: str, r: dict | None) -> str:
+    if not r:
+        return f"{what}: not measured"
+    if "skipped" in r:
+        return f"{what}: skipped ({r['skipped']})"
+    warm = r["warm_s"]
+    ratio = r["ratio_cold_over_warm"]
+    text = (
+        f"{what}: cold {r['cold_s']:.1f} s, warm {statistics.median(warm):.1f} s ({min(warm):.1f}-{max(warm):.1f}), "
+        f"cold / warm {'n/a' if ratio is None else f'{ratio:.1f}'}"
+    )
+    if r.get("errors"):
+        text += "; failed: " + ", ".join(f"{k}: {v}" for k, v in r["errors"].items())
+    return text
+
+
+def _cold_start_lines(cs: dict) -> list[str]:
+    load = f"load {cs['loadavg_before'][0]:.1f} -> {cs['loadavg_after'][0]:.1f} on {cs['cpu_count']} cores"
+    empty = "empty" if cs["numba_cache_dir_was_empty"] else "NOT empty"
+    out = [f"first run, fresh processes, numba cache {empty} at the start ({load}):"]
+    out += [
+        "  " + _cold_text(what, cs.get(key))
+        for key, what in (
+            ("simulate", "scara-mj simulate paper_path"),
+            ("python_api", "python API run(paper_path)"),
+            ("demo", "scara-mj demo --no-figures"),
+        )
+    ]
+    pl = cs.get("plugin") or {}
+    what = "plug-in law (package kernels cached)"
+    if "skipped" in pl or "error" in pl or not pl:
+        out.append(f"  {what}: {pl.get('skipped') or pl.get('error') or 'not measured'}")
+        return out
+    d = pl["first_minus_warm_s"]
+    line = f"  {what}: first {pl['first_s']:.1f} s, warm {pl['warm_s']:.1f} s, first - warm "
+    line += "n/a" if d is None else f"{d:.1f} s"
+    if pl.get("errors"):
+        line += "; failed: " + ", ".join(f"{k}: {v}" for k, v in pl["errors"].items())
+    return out + [line]
+
+
 #: The lines of each part of the bench that ``scara-mj bench`` prints, in its order (the
 #: step timers' part is in bench.json only).
 _BENCH_LINES = {
@@ -304,6 +346,7 @@ _BENCH_LINES = {
     "sweep": _sweep_lines,
     "vector_env": _vector_lines,
     "memory": _memory_lines,
+    "cold_start": _cold_start_lines,
 }
 
 
