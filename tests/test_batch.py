@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from scara_mj.control import Controller
+from scara_mj.control.plugin_law import PluginLaw, plugin_kernel
 from scara_mj.control.trajectory import Hold, Trajectory
+from scara_mj.model import closed_form as cf
 from scara_mj.model.params import preset
 from scara_mj.scenarios import scenario_path, sweep_path
 from scara_mj.sim import runner
@@ -30,6 +32,38 @@ def _same(a, b):
     for k in a.diagnostics:
         assert np.array_equal(a.diagnostics[k], b.diagnostics[k]), k
     assert a.events == b.events
+
+
+@plugin_kernel
+def _pd_kernel(t, dt, q, qd, rq, rqd, rqdd, constants, params, state, u):
+    T = np.empty(cf.N_TERMS)
+    cf.terms_into(constants, q, qd, T)
+    for i in range(3):
+        u[i] = params[i] * (rq[i] - q[i]) + params[3 + i] * (rqd[i] - qd[i]) + T[18 + i]
+    state[0] += 1.0
+    return 0
+
+
+class PluginPD(Controller):
+    """A plug-in law (a kernel of its own): the batch runs it in its slot, one call alone."""
+
+    def __init__(self):
+        self.kp, self.kd, self.state = np.array([4.0, 4.0, 150.0]), np.array([0.5, 0.25, 7.0]), np.zeros(1)
+
+    def reset(self, model, dt):
+        super().reset(model, dt)
+        self.state[:] = 0.0
+
+    def __call__(self, t, q, qd, ref):
+        self.state[0] += 1.0
+        return self.kp * (ref.q - q) + self.kd * (ref.qd - qd) + self.model.G(q)
+
+    def diagnostics(self):
+        return {"steps": float(self.state[0])}
+
+    def compiled_law(self):
+        params = np.concatenate([self.kp, self.kd])
+        return PluginLaw(_pd_kernel, self.model.constants, params, self.state, ("steps",), np.array([0]))
 
 
 class PythonPD(Controller):
@@ -54,6 +88,7 @@ def _sims(seed0: int = 0):
         out.append(s)
     pp = load_scenario(scenario_path("pick_and_place"))  # hooks: grasp and release events
     out.append(runner.build_simulation(pp, seed=seed0)[0])
+    out.append(Simulation(preset("paper"), PluginPD(), Trajectory([Hold([0.2, 0.3, 0.1], 0.3)]), seed=seed0))
     out.append(Simulation(preset("paper"), PythonPD(), Trajectory([Hold([0.2, 0.3, 0.1], 0.3)]), seed=seed0))
     return out
 
@@ -69,6 +104,7 @@ def test_a_batch_gives_every_simulation_the_log_it_has_alone(threads):
         assert b.meta["engine"] == a.meta["engine"]
     assert done == sorted(done) and done[-1] == len(alone)  # the count of runs done, rising to all
     assert together[-1].meta["engine"] == "python" and together[0].meta["engine"] == "compiled"
+    assert together[-2].meta["engine"] == "compiled" and together[-2].diagnostics["steps"][-1] == len(together[-2])
 
 
 def test_a_failing_simulation_stops_alone_with_its_partial_log():

@@ -208,7 +208,7 @@ class Simulation:
         self._observed_at = -1  # the step the stepper's observation is of
         if engine == "compiled":
             # Compiling (or loading from numba's cache) is kept out of the wall time.
-            self._stepper = Stepper(1)
+            self._stepper = Stepper(1, shared_model=False)
             self.info["compile_time"] = self._stepper.set(0, self)
             check_law_diagnostics(c, c.compiled_law() if c is not None else None, self.info["controller"])
         self._ready = True

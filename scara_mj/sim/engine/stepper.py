@@ -184,7 +184,8 @@ class _Slot:
     """What the stepper keeps of one slot between calls (Python side)."""
 
     __slots__ = (
-        "sim", "ref", "model", "law", "kernel", "raised", "chunk_start", "noise", "law_version", "law_class", "force_on",
+        "sim", "ref", "model", "law", "kernel", "raised", "chunk_start", "noise",
+        "law_version", "law_class", "force_on",
     )  # fmt: skip
 
     def __init__(self, sim, ref, model):
@@ -303,8 +304,11 @@ class Stepper:
         law = sim.controller.compiled_law() if sim.controller is not None else None
         _check_law(law, label, slot.ref[0], sim.dt)
         self._bind_law(i, law)
-        with warn_compiling():
-            self._call_kernel(np.array([i]), serial=True, dry=True)
+        with warn_compiling():  # (the variant this stepper calls: serial or on threads, plug-in or not)
+            if self._slots[i].kernel is not None:
+                self._call_plugin(i, dry=True)
+            else:
+                self._call_kernel(np.array([i]), dry=True)
         if self._decided and self.backend == "state rows":
             self._from_plant(i)
         else:
@@ -504,35 +508,41 @@ class Stepper:
                         go[i] = False
         return go & (self.k < targets) & (self.k < self.n_steps)
 
-    def _call_kernel(self, which, serial: bool = False, dry: bool = False) -> None:
-        """The built-in kernel call for the slots ``which`` (the others' stretches empty).
-        ``dry``: no step (compiles or loads the kernel)."""
-        if dry:
-            ctl = np.zeros((self.n, 5), dtype=np.int64)
-            ctl[:, K.K0] = ctl[:, K.K1] = self.k
-        else:
-            ctl = self._ctl
-            if len(which) < self.n:
-                mask = np.ones(self.n, bool)
+    def _call_kernel(self, which, dry: bool = False) -> None:
+        """The built-in kernel call for the slots ``which`` (the others' stretches empty):
+        on numba's threads when the stepper has several slots and threads, else on this
+        thread (so a run compiles one of the two). ``dry``: no step (compiles or loads it)."""
+        ctl = self._ctl
+        if dry or len(which) < self.n:
+            call = ctl.copy()
+            mask = np.ones(self.n, bool)
+            if not dry:
                 mask[which] = False
-                ctl[mask, K.K1] = ctl[mask, K.K0]
+            call[mask, K.K1] = call[mask, K.K0] = self.k[mask]
+        else:
+            call = ctl
         t = self.table
-        args = (None, ctl, t.A, t.D, t.SI, t.SF, self.obs, self._states)
-        if serial or self.threads == 1 or len(which) == 1:
+        args = (None, call, t.A, t.D, t.SI, t.SF, self.obs, self._states)
+        if self.threads == 1 or self.n == 1:
             self._direct(K.advance_serial)(*args)
         else:
             with _numba_threads(self.threads):
                 self._direct(K.advance)(*args)
+        if call is not ctl and not dry:
+            ctl[which] = call[which]
 
-    def _call_plugin(self, i: int) -> None:
-        """Slot i's stretch with its plug-in kernel, alone, on this thread."""
+    def _call_plugin(self, i: int, dry: bool = False) -> None:
+        """Slot i's stretch with its plug-in kernel, alone, on this thread (``dry``: no step)."""
         slot = self._slots[i]
         ctl = np.zeros((self.n, 5), dtype=np.int64)
-        ctl[:, K.K0] = ctl[:, K.K1] = self._ctl[:, K.K0]
-        ctl[i, K.K1] = self._ctl[i, K.K1]
+        ctl[:, K.K0] = ctl[:, K.K1] = self.k
+        if not dry:
+            ctl[i] = self._ctl[i]
         t = self.table
         with _kernel_errors(slot.law, slot.raised) as raised:
             K.advance_serial(slot.kernel, ctl, t.A, t.D, t.SI, t.SF, self.obs, self._states)
+        if dry:
+            return
         self._ctl[i] = ctl[i]
         if raised:
             self._kernel_raised(i, raised[0], int(ctl[i, K.K0]), int(ctl[i, K.STOP]), int(ctl[i, K.WHY]))
