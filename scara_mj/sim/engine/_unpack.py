@@ -6,7 +6,7 @@ declaration generates)."""
 from ..._numba import njit
 from ...control.laws import LawArgs
 from .layout import InputArgs, LogArgs, PlantArgs, PluginArgs, SlotArgs
-from .pointers import b1, f1, f2, f3, i1
+from .pointers import view_b1, view_f1, view_f2, view_f3, view_i1
 
 
 @njit
@@ -16,63 +16,63 @@ def unpack(a, d, si, sf):
     plant = PlantArgs(
         si[0],  # mptr
         si[1],  # dptr
-        f1(a, d, 0),  # qpos
-        f1(a, d, 1),  # qvel
-        f1(a, d, 2),  # ctrl
-        f2(a, d, 3),  # site_xpos
+        view_f1(a[0], d[0]),  # qpos
+        view_f1(a[1], d[1]),  # qvel
+        view_f1(a[2], d[2]),  # ctrl
+        view_f2(a[3], d[3]),  # site_xpos
         si[2],  # site
         si[3],  # nsub
-        f1(a, d, 4),  # lim
+        view_f1(a[4], d[4]),  # lim
         si[4],  # warn
         si[5],  # nwarn
     )
     law = LawArgs(
         si[6],  # kind
-        f1(a, d, 5),  # k
-        f1(a, d, 6),  # z
-        f1(a, d, 7),  # kp
-        f1(a, d, 8),  # kd
-        f1(a, d, 9),  # ki
-        f1(a, d, 10),  # ilim
+        view_f1(a[5], d[5]),  # k
+        view_f1(a[6], d[6]),  # z
+        view_f1(a[7], d[7]),  # kp
+        view_f1(a[8], d[8]),  # kd
+        view_f1(a[9], d[9]),  # ki
+        view_f1(a[10], d[10]),  # ilim
         si[7] != 0,  # integral
         si[8] != 0,  # feedforward
-        f2(a, d, 11),  # K
-        f3(a, d, 12),  # buf
-        f2(a, d, 13),  # L
-        f1(a, d, 14),  # x
-        b1(a, d, 15),  # has_P
+        view_f2(a[11], d[11]),  # K
+        view_f3(a[12], d[12]),  # buf
+        view_f2(a[13], d[13]),  # L
+        view_f1(a[14], d[14]),  # x
+        view_b1(a[15], d[15]),  # has_P
         sf[0],  # qmin
         sf[1],  # ctrb_tol
         sf[2],  # tol
         si[9],  # max_iter
-        i1(a, d, 16),  # counts
+        view_i1(a[16], d[16]),  # counts
     )
     plug = PluginArgs(
         si[10] != 0,  # use
-        f1(a, d, 17),  # constants
-        f1(a, d, 18),  # params
-        f1(a, d, 19),  # state
-        f1(a, d, 20),  # raised
+        view_f1(a[17], d[17]),  # constants
+        view_f1(a[18], d[18]),  # params
+        view_f1(a[19], d[19]),  # state
+        view_f1(a[20], d[20]),  # raised
     )
     inputs = InputArgs(
-        f2(a, d, 21),  # ref
-        f2(a, d, 22),  # noise
-        f2(a, d, 23),  # delay
-        i1(a, d, 24),  # head
-        f2(a, d, 25),  # force
+        view_f2(a[21], d[21]),  # ref
+        view_f2(a[22], d[22]),  # noise
+        view_f2(a[23], d[23]),  # delay
+        view_i1(a[24], d[24]),  # head
+        view_f2(a[25], d[25]),  # force
         si[11] != 0,  # use_law
     )
     log = LogArgs(
-        f2(a, d, 26),  # q
-        f2(a, d, 27),  # qd
-        f2(a, d, 28),  # cmd
-        f2(a, d, 29),  # tau
-        f2(a, d, 30),  # tool
-        b1(a, d, 31),  # saturated
-        f2(a, d, 32),  # qpos
-        f2(a, d, 33),  # diag
-        i1(a, d, 34),  # diag_index
-        i1(a, d, 35),  # state_index
+        view_f2(a[26], d[26]),  # q
+        view_f2(a[27], d[27]),  # qd
+        view_f2(a[28], d[28]),  # cmd
+        view_f2(a[29], d[29]),  # tau
+        view_f2(a[30], d[30]),  # tool
+        view_b1(a[31], d[31]),  # saturated
+        view_f2(a[32], d[32]),  # qpos
+        view_f2(a[33], d[33]),  # diag
+        view_i1(a[34], d[34]),  # diag_index
+        view_i1(a[35], d[35]),  # state_index
     )
     slot = SlotArgs(
         sf[3],  # dt
@@ -87,13 +87,13 @@ def unpack_plant(a, d, si, sf):
     plant = PlantArgs(
         si[0],  # mptr
         si[1],  # dptr
-        f1(a, d, 0),  # qpos
-        f1(a, d, 1),  # qvel
-        f1(a, d, 2),  # ctrl
-        f2(a, d, 3),  # site_xpos
+        view_f1(a[0], d[0]),  # qpos
+        view_f1(a[1], d[1]),  # qvel
+        view_f1(a[2], d[2]),  # ctrl
+        view_f2(a[3], d[3]),  # site_xpos
         si[2],  # site
         si[3],  # nsub
-        f1(a, d, 4),  # lim
+        view_f1(a[4], d[4]),  # lim
         si[4],  # warn
         si[5],  # nwarn
     )

@@ -254,13 +254,13 @@ class SlotTable:
 
 
 # ---- the generated unpack ------------------------------------------------------------------
-_ACCESSOR = {"f1": "f1", "f2": "f2", "f3": "f3", "i1": "i1", "b1": "b1"}
+_ACCESSOR = {"f1": "view_f1", "f2": "view_f2", "f3": "view_f3", "i1": "view_i1", "b1": "view_b1"}
 UNPACK_FILE = Path(__file__).with_name("_unpack.py")
 
 
 def _field_expr(col: Column) -> str:
     if col.table == "A":
-        return f"{_ACCESSOR[col.kind]}(a, d, {col.index})"
+        return f"{_ACCESSOR[col.kind]}(a[{col.index}], d[{col.index}])"
     if col.kind == "bool":
         return f"si[{col.index}] != 0"
     return f"{'si' if col.table == 'SI' else 'sf'}[{col.index}]"
@@ -286,7 +286,7 @@ def unpack_source() -> str:
         "from ..._numba import njit",
         "from ...control.laws import LawArgs",
         f"from .layout import {names}",
-        "from .pointers import b1, f1, f2, f3, i1",
+        "from .pointers import view_b1, view_f1, view_f2, view_f3, view_i1",
         "",
         "",
         "@njit",

@@ -8,13 +8,10 @@ every step, so it takes them as borrowed views built here, once per call.
 
 from __future__ import annotations
 
-import numba
 from numba import types as _t
 from numba.extending import intrinsic
 
-from ..._numba import njit
-
-__all__ = ["f64_at", "i64_at", "i32_at", "bool_at", "f1", "f2", "f3", "i1", "b1"]
+__all__ = ["f64_at", "i64_at", "i32_at", "bool_at", "view_f1", "view_f2", "view_f3", "view_i1", "view_b1"]
 
 
 def _pointer_intrinsic(dtype):
@@ -35,33 +32,41 @@ def _pointer_intrinsic(dtype):
 f64_at, i64_at, bool_at, i32_at = (_pointer_intrinsic(x) for x in (_t.float64, _t.int64, _t.boolean, _t.int32))
 
 
-# The accessors of a packed slot (scara_mj.sim.engine.layout): column i of the addresses `a`
-# and of the shapes `d` (rows of (ndim,) padded to 3) as a borrowed array.
-@njit
-def f1(a, d, i):
-    """Column i as a float64 array of one dimension."""
-    return numba.carray(f64_at(a[i]), (d[i, 0],))
+def _view_intrinsic(dtype, ndim: int):
+    """An intrinsic: (address, shape row) -> a C-contiguous array view of ``ndim`` dimensions
+    of ``dtype`` with no owner. It fills numba's array structure directly (what
+    ``numba.carray`` does after checking its arguments: those checks, and the formatted
+    messages of their errors, cost seconds of compilation in every function that used it)."""
+    aryty = _t.Array(dtype, ndim, "C")
+
+    @intrinsic
+    def view(typingctx, addr, shape):
+        sig = aryty(_t.intp, _t.Array(_t.int64, 1, "C"))
+
+        def codegen(context, builder, signature, args):
+            from numba.np.arrayobj import make_array, populate_array
+
+            ptr = builder.inttoptr(args[0], context.get_value_type(_t.CPointer(dtype)))
+            shape_ary = make_array(signature.args[1])(context, builder, args[1])
+            dims = [builder.load(builder.gep(shape_ary.data, [context.get_constant(_t.intp, j)])) for j in range(ndim)]
+            item = context.get_abi_sizeof(context.get_data_type(dtype))
+            strides, acc = [], context.get_constant(_t.intp, item)
+            for j in reversed(range(ndim)):  # C order: the last dimension is contiguous
+                strides.insert(0, acc)
+                acc = builder.mul(acc, dims[j])
+            out = make_array(aryty)(context, builder)
+            populate_array(
+                out, data=ptr, shape=dims, strides=strides, itemsize=context.get_constant(_t.intp, item),
+                meminfo=None,
+            )  # fmt: skip
+            return out._getvalue()
+
+        return sig, codegen
+
+    return view
 
 
-@njit
-def f2(a, d, i):
-    """Column i as a float64 array of two dimensions."""
-    return numba.carray(f64_at(a[i]), (d[i, 0], d[i, 1]))
-
-
-@njit
-def f3(a, d, i):
-    """Column i as a float64 array of three dimensions."""
-    return numba.carray(f64_at(a[i]), (d[i, 0], d[i, 1], d[i, 2]))
-
-
-@njit
-def i1(a, d, i):
-    """Column i as an int64 array of one dimension."""
-    return numba.carray(i64_at(a[i]), (d[i, 0],))
-
-
-@njit
-def b1(a, d, i):
-    """Column i as a bool array of one dimension."""
-    return numba.carray(bool_at(a[i]), (d[i, 0],))
+# The views of a packed slot's columns (scara_mj.sim.engine.layout): the address and the
+# shape row (padded to 3) of column i, ``view_f2(a[i], d[i])``.
+view_f1, view_f2, view_f3 = (_view_intrinsic(_t.float64, n) for n in (1, 2, 3))
+view_i1, view_b1 = _view_intrinsic(_t.int64, 1), _view_intrinsic(_t.boolean, 1)
