@@ -212,7 +212,7 @@ def _imports(module_file: Path) -> set[str]:
 
 def test_runner_demo_cli_know_no_world_by_name():
     pkg = ROOT / "scara_mj"
-    for f in (pkg / "sim" / "runner.py", pkg / "apps" / "demo.py", pkg / "apps" / "cli.py"):
+    for f in (pkg / "sim" / "runner.py", pkg / "apps" / "demo.py", *sorted((pkg / "apps" / "cli").glob("*.py"))):
         imported = _imports(f)
         assert not imported & {"pickplace", "inspection", "PickPlaceWorld", "InspectionWorld"}, f
         assert "is_pick_and_place" not in f.read_text(), f

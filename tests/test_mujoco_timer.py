@@ -88,8 +88,8 @@ def test_the_command_line_runs_its_commands_with_the_timers_off_but_bench_as_shi
 
         return command
 
-    monkeypatch.setattr(cli, "_cmd_errata", record("errata"))
-    monkeypatch.setattr(cli, "_cmd_bench", record("bench"))
+    monkeypatch.setattr(cli.model, "_cmd_errata", record("errata"))
+    monkeypatch.setattr(cli.study, "_cmd_bench", record("bench"))
     assert cli.main(["errata"]) == 0
     assert cli.main(["bench", "--quick", "--no-progress"]) == 0
     assert seen == {"errata": "off", "bench": "on"}

@@ -329,7 +329,7 @@ def _serve_once(monkeypatch):
             served["status"], served["url"] = r.status, server.url
         server.stop()
 
-    monkeypatch.setattr(cli, "serve_until_interrupted", fake)
+    monkeypatch.setattr(cli.simulate, "serve_until_interrupted", fake)
     return served
 
 

@@ -351,7 +351,7 @@ def test_check_video_options_names_the_fields_by_default():
 # ---- 10: an empty --host ------------------------------------------------------------------------------
 @pytest.mark.parametrize("command", ["view", "simulate"])
 def test_an_empty_host_is_refused_not_served_on_every_interface(tmp_path, capsys, monkeypatch, command):
-    monkeypatch.setattr(cli, "serve_until_interrupted", lambda server: pytest.fail(f"served on {server.url}"))
+    monkeypatch.setattr(cli.simulate, "serve_until_interrupted", lambda server: pytest.fail(f"served on {server.url}"))
     (tmp_path / "hold.toml").write_text(HOLD)
     (tmp_path / "log.npz").write_bytes(b"not read: refused before")
     argv = {

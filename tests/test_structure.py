@@ -86,9 +86,10 @@ def _layer(mod: str) -> int:
 
 def test_the_import_walk_sees_function_level_imports():
     # The walker must see imports inside functions (the loop the restructuring removed went
-    # through them): the CLI imports the runner inside its command functions only.
-    assert "scara_mj.sim.runner" in GRAPH["scara_mj.apps.cli"]
-    assert "scara_mj.model.validate" in GRAPH["scara_mj.apps.cli"]
+    # through them): the CLI's command groups import the runner and the model's check inside
+    # their command functions only.
+    assert "scara_mj.sim.runner" in GRAPH["scara_mj.apps.cli.simulate"]
+    assert "scara_mj.model.validate" in GRAPH["scara_mj.apps.cli.model"]
 
 
 def test_no_import_cycle():

@@ -179,7 +179,7 @@ def test_simulate_view_serves_the_run(monkeypatch, tmp_path, capsys):
             served["status"] = r.status
         server.stop()
 
-    monkeypatch.setattr(cli, "serve_until_interrupted", fake_serve)
+    monkeypatch.setattr(cli.simulate, "serve_until_interrupted", fake_serve)
     code = cli.main(
         ["simulate", "paper_fixed_point", "--out", str(tmp_path / "run"), "--view", "--port", "0", "--no-progress"]
     )
