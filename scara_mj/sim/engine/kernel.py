@@ -58,8 +58,10 @@ from ...control.plugin_law import __file__ as _plugin_file
 from ...control.sdre_kernel import KERNEL_FILE
 from ...model.closed_form import __file__ as _closed_form_file
 from ..libmujoco import libmujoco_path
-from . import _unpack, layout, pointers
+from ._unpack import __file__ as _unpack_file
 from ._unpack import unpack, unpack_plant
+from .layout import __file__ as _layout_file
+from .pointers import __file__ as _pointers_file
 from .pointers import i32_at
 
 __all__ = [
@@ -291,7 +293,7 @@ def advance_serial(kernel, ctl, A, D, SI, SF, obs, states):
 # The loop calls the laws' kernels and the generated unpack: recompile it when their files change.
 flush_stale_cache(
     [advance, advance_serial, run_steps, _apply, unpack, unpack_plant],
-    [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file, _unpack.__file__, layout.__file__, pointers.__file__],
+    [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file, _unpack_file, _layout_file, _pointers_file],
     "engine",
 )
 

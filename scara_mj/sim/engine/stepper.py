@@ -42,7 +42,22 @@ from ..inputs import InputPipeline
 from ..instability import COUNT as N_WARNINGS
 from ..instability import FIRST, unstable_error, warning_address
 from ..stepping import describe_exception, t_after
-from . import kernel as K
+from .kernel import (
+    BAD_COMMAND,
+    DONE,
+    K0,
+    K1,
+    KERNEL_RAISED,
+    NEED_PYTHON,
+    STATUS,
+    STOP,
+    UNSTABLE,
+    WHY,
+    advance,
+    advance_serial,
+    plugin_cfunc,
+    unstable_status,
+)
 from .layout import InputArgs, LogArgs, PlantArgs, PluginArgs, SlotArgs, SlotTable
 
 __all__ = ["Stepper", "CHUNK", "NO_EVENT", "first_step_at", "thread_count", "max_threads"]
@@ -161,7 +176,7 @@ def _check_law(law, label: str, ref0: np.ndarray, dt: float) -> None:
     force at the first reference (run on a copy of its state)."""
     if isinstance(law, PluginLaw):
         check_plugin_law(law, label, N_CONSTANTS)
-        K.plugin_cfunc(law.kernel, label)
+        plugin_cfunc(law.kernel, label)
         u = np.full(3, np.nan)
         r = ref0
         st = _first_call(
@@ -353,7 +368,7 @@ class Stepper:
         if plugin:
             self.table.put(i, "law", _dummy_law())
             self.table.put(i, "plug", PluginArgs(True, law.constants, law.params, law.state, slot.raised))
-            slot.kernel = K.plugin_cfunc(law.kernel)
+            slot.kernel = plugin_cfunc(law.kernel)
             self._plugin[i] = True
         else:
             self._plugin[i] = False
@@ -428,14 +443,14 @@ class Stepper:
         ctl = self._ctl
         end = min(target, int(self._chunk_end[i]))
         while k < end:
-            ctl[i, K.K0] = k
-            ctl[i, K.K1] = end
+            ctl[i, K0] = k
+            ctl[i, K1] = end
             if slot.kernel is not None:
                 self._call_plugin(i)
             else:
                 t = self.table
-                self._direct(K.advance_serial)(None, ctl, t.A, t.D, t.SI, t.SF, self.obs, self._states)
-            if ctl[i, K.WHY] == K.DONE:
+                self._direct(advance_serial)(None, ctl, t.A, t.D, t.SI, t.SF, self.obs, self._states)
+            if ctl[i, WHY] == DONE:
                 k = end
                 self.k[i] = k
                 sim.record_progress(k)
@@ -466,8 +481,8 @@ class Stepper:
             for i in np.flatnonzero(go & self._force_any()).tolist():
                 self._forces_off(i)
         ctl = self._ctl
-        ctl[:, K.K0] = k0
-        ctl[:, K.K1] = np.where(go, np.minimum(targets, np.minimum(self._chunk_end, self.n_steps)), k0)
+        ctl[:, K0] = k0
+        ctl[:, K1] = np.where(go, np.minimum(targets, np.minimum(self._chunk_end, self.n_steps)), k0)
         t0 = time.perf_counter()
         plugins = go & self._plugin
         if plugins.any():  # one plug-in slot a call, on this thread (its kernel's errors are caught here)
@@ -484,8 +499,8 @@ class Stepper:
             self._call_kernel(np.flatnonzero(go))
         wall = time.perf_counter() - t0
         self.parallel_wall_s += wall
-        done = go & (ctl[:, K.WHY] == K.DONE)
-        np.copyto(self.k, ctl[:, K.K1], where=done)
+        done = go & (ctl[:, WHY] == DONE)
+        np.copyto(self.k, ctl[:, K1], where=done)
         self._stale |= done
         if self._account_wall:  # the shared call, shared out
             share = wall / max(1, int(go.sum()))
@@ -518,16 +533,16 @@ class Stepper:
             mask = np.ones(self.n, bool)
             if not dry:
                 mask[which] = False
-            call[mask, K.K1] = call[mask, K.K0] = self.k[mask]
+            call[mask, K1] = call[mask, K0] = self.k[mask]
         else:
             call = ctl
         t = self.table
         args = (None, call, t.A, t.D, t.SI, t.SF, self.obs, self._states)
         if self.threads == 1 or self.n == 1:
-            self._direct(K.advance_serial)(*args)
+            self._direct(advance_serial)(*args)
         else:
             with _numba_threads(self.threads):
-                self._direct(K.advance)(*args)
+                self._direct(advance)(*args)
         if call is not ctl and not dry:
             ctl[which] = call[which]
 
@@ -535,17 +550,17 @@ class Stepper:
         """Slot i's stretch with its plug-in kernel, alone, on this thread (``dry``: no step)."""
         slot = self._slots[i]
         ctl = np.zeros((self.n, 5), dtype=np.int64)
-        ctl[:, K.K0] = ctl[:, K.K1] = self.k
+        ctl[:, K0] = ctl[:, K1] = self.k
         if not dry:
             ctl[i] = self._ctl[i]
         t = self.table
         with _kernel_errors(slot.law, slot.raised) as raised:
-            K.advance_serial(slot.kernel, ctl, t.A, t.D, t.SI, t.SF, self.obs, self._states)
+            advance_serial(slot.kernel, ctl, t.A, t.D, t.SI, t.SF, self.obs, self._states)
         if dry:
             return
         self._ctl[i] = ctl[i]
         if raised:
-            self._kernel_raised(i, raised[0], int(ctl[i, K.K0]), int(ctl[i, K.STOP]), int(ctl[i, K.WHY]))
+            self._kernel_raised(i, raised[0], int(ctl[i, K0]), int(ctl[i, STOP]), int(ctl[i, WHY]))
 
     def _direct(self, dispatcher):
         call = self._calls.get(dispatcher)
@@ -629,13 +644,13 @@ class Stepper:
         Python (then the stretch goes on, compiled), or the error the run stops with."""
         self._flush(i)
         slot, sim = self._slots[i], self.sims[i]
-        stop, why, status = int(self._ctl[i, K.STOP]), int(self._ctl[i, K.WHY]), int(self._ctl[i, K.STATUS])
+        stop, why, status = int(self._ctl[i, STOP]), int(self._ctl[i, WHY]), int(self._ctl[i, STATUS])
         dt, label = sim.dt, sim.info["controller"]
         sim.record_progress(stop)
         self.k[i] = stop
         err = None
         try:
-            if why == K.NEED_PYTHON:  # e.g. an SDRE solve the kernel could not certify
+            if why == NEED_PYTHON:  # e.g. an SDRE solve the kernel could not certify
                 if self.backend == "state rows":
                     self._to_plant(i)
                 row = slot.noise[stop - slot.chunk_start] if slot.noise is not None else None
@@ -652,13 +667,13 @@ class Stepper:
                 else:
                     self._read_plant(i)
                 return None
-            if why == K.BAD_COMMAND:
+            if why == BAD_COMMAND:
                 raise ControllerError(
                     f"controller {label!r} returned a non-finite force "
                     f"{sim.rec.tau_cmd[stop].tolist()} at t = {stop * dt:.4f} s"
                 )
-            if why == K.UNSTABLE:  # step `stop` did not complete: the log keeps the steps before it
-                substep, w, info = K.unstable_status(status)
+            if why == UNSTABLE:  # step `stop` did not complete: the log keeps the steps before it
+                substep, w, info = unstable_status(status)
                 m = slot.model
                 raise unstable_error(m, FIRST + w, info, stop * dt + substep * float(m.opt.timestep), stop, substep)
             sim.record_progress(stop + 1)
@@ -675,10 +690,10 @@ class Stepper:
         to it, as the Python step keeps it when ``__call__`` raises), or somewhere in steps
         k0 .. k1-1 (the log kept up to k0)."""
         slot, sim = self._slots[i], self.sims[i]
-        at_step = why == K.KERNEL_RAISED
+        at_step = why == KERNEL_RAISED
         sim.record_progress(k1 if at_step else k0)
         self.k[i] = k1 if at_step else k0
-        self._ctl[i, K.WHY] = K.KERNEL_RAISED
+        self._ctl[i, WHY] = KERNEL_RAISED
         homes = [plugin_home(getattr(sim.controller, "wrapped", sim.controller)), plugin_home(slot.law.kernel.py_func)]
         dt = sim.dt
         when = f"at t = {k1 * dt:.4f} s" if at_step else f"in the steps from t = {k0 * dt:.4f} to {k1 * dt:.4f} s"
