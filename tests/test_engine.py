@@ -13,7 +13,7 @@ import pytest
 
 from scara_mj.control.controllers import make_controller
 from scara_mj.control.laws import LAW_FIELDS, LawArgs
-from scara_mj.control.trajectory import Hold, Quintic, Trajectory
+from scara_mj.control.trajectory import Hold, Quintic, Segment, Trajectory
 from scara_mj.model.params import preset
 from scara_mj.sim import Hook, Simulation
 from scara_mj.sim.engine import compiled_engine_blockers, layout
@@ -176,3 +176,37 @@ def test_the_python_api_warns_once_per_process_when_a_kernel_compiles(monkeypatc
         with _numba.announce_compiling(stream=sys.stderr), _numba.warn_compiling():
             fresh()(3)
     assert w == []
+
+
+class _MovingTarget(Segment):
+    """A live reference: a hold at a target the test moves during the run."""
+
+    label, duration, live = "moving target", 0.0, True
+
+    def __init__(self, q):
+        self.q = np.asarray(q, float).copy()
+
+    def sample(self, t):
+        return self.q.copy(), np.zeros(3), np.zeros(3)
+
+
+@pytest.mark.parametrize("name", ["pd", "sdre"])
+def test_a_live_reference_moved_mid_run_is_followed_alike_by_both_engines(name):
+    """Truth: the Python engine, which samples the reference every step; the compiled engine
+    samples a live reference per stretch and must see the move at the next step."""
+    logs = {}
+    for engine in ("python", "compiled"):
+        target = _MovingTarget([0.3, 0.2, 0.05])
+        sim = Simulation(P, make_controller(name), target, duration=0.4, engine=engine, q0=[0.3, 0.2, 0.05])
+        sim.reset()
+        for k in range(400):
+            if k == 150:
+                target.q[:] = [0.5, -0.1, 0.08]
+            sim.step(1, force=np.zeros(3))
+        logs[engine] = sim.log
+    a, b = logs["python"], logs["compiled"]
+    assert b.meta["engine"] == "compiled"
+    np.testing.assert_array_equal(a.q_ref, b.q_ref)
+    assert a.q_ref[149, 0] == 0.3 and a.q_ref[150, 0] == 0.5  # the move, at the step it was made
+    np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(b.tau, a.tau, rtol=0, atol=1e-9 * np.abs(a.tau).max())
