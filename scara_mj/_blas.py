@@ -1,13 +1,12 @@
 """BLAS on one thread where the package's own threads compute (the lowest layer: imports
 nothing of the package).
 
-OpenBLAS keeps its worker threads spinning for tens of ms after a call that woke them:
-measured here, 48 ms of a core burnt in the 50 ms after 64 of scipy's CARE solves (6 states;
-a 6 x 6 numpy product, ``np.linalg.solve`` or ``scipy.linalg.schur`` of that size left none
-spinning). Next to numba's threads stepping many arms (a vector
-environment, a threaded batch) those spinning threads take cores away, and a stepped batch
-waits a scheduler tick (4 ms) for its preempted thread: vector steps of 5-8 ms instead of
-0.85. The Python work that runs between those parallel calls (resets, reference solves,
+OpenBLAS keeps its worker threads spinning after a call that woke them (scipy's CARE solves
+do; a numpy product, ``np.linalg.solve`` or ``scipy.linalg.schur`` of the same small size
+does not). Next to numba's threads stepping many arms (a vector environment, a threaded
+batch) those spinning threads take cores away, and a stepped batch waits a scheduler tick
+for its preempted thread, far longer than the step itself (docs/guide/speed.md has the
+figures). The Python work that runs between those parallel calls (resets, reference solves,
 hand-overs) is therefore done with BLAS limited to one thread, through threadpoolctl,
 scoped: the caller's setting is back when the block ends. Nothing changes on import.
 """
@@ -26,8 +25,9 @@ _LOCK = threading.Lock()
 
 def single_threaded_blas():
     """A context manager: BLAS libraries limited to one thread inside it (threadpoolctl's
-    ``ThreadpoolController.limit``, about 11 us to enter and leave), the previous limits
-    restored after. A no-op without threadpoolctl."""
+    ``ThreadpoolController.limit``, cheap enough to bracket each stretch of Python work
+    between parallel calls), the previous limits restored after. A no-op without
+    threadpoolctl."""
     global _CONTROLLER
     if _CONTROLLER is None:
         with _LOCK:

@@ -549,8 +549,8 @@ def _force_constraint(a, b, c, lim):
         def __init__(self):
             super().__init__()
             # Interpolation: each interval's (sdd, sd^2) also meets the limits at the
-            # interval's far end (collocation checks the grid points only and is
-            # ~15 % over between them on the standard cycle).
+            # interval's far end (collocation checks the grid points only, and a plan
+            # that meets them can exceed a limit in between: docs/guide/time_optimal.md).
             self.set_discretization_type(DiscretizationType.Interpolation)
             self.identical = True
             self.dof = 3

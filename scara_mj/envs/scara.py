@@ -210,7 +210,8 @@ class _ScaraEnv(gymnasium.Env):
                 raise ClosedEnvironmentError("step() after close(): this environment is closed; make a new one")
             raise ResetNeeded("step() before reset(): call reset() first")
         # The action as three Python floats: its checks, its clip and the reward's sums of
-        # squares cost less that way than as numpy operations on three numbers (~1 us each).
+        # squares cost less that way than as numpy operations on three numbers, each paying
+        # numpy's per-call overhead for three numbers' work (docs/guide/speed.md).
         try:
             a = action if type(action) is np.ndarray and action.dtype == np.float64 else np.asarray(action, np.float64)
             x = a.tolist() if a.shape == (3,) else None
@@ -348,7 +349,7 @@ class ScaraReachEnv(_ScaraEnv):
             )
         if self._plant is None:
             # one MuJoCo arm for every episode (the reset clears its MjData as a new one
-            # starts): about 1 ms of a reset's 2.5 went to building it again
+            # starts): building the model again was a large share of a reset
             self._plant = make_plant("mujoco", p, physics_rate=s.physics_rate, integrator=s.integrator)
         return Simulation(
             p,

@@ -56,8 +56,8 @@ __all__ = [
 ]
 
 
-#: The largest condition number of the column-scaled regressor a log may have (the shipped
-#: excitation has 5.6; a log of a settling fixed point 2.5e6).
+#: The largest condition number of the column-scaled regressor a log may have: far above the
+#: shipped excitation's and far below a settling fixed point's (docs/guide/identification.md).
 MAX_CONDITION = 1e4
 
 
@@ -407,8 +407,8 @@ def _robust_cov(Aw, rw, m: int, p: int, lags: int) -> np.ndarray:
 
 
 #: ``reversals="auto"`` leaves a joint's rows near velocity reversal out when the plain fit's
-#: residual there is this many times its RMS elsewhere (measured: 1.02-1.22 on logs of arms
-#: without dry friction, 5-11 with MuJoCo's ``frictionloss``).
+#: residual there is this many times its RMS elsewhere: above what logs of arms without dry
+#: friction show, below what MuJoCo's ``frictionloss`` gives (docs/guide/identification.md).
 REVERSAL_RATIO = 1.3
 
 
@@ -587,7 +587,7 @@ def identify(
         theta,
         # The larger of the two: each is too small in its own case (the classical one when the
         # residual's spread varies or is correlated in time, the sandwich when few rows
-        # carry a parameter); over 20 seeds x 3 robots 96 % within 2 sigma, >= 99.7 % within 3.
+        # carry a parameter); their coverage is in docs/guide/identification.md.
         np.maximum(np.sqrt(np.diag(robust)), np.sqrt(np.diag(cov))),
         T,
         np.array([np.sqrt(np.mean(res[use[:, j], j] ** 2)) for j in range(3)]),

@@ -194,8 +194,9 @@ def mjcf_text(
         something touches them. The arm never sleeps (it is actuated). MuJoCo does not
         sleep with RK4.
     sleep_tolerance : float
-        m/s (MuJoCo's default is 1e-3). 1e-4: a box dropped on the table creeps back out of
-        its contact penetration at ~1 mm/s, and at 1e-3 it fell asleep 20 um too deep.
+        m/s (MuJoCo's default is 1e-3). 1e-4 is below the speed at which a box dropped on
+        the table creeps back out of its contact penetration, so the box does not fall
+        asleep still too deep, as it did at MuJoCo's default (docs/guide/speed.md).
     energy : bool
         Compute kinetic and potential energy every step (``<flag energy>``; the energy
         checks use it, the fast loop does not need it).

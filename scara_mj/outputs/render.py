@@ -501,8 +501,8 @@ def _mp4_writer(path: Path, fps: float, preset: str):
 
 def _gif_frame(rgb: np.ndarray):
     """A GIF frame as a palette image, made as it comes (a third of the RGB frame's memory).
-    Fast-octree palettes: 0.2 s for a hundred 320x240 frames, where the default median-cut
-    quantisation (imageio's) took 11 s here."""
+    Fast-octree palettes: imageio's default median-cut quantisation takes many times as long
+    (docs/guide/speed.md)."""
     from PIL import Image
 
     return Image.fromarray(rgb).quantize(colors=255, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)

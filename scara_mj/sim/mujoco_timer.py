@@ -2,10 +2,10 @@
 
 MuJoCo's Python bindings install a C timer as ``mjcb_time`` when ``mujoco`` is imported:
 every ``mj_step`` then reads the clock about thirty times, to fill ``MjData.timer`` (the
-time spent in each stage of the step). On this project's 2-core VM that was 2.6 of the
-9.1 us an ``mj_step`` of ``models/scara.xml`` took (29 %); with no timer the same physics,
-bit for bit, takes 6.4 us. ``mujoco.set_mjcb_time`` can only install a Python callable (much
-slower still), not clear the slot, so :func:`timers_off` writes the C slot itself.
+time spent in each stage of the step). On the arm's model those reads are a sizeable share
+of an ``mj_step`` (docs/guide/speed.md has the figures); with no timer the same physics, bit
+for bit, takes that much less. ``mujoco.set_mjcb_time`` can only install a Python callable
+(much slower still), not clear the slot, so :func:`timers_off` writes the C slot itself.
 
 The library never does this on import. :func:`timers_off` is a scoped switch: inside it,
 ``mjcb_time`` is NULL (``MjData.timer`` stays zero) and the bindings' timer is put back when

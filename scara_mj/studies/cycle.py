@@ -63,8 +63,8 @@ VENDOR_CYCLE = {
     "what": "standard cycle of 250 mm table-top SCARAs with 1-2 kg "
     "(catalogue figures; Assembly magazine: 'less than 0.4 second' for the class)",
 }
-#: SDRE weights for the industrial arm (the defaults suit the paper's light arm: on this one
-#: they leave 2 mrad of final error after 0.5 s; these give 1e-11).
+#: SDRE weights for the industrial arm (the defaults suit the paper's light arm and leave a
+#: final error on this heavier one that these all but remove: docs/guide/time_optimal.md).
 CYCLE_CONTROLLER = ("sdre", {"q_weights": (1e5, 1e5, 1e7), "v_weights": (10.0, 10.0, 100.0)})
 #: Sensor noise of the repeatability runs: one count of an 18-bit encoder on the hinges and
 #: 1 um on the quill (standard deviations of the measured positions), and velocity noise.

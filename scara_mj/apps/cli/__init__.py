@@ -151,9 +151,10 @@ def main(argv=None) -> int:
     from ...sim.errors import SimulationError, SimulationInterrupted
     from ...sim.mujoco_timer import timers_off
 
-    # MuJoCo's per-step timers (a clock read ~30 times a step, 29 % of it here) are off for
-    # the commands: the process is the command's own. Not for bench, whose floors are
-    # MuJoCo's as shipped (it measures the difference apart).
+    # MuJoCo's per-step timers (a clock read about thirty times a step, a share of the step
+    # worth having back: docs/guide/speed.md) are off for the commands: the process is the
+    # command's own. Not for bench, whose floors are MuJoCo's as shipped (it measures the
+    # difference apart).
     timers = contextlib.nullcontext() if args.command == "bench" else timers_off()
     try:
         with announce_compiling(), timers, command_outputs():
