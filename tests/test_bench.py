@@ -29,6 +29,35 @@ def test_bench_model_times_all_three_paths():
         assert m[key]["n"] == 200 and m[key]["median_us"] > 0
 
 
+def test_bench_plugin_law_runs_the_plugin_and_the_builtin_pd_to_the_same_trajectory():
+    """The part's plug-in (the bench's fixture, the built-in PD's law written as a plug-in) and
+    the built-in PD, both in the compiled engine, give the same joints (the same law, two
+    implementations: to rounding)."""
+    from scara_mj.studies.bench import bench_plugin_law
+
+    r = bench_plugin_law(repeat=1, seconds=0.5)
+    assert r["engines"] == ["compiled", "compiled"]
+    assert r["max_joint_difference"] <= 1e-12
+    assert len(r["runs"]["plugin"]) == len(r["runs"]["builtin"]) == 1
+
+
+def test_the_bench_package_keeps_the_names_it_had():
+    """Every name of the bench's API, and the shared timing helpers, importable from
+    ``scara_mj.studies.bench`` as when it was one module; the helpers still compute."""
+    import numpy as np
+
+    import scara_mj.studies.bench as bench
+
+    for name in bench.__all__:
+        assert callable(getattr(bench, name)) or name == "BENCH_PARTS", name
+    s = bench._stats(np.array([3.0, 1.0, 2.0]))
+    # the 99th percentile of 1, 2, 3 interpolated linearly: 2 + 0.98 (3 - 2)
+    assert s["median_us"] == 2.0 and s["p99_us"] == pytest.approx(2.98, rel=1e-15) and s["n"] == 3
+    seen = []
+    us = bench._timeit(seen.append, 4, repeat=2)
+    assert seen == [0, 1, 2, 3, 0, 1, 2, 3] and us.shape == (8,) and np.all(us >= 0.0)
+
+
 def test_bench_planning_times_the_leg_it_plans():
     from scara_mj.studies.bench import bench_planning
 
@@ -220,6 +249,7 @@ def test_the_cold_start_part_takes_its_ratios_from_the_runs_it_timed(monkeypatch
     run in an empty numba cache of its own (the plug-in in the simulate runs' one), all of
     them removed at the end."""
     import scara_mj.studies.bench as bench
+    import scara_mj.studies.bench.cold_start as cold_start
 
     times = {"simulate": [20.0, 2.0, 4.0], "plugin": [5.0, 3.5], "api": [12.0, 3.0, 5.0], "demo": [30.0, 6.0, 10.0]}
     calls = []
@@ -236,7 +266,7 @@ def test_the_cold_start_part_takes_its_ratios_from_the_runs_it_timed(monkeypatch
         n = len([c for c in calls if c[0] == kind]) - 1
         return {"wall_s": times[kind][n], "returncode": 0, "said_compiling": n == 0}
 
-    monkeypatch.setattr(bench, "_run_timed", fake)
+    monkeypatch.setattr(cold_start, "_run_timed", fake)  # the part's module: what it calls
     r = bench.bench_cold_start(quick=False)
     assert r["simulate"]["cold_s"] == 20.0 and r["simulate"]["warm_s"] == [2.0, 4.0]
     assert r["simulate"]["ratio_cold_over_warm"] == pytest.approx(20.0 / 3.0, rel=1e-15)

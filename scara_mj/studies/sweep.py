@@ -83,6 +83,7 @@ __all__ = [
     "load_sweep",
     "sweep_from_dict",
     "sample_specs",
+    "sample_simulation",
     "run_sample",
     "run_samples",
     "run_sweep",
@@ -288,10 +289,25 @@ def sample_specs(spec: SweepSpec) -> list[dict]:
     return out
 
 
-def _sample_simulation(scenario, sample: dict, duration: float | None):
-    """(Simulation, its world, the plant's parameters) of one sample, built, not run;
-    ``scenario`` a path or a loaded :class:`~scara_mj.sim.scenario.Scenario` (a batch loads
-    its file once)."""
+def sample_simulation(scenario, sample: dict, duration: float | None):
+    """One sample's run, built, not run.
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+        The sweep's scenario: a path, or loaded (a batch loads its file once).
+    sample : dict
+        One of :func:`sample_specs`' samples (a ``seed`` and the parameters it sets).
+    duration : float or None
+        Seconds to simulate (None: the scenario's).
+
+    Returns
+    -------
+    tuple
+        (:class:`~scara_mj.sim.core.Simulation`, its world, the plant's
+        :class:`~scara_mj.model.params.ScaraParams`): the sample's plant, controller and
+        inputs as :func:`run_sample` runs them.
+    """
     sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     if sample.get("raise"):  # test hook: a worker that fails
         raise RuntimeError(str(sample["raise"]))
@@ -383,7 +399,7 @@ def _run_sample(scenario_path: str, sample: dict, duration: float | None, succes
     t0 = time.perf_counter()
     row: dict[str, Any] = {k: sample[k] for k in sample}
     try:
-        sim, world, plant_p = _sample_simulation(scenario_path, sample, duration)
+        sim, world, plant_p = sample_simulation(scenario_path, sample, duration)
         try:
             log = sim.run()
         except SimulationError as e:
@@ -426,7 +442,7 @@ def _run_samples(scenario_path, samples, duration, success_error, threads) -> li
         try:
             if isinstance(scenario, BaseException):
                 raise scenario
-            built.append(_sample_simulation(scenario, s, duration))
+            built.append(sample_simulation(scenario, s, duration))
             where.append(j)
         except Exception as e:  # noqa: BLE001 - a failing sample is data, not a crash
             _failed_row(rows[j], e)
