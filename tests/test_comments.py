@@ -20,11 +20,10 @@ import scara_mj
 
 PKG = Path(scara_mj.__file__).resolve().parent
 
-#: Files other work is rewriting or moving while this test lands (the SDRE kernel being
-#: edited; the bench being split into a package of parts, ``studies/bench/``): their comments
-#: are listed in that work's hand-over, and the round that merges it checks them here and
-#: removes the entry. Paths relative to the package, a folder's prefix included.
-IN_FLIGHT = ("control/sdre_kernel.py", "studies/bench")
+#: Files other work is rewriting while this test lands (the SDRE kernel being edited for its
+#: compile time): their comments are listed in that work's hand-over, and the round that
+#: merges it checks them here and removes the entry. Paths relative to the package.
+IN_FLIGHT = ("control/sdre_kernel.py",)
 
 _NUM = r"\d+(?:\.\d+)?"
 _TIME = rf"{_NUM}\s?(?:ns|us|µs|ms)\b"

@@ -16,7 +16,7 @@ def bench_memory() -> dict:
     the paper's experiments) in a child process: wall time and peak RSS."""
     # The child reports its own high-water mark (Linux: VmHWM, of the program after exec).
     # getrusage's ru_maxrss of children would include the moment between fork and exec, when
-    # the child still shares this (large) process's pages: it read 1.4 GB for a 470 MB demo.
+    # the child still shares this (large) process's pages, several times the demo's own peak.
     code = (
         "import atexit, sys\n"
         "def _hwm():\n"
