@@ -25,6 +25,8 @@ import numpy as np
 __all__ = [
     "temporary_name",
     "remove_temporaries_of",
+    "LOCK_NAME",
+    "folder_lock",
     "output_target",
     "OutputSet",
     "check_output_path",
@@ -57,6 +59,77 @@ def remove_temporaries_of(folder: str | Path, pid: int) -> list[Path]:
             p.unlink(missing_ok=True)
             gone.append(p)
     return gone
+
+
+#: The PID file :func:`folder_lock` keeps in a locked folder.
+LOCK_NAME = ".scara_mj.lock"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | Path) -> Iterator[Path]:
+    """Hold ``folder``'s lock (the PID file :data:`LOCK_NAME` in it) for the block, so that
+    two runs never write into one folder at the same time.
+
+    Parameters
+    ----------
+    folder : str or Path
+        An existing, writable folder (a run's output folder).
+
+    Yields
+    ------
+    Path
+        ``folder``, locked by this process.
+
+    Raises
+    ------
+    ValueError
+        A live process holds the lock, naming the folder and its pid. A lock whose process
+        is gone (a run that died) is taken over, and the temporaries that process left
+        (:func:`remove_temporaries_of`: a video killed half way) are removed first.
+
+    Notes
+    -----
+    The lock file is made with ``O_CREAT | O_EXCL``: of two processes taking it at once, one
+    wins. It is removed when the block ends, however it ends.
+    """
+    folder = Path(folder)
+    lock = folder / LOCK_NAME
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            break
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or "0")
+            except (OSError, ValueError):
+                pid = 0
+            if pid and pid != os.getpid() and _pid_alive(pid):
+                raise ValueError(
+                    f"output folder {str(folder)!r} is in use by another scara-mj run (pid {pid}); "
+                    "wait for it to finish or choose another --out"
+                ) from None
+            # stale: its run is gone; so are the files it was writing (a video killed half way)
+            if pid and pid != os.getpid():
+                remove_temporaries_of(folder, pid)
+            lock.unlink(missing_ok=True)
+    else:  # pragma: no cover - a race lost twice
+        raise ValueError(f"output folder {str(folder)!r}: could not take its lock {LOCK_NAME}")
+    os.write(fd, str(os.getpid()).encode())
+    os.close(fd)
+    try:
+        yield folder
+    finally:
+        lock.unlink(missing_ok=True)
 
 
 def _kind(mode: int) -> str:

@@ -13,7 +13,7 @@ from ..outputs.render import VideoOptions, check_video_options, describe_written
 from ..scenarios import resolve_scenario, scenario_path, shipped_scenarios
 from ..sim import runner
 from ..sim.errors import SimulationError
-from ..sim.scenario import load_scenario, scenario_world
+from ..sim.scenario import load_scenario
 
 __all__ = ["parse_size", "run_demo"]
 
@@ -88,10 +88,10 @@ def run_demo(
     if controller:
         sc = sc.with_controller(controller)
     sc = sc.with_sim(seed=int(seed))
-    runner.check_scenario(sc)
+    world = runner.check_scenario(sc)
     check_output_folder(out, _written_names(sc.name), inputs=[sc.source, *map(scenario_path, shipped_scenarios())])
     with runner.output_folder(out) as out:
-        return _demo(sc, out, opts, video, figures, progress, seed, t_start)
+        return _demo(sc, world, out, opts, video, figures, progress, seed, t_start)
 
 
 def _written_names(name: str) -> list[str]:
@@ -107,16 +107,17 @@ def _paper_figures(out: Path) -> tuple[list, dict]:
     """The paper's experiments under the compared controllers: Figs. 5 and 6, the
     comparison figure, and their verdicts."""
     logs: dict = {}
+    worlds: dict = {}
     paper_scs = runner.paper_scenarios()
     print(f"paper experiments: fixed point and pi/6 path under {', '.join(runner.COMPARED_CONTROLLERS)}")
-    rows = runner.compare_controllers(paper_scs, runner.COMPARED_CONTROLLERS, logs=logs)
+    rows = runner.compare_controllers(paper_scs, runner.COMPARED_CONTROLLERS, logs=logs, worlds=worlds)
     figs = plots.fig5_fixed_point(logs[("paper_fixed_point", "sdre")], out / "fig5_fixed_point")
     figs += plots.fig6_path_tracking(logs[("paper_path", "sdre")], out / "fig6_path_tracking")
     figs += plots.fig_controller_comparison(rows, out / "fig_controller_comparison")
     fp = next(r for r in rows if r["scenario"] == "paper_fixed_point" and r["controller"] == "sdre")
     pp = next(r for r in rows if r["scenario"] == "paper_path" and r["controller"] == "sdre")
-    fp_verdict = runner.paper_verdict(paper_scs[0], fp)
-    pp_verdict = runner.paper_verdict(paper_scs[1], pp)
+    fp_verdict = runner.scenario_verdict(paper_scs[0], fp, world=worlds["paper_fixed_point"])
+    pp_verdict = runner.scenario_verdict(paper_scs[1], pp, world=worlds["paper_path"])
     assert fp_verdict is not None and pp_verdict is not None  # hold and quintic have verdicts
     paper = {
         "fixed_point_final_error": max(fp["final_error_rad_rad_m"]),
@@ -145,21 +146,20 @@ def _paper_figures(out: Path) -> tuple[list, dict]:
     return figs, paper
 
 
-def _demo(sc, out, opts, video, figures, progress, seed, t_start) -> dict:
-    world = scenario_world(sc)
+def _demo(sc, world, out, opts, video, figures, progress, seed, t_start) -> dict:
     print(
         f"scara-mj demo: {sc.name}: {world.describe()}, controller {sc.controller}, plant {sc.sim.plant}, "
         f"{sc.sim.integrator} at {sc.sim.physics_rate:g} Hz, control at {sc.sim.control_rate:g} Hz"
     )
     try:
-        log = runner.run(sc, progress=progress)
+        log = runner.run(sc, progress=progress, world=world)
     except SimulationError as e:
         # Keep what the run had (Ctrl-C or a failing controller), as simulate does: log.npz,
         # log.csv and metrics.json with "failed"; the caller says where (e.saved_to).
         runner.save_partial(e, sc, out)
         raise
     wall_sim = log.meta["wall_time"]
-    m = runner.scenario_metrics(sc, log)
+    m = runner.scenario_metrics(sc, log, world=world)
     objs = log.meta.get("objects", [])
     log.save_npz(out / "log.npz")
     log.save_csv(out / "log.csv")

@@ -61,7 +61,7 @@ from ..sim.core import Simulation
 from ..sim.errors import SimulationError, SimulationUnstable
 from ..sim.pickplace import PickPlaceWorld
 from ..sim.plants import make_plant
-from ..sim.scenario import load_scenario, scenario_controller, scenario_world
+from ..sim.scenario import load_scenario, scenario_controller
 
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs", "step_reward"]
 
@@ -148,9 +148,8 @@ class _ScaraEnv(gymnasium.Env):
         sc = load_scenario(resolve_scenario(scenario))
         if control_rate is not None:
             sc = sc.with_sim(control_rate=float(control_rate))
-        runner.check_scenario(sc)
+        self.world = runner.check_scenario(sc)  # the one world of the environment, checked
         scenario_controller(sc)
-        self.world = scenario_world(sc)
         self.scenario, self.action_mode, self.residual_scale = sc, action_mode, float(residual_scale)
         if engine not in ("auto", "python", "compiled"):
             raise ValueError(f"engine = {engine!r}: choose one of auto, python, compiled")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import inspect
 import os
 import tempfile
+import warnings
 from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -20,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import atomic_write_json, output_target, remove_temporaries_of
+from ..atomic import LOCK_NAME, atomic_write_json, folder_lock, output_target
 from ..control.controllers.registry import BUILTIN_NAMES, make_controller
 from ..control.time_optimal import ACTIVE_TOL, LIMIT_NAMES
 from ..control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
@@ -36,6 +37,7 @@ from .scenario import Scenario, ScenarioError, load_scenario, scenario_controlle
 from .worlds import World
 
 __all__ = [
+    "LOCK_NAME",
     "NO_CONTROLLER",
     "check_duration",
     "output_folder",
@@ -53,6 +55,7 @@ __all__ = [
     "compare_controllers",
     "check_out_dir",
     "check_scenario",
+    "scenario_verdict",
     "paper_verdict",
     "record_limit_activity",
     "plan_limit_metrics",
@@ -70,55 +73,20 @@ def paper_scenarios() -> list[Scenario]:
     return [load_scenario(scenario_path(name)) for name in PAPER_SCENARIOS]
 
 
-LOCK_NAME = ".scara_mj.lock"
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 @contextmanager
 def output_folder(out: str | Path):
-    """``out`` created if needed, checked writable and locked for this run: a second run
-    writing to the same folder at the same time is refused (a lock left by a run that
-    died is taken over). On leaving, the lock is released, and a folder this run created
-    and left empty (it failed before writing anything) is removed."""
+    """``out`` created if needed, checked writable and locked for this run
+    (:func:`~scara_mj.atomic.folder_lock`): a second run writing to the same folder at the
+    same time is refused (a lock left by a run that died is taken over). On leaving, the
+    lock is released, and a folder this run created and left empty (it failed before
+    writing anything) is removed."""
     out = Path(out)
     created = not out.exists()
     check_out_dir(out)
-    lock = out / LOCK_NAME
-    for _ in range(2):
-        try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            break
-        except FileExistsError:
-            try:
-                pid = int(lock.read_text().strip() or "0")
-            except (OSError, ValueError):
-                pid = 0
-            if pid and pid != os.getpid() and _pid_alive(pid):
-                raise ValueError(
-                    f"output folder {str(out)!r} is in use by another scara-mj run (pid {pid}); "
-                    "wait for it to finish or choose another --out"
-                ) from None
-            # stale: its run is gone; so are the files it was writing (a video killed half way)
-            if pid and pid != os.getpid():
-                remove_temporaries_of(out, pid)
-            lock.unlink(missing_ok=True)
-    else:  # pragma: no cover - a race lost twice
-        raise ValueError(f"output folder {str(out)!r}: could not take its lock {LOCK_NAME}")
-    os.write(fd, str(os.getpid()).encode())
-    os.close(fd)
     try:
-        yield out
+        with folder_lock(out):
+            yield out
     finally:
-        lock.unlink(missing_ok=True)
         if created and out.exists() and not any(out.iterdir()):
             out.rmdir()
 
@@ -158,14 +126,33 @@ def check_out_dir(out: str | Path) -> Path:
     return out
 
 
-def check_scenario(sc: Scenario, plant: str | None = None) -> None:
+def check_scenario(sc: Scenario, plant: str | None = None, *, world: World | None = None) -> World:
     """Everything that can be refused before a run (the world and its plan, the plant
     choice, the duration), as a :class:`~scara_mj.sim.scenario.ScenarioError` naming the
-    scenario."""
+    scenario.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario to check.
+    plant : str or None
+        "mujoco" or "analytic" instead of its ``[sim] plant``.
+    world : World or None
+        The scenario's world when the caller has built it (else it is built here).
+
+    Returns
+    -------
+    World
+        The scenario's world, checked: hand it to :func:`run`, :func:`run_scenario`,
+        :func:`scenario_metrics` and :func:`scenario_verdict` (``world=``), which then
+        do not build it again.
+    """
     try:
-        world = scenario_world(sc)
+        if world is None:
+            world = scenario_world(sc)
         _check_plant(world, plant or sc.sim.plant)
         check_duration(sc, world.plan())
+        return world
     except ScenarioError:
         raise
     except ValueError as e:
@@ -250,11 +237,13 @@ def build_simulation(
     ``reference`` say otherwise.
     """
     s = sc.sim
+    if world is None:
+        world = scenario_world(sc)
     if plant_params is None and sc.plant_params is not None:
         plant_params = sc.plant_params
         overrides.setdefault("controller_model", AnalyticModel(sc.params))
         if reference is None:
-            reference = (world or scenario_world(sc)).plan()  # planned on the model, as a user would
+            reference = world.plan()  # planned on the model, as a user would
     params = plant_params or sc.params
     if drives is not None:
         params = with_drives(params, drives)
@@ -264,7 +253,7 @@ def build_simulation(
         ctrl = scenario_controller(sc)
     else:
         ctrl = make_controller(controller) if inspect.isclass(controller) else controller
-    world = (world or scenario_world(sc)).with_params(params)
+    world = world.with_params(params)
     kind = plant or s.plant
     _check_plant(world, kind)
     plan = world.plan()
@@ -296,7 +285,8 @@ def build_simulation(
 
 
 def run(sc: Scenario, *, progress: bool = False, **options) -> SimLog:
-    """Simulate scenario ``sc`` (options as :func:`build_simulation`) and return the log. The
+    """Simulate scenario ``sc`` (options as :func:`build_simulation`; ``world=``: the
+    scenario's world when the caller has it, :func:`check_scenario`'s) and return the log. The
     world's results go into ``log.meta`` (pick-and-place: ``meta["objects"]``, per object);
     with drives, the log's ``motor_plant`` (in memory only) holds the motor history."""
     sim, world = build_simulation(sc, **options)
@@ -342,13 +332,30 @@ def write_run(log: SimLog, metrics: dict, out: Path, stem: str = "log") -> dict[
     return paths
 
 
-def paper_verdict(sc: Scenario, metrics: dict) -> dict | None:
+def scenario_verdict(sc: Scenario, metrics: dict, *, world: World | None = None) -> dict | None:
     """The scenario's acceptance check applied to a run's metrics, or None: its world's
     verdict (the bare arm: the paper's rule for its trajectory type: a fixed point
     (``hold``) settles within ``PAPER_FIXED_POINT_TOL`` with no force limit hit, a path
     (``quintic``) keeps the max hinge tracking error below ``PAPER_PATH_TOL``; pick-and-place:
-    every object placed). Returns {"passed", "text"}."""
-    return scenario_world(sc).verdict(metrics)
+    every object placed). Returns {"passed", "text"}. ``world``: the scenario's world when
+    the caller has it (:func:`check_scenario`'s), else it is built."""
+    return (scenario_world(sc) if world is None else world).verdict(metrics)
+
+
+_WARNED: set[str] = set()
+
+
+def paper_verdict(sc: Scenario, metrics: dict) -> dict | None:
+    """Deprecated alias of :func:`scenario_verdict` (any world's verdict, not only the
+    paper's); warns once, removed in the release after next."""
+    if "paper_verdict" not in _WARNED:
+        _WARNED.add("paper_verdict")
+        warnings.warn(
+            "scara_mj.sim.runner.paper_verdict is deprecated: use scenario_verdict (same arguments)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+    return scenario_verdict(sc, metrics)
 
 
 #: The files :func:`run_scenario` writes into its folder (:func:`write_run`).
@@ -385,6 +392,7 @@ def run_scenario(
     plant: str | None = None,
     progress: bool = False,
     also_removes: Sequence[str] = (),
+    world: World | None = None,
 ) -> tuple[SimLog, dict]:
     """Run and (if ``out``) write; a failed run still writes the partial log, then raises.
     The metrics carry the scenario's name, its objects (pick-and-place) and the paper's
@@ -393,28 +401,35 @@ def run_scenario(
     Before the run, the files an earlier run wrote into ``out`` (:data:`RUN_FILES`, and the
     names ``also_removes``: a command's other outputs, a video) are removed
     (:func:`remove_previous_run`): after it, the folder holds this run's outputs only, or
-    none when it stopped before its first step."""
+    none when it stopped before its first step.
+
+    ``world``: the scenario's world when the caller has it (:func:`check_scenario`'s); the
+    run, its metrics and its verdict all use the one world (built here when not given)."""
+    if world is None:
+        world = scenario_world(sc)
     if out is None:
-        log = run(sc, plant=plant, progress=progress)
-        return log, scenario_metrics(sc, log)
+        log = run(sc, plant=plant, progress=progress, world=world)
+        return log, scenario_metrics(sc, log, world=world)
     with output_folder(out) as out:
         remove_previous_run(out, (*RUN_FILES, *also_removes))
         try:
-            log = run(sc, plant=plant, progress=progress)
+            log = run(sc, plant=plant, progress=progress, world=world)
         except SimulationError as e:
             save_partial(e, sc, out)
             raise
-        metrics = scenario_metrics(sc, log)
+        metrics = scenario_metrics(sc, log, world=world)
         write_run(log, metrics, out)
     return log, metrics
 
 
-def scenario_metrics(sc: Scenario, log: SimLog) -> dict:
+def scenario_metrics(sc: Scenario, log: SimLog, *, world: World | None = None) -> dict:
     """:func:`compute_metrics` plus the scenario's name, its objects (pick-and-place) and
-    the paper's verdict where one applies."""
+    its world's verdict where one applies. ``world``: the scenario's world when the caller
+    has it (the one the run used), else it is built."""
     metrics = compute_metrics(log, sc.plant_params or sc.params)
     metrics["scenario"] = sc.name
-    world = scenario_world(sc)
+    if world is None:
+        world = scenario_world(sc)
     metrics.update(world.metrics(log))
     if "active_limit" in log.diagnostics:
         metrics["plan_limits"] = plan_limit_metrics(log)
@@ -442,15 +457,25 @@ def plan_limit_metrics(log: SimLog) -> dict:
 
 
 def compare_controllers(
-    scenarios: Sequence[Scenario], controllers: Sequence[str], progress: bool = False, logs: dict | None = None
+    scenarios: Sequence[Scenario],
+    controllers: Sequence[str],
+    progress: bool = False,
+    logs: dict | None = None,
+    worlds: dict | None = None,
 ) -> list[dict]:
     """Run every scenario under every controller (default settings) and collect metrics.
-    If ``logs`` is a dict, the logs are stored in it under ``(scenario, controller)``."""
+    If ``logs`` is a dict, the logs are stored in it under ``(scenario, controller)``; if
+    ``worlds`` is a dict, each scenario's world (built once, shared by its runs: the world
+    does not depend on the controller) under the scenario's name (for
+    :func:`scenario_verdict`)."""
     rows = []
     for sc in scenarios:
+        world = scenario_world(sc)
+        if worlds is not None:
+            worlds[sc.name] = world
         for name in controllers:
             s2 = sc if name == sc.controller else sc.with_controller(name)
-            log = run(s2, progress=progress)
+            log = run(s2, progress=progress, world=world)
             m = compute_metrics(log, s2.params)
             rows.append({"scenario": sc.name, "controller": name, **m})
             if logs is not None:

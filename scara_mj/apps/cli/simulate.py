@@ -174,7 +174,7 @@ def _cmd_simulate(args) -> int:
         sc = sc.with_controller(args.controller)
     if args.engine:
         sc = sc.with_sim(engine=args.engine)
-    runner.check_scenario(sc, plant=args.plant)
+    world = runner.check_scenario(sc, plant=args.plant)
     video_opts = video_options(args) if args.video else VideoOptions()
     if args.view:
         check_view_args(args)
@@ -182,7 +182,12 @@ def _cmd_simulate(args) -> int:
     check_output_folder(args.out, written, inputs=command_inputs(source, args.params, args.plant_params))
     print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {args.out}")
     log, m = runner.run_scenario(
-        sc, Path(args.out), plant=args.plant, progress=not args.no_progress, also_removes=("video.mp4", "preview.gif")
+        sc,
+        Path(args.out),
+        plant=args.plant,
+        progress=not args.no_progress,
+        also_removes=("video.mp4", "preview.gif"),
+        world=world,
     )
     out = Path(args.out)
     print(format_metrics(m))
