@@ -540,7 +540,7 @@ def newton_certified(buf, L, x, qmin, tol, max_iter):
     relative residual) as :func:`sdre_step`. On failure the warm start is put back into P,
     so a second attempt (the Python path after the compiled loop) sees the same start."""
     P, P0, S = buf[_P], buf[_P0], buf[_S]
-    P0[:, :] = P
+    _copy(P0, P)
     used = 0
     have = int(S[1, 0])
     order = min(have, int(S[1, 1]) - 1 if S[1, 1] > 0.0 else 3)
@@ -560,15 +560,24 @@ def newton_certified(buf, L, x, qmin, tol, max_iter):
             _push_history(buf, have)
             return status, it, rel
         used = it
-        P[:, :] = P0
+        _copy(P, P0)
     status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter)
     if status != OK:
-        P[:, :] = P0
+        _copy(P, P0)
         S[1, 0] = 0.0
         S[1, 1] = 0.0
     else:
         _push_history(buf, have)
     return status, used + it, rel
+
+
+@_njit
+def _copy(dst, src):
+    """``dst[:, :] = src`` for two arrays of one shape, as a loop: numba's array assignment
+    adds a broadcast check whose formatted error message compiles for seconds."""
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            dst[i, j] = src[i, j]
 
 
 @_njit
@@ -617,10 +626,10 @@ def _push_history(buf, have):
             best = 3
         S[1, 1] = best + 1
     if have >= 2:
-        H3[:, :] = H2
+        _copy(H3, H2)
     if have >= 1:
-        H2[:, :] = H1
-    H1[:, :] = P0
+        _copy(H2, H1)
+    _copy(H1, P0)
     S[1, 0] = min(have + 1, 3)
 
 
