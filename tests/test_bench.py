@@ -147,7 +147,24 @@ def test_an_unknown_part_is_refused_before_anything_runs(tmp_path):
         run_bench(tmp_path / "b.json", parts=["model_eval", "swep"])
     with pytest.raises(ValueError, match="parts: none named"):
         run_bench(tmp_path / "b.json", parts=[])
+    with pytest.raises(ValueError, match="parts: 'memory' named twice; name each part once"):
+        run_bench(tmp_path / "b.json", parts=["memory", "model_eval", "memory"])
     assert not (tmp_path / "b.json").exists() and "sweep" in BENCH_PARTS
+
+
+@pytest.mark.parametrize("given", ["memory,", "memory,,model_eval", ",memory", " , "])
+def test_a_parts_list_with_an_empty_name_is_refused_in_one_line(tmp_path, given):
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-m", "scara_mj.apps.cli", "bench", "--parts", given, "--out", str(tmp_path / "b.json")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 2 and r.stderr.strip() == (
+        f"scara-mj bench: error: --parts {given!r}: an empty name between commas; e.g. --parts sweep,memory"
+    )
+    assert not (tmp_path / "b.json").exists()
 
 
 _PROBE = r"""

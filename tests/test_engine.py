@@ -210,3 +210,18 @@ def test_a_live_reference_moved_mid_run_is_followed_alike_by_both_engines(name):
     assert a.q_ref[149, 0] == 0.3 and a.q_ref[150, 0] == 0.5  # the move, at the step it was made
     np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-11)
     np.testing.assert_allclose(b.tau, a.tau, rtol=0, atol=1e-9 * np.abs(a.tau).max())
+
+
+def test_the_generator_runs_as_a_module_without_warnings():
+    """``python -m scara_mj.sim.engine.generate --check`` (what the docs say to run): exit 0,
+    nothing on stderr even with warnings as errors; a bad argument is the usage line, exit 2."""
+    import subprocess
+
+    ok = subprocess.run([sys.executable, "-W", "error", "-m", "scara_mj.sim.engine.generate", "--check"],
+                        capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert ok.returncode == 0 and ok.stderr == "", ok.stderr
+    bad = subprocess.run([sys.executable, "-m", "scara_mj.sim.engine.generate", "--foo"],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert (
+        bad.returncode == 2 and bad.stderr.strip() == "usage: python -m scara_mj.sim.engine.generate --write | --check"
+    )

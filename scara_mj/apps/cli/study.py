@@ -144,7 +144,13 @@ def _cmd_bench(args) -> int:
     from ...studies.bench import run_bench
 
     out = writable_file(args.out, "--out")
-    parts = [p.strip() for p in args.parts.split(",") if p.strip()] if args.parts is not None else None
+    parts = None
+    if args.parts is not None:
+        parts = [p.strip() for p in args.parts.split(",")]
+        if parts == [""]:
+            parts = []  # (run_bench: none named)
+        elif not all(parts):
+            raise ValueError(f"--parts {args.parts!r}: an empty name between commas; e.g. --parts sweep,memory")
     r = run_bench(out, quick=args.quick, progress=not args.no_progress, parts=parts)
     print(format_bench(r))
     print(f"wrote {out}")

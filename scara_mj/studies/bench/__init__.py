@@ -152,6 +152,9 @@ def run_bench(
     """
     if parts is not None:
         parts = [parts] if isinstance(parts, str) else list(parts)
+        twice = sorted({p for p in parts if parts.count(p) > 1})
+        if twice:
+            raise ValueError(f"parts: {', '.join(map(repr, twice))} named twice; name each part once")
         unknown = [p for p in parts if p not in BENCH_PARTS]
         if unknown or not parts:
             what = f"{', '.join(map(repr, unknown))}: not a part of the bench" if unknown else "none named"
