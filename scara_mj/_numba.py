@@ -105,24 +105,37 @@ def warn_compiling():
     if _WARNED[0] or _ANNOUNCING[0]:
         yield
         return
+
+    def say():
+        if not _WARNED[0]:
+            _WARNED[0] = True
+            filename, lineno = _caller_outside()
+            warnings.warn_explicit(COMPILING_NOTICE, CompilingWarning, filename, lineno)
+
+    with _at_first_compile(say):
+        yield
+
+
+@contextlib.contextmanager
+def _at_first_compile(say):
+    """While the block runs, call ``say()`` at the first compilation (numba's
+    ``numba:compile`` event; a load from the cache is none) of a function that is not
+    numba's own, outside :func:`compiling_unannounced`."""
     from numba.core import event
 
     class _Once(event.Listener):
+        said = False
+
         def on_start(self, ev):
-            if not _WARNED[0] and not _UNANNOUNCED[0] and not _numba_internal(ev.data.get("dispatcher")):
-                _WARNED[0] = True
-                filename, lineno = _caller_outside()
-                warnings.warn_explicit(COMPILING_NOTICE, CompilingWarning, filename, lineno)
+            if not self.said and not _UNANNOUNCED[0] and not _numba_internal(ev.data.get("dispatcher")):
+                self.said = True
+                say()
 
         def on_end(self, ev):
             pass
 
-    _ANNOUNCING[0] += 1
-    try:
-        with event.install_listener("numba:compile", _Once()):
-            yield
-    finally:
-        _ANNOUNCING[0] -= 1
+    with event.install_listener("numba:compile", _Once()):
+        yield
 
 
 @contextlib.contextmanager
@@ -157,22 +170,9 @@ def announce_compiling(stream=None, message: str = COMPILING_NOTICE):
     if not HAVE_NUMBA:
         yield
         return
-    from numba.core import event
-
-    class _Once(event.Listener):
-        said = False
-
-        def on_start(self, ev):
-            if not self.said and not _UNANNOUNCED[0] and not _numba_internal(ev.data.get("dispatcher")):
-                self.said = True
-                print(message, file=stream if stream is not None else sys.stderr, flush=True)
-
-        def on_end(self, ev):
-            pass
-
     _ANNOUNCING[0] += 1
     try:
-        with event.install_listener("numba:compile", _Once()):
+        with _at_first_compile(lambda: print(message, file=stream if stream is not None else sys.stderr, flush=True)):
             yield
     finally:
         _ANNOUNCING[0] -= 1

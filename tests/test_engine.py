@@ -59,18 +59,8 @@ def test_an_array_of_another_layout_is_refused_naming_the_field(bad, got):
         t.put_field(0, "log", "q", bad)
 
 
-def _run_with_change(change):
-    sim = Simulation(P, make_controller("lqr"), TRAJ, duration=0.6, engine="compiled")
-    sim.reset()
-    sim.step(200)
-    if change is not None:
-        change(sim.controller)
-    sim.step(sim.n_steps - sim.k)
-    return sim.log
-
-
-def _python_with_change(change):
-    sim = Simulation(P, make_controller("lqr"), TRAJ, duration=0.6, engine="python")
+def _run_with_change(change, engine="compiled"):
+    sim = Simulation(P, make_controller("lqr"), TRAJ, duration=0.6, engine=engine)
     sim.reset()
     sim.step(200)
     if change is not None:
@@ -91,7 +81,7 @@ def _in_place(c):
 def test_a_gain_changed_mid_run_acts_in_the_compiled_engine_as_in_python(change):
     """Truth: the Python engine, which calls the controller every step. An assignment of a
     LawParameter (law_changed) and an edit in place of the shared array both reach the law."""
-    compiled, python, unchanged = _run_with_change(change), _python_with_change(change), _run_with_change(None)
+    compiled, python, unchanged = _run_with_change(change), _run_with_change(change, "python"), _run_with_change(None)
     assert not np.array_equal(compiled.tau, unchanged.tau)  # the change acted
     np.testing.assert_allclose(compiled.tau, python.tau, rtol=0, atol=1e-9 * np.abs(python.tau).max())
 

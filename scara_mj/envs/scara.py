@@ -411,6 +411,8 @@ class ScaraPickPlaceEnv(_ScaraEnv):
         return sum(GRASP_REWARD if ev.get("ok") else -GRASP_REWARD for ev in new if ev.get("kind") == "grasp")
 
     def final_bonus(self, info: dict) -> float:
+        """+PLACE_BONUS for each box placed at the episode's end; ``info["objects"]`` the
+        world's results per box."""
         objs = self.world.results(self.sim.plant, self.sim.events)["objects"]
         info["objects"] = objs
         return PLACE_BONUS * sum(o["placed"] for o in objs)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from numba import types as _t
 from numba.extending import intrinsic
 
-__all__ = ["f64_at", "i64_at", "i32_at", "bool_at", "view_f1", "view_f2", "view_f3", "view_i1", "view_b1"]
+__all__ = ["i32_at", "view_f1", "view_f2", "view_f3", "view_i1", "view_b1"]
 
 
 def _pointer_intrinsic(dtype):
@@ -29,7 +29,8 @@ def _pointer_intrinsic(dtype):
     return as_pointer
 
 
-f64_at, i64_at, bool_at, i32_at = (_pointer_intrinsic(x) for x in (_t.float64, _t.int64, _t.boolean, _t.int32))
+#: An int32 address as a pointer (MuJoCo's warning counters, read by the kernel)
+i32_at = _pointer_intrinsic(_t.int32)
 
 
 def _view_intrinsic(dtype, ndim: int):
