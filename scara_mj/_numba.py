@@ -12,11 +12,13 @@ from __future__ import annotations
 import contextlib
 import sys
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "HAVE_NUMBA",
     "njit",
     "njit_inline",
+    "AddressCall",
     "flush_stale_cache",
     "announce_compiling",
     "compiling_unannounced",
@@ -42,8 +44,93 @@ def njit(f):
 
 
 def njit_inline(f):
-    """Inlined into its callers at numba's IR level, so a constant size argument reaches LLVM."""
+    """Inlined into its callers at numba's IR level: a constant size argument reaches LLVM,
+    and a function with one compiled caller is not compiled a second time in it."""
     return numba.njit(cache=True, fastmath=False, inline="always")(f) if HAVE_NUMBA else f
+
+
+class AddressCall:
+    """A C function (``numba.cfunc`` of signature ``sig``) that compiled code calls through an
+    address set at run time, so that its callers do not contain it.
+
+    numba links the whole code of a compiled callee into each compiled caller and optimizes it
+    there again: a large kernel called from several cached functions is compiled once per
+    caller on a first run. Called through an address, it is compiled once (its own cfunc);
+    the callers hold an indirect call. The address lives in an 8-byte cell that the process's
+    linker knows as ``symbol`` (registered here, at import), so the callers can be cached
+    like any function calling a C library: each process resolves the name when it loads them.
+    :meth:`install` compiles ``pyfunc`` as the cfunc and stores its address (once per process,
+    before compiled code calls :attr:`call`); until then :attr:`call` returns ``missing``
+    without calling. Needs numba. The C function must not raise: numba's C wrapper would
+    print the exception and return 0.
+
+    ``call`` is an intrinsic taking one tuple: the arguments of ``sig``, each C pointer
+    (``types.CPointer``) given as a C-contiguous array of its element type (its data is
+    passed), numbers cast to the C type.
+    """
+
+    def __init__(self, symbol: str, pyfunc, sig, missing: int):
+        import llvmlite.binding as llvm
+        import numpy as np
+        from numba.core.caching import FunctionCache
+
+        self.symbol, self.pyfunc, self.sig = symbol, pyfunc, sig
+        self._cell = np.zeros(1, dtype=np.uint64)  # the address; kept alive with this object
+        llvm.add_symbol(symbol, self._cell.ctypes.data)
+        self.call = _address_call_intrinsic(symbol, sig, missing)
+        self.cfunc: Any = None  # the numba.cfunc, once installed
+        self._cache = FunctionCache(pyfunc)  # the cfunc's cache, for flush_stale_cache
+
+    def install(self) -> None:
+        """Compile ``pyfunc`` as a cfunc of the signature (or load it from numba's cache) and
+        store its address; later calls return at once."""
+        if self.cfunc is None:
+            self.cfunc = numba.cfunc(self.sig, cache=True)(self.pyfunc)
+            self._cell[0] = self.cfunc.address
+
+
+def _address_call_intrinsic(symbol, sig, missing):
+    from llvmlite import ir
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array
+
+    @intrinsic
+    def call(typingctx, args):
+        if not isinstance(args, types.BaseTuple) or len(args) != len(sig.args):
+            return None
+        for a, want in zip(args, sig.args):
+            if isinstance(want, types.CPointer):
+                if not (isinstance(a, types.Array) and a.layout == "C" and a.dtype == want.dtype):
+                    return None  # (numba reports the call as not typable)
+            elif not isinstance(a, (types.Integer, types.Float, types.Boolean)):
+                return None
+        call_sig = sig.return_type(args)
+
+        def codegen(context, builder, signature, vals):
+            (tup,) = vals
+            cvals = []
+            for i, (a, want) in enumerate(zip(signature.args[0], sig.args)):
+                v = builder.extract_value(tup, i)
+                cvals.append(
+                    make_array(a)(context, builder, v).data
+                    if isinstance(want, types.CPointer)
+                    else context.cast(builder, v, a, want)
+                )
+            cell = builder.module.globals.get(symbol)
+            if cell is None:
+                cell = ir.GlobalVariable(builder.module, ir.IntType(64), name=symbol)
+            addr = builder.load(cell)
+            ret = context.get_value_type(sig.return_type)
+            fnty = ir.FunctionType(ret, [context.get_value_type(t) for t in sig.args])
+            out = cgutils.alloca_once_value(builder, ir.Constant(ret, missing))
+            with builder.if_then(builder.icmp_unsigned("!=", addr, ir.Constant(addr.type, 0)), likely=True):
+                builder.store(builder.call(builder.inttoptr(addr, fnty.as_pointer()), cvals), out)
+            return builder.load(out)
+
+        return call_sig, codegen
+
+    return call
 
 
 def flush_stale_cache(dispatchers, deps, tag: str) -> None:

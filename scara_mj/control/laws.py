@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._numba import __file__ as _numba_file
 from .._numba import flush_stale_cache, njit
 from ..model import closed_form as cf
 from ..model.closed_form import terms_into
@@ -33,7 +34,7 @@ from .sdre_kernel import (
     N_SLOTS,
     SLOT_K,
     SdreWorkspace,
-    sdre_step,
+    sdre_step_call,
 )
 from .sdre_kernel import KERNEL_FILE as _sdre_kernel_file
 
@@ -244,7 +245,7 @@ def law_step(law, dt, qm, qdm, rq, rqd, rqdd, T, e, ed, u, uff):
     if law.kind == LAW_LQR:
         _riccati_feedback(law.K, z, e, ed, law.integral, u)
     else:  # SDRE, coupled loop
-        st, it, _ = sdre_step(
+        st, it = sdre_step_call(
             k, qm[1], qdm[0], qdm[1], law.buf, law.L, law.x, law.has_P[0], law.qmin, law.ctrb_tol, law.tol, law.max_iter
         )
         if st != 0:
@@ -261,4 +262,9 @@ def law_step(law, dt, qm, qdm, rq, rqd, rqdd, T, e, ed, u, uff):
     return 0
 
 
-flush_stale_cache([law_step, feedforward_into, integrate_clamped], [cf.__file__, _sdre_kernel_file], "laws")
+# law_step holds sdre_step_call's code (the call of the kernel's C function, see _numba.py)
+flush_stale_cache(
+    [law_step, feedforward_into, integrate_clamped, _riccati_feedback],
+    [cf.__file__, _sdre_kernel_file, _numba_file],
+    "laws",
+)

@@ -23,8 +23,10 @@ The kernel (numba, ``cache=True``) fuses what a step needs:
    apply, a Lyapunov equation solved for the closed loop).
 
 No array is allocated per call: :class:`SdreWorkspace` holds the weights, the warm start
-and scratch, and the compiled simulation loop (:mod:`scara_mj.sim.compiled`) calls
-:func:`sdre_step` on the same buffers as the Python controller.
+and scratch, and the compiled simulation loop (:mod:`scara_mj.sim.compiled`) calls the
+kernel on the same buffers as the Python controller. Compiled code calls it through
+:func:`sdre_step_call`: the kernel is a C function of each size (6, 9 states), compiled once
+per size in use, its callers hold only the call (see :class:`scara_mj._numba.AddressCall`).
 
 When a check fails (or there is no warm start) the caller falls back to scipy's solver and
 counts it. Without numba the same algorithm runs in numpy (:func:`scara_mj.control.riccati.solve_care`
@@ -37,7 +39,8 @@ import math
 
 import numpy as np
 
-from .._numba import HAVE_NUMBA, flush_stale_cache
+from .._numba import HAVE_NUMBA, AddressCall, flush_stale_cache
+from .._numba import __file__ as _numba_file
 from .._numba import njit as _njit
 from .._numba import njit_inline as _inline
 from ..model import closed_form as cf
@@ -49,6 +52,8 @@ __all__ = [
     "SdreWorkspace",
     "sdc_constants",
     "sdre_step",
+    "sdre_step_call",
+    "install_kernel",
     "sdre_gain_into",
     "GAIN_TOL",
     "COUNT_CALLS",
@@ -85,9 +90,13 @@ def sdc_kernel(k, t2, w1, w2, A, B):
     bounds in every path).
 
     A = [[0, I], [-M^-1 K_s, -M^-1 (C + D)]], B = [0; M^-1], with M and C from the closed
-    form (K_s and D diagonal)."""
+    form (K_s and D diagonal). A singular M gives (0, 1), A and B untouched."""
     M11, M12, M22, M33 = mass_entries(k, t2)
     det = M11 * M22 - M12 * M12
+    if det == 0.0 or M33 == 0.0:
+        # M singular (degenerate constants): ratio 0, uncontrollable; A and B not filled. (No
+        # division by zero: the kernel's C function could not raise it.)
+        return 0.0, 1.0
     i11, i12, i22 = M22 / det, -M12 / det, M11 / det
     i33 = 1.0 / M33
     c11, c12, c21 = coriolis_entries(k, t2, w1, w2)
@@ -119,15 +128,9 @@ def sdc_kernel(k, t2, w1, w2, A, B):
 
 
 @_njit
-def _solve_inplace(L, x):
-    """Gaussian elimination with partial pivoting, small dense systems; x overwritten."""
-    return _solve_n(L, x, L.shape[0])
-
-
-@_inline
 def _solve_n(L, x, m):
-    """:func:`_solve_inplace` on the leading m x m block of ``L`` (m a constant where it is
-    inlined, so LLVM knows the trip counts: the structured Lyapunov solves' 15 and 24)."""
+    """Gaussian elimination with partial pivoting on the leading m x m block of ``L`` (the
+    structured Lyapunov solves' 15 and 24 unknowns); x overwritten. False if singular."""
     for c in range(m):
         p = c
         big = abs(L[c, c])
@@ -188,8 +191,8 @@ COUNT_CALLS, COUNT_NEWTON, COUNT_CARE_FALLBACKS, COUNT_SDRE_FALLBACKS, COUNT_UNC
 # GAIN_TOL: the forward-error bound every CARE path applies, defined with the generic solvers
 # (:mod:`scara_mj.control.riccati`); the kernel's Newton stops on it too.
 SLOT_Q, SLOT_R, SLOT_RINV, SLOT_P, SLOT_A, SLOT_B, SLOT_K = _Q, _R, _RINV, _P, _A, _B, _K
-# Status codes of sdre_step
-OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START, NOT_CERTIFIED = range(8)
+# Status codes of sdre_step (NOT_LOADED: of sdre_step_call only)
+OK, UNCONTROLLABLE, LYAP_SINGULAR, RESIDUAL, NOT_SPD, NOT_HURWITZ, NO_WARM_START, NOT_CERTIFIED, NOT_LOADED = range(9)
 
 
 _IDX3 = _sym_index(3)  # (a, b) -> unknown of a symmetric 3 x 3 block
@@ -355,24 +358,62 @@ def lyap_structured_integral(Ak, W, L, x, X):
     return True
 
 
+# The kernel calls the two structured solvers through C functions (AddressCall, as its own
+# callers call it), each compiled when a workspace of its size is first made
+# (install_kernel): a run with 6 states never compiles the 9-state solver, and the kernel's
+# own C function holds neither. Their C signature: (Ak, W, X, n, L, L rows, L columns, x,
+# len(x)) -> 1 solved, 0 singular (or not installed: the caller then falls back).
+def _lyap6_c(Ak, W, X, n, L, mL, nL, x, mx):
+    """:func:`lyap_structured` as a C function."""
+    solved = lyap_structured(
+        numba.carray(Ak, (n, n)),
+        numba.carray(W, (n, n)),
+        numba.carray(L, (mL, nL)),
+        numba.carray(x, (mx,)),
+        numba.carray(X, (n, n)),
+    )
+    return 1 if solved else 0
+
+
+def _lyap9_c(Ak, W, X, n, L, mL, nL, x, mx):
+    """:func:`lyap_structured_integral` as a C function."""
+    solved = lyap_structured_integral(
+        numba.carray(Ak, (n, n)),
+        numba.carray(W, (n, n)),
+        numba.carray(L, (mL, nL)),
+        numba.carray(x, (mx,)),
+        numba.carray(X, (n, n)),
+    )
+    return 1 if solved else 0
+
+
+if HAVE_NUMBA:
+    import numba
+    from numba import types as _nt
+
+    _f8, _i8, _f8p = _nt.float64, _nt.int64, _nt.CPointer(_nt.float64)
+    _LYAP_SIG = _i8(_f8p, _f8p, _f8p, _i8, _f8p, _i8, _i8, _f8p, _i8)
+    _LYAP6 = AddressCall("scara_mj_lyap_structured", _lyap6_c, _LYAP_SIG, missing=0)
+    _LYAP9 = AddressCall("scara_mj_lyap_structured_integral", _lyap9_c, _LYAP_SIG, missing=0)
+    _lyap6_call, _lyap9_call = _LYAP6.call, _LYAP9.call
+
+    @_njit
+    def _lyap(Ak, W, L, x, X, n):
+        """Ak^T X + X Ak = -W by the structured solver of size ``n`` (6: :func:`lyap_structured`,
+        9: :func:`lyap_structured_integral`), through its C function; False if singular."""
+        args = (Ak, W, X, n, L, L.shape[0], L.shape[1], x, x.shape[0])
+        return (_lyap6_call(args) if n == 6 else _lyap9_call(args)) != 0
+
+else:  # pragma: no cover - numba is a core dependency
+
+    def _lyap(Ak, W, L, x, X, n):
+        return (lyap_structured if n == 6 else lyap_structured_integral)(Ak, W, L, x, X)
+
+
+# The gain, residual and Newton step, for n states. The kernel's C function of each size calls
+# them with n a constant: numba then compiles a copy for that n (the argument typed as the
+# literal value), where LLVM unrolls the loops (one copy for any n cost a tenth more per gain).
 @_njit
-def _gain_and_residual(buf):
-    """:func:`_gain_and_residual_n` with the size as a constant (LLVM unrolls each copy)."""
-    if buf.shape[1] == 6:
-        return _gain_and_residual_n(buf, 6)
-    return _gain_and_residual_n(buf, 9)
-
-
-@_njit
-def _gain_only(buf):
-    """:func:`_gain_only_n` with the size as a constant."""
-    if buf.shape[1] == 6:
-        _gain_only_n(buf, 6)
-    else:
-        _gain_only_n(buf, 9)
-
-
-@_inline
 def _gain_only_n(buf, n):
     """From P: T = B^T P (rows 0-2) and K = R^-1 T."""
     P, B, Rinv, K, T = buf[_P], buf[_B], buf[_RINV], buf[_K], buf[_T]
@@ -387,7 +428,7 @@ def _gain_only_n(buf, n):
             K[i, j] = Rinv[i, 0] * T[0, j] + Rinv[i, 1] * T[1, j] + Rinv[i, 2] * T[2, j]
 
 
-@_inline
+@_njit
 def _gain_and_residual_n(buf, n):
     """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
     Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
@@ -423,14 +464,6 @@ def _gain_and_residual_n(buf, n):
 
 
 @_njit
-def _newton_step(buf, L, x):
-    """:func:`_newton_step_n` with the size as a constant."""
-    if buf.shape[1] == 6:
-        return _newton_step_n(buf, L, x, 6)
-    return _newton_step_n(buf, L, x, 9)
-
-
-@_inline
 def _newton_step_n(buf, L, x, n):
     """One Newton-Kleinman step from the P in ``buf`` (K and T of that P already set):
     P <- X with (A - BK)^T X + X (A - BK) = -(Q + K^T R K)."""
@@ -444,9 +477,7 @@ def _newton_step_n(buf, L, x, n):
             w = Q[i, j] + T[0, i] * K[0, j] + T[1, i] * K[1, j] + T[2, i] * K[2, j]  # K^T R K = T^T K
             W[i, j] = w
             W[j, i] = w
-    if n == 6:
-        return lyap_structured(Ak, W, L, x, P)
-    return lyap_structured_integral(Ak, W, L, x, P)
+    return _lyap(Ak, W, L, x, P, n)
 
 
 @_njit
@@ -511,9 +542,31 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
     At least one Newton step is taken from the warm start, so that the gain's change can be
     measured: the residual alone does not bound the gain error on ill-conditioned problems.
     """
+    return _sdre_step_n(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter, buf.shape[1])
+
+
+@_njit
+def newton_certified(buf, L, x, qmin, tol, max_iter):
+    """Newton-Kleinman from the P in ``buf`` on the pair (A, B) in ``buf`` (the SDC
+    structure: ``A = [[0, I], [*, *]]``, ``B = [0; *]``), then the checks; (status, iterations,
+    relative residual) as :func:`sdre_step`. On failure the warm start is put back into P,
+    so a second attempt (the Python path after the compiled loop) sees the same start."""
+    return _newton_certified_n(buf, L, x, qmin, tol, max_iter, buf.shape[1])
+
+
+# The functions of the kernel below take the size n (6 or 9), a constant in the kernel's C
+# function of each size, so that a run with 6 states compiles no code for 9: numba drops the
+# branches of the other size and compiles the callees for the constant (see _gain_only_n).
+# _sdre_step_n, _newton_certified_n, _newton_checked and _hurwitz_by_lyapunov are inlined
+# (numba IR) into that C function: numba links into each compiled function the code of all
+# it calls and optimizes it there once more, so each level of separate functions would
+# compile the code below it again.
+@_inline
+def _sdre_step_n(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter, n):
+    """:func:`sdre_step` for ``n`` states."""
     A, B = buf[_A], buf[_B]
-    if A.shape[0] == 6:
-        det, diag_prod = sdc_kernel(cst, t2, w1, w2, A, B[:, :3])
+    if n == 6:
+        A_sdc, B_sdc = A[:, :], B[:, :3]
     else:
         # With integral states (z, e, e'): A = [[0, I, 0], [0, A_sdc]], B = [0; B_sdc]. The
         # augmented pair is controllable exactly when (A_sdc, B_sdc) is and [[A, B], [C, 0]]
@@ -523,52 +576,47 @@ def sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
         B[:3, :] = 0.0
         for i in range(3):
             A[i, 3 + i] = 1.0
-        det, diag_prod = sdc_kernel(cst, t2, w1, w2, A[3:, 3:], B[3:, :3])
+        A_sdc, B_sdc = A[3:, 3:], B[3:, :3]
+    det, diag_prod = sdc_kernel(cst, t2, w1, w2, A_sdc, B_sdc)  # (one call: one specialisation)
     if not (abs(det) > ctrb_tol * abs(diag_prod)) or not (cst[cf.M33] > 0.0):
         return UNCONTROLLABLE, 0, np.nan
     last = buf[_S]
     last[0, 0], last[0, 1], last[0, 2], last[0, 3] = t2, w1, w2, 1.0
     if not has_P0:
         return NO_WARM_START, 0, np.nan
-    return newton_certified(buf, L, x, qmin, tol, max_iter)
+    return _newton_certified_n(buf, L, x, qmin, tol, max_iter, n)
 
 
-@_njit
-def newton_certified(buf, L, x, qmin, tol, max_iter):
-    """Newton-Kleinman from the P in ``buf`` on the pair (A, B) in ``buf`` (the SDC
-    structure: ``A = [[0, I], [*, *]]``, ``B = [0; *]``), then the checks; (status, iterations,
-    relative residual) as :func:`sdre_step`. On failure the warm start is put back into P,
-    so a second attempt (the Python path after the compiled loop) sees the same start."""
+@_inline
+def _newton_certified_n(buf, L, x, qmin, tol, max_iter, n):
+    """:func:`newton_certified` for ``n`` states."""
     P, P0, S = buf[_P], buf[_P0], buf[_S]
     _copy(P0, P)
-    used = 0
     have = int(S[1, 0])
     order = min(have, int(S[1, 1]) - 1 if S[1, 1] > 0.0 else 3)
-    if order > 0:
-        # Start from the polynomial through the last order + 1 accepted solutions (control
-        # steps are evenly spaced). Along a smooth motion the error of the cubic is fourth
-        # order in the step: along 32 reaching episodes at 1 kHz the gain of the cubic's P was
-        # within 1.3e-10 of the solution at every step (the parabola's 1.9e-8, the line's
-        # 1.6e-6), so the first Newton step changes the gain by less than GAIN_TOL and
-        # certifies alone. Noisy measurements make the sequence rough, where a higher order
-        # amplifies the noise: the order (0, the last solution itself, to 3) is the one that
-        # predicted the last solution best.
-        # The checks are those of any start; if this one fails, the last solution is tried.
-        _extrapolate(buf, order, P)
-        status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter)
+    # Start 0: the polynomial through the last order + 1 accepted solutions (control steps
+    # are evenly spaced). Along a smooth motion the error of the cubic is fourth order in the
+    # step: along 32 reaching episodes at 1 kHz the gain of the cubic's P was within 1.3e-10
+    # of the solution at every step (the parabola's 1.9e-8, the line's 1.6e-6), so the first
+    # Newton step changes the gain by less than GAIN_TOL and certifies alone. Noisy
+    # measurements make the sequence rough, where a higher order amplifies the noise: the
+    # order (0, the last solution itself, to 3) is the one that predicted the last solution
+    # best. Start 1 (no extrapolation, or start 0 failed its checks): the last solution.
+    # (One loop, not two calls: _newton_checked is inlined, once.)
+    used = 0
+    status, rel = NOT_CERTIFIED, np.nan
+    for start in range(0 if order > 0 else 1, 2):
+        if start == 0:
+            _extrapolate(buf, order, P)
+        status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter, n)
+        used += it
         if status == OK:
             _push_history(buf, have)
-            return status, it, rel
-        used = it
+            return status, used, rel
         _copy(P, P0)
-    status, it, rel = _newton_checked(buf, L, x, qmin, tol, max_iter)
-    if status != OK:
-        _copy(P, P0)
-        S[1, 0] = 0.0
-        S[1, 1] = 0.0
-    else:
-        _push_history(buf, have)
-    return status, used + it, rel
+    S[1, 0] = 0.0
+    S[1, 1] = 0.0
+    return status, used, rel
 
 
 @_njit
@@ -646,11 +694,10 @@ def _gain_change(K, K0, n):
     return np.sqrt(num / den) if den > 0.0 else np.sqrt(num)
 
 
-@_njit
-def _newton_checked(buf, L, x, qmin, tol, max_iter):
+@_inline
+def _newton_checked(buf, L, x, qmin, tol, max_iter, n):
     A, B = buf[_A], buf[_B]
-    n = A.shape[0]
-    _gain_only(buf)
+    _gain_only_n(buf, n)
     K, K0 = buf[_K], buf[_K0]
     it = 0
     dk = np.inf
@@ -664,12 +711,12 @@ def _newton_checked(buf, L, x, qmin, tol, max_iter):
             for j in range(n):
                 K0[i, j] = K[i, j]
         it += 1
-        if not _newton_step(buf, L, x):
+        if not _newton_step_n(buf, L, x, n):
             return LYAP_SINGULAR, it, np.nan
-        _gain_only(buf)
+        _gain_only_n(buf, n)
         dk = _gain_change(K, K0, n)
         if dk <= GAIN_TOL:
-            rel, res = _gain_and_residual(buf)
+            rel, res = _gain_and_residual_n(buf, n)
             if rel <= tol:
                 break
     if not (dk <= GAIN_TOL):
@@ -688,7 +735,7 @@ def _newton_checked(buf, L, x, qmin, tol, max_iter):
     return OK, it, rel
 
 
-@_njit
+@_inline
 def _hurwitz_by_lyapunov(buf, L, x, n):
     """Whether Ak = buf[_AK] is Hurwitz, by Lyapunov's theorem: Ak^T X + X Ak = -I has a
     positive definite solution exactly when it is (a singular equation: eigenvalues summing
@@ -698,8 +745,82 @@ def _hurwitz_by_lyapunov(buf, L, x, n):
     W[:, :] = 0.0
     for i in range(n):
         W[i, i] = 1.0
-    ok = lyap_structured(buf[_AK], W, L, x, X) if n == 6 else lyap_structured_integral(buf[_AK], W, L, x, X)
-    return ok and _is_spd(X, W)
+    return _lyap(buf[_AK], W, L, x, X, n) and _is_spd(X, W)
+
+
+# --------------------------------------------------------------------------------------
+# The kernel as its compiled callers call it: a C function per size, compiled once
+# --------------------------------------------------------------------------------------
+# numba would link sdre_step's code into each compiled caller (sdre_gain_into, law_step, the
+# simulation loops) and compile it there again; called through its address (AddressCall),
+# it is compiled once, and only for the sizes in use. Its C signature: the arrays as data
+# pointers with their shapes; one int64 returned, status + _PACK * iterations.
+_PACK = 16
+
+
+def _sdre_step_c6(cst, ncst, t2, w1, w2, buf, n, L, mL, nL, x, mx, has_P0, qmin, ctrb_tol, tol, max_iter):
+    """:func:`sdre_step` for 6 states as the C function :func:`sdre_step_call` calls
+    (compiled by :func:`install_kernel`). Nothing in it raises: its divisions are by checked
+    pivots and norms (and a singular M is caught before, see :func:`sdc_kernel`)."""
+    c, b, l, y = _views(cst, ncst, buf, 6, L, mL, nL, x, mx)
+    st, it, _ = _sdre_step_n(c, t2, w1, w2, b, l, y, has_P0 != 0, qmin, ctrb_tol, tol, max_iter, 6)
+    return st + _PACK * it
+
+
+def _sdre_step_c9(cst, ncst, t2, w1, w2, buf, n, L, mL, nL, x, mx, has_P0, qmin, ctrb_tol, tol, max_iter):
+    """:func:`sdre_step` for 9 states as a C function (see :func:`_sdre_step_c6`)."""
+    c, b, l, y = _views(cst, ncst, buf, 9, L, mL, nL, x, mx)
+    st, it, _ = _sdre_step_n(c, t2, w1, w2, b, l, y, has_P0 != 0, qmin, ctrb_tol, tol, max_iter, 9)
+    return st + _PACK * it
+
+
+@_njit
+def _views(cst, ncst, buf, n, L, mL, nL, x, mx):
+    """The arrays behind the C function's pointers."""
+    return (
+        numba.carray(cst, (ncst,)),
+        numba.carray(buf, (N_SLOTS, n, n)),
+        numba.carray(L, (mL, nL)),
+        numba.carray(x, (mx,)),
+    )
+
+
+if HAVE_NUMBA:
+    _KERNEL_SIG = _i8(_f8p, _i8, _f8, _f8, _f8, _f8p, _i8, _f8p, _i8, _i8, _f8p, _i8, _i8, _f8, _f8, _f8, _i8)
+    _KERNEL6 = AddressCall("scara_mj_sdre_step6", _sdre_step_c6, _KERNEL_SIG, missing=NOT_LOADED)
+    _KERNEL9 = AddressCall("scara_mj_sdre_step9", _sdre_step_c9, _KERNEL_SIG, missing=NOT_LOADED)
+    _kernel6_call, _kernel9_call = _KERNEL6.call, _KERNEL9.call
+
+
+def install_kernel(n: int = 6) -> None:
+    """Compile (or load from numba's cache) the C functions :func:`sdre_step_call` calls for
+    ``n`` states (6, or 9 with the integral): the kernel and the structured solver of that
+    size, once per process. :class:`SdreWorkspace` calls it, so any workspace's arrays can be
+    passed."""
+    if HAVE_NUMBA:
+        for c in (_KERNEL6, _LYAP6) if n == 6 else (_KERNEL9, _LYAP9):
+            c.install()
+
+
+if HAVE_NUMBA:
+
+    @_njit
+    def sdre_step_call(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter):
+        """:func:`sdre_step` (same arguments, C-contiguous arrays) for compiled callers, through
+        the kernel's address: returns (status, Newton iterations); status ``NOT_LOADED`` if
+        :func:`install_kernel` has not run in this process."""
+        args = (
+            cst, cst.shape[0], t2, w1, w2, buf, buf.shape[1], L, L.shape[0], L.shape[1], x, x.shape[0],
+            has_P0, qmin, ctrb_tol, tol, max_iter,
+        )  # fmt: skip
+        r = _kernel6_call(args) if buf.shape[1] == 6 else _kernel9_call(args)
+        return r % _PACK, r // _PACK
+
+else:  # pragma: no cover - numba is a core dependency
+
+    def sdre_step_call(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter):
+        st, it, _ = sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
+        return st, it
 
 
 @_njit
@@ -709,7 +830,7 @@ def sdre_gain_into(q, qd, K_out, cst, buf, L, x, has_P, cfg, counts):
     ctrb_tol, tol, max_iter), the counters updated, the gain copied into ``K_out`` (3, n)
     when the status is OK. Returns the status. (Few arguments, all arrays: the dispatch
     cost is most of a call from Python.)"""
-    st, it, _ = sdre_step(cst, q[1], qd[0], qd[1], buf, L, x, has_P[0], cfg[0], cfg[1], cfg[2], int(cfg[3]))
+    st, it = sdre_step_call(cst, q[1], qd[0], qd[1], buf, L, x, has_P[0], cfg[0], cfg[1], cfg[2], int(cfg[3]))
     counts[COUNT_CALLS] += 1
     counts[COUNT_NEWTON] += it
     if st == OK:
@@ -730,7 +851,7 @@ def sdre_gains_along(cst, t2, w1, w2, buf, L, x, qmin, ctrb_tol, tol, max_iter, 
     hold a warm start."""
     n = t2.shape[0]
     for i in range(n):
-        st, it, _ = sdre_step(cst, t2[i], w1[i], w2[i], buf, L, x, True, qmin, ctrb_tol, tol, max_iter)
+        st, it = sdre_step_call(cst, t2[i], w1[i], w2[i], buf, L, x, True, qmin, ctrb_tol, tol, max_iter)
         status_out[i] = st
         iter_out[i] = it
         if st != 0:
@@ -755,6 +876,7 @@ class SdreWorkspace:
                 f"got {Q.shape} and {R.shape}"
             )
         n = Q.shape[0]
+        install_kernel(n)
         self.n = n
         self.buf = np.zeros((N_SLOTS, n, n))
         self.buf[_Q] = Q
@@ -802,9 +924,9 @@ def sdc_constants(model) -> np.ndarray:
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) the kernel a controller calls, once, outside any
-    timed region: :func:`sdre_gain_into` (one signature serves 6 and 9 states; the compiled
-    simulation loop compiles its own copy of :func:`sdre_step`); later calls return at once."""
+    """Compile (or load from the cache) what a controller calls, once, outside any timed
+    region: the kernel (:func:`install_kernel`) and :func:`sdre_gain_into` (one signature
+    serves 6 and 9 states); later calls return at once."""
     global _WARM
     if not HAVE_NUMBA or _WARM:
         return
@@ -869,11 +991,15 @@ flush_stale_cache(
         newton_certified,
         sdre_gains_along,
         sdre_gain_into,
+        sdre_step_call,
+        _KERNEL6,
+        _KERNEL9,
         _newton_checked,
-        _gain_only,
-        _gain_and_residual,
-        _newton_step,
+        _gain_only_n,
+        _gain_and_residual_n,
+        _newton_step_n,
+        _lyap,
     ],
-    [cf.__file__],
+    [cf.__file__, _numba_file],
     "sdre_kernel",
 )

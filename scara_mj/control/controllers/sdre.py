@@ -29,7 +29,7 @@ from ..laws import (
     integrate_clamped,
 )
 from ..riccati import CareStats, certify_care, solve_care
-from ..sdre_kernel import HAVE_NUMBA, SdreWorkspace, sdc_constants, sdre_gain_into, warm_up
+from ..sdre_kernel import HAVE_NUMBA, NOT_LOADED, SdreWorkspace, sdc_constants, sdre_gain_into, warm_up
 from .base import Controller, as_vector
 from .sdc import controllability_ratio, sdc_coupled, sdc_paper, with_integral
 
@@ -272,6 +272,8 @@ class _KernelGain:
         Counted. Raises :class:`~scara_mj.control.riccati.RiccatiError` (naming ``where``: the
         state) when even that gain cannot be certified."""
         w, counts = self.work, self.ctrl.counts
+        if status == NOT_LOADED:  # (a workspace installs the kernel: not reached)
+            raise RuntimeError("SDRE: the compiled kernel is not installed (sdre_kernel.install_kernel)")
         if status == 1:
             counts[COUNT_UNCONTROLLABLE] += 1
             last = w.last_controllable
