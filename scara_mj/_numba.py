@@ -18,6 +18,7 @@ __all__ = [
     "HAVE_NUMBA",
     "njit",
     "njit_inline",
+    "njit_internal",
     "AddressCall",
     "flush_stale_cache",
     "announce_compiling",
@@ -41,6 +42,15 @@ except ImportError:  # pragma: no cover - numba is a core dependency
 
 def njit(f):
     return numba.njit(cache=True, fastmath=False)(f) if HAVE_NUMBA else f
+
+
+def njit_internal(f):
+    """For a function only compiled code calls: numba builds it no entry point from Python
+    (nor a C one), a third of what a small function costs to compile. Calling it from Python
+    raises."""
+    return (
+        numba.njit(cache=True, fastmath=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)(f) if HAVE_NUMBA else f
+    )
 
 
 def njit_inline(f):

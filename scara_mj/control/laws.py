@@ -21,6 +21,7 @@ import numpy as np
 
 from .._numba import __file__ as _numba_file
 from .._numba import flush_stale_cache, njit
+from .._numba import njit_internal as _internal
 from ..model import closed_form as cf
 from ..model.closed_form import terms_into
 
@@ -191,7 +192,7 @@ def feedforward_into(k, q, qd, rq, rqd, rqdd, T, u):
         u[i] = s
 
 
-@njit
+@_internal
 def _riccati_feedback(Kg, z, e, ed, integral, u):
     """u = -K x with x = (z, e, e') (integral) or (e, e')."""
     for i in range(3):

@@ -43,6 +43,7 @@ from .._numba import HAVE_NUMBA, AddressCall, flush_stale_cache
 from .._numba import __file__ as _numba_file
 from .._numba import njit as _njit
 from .._numba import njit_inline as _inline
+from .._numba import njit_internal as _internal
 from ..model import closed_form as cf
 from ..model.closed_form import coriolis_entries, mass_entries
 from .riccati import GAIN_TOL, register_structured_solver
@@ -127,7 +128,7 @@ def sdc_kernel(k, t2, w1, w2, A, B):
     return det, math.sqrt((M11 * M11 + M12 * M12) * (M12 * M12 + M22 * M22))
 
 
-@_njit
+@_internal
 def _solve_n(L, x, m):
     """Gaussian elimination with partial pivoting on the leading m x m block of ``L`` (the
     structured Lyapunov solves' 15 and 24 unknowns); x overwritten. False if singular."""
@@ -397,7 +398,7 @@ if HAVE_NUMBA:
     _LYAP9 = AddressCall("scara_mj_lyap_structured_integral", _lyap9_c, _LYAP_SIG, missing=0)
     _lyap6_call, _lyap9_call = _LYAP6.call, _LYAP9.call
 
-    @_njit
+    @_internal
     def _lyap(Ak, W, L, x, X, n):
         """Ak^T X + X Ak = -W by the structured solver of size ``n`` (6: :func:`lyap_structured`,
         9: :func:`lyap_structured_integral`), through its C function; False if singular."""
@@ -413,7 +414,7 @@ else:  # pragma: no cover - numba is a core dependency
 # The gain, residual and Newton step, for n states. The kernel's C function of each size calls
 # them with n a constant: numba then compiles a copy for that n (the argument typed as the
 # literal value), where LLVM unrolls the loops (one copy for any n cost a tenth more per gain).
-@_njit
+@_internal
 def _gain_only_n(buf, n):
     """From P: T = B^T P (rows 0-2) and K = R^-1 T."""
     P, B, Rinv, K, T = buf[_P], buf[_B], buf[_RINV], buf[_K], buf[_T]
@@ -428,7 +429,7 @@ def _gain_only_n(buf, n):
             K[i, j] = Rinv[i, 0] * T[0, j] + Rinv[i, 1] * T[1, j] + Rinv[i, 2] * T[2, j]
 
 
-@_njit
+@_internal
 def _gain_and_residual_n(buf, n):
     """From P: T = B^T P (rows 0-2), K = R^-1 T, and the Riccati residual
     Res = A^T P + P A - T^T K + Q (T^T K = P B R^-1 B^T P). Returns (relative residual as
@@ -463,7 +464,7 @@ def _gain_and_residual_n(buf, n):
     return (res / scale if scale > 0.0 else res), res
 
 
-@_njit
+@_internal
 def _newton_step_n(buf, L, x, n):
     """One Newton-Kleinman step from the P in ``buf`` (K and T of that P already set):
     P <- X with (A - BK)^T X + X (A - BK) = -(Q + K^T R K)."""
@@ -480,7 +481,7 @@ def _newton_step_n(buf, L, x, n):
     return _lyap(Ak, W, L, x, P, n)
 
 
-@_njit
+@_internal
 def _is_spd(P, Lc):
     """Cholesky into the scratch ``Lc`` (numba's raises; we want a flag)."""
     n = P.shape[0]
@@ -619,7 +620,7 @@ def _newton_certified_n(buf, L, x, qmin, tol, max_iter, n):
     return status, used, rel
 
 
-@_njit
+@_internal
 def _copy(dst, src):
     """``dst[:, :] = src`` for two arrays of one shape, as a loop: numba's array assignment
     adds a broadcast check whose formatted error message compiles for seconds."""
@@ -628,7 +629,7 @@ def _copy(dst, src):
             dst[i, j] = src[i, j]
 
 
-@_njit
+@_internal
 def _extrapolate(buf, order, out):
     """The polynomial extrapolation of order 1-3 from P0 (this call's warm start) and the
     history H1.. (the solutions before it) to this call, into ``out``."""
@@ -644,7 +645,7 @@ def _extrapolate(buf, order, out):
                 out[i, j] = 4.0 * (P0[i, j] + H2[i, j]) - 6.0 * H1[i, j] - H3[i, j]
 
 
-@_njit
+@_internal
 def _push_history(buf, have):
     """After an accepted solution P: the order whose extrapolation was nearest it (0: P0
     itself) becomes the next call's (:func:`newton_certified`; stored plus one), and P0 (the
@@ -681,7 +682,7 @@ def _push_history(buf, have):
     S[1, 0] = min(have + 1, 3)
 
 
-@_njit
+@_internal
 def _gain_change(K, K0, n):
     """``||K - K0||_F`` / ``||K||_F`` over the 3 x n gain."""
     num = 0.0
@@ -774,7 +775,7 @@ def _sdre_step_c9(cst, ncst, t2, w1, w2, buf, n, L, mL, nL, x, mx, has_P0, qmin,
     return st + _PACK * it
 
 
-@_njit
+@_internal
 def _views(cst, ncst, buf, n, L, mL, nL, x, mx):
     """The arrays behind the C function's pointers."""
     return (
@@ -804,7 +805,7 @@ def install_kernel(n: int = 6) -> None:
 
 if HAVE_NUMBA:
 
-    @_njit
+    @_internal
     def sdre_step_call(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter):
         """:func:`sdre_step` (same arguments, C-contiguous arrays) for compiled callers, through
         the kernel's address: returns (status, Newton iterations); status ``NOT_LOADED`` if
