@@ -303,3 +303,74 @@ def test_extrapolated_warm_start_certifies_on_smooth_and_on_noisy_states(noise):
         Pref = sla.solve_continuous_are(A, B, Q, R)
         Kref = B.T @ Pref
         assert np.linalg.norm(K[i] - Kref) <= 1e-8 * np.linalg.norm(Kref), i
+
+
+@pytest.mark.parametrize("n", [6, 9])
+def test_python_called_kernel_equals_the_compiled_callers_kernel(n):
+    # Two compilations of one kernel: sdre_step called from Python (the size a run-time
+    # value) and the C function compiled callers use (sdre_gain_into; the size a constant,
+    # the loops unrolled). Along the plan, from the same warm start, every status, gain and
+    # byte of the workspace (P, the extrapolation's history) must agree.
+    from scara_mj.control.controllers.sdc import with_integral
+    from scara_mj.control.sdre_kernel import SdreWorkspace, sdc_constants, sdre_gain_into, sdre_step
+
+    plan = world_from_scenario(load_scenario("scenarios/pick_and_place.toml")).plan()
+    qs, qds, _ = plan.sample_many(np.linspace(0, plan.duration, 300))
+    model = AnalyticModel(P)
+    cst = sdc_constants(model)
+    Q = np.diag(np.arange(1.0, n + 1.0))
+    R = np.diag([0.5, 1.0, 2.0])
+    a, b = SdreWorkspace(Q, R), SdreWorkspace(Q, R)
+    A0, B0 = sdc_coupled(model, qs[0], qds[0])
+    if n == 9:
+        A0, B0 = with_integral(A0, B0)
+    P0 = sla.solve_continuous_are(A0, B0, Q, R)
+    a.set_P(P0)
+    b.set_P(P0)
+    cfg, counts, K = np.array([b.qmin, 1e-9, 1e-12, 8.0]), np.zeros(5, dtype=np.int64), np.zeros((3, n))
+    ok = 0
+    for q, qd in zip(qs, qds):
+        st_a, _, _ = sdre_step(cst, q[1], qd[0], qd[1], a.buf, a.L, a.x, True, a.qmin, 1e-9, 1e-12, 8)
+        st_b = sdre_gain_into(q, qd, K, cst, b.buf, b.L, b.x, b.has_P, cfg, counts)
+        assert st_a == st_b
+        assert a.buf.tobytes() == b.buf.tobytes()
+        ok += st_a == 0
+    assert ok == len(qs)
+
+
+def test_a_workspace_unpickled_in_a_new_process_runs_the_kernel():
+    # The kernel's C functions are installed per process when a workspace is made; one that
+    # arrives pickled (not made there) installs them as it is unpickled, and gives the gain
+    # it gives here.
+    import os
+    import pickle
+    import subprocess
+    import sys
+
+    from scara_mj.control.sdre_kernel import SdreWorkspace, sdc_constants, sdre_gain_into
+
+    model = AnalyticModel(P)
+    cst = sdc_constants(model)
+    w = SdreWorkspace(np.diag(np.arange(1.0, 10.0)), np.eye(3))
+    q, qd = np.array([0.1, 0.7, 0.0]), np.array([0.3, -0.2, 0.0])
+    from scara_mj.control.controllers.sdc import with_integral
+
+    w.set_P(sla.solve_continuous_are(*with_integral(*sdc_coupled(model, q, qd)), w.Q, w.R))
+    blob = pickle.dumps((w, cst, q, qd))
+    cfg = np.array([w.qmin, 1e-9, 1e-12, 8.0])
+    K = np.zeros((3, 9))
+    assert sdre_gain_into(q, qd, K, cst, w.buf, w.L, w.x, w.has_P, cfg, np.zeros(5, dtype=np.int64)) == 0
+    code = (
+        "import pickle, sys, numpy as np\n"
+        "from scara_mj.control.sdre_kernel import sdre_gain_into\n"
+        "w, cst, q, qd = pickle.loads(sys.stdin.buffer.read())\n"
+        "K = np.zeros((3, 9))\n"
+        "cfg = np.array([w.qmin, 1e-9, 1e-12, 8.0])\n"
+        "st = sdre_gain_into(q, qd, K, cst, w.buf, w.L, w.x, w.has_P, cfg, np.zeros(5, dtype=np.int64))\n"
+        "sys.stdout.buffer.write(pickle.dumps((int(st), K)))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    out = subprocess.run([sys.executable, "-c", code], input=blob, capture_output=True, env=env, check=True)
+    st, K_there = pickle.loads(out.stdout)
+    assert st == 0
+    assert K_there.tobytes() == K.tobytes()

@@ -889,6 +889,11 @@ class SdreWorkspace:
         self.qmin = float(np.linalg.eigvalsh(0.5 * (Q + Q.T)).min())
         self.has_P = np.zeros(1, dtype=np.bool_)  # array: shared with the compiled loop
 
+    def __setstate__(self, state) -> None:
+        """Unpickled (or copied), in a process that may not have the kernel yet: install it."""
+        self.__dict__.update(state)
+        install_kernel(self.n)
+
     def set_P(self, P) -> None:
         """A warm start from outside (a reference solve): P written, the extrapolation's
         history cleared (its last solution was not this one's predecessor)."""
