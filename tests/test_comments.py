@@ -23,7 +23,7 @@ PKG = Path(scara_mj.__file__).resolve().parent
 #: Files other work is rewriting while this test lands (the SDRE kernel being edited for its
 #: compile time): their comments are listed in that work's hand-over, and the round that
 #: merges it checks them here and removes the entry. Paths relative to the package.
-IN_FLIGHT = ("control/sdre_kernel.py",)
+IN_FLIGHT: tuple[str, ...] = ()
 
 _NUM = r"\d+(?:\.\d+)?"
 _TIME = rf"{_NUM}\s?(?:ns|us|µs|ms)\b"

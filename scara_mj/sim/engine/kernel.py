@@ -50,6 +50,7 @@ import numpy as np
 from numba import types as _t
 from numba.core.types.function_type import CompileResultWAP as _CompileResultWAP
 
+from ..._numba import __file__ as _numba_file
 from ..._numba import flush_stale_cache, njit, njit_inline
 from ...control.laws import __file__ as _laws_file
 from ...control.laws import law_step
@@ -290,10 +291,11 @@ def advance_serial(kernel, ctl, A, D, SI, SF, obs, states):
         _advance_slot(i, 0, kernel, ctl, A, D, SI, SF, obs, states)
 
 
-# The loop calls the laws' kernels and the generated unpack: recompile it when their files change.
+# The loop calls the laws' kernels (the SDRE one by address, see _numba.py) and the generated
+# unpack: recompile it when their files change.
 flush_stale_cache(
     [advance, advance_serial, run_steps, _apply, unpack, unpack_plant],
-    [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file, _unpack_file, _layout_file, _pointers_file],
+    [_laws_file, KERNEL_FILE, _closed_form_file, _plugin_file, _unpack_file, _layout_file, _pointers_file, _numba_file],
     "engine",
 )
 
