@@ -2,14 +2,15 @@
 of the package).
 
 ``njit`` compiles with ``cache=True`` and ``fastmath=False`` (the kernels must give the
-numpy results to the last bits that matter); without numba it returns the function
-unchanged, so the same code runs as Python. :func:`flush_stale_cache` works around numba
-keying a function's cache by its own file only.
+numpy results to the last bits that matter); numba is a core dependency.
+:func:`flush_stale_cache` works around numba keying a function's cache by its own file only.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
+import subprocess
 import sys
 import sysconfig
 import warnings
@@ -17,12 +18,15 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+import numba
+
 __all__ = [
-    "HAVE_NUMBA",
     "njit",
     "njit_inline",
     "njit_internal",
     "AddressCall",
+    "request_install",
+    "install_requested",
     "flush_stale_cache",
     "announce_compiling",
     "compiling_unannounced",
@@ -36,32 +40,22 @@ COMPILING_NOTICE = (
     "later runs load them from numba's cache"
 )
 
-try:
-    import numba
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - numba is a core dependency
-    numba = None  # type: ignore[assignment]
-    HAVE_NUMBA = False
-
 
 def njit(f):
-    return numba.njit(cache=True, fastmath=False)(f) if HAVE_NUMBA else f
+    return numba.njit(cache=True, fastmath=False)(f)
 
 
 def njit_internal(f):
     """For a function only compiled code calls: numba builds it no entry point from Python
     (nor a C one), a third of what a small function costs to compile. Calling it from Python
     raises."""
-    return (
-        numba.njit(cache=True, fastmath=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)(f) if HAVE_NUMBA else f
-    )
+    return numba.njit(cache=True, fastmath=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)(f)
 
 
 def njit_inline(f):
     """Inlined into its callers at numba's IR level: a constant size argument reaches LLVM,
     and a function with one compiled caller is not compiled a second time in it."""
-    return numba.njit(cache=True, fastmath=False, inline="always")(f) if HAVE_NUMBA else f
+    return numba.njit(cache=True, fastmath=False, inline="always")(f)
 
 
 class AddressCall:
@@ -95,13 +89,105 @@ class AddressCall:
         self.call = _address_call_intrinsic(symbol, sig, missing)
         self.cfunc: Any = None  # the numba.cfunc, once installed
         self._cache = FunctionCache(pyfunc)  # the cfunc's cache, for flush_stale_cache
+        self._child: subprocess.Popen | None = None  # a process compiling it into the cache
+        _ADDRESS_CALLS[symbol] = self
+
+    def cached(self) -> bool:
+        """Whether numba's cache holds this C function for this machine and source, so that
+        :meth:`install` loads it instead of compiling it."""
+        from numba.core import sigutils
+        from numba.core.registry import cpu_target
+        from numba.core.typing import signature
+
+        try:
+            args, ret = sigutils.normalize_signature(self.sig)
+            key = self._cache._index_key(signature(ret, *args), cpu_target.target_context.codegen())
+            return key in self._cache._cache_file._load_index()
+        except Exception:  # noqa: BLE001 - another numba's cache layout: say not cached
+            return False
 
     def install(self) -> None:
         """Compile ``pyfunc`` as a cfunc of the signature (or load it from numba's cache) and
-        store its address; later calls return at once."""
+        store its address; later calls return at once. When :func:`request_install` started a
+        process compiling it, wait for that process first and load what it cached."""
         if self.cfunc is None:
+            if self._child is not None:
+                _wait(self._child)
+                self._child = None
             self.cfunc = numba.cfunc(self.sig, cache=True)(self.pyfunc)
             self._cell[0] = self.cfunc.address
+
+
+_ADDRESS_CALLS: dict[str, AddressCall] = {}  # by symbol: what a compiling child installs
+_REQUESTED: list[AddressCall] = []  # requested, not yet installed (install_requested)
+
+# The child's program: import each module (which makes its AddressCalls), install the symbols.
+# The child's program (argv: the folder holding this copy of the package, then
+# module:symbol pairs): import this copy (put first on the path only when another would be
+# found), import each module (which makes its AddressCalls), install the symbols.
+_CHILD = (
+    "import importlib, importlib.util, os, sys\n"
+    "root = sys.argv[1]\n"
+    f"spec = importlib.util.find_spec({__name__.split('.')[0]!r})\n"
+    "if spec is None or os.path.dirname(os.path.dirname(spec.origin)) != root:\n"
+    "    sys.path.insert(0, root)\n"
+    "for pair in sys.argv[2:]:\n"
+    "    module, symbol = pair.split(':')\n"
+    "    importlib.import_module(module)\n"
+    f"    importlib.import_module({__name__!r})._ADDRESS_CALLS[symbol].install()\n"
+)
+_CHILD_TIMEOUT_S = 900.0
+
+
+def request_install(calls) -> None:
+    """The C functions ``calls`` (:class:`AddressCall`) will be needed: those numba's cache
+    lacks are compiled now by one child process, into the cache, while this process goes on
+    (compiling the loop that calls them, say); :func:`install_requested` or each one's
+    :meth:`~AddressCall.install` waits for it and loads them. numba compiles one function at a
+    time per process: a second process is what lets a first run compile on two cores. If the
+    child fails, the install compiles here as it would have."""
+    todo = [c for c in calls if c.cfunc is None and c not in _REQUESTED]
+    if not todo:
+        return
+    _REQUESTED.extend(todo)
+    cold = [c for c in todo if c._child is None and not c.cached()]
+    if not cold:
+        return
+    from numba.core import event
+
+    # The listeners of numba's compile event (the first-run notice) hear of it here, where the
+    # compile starts, not in the child.
+    event.start_event("numba:compile", data={"dispatcher": None})
+    event.end_event("numba:compile", data={"dispatcher": None})
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        child = subprocess.Popen(
+            [sys.executable, "-c", _CHILD, root, *(f"{c.pyfunc.__module__}:{c.symbol}" for c in cold)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    except OSError:  # no process to be had: install compiles here
+        return
+    for c in cold:
+        c._child = child
+
+
+def install_requested() -> None:
+    """Install every C function :func:`request_install` was asked for (a compiled caller is
+    about to run): wait for the child compiling them, if any, and load them."""
+    while _REQUESTED:
+        _REQUESTED.pop().install()
+
+
+def _wait(child: subprocess.Popen) -> None:
+    """Wait for a compiling child (killed after a generous limit: the install then compiles
+    here)."""
+    try:
+        child.wait(timeout=_CHILD_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
 
 
 def _address_call_intrinsic(symbol, sig, missing):
@@ -153,8 +239,6 @@ def flush_stale_cache(dispatchers, deps, tag: str) -> None:
     older version of a module it calls would load unchanged after that module changed.
     Keep a stamp of the dependencies (``deps``: files) next to the cache of ``dispatchers``
     and flush their caches when it differs."""
-    if not HAVE_NUMBA:
-        return
     try:
         deps = [Path(p) for p in deps]
         stamp = ";".join(f"{p.name}:{p.stat().st_mtime_ns}:{p.stat().st_size}" for p in deps)
@@ -264,9 +348,6 @@ def announce_compiling(stream=None, message: str = COMPILING_NOTICE):
     batch of simulations is handed in, the implementations of numpy functions) are compiled
     in every process, in a fraction of a second each, and cannot be cached: they are not
     what the line is about."""
-    if not HAVE_NUMBA:
-        yield
-        return
     _ANNOUNCING[0] += 1
     try:
         with _at_first_compile(lambda: print(message, file=stream if stream is not None else sys.stderr, flush=True)):

@@ -237,7 +237,7 @@ def _riccati_feedback(Kg, z, e, ed, integral, u):
         u[i] = s
 
 
-@njit
+@_internal
 def law_step(law, dt, qm, qdm, rq, rqd, rqdd, T, e, ed, u, uff):
     """One step of ``law`` (:class:`LawArgs`) at the measured state (qm, qdm) and the
     reference (rq, rqd, rqdd): the force into ``u`` (3,). ``T``, ``e``, ``ed``, ``uff`` are

@@ -23,23 +23,25 @@ The kernel (numba, ``cache=True``) fuses what a step needs:
    apply, a Lyapunov equation solved for the closed loop).
 
 No array is allocated per call: :class:`SdreWorkspace` holds the weights, the warm start
-and scratch, and the compiled simulation loop (:mod:`scara_mj.sim.compiled`) calls the
+and scratch, and the compiled engine (:mod:`scara_mj.sim.engine`) calls the
 kernel on the same buffers as the Python controller. Compiled code calls it through
 :func:`sdre_step_call`: the kernel is a C function of each size (6, 9 states), compiled once
 per size in use, its callers hold only the call (see :class:`scara_mj._numba.AddressCall`).
 
 When a check fails (or there is no warm start) the caller falls back to scipy's solver and
-counts it. Without numba the same algorithm runs in numpy (:func:`scara_mj.control.riccati.solve_care`
-with ``method="newton"``).
+counts it. The same algorithm in numpy is :func:`scara_mj.control.riccati.solve_care` with
+``method="newton"``.
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
+from numba import types as _nt
 
-from .._numba import HAVE_NUMBA, AddressCall, flush_stale_cache
+from .._numba import AddressCall, flush_stale_cache, request_install
 from .._numba import __file__ as _numba_file
 from .._numba import njit as _njit
 from .._numba import njit_inline as _inline
@@ -49,12 +51,12 @@ from ..model.closed_form import coriolis_entries, mass_entries
 from .riccati import GAIN_TOL, register_structured_solver
 
 __all__ = [
-    "HAVE_NUMBA",
     "SdreWorkspace",
     "sdc_constants",
     "sdre_step",
     "sdre_step_call",
     "install_kernel",
+    "request_kernel",
     "sdre_gain_into",
     "GAIN_TOL",
     "COUNT_CALLS",
@@ -388,27 +390,19 @@ def _lyap9_c(Ak, W, X, n, L, mL, nL, x, mx):
     return 1 if solved else 0
 
 
-if HAVE_NUMBA:
-    import numba
-    from numba import types as _nt
+_f8, _i8, _f8p = _nt.float64, _nt.int64, _nt.CPointer(_nt.float64)
+_LYAP_SIG = _i8(_f8p, _f8p, _f8p, _i8, _f8p, _i8, _i8, _f8p, _i8)
+_LYAP6 = AddressCall("scara_mj_lyap_structured", _lyap6_c, _LYAP_SIG, missing=0)
+_LYAP9 = AddressCall("scara_mj_lyap_structured_integral", _lyap9_c, _LYAP_SIG, missing=0)
+_lyap6_call, _lyap9_call = _LYAP6.call, _LYAP9.call
 
-    _f8, _i8, _f8p = _nt.float64, _nt.int64, _nt.CPointer(_nt.float64)
-    _LYAP_SIG = _i8(_f8p, _f8p, _f8p, _i8, _f8p, _i8, _i8, _f8p, _i8)
-    _LYAP6 = AddressCall("scara_mj_lyap_structured", _lyap6_c, _LYAP_SIG, missing=0)
-    _LYAP9 = AddressCall("scara_mj_lyap_structured_integral", _lyap9_c, _LYAP_SIG, missing=0)
-    _lyap6_call, _lyap9_call = _LYAP6.call, _LYAP9.call
 
-    @_internal
-    def _lyap(Ak, W, L, x, X, n):
-        """Ak^T X + X Ak = -W by the structured solver of size ``n`` (6: :func:`lyap_structured`,
-        9: :func:`lyap_structured_integral`), through its C function; False if singular."""
-        args = (Ak, W, X, n, L, L.shape[0], L.shape[1], x, x.shape[0])
-        return (_lyap6_call(args) if n == 6 else _lyap9_call(args)) != 0
-
-else:  # pragma: no cover - numba is a core dependency
-
-    def _lyap(Ak, W, L, x, X, n):
-        return (lyap_structured if n == 6 else lyap_structured_integral)(Ak, W, L, x, X)
+@_internal
+def _lyap(Ak, W, L, x, X, n):
+    """Ak^T X + X Ak = -W by the structured solver of size ``n`` (6: :func:`lyap_structured`,
+    9: :func:`lyap_structured_integral`), through its C function; False if singular."""
+    args = (Ak, W, X, n, L, L.shape[0], L.shape[1], x, x.shape[0])
+    return (_lyap6_call(args) if n == 6 else _lyap9_call(args)) != 0
 
 
 # The gain, residual and Newton step, for n states. The kernel's C function of each size calls
@@ -786,42 +780,45 @@ def _views(cst, ncst, buf, n, L, mL, nL, x, mx):
     )
 
 
-if HAVE_NUMBA:
-    _KERNEL_SIG = _i8(_f8p, _i8, _f8, _f8, _f8, _f8p, _i8, _f8p, _i8, _i8, _f8p, _i8, _i8, _f8, _f8, _f8, _i8)
-    _KERNEL6 = AddressCall("scara_mj_sdre_step6", _sdre_step_c6, _KERNEL_SIG, missing=NOT_LOADED)
-    _KERNEL9 = AddressCall("scara_mj_sdre_step9", _sdre_step_c9, _KERNEL_SIG, missing=NOT_LOADED)
-    _kernel6_call, _kernel9_call = _KERNEL6.call, _KERNEL9.call
+_KERNEL_SIG = _i8(_f8p, _i8, _f8, _f8, _f8, _f8p, _i8, _f8p, _i8, _i8, _f8p, _i8, _i8, _f8, _f8, _f8, _i8)
+_KERNEL6 = AddressCall("scara_mj_sdre_step6", _sdre_step_c6, _KERNEL_SIG, missing=NOT_LOADED)
+_KERNEL9 = AddressCall("scara_mj_sdre_step9", _sdre_step_c9, _KERNEL_SIG, missing=NOT_LOADED)
+_kernel6_call, _kernel9_call = _KERNEL6.call, _KERNEL9.call
 
 
 def install_kernel(n: int = 6) -> None:
     """Compile (or load from numba's cache) the C functions :func:`sdre_step_call` calls for
     ``n`` states (6, or 9 with the integral): the kernel and the structured solver of that
-    size, once per process. :class:`SdreWorkspace` calls it, so any workspace's arrays can be
-    passed."""
-    if HAVE_NUMBA:
-        for c in (_KERNEL6, _LYAP6) if n == 6 else (_KERNEL9, _LYAP9):
-            c.install()
+    size, once per process. :class:`SdreWorkspace` calls it (or, with ``wait=False``,
+    :func:`request_kernel`), so any workspace's arrays can be passed."""
+    for c in _kernel_calls(n):
+        c.install()
 
 
-if HAVE_NUMBA:
+def request_kernel(n: int = 6) -> None:
+    """The C functions of ``n`` states will be needed: when numba's cache lacks them, a child
+    process compiles them now (:func:`scara_mj._numba.request_install`) while this one goes
+    on; :func:`install_kernel`, or the compiled engine before it runs, waits and loads them."""
+    request_install(_kernel_calls(n))
 
-    @_internal
-    def sdre_step_call(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter):
-        """:func:`sdre_step` (same arguments, C-contiguous arrays) for compiled callers, through
-        the kernel's address: returns (status, Newton iterations); status ``NOT_LOADED`` if
-        :func:`install_kernel` has not run in this process."""
-        args = (
-            cst, cst.shape[0], t2, w1, w2, buf, buf.shape[1], L, L.shape[0], L.shape[1], x, x.shape[0],
-            has_P0, qmin, ctrb_tol, tol, max_iter,
-        )  # fmt: skip
-        r = _kernel6_call(args) if buf.shape[1] == 6 else _kernel9_call(args)
-        return r % _PACK, r // _PACK
 
-else:  # pragma: no cover - numba is a core dependency
+def _kernel_calls(n: int) -> tuple:
+    """The kernel's and the structured solver's :class:`~scara_mj._numba.AddressCall` of ``n``
+    states."""
+    return (_KERNEL6, _LYAP6) if n == 6 else (_KERNEL9, _LYAP9)
 
-    def sdre_step_call(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter):
-        st, it, _ = sdre_step(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter)
-        return st, it
+
+@_internal
+def sdre_step_call(cst, t2, w1, w2, buf, L, x, has_P0, qmin, ctrb_tol, tol, max_iter):
+    """:func:`sdre_step` (same arguments, C-contiguous arrays) for compiled callers, through
+    the kernel's address: returns (status, Newton iterations); status ``NOT_LOADED`` if
+    :func:`install_kernel` has not run in this process."""
+    args = (
+        cst, cst.shape[0], t2, w1, w2, buf, buf.shape[1], L, L.shape[0], L.shape[1], x, x.shape[0],
+        has_P0, qmin, ctrb_tol, tol, max_iter,
+    )  # fmt: skip
+    r = _kernel6_call(args) if buf.shape[1] == 6 else _kernel9_call(args)
+    return r % _PACK, r // _PACK
 
 
 @_njit
@@ -866,9 +863,13 @@ def sdre_gains_along(cst, t2, w1, w2, buf, L, x, qmin, ctrb_tol, tol, max_iter, 
 class SdreWorkspace:
     """Arrays of one SDRE loop (coupled: 6 states (e, e'), or 9 with the integral (z, e, e')):
     the weights, the warm start and the last result, as named views into one buffer that
-    :func:`sdre_step` reads and writes."""
+    :func:`sdre_step` reads and writes.
 
-    def __init__(self, Q, R):
+    ``wait=False``: the kernel is requested (:func:`request_kernel`), not installed; whoever
+    calls it first installs it (:func:`install_kernel`; the compiled engine does so itself).
+    """
+
+    def __init__(self, Q, R, *, wait: bool = True):
         Q = np.asarray(Q, float)
         R = np.asarray(R, float)
         if Q.shape not in ((6, 6), (9, 9)) or R.shape != (3, 3):
@@ -877,7 +878,9 @@ class SdreWorkspace:
                 f"got {Q.shape} and {R.shape}"
             )
         n = Q.shape[0]
-        install_kernel(n)
+        request_kernel(n)
+        if wait:
+            install_kernel(n)
         self.n = n
         self.buf = np.zeros((N_SLOTS, n, n))
         self.buf[_Q] = Q
@@ -934,12 +937,14 @@ def warm_up() -> None:
     region: the kernel (:func:`install_kernel`) and :func:`sdre_gain_into` (one signature
     serves 6 and 9 states); later calls return at once."""
     global _WARM
-    if not HAVE_NUMBA or _WARM:
+    if _WARM:
         return
     from ..model.params import preset
 
     cst = cf.pack(preset("paper"))
-    w = SdreWorkspace(np.eye(6), np.eye(3))
+    # Not waiting for the kernel: this call compiles sdre_gain_into (it returns NOT_LOADED
+    # until the kernel is installed), while a child may be compiling the kernel itself.
+    w = SdreWorkspace(np.eye(6), np.eye(3), wait=False)
     q = np.array([0.0, 0.3, 0.0])
     sdre_gain_into(
         q,
@@ -974,7 +979,7 @@ def sdc_structured(A, B) -> bool:
 def solve_sdc_care(A, B, Q, R, P0, max_iter, stats):
     """``solve_care(method="fast")`` on the SDC structures: the compiled certified Newton
     (:func:`newton_certified`); None if the pair is not of that structure or it fails."""
-    if not HAVE_NUMBA or not sdc_structured(A, B) or np.asarray(Q).shape != np.asarray(A).shape:
+    if not sdc_structured(A, B) or np.asarray(Q).shape != np.asarray(A).shape:
         return None
     w = SdreWorkspace(Q, R)
     w.A[:] = A

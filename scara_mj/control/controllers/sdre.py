@@ -29,7 +29,7 @@ from ..laws import (
     integrate_clamped,
 )
 from ..riccati import CareStats, certify_care, solve_care
-from ..sdre_kernel import NOT_LOADED, SdreWorkspace, sdc_constants, sdre_gain_into, warm_up
+from ..sdre_kernel import NOT_LOADED, SdreWorkspace, install_kernel, sdc_constants, sdre_gain_into, warm_up
 from .base import Controller, LawParameter, as_vector
 from .sdc import controllability_ratio, sdc_coupled, sdc_paper, with_integral
 
@@ -242,7 +242,10 @@ class _KernelGain:
 
     def __init__(self, ctrl: SDREController, Q, R, model):
         warm_up()
-        self.ctrl, self.work = ctrl, SdreWorkspace(Q, R)
+        # The kernel requested, not awaited: a first run compiles it in a child process while
+        # the engine compiles here; gain() or the engine installs it before calling it.
+        self.ctrl, self.work = ctrl, SdreWorkspace(Q, R, wait=False)
+        self._installed = False
         w = self.work
         self._cfg = np.array([w.qmin, ctrl.ctrb_tol, ctrl.KERNEL_TOL, float(ctrl.KERNEL_MAX_ITER)])
         self.rebind(model)
@@ -258,6 +261,9 @@ class _KernelGain:
         self._args = (self.cst, w.buf, w.L, w.x, w.has_P, self._cfg, self.ctrl.counts)
 
     def gain(self, q, qd):
+        if not self._installed:
+            install_kernel(self.work.n)
+            self._installed = True
         K = np.empty((3, self.work.n))
         status = sdre_gain_into(q, qd, K, *self._args)
         if status != 0:

@@ -3,13 +3,13 @@
 declaration generates)."""
 
 # fmt: off
-from ..._numba import njit
+from ..._numba import njit_internal
 from ...control.laws import LawArgs
 from .layout import InputArgs, LogArgs, PlantArgs, PluginArgs, SlotArgs
 from .pointers import view_b1, view_f1, view_f2, view_f3, view_i1
 
 
-@njit
+@njit_internal
 def unpack(a, d, si, sf):
     """One slot's row (addresses ``a``, shapes ``d``, scalars ``si``, ``sf``) as the
     namedtuples of its groups: (plant, law, plug, inputs, log, slot)."""
@@ -81,7 +81,7 @@ def unpack(a, d, si, sf):
     return plant, law, plug, inputs, log, slot
 
 
-@njit
+@njit_internal
 def unpack_plant(a, d, si, sf):
     """The plant group of a row alone (a thread's MjData with state rows)."""
     plant = PlantArgs(

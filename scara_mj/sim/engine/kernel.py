@@ -51,7 +51,7 @@ from numba import types as _t
 from numba.core.types.function_type import CompileResultWAP as _CompileResultWAP
 
 from ..._numba import __file__ as _numba_file
-from ..._numba import flush_stale_cache, njit, njit_inline
+from ..._numba import flush_stale_cache, njit, njit_inline, njit_internal
 from ...control.laws import __file__ as _laws_file
 from ...control.laws import law_step
 from ...control.plugin_law import PLUGIN_SIGNATURE
@@ -133,7 +133,7 @@ def _fired(warn, nwarn):
     return -1
 
 
-@njit
+@njit_internal
 def _apply(k, plant, inputs, log, q, qd, u, counts, state, tool_known):
     """Log the state and command of step k, delay, saturate and step MuJoCo; returns 0,
     1 if the state became non-finite, 2 + j if MuJoCo reported physics step j of it
@@ -181,7 +181,7 @@ def _apply(k, plant, inputs, log, q, qd, u, counts, state, tool_known):
     return 0 if np.isfinite(qp[0] + qp[1] + qp[2]) else 1
 
 
-@njit
+@njit_internal
 def run_steps(k0, k1, dt, plant, law, plug, kernel, inputs, log, tool_known):
     """Steps k0 .. k1-1 of one slot: measure (plus this stretch's noise rows, row k - k0),
     the law (the plug-in's ``kernel`` when it is not None, else :func:`law_step`), plus the

@@ -32,7 +32,7 @@ import mujoco
 import numpy as np
 
 from ..._blas import single_threaded_blas
-from ..._numba import warn_compiling
+from ..._numba import install_requested, warn_compiling
 from ...control.laws import LAW_PD, CompiledLaw, law_args
 from ...control.plugin_law import PluginLaw, check_plugin_law
 from ...model.closed_form import N_CONSTANTS
@@ -537,6 +537,8 @@ class Stepper:
         else:
             call = ctl
         t = self.table
+        if not dry:  # the C functions a law calls by address (compiled meanwhile, maybe elsewhere)
+            install_requested()
         args = (None, call, t.A, t.D, t.SI, t.SF, self.obs, self._states)
         if self.threads == 1 or self.n == 1:
             self._direct(advance_serial)(*args)
@@ -554,6 +556,8 @@ class Stepper:
         if not dry:
             ctl[i] = self._ctl[i]
         t = self.table
+        if not dry:
+            install_requested()
         with _kernel_errors(slot.law, slot.raised) as raised:
             advance_serial(slot.kernel, ctl, t.A, t.D, t.SI, t.SF, self.obs, self._states)
         if dry:
