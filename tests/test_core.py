@@ -124,8 +124,19 @@ def test_without_a_controller_every_step_needs_a_force():
         Simulation(P, None)
     with pytest.raises(ValueError, match="n = -1"):
         sim.step(-1, force=[0, 0, 0])
-    # the compiled engine takes forces from outside; a plant without MuJoCo handles it cannot
-    assert Simulation(P, None, q0=[0.0, 0.5, 0.05], engine="compiled").reset() is not None
+    # the compiled engine takes forces from outside (the same steps as the Python engine's, bit
+    # for bit: no law, one mj_step each); a plant without MuJoCo handles it cannot
+    runs = {}
+    for engine in ("compiled", "python"):
+        sim = Simulation(P, None, q0=[0.0, 0.5, 0.05], duration=0.1, engine=engine)
+        sim.reset()
+        for k in range(40):
+            sim.step(1, force=[0.2 * np.sin(0.1 * k), -0.1, 0.5])
+        runs[engine] = sim.log
+    assert len(runs["compiled"]) == len(runs["python"]) == 40
+    for name in ("q", "qd", "tau"):
+        assert np.array_equal(getattr(runs["compiled"], name), getattr(runs["python"], name)), name
+    assert np.abs(runs["python"].q[-1] - runs["python"].q[0]).max() > 1e-4  # the forces moved it
     with pytest.raises(ValueError, match="engine = 'compiled' cannot run"):
         Simulation(P, None, q0=[0.0, 0.5, 0.05], engine="compiled", plant=AnalyticPlant(P)).reset()
 
