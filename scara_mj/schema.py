@@ -9,7 +9,7 @@ messages name the file, the table and the key, and say what was expected::
     runs/a.toml: [trajectory] duration = -1.0: must be > 0
 
 :func:`check_table` checks a whole table (unknown keys, missing keys, every value);
-:func:`check_value` one value. The documentation of the scenario files is generated from the
+:func:`check_value` one value; :func:`with_source` leads a message with the file it is about. The documentation of the scenario files is generated from the
 same schemas (``docs/``), so it cannot drift from what is checked.
 """
 
@@ -20,11 +20,47 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Field", "KINDS", "Bounds", "bounds", "expected", "check_value", "check_table", "table_doc", "SchemaError"]
+__all__ = [
+    "Field",
+    "KINDS",
+    "Bounds",
+    "bounds",
+    "expected",
+    "check_value",
+    "check_table",
+    "table_doc",
+    "SchemaError",
+    "with_source",
+]
 
 
 class SchemaError(ValueError):
     """A value a file may not hold: one line naming the file, the table and the key."""
+
+
+def with_source(source: str, error: BaseException | str, table: str = "") -> str:
+    """The message of ``error`` on one line, led by ``source`` (and ``table``) unless it
+    already starts with ``source`` (the code that raised it named the file itself).
+
+    Parameters
+    ----------
+    source : str
+        What the message is about: a file's path, ``"shipped scenario 'paper_path'"``.
+    error : BaseException or str
+        The error (its ``str``) or a message.
+    table : str
+        The table to name after ``source`` (``"[params]"``), or "" for none.
+
+    Returns
+    -------
+    str
+        ``"source: table message"``, or the message as it was when it starts with ``source``;
+        runs of whitespace (line breaks included) are one space.
+    """
+    msg = " ".join(str(error).split())
+    if msg.startswith(source):
+        return msg
+    return f"{source}: {table} {msg}" if table else f"{source}: {msg}"
 
 
 #: Each kind of value, and how a message says what it expects.

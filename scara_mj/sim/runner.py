@@ -29,6 +29,7 @@ from ..model.drives import Drives, with_drives
 from ..model.dynamics import AnalyticModel
 from ..model.params import ScaraParams
 from ..scenarios import PAPER_SCENARIOS, scenario_path
+from ..schema import with_source
 from .core import Simulation
 from .errors import SimulationError
 from .log import SimLog, compute_metrics
@@ -156,8 +157,7 @@ def check_scenario(sc: Scenario, plant: str | None = None, *, world: World | Non
     except ScenarioError:
         raise
     except ValueError as e:
-        msg = " ".join(str(e).split())
-        raise ScenarioError(msg if msg.startswith(sc.source) else f"{sc.source}: {msg}") from None
+        raise ScenarioError(with_source(sc.source, e)) from None
 
 
 def _check_plant(world: World, plant: str) -> None:

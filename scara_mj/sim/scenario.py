@@ -46,7 +46,7 @@ from ..control.trajectory import Trajectory
 from ..control.trajectory_types import TRAJECTORY_TYPES, trajectory_type
 from ..model.params import ScaraParams, read_toml
 from ..scenarios import SCENARIO_DIR
-from ..schema import Field, SchemaError, check_table, check_value
+from ..schema import Field, SchemaError, check_table, check_value, with_source
 from .core import DEFAULT_CONTROL_RATE, DEFAULT_PHYSICS_RATE, ENGINES, check_rates, check_seed
 from .plants import PLANTS
 from .worlds import BareArm, world_class
@@ -264,8 +264,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>", *, defau
     except ScenarioError:
         raise
     except ValueError as e:
-        msg = " ".join(str(e).split())
-        raise ScenarioError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+        raise ScenarioError(with_source(source, e)) from None
 
 
 def _table(data, key):
@@ -278,16 +277,14 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str 
     try:
         params = ScaraParams.from_dict(data.get("params", {"preset": "paper"}), source=f"{source}: [params]")
     except ValueError as e:
-        msg = str(e)
-        raise ValueError(msg if msg.startswith(source) else f"{source}: [params] {msg}") from None
+        raise ValueError(with_source(source, e, "[params]")) from None
 
     plant_params = None
     if "plant" in data:
         try:
             plant_params = ScaraParams.from_dict(data["plant"], source=f"{source}: [plant]")
         except ValueError as e:
-            msg = str(e)
-            raise ValueError(msg if msg.startswith(source) else f"{source}: [plant] {msg}") from None
+            raise ValueError(with_source(source, e, "[plant]")) from None
 
     ctrl = check_table(f"{source}: [controller]", _table(data, "controller"), CONTROLLER_FIELDS)
 
@@ -322,8 +319,7 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str 
     try:
         sim_settings = SimSettings(**sim_kw)
     except ValueError as e:
-        msg = " ".join(str(e).split())
-        raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+        raise ValueError(with_source(source, e)) from None
     sc = Scenario(
         name=name,
         params=params,
