@@ -31,7 +31,7 @@ ARTIFACTS = Path(__file__).parent / "artifacts"
 @pytest.fixture(scope="module")
 def path_log():
     """2.5 s of the paper's path on the analytic plant: 2500 rows at 1 kHz."""
-    return runner.run(load_scenario(scenario_path("paper_path")).with_sim(plant="analytic"))
+    return runner.run(load_scenario(scenario_path("paper_path")).with_sim(physics="analytic"))
 
 
 @pytest.fixture(scope="module")
@@ -189,7 +189,7 @@ def test_the_viewer_shows_the_whole_run_of_a_log_with_non_finite_rows_and_says_w
 def test_render_to_a_gif_writes_the_size_asked_for(tmp_path, capsys):
     import imageio.v3 as iio
 
-    log = runner.run(load_scenario(scenario_path("paper_fixed_point")).with_sim(plant="analytic"), duration=0.5)
+    log = runner.run(load_scenario(scenario_path("paper_fixed_point")).with_sim(physics="analytic"), duration=0.5)
     log.save_npz(tmp_path / "log.npz")
     gif = tmp_path / "v.gif"
     code = cli.main(["render", str(tmp_path / "log.npz"), "--out", str(gif), "--size", "320x240", "--no-progress"])
@@ -231,7 +231,7 @@ def failed_log(tmp_path_factory):
     (d / "flaky.toml").write_text(
         'name = "flaky_pick_and_place_with_a_long_name"\n[controller]\nname = "flaky_viewer_ctrl:Flaky"\n'
         '[trajectory]\ntype = "quintic"\nq0 = [0.0, 0.0, 0.05]\nqf = [0.5, 0.5, 0.08]\nduration = 1.0\n'
-        '[sim]\nduration = 1.0\nplant = "analytic"\n'
+        '[sim]\nduration = 1.0\nphysics = "analytic"\n'
     )
     sys.path.insert(0, str(d))
     try:

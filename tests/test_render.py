@@ -238,16 +238,16 @@ def test_any_run_renders_from_its_log_alone(tmp_path):
     from scara_mj.sim.scenario import load_scenario
 
     sc = load_scenario(scenario_path("paper_path"))
-    for plant in ("mujoco", "analytic"):
-        log = runner.run(sc, plant=plant, duration=0.5)
+    for physics in ("mujoco", "analytic"):
+        log = runner.run(sc, physics=physics, duration=0.5)
         assert log.qpos_full is None
-        log.save_npz(tmp_path / f"{plant}.npz")
+        log.save_npz(tmp_path / f"{physics}.npz")
         info = render_log(
-            SimLog.load_npz(tmp_path / f"{plant}.npz"),
-            tmp_path / f"{plant}.mp4",
+            SimLog.load_npz(tmp_path / f"{physics}.npz"),
+            tmp_path / f"{physics}.mp4",
             options=VideoOptions(width=160, height=128, fps=10, profile="fast"),
         )
-        frames = iio.imread(tmp_path / f"{plant}.mp4")
+        frames = iio.imread(tmp_path / f"{physics}.mp4")
         assert info["frames"] == 5 and frames.std() > 10
 
 

@@ -37,7 +37,7 @@ JS_FRAMES = "document.querySelector('#scara-viewer')._transitionData._frames"
 @pytest.fixture(scope="module")
 def logs():
     pp = runner.run(load_scenario(scenario_path("pick_and_place")))
-    to = runner.run(load_scenario(scenario_path("paper_path")).with_sim(plant="analytic"))
+    to = runner.run(load_scenario(scenario_path("paper_path")).with_sim(physics="analytic"))
     return {"pick_and_place": pp, "analytic": to}
 
 

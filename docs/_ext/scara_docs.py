@@ -169,7 +169,7 @@ def cli_sections() -> list[dict]:
         formatter.add_usage(sp.usage, sp._actions, sp._mutually_exclusive_groups)
         usage = formatter.format_help().rstrip().splitlines()
         for a in sp._actions:
-            if a.dest == "help":
+            if a.dest == "help" or a.help == argparse.SUPPRESS:  # help, or a spelling kept for old scripts
                 continue
             opt = ", ".join(a.option_strings) or a.metavar or a.dest
             text = formatter._get_help_string(a) % {"default": a.default} if a.help else ""

@@ -148,7 +148,7 @@ def _paper_figures(out: Path) -> tuple[list, dict]:
 
 def _demo(sc, world, out, opts, video, figures, progress, seed, t_start) -> dict:
     print(
-        f"scara-mj demo: {sc.name}: {world.describe()}, controller {sc.controller}, plant {sc.sim.plant}, "
+        f"scara-mj demo: {sc.name}: {world.describe()}, controller {sc.controller}, physics {sc.sim.physics}, "
         f"{sc.sim.integrator} at {sc.sim.physics_rate:g} Hz, control at {sc.sim.control_rate:g} Hz"
     )
     try:
@@ -177,12 +177,12 @@ def _demo(sc, world, out, opts, video, figures, progress, seed, t_start) -> dict
             sc.params,
             out / "fig4_workspace",
             objects=objs or None,
-            title=f"{kind} tool path ({sc.controller.upper()}, {sc.sim.plant})",
+            title=f"{kind} tool path ({sc.controller.upper()}, {sc.sim.physics})",
         )
         figs += plots.fig6_path_tracking(
             log,
             out / f"fig_{sc.name}_tracking",
-            title=f"{kind} tracking under {sc.controller.upper()} ({sc.sim.plant})",
+            title=f"{kind} tracking under {sc.controller.upper()} ({sc.sim.physics})",
         )
         more, paper = _paper_figures(out)
         figs += more

@@ -463,14 +463,15 @@ def make_plant(
     model=None,
     drives: Drives | None = None,
 ):
-    """The plant ``kind`` ("mujoco" or "analytic") for ``params``; with ``drives``, the MuJoCo
-    arm driven by those DC motors (``params`` should then carry them:
-    :func:`scara_mj.model.drives.with_drives`). ``model``: a prebuilt MuJoCo scene."""
+    """The plant ``kind`` ("mujoco" or "analytic": a scenario's ``[sim] physics``) for
+    ``params``; with ``drives``, the MuJoCo arm driven by those DC motors (``params`` should
+    then carry them: :func:`scara_mj.model.drives.with_drives`). ``model``: a prebuilt MuJoCo
+    scene."""
     if kind not in PLANTS:
-        raise ValueError(f"plant = {kind!r}: choose one of {', '.join(PLANTS)}")
+        raise ValueError(f"physics = {kind!r}: choose one of {', '.join(PLANTS)}")
     if kind == "analytic":
         if drives is not None or model is not None:
-            raise ValueError("plant = 'analytic': no DC motors and no MuJoCo scene (use plant = 'mujoco')")
+            raise ValueError("physics = 'analytic': no DC motors and no MuJoCo scene (use physics = 'mujoco')")
         return AnalyticPlant(params)
     if drives is not None:
         return MotorPlant(params, drives, physics_rate=physics_rate, integrator=integrator, model=model)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from .._deprecation import renamed
 from ..atomic import LOCK_NAME, atomic_write_json, folder_lock, output_target
 from ..control.controllers.registry import BUILTIN_NAMES, make_controller
 from ..control.time_optimal import ACTIVE_TOL, LIMIT_NAMES
@@ -127,8 +128,10 @@ def check_out_dir(out: str | Path) -> Path:
     return out
 
 
-def check_scenario(sc: Scenario, plant: str | None = None, *, world: World | None = None) -> World:
-    """Everything that can be refused before a run (the world and its plan, the plant
+def check_scenario(
+    sc: Scenario, physics: str | None = None, *, world: World | None = None, plant: str | None = None
+) -> World:
+    """Everything that can be refused before a run (the world and its plan, the physics
     choice, the duration), as a :class:`~scara_mj.sim.scenario.ScenarioError` naming the
     scenario.
 
@@ -136,10 +139,12 @@ def check_scenario(sc: Scenario, plant: str | None = None, *, world: World | Non
     ----------
     sc : Scenario
         The scenario to check.
-    plant : str or None
-        "mujoco" or "analytic" instead of its ``[sim] plant``.
+    physics : str or None
+        "mujoco" or "analytic" instead of its ``[sim] physics``.
     world : World or None
         The scenario's world when the caller has built it (else it is built here).
+    plant : str or None
+        Deprecated spelling of ``physics`` (until the next release).
 
     Returns
     -------
@@ -148,10 +153,11 @@ def check_scenario(sc: Scenario, plant: str | None = None, *, world: World | Non
         :func:`scenario_metrics` and :func:`scenario_verdict` (``world=``), which then
         do not build it again.
     """
+    physics = _physics_choice(physics, plant, "check_scenario")
     try:
         if world is None:
             world = scenario_world(sc)
-        _check_plant(world, plant or sc.sim.plant)
+        _check_physics(world, physics or sc.sim.physics)
         check_duration(sc, world.plan())
         return world
     except ScenarioError:
@@ -160,11 +166,21 @@ def check_scenario(sc: Scenario, plant: str | None = None, *, world: World | Non
         raise ScenarioError(with_source(sc.source, e)) from None
 
 
-def _check_plant(world: World, plant: str) -> None:
-    if world.needs_scene and plant == "analytic":
+def _check_physics(world: World, physics: str) -> None:
+    if world.needs_scene and physics == "analytic":
         raise ValueError(
-            f"plant 'analytic': the {world.name} world needs the MuJoCo plant (its scene: contacts, sites, the grasp)"
+            f"physics 'analytic': the {world.name} world needs MuJoCo (its scene: contacts, sites, the grasp)"
         )
+
+
+def _physics_choice(physics: str | None, plant: str | None, where: str) -> str | None:
+    """``physics``, or the deprecated ``plant=`` of ``where`` (said); both at once are refused."""
+    if plant is None:
+        return physics
+    if physics is not None:
+        raise ValueError(f"{where}: physics= and plant= both given: give physics= only")
+    renamed(f"{where}(plant=...)", f"{where}(physics=...)", "the same values; plant_params is the simulated robot")
+    return plant
 
 
 #: ``build_simulation(controller=NO_CONTROLLER)``: no controller at all (None means the scenario's).
@@ -212,18 +228,20 @@ def build_simulation(
     sc: Scenario,
     *,
     controller=None,
-    plant: str | None = None,
+    physics: str | None = None,
     plant_params: ScaraParams | None = None,
     drives: Drives | None = None,
     world: World | None = None,
     reference=None,
+    plant: str | None = None,
     **overrides,
 ) -> tuple[Simulation, World]:
     """The :class:`Simulation` of scenario ``sc`` and its :class:`~scara_mj.sim.worlds.World`.
 
     ``controller``: an object (or a class) instead of the scenario's, or :data:`NO_CONTROLLER`
-    for none (every step's force then comes from ``Simulation.step(force=...)``); ``plant``:
-    "mujoco" or "analytic" instead of ``[sim] plant``; ``plant_params``: the plant's
+    for none (every step's force then comes from ``Simulation.step(force=...)``); ``physics``:
+    "mujoco" or "analytic" instead of ``[sim] physics`` (``plant=``: its deprecated
+    spelling, until the next release); ``plant_params``: the plant's
     parameters when they differ from the scenario's (an unknown payload, extra friction);
     ``drives``: DC motors on the MuJoCo arm (the controller then outputs voltages);
     ``world``: a world instead of the scenario's; ``reference``: a reference to track instead
@@ -237,6 +255,7 @@ def build_simulation(
     ``reference`` say otherwise.
     """
     s = sc.sim
+    physics = _physics_choice(physics, plant, "build_simulation")
     if world is None:
         world = scenario_world(sc)
     if plant_params is None and sc.plant_params is not None:
@@ -254,8 +273,8 @@ def build_simulation(
     else:
         ctrl = make_controller(controller) if inspect.isclass(controller) else controller
     world = world.with_params(params)
-    kind = plant or s.plant
-    _check_plant(world, kind)
+    kind = physics or s.physics
+    _check_physics(world, kind)
     plan = world.plan()
     check_duration(sc, plan)
     scene = world.scene(s.physics_rate, s.integrator)
@@ -389,10 +408,11 @@ def run_scenario(
     sc: Scenario,
     out: Path | None = None,
     *,
-    plant: str | None = None,
+    physics: str | None = None,
     progress: bool = False,
     also_removes: Sequence[str] = (),
     world: World | None = None,
+    plant: str | None = None,
 ) -> tuple[SimLog, dict]:
     """Run and (if ``out``) write; a failed run still writes the partial log, then raises.
     The metrics carry the scenario's name, its objects (pick-and-place) and the paper's
@@ -404,16 +424,19 @@ def run_scenario(
     none when it stopped before its first step.
 
     ``world``: the scenario's world when the caller has it (:func:`check_scenario`'s); the
-    run, its metrics and its verdict all use the one world (built here when not given)."""
+    run, its metrics and its verdict all use the one world (built here when not given).
+    ``physics``: "mujoco" or "analytic" instead of ``[sim] physics`` (``plant``: its
+    deprecated spelling, until the next release)."""
+    physics = _physics_choice(physics, plant, "run_scenario")
     if world is None:
         world = scenario_world(sc)
     if out is None:
-        log = run(sc, plant=plant, progress=progress, world=world)
+        log = run(sc, physics=physics, progress=progress, world=world)
         return log, scenario_metrics(sc, log, world=world)
     with output_folder(out) as out:
         remove_previous_run(out, (*RUN_FILES, *also_removes))
         try:
-            log = run(sc, plant=plant, progress=progress, world=world)
+            log = run(sc, physics=physics, progress=progress, world=world)
         except SimulationError as e:
             save_partial(e, sc, out)
             raise

@@ -22,19 +22,25 @@ Layout (every table optional but the one the world plans with)::
     type = "hold"            # a registered type (scara_mj.control.trajectory_types)
     ...                      # the type's keys
 
+    [plant]                  # optional: the simulated robot when it is not [params]
+    preset = "paper"         # (a preset and/or any ScaraParams field, as [params])
+
     [sim]                    # SIM_FIELDS
     duration = 3.0           # s (default: the plan's end + 0.5 s; shorter than the plan: refused)
+    physics = "mujoco"       # how the motion is computed: MuJoCo, or the closed form
     ...
 
 Every table is checked against one schema (:mod:`scara_mj.schema`): an unknown key, a wrong
 type or a value out of range raises :class:`ScenarioError` naming the file, the table and
-the key, before anything runs. ``[trajectory] type = "pick_and_place"`` (the spelling of
-earlier versions) is read as ``[world] type = "pick_and_place"``.
+the key, before anything runs. Spellings of earlier versions still read:
+``[trajectory] type = "pick_and_place"`` as ``[world] type = "pick_and_place"``, and
+``[sim] plant`` as ``[sim] physics`` (with a deprecation line, until the next release: the
+``[plant]`` table is the simulated robot's parameters, ``physics`` how its motion is computed).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -44,6 +50,7 @@ import numpy as np
 from ..control.controllers import make_controller
 from ..control.trajectory import Trajectory
 from ..control.trajectory_types import TRAJECTORY_TYPES, trajectory_type
+from .._deprecation import renamed
 from ..model.params import ScaraParams, read_toml
 from ..scenarios import SCENARIO_DIR
 from ..schema import Field, SchemaError, check_table, check_value, with_source
@@ -64,9 +71,12 @@ __all__ = [
     "TOP_FIELDS",
     "CONTROLLER_FIELDS",
     "INTEGRATORS",
+    "RENAMED_SIM_KEYS",
 ]
 
 INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+#: ``[sim]`` keys of earlier versions -> their spelling now (read, with a deprecation line, for one release).
+RENAMED_SIM_KEYS = {"plant": "physics"}
 
 
 class ScenarioError(SchemaError):
@@ -75,13 +85,15 @@ class ScenarioError(SchemaError):
 
 @dataclass(frozen=True)
 class SimSettings:
-    """The ``[sim]`` table (see :data:`SIM_FIELDS` for each key's meaning and unit)."""
+    """The ``[sim]`` table (see :data:`SIM_FIELDS` for each key's meaning and unit).
+
+    ``physics`` was ``plant`` (still read, with a :class:`DeprecationWarning`, for one release)."""
 
     duration: float | None = None
     control_rate: float = DEFAULT_CONTROL_RATE
     physics_rate: float = DEFAULT_PHYSICS_RATE
     integrator: str = "RK4"
-    plant: str = "mujoco"
+    physics: str = "mujoco"
     noise_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     velocity_noise_std: tuple[float, float, float] = (0.0, 0.0, 0.0)
     delay_steps: int = 0
@@ -105,6 +117,12 @@ class SimSettings:
             )
         check_rates(self.control_rate, self.physics_rate, where="[sim] ")
 
+    @property
+    def plant(self) -> str:
+        """Deprecated spelling of :attr:`physics` (until the next release)."""
+        renamed("SimSettings.plant", "SimSettings.physics")
+        return self.physics
+
 
 _D: dict[str, Any] = {f.name: f.default for f in fields(SimSettings)}
 #: The ``[sim]`` table: each key, its kind, range, unit and meaning (defaults: :class:`SimSettings`).
@@ -125,7 +143,13 @@ SIM_FIELDS = {
         doc="integrator rate, an integer multiple of control_rate",
     ),
     "integrator": Field("str", default=_D["integrator"], choices=INTEGRATORS, doc="MuJoCo's integrator"),
-    "plant": Field("str", default=_D["plant"], choices=PLANTS, doc="MuJoCo, or the closed form integrated by DOP853"),
+    "physics": Field(
+        "str",
+        default=_D["physics"],
+        choices=PLANTS,
+        doc="how the motion is computed: MuJoCo, or the closed form integrated by DOP853 "
+        "(was 'plant'; the [plant] table is the simulated robot's parameters)",
+    ),
     "noise_std": Field(
         "vec3nonneg",
         default=list(_D["noise_std"]),
@@ -150,14 +174,14 @@ TOP_FIELDS = {
     "params": Field("table", doc="a preset and/or ScaraParams fields (the parameter file's keys)"),
     "plant": Field(
         "table",
-        doc="the simulated robot when it differs from [params], which the controller and the planner then "
-        "use as their model (a preset and/or fields, as [params]): e.g. the true robot, with an identified "
-        "model in [params]",
+        doc="the simulated robot's parameters when they differ from [params], which the controller and the "
+        "planner then use as their model (a preset and/or fields, as [params]): e.g. the true robot, with an "
+        "identified model in [params]; how its motion is computed is [sim] physics",
     ),
     "controller": Field("table", doc="name and settings"),
     "world": Field("table", doc="type and the world's keys (default: the bare arm)"),
     "trajectory": Field("table", doc="type and the type's keys (the bare arm's reference)"),
-    "sim": Field("table", doc="rates, integrator, plant, noise, delay, seed, engine"),
+    "sim": Field("table", doc="rates, integrator, physics, noise, delay, seed, engine"),
 }
 CONTROLLER_FIELDS = {
     "name": Field("str", default="sdre", doc="a built-in, an installed entry point, or 'package.module:Class'"),
@@ -214,7 +238,9 @@ class Scenario:
         return replace(self, plant_params=params)
 
     def with_sim(self, **changes) -> Scenario:
-        """The scenario with ``[sim]`` settings changed (checked as when loading)."""
+        """The scenario with ``[sim]`` settings changed (checked as when loading; ``plant=``
+        is read as ``physics=``, with a deprecation warning, until the next release)."""
+        changes = _renamed_keys(changes, lambda k: f"with_sim({k}=...)", self.source)
         try:
             return replace(self, sim=replace(self.sim, **changes))
         except (TypeError, ValueError) as e:
@@ -271,6 +297,20 @@ def _table(data, key):
     return dict(data.get(key) or {})
 
 
+def _renamed_keys(table: Mapping[str, Any], spell: Callable[[str], str], source: str) -> dict:
+    """``table`` with the keys of :data:`RENAMED_SIM_KEYS` under their new names, each use
+    said (``spell(key)``: the key as the user writes it); both spellings at once are refused."""
+    out = dict(table)
+    for old, new in RENAMED_SIM_KEYS.items():
+        if old not in out:
+            continue
+        if new in out:
+            raise ValueError(f"{source}: {spell(old)} and {spell(new)} both given: give {spell(new)} only")
+        renamed(f"{source}: {spell(old)}", spell(new), "the same values; [plant] is the simulated robot")
+        out[new] = out.pop(old)
+    return out
+
+
 def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str | None) -> Scenario:
     top = check_table(f"{source}:", data, TOP_FIELDS)
     name = top.get("name", default_name or Path(source).stem)
@@ -314,7 +354,8 @@ def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str 
     elif trajectory is not None:
         raise ValueError(f"{source}: [trajectory]: world {cls.name!r} plans its own motion; remove the table")
 
-    sim = check_table(f"{source}: [sim]", _table(data, "sim"), SIM_FIELDS)
+    sim_table = _renamed_keys(_table(data, "sim"), lambda k: f"[sim] {k}", source)
+    sim = check_table(f"{source}: [sim]", sim_table, SIM_FIELDS)
     sim_kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in sim.items()}
     try:
         sim_settings = SimSettings(**sim_kw)

@@ -28,6 +28,7 @@ import os
 import sys
 import traceback
 
+from ..._deprecation import renamed_said_by
 from ..._numba import announce_compiling
 from ..._version import __version__
 from ...outputs.render import RenderError, diagnose_gl, gl_backend_problem
@@ -156,8 +157,10 @@ def main(argv=None) -> int:
     # command's own. Not for bench, whose floors are MuJoCo's as shipped (it measures the
     # difference apart).
     timers = contextlib.nullcontext() if args.command == "bench" else timers_off()
+    # a spelling of an earlier version (a scenario key, an option): one line, not a warning's two
+    said = renamed_said_by(lambda text: print(f"scara-mj {args.command}: warning: {text}", file=sys.stderr))
     try:
-        with announce_compiling(), timers, command_outputs():
+        with announce_compiling(), timers, command_outputs(), said:
             return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, PermissionError, IsADirectoryError, RenderError) as e:
         _print_traceback(args, e)

@@ -8,9 +8,11 @@ the paper's experiments under several controllers.
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
+from ..._deprecation import renamed
 from ...atomic import atomic_write_json, check_output_folder
 from ...control.controllers.registry import BUILTIN_NAMES
 from ...model.params import load_params
@@ -145,7 +147,14 @@ def _add_simulate(sub) -> None:
         help="simulate this robot while the controller and the planner use --params (or the scenario's "
         "[params]) as their model: e.g. the true robot, with the identified model as --params",
     )
-    sp.add_argument("--plant", choices=["mujoco", "analytic"], help="override the scenario's plant")
+    sp.add_argument(
+        "--physics",
+        choices=["mujoco", "analytic"],
+        help="how the motion is computed, instead of the scenario's [sim] physics "
+        "(MuJoCo, or the closed form; the robot itself: --plant-params)",
+    )
+    # the spelling of earlier versions (one release more, with a deprecation line): not in --help
+    sp.add_argument("--plant", dest="plant_deprecated", choices=["mujoco", "analytic"], help=argparse.SUPPRESS)
     sp.add_argument(
         "--engine",
         choices=["auto", "python", "compiled"],
@@ -174,17 +183,23 @@ def _cmd_simulate(args) -> int:
         sc = sc.with_controller(args.controller)
     if args.engine:
         sc = sc.with_sim(engine=args.engine)
-    world = runner.check_scenario(sc, plant=args.plant)
+    physics = args.physics
+    if args.plant_deprecated is not None:
+        if physics is not None:
+            raise ValueError("--physics and --plant both given: give --physics only")
+        renamed("--plant", "--physics", "the same values; --plant-params is the simulated robot")
+        physics = args.plant_deprecated
+    world = runner.check_scenario(sc, physics)
     video_opts = video_options(args) if args.video else VideoOptions()
     if args.view:
         check_view_args(args)
     written = ["log.npz", "log.csv", "metrics.json"] + (["video.mp4", "preview.gif"] if args.video else [])
     check_output_folder(args.out, written, inputs=command_inputs(source, args.params, args.plant_params))
-    print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {args.out}")
+    print(f"scara-mj simulate: {sc.name} ({sc.controller}, physics {physics or sc.sim.physics}) -> {args.out}")
     log, m = runner.run_scenario(
         sc,
         Path(args.out),
-        plant=args.plant,
+        physics=physics,
         progress=not args.no_progress,
         also_removes=("video.mp4", "preview.gif"),
         world=world,
