@@ -75,7 +75,7 @@ def test_bench_vector_env_replays_the_episodes_it_timed():
     r = bench_vector_env(num_envs=4, steps=20)
     for mode in ("torque", "residual"):
         m = r[mode]
-        assert m["backend"] == "state rows"
+        assert m["state_storage"] == "state rows"
         for key in ("vector_us_per_step", "sync_vector_env_us_per_step", "batch_physics_floor_us_per_step",
                     "vector_reset_all_ms", "with_resets_over_floor"):  # fmt: skip
             assert m[key] > 0.0, key

@@ -223,7 +223,7 @@ def test_a_vector_environment_terminates_the_sub_environment_that_blew_up(stiff)
         obs, reward, terminated, truncated, info = env.step(np.zeros((2, 3)))
         if terminated.any() or truncated.any():
             break
-    assert env.unwrapped.batch.backend == "state rows"  # one MjData a thread, rows loaded into it
+    assert env.unwrapped.batch.state_storage == "state rows"  # one MjData a thread, rows loaded into it
     assert terminated.all() and not truncated.any() and (reward == -100.0).all()
     assert info["_failed"].all()
     for i in range(2):

@@ -59,7 +59,7 @@ def test_reach_vector_env_follows_the_single_envs_bit_for_bit_across_autoreset(m
     ve, singles = _pair(REACH, 3, mode, control_rate=200.0)
     assert ve.unwrapped.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
     assert _run(ve, singles, 450, scale=1.0 if mode == "target" else 0.05) == 3
-    assert ve.unwrapped.batch.backend == "state rows"
+    assert ve.unwrapped.batch.state_storage == "state rows"
     assert ve.observation_space.shape == (3, 12) and ve.action_space.shape == (3, 3)
     ve.close()
 
@@ -69,7 +69,7 @@ def test_pick_and_place_vector_env_through_its_grasp(mode):
     ve, singles = _pair(PICK, 2, mode)
     _run(ve, singles, 1700, scale=0.02)
     u = ve.unwrapped
-    assert u.batch.backend == "own MjData"  # hooks change each scene's weld: no shared model
+    assert u.batch.state_storage == "own MjData"  # hooks change each scene's weld: no shared model
     if mode == "residual":  # SDRE holds the box: the grasp took hold in both
         assert all(any(ev.get("kind") == "grasp" for ev in e.sim.events) for e in u.envs)
     ve.close()
@@ -121,7 +121,7 @@ def test_a_step_batch_of_different_arms_runs_each_on_its_own_mjdata():
         assert not any(b.step(np.ones(3, bool)))
         for r in ref:
             r.step(1, force=np.full(3, 0.01 * np.sin(k / 10.0)))
-    assert b.backend == "own MjData"
+    assert b.state_storage == "own MjData"
     b.sync_all()  # the simulations' own counters and logs follow lazily
     for s, r in zip(b.sims, ref):
         for f in ("q", "qd", "tau", "tau_cmd", "tool"):
@@ -155,7 +155,7 @@ def test_state_rows_step_as_each_slot_on_its_own_mjdata_to_the_bit(monkeypatch):
         rng = np.random.default_rng(1)
         obs = [ve.step(rng.uniform(-0.1, 0.1, (3, 3)))[0] for _ in range(60)]
         b = ve.unwrapped.batch
-        assert b.backend == ("state rows" if shared else "own MjData")
+        assert b.state_storage == ("state rows" if shared else "own MjData")
         b.sync_all()
         return np.array(obs), [e.sim.log.tau.copy() for e in ve.unwrapped.envs]
 

@@ -185,7 +185,7 @@ def _vector_lines(ve: dict | None) -> list[str]:
         r = ve[mode]
         out.append(
             f"vector ScaraReach, {ve['num_envs']} envs, {mode}: {r['vector_us_per_step']:.0f} us a step "
-            f"({r['backend']}, {r['threads']} threads), {r['vector_over_sync_speedup']:.1f}x SyncVectorEnv "
+            f"({r['state_storage']}, {r['threads']} threads), {r['vector_over_sync_speedup']:.1f}x SyncVectorEnv "
             f"({r['sync_vector_env_us_per_step']:.0f} us), {r['vector_over_floor']:.2f}x mujoco.batch replaying "
             f"its forces ({r['batch_physics_floor_us_per_step']:.0f} us)"
         )

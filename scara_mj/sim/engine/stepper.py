@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from ..._blas import single_threaded_blas
+from ..._deprecation import renamed
 from ..._numba import warn_compiling
 from ...control.laws import LAW_PD, CompiledLaw, law_args
 from ...control.plugin_law import PluginLaw, check_plugin_law
@@ -241,8 +242,10 @@ class Stepper:
         :attr:`qd`, :attr:`tool` are views of it.
     k, n_steps : (n,) int64
         The next step of each slot and the steps of its run.
-    backend : str
-        ``"state rows"`` or ``"own MjData"`` (decided at the first step).
+    state_storage : str
+        Where the slots' MuJoCo states are kept while the kernel steps them: ``"state rows"``
+        (rows of one array, loaded into one MjData per thread) or ``"own MjData"`` (each
+        slot's plant's), decided at the first step. (``backend``: its deprecated spelling.)
     """
 
     def __init__(self, n: int, threads: int | None = 1, shared_model: bool | None = None, wall_time: bool = False):
@@ -272,7 +275,7 @@ class Stepper:
         self._spec = 0
         self._thread_data: list = []
         self.table = SlotTable(n)
-        self.backend = "own MjData"
+        self.state_storage = "own MjData"
         self._dt: float | None = None
         self.parallel_wall_s = 0.0
         self._calls: dict = {}
@@ -294,7 +297,7 @@ class Stepper:
             if float(sim.dt) != self._dt:
                 raise ValueError(f"slot {i}: control period {sim.dt} s, not the other slots' {self._dt} s")
         self._dt = float(sim.dt)
-        if self._decided and self.backend == "state rows" and not self.fits(sim):
+        if self._decided and self.state_storage == "state rows" and not self.fits(sim):
             raise ValueError(f"slot {i}: its simulation does not run the stepper's one model")
         for call in self._calls.values():
             call.forget()
@@ -324,7 +327,7 @@ class Stepper:
                 self._call_plugin(i, dry=True)
             else:
                 self._call_kernel(np.array([i]), dry=True)
-        if self._decided and self.backend == "state rows":
+        if self._decided and self.state_storage == "state rows":
             self._from_plant(i)
         else:
             self._read_plant(i)
@@ -395,7 +398,7 @@ class Stepper:
         calls (each slot one stretch a call; None: until the targets). Returns per slot None or
         the error it stopped with (its ``.log`` the run so far)."""
         if not self._decided:
-            self._choose_backend()
+            self._choose_state_storage()
         errors: list = [None] * self.n
         targets = np.asarray(targets, dtype=np.int64)
         go = np.array([s is not None for s in self.sims]) if active is None else np.asarray(active, bool).copy()
@@ -606,7 +609,7 @@ class Stepper:
             return  # (a stretch resumed after a hand-over)
         dt = sim.dt
         if k >= self._next_event[i]:
-            if self.backend == "state rows":
+            if self.state_storage == "state rows":
                 self._to_plant(i)
             sim.before_step(k * dt)
             self._next_event[i] = self._next_hook_step(sim, k * dt, k + 1)
@@ -651,7 +654,7 @@ class Stepper:
         err = None
         try:
             if why == NEED_PYTHON:  # e.g. an SDRE solve the kernel could not certify
-                if self.backend == "state rows":
+                if self.state_storage == "state rows":
                     self._to_plant(i)
                 row = slot.noise[stop - slot.chunk_start] if slot.noise is not None else None
                 f = self.force[i].copy() if force else None
@@ -662,7 +665,7 @@ class Stepper:
                     self.table.put_field(i, "inputs", "noise", slot.noise[stop + 1 - slot.chunk_start :])
                 if stop + 1 >= sim.n_steps and sim.controller is not None:
                     sim.controller.after_compiled_run()
-                if self.backend == "state rows":
+                if self.state_storage == "state rows":
                     self._from_plant(i)
                 else:
                     self._read_plant(i)
@@ -681,7 +684,7 @@ class Stepper:
             raise SimulationError(f"plant state became non-finite at t = {t_after(stop, dt):.4f} s")
         except SimulationError as e:
             err = e
-        if self.backend == "state rows":
+        if self.state_storage == "state rows":
             self._from_plant(i)
         return err
 
@@ -717,14 +720,14 @@ class Stepper:
             for i in which:
                 self._flush(i)
                 s = self.sims[i]
-                if self.backend == "state rows":
+                if self.state_storage == "state rows":
                     self._to_plant(i)
                 try:
                     s.step(int(targets[i] - s.k), force=self.force[i].copy() if force else None)
                 except SimulationError as e:
                     errors[i] = e
                 self.k[i] = s.k
-                if self.backend == "state rows":
+                if self.state_storage == "state rows":
                     self._from_plant(i)
                 else:
                     self._read_plant(i)
@@ -744,7 +747,7 @@ class Stepper:
         """Bring slot i's simulation up to date (its step and log length, and with state rows
         its plant's MjData) before reading, logging or rendering it."""
         self._flush(i)
-        if self.backend == "state rows":
+        if self.state_storage == "state rows":
             self._to_plant(i)
 
     def sync_all(self) -> None:
@@ -769,7 +772,7 @@ class Stepper:
             and (m.nq, m.nv, m.nbody, m.neq, m.nu) == (m0.nq, m0.nv, m0.nbody, m0.neq, m0.nu)
         )
 
-    def _choose_backend(self) -> None:
+    def _choose_state_storage(self) -> None:
         """State rows when wanted and every slot fits (:meth:`fits`), else their own MjData."""
         self._decided = True
         if self._shared_wanted is False or any(s is None for s in self.sims):
@@ -797,7 +800,7 @@ class Stepper:
         for i in range(self.n):
             table.put_field(i, "slot", "spec", self._spec)
             self._from_plant(i)
-        self.backend = "state rows"
+        self.state_storage = "state rows"
 
     def _from_plant(self, i) -> None:
         """Slot i's row from its plant's MjData (a new episode, a step taken in Python)."""
@@ -810,6 +813,12 @@ class Stepper:
         p = self.sims[i].plant
         mujoco.mj_setState(p.m, p.d, self._states[i], self._spec)
         mujoco.mj_kinematics(p.m, p.d)
+
+    @property
+    def backend(self) -> str:
+        """Deprecated spelling of :attr:`state_storage` (until the next release)."""
+        renamed("Stepper.backend", "Stepper.state_storage", "the loop engine is Simulation.engine")
+        return self.state_storage
 
 
 class _DirectCall:

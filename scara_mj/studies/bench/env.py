@@ -199,7 +199,7 @@ def bench_vector_env(num_envs: int = 64, steps: int = 400) -> dict:
             "sync_us_per_step_with_resets": sync_all,
             "with_resets_speedup": sync_all / vec_all,
             "with_resets_over_floor": vec_all / fl,
-            "backend": u.batch.backend,
+            "state_storage": u.batch.state_storage,
             "threads": threads,
         }
         ve.close()
