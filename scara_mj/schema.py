@@ -9,8 +9,9 @@ messages name the file, the table and the key, and say what was expected::
     runs/a.toml: [trajectory] duration = -1.0: must be > 0
 
 :func:`check_table` checks a whole table (unknown keys, missing keys, every value);
-:func:`check_value` one value; :func:`with_source` leads a message with the file it is about. The documentation of the scenario files is generated from the
-same schemas (``docs/``), so it cannot drift from what is checked.
+:func:`check_value` one value; :func:`with_source` leads a message with the file it is
+about. The documentation of the scenario files is generated from the same schemas
+(``docs/``), so it cannot drift from what is checked.
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ example = Path("../../examples/push_box").resolve()  # this site is built from t
 sc = load_scenario(example / "push_box.toml")
 world = scenario_world(sc)
 cls = type(world)
-print(f"contacts = {cls.contacts}, keeps_qpos = {cls.keeps_qpos}")
+print(f"contacts = {cls.contacts}, keeps_qpos_full = {cls.keeps_qpos_full}")
 print(inspect.getsource(cls.scene))
 
 # %%

@@ -11,7 +11,7 @@ folder. The whole world is this one class:
   switches those contacts on;
 - ``plan``: down beside the box, a straight push along the table, a short step back (so the
   gripper lets go of the box's face before it lifts), up;
-- ``keeps_qpos = True``: the log records the box's pose too, so ``scara-mj render`` films it;
+- ``keeps_qpos_full = True``: the log records the box's pose too, so ``scara-mj render`` films it;
 - ``meta`` / ``from_meta``: the box and the push are written into the log, to rebuild the scene
   for the video; ``results`` / ``metrics``: where the box ended.
 
@@ -63,7 +63,7 @@ class PushBoxWorld(World):
     name = "push_box"
     keys = KEYS
     needs_scene = True
-    keeps_qpos = True
+    keeps_qpos_full = True
     contacts = ("quill",)
     settle_time = 0.3
     doc = "the tool pushes a free box across the table (the quill collides)"
@@ -158,7 +158,7 @@ class PushBoxWorld(World):
 
     def results(self, plant, events) -> dict:
         """Where the box ended (its centre, m, and its yaw, rad)."""
-        qpos = plant.full_qpos()
+        qpos = plant.qpos_full()
         x, y, z, w, qx, qy, qz = qpos[3:10]  # the arm's 3 coordinates, then the box's free joint
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         return {"box_final": [float(x), float(y), float(z)], "box_final_yaw": float(yaw)}

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from .._deprecation import renamed
 from .._progress import progress_bar
 from ..control.controllers import Reference, make_controller
 from ..control.controllers.base import as_controller, controller_label
@@ -106,6 +107,9 @@ class Simulation:
     hooks : :class:`~scara_mj.sim.hooks.Hook` or callables ``hook(t, plant, controller)``
         Run before each control step (e.g. grasp / release). A hook that says when it acts
         (``next_time(t)``) lets the compiled engine run until then.
+    keep_qpos_full : bool
+        Log every position of the scene each step (``log.qpos_full``, what a video of free
+        bodies replays). ``keep_qpos``: its deprecated spelling (until the next release).
     engine : {"auto", "python", "compiled"}
         "compiled" refuses with the reasons when it cannot run; "auto" picks it where it can.
     """
@@ -129,9 +133,10 @@ class Simulation:
         seed: int = 0,
         controller_model: AnalyticModel | None = None,
         hooks: Sequence[Callable] = (),
-        keep_qpos: bool = False,
+        keep_qpos_full: bool = False,
         meta: dict | None = None,
         engine: str = "auto",
+        keep_qpos: bool | None = None,
     ):
         if isinstance(controller, str) or inspect.isclass(controller):
             controller = make_controller(controller)  # a name or a class: default settings
@@ -166,7 +171,10 @@ class Simulation:
         self.noise_std, self.velocity_noise_std = self.inputs.noise_std, self.inputs.velocity_noise_std
         self.delay_steps, self.limits = self.inputs.delay_steps, self.inputs.limits
         self.model = controller_model or AnalyticModel(params)
-        self.hooks, self.keep_qpos = [as_hook(h) for h in hooks], keep_qpos
+        if keep_qpos is not None:
+            renamed("Simulation(keep_qpos=...)", "Simulation(keep_qpos_full=...)")
+            keep_qpos_full = keep_qpos_full or keep_qpos
+        self.hooks, self.keep_qpos_full = [as_hook(h) for h in hooks], bool(keep_qpos_full)
         self.engine_requested, self._meta = engine, dict(meta or {})
         self._ready = False
         self._blown: SimulationUnstable | None = None
@@ -199,7 +207,7 @@ class Simulation:
             check_law_diagnostics(c, c.compiled_law(), controller_label(c))
         self.engine = engine
         self.k = 0
-        self.rec = Recorder(self.n_steps, self.dt, self.keep_qpos, len(self.plant.full_qpos()))
+        self.rec = Recorder(self.n_steps, self.dt, self.keep_qpos_full, len(self.plant.qpos_full()))
         self.events: list[dict] = []
         self.wall_time = 0.0
         self.info = self._run_info()

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .._deprecation import renamed
 from ..atomic import atomic_write_bytes
 from ..model.params import ScaraParams
 from ..model.sampling import check_time_axis
@@ -323,16 +324,17 @@ class SimLog:
 
 
 class Recorder:
-    """Preallocated log arrays, one row per control step; rows 0 .. n-1 are filled."""
+    """Preallocated log arrays, one row per control step; rows 0 .. n-1 are filled
+    (``qpos_full`` (n_steps, nq): every position of the scene, when ``keep_qpos_full``)."""
 
-    def __init__(self, n_steps: int, dt: float, keep_qpos: bool, nq: int):
+    def __init__(self, n_steps: int, dt: float, keep_qpos_full: bool, nq: int):
         self.n = 0
         self.dt = dt
         self.t = np.arange(n_steps) * dt
         for k in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool"):
             setattr(self, k, np.zeros((n_steps, 3)))
         self.saturated = np.zeros(n_steps, dtype=bool)
-        self.qpos = np.zeros((n_steps, nq)) if keep_qpos else None
+        self.qpos_full = np.zeros((n_steps, nq)) if keep_qpos_full else None
         self.diag: dict[str, np.ndarray] = {}
         self.diag_block = np.zeros((0, 0))
 
@@ -350,10 +352,10 @@ class Recorder:
         sat = np.zeros(n_steps, dtype=bool)
         sat[:old] = self.saturated
         self.saturated = sat
-        if self.qpos is not None:
-            qp = np.zeros((n_steps, self.qpos.shape[1]))
-            qp[:old] = self.qpos
-            self.qpos = qp
+        if self.qpos_full is not None:
+            qp = np.zeros((n_steps, self.qpos_full.shape[1]))
+            qp[:old] = self.qpos_full
+            self.qpos_full = qp
         for name, v in list(self.diag.items()):
             col = np.full(n_steps, math.nan)
             col[:old] = v
@@ -425,8 +427,14 @@ class Recorder:
         n = self.n
         arr = {k: getattr(self, k)[:n] for k in LOG_ARRAYS}
         diag = {k: np.ascontiguousarray(v[:n]) for k, v in self.diag.items()}
-        qpos = self.qpos[:n] if self.qpos is not None and n else None
+        qpos = self.qpos_full[:n] if self.qpos_full is not None and n else None
         return SimLog(**arr, diagnostics=diag, qpos_full=qpos, events=list(events), meta=dict(meta))
+
+    @property
+    def qpos(self) -> np.ndarray | None:
+        """Deprecated spelling of ``qpos_full`` (until the next release)."""
+        renamed("Recorder.qpos", "Recorder.qpos_full")
+        return self.qpos_full
 
 
 def overshoot(q, q_ref, q_end, band) -> tuple[list[float | None], list[str | None]]:

@@ -238,7 +238,7 @@ class PickPlaceWorld(World):
     name = "pick_and_place"
     keys = KEYS
     needs_scene = True
-    keeps_qpos = True
+    keeps_qpos_full = True
     observation_size = 1  # 1 while a box is held, else 0
     settle_time = 0.0  # the plan ends with its own settling hold
     doc = "boxes picked and placed by a weld grasp in MuJoCo"

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .._deprecation import renamed
 from ..model.drives import Drives
 from ..model.dynamics import forward_dynamics
 from ..model.kinematics import tool_position
@@ -67,8 +68,9 @@ class Plant:
     - ``kind`` (how logs name the plant): the class name;
     - ``input_limits`` (3,): the limits the core saturates the input at: the parameters'
       force limits (a motor plant: its voltages);
-    - ``full_qpos()``: the joint positions (a scene with free bodies: all of ``qpos``, which
-      videos replay);
+    - ``qpos_full()``: the joint positions (a scene with free bodies: all of ``qpos``, which
+      videos replay; ``full_qpos()``, its spelling of earlier versions, is still called,
+      with a deprecation warning, until the next release);
     - ``tool_into(out)``: :meth:`tool` written into ``out`` (3,) (a plant may avoid the copy);
     - ``state_is_finite()``: whether ``state()`` is finite (checked after every step);
     - ``sensors()``: extra measurements for the controller's ``observe`` (None: none);
@@ -77,6 +79,13 @@ class Plant:
     """
 
     params: ScaraParams
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        old = cls.__dict__.get("full_qpos")
+        if old is not None and "qpos_full" not in cls.__dict__:  # a plant written for an earlier version
+            renamed(f"{cls.__name__}.full_qpos()", f"{cls.__name__}.qpos_full()", "the same method")
+            cls.qpos_full = old
 
     @property
     def kind(self) -> str:
@@ -106,9 +115,14 @@ class Plant:
         """The tool point (3,) of the current state, m."""
         raise NotImplementedError
 
-    def full_qpos(self) -> np.ndarray:
+    def qpos_full(self) -> np.ndarray:
         """Every position of the scene (default: the joints'), what a video replays."""
         return self.state()[0]
+
+    def full_qpos(self) -> np.ndarray:
+        """Deprecated spelling of :meth:`qpos_full` (until the next release)."""
+        renamed("Plant.full_qpos()", "Plant.qpos_full()")
+        return self.qpos_full()
 
     def tool_into(self, out: np.ndarray) -> None:
         """The tool point written into ``out`` (3,)."""
@@ -136,14 +150,22 @@ class _AdaptedPlant(Plant):
     """A plain object with the required plant methods as a :class:`Plant` (its own optional
     members where it has them)."""
 
-    _OPTIONAL = ("kind", "input_limits", "full_qpos", "tool_into", "state_is_finite", "sensors", "compiled_handles")
+    _OPTIONAL = ("kind", "input_limits", "qpos_full", "tool_into", "state_is_finite", "sensors", "compiled_handles")
 
     def __init__(self, obj):
         self.wrapped = obj
         self.params = obj.params
         for name in self._OPTIONAL:
-            if hasattr(type(obj), name) or name in getattr(obj, "__dict__", {}):
+            if self._has(obj, name):
                 object.__setattr__(self, f"_own_{name}", True)
+        self._qpos_full_name = "qpos_full"
+        if not self._own("qpos_full") and self._has(obj, "full_qpos"):  # written for an earlier version
+            renamed(f"{type(obj).__name__}.full_qpos()", f"{type(obj).__name__}.qpos_full()", "the same method")
+            self._qpos_full_name, self._own_qpos_full = "full_qpos", True
+
+    @staticmethod
+    def _has(obj, name: str) -> bool:
+        return hasattr(type(obj), name) or name in getattr(obj, "__dict__", {})
 
     def _own(self, name):
         return getattr(self, f"_own_{name}", False)
@@ -170,8 +192,8 @@ class _AdaptedPlant(Plant):
     def tool(self):
         return self.wrapped.tool()
 
-    def full_qpos(self):
-        return self.wrapped.full_qpos() if self._own("full_qpos") else super().full_qpos()
+    def qpos_full(self):
+        return getattr(self.wrapped, self._qpos_full_name)() if self._own("qpos_full") else super().qpos_full()
 
     def tool_into(self, out):
         self.wrapped.tool_into(out) if self._own("tool_into") else super().tool_into(out)
@@ -296,7 +318,7 @@ class MujocoPlant(Plant):
         self.tool_into(out)
         return out
 
-    def full_qpos(self) -> np.ndarray:
+    def qpos_full(self) -> np.ndarray:
         """All of qpos (boxes included), a copy."""
         return self.d.qpos.copy()
 
@@ -348,7 +370,7 @@ class AnalyticPlant(Plant):
         """The tool point by forward kinematics."""
         return tool_position(self.params, self.y[:3])
 
-    def full_qpos(self):
+    def qpos_full(self):
         """The joints' positions."""
         return self.y[:3].copy()
 
@@ -449,9 +471,9 @@ class MotorPlant(Plant):
         """The arm's tool point."""
         return self.inner.tool()
 
-    def full_qpos(self):
+    def qpos_full(self):
         """The arm's qpos."""
-        return self.inner.full_qpos()
+        return self.inner.qpos_full()
 
 
 def make_plant(

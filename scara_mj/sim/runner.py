@@ -291,7 +291,7 @@ def build_simulation(
         engine=s.engine,
         q0=world.q0,
         hooks=world.hooks(pl),
-        keep_qpos=world.keeps_qpos,
+        keep_qpos_full=world.keeps_qpos_full,
         meta={
             "scenario": sc.name,
             **world.meta(plan),

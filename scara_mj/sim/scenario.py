@@ -47,10 +47,10 @@ from typing import Any
 
 import numpy as np
 
+from .._deprecation import renamed
 from ..control.controllers import make_controller
 from ..control.trajectory import Trajectory
 from ..control.trajectory_types import TRAJECTORY_TYPES, trajectory_type
-from .._deprecation import renamed
 from ..model.params import ScaraParams, read_toml
 from ..scenarios import SCENARIO_DIR
 from ..schema import Field, SchemaError, check_table, check_value, with_source

@@ -110,8 +110,8 @@ class PythonStep:
         rec.tau_cmd[k], rec.tau[k] = tau_cmd, tau
         self.plant.tool_into(rec.tool[k])
         rec.saturated[k] = inp.exceeds(tau_cmd)
-        if rec.qpos is not None:
-            rec.qpos[k] = self.plant.full_qpos()
+        if rec.qpos_full is not None:
+            rec.qpos_full[k] = self.plant.qpos_full()
         if self.controller is not None:
             rec.record_diagnostics(k, self.controller, self.label)
         rec.n = k + 1

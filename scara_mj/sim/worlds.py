@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._deprecation import renamed
 from ..control.trajectory import Trajectory
 from ..control.trajectory_types import build_trajectory, trajectory_type
 from ..model.mjcf import SceneObject, ScenePad, build_model, check_colliding
@@ -61,8 +62,10 @@ class World:
     needs_scene : bool
         The world needs the MuJoCo plant (a scene with contacts or sites); the analytic plant
         is refused.
-    keeps_qpos : bool
-        The log records the whole ``qpos`` (free bodies: videos replay them).
+    keeps_qpos_full : bool
+        The log records the whole ``qpos`` (``log.qpos_full``: free bodies, videos replay
+        them). A subclass setting ``keeps_qpos``, its spelling of earlier versions, still
+        works until the next release (with a deprecation warning).
     observation_size : int
         Entries the world adds to an environment's observation.
     settle_time : float
@@ -80,13 +83,19 @@ class World:
     keys: ClassVar[Mapping[str, Field]] = {}
     uses_trajectory: ClassVar[bool] = False
     needs_scene: ClassVar[bool] = True
-    keeps_qpos: ClassVar[bool] = False
+    keeps_qpos_full: ClassVar[bool] = False
     observation_size: ClassVar[int] = 0
     settle_time: ClassVar[float] = 0.5
     contacts: ClassVar[tuple[str, ...]] = ()
     doc: ClassVar[str] = ""
 
     params: ScaraParams
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "keeps_qpos" in cls.__dict__ and "keeps_qpos_full" not in cls.__dict__:  # an earlier version's
+            renamed(f"{cls.__name__}.keeps_qpos", f"{cls.__name__}.keeps_qpos_full", "the same flag")
+            cls.keeps_qpos_full = bool(cls.__dict__["keeps_qpos"])
 
     # ---- construction ----------------------------------------------------------------------
     @classmethod

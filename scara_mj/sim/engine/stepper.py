@@ -365,7 +365,7 @@ class Stepper:
             law_index, state_index = (_NONE_I, index) if plugin else (index, _NONE_I)
         log = LogArgs(
             rec.q, rec.qd, rec.tau_cmd, rec.tau, rec.tool, rec.saturated,
-            rec.qpos if rec.qpos is not None else _EMPTY_QPOS, rec.use_diag_block(names), law_index, state_index,
+            _EMPTY_QPOS if rec.qpos_full is None else rec.qpos_full, rec.use_diag_block(names), law_index, state_index,
         )  # fmt: skip
         self.table.put(i, "log", log)
         if plugin:
