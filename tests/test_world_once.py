@@ -113,7 +113,7 @@ def test_pick_and_place_run_builds_one_world(builds):
     assert builds == ["pick_and_place"]
 
 
-@pytest.mark.parametrize("cls,name", [(ScaraReachEnv, "bare_arm"), (ScaraPickPlaceEnv, "pick_and_place")])
+@pytest.mark.parametrize("cls,name", [(ScaraReachEnv, "reach"), (ScaraPickPlaceEnv, "pick_and_place")])
 def test_an_environment_builds_its_world_once_for_all_its_resets(builds, cls, name):
     env = cls()
     env.reset(seed=0)

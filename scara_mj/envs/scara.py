@@ -1,8 +1,11 @@
 """Gymnasium environments on the step-wise simulation core.
 
-``ScaraReach``: drive the tool along a random quintic to a random reachable target and
-hold it there. ``ScaraPickPlace``: the pick-and-place world of a scenario (default: the
-shipped three-box ``pick_and_place``), its weld grasp and boxes, the plan's reference.
+``ScaraReach``: the reach world of a scenario (:mod:`scara_mj.sim.reach`; default: the
+shipped ``reach``): the tool along a random quintic to a random reachable target, held there.
+``ScaraPickPlace``: the pick-and-place world of a scenario (default: the shipped three-box
+``pick_and_place``), its weld grasp and boxes, the plan's reference. Both are built as every
+run is: scenario -> world (:func:`scara_mj.sim.runner.check_scenario`, once per environment)
+-> :func:`scara_mj.sim.runner.build_simulation` (at each reset).
 
 One ``step`` is one control period of the scenario (1 ms for the shipped ones; the
 ``control_rate`` keyword changes it), simulated by :class:`scara_mj.sim.core.Simulation`
@@ -28,13 +31,15 @@ from the environment's seeded generator), the tool position (3, exact), the tool
 (3: ScaraReach's target; pick-and-place: the plan's reference tool position now) and, for
 pick-and-place, 1 while a box is held, else 0.
 
-Reward per step: -(100 ``||tool - target||^2`` [m^2] + 0.01 ``||qd||^2`` + 0.001 ``||a||^2``); for
-pick-and-place, +5 in the step of a grasp that took hold and -5 for one that missed, and at
-the end of the episode +10 for every box placed within 5 mm (upright).
+Reward per step (the task's :class:`~scara_mj.sim.reach.ReachTerms`, ``env.task``): -(100
+``||tool - target||^2`` [m^2] + 0.01 ``||qd||^2`` + 0.001 ``||a||^2``); for pick-and-place, +5
+in the step of a grasp that took hold and -5 for one that missed, and at the end of the
+episode +10 for every box placed within 5 mm (upright).
 Termination (Gymnasium's meaning, a terminal state): the simulation failed (a non-finite
 state, or MuJoCo reported the physics unstable: then the observation is the last one before
 the step, since MuJoCo reset its data); reward -100, ``info["failed"]`` says why.
-Truncation: the episode's time is up (ScaraReach 2 s, pick-and-place the plan's duration).
+Truncation: the episode's time is up (the plan's duration: ScaraReach's move and hold, 2 s
+by default; pick-and-place its plan's).
 
 ``reset(seed=)`` takes None or an integer >= 0 (a Python or NumPy integer). ``step`` before
 the first ``reset`` raises ``gymnasium.error.ResetNeeded`` (as Gymnasium's ``OrderEnforcing``
@@ -52,28 +57,26 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 
-from ..control.trajectory import Hold, Quintic, Segment, Trajectory
+from ..control.trajectory import Segment, Trajectory
 from ..model.kinematics import forward_kinematics
+from ..model.params import ScaraParams
 from ..outputs.render import LiveRenderer
 from ..scenarios import resolve_scenario
 from ..sim import runner
 from ..sim.core import Simulation
 from ..sim.errors import SimulationError, SimulationUnstable
 from ..sim.pickplace import PickPlaceWorld
-from ..sim.plants import make_plant
-from ..sim.scenario import load_scenario, scenario_controller
+from ..sim.reach import KEYS as REACH_KEYS
+from ..sim.reach import W_ACT as W_ACT  # the reward's weights, importable from here as before
+from ..sim.reach import W_POS as W_POS
+from ..sim.reach import W_VEL as W_VEL
+from ..sim.reach import ReachTerms, ReachWorld, reach_scenario, step_reward
+from ..sim.scenario import Scenario, load_scenario, scenario_controller
 
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs", "step_reward"]
 
 ACTION_MODES = ("torque", "residual", "target")
-W_POS, W_VEL, W_ACT, PLACE_BONUS, GRASP_REWARD, FAIL_REWARD = 100.0, 0.01, 0.001, 10.0, 5.0, -100.0
-
-
-def step_reward(pos_sq, vel_sq, act_sq):
-    """The step's reward from the squared norms of the tool's error (m^2), the joint
-    velocities and the action: -(100 pos_sq + 0.01 vel_sq + 0.001 act_sq) (floats or arrays:
-    the single and the vector environments both sum it here)."""
-    return -(W_POS * pos_sq + W_VEL * vel_sq + W_ACT * act_sq)
+PLACE_BONUS, GRASP_REWARD, FAIL_REWARD = 10.0, 5.0, -100.0
 
 
 def _check_seed(seed, name: str = "seed") -> int | None:
@@ -120,6 +123,57 @@ class _TargetReference(Segment):
         return self.q.copy(), np.zeros(3), np.zeros(3)
 
 
+class PickPlaceTerms(ReachTerms):
+    """ScaraPickPlace's task: the reaching task's reward and observation noise toward the
+    plan's tool point now, +-GRASP_REWARD for each grasp and PLACE_BONUS for each box placed.
+
+    Parameters
+    ----------
+    params : ScaraParams
+        The scenario's arm (the plan's tool point is computed on it).
+    noise_std, velocity_noise_std : sequences of 3 floats
+        The observation noise (:class:`~scara_mj.sim.reach.ReachTerms`).
+
+    Attributes
+    ----------
+    world : PickPlaceWorld or None
+        The episode's world (:meth:`begin`).
+    plan : Trajectory or None
+        Its plan.
+    """
+
+    def __init__(self, params: ScaraParams, noise_std=(0.0, 0.0, 0.0), velocity_noise_std=(0.0, 0.0, 0.0)):
+        super().__init__(noise_std, velocity_noise_std)
+        self.params = params
+        self.world: PickPlaceWorld | None = None
+        self.plan: Trajectory | None = None
+        self.seen = 0  # the run's events already rewarded
+
+    def begin(self, world: PickPlaceWorld, plan: Trajectory) -> None:
+        """A new episode: its world (the grasp's) and plan; no event rewarded yet."""
+        self.world, self.plan, self.seen = world, plan, 0
+
+    def target(self, t: float) -> np.ndarray:
+        """The tool point of the plan at ``t`` (s), (3,) m."""
+        assert self.plan is not None, "begin() first"
+        q_ref = self.plan.sample(t)[0]
+        return forward_kinematics(self.params, q_ref)[:3, 3]
+
+    def event_reward(self, events) -> float:
+        """+5 for a grasp that took hold, -5 for one that missed (the tool farther than the
+        grasp tolerance from the box's top), among the events since the last call."""
+        new = events[self.seen :]
+        self.seen = len(events)
+        return sum(GRASP_REWARD if ev.get("ok") else -GRASP_REWARD for ev in new if ev.get("kind") == "grasp")
+
+    def final_reward(self, plant, events) -> tuple[float, dict]:
+        """PLACE_BONUS for each box placed, and ``{"objects": ...}``: the world's results per
+        box (for the last step's info)."""
+        assert self.world is not None, "begin() first"
+        objs = self.world.results(plant, events)["objects"]
+        return PLACE_BONUS * sum(o["placed"] for o in objs), {"objects": objs}
+
+
 class _ScaraEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -148,6 +202,7 @@ class _ScaraEnv(gymnasium.Env):
         sc = load_scenario(resolve_scenario(scenario))
         if control_rate is not None:
             sc = sc.with_sim(control_rate=float(control_rate))
+        sc = self._task_scenario(sc)
         self.world = runner.check_scenario(sc)  # the one world of the environment, checked
         scenario_controller(sc)
         self.scenario, self.action_mode, self.residual_scale = sc, action_mode, float(residual_scale)
@@ -161,30 +216,50 @@ class _ScaraEnv(gymnasium.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float64)
         n = 12 + self.world.observation_size
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
-        self.noise = (np.asarray(sc.sim.noise_std, float), np.asarray(sc.sim.velocity_noise_std, float))
-        # (public: the vector environment draws the same observation noise)
-        self.noisy_q, self.noisy_qd = bool(np.any(self.noise[0])), bool(np.any(self.noise[1]))
+        self.task: ReachTerms = self._make_task()
+        self._noisy = self.task.noisy_q or self.task.noisy_qd
         self._obs = np.zeros(n)
         self._obs_arm = self._obs[:9]  # q, qd, tool: written by the simulation's step
         self.force_scale = self.limits * (1.0 if action_mode == "torque" else self.residual_scale)
         self._force_scale_values = self.force_scale.tolist()
         self._world_obs = self.world.observation_size > 0
         self.sim: Any = None  # the Simulation of the episode (made at reset)
+        self.target_reference: _TargetReference | None = None  # target mode's reference (made at reset)
         self._renderer = None
         # _ready: reset and not closed, the one check a step makes
         self._ready, self._closed = False, False
         self._clip_warned = False
 
-    # ---- building a simulation (the subclasses say which) ------------------------------------
-    def _controller(self):
-        return None if self.action_mode == "torque" else scenario_controller(self.scenario)
+    # ---- building a simulation (the subclasses say which task) -------------------------------
+    def _task_scenario(self, sc: Scenario) -> Scenario:
+        """The scenario as this environment's task (checked by the subclass). Default: as given."""
+        return sc
+
+    def _make_task(self) -> ReachTerms:  # pragma: no cover - abstract
+        raise NotImplementedError
 
     def _make_simulation(self, seed: int) -> Simulation:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def target(self) -> np.ndarray:  # pragma: no cover - abstract
-        """The tool target now, (3,) m (the observation's entries 9-11)."""
-        raise NotImplementedError
+    def _build(self, seed: int, plant=None) -> tuple[Simulation, Any]:
+        """The episode's simulation and world by :func:`~scara_mj.sim.runner.build_simulation`
+        from the environment's scenario and world (``plant``: as it takes it)."""
+        ctrl = None if self.action_mode == "torque" else scenario_controller(self.scenario)
+        if self.action_mode == "target":
+            self.target_reference = _TargetReference(self.world.q0)
+        return runner.build_simulation(
+            self.scenario,
+            controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
+            plant=plant,
+            seed=seed,
+            engine=self.engine,
+            world=self.world,
+            reference=self.target_reference,
+        )
+
+    def target(self) -> np.ndarray:
+        """The tool target now, (3,) m (the observation's entries 9-11: the task's)."""
+        return self.task.target(self.sim.time)
 
     def mark_failed(self) -> None:
         """The episode's simulation failed (a driver stepping it, such as the vector
@@ -249,14 +324,15 @@ class _ScaraEnv(gymnasium.Env):
             return obs, FAIL_REWARD, True, False, {**self._info(), "failed": str(e)}
         obs = self._observation(arm_observed=True)
         o = obs.tolist()
-        e0, e1, e2 = o[6] - o[9], o[7] - o[10], o[8] - o[11]
-        vel_sq = o[3] * o[3] + o[4] * o[4] + o[5] * o[5]
-        reward = step_reward(e0 * e0 + e1 * e1 + e2 * e2, vel_sq, c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
-        reward += self.event_reward()
+        task = self.task
+        reward = task.reward(o[6:9], o[9:12], o[3:6], c)
+        reward += task.event_reward(self.sim.events)
         truncated = self.sim.done
         info = self._info()
         if truncated:
-            reward += self.final_bonus(info)
+            bonus, extra = task.final_reward(self.sim.plant, self.sim.events)
+            info.update(extra)
+            reward += bonus
         return obs, reward, False, truncated, info
 
     def render(self):
@@ -291,11 +367,9 @@ class _ScaraEnv(gymnasium.Env):
         obs = self._obs
         if not arm_observed:
             self.sim.observe_into(self._obs_arm)
-        if self.noisy_q:
-            obs[0:3] += self.np_random.normal(0.0, self.noise[0])
-        if self.noisy_qd:
-            obs[3:6] += self.np_random.normal(0.0, self.noise[1])
-        obs[9:12] = self.target()
+        if self._noisy:
+            self.task.observation_noise(obs[0:3], obs[3:6], self.np_random)
+        obs[9:12] = self.task.target(self.sim.time)
         if self._world_obs:
             obs[12:] = self.world.observation(self.sim.plant)
         return obs.copy()
@@ -303,73 +377,48 @@ class _ScaraEnv(gymnasium.Env):
     def _info(self) -> dict:
         return {"t": self.sim.time, "action_mode": self.action_mode}
 
-    def final_bonus(self, info: dict) -> float:
-        """The reward added at the episode's last step (``info``: the step's info). Default 0."""
-        return 0.0
-
-    def event_reward(self) -> float:
-        """The reward of this step's world events (a grasp). Default 0."""
-        return 0.0
-
 
 class ScaraReachEnv(_ScaraEnv):
-    """Reach a random reachable target along a random quintic (1 s), then hold it (to 2 s).
+    """The reach world of ``scenario`` (:class:`~scara_mj.sim.reach.ReachWorld`): a random
+    reachable target, reached along a random quintic (``[world] move``, 1 s), then held (to
+    ``move + hold``, 2 s); a new start and target at each reset, from the seed.
 
-    Keywords: ``scenario`` (the arm, controller and rates; default the shipped
-    ``paper_path``), ``action_mode``, ``residual_scale``, ``control_rate``, ``render_mode``,
-    ``width``, ``height`` (of the rgb_array frames), ``engine`` (the simulation core's loop:
-    "auto" by default, each step one packed compiled call where the run allows it (no
-    sensor noise, no hooks, a built-in law or none), else the Python step; "python" the
-    Python step always, whose SDRE differs from the compiled one by rounding (below 1e-9 in
-    the states over an episode); the vector environments batch the compiled one).
+    Keywords: ``scenario`` (the shipped ``reach`` by default; a reach scenario, or a bare-arm
+    one such as ``paper_path``, whose arm, controller and ``[sim]`` settings are used with the
+    reach world's default keys), ``action_mode``, ``residual_scale``, ``control_rate``,
+    ``render_mode``, ``width``, ``height`` (of the rgb_array frames), ``engine`` (the
+    simulation core's loop: "auto" by default, each step one packed compiled call where the
+    run allows it (no sensor noise, no hooks, a built-in law or none), else the Python step;
+    "python" the Python step always, whose SDRE differs from the compiled one by rounding
+    (below 1e-9 in the states over an episode); the vector environments batch the compiled
+    one). The physics is MuJoCo's whatever the scenario's ``[sim] plant``.
 
     The episodes share one MuJoCo arm (``env.sim.plant``): a reset clears its state, so the
     ``Simulation`` of an earlier episode keeps its log but no longer its final state."""
 
-    EPISODE_S, MOVE_S = 2.0, 1.0
+    #: The default episode's length and move, s (the reach world's default keys).
+    EPISODE_S = REACH_KEYS["move"].default + REACH_KEYS["hold"].default
+    MOVE_S = REACH_KEYS["move"].default
 
-    def __init__(self, scenario="paper_path", **kwargs):
+    def __init__(self, scenario="reach", **kwargs):
         super().__init__(scenario, **kwargs)
         self._plant = None
 
-    def _make_simulation(self, seed: int) -> Simulation:
-        s, p = self.scenario.sim, self.scenario.params
-        margin = 0.1 * (self.upper - self.lower)
-        q0 = self.np_random.uniform(self.lower + margin, self.upper - margin)
-        qf = self.np_random.uniform(self.lower + margin, self.upper - margin)
-        self.q_target = qf
-        self.tool_target = forward_kinematics(p, qf)[:3, 3]
-        if self.action_mode == "target":
-            self.target_reference = _TargetReference(q0)
-            traj: Any = self.target_reference
-        else:
-            traj = Trajectory(
-                [Quintic(q0, qf, self.MOVE_S, label="reach"), Hold(qf, self.EPISODE_S - self.MOVE_S, label="hold")]
-            )
-        if self._plant is None:
-            # one MuJoCo arm for every episode (the reset clears its MjData as a new one
-            # starts): building the model again was a large share of a reset
-            self._plant = make_plant("mujoco", p, physics_rate=s.physics_rate, integrator=s.integrator)
-        return Simulation(
-            p,
-            self._controller(),
-            traj,
-            duration=self.EPISODE_S,
-            plant=self._plant,
-            control_rate=s.control_rate,
-            physics_rate=s.physics_rate,
-            integrator=s.integrator,
-            q0=q0,
-            noise_std=s.noise_std,
-            velocity_noise_std=s.velocity_noise_std,
-            delay_steps=s.delay_steps,
-            seed=seed,
-            engine=self.engine,
-        )
+    def _task_scenario(self, sc):
+        return reach_scenario(sc)
 
-    def target(self) -> np.ndarray:
-        """The episode's target point, (3,) m."""
-        return self.tool_target
+    def _make_task(self) -> ReachTerms:
+        assert isinstance(self.world, ReachWorld)  # (reach_scenario made the scenario a reach one)
+        return self.world  # the reach world is the task's terms
+
+    def _make_simulation(self, seed: int) -> Simulation:
+        assert isinstance(self.task, ReachWorld)
+        self.task.new_episode(self.np_random)
+        # one MuJoCo arm for every episode (the reset clears its MjData as a new one starts):
+        # building the model again was a large share of a reset
+        sim, _ = self._build(seed, plant="mujoco" if self._plant is None else self._plant)
+        self._plant = sim.plant
+        return sim
 
 
 class ScaraPickPlaceEnv(_ScaraEnv):
@@ -383,39 +432,16 @@ class ScaraPickPlaceEnv(_ScaraEnv):
                 f"{self.scenario.source}: ScaraPickPlace needs a pick_and_place world, not {self.world.name!r}"
             )
 
+    def _make_task(self) -> ReachTerms:
+        s = self.scenario.sim
+        return PickPlaceTerms(self.scenario.params, s.noise_std, s.velocity_noise_std)
+
     def _make_simulation(self, seed: int) -> Simulation:
-        ctrl = self._controller()
-        target = self.target_reference = _TargetReference(self.world.q0) if self.action_mode == "target" else None
-        sim, self.world = runner.build_simulation(
-            self.scenario,
-            controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
-            seed=seed,
-            engine=self.engine,
-            world=self.world,
-            reference=target,
-        )
-        self._seen_events = 0
-        self.plan = self.world.plan()
+        sim, world = self._build(seed)
+        assert isinstance(world, PickPlaceWorld) and isinstance(self.task, PickPlaceTerms)
+        self.world, self.plan = world, world.plan()
+        self.task.begin(world, self.plan)
         return sim
-
-    def target(self) -> np.ndarray:
-        """The tool point of the plan now, (3,) m."""
-        q_ref = self.plan.sample(self.sim.time)[0]
-        return forward_kinematics(self.scenario.params, q_ref)[:3, 3]
-
-    def event_reward(self) -> float:
-        """+5 for a grasp that took hold, -5 for one that missed (the tool farther than the
-        grasp tolerance from the box's top), in the step where the plan's event fell."""
-        new = self.sim.events[self._seen_events :]
-        self._seen_events = len(self.sim.events)
-        return sum(GRASP_REWARD if ev.get("ok") else -GRASP_REWARD for ev in new if ev.get("kind") == "grasp")
-
-    def final_bonus(self, info: dict) -> float:
-        """+PLACE_BONUS for each box placed at the episode's end; ``info["objects"]`` the
-        world's results per box."""
-        objs = self.world.results(self.sim.plant, self.sim.events)["objects"]
-        info["objects"] = objs
-        return PLACE_BONUS * sum(o["placed"] for o in objs)
 
 
 def register_envs() -> None:

@@ -4,7 +4,9 @@
 vectorization_mode="vector_entry_point")`` (or ``"scara_mj/ScaraPickPlace-v0"``) gives a
 :class:`ScaraReachVectorEnv` / :class:`ScaraPickPlaceVectorEnv`: the single environments'
 episodes (targets, plans, rewards, observations, action modes; see
-:mod:`scara_mj.envs.scara`), the physics and the built-in laws of every sub-environment in
+:mod:`scara_mj.envs.scara`), each sub-environment a single environment whose task
+(``env.task``: the reach world, or pick-and-place's terms) gives the targets, the observation
+noise and the event rewards, the physics and the built-in laws of every sub-environment in
 one numba call per step on ``threads`` threads (:class:`scara_mj.sim.engine.Stepper`), no
 Python per sub-environment except where an episode ends or a hook acts.
 
@@ -53,18 +55,19 @@ from ..model.kinematics import tool_positions
 from ..model.params import JOINT_NAMES
 from ..sim.engine import Stepper
 from ..sim.errors import SimulationUnstable
-from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, _check_seed, step_reward
+from ..sim.reach import step_reward
+from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, _check_seed
 
 __all__ = ["ScaraReachVectorEnv", "ScaraPickPlaceVectorEnv"]
 
-_step_reward = njit(step_reward)  # the one formula, compiled for the loop below
+_step_reward = njit(step_reward)  # the reach task's formula, compiled for the loop below
 
 
 @njit
 def _rewards_into(obs, a, out):
     """Each row's step reward from its observation (tool 6:9, target 9:12, qd 3:6) and
-    action: the single environment's squared norms, summed in its order (one compiled call
-    for every row instead of a dozen numpy operations)."""
+    action: the squared norms of :meth:`ReachTerms.reward <scara_mj.sim.reach.ReachTerms.reward>`,
+    summed in its order (one compiled call for every row instead of a dozen numpy operations)."""
     for i in range(obs.shape[0]):
         e0, e1, e2 = obs[i, 6] - obs[i, 9], obs[i, 7] - obs[i, 10], obs[i, 8] - obs[i, 11]
         v0, v1, v2 = obs[i, 3], obs[i, 4], obs[i, 5]
@@ -100,7 +103,7 @@ class _ScaraVectorEnv(VectorEnv):
         self._obs = np.zeros((num_envs, one.observation_space.shape[0]))
         self._r = np.zeros(num_envs)
         self._clip_warned = False
-        self._noisy = one.noisy_q or one.noisy_qd
+        self._noisy = one.task.noisy_q or one.task.noisy_qd
         self._dt = 1.0 / one.scenario.sim.control_rate
 
     # ---- reset ----------------------------------------------------------------------------------
@@ -227,10 +230,7 @@ class _ScaraVectorEnv(VectorEnv):
         if self._noisy:
             for i in np.flatnonzero(go):
                 env = self.envs[i]
-                if env.noisy_q:
-                    obs[i, 0:3] += env.np_random.normal(0.0, env.noise[0])
-                if env.noisy_qd:
-                    obs[i, 3:6] += env.np_random.normal(0.0, env.noise[1])
+                env.task.observation_noise(obs[i, 0:3], obs[i, 3:6], env.np_random)
         idx = np.arange(n) if every else rows
         self._update_targets(idx)
         obs[rows, 9:12] = self._targets[rows]
@@ -250,7 +250,8 @@ class _ScaraVectorEnv(VectorEnv):
             for i in np.flatnonzero(ended | terminated):
                 b.sync(i)  # the episode's last state in its plant (results, a render)
             for i in np.flatnonzero(ended):
-                rewards[i] += self.envs[i].final_bonus({})
+                env = self.envs[i]
+                rewards[i] += env.task.final_reward(env.sim.plant, env.sim.events)[0]
         self._needs_reset = terminated | truncated
         infos = {"t": b.k * self._dt, "_t": np.ones(n, bool)}
         if failed:  # why, per failed sub-environment (Gymnasium's vector info: values and a mask)
@@ -313,7 +314,8 @@ class _ScaraVectorEnv(VectorEnv):
         """The world's entries of the observation (pick-and-place: a box held)."""
 
     def _event_rewards(self, rows) -> np.ndarray | None:
-        """Rewards of the world's events in this step, per row of ``rows`` (None: none)."""
+        """Rewards of the world's events in this step, per row of ``rows`` (None: none, the
+        reach world's; asking its task each row would cost Python per sub-environment)."""
         return None
 
     # ---- rendering and closing ----------------------------------------------------------------------
@@ -357,5 +359,5 @@ class ScaraPickPlaceVectorEnv(_ScaraVectorEnv):
             obs[i, 12:] = env.world.observation(env.sim.plant)
 
     def _event_rewards(self, rows) -> np.ndarray:
-        # the single environment's own count of this step's grasps (it remembers what it saw)
-        return np.array([float(self.envs[i].event_reward()) for i in rows])
+        # each task's own count of this step's grasps (it remembers what it saw)
+        return np.array([float(self.envs[i].task.event_reward(self.envs[i].sim.events)) for i in rows])

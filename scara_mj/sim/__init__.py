@@ -1,9 +1,9 @@
 """The simulation layer: plants behind one protocol (:mod:`.plants`), the step-wise core
 with its two engines (:mod:`.core`, :mod:`.compiled`), the log and metrics (:mod:`.log`),
-the worlds (:mod:`.worlds`: the bare arm; :mod:`.pickplace`, :mod:`.inspection`), scenarios
+the worlds (:mod:`.worlds`: the bare arm; :mod:`.reach`, :mod:`.pickplace`, :mod:`.inspection`), scenarios
 as data (:mod:`.scenario`) and the runner that wires a scenario to the core (:mod:`.runner`)."""
 
-from . import inspection, pickplace  # noqa: F401,E402  (the shipped worlds register themselves)
+from . import inspection, pickplace, reach  # noqa: F401,E402  (the shipped worlds register themselves)
 from .core import ENGINES, Simulation, simulate
 from .errors import ControllerError, SimulationError, SimulationInterrupted, SimulationUnstable
 from .hooks import Hook

@@ -212,7 +212,7 @@ def build_simulation(
     sc: Scenario,
     *,
     controller=None,
-    plant: str | None = None,
+    plant=None,
     plant_params: ScaraParams | None = None,
     drives: Drives | None = None,
     world: World | None = None,
@@ -223,7 +223,9 @@ def build_simulation(
 
     ``controller``: an object (or a class) instead of the scenario's, or :data:`NO_CONTROLLER`
     for none (every step's force then comes from ``Simulation.step(force=...)``); ``plant``:
-    "mujoco" or "analytic" instead of ``[sim] plant``; ``plant_params``: the plant's
+    "mujoco" or "analytic" instead of ``[sim] plant``, or a plant an earlier build of the same
+    scenario made (``sim.plant``: reused, its reset clears it; an environment's episodes share
+    one arm); ``plant_params``: the plant's
     parameters when they differ from the scenario's (an unknown payload, extra friction);
     ``drives``: DC motors on the MuJoCo arm (the controller then outputs voltages);
     ``world``: a world instead of the scenario's; ``reference``: a reference to track instead
@@ -254,12 +256,16 @@ def build_simulation(
     else:
         ctrl = make_controller(controller) if inspect.isclass(controller) else controller
     world = world.with_params(params)
-    kind = plant or s.plant
+    reused = plant if plant is not None and not isinstance(plant, str) else None
+    kind = reused.kind if reused is not None else plant or s.plant
     _check_plant(world, kind)
     plan = world.plan()
     check_duration(sc, plan)
-    scene = world.scene(s.physics_rate, s.integrator)
-    pl = make_plant(kind, params, physics_rate=s.physics_rate, integrator=s.integrator, model=scene, drives=drives)
+    if reused is not None:
+        pl = reused
+    else:
+        scene = world.scene(s.physics_rate, s.integrator)
+        pl = make_plant(kind, params, physics_rate=s.physics_rate, integrator=s.integrator, model=scene, drives=drives)
     kw: dict[str, Any] = dict(
         duration=s.duration or plan.duration + world.settle_time,
         control_rate=s.control_rate,
