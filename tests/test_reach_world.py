@@ -197,3 +197,16 @@ def test_the_vector_env_adds_each_rows_noise_as_its_single_env(tmp_path):
             np.testing.assert_array_equal(o[i], o1)
             assert r[i] == r1
     ve.close()
+
+
+def test_a_plant_table_is_the_simulated_robot_and_params_the_controllers_model(tmp_path):
+    f = tmp_path / "heavy_reach.toml"
+    f.write_text('[world]\ntype = "reach"\n[plant]\npreset = "paper"\npayload_mass = 0.2\n')
+    env = ScaraReachEnv(f, control_rate=200.0)
+    sc = env.scenario
+    for seed in (0, 1):  # the arm built once and reused: still the plant table's
+        env.reset(seed=seed)
+        assert env.sim.plant.params == sc.plant_params != sc.params
+        assert env.sim.model.params == sc.params
+    np.testing.assert_array_equal(env.target(), tool_position(sc.params, env.world.q_target))
+    env.close()

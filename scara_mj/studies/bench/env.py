@@ -136,7 +136,7 @@ def bench_vector_env(num_envs: int = 64, steps: int = 400) -> dict:
 
     from ...envs.scara import ScaraReachEnv
 
-    episode = int(round(ScaraReachEnv.EPISODE_S * 1000.0))  # control steps (1 kHz, paper_path)
+    episode = int(round(ScaraReachEnv.EPISODE_S * 1000.0))  # control steps (1 kHz, the reach scenario)
     a = np.zeros((num_envs, 3))
 
     def per_step(env):
