@@ -238,7 +238,7 @@ def test_environment_errors_name_the_shipped_scenario_not_a_path():
     with pytest.raises(ValueError) as e:
         gymnasium.make("scara_mj/ScaraReach-v0", control_rate=-5)
     msg = str(e.value)
-    assert msg.startswith("shipped scenario 'paper_path': [sim] control_rate = -5.0") and "site-packages" not in msg
+    assert msg.startswith("shipped scenario 'reach': [sim] control_rate = -5.0") and "site-packages" not in msg
     assert "/" not in msg.split(":")[0]
 
 
