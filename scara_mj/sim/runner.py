@@ -233,6 +233,7 @@ def build_simulation(
     drives: Drives | None = None,
     world: World | None = None,
     reference=None,
+    reuse_plant=None,
     plant: str | None = None,
     **overrides,
 ) -> tuple[Simulation, World]:
@@ -241,7 +242,9 @@ def build_simulation(
     ``controller``: an object (or a class) instead of the scenario's, or :data:`NO_CONTROLLER`
     for none (every step's force then comes from ``Simulation.step(force=...)``); ``physics``:
     "mujoco" or "analytic" instead of ``[sim] physics`` (``plant=``: its deprecated
-    spelling, until the next release); ``plant_params``: the plant's
+    spelling, until the next release); ``reuse_plant``: a plant an
+    earlier build of the same scenario made (``sim.plant``: reused, its reset clears it; an
+    environment's episodes share one arm); ``plant_params``: the plant's
     parameters when they differ from the scenario's (an unknown payload, extra friction);
     ``drives``: DC motors on the MuJoCo arm (the controller then outputs voltages);
     ``world``: a world instead of the scenario's; ``reference``: a reference to track instead
@@ -273,12 +276,15 @@ def build_simulation(
     else:
         ctrl = make_controller(controller) if inspect.isclass(controller) else controller
     world = world.with_params(params)
-    kind = physics or s.physics
+    kind = reuse_plant.kind if reuse_plant is not None else physics or s.physics
     _check_physics(world, kind)
     plan = world.plan()
     check_duration(sc, plan)
-    scene = world.scene(s.physics_rate, s.integrator)
-    pl = make_plant(kind, params, physics_rate=s.physics_rate, integrator=s.integrator, model=scene, drives=drives)
+    if reuse_plant is not None:
+        pl = reuse_plant
+    else:
+        scene = world.scene(s.physics_rate, s.integrator)
+        pl = make_plant(kind, params, physics_rate=s.physics_rate, integrator=s.integrator, model=scene, drives=drives)
     kw: dict[str, Any] = dict(
         duration=s.duration or plan.duration + world.settle_time,
         control_rate=s.control_rate,
