@@ -158,3 +158,12 @@ def test_a_sweep_on_the_pool_after_a_threaded_batch_in_the_same_process(tmp_path
     spec = dataclasses.replace(load_sweep(sweep_path("robustness_random")), samples=4)
     summary = run_sweep(spec, tmp_path / "s", workers=2, progress=False, batch=2)
     assert summary["ok"] == 4 and summary["failed"] == 0
+
+
+def test_run_batch_refuses_what_is_not_a_sequence_of_simulations():
+    from scara_mj import run_batch
+
+    with pytest.raises(TypeError, match=r"^sims: a sequence of Simulation, got NoneType$"):
+        run_batch(None)
+    with pytest.raises(TypeError, match=r"^sims\[0\]: a Simulation, got int$"):
+        run_batch([1])

@@ -370,3 +370,13 @@ def test_viewer_server_refuses_an_empty_host():
 
     with pytest.raises(ValueError, match=r"^host: empty; give 127\.0\.0\.1 \(default\), ::1, or an address"):
         ViewerServer("<p>page</p>", host="", port=0)
+
+
+@pytest.mark.parametrize("typed", ["somewhere/", "."])
+def test_an_output_file_option_given_a_folder_is_refused(tmp_path, monkeypatch, typed):
+    from scara_mj.apps.cli.common import writable_file
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match=r"^--out '.*': a file to write, not a folder"):
+        writable_file(typed, "--out")
+    assert not (tmp_path / "somewhere").exists()

@@ -24,11 +24,12 @@ bench measures both ways).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
 from .._blas import single_threaded_blas
+from .core import Simulation
 from .engine import Stepper, thread_count
 from .errors import SimulationError
 
@@ -56,12 +57,19 @@ def run_batch(sims: Sequence, threads: int | None = None, progress: Callable[[in
 
     Raises
     ------
+    TypeError
+        ``sims`` is not a sequence, or an entry is not a Simulation (naming its index).
     ValueError
         No simulation, two sharing a plant, different control rates, a bad ``threads``.
     """
+    if sims is None or isinstance(sims, (str, bytes)) or not isinstance(sims, Iterable):
+        raise TypeError(f"sims: a sequence of Simulation, got {type(sims).__name__}")
     sims = list(sims)
     if not sims:
         raise ValueError("sims: at least one Simulation")
+    for i, s in enumerate(sims):
+        if not isinstance(s, Simulation):
+            raise TypeError(f"sims[{i}]: a Simulation, got {type(s).__name__}")
     plants = [id(s.plant) for s in sims]
     if len(set(plants)) != len(plants):
         raise ValueError("sims: two simulations share a plant; each needs its own")

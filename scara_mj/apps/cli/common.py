@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import os
 from pathlib import Path
 
 from ...atomic import OutputSet, check_output_path
@@ -139,11 +140,17 @@ def writable_file(path: str | Path, option: str, inputs=(), label: str | None = 
     Raises
     ------
     ValueError
-        One line naming ``option`` and ``path``: it cannot be written (its folder included),
-        it is one of ``inputs``, or another output of the command.
+        One line naming ``option`` and ``path``: it is a folder (or ends with a separator), it
+        cannot be written (its folder included), it is one of ``inputs``, or another output of
+        the command.
     """
     from ...sim.runner import check_out_dir
 
+    typed = str(path)
+    if typed.strip() and (typed.endswith(("/", os.sep)) or Path(typed).is_dir()):
+        raise ValueError(
+            f"{option} {typed!r}: a file to write, not a folder (e.g. {option} {Path(typed) / 'out.json'})"
+        )
     path = check_output_path(path, inputs=command_inputs(*inputs), option=option, outputs=_OUTPUTS.get(), label=label)
     try:
         check_out_dir(path.parent if str(path.parent) else Path("."))
