@@ -2,7 +2,7 @@
 
 Layers, imports going one way (docs/design.md): :mod:`.model` (parameters, kinematics, the
 closed form, MJCF) -> :mod:`.control` (controllers, laws, Riccati solvers, trajectories) ->
-:mod:`.sim` (plants, the step-wise core, log, worlds, scenarios, runner) -> :mod:`.outputs`
+:mod:`.sim` (plants, the step-wise core, log, worlds, scenarios and their runs) -> :mod:`.outputs`
 (video, figures, reports) -> :mod:`.studies` (benchmarks, sweeps, the standard cycle,
 identification) -> :mod:`.apps` (the command line, the demo).
 
@@ -50,13 +50,13 @@ _API = {
     "Plant": "scara_mj.sim.plants",
     "make_plant": "scara_mj.sim.plants",
     "Hook": "scara_mj.sim.hooks",
-    "World": "scara_mj.sim.worlds",
-    "register_world": "scara_mj.sim.worlds",
-    "Scenario": "scara_mj.sim.scenario",
-    "load_scenario": "scara_mj.sim.scenario",
-    "scenario_from_dict": "scara_mj.sim.scenario",
-    "run": "scara_mj.sim.runner",
-    "run_scenario": "scara_mj.sim.runner",
+    "World": "scara_mj.sim.worlds.base",
+    "register_world": "scara_mj.sim.worlds.base",
+    "Scenario": "scara_mj.sim.scenario.data",
+    "load_scenario": "scara_mj.sim.scenario.load",
+    "scenario_from_dict": "scara_mj.sim.scenario.load",
+    "run": "scara_mj.sim.scenario.running",
+    "run_scenario": "scara_mj.sim.scenario.running",
     "check_plugin": "scara_mj.sim.plugin_check",
     "SimulationError": "scara_mj.sim.errors",
     "ControllerError": "scara_mj.sim.errors",

@@ -12,9 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from scara_mj.atomic import atomic_write_text
-from scara_mj.sim import runner
-from scara_mj.sim.pickplace import world_from_scenario
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import load_scenario, run
+from scara_mj.sim.worlds.pickplace import world_from_scenario
 
 SETUPS = [
     ("RK4", 2000.0, False),
@@ -28,11 +27,11 @@ SETUPS = [
 def main(out="renders/physics_accuracy.json") -> int:
     sc = load_scenario(Path(__file__).resolve().parents[1] / "scara_mj" / "scenarios" / "pick_and_place.toml")
     w = world_from_scenario(sc)
-    ref = runner.run(sc, world=dataclasses.replace(w, physics_rate=20000.0))
+    ref = run(sc, world=dataclasses.replace(w, physics_rate=20000.0))
     rows, logs = [], {}
     print(f"{'physics':<34}{'max |q - q_ref| (rad, rad, m)':<36}{'tool [mm]':>10}{'real time':>11}")
     for integ, rate, sleep in SETUPS:
-        log = runner.run(sc, world=dataclasses.replace(w, integrator=integ, physics_rate=rate, sleep=sleep))
+        log = run(sc, world=dataclasses.replace(w, integrator=integ, physics_rate=rate, sleep=sleep))
         dq = np.abs(log.q - ref.q).max(axis=0)
         dtool = float(np.abs(log.tool - ref.tool).max())
         row = {

@@ -129,16 +129,15 @@ def main(argv=None) -> int:
     from scara_mj.atomic import atomic_write_json
     from scara_mj.model.identify import derivatives, emulate_sensors, identify, make_consistent, to_params
     from scara_mj.scenarios import scenario_path
-    from scara_mj.sim import runner
-    from scara_mj.sim.scenario import load_scenario
+    from scara_mj.sim.scenario import load_scenario, run
     from scara_mj.studies.identification import check_prediction, robot_with_friction
 
     truth = robot_with_friction("paper")
     exc = load_scenario(scenario_path("excitation"))
     prior = exc.params
-    log = runner.run(exc.with_plant(truth))
+    log = run(exc.with_plant(truth))
     q, tau = emulate_sensors(prior, log.q, log.tau, force_noise=0.002, seed=0)
-    val = runner.run(load_scenario(scenario_path("validation_path")).with_plant(truth))
+    val = run(load_scenario(scenario_path("validation_path")).with_plant(truth))
     qv, tv = emulate_sensors(prior, val.q, val.tau, force_noise=0.002, seed=1)
 
     t0 = time.perf_counter()

@@ -15,11 +15,10 @@ from scara_mj.control.trajectory import Hold, Trajectory
 from scara_mj.model import closed_form as cf
 from scara_mj.model.params import preset
 from scara_mj.scenarios import scenario_path, sweep_path
-from scara_mj.sim import runner
 from scara_mj.sim.batch import run_batch, thread_count
 from scara_mj.sim.core import Simulation
 from scara_mj.sim.errors import SimulationError
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import build_simulation, load_scenario
 
 FIELDS = ("t", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau_cmd", "tau", "tool", "saturated")
 
@@ -78,7 +77,7 @@ def _sims(seed0: int = 0):
     out = []
     for i, c in enumerate(["sdre", "lqr", "pd", "computed_torque", "sdre", "pd"]):
         settings = {"integral": True} if i >= 4 else {}
-        s, _ = runner.build_simulation(
+        s, _ = build_simulation(
             sc.with_controller(c, settings),
             plant_params=sc.params.with_payload(0.02 * i),
             seed=seed0 + i,
@@ -87,7 +86,7 @@ def _sims(seed0: int = 0):
         )
         out.append(s)
     pp = load_scenario(scenario_path("pick_and_place"))  # hooks: grasp and release events
-    out.append(runner.build_simulation(pp, seed=seed0)[0])
+    out.append(build_simulation(pp, seed=seed0)[0])
     out.append(Simulation(preset("paper"), PluginPD(), Trajectory([Hold([0.2, 0.3, 0.1], 0.3)]), seed=seed0))
     out.append(Simulation(preset("paper"), PythonPD(), Trajectory([Hold([0.2, 0.3, 0.1], 0.3)]), seed=seed0))
     return out

@@ -183,8 +183,7 @@ import scara_mj
 import scara_mj.studies.bench as bench
 import scara_mj.studies.sweep as sweep
 from scara_mj.scenarios import resolve_scenario
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import load_scenario, paper_scenarios
 
 
 class Stop(Exception):
@@ -213,7 +212,7 @@ for name in shipped_sweeps():  # as `scara-mj sweep NAME` loads them
     spec = sweep.load_sweep(resolve_sweep(name))
     load_scenario(spec.scenario)
 load_scenario(resolve_scenario("pick_and_place"))  # the demo's scenario
-runner.paper_scenarios()  # the demo's and compare's experiments
+paper_scenarios()  # the demo's and compare's experiments
 print(json.dumps({
     "package": os.path.realpath(Path(scara_mj.__file__).parent),
     "sweeps": shipped_sweeps(),

@@ -16,12 +16,11 @@ from scara_mj.apps import cli
 from scara_mj.model.drives import pololu_37d_drives, with_drives
 from scara_mj.model.mjcf import mjcf_text
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
 from scara_mj.sim.core import Simulation
 from scara_mj.sim.errors import SimulationUnstable
 from scara_mj.sim.log import SimLog
 from scara_mj.sim.plants import MotorPlant, MujocoPlant
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import build_simulation, load_scenario, run
 from scara_mj.studies.sweep import run_sample, run_samples
 
 W = mujoco.mjtWarning
@@ -112,7 +111,7 @@ def _check_against_mujoco(e: SimulationUnstable, sc) -> None:
 def test_a_blow_up_stops_the_run_at_mujocos_first_warning(stiff, engine, capfd):
     sc = load_scenario(stiff)
     with pytest.raises(SimulationUnstable) as ei:
-        runner.run(sc, engine=engine)
+        run(sc, engine=engine)
     e = ei.value
     assert e.log.meta["engine"] == engine
     # MuJoCo's own print (and its MUJOCO_LOG.TXT) would say it a second time: none
@@ -124,7 +123,7 @@ def test_a_blow_up_stops_the_run_at_mujocos_first_warning(stiff, engine, capfd):
 
 @pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_a_run_that_blew_up_stays_stopped_until_reset(stiff, engine):
-    sim, _ = runner.build_simulation(load_scenario(stiff), engine=engine)
+    sim, _ = build_simulation(load_scenario(stiff), engine=engine)
     with pytest.raises(SimulationUnstable) as first:
         sim.step(50)
     k = sim.k
@@ -176,7 +175,7 @@ def test_a_blown_up_sample_is_a_failed_row_with_the_reason(stiff):
     # the same first warning as plain MuJoCo for that sample (no damping added)
     sc = load_scenario(stiff)
     with pytest.raises(SimulationUnstable) as ei:
-        runner.run(sc)
+        run(sc)
     assert batched[0]["error"] == f"SimulationUnstable: {ei.value}"
     _check_against_mujoco(ei.value, sc)
 
@@ -271,7 +270,7 @@ def test_a_stable_run_is_mujocos_physics_bit_for_bit(engine, tmp_path):
     MuJoCo's trajectory under the logged forces, to the last bit, at the shipped rates (two
     RK4 substeps a control step: the Python plant takes them one at a time)."""
     sc = load_scenario(scenario_path("paper_fixed_point"))
-    sim, _ = runner.build_simulation(sc, duration=0.05, engine=engine)
+    sim, _ = build_simulation(sc, duration=0.05, engine=engine)
     log = sim.run()
     assert log.meta["engine"] == engine and len(log) == 50
     s = sc.sim

@@ -12,8 +12,8 @@ from scara_mj.control.riccati import CareStats, care_residual, is_controllable, 
 from scara_mj.control.trajectory import Hold, Quintic, Trajectory
 from scara_mj.model.dynamics import AnalyticModel
 from scara_mj.model.params import preset
-from scara_mj.sim import ControllerError, runner, simulate
-from scara_mj.sim.scenario import load_scenario, scenario_from_dict
+from scara_mj.sim import ControllerError, simulate
+from scara_mj.sim.scenario import load_scenario, run, scenario_from_dict
 
 P = preset("paper")
 M = AnalyticModel(P)
@@ -120,7 +120,7 @@ def test_paper_structure_two_loops_runs():
     assert K.shape == (3, 6)
     assert np.all(K[:2, [2, 5]] == 0) and np.all(K[2, [0, 1, 3, 4]] == 0)  # decoupled link 3
     sc = load_scenario("scenarios/paper_fixed_point.toml").with_controller("sdre", {"structure": "paper"})
-    log = runner.run(sc)
+    log = run(sc)
     assert np.abs(log.q[-1] - log.q_ref[-1]).max() < 1e-3
 
 
@@ -191,7 +191,7 @@ def test_external_controller_via_entry_point(tmp_path, monkeypatch):
             "sim": {"duration": 2.0},
         }
     )
-    log = runner.run(sc)
+    log = run(sc)
     assert log.meta["controller"] == "HoldStill"
     assert np.abs(log.q[-1] - [0.3, 0.2, 0.08]).max() < 5e-3
     # and as a "module:Class" string

@@ -74,13 +74,13 @@ def test_a_zero_residual_reproduces_the_sdre_run():
 
 
 def test_a_zero_residual_reproduces_the_pick_and_place_run():
-    from scara_mj.sim import runner
+    from scara_mj.sim.scenario import run
 
     env = gymnasium.make("scara_mj/ScaraPickPlace-v0", action_mode="residual").unwrapped
     env.reset(seed=0)
     for _ in range(2500):  # past the first grasp (at 1.4 s)
         env.step(np.zeros(3))
-    ref = runner.run(env.scenario, duration=2.5, seed=env.sim.seed)
+    ref = run(env.scenario, duration=2.5, seed=env.sim.seed)
     np.testing.assert_allclose(env.sim.log.q, ref.q, rtol=0, atol=1e-9)
     assert env.sim.events and env.sim.events[0]["kind"] == "grasp" and env.sim.events[0]["ok"]
 

@@ -22,9 +22,8 @@ from scara_mj.control.trajectory_types import TRAJECTORY_TYPES
 from scara_mj.model.kinematics import tool_position
 from scara_mj.model.params import preset
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
 from scara_mj.sim.core import Simulation
-from scara_mj.sim.scenario import load_scenario, scenario_from_dict
+from scara_mj.sim.scenario import load_scenario, run, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "scara_mj_plugin_example"
@@ -72,7 +71,7 @@ def test_a_controller_using_every_hook_in_both_engines(example):
             changes.append((change, model.payload_mass, c.model is model)),
             type(c).update_model(c, model, change),
         )
-        logs[engine] = runner.run(sc, controller=c, engine=engine)
+        logs[engine] = run(sc, controller=c, engine=engine)
         ctrls[engine] = (c, changes)
         assert logs[engine].meta["engine"] == engine
     a, b = logs["python"], logs["compiled"]
@@ -210,9 +209,16 @@ def _imports(module_file: Path) -> set[str]:
     return out
 
 
-def test_runner_demo_cli_know_no_world_by_name():
+def test_the_scenario_rooms_demo_cli_know_no_world_by_name():
     pkg = ROOT / "scara_mj"
-    for f in (pkg / "sim" / "runner.py", pkg / "apps" / "demo.py", *sorted((pkg / "apps" / "cli").glob("*.py"))):
+    rooms = sorted((pkg / "sim" / "scenario").glob("*.py"))
+    assert len(rooms) >= 8  # the scenario's modules are where they are looked for
+    for f in (
+        *rooms,
+        pkg / "sim" / "runner.py",
+        pkg / "apps" / "demo.py",
+        *sorted((pkg / "apps" / "cli").glob("*.py")),
+    ):
         imported = _imports(f)
         assert not imported & {"pickplace", "inspection", "PickPlaceWorld", "InspectionWorld"}, f
         assert "is_pick_and_place" not in f.read_text(), f
@@ -311,7 +317,7 @@ def test_a_trajectory_type_registered_from_outside(example, tmp_path):
                 "trajectory": {"type": "my_circle", "q0": [0.0, 1.3, 0.05], "centre": [0.13, 0.14], "duration": 2.0},
             }
         )
-        log = runner.run(sc)
+        log = run(sc)
         ref = np.array([tool_position(P, q) for q in log.q_ref])
         centre = np.array([0.13, 0.14])
         r = np.hypot(*(ref[:, :2] - centre).T)
@@ -508,7 +514,7 @@ def test_an_update_model_override_without_super_keeps_the_model_current(tmp_path
             orig(model, change),
             seen.append((c.model.payload_mass, c.payload_mass, c.seen)),
         )
-        runner.run(sc, controller=c)
+        run(sc, controller=c)
         assert seen == [(0.1, 0.1, 1), (0.0, 0.0, 2)]
     finally:
         sys.path.remove(str(tmp_path))
@@ -519,7 +525,7 @@ def test_a_class_is_accepted_where_a_controller_is(tmp_path):
     from scara_mj.control.controllers.pd import PDGravityController
 
     sc = load_scenario(scenario_path("paper_fixed_point"))
-    log = runner.run(sc, controller=PDGravityController, duration=0.05)
+    log = run(sc, controller=PDGravityController, duration=0.05)
     assert log.meta["controller"] == "pd" and len(log.t) == 50
     log = Simulation(P, PDGravityController, Trajectory([Hold([0.1, 0.2, 0.05], 0.02)])).run()
     assert log.meta["controller"] == "pd"
@@ -529,8 +535,8 @@ def test_the_compiled_engine_is_the_reference_law_to_1e11_rad_for_every_builtin(
     """The split of the core kept the engines' agreement (the earlier tests' rule)."""
     sc = load_scenario(scenario_path("paper_path"))
     for name in ("pd", "computed_torque", "lqr", "sdre"):
-        a = runner.run(sc.with_controller(name), engine="python", duration=0.5)
-        b = runner.run(sc.with_controller(name), engine="compiled", duration=0.5)
+        a = run(sc.with_controller(name), engine="python", duration=0.5)
+        b = run(sc.with_controller(name), engine="compiled", duration=0.5)
         assert b.meta["engine"] == "compiled"
         assert np.abs(a.q - b.q).max() <= 1e-11, name
 

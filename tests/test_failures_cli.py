@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from scara_mj.apps import cli
-from scara_mj.sim import runner
+from scara_mj.atomic import LOCK_NAME
+from scara_mj.sim.scenario import run
 
 USER_CTRLS = """
 import numpy as np
@@ -125,7 +126,7 @@ def test_render_refuses_non_finite_positions(tmp_path, capsys):
     from scara_mj.scenarios import scenario_path
     from scara_mj.sim.scenario import load_scenario
 
-    log = runner.run(load_scenario(scenario_path("pick_and_place_fast")), duration=0.05)
+    log = run(load_scenario(scenario_path("pick_and_place_fast")), duration=0.05)
     log.qpos_full[10:, 0] = np.nan
     log.save_npz(tmp_path / "nan.npz")
     code, err = _run(["render", tmp_path / "nan.npz", "--out", tmp_path / "v.mp4", "--no-progress"], capsys)
@@ -171,7 +172,7 @@ def test_two_runs_on_one_folder_are_refused(tmp_path, capsys):
     out.mkdir()
     other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
-        (out / runner.LOCK_NAME).write_text(str(other.pid))
+        (out / LOCK_NAME).write_text(str(other.pid))
         code, err = _run(["simulate", "paper_fixed_point", "--out", out, "--no-progress"], capsys)
         assert code == 2 and f"in use by another scara-mj run (pid {other.pid})" in err
     finally:
@@ -179,7 +180,7 @@ def test_two_runs_on_one_folder_are_refused(tmp_path, capsys):
         other.wait()
     # The run that held the lock is gone: its lock is taken over.
     code, _ = _run(["simulate", "paper_fixed_point", "--out", out, "--no-progress"], capsys)
-    assert code == 0 and not (out / runner.LOCK_NAME).exists()
+    assert code == 0 and not (out / LOCK_NAME).exists()
 
 
 def test_simulate_by_name_and_its_verdict(tmp_path, capsys):

@@ -14,9 +14,8 @@ from scara_mj.control.riccati import care_residual
 from scara_mj.control.sdre_kernel import sdc_kernel
 from scara_mj.model.dynamics import AnalyticModel
 from scara_mj.model.params import preset, random_params
-from scara_mj.sim import runner
-from scara_mj.sim.pickplace import world_from_scenario
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import load_scenario, run
+from scara_mj.sim.worlds.pickplace import world_from_scenario
 
 P = preset("paper")
 
@@ -168,7 +167,7 @@ def test_every_gain_along_a_closed_loop_run_is_certified():
     from scara_mj.control.sdre_kernel import SdreWorkspace, sdc_constants, sdre_gains_along
 
     sc = load_scenario("scenarios/pick_and_place_fast.toml")
-    log = runner.run(sc, duration=3.0)
+    log = run(sc, duration=3.0)
     qs, qds = log.q, log.qd
     model = AnalyticModel(P)
     cst = sdc_constants(model)

@@ -22,11 +22,11 @@ from scara_mj.control.trajectory import CartesianLine, Hold, Quintic, Trajectory
 from scara_mj.model.drives import pololu_37d_drives, with_drives
 from scara_mj.model.dynamics import AnalyticModel
 from scara_mj.model.params import preset
-from scara_mj.sim import AnalyticPlant, ControllerError, MujocoPlant, runner, simulate
+from scara_mj.sim import AnalyticPlant, ControllerError, MujocoPlant, simulate
 from scara_mj.sim.engine import first_step_at as _first_step_at
-from scara_mj.sim.pickplace import world_from_scenario
 from scara_mj.sim.plants import MotorPlant
-from scara_mj.sim.scenario import load_scenario, scenario_from_dict
+from scara_mj.sim.scenario import load_scenario, run, scenario_from_dict
+from scara_mj.sim.worlds.pickplace import world_from_scenario
 
 P = preset("paper")
 TRAJ = Trajectory(
@@ -290,7 +290,7 @@ def fast_runs():
     out = {}
     for sleep in (False, True):
         for engine in ("python", "compiled") if sleep else ("compiled",):
-            out[(sleep, engine)] = runner.run(sc, world=replace(w, sleep=sleep), engine=engine)
+            out[(sleep, engine)] = run(sc, world=replace(w, sleep=sleep), engine=engine)
     return out
 
 

@@ -12,13 +12,14 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+from scara_mj.atomic import LOCK_NAME
 from scara_mj.control.trajectory import Quintic, Trajectory
 from scara_mj.model.linearize import holding_force, linearize
 from scara_mj.model.params import preset
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
 from scara_mj.sim.core import Simulation
 from scara_mj.sim.log import compute_metrics
+from scara_mj.sim.scenario import load_scenario, run
 
 SCRIPT = Path(sys.executable).with_name("scara-mj")
 P = preset("paper")
@@ -248,7 +249,7 @@ def test_a_dead_runs_temporaries_are_removed_when_its_folder_is_taken_over(tmp_p
     dead = subprocess.run(
         [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
     ).stdout.strip()  # a pid that has exited
-    (out / runner.LOCK_NAME).write_text(dead)
+    (out / LOCK_NAME).write_text(dead)
     left = [out / f".video.{dead}.tmp.mp4", out / f".log.npz.{dead}.tmp"]
     for p in left:
         p.write_bytes(b"half a file")
@@ -358,7 +359,7 @@ def test_the_overview_camera_frames_the_task(tmp_path):
 
     from scara_mj.outputs.render import LiveRenderer, model_for_log, project, task_points
 
-    log = runner.run(runner.load_scenario(scenario_path("pick_and_place_fast")), duration=2.0)
+    log = run(load_scenario(scenario_path("pick_and_place_fast")), duration=2.0)
     model, params = model_for_log(log)
     pts = task_points(log, params)
     live = LiveRenderer(model, 320, 240, "overview", "fast", frame=pts)

@@ -19,9 +19,8 @@ from scara_mj.model.identify import consistency, emulate_sensors, identify, make
 from scara_mj.model.params import load_params
 from scara_mj.model.regressor import PARAMETERS, inverse_dynamics_many, regressor
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
-from scara_mj.sim.pickplace import world_from_scenario
-from scara_mj.sim.scenario import load_scenario, scenario_trajectory
+from scara_mj.sim.scenario import load_scenario, run, scenario_trajectory
+from scara_mj.sim.worlds.pickplace import world_from_scenario
 from scara_mj.studies.identification import check_prediction, identify_log, read_log
 
 DRIVE, SENSOR = 0.002, 0.0002
@@ -30,7 +29,7 @@ DRIVE, SENSOR = 0.002, 0.0002
 @pytest.fixture(scope="module")
 def excitation_run():
     sc = load_scenario(scenario_path("excitation"))
-    return sc, runner.run(sc)
+    return sc, run(sc)
 
 
 def _fit(sc, log, level, seed):
@@ -128,7 +127,7 @@ def test_identified_model_predicts_the_pick_and_place_plan_within_2_percent(exci
 def test_identify_command_writes_a_file_that_model_and_validate_accept(excitation_run, tmp_path, capsys):
     sc, log = excitation_run
     log.save_npz(tmp_path / "exc.npz")
-    check = runner.run(load_scenario(scenario_path("paper_path")))
+    check = run(load_scenario(scenario_path("paper_path")))
     check.save_npz(tmp_path / "check.npz")
     out, rep = tmp_path / "id.toml", tmp_path / "report.json"
     code = main(
@@ -236,7 +235,7 @@ def test_simulate_runs_a_scenario_on_an_identified_parameter_file(excitation_run
 
 def test_a_weakly_exciting_log_and_a_prior_of_another_robot_are_refused(excitation_run):
     sc, log = excitation_run
-    settle = runner.run(load_scenario(scenario_path("paper_fixed_point")))
+    settle = run(load_scenario(scenario_path("paper_fixed_point")))
     with pytest.raises(
         ValueError, match=r"not exciting enough: the regressor is ill-conditioned \(condition .*at most 1e\+04"
     ):

@@ -24,8 +24,7 @@ from scara_mj.model.identify import emulate_sensors, identify, make_consistent, 
 from scara_mj.model.mjcf import build_model
 from scara_mj.model.params import params_toml, preset
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import load_scenario, scenario_from_dict
+from scara_mj.sim.scenario import load_scenario, run, scenario_from_dict
 from scara_mj.studies.identification import check_prediction, closed_loop_tracking, identify_log, robot_with_friction
 
 NOISE = 0.002
@@ -54,7 +53,7 @@ def runs():
     for name, (scen, make) in ROBOTS.items():
         sc = load_scenario(scenario_path(scen))
         truth = make()
-        out[name] = (sc, truth, runner.run(sc.with_plant(truth)))
+        out[name] = (sc, truth, run(sc.with_plant(truth)))
     return out
 
 
@@ -153,7 +152,7 @@ def test_a_misfit_is_reported_naming_the_joint_and_the_region(runs, tmp_path):
 def test_forces_on_an_unseen_trajectory_within_1_percent_where_the_joints_move(runs):
     sc, truth, log = runs["paper_friction"]
     p = to_params(make_consistent(_fit(sc, log, 0), sc.params), sc.params)
-    val = runner.run(load_scenario(scenario_path("validation_path")).with_plant(truth))
+    val = run(load_scenario(scenario_path("validation_path")).with_plant(truth))
     q, tau = emulate_sensors(sc.params, val.q, val.tau, force_noise=NOISE, seed=1)
     c = check_prediction(p, val.t, q, tau)
     assert max(c["relative_rms_error"]) < 0.01, c["relative_rms_error"]
@@ -206,9 +205,9 @@ def test_a_scenario_with_a_plant_table_simulates_that_robot_under_the_model_it_n
     data["plant"].pop("name")
     s = scenario_from_dict(data, source="plant.toml")
     assert s.plant_params == truth.replace(name=s.plant_params.name) and s.params == preset("paper")
-    a = runner.run(s)
-    b = runner.run(s.with_params(truth).with_plant(None))
-    c = runner.run(s.with_plant(None))
+    a = run(s)
+    b = run(s.with_params(truth).with_plant(None))
+    c = run(s.with_plant(None))
     assert not np.allclose(a.q, b.q) and not np.allclose(a.q, c.q)  # plant != model, and plant matters
     # the log says which robot was simulated and which model the controller had
     assert a.meta["params_values"] == s.plant_params.to_dict()

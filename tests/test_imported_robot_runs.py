@@ -21,8 +21,7 @@ from scara_mj.model.identify import identify
 from scara_mj.model.importer import import_robot
 from scara_mj.model.params import load_params, params_toml
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import load_scenario, run
 from scara_mj.studies.identification import identify_log
 
 
@@ -50,7 +49,7 @@ def test_simulation_control_and_identification_on_an_imported_robot(imported, tm
     assert abs(p.link2_com_lateral) > 1e-3 and imported.source["locked"] == ["jw"]
     sc = load_scenario(scenario_path("excitation")).with_params(p)
     sc = dataclasses.replace(sc, trajectory={**sc.trajectory, "cycles": 1})
-    log = runner.run(sc)  # MuJoCo plant of the imported parameters, SDRE on their closed form
+    log = run(sc)  # MuJoCo plant of the imported parameters, SDRE on their closed form
     assert len(log.t) > 1000 and np.all(np.isfinite(log.q))
     assert not log.saturated.any()
     track = np.abs(log.q - log.q_ref).max(axis=0)

@@ -21,9 +21,8 @@ import pytest
 
 from scara_mj.apps import cli
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
 from scara_mj.sim.errors import SimulationError
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import load_scenario, run
 
 ARTIFACTS = Path(__file__).parent / "artifacts"
 
@@ -31,7 +30,7 @@ ARTIFACTS = Path(__file__).parent / "artifacts"
 @pytest.fixture(scope="module")
 def path_log():
     """2.5 s of the paper's path on the analytic plant: 2500 rows at 1 kHz."""
-    return runner.run(load_scenario(scenario_path("paper_path")).with_sim(plant="analytic"))
+    return run(load_scenario(scenario_path("paper_path")).with_sim(plant="analytic"))
 
 
 @pytest.fixture(scope="module")
@@ -189,7 +188,7 @@ def test_the_viewer_shows_the_whole_run_of_a_log_with_non_finite_rows_and_says_w
 def test_render_to_a_gif_writes_the_size_asked_for(tmp_path, capsys):
     import imageio.v3 as iio
 
-    log = runner.run(load_scenario(scenario_path("paper_fixed_point")).with_sim(plant="analytic"), duration=0.5)
+    log = run(load_scenario(scenario_path("paper_fixed_point")).with_sim(plant="analytic"), duration=0.5)
     log.save_npz(tmp_path / "log.npz")
     gif = tmp_path / "v.gif"
     code = cli.main(["render", str(tmp_path / "log.npz"), "--out", str(gif), "--size", "320x240", "--no-progress"])
@@ -206,7 +205,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 @pytest.fixture(scope="module")
 def time_optimal_log():
-    return runner.run(load_scenario(scenario_path("pick_and_place_time_optimal")))
+    return run(load_scenario(scenario_path("pick_and_place_time_optimal")))
 
 
 FLAKY = """
@@ -236,7 +235,7 @@ def failed_log(tmp_path_factory):
     sys.path.insert(0, str(d))
     try:
         with pytest.raises(SimulationError) as e:
-            runner.run(load_scenario(d / "flaky.toml"))
+            run(load_scenario(d / "flaky.toml"))
     finally:
         sys.path.remove(str(d))
         sys.modules.pop("flaky_viewer_ctrl", None)

@@ -10,8 +10,7 @@ from pathlib import Path
 
 from scara_mj.atomic import to_json
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import load_scenario, run, run_scenario, scenario_metrics
 
 DOC = (Path(__file__).resolve().parents[1] / "docs" / "metrics.md").read_text()
 DOCUMENTED = set(re.findall(r"^\| `([a-zA-Z_]+)`", DOC, re.M)) | {"pick", "target"}
@@ -26,12 +25,12 @@ def _fields(m: dict) -> set[str]:
 
 def test_every_metrics_field_is_documented():
     sc = load_scenario(scenario_path("paper_fixed_point"))
-    _, m = runner.run_scenario(sc, None)
+    _, m = run_scenario(sc, None)
     # cut short from Python (a scenario's [sim] duration may not be shorter than its plan)
     pp = load_scenario(scenario_path("pick_and_place_fast"))
-    mp = runner.scenario_metrics(pp, runner.run(pp, duration=0.3))
+    mp = scenario_metrics(pp, run(pp, duration=0.3))
     to = load_scenario(scenario_path("standard_cycle"))
-    mt = runner.scenario_metrics(to, runner.run(to, duration=0.2))
+    mt = scenario_metrics(to, run(to, duration=0.2))
     assert mp["stopped_before_plan_end"] and mt["stopped_before_plan_end"] and not m["stopped_before_plan_end"]
     fields = _fields(m) | _fields(mp) | _fields(mt) | set(mp["objects"][0]) | set(mt["plan_limits"]) | {"failed"}
     assert fields - DOCUMENTED == set()

@@ -7,10 +7,10 @@ from scara_mj.control.controllers.motor import CascadeController, VoltageSDRECon
 from scara_mj.model.drives import Motor, pololu_37d_drives, with_drives
 from scara_mj.model.params import preset
 from scara_mj.model.validate import cross_validate
-from scara_mj.sim import compute_metrics, runner, simulate
+from scara_mj.sim import compute_metrics, simulate
 from scara_mj.sim.log import motor_metrics
 from scara_mj.sim.plants import MotorPlant
-from scara_mj.sim.scenario import load_scenario, scenario_trajectory
+from scara_mj.sim.scenario import load_scenario, run, scenario_trajectory
 
 DR = pololu_37d_drives()
 
@@ -67,7 +67,7 @@ def test_pi6_path_with_motors_within_limits(make):
 
 def test_pick_and_place_with_motors_places_every_object():
     sc = load_scenario("scenarios/pick_and_place.toml")
-    log = runner.run(sc, controller=CascadeController(DR, "sdre"), drives=DR)
+    log = run(sc, controller=CascadeController(DR, "sdre"), drives=DR)
     for o in log.meta["objects"]:
         assert o["placed"] and o["placement_error_m"] < 0.005, o
     mm = motor_metrics(log.motor_plant, 1e-3)

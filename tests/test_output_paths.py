@@ -61,11 +61,10 @@ def log_bytes(tmp_path_factory) -> bytes:
 def exc_bytes(tmp_path_factory) -> bytes:
     """The bytes of a log identify accepts: the first 5 s of the shipped excitation."""
     from scara_mj.scenarios import scenario_path
-    from scara_mj.sim import runner
-    from scara_mj.sim.scenario import load_scenario
+    from scara_mj.sim.scenario import load_scenario, run
 
     path = tmp_path_factory.mktemp("excitation") / "log.npz"
-    runner.run(load_scenario(scenario_path("excitation")), duration=5.0).save_npz(path)
+    run(load_scenario(scenario_path("excitation")), duration=5.0).save_npz(path)
     return path.read_bytes()
 
 

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from scara_mj.apps import cli
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import load_scenario, scenario_from_dict
+from scara_mj.sim.scenario import load_scenario, run, scenario_from_dict
 
 ONE = {
     "name": "one_box",
@@ -20,7 +19,7 @@ ONE = {
 @pytest.fixture(scope="module")
 def demo_log():
     sc = load_scenario("scenarios/pick_and_place.toml")
-    return sc, runner.run(sc)
+    return sc, run(sc)
 
 
 def test_every_object_within_5mm_under_sdre(demo_log):
@@ -55,10 +54,10 @@ def test_grasp_holds_object_rigidly_at_the_tool(demo_log):
 
 
 def test_payload_knowledge_switch_changes_tracking():
-    known = runner.run(scenario_from_dict(ONE))
+    known = run(scenario_from_dict(ONE))
     raw = copy.deepcopy(ONE)
     raw["trajectory"]["payload_known"] = False
-    unknown = runner.run(scenario_from_dict(raw))
+    unknown = run(scenario_from_dict(raw))
     ek = np.abs(known.q[:, 2] - known.q_ref[:, 2]).max()
     eu = np.abs(unknown.q[:, 2] - unknown.q_ref[:, 2]).max()
     assert eu > 3 * ek  # the quill sags under the unmodelled 0.1 kg
@@ -85,7 +84,7 @@ def test_bad_pick_and_place_input_is_refused_before_running(objects, needle):
     raw = copy.deepcopy(ONE)
     raw["trajectory"]["objects"] = objects
     sc = scenario_from_dict(raw, source="bad.toml")
-    from scara_mj.sim.pickplace import world_from_scenario
+    from scara_mj.sim.worlds.pickplace import world_from_scenario
 
     with pytest.raises(ValueError, match=needle):
         world_from_scenario(sc)

@@ -18,9 +18,8 @@ import pytest
 
 from scara_mj._numba import COMPILING_NOTICE
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
 from scara_mj.sim.errors import ControllerError
-from scara_mj.sim.scenario import load_scenario, scenario_controller
+from scara_mj.sim.scenario import load_scenario, run, scenario_controller
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "scara_mj_plugin_example"
@@ -264,8 +263,8 @@ def test_a_kernel_that_is_not_its_call_is_named_at_the_first_step_and_joint(kern
     from scara_mj.sim.plugin_check import PluginMismatch
 
     sc = load_scenario(scenario_path("paper_path"))
-    a = runner.run(sc, controller=kern.OtherGains(), engine="python", duration=0.01)
-    b = runner.run(sc, controller=kern.OtherGains(), engine="compiled", duration=0.01)
+    a = run(sc, controller=kern.OtherGains(), engine="python", duration=0.01)
+    b = run(sc, controller=kern.OtherGains(), engine="compiled", duration=0.01)
     # the truth, from the two engines run apart: the first step and joint whose command differs
     bad = np.abs(a.tau_cmd - b.tau_cmd) > 1e-9 * np.maximum(1.0, np.abs(a.tau_cmd))
     k, i = np.argwhere(bad)[0]
@@ -290,14 +289,14 @@ def test_check_plugin_from_the_command_line(tmp_path):
 def test_diagnostic_names_that_differ_between_the_engines_are_refused(kern, engine):
     sc = load_scenario(scenario_path("paper_path"))
     with pytest.raises(ValueError) as e:
-        runner.run(sc, controller=kern.DiagMismatch(), engine=engine, duration=0.01)
+        run(sc, controller=kern.DiagMismatch(), engine=engine, duration=0.01)
     assert "diagnostics() gives ('calls',) but its PluginLaw.diag_names are ('steps',)" in str(e.value)
 
 
 def test_a_kernel_that_raises_in_the_compiled_engine_stops_the_run(kern, tmp_path):
     sc = load_scenario(scenario_path("paper_path"))
     with pytest.raises(ControllerError) as e:  # main: the run went on, printing "Exception ignored"
-        runner.run(sc, controller=kern.Raising(), engine="compiled", duration=0.1)
+        run(sc, controller=kern.Raising(), engine="compiled", duration=0.1)
     msg = str(e.value)
     assert "its compiled kernel raised ValueError: kernel gave up" in msg
     assert f"(at {tmp_path / 'kern_ctrl.py'}:{line_of(KERNEL_MODULE, 'here: kernel')}, in raising)" in msg
@@ -444,7 +443,7 @@ def test_a_raising_kernel_keeps_the_log_up_to_the_step_that_raised_as_python_doe
     logs, msgs = {}, {}
     for engine in ("python", "compiled"):
         with pytest.raises(ControllerError) as e:
-            runner.run(sc, controller=kexc.FastPD(), engine=engine, duration=0.2)
+            run(sc, controller=kexc.FastPD(), engine=engine, duration=0.2)
         logs[engine], msgs[engine] = e.value.log, str(e.value)
     a, b = logs["python"], logs["compiled"]
     # t > 0.05 first at step 51 (dt = 1 ms): steps 0 .. 50 completed (main: 0 rows, nothing saved)

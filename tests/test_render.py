@@ -11,8 +11,7 @@ import pytest
 
 from scara_mj.apps import cli
 from scara_mj.outputs.render import RenderError, VideoOptions, ensure_gl_backend, render_log
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import scenario_from_dict
+from scara_mj.sim.scenario import run, scenario_from_dict
 
 TINY = {
     "name": "tiny",
@@ -28,7 +27,7 @@ TINY = {
 @pytest.fixture(scope="module")
 def short_log():
     sc = scenario_from_dict(TINY)
-    return runner.run(sc, duration=1.0)
+    return run(sc, duration=1.0)
 
 
 def test_gl_backend_is_egl_unless_the_user_chose_and_the_environment_is_left_alone(monkeypatch):
@@ -44,11 +43,10 @@ def test_a_video_without_MUJOCO_GL_renders_headless_and_changes_no_variable(tmp_
     EGL context, and the process environment stays as it was."""
     code = textwrap.dedent(f"""
         import os
-        from scara_mj.sim import runner
-        from scara_mj.sim.scenario import scenario_from_dict
+        from scara_mj.sim.scenario import run, scenario_from_dict
         from scara_mj.outputs.render import render_log, VideoOptions
         before = dict(os.environ)
-        log = runner.run(scenario_from_dict({{"trajectory": {{"type": "hold", "target": [0.3, 0.5, 0.05],
+        log = run(scenario_from_dict({{"trajectory": {{"type": "hold", "target": [0.3, 0.5, 0.05],
                                                                "duration": 0.3}}}}), duration=0.3)
         info = render_log(log, {str(tmp_path / "v.mp4")!r}, options=VideoOptions(width=160, height=128, fps=10))
         print(info["mean_intensity"] > 20, dict(os.environ) == before)
@@ -163,7 +161,7 @@ def _scene_frame(profile="fast", camera="overview", width=320, height=240):
 
     from scara_mj.outputs.render import PROFILES, _apply_profile, model_for_log
 
-    log = runner.run(scenario_from_dict(TINY), duration=0.01)
+    log = run(scenario_from_dict(TINY), duration=0.01)
     model, _ = model_for_log(log)
     _apply_profile(model, PROFILES[profile], camera)
     data = mujoco.MjData(model)
@@ -181,7 +179,7 @@ def test_a_box_of_known_colour_appears_where_the_projection_puts_it(camera):
     import mujoco
 
     from scara_mj.outputs.render import project
-    from scara_mj.sim.pickplace import PALETTE
+    from scara_mj.sim.worlds.pickplace import PALETTE
 
     model, data, r, frame = _scene_frame(camera=camera)
     try:
@@ -239,7 +237,7 @@ def test_any_run_renders_from_its_log_alone(tmp_path):
 
     sc = load_scenario(scenario_path("paper_path"))
     for plant in ("mujoco", "analytic"):
-        log = runner.run(sc, plant=plant, duration=0.5)
+        log = run(sc, plant=plant, duration=0.5)
         assert log.qpos_full is None
         log.save_npz(tmp_path / f"{plant}.npz")
         info = render_log(

@@ -19,7 +19,7 @@ import pytest
 from scara_mj.control import Controller
 from scara_mj.control.controllers.registry import SETTING_KINDS, make_controller
 from scara_mj.schema import Field, SchemaError, check_value
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import ScenarioError, check_scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -76,8 +76,9 @@ def _scenario(tmp_path: Path, settings: str, cls: str = "Carry") -> Path:
 
 
 def _refusal(tmp_path: Path, settings: str, cls: str = "Carry") -> str:
-    with pytest.raises(ValueError) as e:
-        load_scenario(_scenario(tmp_path, settings, cls))
+    sc = load_scenario(_scenario(tmp_path, settings, cls))  # loading builds no controller
+    with pytest.raises(ScenarioError) as e:
+        check_scenario(sc)  # the check before a run builds it
     msg = str(e.value)
     assert "\n" not in msg
     return msg
@@ -123,7 +124,7 @@ def _refusal(tmp_path: Path, settings: str, cls: str = "Carry") -> str:
         ("horizon = 11", "setting horizon = 11: must lie in [1, 10]"),
     ],
 )
-def test_a_bad_setting_is_refused_at_load_naming_the_key_and_the_range(tmp_path, settings, message):
+def test_a_bad_setting_is_refused_before_the_run_naming_the_key_and_the_range(tmp_path, settings, message):
     msg = _refusal(tmp_path, settings)
     assert msg.startswith(f"{tmp_path / 's.toml'}: [controller] controller 'settings_kinds_plugin:Carry': "), msg
     assert message in msg, msg
@@ -498,17 +499,17 @@ def test_a_reference_that_goes_out_and_back_has_no_overshoot():
 
 def test_a_pick_and_place_run_reports_no_overshoot_of_57_to_97_percent():
     from scara_mj.scenarios import scenario_path
-    from scara_mj.sim import runner
+    from scara_mj.sim.scenario import run_scenario
 
     sc = load_scenario(scenario_path("pick_and_place_fast"))
-    log, m = runner.run_scenario(sc, None)
+    log, m = run_scenario(sc, None)
     assert max(m["max_error_rad_rad_m"]) < 1e-3  # tracked closely...
     for j, x in enumerate(m["overshoot_percent"]):  # ...so an overshoot, where given, is small
         assert (x is None and m["overshoot_null_reason"][j]) or (x is not None and x < 1.0), (j, x)
 
 
 def test_the_metrics_controller_is_the_plug_ins_declared_name(tmp_path):
-    from scara_mj.sim import runner
+    from scara_mj.sim.scenario import run_scenario
 
     (tmp_path / "settings_kinds_named.py").write_text(
         textwrap.dedent("""
@@ -528,7 +529,7 @@ def test_the_metrics_controller_is_the_plug_ins_declared_name(tmp_path):
             f'[controller]\nname = "settings_kinds_named:{cls}"\n'
             '[trajectory]\ntype = "hold"\ntarget = [0.2, 0.4, 0.05]\nduration = 0.05\n'
         )
-        _, m = runner.run_scenario(load_scenario(f), None)
+        _, m = run_scenario(load_scenario(f), None)
         names[cls] = m["controller"]
     assert names == {"Declared": "my_pd", "Unnamed": "Unnamed"}  # not the module:Class spec
     doc = (ROOT / "docs" / "metrics.md").read_text()

@@ -6,10 +6,10 @@ import pytest
 from scara_mj.apps import cli
 from scara_mj.control.controllers import make_controller
 from scara_mj.control.trajectory import Quintic, Trajectory
+from scara_mj.control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
 from scara_mj.model.params import preset
-from scara_mj.sim import AnalyticPlant, MujocoPlant, SimLog, compute_metrics, runner, simulate
-from scara_mj.sim.runner import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
-from scara_mj.sim.scenario import load_scenario, scenario_from_dict, scenario_trajectory
+from scara_mj.sim import AnalyticPlant, MujocoPlant, SimLog, compute_metrics, simulate
+from scara_mj.sim.scenario import load_scenario, run, scenario_from_dict, scenario_trajectory
 
 P = preset("paper")
 
@@ -28,7 +28,7 @@ def test_mujoco_and_analytic_plants_agree():
 
 def test_paper_fixed_point_under_sdre_in_mujoco():
     sc = load_scenario("scenarios/paper_fixed_point.toml")
-    log = runner.run(sc)
+    log = run(sc)
     m = compute_metrics(log, sc.params)
     assert max(m["final_error_rad_rad_m"]) <= PAPER_FIXED_POINT_TOL
     assert max(m["settling_time_s"]) < 2.0
@@ -38,7 +38,7 @@ def test_paper_fixed_point_under_sdre_in_mujoco():
 
 def test_paper_path_tracked_under_sdre():
     sc = load_scenario("scenarios/paper_path.toml")
-    log = runner.run(sc)
+    log = run(sc)
     m = compute_metrics(log, sc.params)
     assert max(m["max_error_rad_rad_m"][:2]) < PAPER_PATH_TOL
     np.testing.assert_allclose(log.q[-1, :2], math.pi / 6, atol=1e-4)
@@ -46,9 +46,9 @@ def test_paper_path_tracked_under_sdre():
 
 def test_noise_delay_determinism_and_saturation():
     sc = load_scenario("scenarios/via_points.toml")
-    a, b = runner.run(sc), runner.run(sc)
+    a, b = run(sc), run(sc)
     np.testing.assert_array_equal(a.q, b.q)  # same seed, same run
-    c = runner.run(sc, seed=4)
+    c = run(sc, seed=4)
     assert np.abs(c.q - a.q).max() > 0
     assert np.array_equal(a.tau[1:], np.clip(a.tau_cmd[:-1], -np.array(P.force_limits), P.force_limits))  # 1-step delay
     weak = preset("paper").replace(force_limits=(0.01, 0.01, 30.0))
@@ -58,7 +58,7 @@ def test_noise_delay_determinism_and_saturation():
 
 def test_log_round_trip_npz_csv(tmp_path):
     sc = load_scenario("scenarios/paper_path.toml")
-    log = runner.run(sc, duration=0.2)
+    log = run(sc, duration=0.2)
     log.save_npz(tmp_path / "l.npz")
     log.save_csv(tmp_path / "l.csv")
     back = SimLog.load_npz(tmp_path / "l.npz")

@@ -17,8 +17,8 @@ from scara_mj.control import make_controller
 from scara_mj.control.controllers import Controller
 from scara_mj.model.params import ScaraParams
 from scara_mj.scenarios import SCENARIO_DIR, shipped_scenarios
-from scara_mj.sim import SimulationError, runner
-from scara_mj.sim.scenario import ScenarioError, scenario_from_dict
+from scara_mj.sim import SimulationError
+from scara_mj.sim.scenario import ScenarioError, check_scenario, run, scenario_from_dict
 
 PATH = {"trajectory": {"type": "quintic", "q0": [0.0, 0.3, 0.05], "qf": [0.3, 0.6, 0.1], "duration": 0.2}}
 
@@ -49,8 +49,9 @@ def _scenario(**tables):
     ],
 )
 def test_wrong_types_are_refused_by_name(tables, key):
+    # the tables' schemas refuse at load, the controller's settings when check_scenario builds it
     with pytest.raises(ScenarioError) as e:
-        _scenario(**tables)
+        check_scenario(_scenario(**tables))
     msg = str(e.value)
     assert "\n" not in msg and msg.startswith("s.toml") and key in msg, msg
 
@@ -172,13 +173,13 @@ def test_mutated_scenarios_are_refused_in_one_line_or_run(case):
     src = f"{name}-mutated.toml"
     try:
         sc = scenario_from_dict(data, source=src)
-        runner.check_scenario(sc)
+        check_scenario(sc)
     except ScenarioError as e:
         msg = str(e)
         assert "\n" not in msg and msg.startswith(src), msg
         return
     try:
-        log = runner.run(sc, duration=4 / sc.sim.control_rate)  # four control periods
+        log = run(sc, duration=4 / sc.sim.control_rate)  # four control periods
     except SimulationError:
         return  # the project's own error, with the partial log
     assert len(log) == 4 and np.all(np.isfinite(log.q))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ast
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -20,6 +21,10 @@ import scara_mj
 PKG = Path(scara_mj.__file__).resolve().parent
 
 # Lower layers first; a module may import its own layer or a lower one, never a higher one.
+# A module's layer is that of the longest key it starts with. The simulation layer (3) has
+# rooms of its own (3.0 to 3.5, the table of docs/design.md): the worlds and the scenario's
+# data and loading sit below the simulation core, which they must not import; building a
+# scenario's simulation sits on the core, and running it on the build.
 LAYERS = {
     "scara_mj": 0,
     "scara_mj._lazy": 0,
@@ -31,7 +36,17 @@ LAYERS = {
     "scara_mj.plugins": 0,
     "scara_mj.model": 1,
     "scara_mj.control": 2,
-    "scara_mj.sim": 3,
+    "scara_mj.sim.rates": 3.0,
+    "scara_mj.sim.choices": 3.0,
+    "scara_mj.sim.hooks": 3.0,
+    "scara_mj.sim.worlds": 3.1,
+    "scara_mj.sim.scenario.data": 3.2,
+    "scara_mj.sim.scenario.load": 3.2,
+    "scara_mj.sim": 3.3,
+    "scara_mj.sim.scenario.build": 3.4,
+    "scara_mj.sim.scenario": 3.5,
+    "scara_mj.sim.runner": 3.5,
+    "scara_mj.sim.plugin_check": 3.5,
     "scara_mj.outputs": 4,
     "scara_mj.studies": 5,
     "scara_mj.apps": 6,
@@ -79,17 +94,33 @@ def _imports(name: str, path: Path) -> set[str]:
 GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
 
 
-def _layer(mod: str) -> int:
+def _layer(mod: str) -> float:
     best = max((k for k in LAYERS if mod == k or mod.startswith(k + ".")), key=len)
     return LAYERS[best]
 
 
 def test_the_import_walk_sees_function_level_imports():
     # The walker must see imports inside functions (the loop the restructuring removed went
-    # through them): the CLI's command groups import the runner and the model's check inside
-    # their command functions only.
-    assert "scara_mj.sim.runner" in GRAPH["scara_mj.apps.cli.simulate"]
+    # through them): the CLI's command groups import the scenario's rooms and the model's check
+    # inside their command functions only.
+    assert "scara_mj.sim.scenario" in GRAPH["scara_mj.apps.cli.simulate"]
     assert "scara_mj.model.validate" in GRAPH["scara_mj.apps.cli.model"]
+
+
+def test_the_design_pages_table_of_rooms_is_the_layer_map():
+    # docs/design.md promises the rule this file enforces: its table (layer, room, modules, ...)
+    # read back must give LAYERS exactly, each module name in the row of its layer.
+    text = (PKG.parent / "docs" / "design.md").read_text()
+    section = text.split("## Layers\n", 1)[1].split("\n## ", 1)[0]
+    table: dict[str, float] = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 3 or not cells[0].replace(".", "", 1).isdigit():
+            continue
+        for name in re.findall(r"`(scara_mj[\w.]*)`", cells[2]):
+            assert name not in table, f"{name} in two rows"
+            table[name] = float(cells[0])
+    assert table == LAYERS
 
 
 def test_no_import_cycle():

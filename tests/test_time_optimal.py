@@ -26,8 +26,7 @@ from scara_mj.model import dynamics as dyn
 from scara_mj.model.kinematics import tool_position
 from scara_mj.model.params import preset
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import ScenarioError, load_scenario, scenario_from_dict
+from scara_mj.sim.scenario import ScenarioError, check_scenario, load_scenario, run_scenario, scenario_from_dict
 from scara_mj.studies.cycle import ACROSS, LIFT, cycle_legs, cycle_points, iso_repeatability, repeatability
 
 IND = preset("industrial")
@@ -145,7 +144,7 @@ def test_shipped_standard_cycle_scenario_follows_the_cycle_geometry():
     a, b = tool_position(p, qa), tool_position(p, qb)
     assert np.linalg.norm(b - a) == pytest.approx(ACROSS, abs=1e-12)
     assert tool_position(p, qau)[2] - a[2] == pytest.approx(LIFT, abs=1e-12)
-    log, metrics = runner.run_scenario(sc.with_sim(duration=0.8))
+    log, metrics = run_scenario(sc.with_sim(duration=0.8))
     assert metrics["saturated_fraction"] == 0.0
     assert metrics["plan_limits"]["active_fraction"] > 0.85
     assert metrics["plan_limits"]["peak_plan_ratio"] <= 1.0 + 1e-9
@@ -170,11 +169,11 @@ def test_pick_and_place_with_time_optimal_timing_is_faster_and_places_the_box():
     raw_q = dict(raw)
     raw_q["world"] = {**raw["world"], "timing": "quintic"}
     slow = scenario_from_dict(raw_q, source="q.toml")
-    from scara_mj.sim.pickplace import world_from_scenario
+    from scara_mj.sim.worlds.pickplace import world_from_scenario
 
     plan_fast, plan_slow = world_from_scenario(fast).plan(), world_from_scenario(slow).plan()
     assert plan_fast.duration < plan_slow.duration
-    log, metrics = runner.run_scenario(fast)
+    log, metrics = run_scenario(fast)
     assert metrics["objects"][0]["placed"]
     assert metrics["plan_limits"]["peak_plan_ratio"] <= 1.0 + 1e-9
 
@@ -231,13 +230,13 @@ def test_scenario_refusals_name_the_key():
         raw = dict(sc.raw)
         raw["trajectory"] = {**raw["trajectory"], **change}
         with pytest.raises(ScenarioError, match=pattern):
-            runner.check_scenario(scenario_from_dict(raw, source="bad.toml"))
+            check_scenario(scenario_from_dict(raw, source="bad.toml"))
     pp = load_scenario(scenario_path("pick_and_place"))
     raw = dict(pp.raw)
     raw["world"] = {**raw["world"], "margin": 0.3}
     with pytest.raises(ScenarioError, match="margin: only with timing = 'time_optimal'"):
         scenario_from_dict(raw, source="pp.toml")
-        runner.check_scenario(scenario_from_dict(raw, source="pp.toml"))
+        check_scenario(scenario_from_dict(raw, source="pp.toml"))
 
 
 # ---- repeatability ----------------------------------------------------------------------------
@@ -277,7 +276,7 @@ def test_trajectory_limit_activity_is_none_without_limit_timed_segments():
 @pytest.mark.parametrize("controller", ["computed_torque", "lqr"])
 def test_other_built_ins_track_the_time_optimal_cycle_within_the_limits(controller):
     sc = load_scenario(scenario_path("standard_cycle")).with_controller(controller)
-    log, m = runner.run_scenario(sc)
+    log, m = run_scenario(sc)
     assert m["saturated_fraction"] == 0.0
     assert max(m["max_error_rad_rad_m"]) < 0.01
     assert all(f < lim for f, lim in zip(m["peak_force_Nm_Nm_N"], sc.params.force_limits))
@@ -323,7 +322,7 @@ def test_cycle_command_writes_its_results_and_exits_0(tmp_path, capsys):
 
 def test_shipped_time_optimal_pick_and_place_plan_is_shorter_and_within_limits():
     from scara_mj.control.time_optimal import TimeOptimal as TO
-    from scara_mj.sim.pickplace import world_from_scenario
+    from scara_mj.sim.worlds.pickplace import world_from_scenario
 
     fast = world_from_scenario(load_scenario(scenario_path("pick_and_place_time_optimal"))).plan()
     slow = world_from_scenario(load_scenario(scenario_path("pick_and_place"))).plan()

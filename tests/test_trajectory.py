@@ -16,7 +16,7 @@ from scara_mj.control.trajectory import (
 from scara_mj.model import dynamics as dyn
 from scara_mj.model.kinematics import tool_position
 from scara_mj.model.params import preset
-from scara_mj.sim.pickplace import PickPlaceTask, pick_and_place_plan  # the plan belongs to its world
+from scara_mj.sim.worlds.pickplace import PickPlaceTask, pick_and_place_plan  # the plan belongs to its world
 
 P = preset("paper")
 

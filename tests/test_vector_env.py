@@ -13,9 +13,8 @@ import pytest
 
 import scara_mj.envs  # noqa: F401  (registers the environments)
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
 from scara_mj.sim.engine import Stepper
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import build_simulation, load_scenario
 
 REACH, PICK = "scara_mj/ScaraReach-v0", "scara_mj/ScaraPickPlace-v0"
 
@@ -105,7 +104,7 @@ def test_a_step_batch_of_different_arms_runs_each_on_its_own_mjdata():
     sc = load_scenario(scenario_path("paper_path"))
     sims = []
     for i in range(3):
-        s, _ = runner.build_simulation(sc, plant_params=sc.params.with_payload(0.05 * i), seed=i, engine="auto")
+        s, _ = build_simulation(sc, plant_params=sc.params.with_payload(0.05 * i), seed=i, engine="auto")
         s.reset()
         sims.append(s)
     b = Stepper(3, threads=2)
@@ -113,7 +112,7 @@ def test_a_step_batch_of_different_arms_runs_each_on_its_own_mjdata():
         b.set(i, s)
     ref = []
     for i in range(3):
-        s, _ = runner.build_simulation(sc, plant_params=sc.params.with_payload(0.05 * i), seed=i, engine="auto")
+        s, _ = build_simulation(sc, plant_params=sc.params.with_payload(0.05 * i), seed=i, engine="auto")
         s.reset()
         ref.append(s)
     for k in range(200):

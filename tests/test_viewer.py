@@ -20,8 +20,7 @@ import pytest
 
 from scara_mj.apps import cli
 from scara_mj.scenarios import scenario_path
-from scara_mj.sim import runner
-from scara_mj.sim.scenario import load_scenario
+from scara_mj.sim.scenario import load_scenario, run
 
 pytest.importorskip("plotly")
 sync_api = pytest.importorskip("playwright.sync_api")
@@ -36,8 +35,8 @@ JS_FRAMES = "document.querySelector('#scara-viewer')._transitionData._frames"
 
 @pytest.fixture(scope="module")
 def logs():
-    pp = runner.run(load_scenario(scenario_path("pick_and_place")))
-    to = runner.run(load_scenario(scenario_path("paper_path")).with_sim(plant="analytic"))
+    pp = run(load_scenario(scenario_path("pick_and_place")))
+    to = run(load_scenario(scenario_path("paper_path")).with_sim(plant="analytic"))
     return {"pick_and_place": pp, "analytic": to}
 
 

@@ -21,7 +21,7 @@ from scara_mj.model import mjcf
 from scara_mj.model.mjcf import ARM_GEOMS, mjcf_text
 from scara_mj.model.params import preset
 from scara_mj.sim.log import LOG_ARRAYS
-from scara_mj.sim.runner import build_simulation, finish_run
+from scara_mj.sim.scenario import build_simulation, finish_run
 from scara_mj.sim.worlds import BareArm, World, register_world
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import warnings
 
 import numpy as np
@@ -21,7 +22,17 @@ from scara_mj.sim import runner
 from scara_mj.sim.core import Simulation
 from scara_mj.sim.log import LOG_ARRAYS
 from scara_mj.sim.plants import make_plant
-from scara_mj.sim.scenario import load_scenario, scenario_controller
+from scara_mj.sim.scenario import (
+    check_scenario,
+    compare_controllers,
+    load_scenario,
+    run,
+    run_scenario,
+    scenario_controller,
+    scenario_metrics,
+    scenario_verdict,
+)
+from scara_mj.sim.scenario import metrics as scenario_metrics_module
 from scara_mj.sim.worlds import WORLDS
 
 
@@ -68,7 +79,7 @@ def _by_hand(sc) -> Simulation:
 
 
 def test_run_scenario_builds_one_world_and_writes_the_hand_built_runs_metrics(fixed_point, builds, tmp_path):
-    log, metrics = runner.run_scenario(fixed_point, tmp_path)
+    log, metrics = run_scenario(fixed_point, tmp_path)
     assert builds == ["bare_arm"]
     truth = _by_hand(fixed_point).run()
     for k in LOG_ARRAYS:
@@ -86,30 +97,68 @@ def test_run_scenario_builds_one_world_and_writes_the_hand_built_runs_metrics(fi
 
 
 def test_run_builds_one_world_and_logs_the_hand_built_run(fixed_point, builds):
-    log = runner.run(fixed_point)
+    log = run(fixed_point)
     assert builds == ["bare_arm"]
     truth = _by_hand(fixed_point).run()
     for k in LOG_ARRAYS:
         np.testing.assert_array_equal(getattr(log, k), getattr(truth, k), err_msg=k)
 
 
+COUNTED = """
+import numpy as np
+from scara_mj.control import Controller
+
+BUILT = []
+
+
+class Counted(Controller):
+    def __init__(self, gain: float = 1.0):
+        BUILT.append(gain)
+
+    def __call__(self, t, q, qd, ref):
+        return np.zeros(3)
+"""
+
+
+def test_loading_builds_no_controller_and_the_check_builds_one(tmp_path):
+    # The scenario's data and loading are pure: the plug-in beside the file is not even
+    # imported by load_scenario; check_scenario builds the controller once (its settings
+    # checked), and the run builds its own.
+    (tmp_path / "world_once_counted.py").write_text(COUNTED)
+    f = tmp_path / "s.toml"
+    f.write_text(
+        '[controller]\nname = "world_once_counted:Counted"\n[controller.settings]\ngain = 2.0\n'
+        '[trajectory]\ntype = "hold"\ntarget = [0.2, 0.4, 0.05]\nduration = 0.05\n'
+    )
+    try:
+        sc = load_scenario(f)
+        assert "world_once_counted" not in sys.modules
+        world = check_scenario(sc)
+        built = sys.modules["world_once_counted"].BUILT
+        assert built == [2.0]
+        run(sc, world=world)
+        assert built == [2.0, 2.0]
+    finally:
+        sys.modules.pop("world_once_counted", None)
+
+
 def test_a_checked_world_handed_down_is_not_built_again(fixed_point, builds):
-    world = runner.check_scenario(fixed_point)
-    log = runner.run(fixed_point, world=world)
-    m = runner.scenario_metrics(fixed_point, log, world=world)
-    assert runner.scenario_verdict(fixed_point, m, world=world) == m["verdict"]
+    world = check_scenario(fixed_point)
+    log = run(fixed_point, world=world)
+    m = scenario_metrics(fixed_point, log, world=world)
+    assert scenario_verdict(fixed_point, m, world=world) == m["verdict"]
     assert builds == ["bare_arm"]
 
 
 def test_a_plant_table_run_builds_one_world(builds):
     sc = load_scenario("scara_mj/scenarios/paper_path.toml")
     sc = sc.with_plant(ScaraParams.from_dict({"preset": "paper"}).replace(payload_mass=0.2))
-    runner.run_scenario(sc)
+    run_scenario(sc)
     assert builds == ["bare_arm"]
 
 
 def test_pick_and_place_run_builds_one_world(builds):
-    runner.run_scenario(load_scenario("scara_mj/scenarios/pick_and_place.toml"))
+    run_scenario(load_scenario("scara_mj/scenarios/pick_and_place.toml"))
     assert builds == ["pick_and_place"]
 
 
@@ -125,24 +174,24 @@ def test_an_environment_builds_its_world_once_for_all_its_resets(builds, cls, na
 
 def test_compare_controllers_builds_each_scenarios_world_once(fixed_point, builds):
     worlds: dict = {}
-    rows = runner.compare_controllers([fixed_point], ["pd", "lqr"], worlds=worlds)
+    rows = compare_controllers([fixed_point], ["pd", "lqr"], worlds=worlds)
     assert builds == ["bare_arm"] and set(worlds) == {fixed_point.name}
     assert [r["controller"] for r in rows] == ["pd", "lqr"]
 
 
 def test_paper_verdict_is_a_deprecated_alias_warning_once(fixed_point, monkeypatch):
-    monkeypatch.setattr(runner, "_WARNED", set())
+    monkeypatch.setattr(scenario_metrics_module, "_WARNED", set())
     metrics = {"final_error_rad_rad_m": [0.0, 0.0, 0.0], "saturated_fraction": 0.0}
     with pytest.warns(DeprecationWarning, match="use scenario_verdict"):
         old = runner.paper_verdict(fixed_point, metrics)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         again = runner.paper_verdict(fixed_point, metrics)
-    assert old == again == runner.scenario_verdict(fixed_point, metrics)
+    assert old == again == scenario_verdict(fixed_point, metrics)
 
 
 def test_the_folder_lock_lives_beside_the_atomic_writes(tmp_path):
-    assert runner.LOCK_NAME == LOCK_NAME
+    assert runner.LOCK_NAME == LOCK_NAME  # the runner's name of earlier versions, for one release
     with folder_lock(tmp_path) as folder:
         assert (folder / LOCK_NAME).read_text() == str(os.getpid())
     assert not (tmp_path / LOCK_NAME).exists()

@@ -92,9 +92,9 @@ def schema_tables(which: str) -> list[Table | str]:
     from scara_mj.control.trajectory_types import TRAJECTORY_TYPES
     from scara_mj.model.params import PRESETS, ScaraParams
     from scara_mj.schema import table_doc
-    from scara_mj.sim.pickplace import OBJECT_KEYS
     from scara_mj.sim.scenario import CONTROLLER_FIELDS, SIM_FIELDS, TOP_FIELDS
     from scara_mj.sim.worlds import WORLDS
+    from scara_mj.sim.worlds.pickplace import OBJECT_KEYS
 
     if which == "sweep":
         from scara_mj.studies.sweep import SAMPLE_BOUNDS, SAMPLE_PARAMETERS, SWEEP_FIELDS

@@ -11,7 +11,7 @@ and plot the tracking.
 # Run a shipped scenario. ``run`` returns the log (one row per control step);
 # ``scenario_metrics`` the fields of metrics.json, the paper's verdict among them.
 from scara_mj import load_scenario, run, scenario_path
-from scara_mj.sim.runner import scenario_metrics
+from scara_mj.sim.scenario import scenario_metrics
 
 sc = load_scenario(scenario_path("paper_path"))
 log = run(sc)
@@ -36,6 +36,6 @@ fig.tight_layout()
 # %%
 # The same run under the other built-in controllers, one table (as ``scara-mj compare``).
 from scara_mj.outputs.report import format_comparison
-from scara_mj.sim.runner import compare_controllers
+from scara_mj.sim.scenario import compare_controllers
 
 print(format_comparison(compare_controllers([sc], ["sdre", "lqr", "computed_torque", "pd"])))

@@ -21,8 +21,7 @@ import inspect
 from pathlib import Path
 
 from scara_mj import load_scenario, run
-from scara_mj.sim.runner import scenario_metrics
-from scara_mj.sim.scenario import scenario_world
+from scara_mj.sim.scenario import scenario_metrics, scenario_world
 
 example = Path("../../examples/push_box").resolve()  # this site is built from the repository
 sc = load_scenario(example / "push_box.toml")

@@ -179,7 +179,7 @@ def main(argv=None) -> int:
 
     from scara_mj import VideoOptions, load_scenario, render_log, run
     from scara_mj.outputs.render import describe_written
-    from scara_mj.sim.runner import scenario_metrics
+    from scara_mj.sim.scenario import scenario_metrics
 
     ap = argparse.ArgumentParser(description="the tool pushes a box across the table")
     ap.add_argument("--out", type=Path, default=Path("runs/push_box"), help="folder for the log and the GIF")

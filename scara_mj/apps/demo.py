@@ -8,12 +8,23 @@ import time
 from pathlib import Path
 
 from ..atomic import atomic_write_json, check_output_folder
+from ..control.trajectory_types import PAPER_FIXED_POINT_TOL
 from ..outputs import plots
 from ..outputs.render import VideoOptions, check_video_options, describe_written, render_log
 from ..scenarios import resolve_scenario, scenario_path, shipped_scenarios
-from ..sim import runner
 from ..sim.errors import SimulationError
-from ..sim.scenario import load_scenario
+from ..sim.scenario import (
+    COMPARED_CONTROLLERS,
+    check_scenario,
+    compare_controllers,
+    load_scenario,
+    output_folder,
+    paper_scenarios,
+    run,
+    save_partial,
+    scenario_metrics,
+    scenario_verdict,
+)
 
 __all__ = ["parse_size", "run_demo"]
 
@@ -88,9 +99,9 @@ def run_demo(
     if controller:
         sc = sc.with_controller(controller)
     sc = sc.with_sim(seed=int(seed))
-    world = runner.check_scenario(sc)
+    world = check_scenario(sc)
     check_output_folder(out, _written_names(sc.name), inputs=[sc.source, *map(scenario_path, shipped_scenarios())])
-    with runner.output_folder(out) as out:
+    with output_folder(out) as out:
         return _demo(sc, world, out, opts, video, figures, progress, seed, t_start)
 
 
@@ -108,20 +119,20 @@ def _paper_figures(out: Path) -> tuple[list, dict]:
     comparison figure, and their verdicts."""
     logs: dict = {}
     worlds: dict = {}
-    paper_scs = runner.paper_scenarios()
-    print(f"paper experiments: fixed point and pi/6 path under {', '.join(runner.COMPARED_CONTROLLERS)}")
-    rows = runner.compare_controllers(paper_scs, runner.COMPARED_CONTROLLERS, logs=logs, worlds=worlds)
+    paper_scs = paper_scenarios()
+    print(f"paper experiments: fixed point and pi/6 path under {', '.join(COMPARED_CONTROLLERS)}")
+    rows = compare_controllers(paper_scs, COMPARED_CONTROLLERS, logs=logs, worlds=worlds)
     figs = plots.fig5_fixed_point(logs[("paper_fixed_point", "sdre")], out / "fig5_fixed_point")
     figs += plots.fig6_path_tracking(logs[("paper_path", "sdre")], out / "fig6_path_tracking")
     figs += plots.fig_controller_comparison(rows, out / "fig_controller_comparison")
     fp = next(r for r in rows if r["scenario"] == "paper_fixed_point" and r["controller"] == "sdre")
     pp = next(r for r in rows if r["scenario"] == "paper_path" and r["controller"] == "sdre")
-    fp_verdict = runner.scenario_verdict(paper_scs[0], fp, world=worlds["paper_fixed_point"])
-    pp_verdict = runner.scenario_verdict(paper_scs[1], pp, world=worlds["paper_path"])
+    fp_verdict = scenario_verdict(paper_scs[0], fp, world=worlds["paper_fixed_point"])
+    pp_verdict = scenario_verdict(paper_scs[1], pp, world=worlds["paper_path"])
     assert fp_verdict is not None and pp_verdict is not None  # hold and quintic have verdicts
     paper = {
         "fixed_point_final_error": max(fp["final_error_rad_rad_m"]),
-        "fixed_point_settled": max(fp["final_error_rad_rad_m"]) <= runner.PAPER_FIXED_POINT_TOL,
+        "fixed_point_settled": max(fp["final_error_rad_rad_m"]) <= PAPER_FIXED_POINT_TOL,
         "fixed_point_torque_limit_hit": fp["saturated_fraction"] > 0,
         "fixed_point_verdict": fp_verdict,
         "path_max_error_rad": max(pp["max_error_rad_rad_m"][:2]),
@@ -152,14 +163,14 @@ def _demo(sc, world, out, opts, video, figures, progress, seed, t_start) -> dict
         f"{sc.sim.integrator} at {sc.sim.physics_rate:g} Hz, control at {sc.sim.control_rate:g} Hz"
     )
     try:
-        log = runner.run(sc, progress=progress, world=world)
+        log = run(sc, progress=progress, world=world)
     except SimulationError as e:
         # Keep what the run had (Ctrl-C or a failing controller), as simulate does: log.npz,
         # log.csv and metrics.json with "failed"; the caller says where (e.saved_to).
-        runner.save_partial(e, sc, out)
+        save_partial(e, sc, out)
         raise
     wall_sim = log.meta["wall_time"]
-    m = runner.scenario_metrics(sc, log, world=world)
+    m = scenario_metrics(sc, log, world=world)
     objs = log.meta.get("objects", [])
     log.save_npz(out / "log.npz")
     log.save_csv(out / "log.csv")

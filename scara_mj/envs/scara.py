@@ -56,12 +56,11 @@ from ..control.trajectory import Hold, Quintic, Segment, Trajectory
 from ..model.kinematics import forward_kinematics
 from ..outputs.render import LiveRenderer
 from ..scenarios import resolve_scenario
-from ..sim import runner
 from ..sim.core import Simulation
 from ..sim.errors import SimulationError, SimulationUnstable
-from ..sim.pickplace import PickPlaceWorld
 from ..sim.plants import make_plant
-from ..sim.scenario import load_scenario, scenario_controller
+from ..sim.scenario import NO_CONTROLLER, build_simulation, check_scenario, load_scenario, scenario_controller
+from ..sim.worlds.pickplace import PickPlaceWorld
 
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs", "step_reward"]
 
@@ -148,7 +147,7 @@ class _ScaraEnv(gymnasium.Env):
         sc = load_scenario(resolve_scenario(scenario))
         if control_rate is not None:
             sc = sc.with_sim(control_rate=float(control_rate))
-        self.world = runner.check_scenario(sc)  # the one world of the environment, checked
+        self.world = check_scenario(sc)  # the one world of the environment, checked
         scenario_controller(sc)
         self.scenario, self.action_mode, self.residual_scale = sc, action_mode, float(residual_scale)
         if engine not in ("auto", "python", "compiled"):
@@ -386,9 +385,9 @@ class ScaraPickPlaceEnv(_ScaraEnv):
     def _make_simulation(self, seed: int) -> Simulation:
         ctrl = self._controller()
         target = self.target_reference = _TargetReference(self.world.q0) if self.action_mode == "target" else None
-        sim, self.world = runner.build_simulation(
+        sim, self.world = build_simulation(
             self.scenario,
-            controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
+            controller=NO_CONTROLLER if ctrl is None else ctrl,
             seed=seed,
             engine=self.engine,
             world=self.world,

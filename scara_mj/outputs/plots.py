@@ -245,7 +245,7 @@ def fig_limit_profiles(log, params, stem, velocity_limits, margin: float, title:
     """Velocities and forces of a limit-timed run against their limits, per joint: the
     plan (``qd_ref``), the tracked run (``qd``, ``tau_cmd``), the full limit and the planned
     one (1 - margin); beneath, the plan's active limit (``diagnostics['active_limit']``, as
-    recorded by :func:`scara_mj.sim.runner.record_limit_activity`), coloured by kind."""
+    recorded by :func:`scara_mj.sim.scenario.metrics.record_limit_activity`), coloured by kind."""
     names = log.meta.get("limit_names")
     code = log.diagnostics.get("active_limit")
     ratio = log.diagnostics.get("limit_ratio")

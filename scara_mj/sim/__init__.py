@@ -1,15 +1,21 @@
-"""The simulation layer: plants behind one protocol (:mod:`.plants`), the step-wise core
-with its two engines (:mod:`.core`, :mod:`.compiled`), the log and metrics (:mod:`.log`),
-the worlds (:mod:`.worlds`: the bare arm; :mod:`.pickplace`, :mod:`.inspection`), scenarios
-as data (:mod:`.scenario`) and the runner that wires a scenario to the core (:mod:`.runner`)."""
+"""The simulation layer, in rooms by job (``docs/design.md`` lists what each may import):
 
-from . import inspection, pickplace  # noqa: F401,E402  (the shipped worlds register themselves)
+- the core: plants behind one protocol (:mod:`.plants`), the inputs (:mod:`.inputs`), the
+  step-wise :class:`Simulation` with its two engines (:mod:`.core`, :mod:`.stepping` and
+  the compiled :mod:`.engine`), N runs at once (:mod:`.batch`), the log and its metrics
+  (:mod:`.log`);
+- the worlds (:mod:`.worlds`: the base class and registry, the bare arm, pick-and-place,
+  inspection);
+- the scenario (:mod:`.scenario`): its data, loading, building, running, files, metrics and
+  verdicts, the controller comparison. :mod:`.runner` re-exports the names it had for one
+  release."""
+
 from .core import ENGINES, Simulation, simulate
 from .errors import ControllerError, SimulationError, SimulationInterrupted, SimulationUnstable
 from .hooks import Hook
 from .log import SimLog, compute_metrics
 from .plants import AnalyticPlant, MotorPlant, MujocoPlant, Plant, make_plant
-from .worlds import World, register_world
+from .worlds import World, register_world  # (the package registers the shipped worlds)
 
 __all__ = [
     "Simulation",

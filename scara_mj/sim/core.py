@@ -45,6 +45,7 @@ from ..control.controllers.base import as_controller, controller_label
 from ..control.trajectory import Hold, Trajectory, as_trajectory
 from ..model.dynamics import AnalyticModel
 from ..model.params import ScaraParams
+from .choices import ENGINES, check_seed
 from .engine import Stepper, check_law_diagnostics, compiled_engine_blockers
 from .errors import ControllerError, SimulationError, SimulationInterrupted, SimulationUnstable
 from .hooks import as_hook
@@ -63,15 +64,6 @@ __all__ = [
     "DEFAULT_CONTROL_RATE",
     "DEFAULT_PHYSICS_RATE",
 ]
-
-ENGINES = ("auto", "python", "compiled")
-
-
-def check_seed(seed, name: str = "seed") -> int:
-    """A seed: an integer >= 0 (Python or numpy integer; not a bool), returned as int."""
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"{name} = {seed!r}: must be an integer >= 0")
-    return int(seed)
 
 
 class Simulation:

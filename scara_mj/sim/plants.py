@@ -21,6 +21,7 @@ from ..model.dynamics import forward_dynamics
 from ..model.kinematics import tool_position
 from ..model.mjcf import build_model
 from ..model.params import ScaraParams
+from .choices import PLANTS
 from .errors import SimulationError
 from .instability import Watch, unstable_error
 from .rates import DEFAULT_PHYSICS_RATE
@@ -36,8 +37,6 @@ __all__ = [
     "PLANTS",
     "make_plant",
 ]
-
-PLANTS = ("mujoco", "analytic")
 
 
 @dataclass(frozen=True)

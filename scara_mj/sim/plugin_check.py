@@ -25,8 +25,9 @@ from ..model.params import JOINT_NAMES
 from ..plugins import CHECK_STEPS, CHECK_TOL, plugin_home, raised_at
 from ..scenarios import resolve_scenario
 from .errors import SimulationError
-from .runner import build_simulation
-from .scenario import Scenario, load_scenario, scenario_controller
+from .scenario.build import build_simulation, scenario_controller
+from .scenario.data import Scenario
+from .scenario.load import load_scenario
 from .stepping import describe_exception
 
 __all__ = ["check_plugin", "PluginCheck", "PluginMismatch", "DEFAULT_STEPS", "DEFAULT_TOL"]

@@ -30,8 +30,9 @@ from ..control.trajectory import Hold, PlanError, Trajectory
 from ..model.kinematics import inverse_kinematics, tool_position
 from ..model.params import ScaraParams, preset
 from ..outputs.plots import fig_limit_profiles, fig_repeatability
-from ..sim.core import Simulation, check_seed
-from ..sim.runner import output_folder, plan_limit_metrics, record_limit_activity
+from ..sim.choices import check_seed
+from ..sim.core import Simulation
+from ..sim.scenario import output_folder, plan_limit_metrics, record_limit_activity
 
 __all__ = [
     "LIFT",

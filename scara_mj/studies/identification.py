@@ -328,13 +328,13 @@ def closed_loop_tracking(sc, truth: ScaraParams, models: dict[str, ScaraParams],
     """How the scenario ``sc``'s controller tracks on the robot ``truth`` when its model
     (and the plan's) is each of ``models`` (name -> parameters; e.g. the truth itself, the
     identified model, the prior): name -> RMS, largest and final tracking error per joint
-    (rad, rad, m) and the peak forces. ``options``: of :func:`scara_mj.sim.runner.run`."""
-    from ..sim import runner
+    (rad, rad, m) and the peak forces. ``options``: of :func:`scara_mj.sim.scenario.running.run`."""
     from ..sim.log import compute_metrics
+    from ..sim.scenario import run
 
     out = {}
     for name, model in models.items():
-        log = runner.run(sc.with_params(model).with_plant(truth), **options)
+        log = run(sc.with_params(model).with_plant(truth), **options)
         m = compute_metrics(log, truth)
         out[name] = {
             k: m[k]

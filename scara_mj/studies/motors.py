@@ -12,9 +12,8 @@ from ..control.controllers.motor import CascadeController, VoltageSDREController
 from ..model.drives import pololu_37d_drives, with_drives
 from ..outputs.plots import fig_motor_run
 from ..scenarios import scenario_path
-from ..sim import runner
 from ..sim.log import compute_metrics, motor_metrics
-from ..sim.scenario import load_scenario
+from ..sim.scenario import load_scenario, run
 
 __all__ = ["motor_study", "motors_within_limits"]
 
@@ -36,7 +35,7 @@ def motor_study(out, *, progress: bool = False) -> list[dict]:
                 ctrl = VoltageSDREController(drives)
             else:
                 ctrl = make_controller("sdre")
-            log = runner.run(sc, controller=ctrl, drives=drives if motorised else None, progress=progress)
+            log = run(sc, controller=ctrl, drives=drives if motorised else None, progress=progress)
             plant = log.motor_plant
             params = with_drives(sc.params, drives) if motorised else sc.params
             m = compute_metrics(log, params)

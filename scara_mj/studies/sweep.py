@@ -70,12 +70,20 @@ from ..model.params import read_toml
 from ..outputs import plots
 from ..scenarios import scenario_path, shipped_scenarios
 from ..schema import Bounds, Field, check_table
-from ..sim import runner
 from ..sim.core import check_seed
 from ..sim.errors import SimulationError
 from ..sim.log import compute_metrics
 from ..sim.mujoco_timer import timers_off, timers_state
-from ..sim.scenario import load_scenario, scenario_world
+from ..sim.scenario import (
+    Scenario,
+    build_simulation,
+    check_controller,
+    check_duration,
+    check_out_dir,
+    finish_run,
+    load_scenario,
+    scenario_world,
+)
 
 __all__ = [
     "SWEEP_FIELDS",
@@ -249,14 +257,14 @@ def sweep_from_dict(data: dict, source: str = "<dict>", base: Path | None = None
 
 def _check_sweep_duration(scenario: str, duration: float, source: str) -> None:
     """Refuse a sweep's ``duration`` that stops its samples before the scenario's plan ends
-    (the check ``[sim] duration`` gets: :func:`~scara_mj.sim.runner.check_duration`)."""
+    (the check ``[sim] duration`` gets: :func:`~scara_mj.sim.scenario.build.check_duration`)."""
     try:
         sc = load_scenario(scenario)
         plan = scenario_world(sc).plan()
     except Exception:  # noqa: BLE001 - a scenario that cannot load fails each sample, named there
         return
     try:
-        runner.check_duration(sc, plan, duration, key="duration", default=f"the duration of {sc.source}")
+        check_duration(sc, plan, duration, key="duration", default=f"the duration of {sc.source}")
     except ValueError as e:
         raise ValueError(f"{source}: {e}") from None
 
@@ -289,6 +297,14 @@ def sample_specs(spec: SweepSpec) -> list[dict]:
     return out
 
 
+def _load_checked(path) -> Scenario:
+    """The sweep's scenario file loaded and its controller's settings checked: a bad setting
+    fails every sample with one line naming the file."""
+    sc = load_scenario(path)
+    check_controller(sc)
+    return sc
+
+
 def sample_simulation(scenario, sample: dict, duration: float | None):
     """One sample's run, built, not run.
 
@@ -308,7 +324,7 @@ def sample_simulation(scenario, sample: dict, duration: float | None):
         :class:`~scara_mj.model.params.ScaraParams`): the sample's plant, controller and
         inputs as :func:`run_sample` runs them.
     """
-    sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
+    sc = _load_checked(scenario) if isinstance(scenario, (str, Path)) else scenario
     if sample.get("raise"):  # test hook: a worker that fails
         raise RuntimeError(str(sample["raise"]))
     plant_p = sc.params
@@ -336,7 +352,7 @@ def sample_simulation(scenario, sample: dict, duration: float | None):
     ctrl = make_controller(name, search_paths=[sc.folder] if sc.folder else (), **settings)
     s = sc.sim
     noise = float(sample.get("noise_std", 0.0))
-    sim, world = runner.build_simulation(
+    sim, world = build_simulation(
         sc,
         controller=ctrl,
         plant_params=plant_p,
@@ -403,9 +419,9 @@ def _run_sample(scenario_path: str, sample: dict, duration: float | None, succes
         try:
             log = sim.run()
         except SimulationError as e:
-            runner.finish_run(sim, world, e)
+            finish_run(sim, world, e)
             raise
-        runner.finish_run(sim, world, log)
+        finish_run(sim, world, log)
         _sample_row(row, log, plant_p, success_error)
     except Exception as e:  # noqa: BLE001 - a failing sample is data, not a crash
         _failed_row(row, e)
@@ -435,7 +451,7 @@ def _run_samples(scenario_path, samples, duration, success_error, threads) -> li
     rows = [{k: s[k] for k in s} for s in samples]
     built, where = [], []
     try:
-        scenario: Any = load_scenario(scenario_path)
+        scenario: Any = _load_checked(scenario_path)
     except Exception as e:  # noqa: BLE001 - every sample fails, as each would alone
         scenario = e
     for j, s in enumerate(samples):
@@ -455,9 +471,9 @@ def _run_samples(scenario_path, samples, duration, success_error, threads) -> li
             try:
                 if isinstance(out, BaseException):
                     if isinstance(out, SimulationError):
-                        runner.finish_run(sim, world, out)
+                        finish_run(sim, world, out)
                     raise out
-                runner.finish_run(sim, world, out)
+                finish_run(sim, world, out)
                 _sample_row(rows[j], out, plant_p, success_error)
             except Exception as e:  # noqa: BLE001
                 _failed_row(rows[j], e)
@@ -825,7 +841,7 @@ def run_sweep(
     for name, v, hi in (("batch", batch, 4096), ("threads", threads, 1024)):
         if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
             raise ValueError(f"{name} = {v!r}: an integer in [1, {hi}]")
-    out = runner.check_out_dir(out)
+    out = check_out_dir(out)
     specs = sample_specs(spec)
     results_path = output_target(out / "results.csv")  # appended to: a fifo would block, a link is written through
     done = _read_done(results_path)

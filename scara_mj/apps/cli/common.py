@@ -142,7 +142,7 @@ def writable_file(path: str | Path, option: str, inputs=(), label: str | None = 
         One line naming ``option`` and ``path``: it cannot be written (its folder included),
         it is one of ``inputs``, or another output of the command.
     """
-    from ...sim.runner import check_out_dir
+    from ...sim.scenario import check_out_dir
 
     path = check_output_path(path, inputs=command_inputs(*inputs), option=option, outputs=_OUTPUTS.get(), label=label)
     try:

@@ -161,8 +161,7 @@ def _add_simulate(sub) -> None:
 
 def _cmd_simulate(args) -> int:
     from ...outputs.report import format_metrics, format_objects
-    from ...sim import runner
-    from ...sim.scenario import load_scenario
+    from ...sim.scenario import check_scenario, load_scenario, run_scenario
 
     source = resolve_scenario(args.scenario)
     sc = load_scenario(source)
@@ -174,14 +173,14 @@ def _cmd_simulate(args) -> int:
         sc = sc.with_controller(args.controller)
     if args.engine:
         sc = sc.with_sim(engine=args.engine)
-    world = runner.check_scenario(sc, plant=args.plant)
+    world = check_scenario(sc, plant=args.plant)
     video_opts = video_options(args) if args.video else VideoOptions()
     if args.view:
         check_view_args(args)
     written = ["log.npz", "log.csv", "metrics.json"] + (["video.mp4", "preview.gif"] if args.video else [])
     check_output_folder(args.out, written, inputs=command_inputs(source, args.params, args.plant_params))
     print(f"scara-mj simulate: {sc.name} ({sc.controller}, plant {args.plant or sc.sim.plant}) -> {args.out}")
-    log, m = runner.run_scenario(
+    log, m = run_scenario(
         sc,
         Path(args.out),
         plant=args.plant,
@@ -329,19 +328,18 @@ def _add_compare(sub) -> None:
 
 def _cmd_compare(args) -> int:
     from ...outputs.report import format_comparison
-    from ...sim import runner
-    from ...sim.scenario import load_scenario
+    from ...sim.scenario import check_controller, compare_controllers, load_scenario, paper_scenarios
 
     sources = [resolve_scenario(f) for f in args.scenario or ()]
-    scs = [load_scenario(f) for f in sources] if sources else runner.paper_scenarios()
+    scs = [load_scenario(f) for f in sources] if sources else paper_scenarios()
     ctrls = [c.strip() for c in args.controllers.split(",") if c.strip()]
     if not ctrls:
         raise ValueError(f"--controllers = {args.controllers!r}: name at least one, comma-separated")
     for sc in scs:
         for c in ctrls:
-            sc.with_controller(c)
+            check_controller(sc.with_controller(c))
     json_path = writable_file(args.json, "--json", sources) if args.json is not None else None
-    rows = runner.compare_controllers(scs, ctrls, progress=not args.no_progress)
+    rows = compare_controllers(scs, ctrls, progress=not args.no_progress)
     print(format_comparison(rows))
     if json_path:
         atomic_write_json(json_path, rows)

@@ -64,7 +64,7 @@ def _add_sweep(sub) -> None:
 
 
 def _cmd_sweep(args) -> int:
-    from ...sim.runner import output_folder
+    from ...sim.scenario import output_folder
     from ...studies.sweep import load_sweep, run_sweep, write_sweep_figures
 
     if not str(args.sweep).strip():  # Path("") is ".", which would read as "a folder"
@@ -111,7 +111,7 @@ def _add_motors(sub) -> None:
 
 def _cmd_motors(args) -> int:
     from ...outputs.report import format_motor_table
-    from ...sim.runner import output_folder
+    from ...sim.scenario import output_folder
     from ...studies.motors import motor_study, motors_within_limits
 
     check_output_folder(args.out, ["motors.json"], inputs=command_inputs())

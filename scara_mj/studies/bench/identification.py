@@ -19,15 +19,14 @@ def bench_identification(repeat: int = 3) -> dict:
     (the same run, same process). The comparison with ``mujoco.sysid`` on the same log takes
     minutes and an extra: ``python scripts/sysid_comparison.py`` (``pip install ".[sysid]"``)."""
     from ...model.identify import emulate_sensors, identify, make_consistent, to_params
-    from ...sim import runner
-    from ...sim.scenario import load_scenario
+    from ...sim.scenario import load_scenario, run
     from ..identification import robot_with_friction
 
     sc = load_scenario(scenario_path("excitation"))
     p = sc.params
     truth = robot_with_friction("paper")
     t0 = time.perf_counter()
-    log = runner.run(sc.with_plant(truth))
+    log = run(sc.with_plant(truth))
     sim_s = time.perf_counter() - t0
     q, tau = emulate_sensors(p, log.q, log.tau, force_noise=0.002, seed=0)
     best = np.inf

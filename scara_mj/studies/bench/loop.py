@@ -15,8 +15,7 @@ from ...control.controllers import make_controller
 from ...model.mjcf import build_model
 from ...model.params import preset
 from ...scenarios import scenario_path
-from ...sim import runner
-from ...sim.scenario import load_scenario, scenario_world
+from ...sim.scenario import load_scenario, run, scenario_world
 from .plugin_fixture import PluginPD
 
 __all__ = ["bench_loop", "bench_mujoco_timers", "bench_plugin_law"]
@@ -30,13 +29,13 @@ def bench_loop(repeat: int = 3) -> dict:
     the Python loop, and (fast set-up) SDRE with integral action (9 states) in both loops and
     SDRE with scipy's solver in the Python loop."""
     # Compile / load the loop from the cache outside the timings.
-    runner.run(load_scenario(scenario_path("pick_and_place_fast")), controller=make_controller("pd"), duration=0.05)
+    run(load_scenario(scenario_path("pick_and_place_fast")), controller=make_controller("pd"), duration=0.05)
 
     def rtf(sc, ctrl_factory, reps, engine):
         vals, log = [], None
         ok = True
         for _ in range(reps):
-            log = runner.run(sc, controller=ctrl_factory(), engine=engine)
+            log = run(sc, controller=ctrl_factory(), engine=engine)
             vals.append(log.meta["real_time_factor"])
             ok = ok and all(o["placed"] for o in log.meta["objects"])
         return {
@@ -97,11 +96,11 @@ def bench_mujoco_timers(repeat: int = 5, steps: int = 4000) -> dict:
         return (time.perf_counter() - t0) / steps * 1e6
 
     sc = load_scenario(scenario_path("paper_path"))
-    runner.run(sc)  # compiled kernels loaded
+    run(sc)  # compiled kernels loaded
 
     def run_s():
         t0 = time.perf_counter()
-        runner.run(sc)
+        run(sc)
         return time.perf_counter() - t0
 
     on, off, run_on, run_off = [], [], [], []

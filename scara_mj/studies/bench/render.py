@@ -11,8 +11,7 @@ import numpy as np
 
 from ...outputs.render import VideoOptions, render_log
 from ...scenarios import scenario_path
-from ...sim import runner
-from ...sim.scenario import load_scenario
+from ...sim.scenario import load_scenario, run
 
 __all__ = ["bench_render"]
 
@@ -27,7 +26,7 @@ def bench_render(frames: int | None = None) -> dict:
     from ...outputs.render import model_for_log, open_renderer
 
     sc = load_scenario(scenario_path("pick_and_place_fast"))
-    log = runner.run(sc, duration=frames / 30.0) if frames else runner.run(sc)
+    log = run(sc, duration=frames / 30.0) if frames else run(sc)
     assert log.qpos_full is not None  # a pick-and-place scene records every qpos
     frames = int(np.floor((log.t[-1] + 1e-3) * 30.0))
     model, _ = model_for_log(log)

@@ -24,17 +24,17 @@ from dataclasses import dataclass, field, replace
 import mujoco
 import numpy as np
 
-from ..control.controllers.base import ModelChange
-from ..control.time_optimal import LIMIT_FIELDS, DriveLimits, time_optimal_move
-from ..control.trajectory import Event, Hold, PlanError, Quintic, Segment, Trajectory, min_duration
-from ..model.dynamics import AnalyticModel
-from ..model.kinematics import OutOfReachError, inverse_kinematics, workspace
-from ..model.mjcf import SceneObject, ScenePad, build_model
-from ..model.params import ScaraParams
-from ..schema import Field, check_table
-from .hooks import Hook
-from .rates import DEFAULT_PHYSICS_RATE
-from .worlds import World, register_world
+from ...control.controllers.base import ModelChange
+from ...control.time_optimal import LIMIT_FIELDS, DriveLimits, time_optimal_move
+from ...control.trajectory import Event, Hold, PlanError, Quintic, Segment, Trajectory, min_duration
+from ...model.dynamics import AnalyticModel
+from ...model.kinematics import OutOfReachError, inverse_kinematics, workspace
+from ...model.mjcf import SceneObject, ScenePad, build_model
+from ...model.params import ScaraParams
+from ...schema import Field, check_table
+from ..hooks import Hook
+from ..rates import DEFAULT_PHYSICS_RATE
+from .base import World, register_world
 
 __all__ = [
     "PickPlaceObject",

@@ -1,6 +1,6 @@
 """The inspection world: the quill's tip touches marked points, one after the other, and
 each touch is measured. The small example of a world of one's own (one module and a
-:func:`~scara_mj.sim.worlds.register_world`): its own ``[world]`` keys, scene (a marker on
+:func:`~scara_mj.sim.worlds.base.register_world`): its own ``[world]`` keys, scene (a marker on
 the table under each point), plan, hook, results, metrics and verdict.
 
 Scenario::
@@ -21,13 +21,13 @@ import math
 import mujoco
 import numpy as np
 
-from ..control.trajectory import Event, Hold, PlanError, Quintic, Segment, Trajectory, min_duration
-from ..model.kinematics import OutOfReachError, inverse_kinematics
-from ..model.mjcf import ScenePad, build_model
-from ..model.params import ScaraParams, joint_position
-from ..schema import Field
-from .hooks import Hook
-from .worlds import World, register_world
+from ...control.trajectory import Event, Hold, PlanError, Quintic, Segment, Trajectory, min_duration
+from ...model.kinematics import OutOfReachError, inverse_kinematics
+from ...model.mjcf import ScenePad, build_model
+from ...model.params import ScaraParams, joint_position
+from ...schema import Field
+from ..hooks import Hook
+from .base import World, register_world
 
 __all__ = ["InspectionWorld", "ProbeHook", "KEYS"]
 

@@ -1,5 +1,9 @@
-"""Scenarios as pure data (the runner, :mod:`scara_mj.sim.runner`, runs them): TOML files that
-fix parameters, controller, the world and its plan, and the simulation.
+"""Scenarios as pure data: what a TOML scenario file fixes (parameters, controller, the world
+and its plan, the simulation) as frozen dataclasses, and the schema of each table. Loading a
+file is :mod:`scara_mj.sim.scenario.load`; what needs a controller or a world built (the
+checks too) is :mod:`scara_mj.sim.scenario.build`; running is
+:mod:`scara_mj.sim.scenario.running`. This module imports nothing of the simulation core and
+builds nothing.
 
 Layout (every table optional but the one the world plans with)::
 
@@ -26,10 +30,13 @@ Layout (every table optional but the one the world plans with)::
     duration = 3.0           # s (default: the plan's end + 0.5 s; shorter than the plan: refused)
     ...
 
-Every table is checked against one schema (:mod:`scara_mj.schema`): an unknown key, a wrong
-type or a value out of range raises :class:`ScenarioError` naming the file, the table and
-the key, before anything runs. ``[trajectory] type = "pick_and_place"`` (the spelling of
-earlier versions) is read as ``[world] type = "pick_and_place"``.
+Every table is checked against one schema (:mod:`scara_mj.schema`) when the file is loaded
+(:func:`~scara_mj.sim.scenario.load.load_scenario`): an unknown key, a wrong type or a value
+out of range raises :class:`ScenarioError` naming the file, the table and the key, before
+anything runs; the controller's settings are checked when it is built
+(:func:`~scara_mj.sim.scenario.build.check_scenario`, and every run).
+``[trajectory] type = "pick_and_place"`` (the spelling of earlier versions) is read as
+``[world] type = "pick_and_place"``.
 """
 
 from __future__ import annotations
@@ -39,27 +46,16 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from ..control.controllers import make_controller
-from ..control.trajectory import Trajectory
-from ..control.trajectory_types import TRAJECTORY_TYPES, trajectory_type
-from ..model.params import ScaraParams, read_toml
-from ..scenarios import SCENARIO_DIR
-from ..schema import Field, SchemaError, check_table, check_value
-from .core import DEFAULT_CONTROL_RATE, DEFAULT_PHYSICS_RATE, ENGINES, check_rates, check_seed
-from .plants import PLANTS
-from .worlds import BareArm, world_class
+from ...model.params import ScaraParams
+from ...schema import Field, SchemaError, check_value
+from ..choices import ENGINES, PLANTS, check_seed
+from ..rates import DEFAULT_CONTROL_RATE, DEFAULT_PHYSICS_RATE, check_rates
+from ..worlds.bare import BareArm
 
 __all__ = [
     "Scenario",
     "ScenarioError",
     "SimSettings",
-    "load_scenario",
-    "scenario_from_dict",
-    "scenario_controller",
-    "scenario_trajectory",
-    "scenario_world",
     "SIM_FIELDS",
     "TOP_FIELDS",
     "CONTROLLER_FIELDS",
@@ -194,14 +190,14 @@ class Scenario:
         return p.parent if p.suffix == ".toml" and p.parent.exists() else None
 
     def with_controller(self, name: str, settings: Mapping[str, Any] | None = None) -> Scenario:
-        """The scenario under another controller (default settings unless given), checked."""
-        sc = replace(self, controller=name, controller_settings=dict(settings or {}))
-        scenario_controller(sc)
-        return sc
+        """The scenario under another controller (default settings unless given). Nothing is
+        built here: :func:`~scara_mj.sim.scenario.build.check_scenario` (and every run) checks
+        the settings by building the controller."""
+        return replace(self, controller=name, controller_settings=dict(settings or {}))
 
     def with_params(self, params: ScaraParams) -> Scenario:
-        """The scenario on other parameters (``runner.check_scenario`` checks its plan against
-        them before a run)."""
+        """The scenario on other parameters (:func:`~scara_mj.sim.scenario.build.check_scenario`
+        checks its plan against them before a run)."""
         if not isinstance(params, ScaraParams):
             raise ValueError(f"{self.source}: params: expected ScaraParams, got {type(params).__name__}")
         return replace(self, params=params)
@@ -219,137 +215,3 @@ class Scenario:
             return replace(self, sim=replace(self.sim, **changes))
         except (TypeError, ValueError) as e:
             raise ValueError(f"{self.source}: {e}") from None
-
-
-def scenario_controller(sc: Scenario):
-    """A new controller as the scenario's ``[controller]`` table asks for (a plug-in named
-    ``module:Class`` is also looked for beside the scenario's file)."""
-    try:
-        return make_controller(
-            sc.controller, search_paths=[sc.folder] if sc.folder else (), **dict(sc.controller_settings)
-        )
-    except ValueError as e:
-        raise ValueError(f"{sc.source}: [controller] {e}") from e
-
-
-def scenario_world(sc: Scenario):
-    """The :class:`~scara_mj.sim.worlds.World` of the scenario, built and validated."""
-    cls = world_class(sc.world.get("spec", sc.world_type), [sc.folder] if sc.folder else ())
-    return cls.from_scenario(sc)
-
-
-def scenario_trajectory(sc: Scenario) -> tuple[Trajectory, np.ndarray]:
-    """(trajectory, q0) of a bare-arm scenario (another world plans its own:
-    :func:`scenario_world`); raises before anything runs, naming the file and the key."""
-    if sc.trajectory is None:
-        raise ValueError(
-            f"{sc.source}: world {sc.world_type!r} plans its own motion (no [trajectory]): "
-            "scara_mj.sim.scenario.scenario_world(sc).plan()"
-        )
-    world = BareArm(sc.params, sc.trajectory)
-    try:
-        return world.plan(), world.q0
-    except ValueError as e:  # PlanError, or a point refused by joint_position
-        raise ValueError(f"{sc.source}: {' '.join(str(e).split())}") from None
-
-
-def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>", *, default_name: str | None = None) -> Scenario:
-    """A checked :class:`Scenario` from a mapping (a parsed TOML file); raises
-    :class:`ScenarioError` naming ``source``, the table and the key. ``default_name``: the
-    name when the data has none (default: the stem of ``source``)."""
-    if not isinstance(data, Mapping):
-        raise ScenarioError(f"{source}: a scenario is a table of tables, got {type(data).__name__}")
-    try:
-        return _scenario_from_dict(data, source, default_name)
-    except ScenarioError:
-        raise
-    except ValueError as e:
-        msg = " ".join(str(e).split())
-        raise ScenarioError(msg if msg.startswith(source) else f"{source}: {msg}") from None
-
-
-def _table(data, key):
-    return dict(data.get(key) or {})
-
-
-def _scenario_from_dict(data: Mapping[str, Any], source: str, default_name: str | None) -> Scenario:
-    top = check_table(f"{source}:", data, TOP_FIELDS)
-    name = top.get("name", default_name or Path(source).stem)
-    try:
-        params = ScaraParams.from_dict(data.get("params", {"preset": "paper"}), source=f"{source}: [params]")
-    except ValueError as e:
-        msg = str(e)
-        raise ValueError(msg if msg.startswith(source) else f"{source}: [params] {msg}") from None
-
-    plant_params = None
-    if "plant" in data:
-        try:
-            plant_params = ScaraParams.from_dict(data["plant"], source=f"{source}: [plant]")
-        except ValueError as e:
-            msg = str(e)
-            raise ValueError(msg if msg.startswith(source) else f"{source}: [plant] {msg}") from None
-
-    ctrl = check_table(f"{source}: [controller]", _table(data, "controller"), CONTROLLER_FIELDS)
-
-    world, trajectory = _table(data, "world"), _table(data, "trajectory") if "trajectory" in data else None
-    if trajectory is not None and trajectory.get("type") == "pick_and_place" and not world:
-        world, trajectory = trajectory, None  # the spelling of earlier versions
-    wtype = world.pop("type", BareArm.name)
-    cls = world_class(
-        check_value(f"{source}: [world]", "type", wtype, "str"),
-        [Path(source).parent] if source.endswith(".toml") else (),
-    )
-    world = {
-        "type": cls.name or wtype,
-        **check_table(f"{source}: [world]", world, cls.keys, what=f"for world {cls.name or wtype!r}"),
-    }
-    if wtype != world["type"]:
-        world["spec"] = wtype  # how the file named it ("package.module:Class"): logs record it
-    if cls.uses_trajectory:
-        if trajectory is None:
-            raise ValueError(f"{source}: missing [trajectory] table (types: {', '.join(TRAJECTORY_TYPES)})")
-        kind = trajectory.pop("type", None)
-        ttype = trajectory_type(kind, [Path(source).parent] if source.endswith(".toml") else ())
-        trajectory = {
-            "type": ttype.name,
-            **check_table(f"{source}: [trajectory]", trajectory, ttype.keys, what=f"for type {ttype.name!r}"),
-        }
-    elif trajectory is not None:
-        raise ValueError(f"{source}: [trajectory]: world {cls.name!r} plans its own motion; remove the table")
-
-    sim = check_table(f"{source}: [sim]", _table(data, "sim"), SIM_FIELDS)
-    sim_kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in sim.items()}
-    try:
-        sim_settings = SimSettings(**sim_kw)
-    except ValueError as e:
-        msg = " ".join(str(e).split())
-        raise ValueError(msg if msg.startswith(source) else f"{source}: {msg}") from None
-    sc = Scenario(
-        name=name,
-        params=params,
-        controller=ctrl.get("name", CONTROLLER_FIELDS["name"].default),
-        controller_settings=dict(ctrl.get("settings", {})),
-        trajectory=trajectory,
-        sim=sim_settings,
-        description=top.get("description", ""),
-        source=source,
-        raw=dict(data),
-        world=world,
-        plant_params=plant_params,
-    )
-    scenario_controller(sc)  # settings checked now, not when the run starts
-    return sc
-
-
-def load_scenario(path: str | Path) -> Scenario:
-    """Load and check a scenario file; :class:`ScenarioError` on anything wrong with it."""
-    try:
-        data = read_toml(path, "scenario")
-    except ValueError as e:
-        raise ScenarioError(" ".join(str(e).split())) from None
-    path = Path(path)
-    # A shipped scenario is named by its name, not by a path inside site-packages.
-    shipped = path.resolve().parent == SCENARIO_DIR and path.suffix == ".toml"
-    return scenario_from_dict(
-        data, source=f"shipped scenario {path.stem!r}" if shipped else str(path), default_name=path.stem
-    )

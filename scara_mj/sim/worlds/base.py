@@ -1,14 +1,17 @@
-"""Worlds: the task around the arm, the extension point for a new kind of scenario.
+"""Worlds: the task around the arm, the extension point for a new kind of scenario. This
+module holds the base class and the registry; the worlds themselves are its neighbours.
 
 A world owns its scene (the MuJoCo model: the arm alone, or the arm with boxes and pads),
 its plan (the reference trajectory), its hooks (what it does between control steps: grasp
-and release), what it measures after a run, and its verdict. The runner, the demo, the CLI
-and the Gymnasium environments ask the world; none of them knows which world it is.
+and release), what it measures after a run, and its verdict. The scenario's build and run
+steps (:mod:`scara_mj.sim.scenario`), the demo, the CLI and the Gymnasium environments ask
+the world; none of them knows which world it is.
 
-Shipped worlds: ``bare_arm`` (the arm alone, along a ``[trajectory]`` of any registered
-type: the default), ``pick_and_place`` (:mod:`scara_mj.sim.pickplace`) and ``inspection``
-(:mod:`scara_mj.sim.inspection`, a probe touching marked points: the small example of a world
-of one's own). A new world is one module with a :class:`World` subclass and a
+Shipped worlds: ``bare_arm`` (:mod:`scara_mj.sim.worlds.bare`, the arm alone, along a
+``[trajectory]`` of any registered type: the default), ``pick_and_place``
+(:mod:`scara_mj.sim.worlds.pickplace`) and ``inspection``
+(:mod:`scara_mj.sim.worlds.inspection`, a probe touching marked points: the small example of
+a world of one's own). A new world is one module with a :class:`World` subclass and a
 :func:`register_world` call (or an entry point of the group ``scara_mj.worlds``, or
 ``[world] type = "package.module:Class"`` in the scenario).
 
@@ -25,16 +28,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..control.trajectory import Trajectory
-from ..control.trajectory_types import build_trajectory, trajectory_type
-from ..model.mjcf import SceneObject, ScenePad, build_model, check_colliding
-from ..model.params import ScaraParams
-from ..plugins import find_plugin
-from ..schema import Field
+from ...control.trajectory import Trajectory
+from ...model.mjcf import SceneObject, ScenePad, build_model, check_colliding
+from ...model.params import ScaraParams
+from ...plugins import find_plugin
+from ...schema import Field
 
 __all__ = [
     "World",
-    "BareArm",
     "WORLDS",
     "WORLD_GROUP",
     "register_world",
@@ -204,58 +205,6 @@ class World:
         return self.name
 
 
-class BareArm(World):
-    """The arm alone along the scenario's ``[trajectory]`` (any registered type)."""
-
-    name = "bare_arm"
-    uses_trajectory = True
-    needs_scene = False
-    doc = "the arm alone, along the scenario's [trajectory] (any registered trajectory type)"
-
-    def __init__(self, params: ScaraParams, trajectory: Mapping[str, Any]):
-        self.params, self.trajectory = params, dict(trajectory)
-        self._plan = None
-
-    @classmethod
-    def from_scenario(cls, sc) -> BareArm:
-        """The arm along the scenario's ``[trajectory]``."""
-        return cls(sc.params, sc.trajectory)
-
-    @classmethod
-    def from_meta(cls, meta, params) -> BareArm:
-        """The bare arm (its scene is the arm alone)."""
-        return cls(params, {"type": "hold", "target": [0.0, 0.0, 0.0], "duration": 0.0})
-
-    def with_params(self, params):
-        """The same trajectory table on other parameters."""
-        return BareArm(params, self.trajectory)
-
-    def _planned(self):
-        if self._plan is None:
-            try:
-                self._plan = build_trajectory(self.params, self.trajectory)
-            except ValueError as e:  # PlanError, or a point refused: name the table
-                raise ValueError(f"[trajectory] {' '.join(str(e).split())}") from None
-        return self._plan
-
-    @property
-    def q0(self):
-        return self._planned()[1]
-
-    def plan(self):
-        """The trajectory of the ``[trajectory]`` table (planned once)."""
-        return self._planned()[0]
-
-    def verdict(self, metrics):
-        """The trajectory type's own check (the paper's rules for hold and quintic), or None."""
-        check = trajectory_type(self.trajectory["type"]).verdict
-        return check(metrics) if check is not None else None
-
-    def describe(self):
-        """The trajectory type."""
-        return f"{self.trajectory['type']} trajectory"
-
-
 WORLDS: dict[str, type[World]] = {}
 
 
@@ -292,6 +241,3 @@ def world_for_meta(meta: Mapping[str, Any], params: ScaraParams) -> World:
     spec = meta.get("world_spec", name)
     search = [meta["world_path"]] if meta.get("world_path") else ()
     return world_class(name if name in WORLDS else spec, search).from_meta(meta, params)
-
-
-register_world(BareArm)
