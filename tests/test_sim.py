@@ -9,7 +9,7 @@ from scara_mj.control.trajectory import Quintic, Trajectory
 from scara_mj.control.trajectory_types import PAPER_FIXED_POINT_TOL, PAPER_PATH_TOL
 from scara_mj.model.params import preset
 from scara_mj.sim import AnalyticPlant, MujocoPlant, SimLog, compute_metrics, simulate
-from scara_mj.sim.scenario import load_scenario, run, scenario_from_dict, scenario_trajectory
+from scara_mj.sim.scenario import check_scenario, load_scenario, run, scenario_from_dict, scenario_trajectory
 
 P = preset("paper")
 
@@ -88,6 +88,7 @@ def test_bad_scenarios_name_the_key(patch, needle):
     with pytest.raises(ValueError, match=needle):
         sc = scenario_from_dict(base, source="s.toml")
         scenario_trajectory(sc)
+        check_scenario(sc)  # the controller's settings: refused when it is built
 
 
 def test_simulate_cli_writes_outputs(tmp_path, capsys):
