@@ -1,4 +1,4 @@
-"""The reaching world (``scara_mj.sim.reach``) and ScaraReach built on it through the scenario ->
+"""The reaching world (``scara_mj.sim.worlds.reach``) and ScaraReach built on it through the scenario ->
 world -> ``build_simulation`` path.
 
 Truth: a ScaraReach episode built by hand, no world involved, as the environment documents it:
@@ -27,7 +27,7 @@ from scara_mj.scenarios import scenario_path  # noqa: E402
 from scara_mj.sim import runner  # noqa: E402
 from scara_mj.sim.core import Simulation  # noqa: E402
 from scara_mj.sim.plants import make_plant  # noqa: E402
-from scara_mj.sim.reach import ReachTerms, ReachWorld, reach_scenario  # noqa: E402
+from scara_mj.sim.worlds.reach import ReachTerms, ReachWorld, reach_scenario  # noqa: E402
 from scara_mj.sim.scenario import ScenarioError, load_scenario, scenario_from_dict  # noqa: E402
 from scara_mj.sim.worlds import world_for_meta  # noqa: E402
 

@@ -1,11 +1,11 @@
 """Gymnasium environments on the step-wise simulation core.
 
-``ScaraReach``: the reach world of a scenario (:mod:`scara_mj.sim.reach`; default: the
+``ScaraReach``: the reach world of a scenario (:mod:`scara_mj.sim.worlds.reach`; default: the
 shipped ``reach``): the tool along a random quintic to a random reachable target, held there.
 ``ScaraPickPlace``: the pick-and-place world of a scenario (default: the shipped three-box
 ``pick_and_place``), its weld grasp and boxes, the plan's reference. Both are built as every
-run is: scenario -> world (:func:`scara_mj.sim.runner.check_scenario`, once per environment)
--> :func:`scara_mj.sim.runner.build_simulation` (at each reset).
+run is: scenario -> world (:func:`scara_mj.sim.scenario.check_scenario`, once per environment)
+-> :func:`scara_mj.sim.scenario.build_simulation` (at each reset).
 
 One ``step`` is one control period of the scenario (1 ms for the shipped ones; the
 ``control_rate`` keyword changes it), simulated by :class:`scara_mj.sim.core.Simulation`
@@ -31,7 +31,7 @@ from the environment's seeded generator), the tool position (3, exact), the tool
 (3: ScaraReach's target; pick-and-place: the plan's reference tool position now) and, for
 pick-and-place, 1 while a box is held, else 0.
 
-Reward per step (the task's :class:`~scara_mj.sim.reach.ReachTerms`, ``env.task``): -(100
+Reward per step (the task's :class:`~scara_mj.sim.worlds.reach.ReachTerms`, ``env.task``): -(100
 ``||tool - target||^2`` [m^2] + 0.01 ``||qd||^2`` + 0.001 ``||a||^2``); for pick-and-place, +5
 in the step of a grasp that took hold and -5 for one that missed, and at the end of the
 episode +10 for every box placed within 5 mm (upright).
@@ -62,16 +62,15 @@ from ..model.kinematics import forward_kinematics
 from ..model.params import ScaraParams
 from ..outputs.render import LiveRenderer
 from ..scenarios import resolve_scenario
-from ..sim import runner
 from ..sim.core import Simulation
 from ..sim.errors import SimulationError, SimulationUnstable
-from ..sim.pickplace import PickPlaceWorld
-from ..sim.reach import KEYS as REACH_KEYS
-from ..sim.reach import W_ACT as W_ACT  # the reward's weights, importable from here as before
-from ..sim.reach import W_POS as W_POS
-from ..sim.reach import W_VEL as W_VEL
-from ..sim.reach import ReachTerms, ReachWorld, reach_scenario, step_reward
-from ..sim.scenario import Scenario, load_scenario, scenario_controller
+from ..sim.worlds.reach import KEYS as REACH_KEYS
+from ..sim.worlds.reach import W_ACT as W_ACT  # the reward's weights, importable from here as before
+from ..sim.worlds.reach import W_POS as W_POS
+from ..sim.worlds.reach import W_VEL as W_VEL
+from ..sim.worlds.reach import ReachTerms, ReachWorld, reach_scenario, step_reward
+from ..sim.scenario import NO_CONTROLLER, Scenario, build_simulation, check_scenario, load_scenario, scenario_controller
+from ..sim.worlds.pickplace import PickPlaceWorld
 
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs", "step_reward"]
 
@@ -132,7 +131,7 @@ class PickPlaceTerms(ReachTerms):
     params : ScaraParams
         The scenario's arm (the plan's tool point is computed on it).
     noise_std, velocity_noise_std : sequences of 3 floats
-        The observation noise (:class:`~scara_mj.sim.reach.ReachTerms`).
+        The observation noise (:class:`~scara_mj.sim.worlds.reach.ReachTerms`).
 
     Attributes
     ----------
@@ -203,8 +202,7 @@ class _ScaraEnv(gymnasium.Env):
         if control_rate is not None:
             sc = sc.with_sim(control_rate=float(control_rate))
         sc = self._task_scenario(sc)
-        self.world = runner.check_scenario(sc)  # the one world of the environment, checked
-        scenario_controller(sc)
+        self.world = check_scenario(sc)  # the one world of the environment, checked
         self.scenario, self.action_mode, self.residual_scale = sc, action_mode, float(residual_scale)
         if engine not in ("auto", "python", "compiled"):
             raise ValueError(f"engine = {engine!r}: choose one of auto, python, compiled")
@@ -242,15 +240,15 @@ class _ScaraEnv(gymnasium.Env):
         raise NotImplementedError
 
     def _build(self, seed: int, physics: str | None = None, reuse_plant=None) -> tuple[Simulation, Any]:
-        """The episode's simulation and world by :func:`~scara_mj.sim.runner.build_simulation`
+        """The episode's simulation and world by :func:`~scara_mj.sim.scenario.build_simulation`
         from the environment's scenario and world (``physics``, ``reuse_plant``: as it takes
         them)."""
         ctrl = None if self.action_mode == "torque" else scenario_controller(self.scenario)
         if self.action_mode == "target":
             self.target_reference = _TargetReference(self.world.q0)
-        return runner.build_simulation(
+        return build_simulation(
             self.scenario,
-            controller=runner.NO_CONTROLLER if ctrl is None else ctrl,
+            controller=NO_CONTROLLER if ctrl is None else ctrl,
             physics=physics,
             reuse_plant=reuse_plant,
             seed=seed,
@@ -381,7 +379,7 @@ class _ScaraEnv(gymnasium.Env):
 
 
 class ScaraReachEnv(_ScaraEnv):
-    """The reach world of ``scenario`` (:class:`~scara_mj.sim.reach.ReachWorld`): a random
+    """The reach world of ``scenario`` (:class:`~scara_mj.sim.worlds.reach.ReachWorld`): a random
     reachable target, reached along a random quintic (``[world] move``, 1 s), then held (to
     ``move + hold``, 2 s); a new start and target at each reset, from the seed.
 

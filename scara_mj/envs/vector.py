@@ -55,7 +55,7 @@ from ..model.kinematics import tool_positions
 from ..model.params import JOINT_NAMES
 from ..sim.engine import Stepper
 from ..sim.errors import SimulationUnstable
-from ..sim.reach import step_reward
+from ..sim.worlds.reach import step_reward
 from .scara import FAIL_REWARD, ScaraPickPlaceEnv, ScaraReachEnv, _check_seed
 
 __all__ = ["ScaraReachVectorEnv", "ScaraPickPlaceVectorEnv"]
@@ -66,7 +66,7 @@ _step_reward = njit(step_reward)  # the reach task's formula, compiled for the l
 @njit
 def _rewards_into(obs, a, out):
     """Each row's step reward from its observation (tool 6:9, target 9:12, qd 3:6) and
-    action: the squared norms of :meth:`ReachTerms.reward <scara_mj.sim.reach.ReachTerms.reward>`,
+    action: the squared norms of :meth:`ReachTerms.reward <scara_mj.sim.worlds.reach.ReachTerms.reward>`,
     summed in its order (one compiled call for every row instead of a dozen numpy operations)."""
     for i in range(obs.shape[0]):
         e0, e1, e2 = obs[i, 6] - obs[i, 9], obs[i, 7] - obs[i, 10], obs[i, 8] - obs[i, 11]

@@ -144,7 +144,7 @@ def writable_file(path: str | Path, option: str, inputs=(), label: str | None = 
         cannot be written (its folder included), it is one of ``inputs``, or another output of
         the command.
     """
-    from ...sim.runner import check_out_dir
+    from ...sim.scenario import check_out_dir
 
     typed = str(path)
     if typed.strip() and (typed.endswith(("/", os.sep)) or Path(typed).is_dir()):

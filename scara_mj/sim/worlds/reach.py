@@ -34,11 +34,12 @@ from typing import Any
 
 import numpy as np
 
-from ..control.trajectory import Hold, Quintic, Trajectory
-from ..model.kinematics import tool_position
-from ..model.params import ScaraParams
-from ..schema import Field
-from .worlds import BareArm, World, register_world
+from ...control.trajectory import Hold, Quintic, Trajectory
+from ...model.kinematics import tool_position
+from ...model.params import ScaraParams
+from ...schema import Field
+from .bare import BareArm
+from .base import World, register_world
 
 __all__ = ["ReachWorld", "ReachTerms", "KEYS", "W_POS", "W_VEL", "W_ACT", "step_reward", "reach_scenario"]
 
