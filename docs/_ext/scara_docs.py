@@ -7,7 +7,7 @@
 Both are Markdown committed into the guide's pages between the markers of :data:`GENERATED`,
 so a page reads the same in the repository as on the site. ``python docs/_ext/scara_docs.py
 --write`` rewrites them; the site's build checks each (a stale one is a warning, an error under
-``-W``, and the build shows the fresh text), and so does ``tests/test_docs.py``.
+``-W``, and the build shows the fresh text), and so does ``tests/package/test_docs.py``.
 
 - ``scara-api`` (a directive of the RST API index): the names ``scara_mj`` exports, each
   linked to where it is documented.

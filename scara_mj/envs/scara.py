@@ -64,13 +64,13 @@ from ..outputs.render import LiveRenderer
 from ..scenarios import resolve_scenario
 from ..sim.core import Simulation
 from ..sim.errors import SimulationError, SimulationUnstable
+from ..sim.scenario import NO_CONTROLLER, Scenario, build_simulation, check_scenario, load_scenario, scenario_controller
+from ..sim.worlds.pickplace import PickPlaceWorld
 from ..sim.worlds.reach import KEYS as REACH_KEYS
 from ..sim.worlds.reach import W_ACT as W_ACT  # the reward's weights, importable from here as before
 from ..sim.worlds.reach import W_POS as W_POS
 from ..sim.worlds.reach import W_VEL as W_VEL
 from ..sim.worlds.reach import ReachTerms, ReachWorld, reach_scenario, step_reward
-from ..sim.scenario import NO_CONTROLLER, Scenario, build_simulation, check_scenario, load_scenario, scenario_controller
-from ..sim.worlds.pickplace import PickPlaceWorld
 
 __all__ = ["ScaraReachEnv", "ScaraPickPlaceEnv", "ACTION_MODES", "register_envs", "step_reward"]
 

@@ -114,7 +114,6 @@ class SimSettings:
             )
         check_rates(self.control_rate, self.physics_rate, where="[sim] ")
 
-
     @property
     def plant(self) -> str:
         """Deprecated spelling of :attr:`physics` (until the next release)."""

@@ -1,4 +1,4 @@
-"""The curated public API: every name listed in tests/public_api.txt is still exported (in its
+"""The curated public API: every name listed in tests/package/public_api.txt is still exported (in its
 package's ``__all__``) and importable. Removing a public name fails here; a new one is added to
 the list in the same change (and to CHANGELOG.md)."""
 
@@ -26,7 +26,7 @@ def test_every_exported_name_is_listed():
     for module in sorted({m for m, _ in LISTED}):
         mod = importlib.import_module(module)
         new = {(module, n) for n in mod.__all__} - listed
-        assert not new, f"{sorted(new)}: add them to tests/public_api.txt (and CHANGELOG.md)"
+        assert not new, f"{sorted(new)}: add them to tests/package/public_api.txt (and CHANGELOG.md)"
 
 
 def test_import_scara_mj_is_light():

@@ -227,7 +227,7 @@ def test_the_bench_and_sweep_find_their_files_in_an_installed_package(tmp_path):
     that is not the checkout: every scenario and sweep file the bench's sweep part, the shipped
     sweeps and the demo's scenarios read lies inside the installed package (the bench looked
     for ../../sweeps/robustness_random.toml beside the package: there in a checkout only)."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     src = tmp_path / "src"  # a copy: a build in the checkout would leave build/ and *.egg-info there
     src.mkdir()
     for f in ("pyproject.toml", "README.md"):

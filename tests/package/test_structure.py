@@ -341,3 +341,18 @@ def test_importing_the_package_changes_nothing_in_the_host_process():
     assert r.returncode == 0, r.stderr
     n, flags = r.stdout.strip().splitlines()
     assert int(n) >= 60 and flags.split() == ["True"] * 5, r.stdout
+
+
+def test_the_tests_mirror_the_package():
+    """A module's tests live in the folder of its package (``tests/sim/engine/`` for
+    ``scara_mj/sim/engine/``); the stories a user lives through (``tests/stories/``) and the
+    rules on the whole package (``tests/package/``) are their own folders."""
+    tests = Path(__file__).resolve().parents[1]
+    files = sorted(tests.rglob("test_*.py"))
+    assert len(files) > 50  # (the walk found the suite)
+    for f in files:
+        rel = f.parent.relative_to(tests)
+        assert rel.parts, f"tests/{f.name}: move it into the folder of the package it tests"
+        if rel.parts[0] in ("stories", "package"):
+            continue
+        assert (PKG / rel).is_dir(), f"tests/{rel}/{f.name}: no scara_mj/{rel} (the tests mirror the package)"

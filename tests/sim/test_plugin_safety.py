@@ -21,7 +21,7 @@ from scara_mj.scenarios import scenario_path
 from scara_mj.sim.errors import ControllerError
 from scara_mj.sim.scenario import load_scenario, run, scenario_controller
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "scara_mj_plugin_example"
 SCRIPT = Path(sys.executable).with_name("scara-mj")
 

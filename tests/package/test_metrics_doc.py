@@ -12,7 +12,7 @@ from scara_mj.atomic import to_json
 from scara_mj.scenarios import scenario_path
 from scara_mj.sim.scenario import load_scenario, run, run_scenario, scenario_metrics
 
-DOC = (Path(__file__).resolve().parents[1] / "docs" / "metrics.md").read_text()
+DOC = (Path(__file__).resolve().parents[2] / "docs" / "metrics.md").read_text()
 DOCUMENTED = set(re.findall(r"^\| `([a-zA-Z_]+)`", DOC, re.M)) | {"pick", "target"}
 
 

@@ -134,7 +134,7 @@ def test_errata_page_is_generated_and_every_row_measured():
 
     from scara_mj.studies.errata import errata_markdown, measured_rows
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     assert (root / "docs" / "errata.md").read_text() == errata_markdown()
     rows = measured_rows()
     assert {r[0] for r in rows} == {str(i) for i in range(1, 11)}

@@ -24,7 +24,7 @@ from scara_mj.sim.log import LOG_ARRAYS
 from scara_mj.sim.scenario import build_simulation, finish_run
 from scara_mj.sim.worlds import BareArm, World, register_world
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = ROOT / "examples" / "push_box"
 GRIPPER_HALF = 0.014  # m: the gripper's half width (mjcf_text's gripper_geom)
 SLIDING_MU = 1.0  # the larger of the box's and the table's friction coefficients

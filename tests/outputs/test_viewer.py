@@ -26,7 +26,7 @@ pytest.importorskip("plotly")
 sync_api = pytest.importorskip("playwright.sync_api")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium binary (apt-get install chromium)")
-ARTIFACTS = Path(__file__).parent / "artifacts"
+ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"  # tests/artifacts (ignored by git)
 
 from scara_mj.outputs.viewer import ViewerServer, cursor_text, export_html, viewer_html  # noqa: E402
 

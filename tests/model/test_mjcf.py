@@ -8,7 +8,7 @@ from scara_mj.apps import cli
 from scara_mj.model.mjcf import build_model, mjcf_text
 from scara_mj.model.params import preset
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_committed_model_is_generator_output():

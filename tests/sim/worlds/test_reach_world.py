@@ -27,9 +27,9 @@ from scara_mj.scenarios import scenario_path  # noqa: E402
 from scara_mj.sim import runner  # noqa: E402
 from scara_mj.sim.core import Simulation  # noqa: E402
 from scara_mj.sim.plants import make_plant  # noqa: E402
-from scara_mj.sim.worlds.reach import ReachTerms, ReachWorld, reach_scenario  # noqa: E402
 from scara_mj.sim.scenario import ScenarioError, load_scenario, scenario_from_dict  # noqa: E402
 from scara_mj.sim.worlds import world_for_meta  # noqa: E402
+from scara_mj.sim.worlds.reach import ReachTerms, ReachWorld, reach_scenario  # noqa: E402
 
 NOISY = """
 name = "noisy_reach"

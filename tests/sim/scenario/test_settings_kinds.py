@@ -21,7 +21,7 @@ from scara_mj.control.controllers.registry import SETTING_KINDS, make_controller
 from scara_mj.schema import Field, SchemaError, check_value
 from scara_mj.sim.scenario import ScenarioError, check_scenario, load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 # A plug-in beside its scenario, as an author writes it. The module name is unique to this
 # file: another test's module of the same name would be the one imported (the module cache).

@@ -24,7 +24,7 @@ from scara_mj.scenarios import scenario_path
 from scara_mj.sim.errors import SimulationError
 from scara_mj.sim.scenario import load_scenario, run
 
-ARTIFACTS = Path(__file__).parent / "artifacts"
+ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"  # tests/artifacts (ignored by git)
 
 
 @pytest.fixture(scope="module")
