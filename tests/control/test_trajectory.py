@@ -16,7 +16,7 @@ from scara_mj.control.trajectory import (
 from scara_mj.model import dynamics as dyn
 from scara_mj.model.kinematics import tool_position
 from scara_mj.model.params import preset
-from scara_mj.sim.worlds.pickplace import PickPlaceTask, pick_and_place_plan  # the plan belongs to its world
+from scara_mj.sim.worlds.pickplace import PickPlaceMove, pick_and_place_plan  # the plan belongs to its world
 
 P = preset("paper")
 
@@ -102,7 +102,7 @@ def test_min_duration_respects_limits():
 
 
 def test_pick_and_place_plan_structure_and_errors():
-    tasks = [PickPlaceTask("a", (0.2, 0.05, 0.03), (0.05, 0.2, 0.03))]
+    tasks = [PickPlaceMove("a", (0.2, 0.05, 0.03), (0.05, 0.2, 0.03))]
     traj = pick_and_place_plan(P, tasks, [0.0, 0.5, 0.0])
     labels = [s.label for s in traj.segments]
     assert labels == [
@@ -122,9 +122,9 @@ def test_pick_and_place_plan_structure_and_errors():
     tr = traj.events[1].t
     np.testing.assert_allclose(tool_position(P, traj.sample(tr + 0.1)[0]), (0.05, 0.2, 0.03), atol=1e-12)
     with pytest.raises(PlanError, match=r"'b: approach'.*out of reach"):
-        pick_and_place_plan(P, [PickPlaceTask("b", (0.5, 0.0, 0.03), (0.1, 0.1, 0.03))], [0, 0.5, 0])
+        pick_and_place_plan(P, [PickPlaceMove("b", (0.5, 0.0, 0.03), (0.1, 0.1, 0.03))], [0, 0.5, 0])
     with pytest.raises(PlanError, match=r"'c: descend to place'.*stroke"):
-        pick_and_place_plan(P, [PickPlaceTask("c", (0.2, 0.0, 0.1), (0.1, 0.1, 0.005))], [0, 0.5, 0])
+        pick_and_place_plan(P, [PickPlaceMove("c", (0.2, 0.0, 0.1), (0.1, 0.1, 0.005))], [0, 0.5, 0])
 
 
 def test_check_ranges_names_segment():

@@ -274,3 +274,15 @@ def test_inside_renamed_said_by_a_spelling_is_said_once_and_not_warned():
     assert said == ["old_name is deprecated: use new_name (why)"]
     with pytest.warns(DeprecationWarning, match=r"^old_name is deprecated: use new_name$"):
         _deprecation.renamed("old_name", "new_name")
+
+
+def test_the_pick_and_place_class_names_of_earlier_versions_still_import_with_a_warning():
+    import scara_mj.sim.worlds.pickplace as pp
+
+    for old, new in (("PickPlaceObject", pp.Box), ("PickPlaceTask", pp.PickPlaceMove)):
+        with pytest.warns(
+            DeprecationWarning, match=rf"pickplace\.{old} is deprecated: use .*pickplace\.{new.__name__}"
+        ):
+            assert getattr(pp, old) is new
+    with pytest.raises(AttributeError, match="no attribute 'PickPlaceNothing'"):
+        pp.PickPlaceNothing  # noqa: B018

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 import mujoco
 import numpy as np
 
+from ..._deprecation import renamed
 from ...control.controllers.base import ModelChange
 from ...control.time_optimal import LIMIT_FIELDS, DriveLimits, time_optimal_move
 from ...control.trajectory import Event, Hold, PlanError, Quintic, Segment, Trajectory, min_duration
@@ -37,12 +38,12 @@ from ..rates import DEFAULT_PHYSICS_RATE
 from .base import World, register_world
 
 __all__ = [
-    "PickPlaceObject",
+    "Box",
     "PickPlaceWorld",
     "GraspManager",
     "object_results",
     "world_from_scenario",
-    "PickPlaceTask",
+    "PickPlaceMove",
     "pick_and_place_plan",
     "PICK_PLACE_VELOCITY",
     "PICK_PLACE_ACCELERATION",
@@ -101,8 +102,9 @@ def _default(key):
 
 
 @dataclass(frozen=True)
-class PickPlaceObject:
-    """A box to move from ``pick`` (x, y on the table) to ``place`` (x, y)."""
+class Box:
+    """A box on the table, to move from ``pick`` (x, y) to ``place`` (x, y): its name, mass
+    and half sizes (was ``PickPlaceObject``)."""
 
     name: str
     pick: tuple[float, float]
@@ -126,9 +128,10 @@ class PickPlaceObject:
 
 
 @dataclass(frozen=True)
-class PickPlaceTask:
-    """One object to move: pick at ``pick`` (the object's grasp point, its top), place so
-    that the grasp point ends at ``place``. Heights in m above the table."""
+class PickPlaceMove:
+    """One move the plan makes: pick at ``pick`` (a box's grasp point, its top), place so
+    that the grasp point ends at ``place``. Heights in m above the table (was
+    ``PickPlaceTask``)."""
 
     name: str
     pick: tuple[float, float, float]
@@ -145,7 +148,7 @@ def _ik(params, p, q_near, label):
 
 def pick_and_place_plan(
     params: ScaraParams,
-    tasks: Sequence[PickPlaceTask],
+    tasks: Sequence[PickPlaceMove],
     q_start,
     *,
     clearance: float = 0.05,
@@ -244,7 +247,7 @@ class PickPlaceWorld(World):
     doc = "boxes picked and placed by a weld grasp in MuJoCo"
 
     params: ScaraParams
-    objects: list[PickPlaceObject]
+    objects: list[Box]
     q_start: np.ndarray
     clearance: float = _default("clearance")
     dwell: float = _default("dwell")
@@ -270,7 +273,7 @@ class PickPlaceWorld(World):
     def from_meta(cls, meta, params) -> PickPlaceWorld:
         """The boxes again from a log's meta (to render the scene)."""
         objs = [
-            PickPlaceObject(s["name"], tuple(s["pick"]), tuple(s["place"]), s["mass"], tuple(s["half_size"]))
+            Box(s["name"], tuple(s["pick"]), tuple(s["place"]), s["mass"], tuple(s["half_size"]))
             for s in meta["objects_spec"]
         ]
         return cls(params, objs, np.zeros(3))
@@ -421,7 +424,7 @@ class PickPlaceWorld(World):
 
     def _make_plan(self) -> Trajectory:
         tasks = [
-            PickPlaceTask(o.name, (o.pick[0], o.pick[1], o.height), (o.place[0], o.place[1], o.height + self.place_gap))
+            PickPlaceMove(o.name, (o.pick[0], o.pick[1], o.height), (o.place[0], o.place[1], o.height + self.place_gap))
             for o in self.objects
         ]
         max_mass = max(o.mass for o in self.objects)
@@ -569,7 +572,7 @@ def world_from_scenario(sc) -> PickPlaceWorld:
         where = f"{sc.source}: [[world.objects]] #{i + 1}"
         spec = check_table(where, spec, OBJECT_KEYS)
         objs.append(
-            PickPlaceObject(
+            Box(
                 str(spec.get("name", f"box{i}")),
                 tuple(spec["pick"]),
                 tuple(spec["place"]),
@@ -600,3 +603,14 @@ def _drive_limits(tr, source) -> DriveLimits | None:
         return DriveLimits.from_table(tr, velocity=PICK_PLACE_VELOCITY, acceleration=PICK_PLACE_ACCELERATION)
     except PlanError as e:
         raise ValueError(f"{source}: [world] {e}") from None
+
+
+_RENAMED = {"PickPlaceObject": "Box", "PickPlaceTask": "PickPlaceMove"}
+
+
+def __getattr__(name: str):
+    """The class names of earlier versions (:data:`_RENAMED`), for one release, said."""
+    if name in _RENAMED:
+        renamed(f"scara_mj.sim.worlds.pickplace.{name}", f"scara_mj.sim.worlds.pickplace.{_RENAMED[name]}")
+        return globals()[_RENAMED[name]]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
