@@ -73,6 +73,8 @@ def run_batch(sims: Sequence, threads: int | None = None, progress: Callable[[in
     plants = [id(s.plant) for s in sims]
     if len(set(plants)) != len(plants):
         raise ValueError("sims: two simulations share a plant; each needs its own")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress: a callable (the number of simulations done) or None, got {type(progress).__name__}")
     n_threads = thread_count(threads)
     if n_threads > 1:  # BLAS threads spinning after the resets would take cores away
         with single_threaded_blas():

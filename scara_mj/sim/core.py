@@ -164,8 +164,10 @@ class Simulation:
         self.delay_steps, self.limits = self.inputs.delay_steps, self.inputs.limits
         self.model = controller_model or AnalyticModel(params)
         if keep_qpos is not None:
+            if keep_qpos_full:
+                raise ValueError("Simulation: keep_qpos= and keep_qpos_full= both given: give keep_qpos_full= only")
             renamed("Simulation(keep_qpos=...)", "Simulation(keep_qpos_full=...)")
-            keep_qpos_full = keep_qpos_full or keep_qpos
+            keep_qpos_full = keep_qpos
         self.hooks, self.keep_qpos_full = [as_hook(h) for h in hooks], bool(keep_qpos_full)
         self.engine_requested, self._meta = engine, dict(meta or {})
         self._ready = False

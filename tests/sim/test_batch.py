@@ -166,3 +166,10 @@ def test_run_batch_refuses_what_is_not_a_sequence_of_simulations():
         run_batch(None)
     with pytest.raises(TypeError, match=r"^sims\[0\]: a Simulation, got int$"):
         run_batch([1])
+
+
+def test_run_batch_refuses_a_progress_that_is_not_callable():
+    from scara_mj import run_batch
+
+    with pytest.raises(TypeError, match=r"^progress: a callable .* or None, got int$"):
+        run_batch([Simulation(preset("paper"), None, q0=[0.0, 0.5, 0.05], duration=0.01)], progress=5)

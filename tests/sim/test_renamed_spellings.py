@@ -93,7 +93,7 @@ def test_the_runners_plant_keyword_is_physics():
         DeprecationWarning, match=r"^check_scenario\(plant=\.\.\.\) is deprecated: use check_scenario\(physics"
     ):
         assert type(runner.check_scenario(sc, plant="analytic")) is type(world)
-    with pytest.warns(DeprecationWarning, match=r"^build_simulation\(plant=\.\.\.\) is deprecated"):
+    with pytest.warns(DeprecationWarning, match=r"^run\(plant=\.\.\.\) is deprecated"):  # named as called
         old = runner.run(sc, plant="analytic", world=world)
     new = runner.run(sc, physics="analytic", world=world)
     assert old.meta["plant"] == new.meta["plant"] == "analytic"
@@ -286,3 +286,11 @@ def test_the_pick_and_place_class_names_of_earlier_versions_still_import_with_a_
             assert getattr(pp, old) is new
     with pytest.raises(AttributeError, match="no attribute 'PickPlaceNothing'"):
         pp.PickPlaceNothing  # noqa: B018
+
+
+def test_keep_qpos_and_keep_qpos_full_together_are_refused():
+    from scara_mj.model.params import preset
+    from scara_mj.sim.core import Simulation
+
+    with pytest.raises(ValueError, match=r"keep_qpos= and keep_qpos_full= both given: give keep_qpos_full= only"):
+        Simulation(preset("paper"), None, q0=(0.0, 0.0, 0.05), duration=0.01, keep_qpos=True, keep_qpos_full=True)

@@ -149,7 +149,7 @@ def writable_file(path: str | Path, option: str, inputs=(), label: str | None = 
     typed = str(path)
     if typed.strip() and (typed.endswith(("/", os.sep)) or Path(typed).is_dir()):
         raise ValueError(
-            f"{option} {typed!r}: a file to write, not a folder (e.g. {option} {Path(typed) / 'out.json'})"
+            f"{option} {typed!r}: a file to write, not a folder (name the file, e.g. {Path(typed) / 'NAME'})"
         )
     path = check_output_path(path, inputs=command_inputs(*inputs), option=option, outputs=_OUTPUTS.get(), label=label)
     try:

@@ -23,7 +23,7 @@ def compiled_engine_blockers(plant, controller: Controller | None, hooks) -> lis
     why = []
     if plant.compiled_handles() is None:
         why.append(
-            f"plant {plant.kind} ({type(plant).__name__}) offers the compiled engine no MuJoCo arm "
+            f"physics {plant.kind} ({type(plant).__name__}) offers the compiled engine no MuJoCo arm "
             "(compiled_handles() is None: only MujocoPlant has one; a motor or analytic plant runs in Python)"
         )
     if controller is not None:

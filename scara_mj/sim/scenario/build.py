@@ -127,7 +127,7 @@ def check_scenario(
         if world is None:
             world = scenario_world(sc)
         _check_physics(world, physics or sc.sim.physics)
-        check_duration(sc, world.plan())
+        check_duration(sc, world.plan(), default=_default_duration(world))
         return world
     except ScenarioError:
         raise
@@ -174,6 +174,12 @@ def physics_choice(physics: str | None, plant: str | None, where: str) -> str | 
 
 #: ``build_simulation(controller=NO_CONTROLLER)``: no controller at all (None means the scenario's).
 NO_CONTROLLER = object()
+
+
+def _default_duration(world: World) -> str:
+    """What leaving ``[sim] duration`` out gives with ``world``, in words (for a message)."""
+    settle = float(world.settle_time)
+    return f"the plan's end + {settle:g} s" if settle > 0 else "the plan's end"
 
 
 def check_duration(
@@ -268,7 +274,7 @@ def build_simulation(
     kind = reuse_plant.kind if reuse_plant is not None else physics or s.physics
     _check_physics(world, kind)
     plan = world.plan()
-    check_duration(sc, plan)
+    check_duration(sc, plan, default=_default_duration(world))
     if reuse_plant is not None:
         pl = reuse_plant
     else:

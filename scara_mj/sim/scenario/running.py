@@ -28,6 +28,8 @@ def run(sc: Scenario, *, progress: bool = False, **options) -> SimLog:
     the log. The world's results go into ``log.meta`` (pick-and-place: ``meta["objects"]``,
     per object); with drives, the log's ``motor_plant`` (in memory only) holds the motor
     history."""
+    if "plant" in options:  # the deprecated spelling, said as the caller wrote it
+        options["physics"] = physics_choice(options.get("physics"), options.pop("plant"), "run")
     sim, world = build_simulation(sc, **options)
     try:
         log = sim.run(progress=progress)
