@@ -271,7 +271,8 @@ def _caller_outside() -> tuple[str, int]:
     f: FrameType | None = sys._getframe(1)
     while f is not None:
         name = f.f_code.co_filename
-        if not (name.startswith((here, stdlib, "<")) or "numba" in Path(name).parts):
+        frozen = name.startswith("<") and name not in ("<string>", "<stdin>")  # python -c / stdin: the user's
+        if not (name.startswith((here, stdlib)) or frozen or "numba" in Path(name).parts):
             return name, f.f_lineno
         f = f.f_back
     return "<scara_mj>", 0

@@ -327,6 +327,9 @@ class Stepper:
                 self._call_plugin(i, dry=True)
             else:
                 self._call_kernel(np.array([i]), dry=True)
+            # the C functions its law calls by address (compiled meanwhile in a child, maybe):
+            # waited for here, with the compile, not in the run's timed steps
+            install_requested()
         if self._decided and self.state_storage == "state rows":
             self._from_plant(i)
         else:
