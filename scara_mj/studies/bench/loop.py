@@ -16,7 +16,6 @@ from ...model.mjcf import build_model
 from ...model.params import preset
 from ...scenarios import scenario_path
 from ...sim.scenario import load_scenario, run, scenario_world
-from .plugin_fixture import PluginPD
 
 __all__ = ["bench_loop", "bench_mujoco_timers", "bench_plugin_law"]
 
@@ -129,9 +128,13 @@ def bench_plugin_law(repeat: int = 3, seconds: float = 4.0) -> dict:
     through a function pointer) and under the built-in PD (law data the
     engine knows); real-time factors (median of ``repeat``), their ratio, and the largest
     joint difference between the two (the same law: it must be 0 to rounding)."""
+    # Imported here: its kernel compiles (or loads) when the module is imported, which only
+    # this part needs; a bench of other parts, or one refused for its options, compiles none.
+    from ...sim.core import Simulation
+    from .plugin_fixture import PluginPD
+
     traj_sc = load_scenario(scenario_path("paper_path"))
     params = traj_sc.params
-    from ...sim.core import Simulation
 
     plan = scenario_world(traj_sc).plan()
 
