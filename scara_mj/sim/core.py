@@ -168,6 +168,8 @@ class Simulation:
                 raise ValueError("Simulation: keep_qpos= and keep_qpos_full= both given: give keep_qpos_full= only")
             renamed("Simulation(keep_qpos=...)", "Simulation(keep_qpos_full=...)")
             keep_qpos_full = keep_qpos
+        if not isinstance(keep_qpos_full, (bool, np.bool_)):
+            raise TypeError(f"keep_qpos_full: True or False, got {type(keep_qpos_full).__name__}")
         self.hooks, self.keep_qpos_full = [as_hook(h) for h in hooks], bool(keep_qpos_full)
         self.engine_requested, self._meta = engine, dict(meta or {})
         self._ready = False

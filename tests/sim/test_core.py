@@ -154,3 +154,8 @@ def test_a_failing_step_keeps_the_log_so_far():
     with pytest.raises(SimulationError, match="non-finite") as e:
         sim.step(1)
     assert len(e.value.log) == 3 and "failed" in e.value.log.meta
+
+
+def test_keep_qpos_full_is_a_boolean():
+    with pytest.raises(TypeError, match=r"^keep_qpos_full: True or False, got str$"):
+        Simulation(P, None, q0=[0.0, 0.5, 0.05], duration=0.01, keep_qpos_full="yes")

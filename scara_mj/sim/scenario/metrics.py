@@ -10,6 +10,7 @@ command line and the Python API judge a run the same way.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -62,7 +63,10 @@ def scenario_verdict(sc: Scenario, metrics: dict, *, world: World | None = None)
     (``hold``) settles within ``PAPER_FIXED_POINT_TOL`` with no force limit hit, a path
     (``quintic``) keeps the max hinge tracking error below ``PAPER_PATH_TOL``; pick-and-place:
     every object placed). Returns {"passed", "text"}. ``world``: the scenario's world when
-    the caller has it (:func:`~scara_mj.sim.scenario.build.check_scenario`'s), else it is built."""
+    the caller has it (:func:`~scara_mj.sim.scenario.build.check_scenario`'s), else it is built.
+    A ``metrics`` that is not a mapping raises TypeError (e.g. a log given in its place)."""
+    if not isinstance(metrics, Mapping):
+        raise TypeError(f"metrics: the run's metrics (a dict: scenario_metrics(sc, log)), got {type(metrics).__name__}")
     return (scenario_world(sc) if world is None else world).verdict(metrics)
 
 

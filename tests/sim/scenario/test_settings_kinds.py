@@ -536,3 +536,11 @@ def test_the_metrics_controller_is_the_plug_ins_declared_name(tmp_path):
     row = next(ln for ln in doc.splitlines() if ln.startswith("| `controller` |"))
     assert "the `name` attribute" in row and "a plug-in's declared `name`" in row
     assert "a subclass that sets no `name` of its own is named by its class" in row
+
+
+def test_a_verdict_of_something_else_than_metrics_is_refused_by_name():
+    from scara_mj.scenarios import scenario_path
+    from scara_mj.sim.scenario import load_scenario, scenario_verdict
+
+    with pytest.raises(TypeError, match=r"^metrics: the run's metrics .* got list$"):
+        scenario_verdict(load_scenario(scenario_path("paper_fixed_point")), [1.0])
