@@ -105,9 +105,10 @@ def _first_bad(a: np.ndarray, b: np.ndarray, tol: float) -> tuple[int, int] | No
     return int(k), int(i)
 
 
-def _bounds_checked(law: PluginLaw, log, dt: float, label: str, n: int) -> None:
+def _bounds_checked(law: PluginLaw, log, dt: float, label: str, n: int, reads_only: bool = False) -> None:
     """The kernel, compiled with bounds checks, on the Python run's states and references
-    (on copies of the law's arrays): a read or a write past an array raises there."""
+    (on copies of the law's arrays): a read or a write past an array raises there.
+    ``reads_only``: only that is said (another exception is left to the runs' comparison)."""
     import numba
 
     # not cached: numba keys its cache by the function's code and signature, not by options, so
@@ -131,6 +132,8 @@ def _bounds_checked(law: PluginLaw, log, dt: float, label: str, n: int) -> None:
                 k * dt,
             ) from None
         except Exception as e:  # noqa: BLE001 - the plug-in's kernel: one line, with its file and line
+            if reads_only:
+                return
             raise PluginMismatch(
                 f"check_plugin: {label}: its kernel raised at step {k} (t = {k * dt:.4f} s): "
                 f"{describe_exception(e)}{raised_at(e, [plugin_home(law.kernel.py_func)])}",
@@ -190,21 +193,26 @@ def check_plugin(
     dt = 1.0 / sc.sim.control_rate
     duration = int(steps) * dt
     sims = {e: build_simulation(sc, controller=make(), engine=e, duration=duration)[0] for e in ("python", "compiled")}
-    for sim in sims.values():
-        sim.reset()  # the compiled engine refuses here, with its reasons, if it cannot run the law
+    sims["python"].reset()
     label = sims["python"].info["controller"]
     ctrl = sims["python"].controller
     law = ctrl.compiled_law() if ctrl is not None else None
     if isinstance(law, PluginLaw):  # its arrays as the run starts, for the bounds check
         law = PluginLaw(law.kernel, law.constants.copy(), law.params.copy(), law.state.copy())
     a = sims["python"].run()
+    name = sc.name if not sc.folder else str(Path(sc.source))
+    if isinstance(law, PluginLaw):
+        # before the compiled engine first calls the kernel (its reset does, on the first
+        # reference): a read past an array there gives whatever memory follows, which may be
+        # NaN one run and finite the next; the bounds-checked copy says what it is
+        _bounds_checked(law, a, dt, f"controller {label!r} on {name}", 1, reads_only=True)
+    sims["compiled"].reset()  # the compiled engine refuses here, with its reasons, if it cannot run the law
     stopped = ""
     try:
         b = sims["compiled"].run()
     except SimulationError as e:  # e.g. a non-finite command: compared up to there
         b, stopped = e.log, str(e)
     n = min(len(a.t), len(b.t))
-    name = sc.name if not sc.folder else str(Path(sc.source))
     if isinstance(law, PluginLaw):
         _bounds_checked(law, a, dt, f"controller {label!r} on {name}", n)
     diags = tuple(d for d in a.diagnostics if d in b.diagnostics)
