@@ -105,16 +105,20 @@ def _first_bad(a: np.ndarray, b: np.ndarray, tol: float) -> tuple[int, int] | No
     return int(k), int(i)
 
 
-def _bounds_checked(law: PluginLaw, log, dt: float, label: str, n: int, reads_only: bool = False) -> None:
-    """The kernel, compiled with bounds checks, on the Python run's states and references
-    (on copies of the law's arrays): a read or a write past an array raises there.
-    ``reads_only``: only that is said (another exception is left to the runs' comparison)."""
+def _bounds_checking(law: PluginLaw):
+    """The law's kernel compiled with bounds checks (a read or a write past an array raises)."""
     import numba
 
     # not cached: numba keys its cache by the function's code and signature, not by options, so
     # a cached bounds-checked copy would share the kernel's own cache entry
     with compiling_unannounced():
-        kernel = numba.njit(PLUGIN_SIGNATURE, boundscheck=True)(law.kernel.py_func)
+        return numba.njit(PLUGIN_SIGNATURE, boundscheck=True)(law.kernel.py_func)
+
+
+def _bounds_checked(kernel, law: PluginLaw, log, dt: float, label: str, n: int, reads_only: bool = False) -> None:
+    """``kernel`` (:func:`_bounds_checking`'s) on the first ``n`` of the Python run's states and
+    references (on copies of the law's arrays): a read or a write past an array raises there.
+    ``reads_only``: only that is said (another exception is left to the runs' comparison)."""
     constants, params, state = law.constants.copy(), law.params.copy(), law.state.copy()
     u = np.zeros(3)
     q, qd = np.ascontiguousarray(log.q), np.ascontiguousarray(log.qd)
@@ -201,11 +205,14 @@ def check_plugin(
         law = PluginLaw(law.kernel, law.constants.copy(), law.params.copy(), law.state.copy())
     a = sims["python"].run()
     name = sc.name if not sc.folder else str(Path(sc.source))
+    where = f"controller {label!r} on {name}"
+    checking = None
     if isinstance(law, PluginLaw):
+        checking = _bounds_checking(law)  # compiled once, for both checks below
         # before the compiled engine first calls the kernel (its reset does, on the first
         # reference): a read past an array there gives whatever memory follows, which may be
         # NaN one run and finite the next; the bounds-checked copy says what it is
-        _bounds_checked(law, a, dt, f"controller {label!r} on {name}", 1, reads_only=True)
+        _bounds_checked(checking, law, a, dt, where, 1, reads_only=True)
     sims["compiled"].reset()  # the compiled engine refuses here, with its reasons, if it cannot run the law
     stopped = ""
     try:
@@ -214,7 +221,7 @@ def check_plugin(
         b, stopped = e.log, str(e)
     n = min(len(a.t), len(b.t))
     if isinstance(law, PluginLaw):
-        _bounds_checked(law, a, dt, f"controller {label!r} on {name}", n)
+        _bounds_checked(checking, law, a, dt, where, n)
     diags = tuple(d for d in a.diagnostics if d in b.diagnostics)
     compared: list[tuple[str, np.ndarray, np.ndarray, tuple[str, ...]]] = [
         ("command", a.tau_cmd[:n], b.tau_cmd[:n], ("N m", "N m", "N")),
