@@ -206,9 +206,8 @@ def check_plugin(
     a = sims["python"].run()
     name = sc.name if not sc.folder else str(Path(sc.source))
     where = f"controller {label!r} on {name}"
-    checking = None
+    checking = _bounds_checking(law) if isinstance(law, PluginLaw) else None  # once, for both checks
     if isinstance(law, PluginLaw):
-        checking = _bounds_checking(law)  # compiled once, for both checks below
         # before the compiled engine first calls the kernel (its reset does, on the first
         # reference): a read past an array there gives whatever memory follows, which may be
         # NaN one run and finite the next; the bounds-checked copy says what it is
